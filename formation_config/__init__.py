@@ -1,0 +1,1 @@
+"""Formation graphs: file format, validation, shape generators, editor commands, drawings."""

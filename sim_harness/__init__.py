@@ -1,0 +1,1 @@
+"""Simulation: plant and environment, world process, card emulator, scenarios, launcher, reports."""

@@ -1,0 +1,1 @@
+"""The Zenoh middleware of usv-swarm and the `swarm` command."""

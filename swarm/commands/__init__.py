@@ -1,0 +1,1 @@
+"""Subcommands of `swarm` that live in the swarm package."""

@@ -1,0 +1,263 @@
+"""`swarm analyze ...`: the paper's analyses for one boat, as tables or JSON.
+
+    swarm analyze zero-dynamics   root classes and boundaries over kappa or speed (Figs. 5-6)
+    swarm analyze heading-offset  equilibrium heading offset on a circle (eq 22-23, corrected)
+    swarm analyze disturbance     lateral disturbance from a steady run (eq 50)
+    swarm analyze singularity     singular control-point distance and its band (eq 48)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from swarm.output import dump_json, table
+from vessel import zero_dynamics as zd
+from vessel.disturbance import lateral_disturbance, singular_distance
+from vessel.params import VesselParams, load_params, paper_boat
+
+
+def _range(text: str) -> tuple[float, float]:
+    try:
+        lo_text, hi_text = text.split(":")
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO:HI (two numbers), not {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise argparse.ArgumentTypeError(f"the range {text!r} needs finite LO < HI")
+    return lo, hi
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, not {text!r}")
+    return value
+
+
+def _params(args: argparse.Namespace) -> VesselParams:
+    return load_params(args.params) if args.params else paper_boat()
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    analyze = sub.add_parser("analyze", help="the paper's analyses for one boat",
+                             description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    which = analyze.add_subparsers(dest="analysis", metavar="ANALYSIS", required=True)
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--params", metavar="FILE",
+                        help="vessel parameter TOML (default: the paper's boat, Table 1-2)")
+    common.add_argument("--json", action="store_true", help="print JSON instead of tables")
+
+    zero = which.add_parser(
+        "zero-dynamics", parents=[common],
+        help="classify the zero dynamics over kappa = d/L or over speed",
+        description="Roots of the zero dynamics a p^2 + b p + c (eq 20) over a range of kappa at "
+        "a fixed speed (Fig. 5: --speed 0.5 --kappa-range 0:20, the default) or over a range of "
+        "speed at a fixed kappa (Fig. 6: --kappa 9.5 --speed-range 0:20). Boundaries between "
+        "unstable, underdamped and overdamped roots are found by bisection.",
+    )
+    zero.add_argument("--coefficients", choices=zd.SOURCES, default="model",
+                      help="model: derived from the hull model (default); paper: the printed "
+                      "values, to reproduce Figs. 5-6; numeric: numeric linearisation")
+    zero.add_argument("--speed", type=_finite, metavar="U", help="fixed speed [m/s] for a kappa sweep")
+    zero.add_argument("--kappa-range", type=_range, metavar="LO:HI", help="kappa range to sweep")
+    zero.add_argument("--kappa", type=_finite, metavar="K", help="fixed kappa for a speed sweep")
+    zero.add_argument("--speed-range", type=_range, metavar="LO:HI", help="speed range [m/s]")
+    zero.add_argument("--points", type=int, default=401, help="grid points (default 401)")
+    zero.add_argument("--plot", metavar="FILE.png", help="draw the root locus to this PNG")
+    zero.set_defaults(handler=run_zero_dynamics)
+
+    heading = which.add_parser(
+        "heading-offset", parents=[common],
+        help="equilibrium heading offset on a circle",
+        description="Steady offset between heading and the control point's velocity on a circle "
+        "of radius R (> 0 for a starboard turn): model-derived (ERRATA), the nonlinear internal "
+        "dynamics, and the paper's eq 23 as printed.",
+    )
+    heading.add_argument("--speed", type=_finite, default=0.5, metavar="U", help="speed [m/s]")
+    heading.add_argument("--kappa", type=_finite, default=9.5, metavar="K", help="kappa = d/L")
+    heading.add_argument("--radius", type=_finite, default=6.75, metavar="R",
+                         help="radius of the control point's circle [m], > 0 starboard")
+    heading.set_defaults(handler=run_heading_offset)
+
+    dist = which.add_parser(
+        "disturbance", parents=[common],
+        help="lateral disturbance from a steady run (eq 50)",
+        description="w_v = d22 v - 2 rho D^4 K_t n|n| sin(alpha) from a steady run under course "
+        "keeping (v' = 0, r = 0), as the paper estimates its disturbances (eq 50-53).",
+    )
+    dist.add_argument("--rpm", type=_finite, required=True, metavar="N", help="propeller speed [rpm]")
+    dist.add_argument("--rudder-deg", type=_finite, required=True, metavar="A",
+                      help="propeller angle [deg]")
+    dist.add_argument("--sway-mps", type=_finite, required=True, metavar="V", help="sway speed [m/s]")
+    dist.set_defaults(handler=run_disturbance)
+
+    sing = which.add_parser(
+        "singularity", parents=[common],
+        help="singular control-point distance (eq 48) and its band under Table 2",
+        description="d = m33 / (L m22) where det b = 0 (eq 48), and the range it can take over the "
+        "corners of the Table 2 uncertainty of m22 and m33.",
+    )
+    sing.set_defaults(handler=run_singularity)
+
+
+def _complex(z: complex) -> list[float]:
+    return [z.real, z.imag]
+
+
+def _sweep_from_args(args: argparse.Namespace) -> zd.Sweep:
+    params = _params(args)
+    kappa_sweep = args.kappa_range is not None or args.speed is not None
+    speed_sweep = args.speed_range is not None or args.kappa is not None
+    if kappa_sweep and speed_sweep:
+        raise zd.InputError(
+            "choose either --speed U --kappa-range LO:HI or --kappa K --speed-range LO:HI, not both"
+        )
+    if args.points < 2 or args.points > 100_000:
+        raise zd.InputError(f"--points must lie in 2..100000, not {args.points}")
+    if speed_sweep:
+        lo, hi = args.speed_range or (0.0, 20.0)
+        fixed = 9.5 if args.kappa is None else args.kappa
+        return zd.sweep(args.coefficients, params, "speed", lo, hi, fixed, args.points)
+    lo, hi = args.kappa_range or (0.0, 20.0)
+    fixed = 0.5 if args.speed is None else args.speed
+    return zd.sweep(args.coefficients, params, "kappa", lo, hi, fixed, args.points)
+
+
+def zero_dynamics_report(result: zd.Sweep, params_name: str) -> dict[str, Any]:
+    """The JSON document of `swarm analyze zero-dynamics`."""
+    report: dict[str, Any] = {
+        "sweep": result.variable,
+        "coefficients": result.source,
+        "label": zd.SOURCE_LABELS[result.source],
+        "params": params_name,
+        "fixed": {result.fixed_name: result.fixed_value},
+        "range": [result.points[0].at, result.points[-1].at],
+        "boundaries": [
+            {"at": b.at, "from": b.from_class, "to": b.to_class, "kind": b.kind}
+            for b in result.boundaries
+        ],
+        "singular_at": list(result.singular_at),
+        "points": [
+            {"at": p.at, "class": p.classification, "roots": [_complex(z) for z in p.roots]}
+            for p in result.points
+        ],
+    }
+    if result.source == "paper":
+        report["note"] = "the printed coefficients are the paper's boat's; --params does not change them"
+    return report
+
+
+def _fmt_root(z: complex) -> str:
+    if math.isinf(z.real) or math.isinf(z.imag):
+        return "inf"
+    if abs(z.imag) < 1e-12:
+        return f"{z.real:.4f}"
+    return f"{z.real:.4f}{z.imag:+.4f}j"
+
+
+def run_zero_dynamics(args: argparse.Namespace) -> int:
+    result = _sweep_from_args(args)
+    params_name = args.params or "paper boat (Table 1)"
+    report = zero_dynamics_report(result, params_name)
+    if args.plot:
+        from swarm.plotting import plot_root_locus  # matplotlib only when a plot is asked for
+
+        plot_root_locus(result, args.plot)
+        report["plot"] = args.plot
+    if args.json:
+        print(dump_json(report))
+        return 0
+    name = "kappa" if result.variable == "kappa" else "speed [m/s]"
+    fixed = (f"speed {result.fixed_value:g} m/s" if result.variable == "kappa"
+             else f"kappa {result.fixed_value:g}")
+    print(f"Zero dynamics over {name} {report['range'][0]:g}..{report['range'][1]:g} at {fixed}")
+    print(f"coefficients: {report['label']}; parameters: {params_name}")
+    if "note" in report:
+        print(f"note: {report['note']}")
+    print()
+    rows = [[f"{b.at:.4f}", b.from_class, b.to_class, b.kind] for b in result.boundaries]
+    print(table(["at", "from", "to", "kind"], rows) if rows else "no boundaries in this range")
+    if result.singular_at:
+        print("singular control point (a = 0) at " + ", ".join(f"{x:.4f}" for x in result.singular_at))
+    print()
+    step = max(1, (len(result.points) - 1) // 10)
+    samples = result.points[::step]
+    print(table([name, "root 1", "root 2", "class"],
+                [[f"{p.at:g}", _fmt_root(p.roots[0]), _fmt_root(p.roots[1]), p.classification]
+                 for p in samples]))
+    if args.plot:
+        print(f"\nroot locus written to {args.plot}")
+    return 0
+
+
+def run_heading_offset(args: argparse.Namespace) -> int:
+    params = _params(args)
+    if args.radius == 0.0:
+        raise zd.InputError("--radius must not be zero (a straight path has no heading offset)")
+    if args.speed <= 0.0:
+        raise zd.InputError(f"--speed must be positive, not {args.speed:g}")
+    d = args.kappa * params.lever_arm_m
+    model = zd.heading_offset_model(params, d, args.speed, args.radius)
+    numeric = zd.heading_offset_numeric(params, d, args.speed, args.radius)
+    paper = zd.heading_offset_paper(args.kappa, args.speed, args.radius)
+    report = {
+        "speed_mps": args.speed, "kappa": args.kappa, "radius_m": args.radius, "d_m": d,
+        "model_deg": math.degrees(model), "numeric_deg": math.degrees(numeric),
+        "paper_eq23_deg": math.degrees(paper),
+    }
+    if args.json:
+        print(dump_json(report))
+        return 0
+    print(f"Equilibrium heading offset, u = {args.speed:g} m/s, kappa = {args.kappa:g} "
+          f"(d = {d:.3f} m), radius {args.radius:g} m")
+    print(table(["source", "delta_e [deg]"], [
+        ["model-derived (linearised, ERRATA)", f"{report['model_deg']:.2f}"],
+        ["nonlinear internal dynamics", f"{report['numeric_deg']:.2f}"],
+        ["paper eq 23 as printed", f"{report['paper_eq23_deg']:.2f}"],
+    ]))
+    return 0
+
+
+def run_disturbance(args: argparse.Namespace) -> int:
+    params = _params(args)
+    est = lateral_disturbance(args.rpm, math.radians(args.rudder_deg), args.sway_mps, params)
+    report = {
+        "w_v_N": est.w_v_n,
+        "fraction_of_max_thrust": est.fraction_of_max_thrust,
+        "sway_thrust_N": est.sway_thrust_n,
+        "max_thrust_N": est.max_thrust_n,
+    }
+    if args.json:
+        print(dump_json(report))
+        return 0
+    print(f"Lateral disturbance (eq 50) at {args.rpm:g} rpm, {args.rudder_deg:g} deg, "
+          f"v = {args.sway_mps:g} m/s")
+    print(table(["quantity", "value"], [
+        ["w_v = d22 v - Y", f"{est.w_v_n:.2f} N"],
+        ["sway thrust Y", f"{est.sway_thrust_n:.2f} N"],
+        ["maximum thrust", f"{est.max_thrust_n:.2f} N"],
+        ["share of maximum thrust", f"{100 * est.fraction_of_max_thrust:.1f} %"],
+    ]))
+    return 0
+
+
+def run_singularity(args: argparse.Namespace) -> int:
+    params = _params(args)
+    sing = singular_distance(params)
+    report = {"d_singular_m": sing.nominal_m, "d_singular_band_m": list(sing.band_m)}
+    if args.json:
+        print(dump_json(report))
+        return 0
+    print("Singular control-point distance (eq 48: det b = 0 where m33 - d L m22 = 0)")
+    print(table(["quantity", "value"], [
+        ["nominal d = m33 / (L m22)", f"{sing.nominal_m:.4f} m"],
+        ["band over Table 2 (m22, m33 corners)", f"{sing.band_m[0]:.4f} .. {sing.band_m[1]:.4f} m"],
+    ]))
+    print("Keep d well outside the band; l-l control points must also avoid collinear leaders.")
+    return 0

@@ -1,0 +1,71 @@
+"""Control point and leader kinematics in the global NED frame.
+
+The follower controls a point p a distance d ahead of its CG on the centre line (Sect. 4, Fig. 4):
+
+    p = (x3 + d cos theta3, y3 + d sin theta3)
+
+Leaders enter the input-output models through the position, velocity and acceleration of their CG,
+and their heading, yaw rate and yaw acceleration (eq 24's B term needs the accelerations, so states
+on the wire carry them).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from vessel.dynamics import BodyAcceleration, HullState
+
+
+@dataclass(frozen=True, slots=True)
+class PointKinematics:
+    """A leader's CG in the global frame.
+
+    x, y [m], x_dot, y_dot [m/s], x_ddot, y_ddot [m/s^2]: NED position and its derivatives.
+    theta [rad], theta_dot [rad/s], theta_ddot [rad/s^2]: heading and its derivatives.
+    """
+
+    x: float
+    y: float
+    x_dot: float
+    y_dot: float
+    x_ddot: float
+    y_ddot: float
+    theta: float = 0.0
+    theta_dot: float = 0.0
+    theta_ddot: float = 0.0
+
+
+def leader_kinematics(state: HullState, accel: BodyAcceleration) -> PointKinematics:
+    """Global kinematics of a hull's CG from its body state and body accelerations.
+
+    x'' = (u' - v r) cos theta - (v' + u r) sin theta, and alike for y'' (eq 4 differentiated).
+    """
+    c = math.cos(state.theta)
+    s = math.sin(state.theta)
+    ax = accel.u_dot - state.v * state.r
+    ay = accel.v_dot + state.u * state.r
+    return PointKinematics(
+        x=state.x,
+        y=state.y,
+        x_dot=state.u * c - state.v * s,
+        y_dot=state.u * s + state.v * c,
+        x_ddot=ax * c - ay * s,
+        y_ddot=ax * s + ay * c,
+        theta=state.theta,
+        theta_dot=state.r,
+        theta_ddot=accel.r_dot,
+    )
+
+
+def control_point(state: HullState, d: float) -> tuple[float, float]:
+    """Global position of the control point p, distance d [m] ahead of the CG."""
+    return state.x + d * math.cos(state.theta), state.y + d * math.sin(state.theta)
+
+
+def control_point_velocity(state: HullState, d: float) -> tuple[float, float]:
+    """Global velocity of p: the CG velocity plus d r (-sin theta, cos theta)."""
+    c = math.cos(state.theta)
+    s = math.sin(state.theta)
+    return (state.u * c - state.v * s - d * state.r * s,
+            state.u * s + state.v * c + d * state.r * c)

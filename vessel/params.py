@@ -1,0 +1,223 @@
+"""Vessel parameters: the paper's Table 1 (nominal) and Table 2 (uncertainty), read from TOML.
+
+The paper's boat ships as `vessel/data/paper_boat.toml`; `paper_boat()` returns it. User files follow
+the same layout (see docs/model.md) and are checked completely: a missing, unknown, non-numeric,
+non-finite or out-of-range value raises `ParameterFileError` naming the key and the file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from vessel.errors import ParameterFileError
+
+
+@dataclass(frozen=True, slots=True)
+class ParameterUncertainty:
+    """Table 2 parameter uncertainty, as fractions of the nominal value (0.049 = 4.9 %)."""
+
+    m22: float
+    m33: float
+    d11: float
+    d22: float
+    d33: float
+    thrust_coefficient: float
+
+
+@dataclass(frozen=True, slots=True)
+class MeasurementNoise:
+    """Table 2 measurement uncertainty, one-sided bounds in SI units."""
+
+    u_mps: float
+    v_mps: float
+    r_radps: float
+    u_dot_mps2: float
+    v_dot_mps2: float
+    r_dot_radps2: float
+
+
+@dataclass(frozen=True, slots=True)
+class VesselParams:
+    """Parameters of one hull (Table 1), with their uncertainty (Table 2).
+
+    m11, m22 [kg], m33 [kg m^2]: surge, sway and yaw inertia including added mass.
+    d11, d22 [kg/s], d33 [kg m^2/s]: linear damping.
+    thrust_coefficient: K_t of eq 6 (the paper's K_T and K_t are the same number).
+    lever_arm_m: L, distance from the propellers to the CG (eq 9).
+    water_density_kg_m3: rho of eq 6; propeller_diameter_m: D of eq 6.
+    max_rps: speed-controller saturation, rev/s (7920 rpm = 132 rev/s).
+    rudder_limit_rad: servo range either side of centre.
+    """
+
+    name: str
+    m11: float
+    m22: float
+    m33: float
+    d11: float
+    d22: float
+    d33: float
+    thrust_coefficient: float
+    lever_arm_m: float
+    water_density_kg_m3: float
+    propeller_diameter_m: float
+    max_rps: float
+    rudder_limit_rad: float
+    uncertainty: ParameterUncertainty
+    noise: MeasurementNoise
+
+    @property
+    def thrust_gain(self) -> float:
+        """2 rho D^4 K_t of eq 6 [N s^2]: thrust = thrust_gain * n|n| with n in rev/s."""
+        return 2.0 * self.water_density_kg_m3 * self.propeller_diameter_m**4 * self.thrust_coefficient
+
+    @property
+    def max_thrust_n(self) -> float:
+        """Thrust at the speed saturation [N] (22.1 N for the paper's boat)."""
+        return self.thrust_gain * self.max_rps**2
+
+    def scaled(self, **factors: float) -> VesselParams:
+        """A copy with named parameters multiplied by factors, e.g. ``scaled(m33=1.963)``."""
+        changes = {}
+        for key, factor in factors.items():
+            if key not in _SCALABLE:
+                raise KeyError(f"{key!r} is not an uncertain parameter; use one of {_SCALABLE}")
+            changes[key] = getattr(self, key) * factor
+        return replace(self, **changes)
+
+
+_SCALABLE = ("m11", "m22", "m33", "d11", "d22", "d33", "thrust_coefficient")
+
+# (section, key, scale to SI units, (lower bound, upper bound, lower bound itself allowed))
+_POSITIVE = (0.0, math.inf, False)
+_NON_NEGATIVE = (0.0, math.inf, True)
+_FRACTION = (0.0, 0.99, True)  # below 1, so the lower corner stays positive
+_SCHEMA: tuple[tuple[str, str, float, tuple[float, float, bool]], ...] = (
+    ("mass", "m11_kg", 1.0, _POSITIVE),
+    ("mass", "m22_kg", 1.0, _POSITIVE),
+    ("mass", "m33_kg_m2", 1.0, _POSITIVE),
+    ("damping", "d11_kg_per_s", 1.0, _POSITIVE),
+    ("damping", "d22_kg_per_s", 1.0, _POSITIVE),
+    ("damping", "d33_kg_m2_per_s", 1.0, _POSITIVE),
+    ("propulsion", "thrust_coefficient", 1.0, _POSITIVE),
+    ("propulsion", "lever_arm_m", 1.0, _POSITIVE),
+    ("propulsion", "water_density_kg_m3", 1.0, _POSITIVE),
+    ("propulsion", "propeller_diameter_m", 1.0, _POSITIVE),
+    ("propulsion", "max_rpm", 1.0 / 60.0, _POSITIVE),
+    ("propulsion", "rudder_limit_deg", math.pi / 180.0, (0.0, 90.0, False)),
+    ("uncertainty", "m22", 1.0, _FRACTION),
+    ("uncertainty", "m33", 1.0, _FRACTION),
+    ("uncertainty", "d11", 1.0, _FRACTION),
+    ("uncertainty", "d22", 1.0, _FRACTION),
+    ("uncertainty", "d33", 1.0, _FRACTION),
+    ("uncertainty", "thrust_coefficient", 1.0, _FRACTION),
+    ("measurement_noise", "u_mps", 1.0, _NON_NEGATIVE),
+    ("measurement_noise", "v_mps", 1.0, _NON_NEGATIVE),
+    ("measurement_noise", "r_deg_per_s", math.pi / 180.0, _NON_NEGATIVE),
+    ("measurement_noise", "u_dot_mps2", 1.0, _NON_NEGATIVE),
+    ("measurement_noise", "v_dot_mps2", 1.0, _NON_NEGATIVE),
+    ("measurement_noise", "r_dot_deg_per_s2", math.pi / 180.0, _NON_NEGATIVE),
+)
+_SECTIONS = {section for section, *_ in _SCHEMA}
+
+
+def _number(path: str, dotted: str, raw: Any, bounds: tuple[float, float, bool]) -> float:
+    if isinstance(raw, bool) or not isinstance(raw, int | float):
+        raise ParameterFileError(path, dotted, f"must be a number, not {raw!r}.")
+    value = float(raw)
+    if not math.isfinite(value):
+        raise ParameterFileError(path, dotted, f"must be finite, not {raw!r}.")
+    lo, hi, inclusive = bounds
+    if value < lo or (value == lo and not inclusive):
+        relation = "zero or more" if inclusive else f"greater than {lo:g}"
+        raise ParameterFileError(path, dotted, f"is {value:g} but must be {relation}.")
+    if value > hi:
+        raise ParameterFileError(path, dotted, f"is {value:g} but must be at most {hi:g}.")
+    return value
+
+
+def params_from_mapping(data: Mapping[str, Any], source: str) -> VesselParams:
+    """Build `VesselParams` from a parsed TOML document; `source` names it in error messages."""
+    unknown = sorted(set(data) - _SECTIONS - {"name"})
+    if unknown:
+        raise ParameterFileError(source, unknown[0], "is not a known section or key.")
+    values: dict[tuple[str, str], float] = {}
+    for section, key, scale, bounds in _SCHEMA:
+        dotted = f"{section}.{key}"
+        table = data.get(section)
+        if table is None:
+            raise ParameterFileError(source, dotted, "is missing.")
+        if not isinstance(table, Mapping):
+            raise ParameterFileError(source, section, "must be a table of values.")
+        if key not in table:
+            raise ParameterFileError(source, dotted, "is missing.")
+        values[(section, key)] = _number(source, dotted, table[key], bounds) * scale
+    for section in _SECTIONS:
+        known = {key for sec, key, *_ in _SCHEMA if sec == section}
+        extra = sorted(set(data[section]) - known)
+        if extra:
+            raise ParameterFileError(source, f"{section}.{extra[0]}", "is not a known key.")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ParameterFileError(source, "name", f"must be a string, not {name!r}.")
+
+    def get(section: str, key: str) -> float:
+        return values[(section, key)]
+
+    return VesselParams(
+        name=name,
+        m11=get("mass", "m11_kg"),
+        m22=get("mass", "m22_kg"),
+        m33=get("mass", "m33_kg_m2"),
+        d11=get("damping", "d11_kg_per_s"),
+        d22=get("damping", "d22_kg_per_s"),
+        d33=get("damping", "d33_kg_m2_per_s"),
+        thrust_coefficient=get("propulsion", "thrust_coefficient"),
+        lever_arm_m=get("propulsion", "lever_arm_m"),
+        water_density_kg_m3=get("propulsion", "water_density_kg_m3"),
+        propeller_diameter_m=get("propulsion", "propeller_diameter_m"),
+        max_rps=get("propulsion", "max_rpm"),
+        rudder_limit_rad=get("propulsion", "rudder_limit_deg"),
+        uncertainty=ParameterUncertainty(
+            *(get("uncertainty", k) for k in
+              ("m22", "m33", "d11", "d22", "d33", "thrust_coefficient"))
+        ),
+        noise=MeasurementNoise(
+            *(get("measurement_noise", k) for k in
+              ("u_mps", "v_mps", "r_deg_per_s", "u_dot_mps2", "v_dot_mps2", "r_dot_deg_per_s2"))
+        ),
+    )
+
+
+def parse_params(text: str, source: str) -> VesselParams:
+    """Parse TOML text; `source` names it in error messages."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterFileError(source, None, f"is not valid TOML ({exc}).") from exc
+    return params_from_mapping(data, source)
+
+
+def load_params(path: str | Path) -> VesselParams:
+    """Read and check a vessel parameter file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise ParameterFileError(str(path), None, "does not exist.") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterFileError(str(path), None, f"cannot be read ({exc}).") from exc
+    return parse_params(text, str(path))
+
+
+@cache
+def paper_boat() -> VesselParams:
+    """The paper's test boat (Table 1, Table 2), from the bundled TOML."""
+    text = resources.files("vessel").joinpath("data/paper_boat.toml").read_text(encoding="utf-8")
+    return parse_params(text, "vessel/data/paper_boat.toml")
