@@ -7,10 +7,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from swarm.output import write_atomically  # noqa: E402
-from vessel.zero_dynamics import SOURCE_LABELS, Sweep  # noqa: E402
+from swarm.output import write_atomically
+from vessel.zero_dynamics import SOURCE_LABELS, Sweep
 
 _CLASS_COLOURS = {"unstable": "#d62728", "underdamped": "#ff7f0e", "critical": "#2ca02c",
                   "overdamped": "#1f77b4", "singular": "#7f7f7f"}
@@ -34,16 +34,17 @@ def plot_root_locus(result: Sweep, path: str | Path) -> None:
     locus.set_xlabel("Re(p) [1/s]")
     locus.set_ylabel("Im(p) [1/s]")
     locus.set_title(f"Roots of the zero dynamics, {fixed}")
-    bounded = [p.roots[k].real for p in result.points for k in range(2)
-               if abs(p.roots[k].real) < 1e6]
-    if bounded:
-        span = max(abs(min(bounded)), abs(max(bounded)), 1e-3)
-        locus.set_xlim(max(min(bounded), -10 * span), min(max(bounded), 10 * span) + 0.05 * span)
+    # Near the singular kappa a root runs off to infinity: frame the part worth reading.
+    locus.set_xlim(-6.0, 3.0)
+    finite_im = [abs(p.roots[k].imag) for p in result.points for k in range(2)
+                 if abs(p.roots[k].imag) < 1e6]
+    top = max([*finite_im, 0.5]) * 1.1
+    locus.set_ylim(-top, top)
     real.axhline(0.0, color="k", lw=0.8)
-    for b in result.boundaries:
+    for k, b in enumerate(result.boundaries):
         real.axvline(b.at, color="k", ls="--", lw=0.8)
-        real.annotate(f"{b.at:.2f}\n{b.from_class} -> {b.to_class}", (b.at, 0.0),
-                      textcoords="offset points", xytext=(4, 10), fontsize=8)
+        real.annotate(f"{b.at:.2f}: {b.from_class} -> {b.to_class}", (b.at, 0.0),
+                      textcoords="offset points", xytext=(4, 10 + 24 * k), fontsize=8)
     for s in result.singular_at:
         real.axvline(s, color=_CLASS_COLOURS["singular"], ls=":", lw=1.0)
     real.set_xlabel(name)

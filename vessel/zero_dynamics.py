@@ -317,7 +317,8 @@ def sweep(
     grid = [lo + (hi - lo) * k / (points - 1) for k in range(points)]
     chars = [at(x) for x in grid]
     swept = tuple(
-        SweepPoint(x, ch.roots(), ch.classify(), (ch.a, ch.b, ch.c)) for x, ch in zip(grid, chars, strict=True)
+        SweepPoint(x, ch.roots(), ch.classify(), (ch.a, ch.b, ch.c))
+        for x, ch in zip(grid, chars, strict=True)
     )
     boundaries: list[Boundary] = []
     singular: list[float] = []

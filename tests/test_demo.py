@@ -1,0 +1,26 @@
+"""`make demo`'s script, run with the installed command into a temporary folder."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_demo_prints_tables_and_writes_plots(tmp_path):
+    env = dict(os.environ, BIN=str(Path(sys.executable).parent), RUNS=str(tmp_path))
+    proc = subprocess.run(["sh", str(ROOT / "scripts" / "demo.sh")], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    for expected in ("2.8622", "7.3715", "0.7029", "3.0283", "1.7351", "5.1493", "1.4607",
+                     "4.23 N", "8.95 N", "0.82 N", "0.2268 m", "-12.56"):
+        assert expected in out, expected
+    for name in ("fig5_paper", "fig6_paper", "fig5_model", "fig6_model"):
+        assert (tmp_path / "analysis" / f"{name}.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,43 @@
+"""Layering: the vessel core imports no transport, serial or plotting code (DESIGN.md)."""
+
+from __future__ import annotations
+
+import json
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+import vessel
+
+FORBIDDEN = ("zenoh", "msgpack", "serial", "matplotlib")
+
+
+def test_importing_vessel_pulls_in_no_io_or_plotting():
+    modules = sorted(
+        m.name for m in pkgutil.walk_packages(vessel.__path__, "vessel.")
+        if not m.name.startswith("vessel.hw")
+    )
+    assert "vessel.io_models" in modules and "vessel.zero_dynamics" in modules
+    code = (
+        "import importlib, json, sys\n"
+        f"for name in {modules!r}: importlib.import_module(name)\n"
+        "from vessel.params import paper_boat\n"
+        "from vessel.zero_dynamics import sweep\n"
+        "sweep('numeric', paper_boat(), 'kappa', 0.0, 5.0, 0.5, points=11)\n"
+        "print(json.dumps(sorted(sys.modules)))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    loaded = json.loads(out)
+    leaks = [m for m in loaded if m.split(".")[0] in FORBIDDEN]
+    assert leaks == []
+
+
+def test_import_linter_contracts_hold():
+    root = Path(__file__).resolve().parents[1]
+    linter = Path(sys.executable).with_name("lint-imports")
+    proc = subprocess.run([str(linter), "--no-cache"], cwd=root, capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "Contracts: 3 kept, 0 broken" in proc.stdout
