@@ -327,15 +327,20 @@ def sweep(
         ind_left = chars[k].singular_indicator
         ind_right = chars[k + 1].singular_indicator
         if (ind_left > 0.0) != (ind_right > 0.0):
-            singular.append(
-                _bisect(lambda x, s=ind_left > 0.0: (at(x).singular_indicator > 0.0) == s,
-                        left.at, right.at, tolerance)
-            )
+            positive = ind_left > 0.0
+
+            def same_sign(x: float, positive: bool = positive) -> bool:
+                return (at(x).singular_indicator > 0.0) == positive
+
+            singular.append(_bisect(same_sign, left.at, right.at, tolerance))
         if left.classification != right.classification and "singular" not in (
             left.classification, right.classification
         ):
-            start = left.classification
-            where = _bisect(lambda x, c=start: at(x).classify() == c, left.at, right.at, tolerance)
+
+            def same_class(x: float, start: Classification = left.classification) -> bool:
+                return at(x).classify() == start
+
+            where = _bisect(same_class, left.at, right.at, tolerance)
             boundaries.append(Boundary(where, left.classification, right.classification))
     fixed_name = "speed_mps" if variable == "kappa" else "kappa"
     return Sweep(variable, fixed_name, fixed, source, swept, tuple(boundaries), tuple(singular))

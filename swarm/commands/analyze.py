@@ -15,6 +15,7 @@ from typing import Any
 from swarm.output import dump_json, table
 from vessel import zero_dynamics as zd
 from vessel.disturbance import lateral_disturbance, singular_distance
+from vessel.errors import InputError
 from vessel.params import VesselParams, load_params, paper_boat
 
 
@@ -106,6 +107,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sing.set_defaults(handler=run_singularity)
 
 
+def _emit(args: argparse.Namespace, report: dict[str, Any], title: str,
+          rows: list[list[str]], footer: str = "") -> int:
+    """Print `report` as JSON with --json, else a title and a two-column table."""
+    if args.json:
+        print(dump_json(report))
+        return 0
+    print(title)
+    print(table(["quantity", "value"], rows))
+    if footer:
+        print(footer)
+    return 0
+
+
 def _complex(z: complex) -> list[float]:
     return [z.real, z.imag]
 
@@ -115,11 +129,11 @@ def _sweep_from_args(args: argparse.Namespace) -> zd.Sweep:
     kappa_sweep = args.kappa_range is not None or args.speed is not None
     speed_sweep = args.speed_range is not None or args.kappa is not None
     if kappa_sweep and speed_sweep:
-        raise zd.InputError(
+        raise InputError(
             "choose either --speed U --kappa-range LO:HI or --kappa K --speed-range LO:HI, not both"
         )
     if args.points < 2 or args.points > 100_000:
-        raise zd.InputError(f"--points must lie in 2..100000, not {args.points}")
+        raise InputError(f"--points must lie in 2..100000, not {args.points}")
     if speed_sweep:
         lo, hi = args.speed_range or (0.0, 20.0)
         fixed = 9.5 if args.kappa is None else args.kappa
@@ -199,9 +213,9 @@ def run_zero_dynamics(args: argparse.Namespace) -> int:
 def run_heading_offset(args: argparse.Namespace) -> int:
     params = _params(args)
     if args.radius == 0.0:
-        raise zd.InputError("--radius must not be zero (a straight path has no heading offset)")
+        raise InputError("--radius must not be zero (a straight path has no heading offset)")
     if args.speed <= 0.0:
-        raise zd.InputError(f"--speed must be positive, not {args.speed:g}")
+        raise InputError(f"--speed must be positive, not {args.speed:g}")
     d = args.kappa * params.lever_arm_m
     model = zd.heading_offset_model(params, d, args.speed, args.radius)
     numeric = zd.heading_offset_numeric(params, d, args.speed, args.radius)
@@ -211,17 +225,14 @@ def run_heading_offset(args: argparse.Namespace) -> int:
         "model_deg": math.degrees(model), "numeric_deg": math.degrees(numeric),
         "paper_eq23_deg": math.degrees(paper),
     }
-    if args.json:
-        print(dump_json(report))
-        return 0
-    print(f"Equilibrium heading offset, u = {args.speed:g} m/s, kappa = {args.kappa:g} "
-          f"(d = {d:.3f} m), radius {args.radius:g} m")
-    print(table(["source", "delta_e [deg]"], [
-        ["model-derived (linearised, ERRATA)", f"{report['model_deg']:.2f}"],
-        ["nonlinear internal dynamics", f"{report['numeric_deg']:.2f}"],
-        ["paper eq 23 as printed", f"{report['paper_eq23_deg']:.2f}"],
-    ]))
-    return 0
+    return _emit(
+        args, report,
+        f"Equilibrium heading offset, u = {args.speed:g} m/s, kappa = {args.kappa:g} "
+        f"(d = {d:.3f} m), radius {args.radius:g} m",
+        [["model-derived (linearised, ERRATA)", f"{report['model_deg']:.2f} deg"],
+         ["nonlinear internal dynamics", f"{report['numeric_deg']:.2f} deg"],
+         ["paper eq 23 as printed", f"{report['paper_eq23_deg']:.2f} deg"]],
+    )
 
 
 def run_disturbance(args: argparse.Namespace) -> int:
@@ -233,31 +244,26 @@ def run_disturbance(args: argparse.Namespace) -> int:
         "sway_thrust_N": est.sway_thrust_n,
         "max_thrust_N": est.max_thrust_n,
     }
-    if args.json:
-        print(dump_json(report))
-        return 0
-    print(f"Lateral disturbance (eq 50) at {args.rpm:g} rpm, {args.rudder_deg:g} deg, "
-          f"v = {args.sway_mps:g} m/s")
-    print(table(["quantity", "value"], [
-        ["w_v = d22 v - Y", f"{est.w_v_n:.2f} N"],
-        ["sway thrust Y", f"{est.sway_thrust_n:.2f} N"],
-        ["maximum thrust", f"{est.max_thrust_n:.2f} N"],
-        ["share of maximum thrust", f"{100 * est.fraction_of_max_thrust:.1f} %"],
-    ]))
-    return 0
+    return _emit(
+        args, report,
+        f"Lateral disturbance (eq 50) at {args.rpm:g} rpm, {args.rudder_deg:g} deg, "
+        f"v = {args.sway_mps:g} m/s",
+        [["w_v = d22 v - Y", f"{est.w_v_n:.2f} N"],
+         ["sway thrust Y", f"{est.sway_thrust_n:.2f} N"],
+         ["maximum thrust", f"{est.max_thrust_n:.2f} N"],
+         ["share of maximum thrust", f"{100 * est.fraction_of_max_thrust:.1f} %"]],
+    )
 
 
 def run_singularity(args: argparse.Namespace) -> int:
     params = _params(args)
     sing = singular_distance(params)
     report = {"d_singular_m": sing.nominal_m, "d_singular_band_m": list(sing.band_m)}
-    if args.json:
-        print(dump_json(report))
-        return 0
-    print("Singular control-point distance (eq 48: det b = 0 where m33 - d L m22 = 0)")
-    print(table(["quantity", "value"], [
-        ["nominal d = m33 / (L m22)", f"{sing.nominal_m:.4f} m"],
-        ["band over Table 2 (m22, m33 corners)", f"{sing.band_m[0]:.4f} .. {sing.band_m[1]:.4f} m"],
-    ]))
-    print("Keep d well outside the band; l-l control points must also avoid collinear leaders.")
-    return 0
+    return _emit(
+        args, report,
+        "Singular control-point distance (eq 48: det b = 0 where m33 - d L m22 = 0)",
+        [["nominal d = m33 / (L m22)", f"{sing.nominal_m:.4f} m"],
+         ["band over Table 2 (m22, m33 corners)",
+          f"{sing.band_m[0]:.4f} .. {sing.band_m[1]:.4f} m"]],
+        "Keep d well outside the band; l-l control points must also avoid collinear leaders.",
+    )
