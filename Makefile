@@ -29,6 +29,7 @@ test: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed
 	$(BIN)/python bench/bench_model.py
+	$(BIN)/python bench/bench_formation.py
 
 clean:
 	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache .import_linter_cache

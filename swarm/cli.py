@@ -14,6 +14,7 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import entry_points
 
+from formation_config import commands as formation_commands
 from swarm.commands import analyze
 from vessel.errors import SwarmError
 
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     analyze.register(sub)
+    formation_commands.register(sub)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         entry.load()(sub)
     return parser

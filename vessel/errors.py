@@ -3,6 +3,7 @@
     SwarmError (Exception)                  base: a sentence for the user, never a traceback
      +-- InputError (ValueError)            something the user supplied is wrong
      |    +-- ParameterFileError            a vessel parameter file: missing/bad key, syntax
+     |    +-- FormationFileError            a formation file (formation_config.errors)
      +-- GeometryError (ArithmeticError)    a model evaluated where it is undefined (l = 0, det b = 0)
 
 Lower-layer exceptions (OSError, tomllib.TOMLDecodeError) are mapped with ``raise ... from exc`` so

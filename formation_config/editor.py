@@ -1,0 +1,254 @@
+"""Editing formation files in place: comments, key order and layout of the user's file are kept.
+
+Every edit works on a `tomlkit` document: the text is parsed, changed, re-read as a formation (so an
+edit can never leave an unreadable file) and only then written, atomically. A failed edit leaves the
+original file untouched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import tomlkit
+from tomlkit.exceptions import ParseError
+from tomlkit.items import AoT, InlineTable, Table
+from tomlkit.toml_document import TOMLDocument
+
+from formation_config.errors import FormationFileError
+from formation_config.fileformat import DEFAULT_SETTINGS, parse_formation
+from formation_config.files import write_text_atomically
+from formation_config.model import LL, Formation, LPsi
+from formation_config.shapes import generate
+from formation_config.steady import steady_at
+from vessel.errors import InputError
+
+SPECIAL_TABLES = ("defaults", "checks", "origin")
+
+
+def read_document(path: str | Path) -> TOMLDocument:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise FormationFileError(str(path), None, "does not exist.") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormationFileError(str(path), None, f"cannot be read ({exc}).") from exc
+    try:
+        return tomlkit.parse(text)
+    except ParseError as exc:
+        raise FormationFileError(str(path), None, f"is not valid TOML ({exc}).") from exc
+
+
+def validate_document(doc: TOMLDocument, path: str | Path) -> Formation:
+    """The formation a document describes, or `FormationFileError` if it could not be read back."""
+    path = Path(path)
+    return parse_formation(tomlkit.dumps(doc), str(path), path.parent)
+
+
+def save_document(doc: TOMLDocument, path: str | Path) -> Formation:
+    formation = validate_document(doc, path)
+    write_text_atomically(path, tomlkit.dumps(doc))
+    return formation
+
+
+def _inline(data: Mapping[str, Any]) -> InlineTable:
+    table = tomlkit.inline_table()
+    for key, value in data.items():
+        table[key] = value
+    return table
+
+
+def _append(doc: TOMLDocument, key: str, entry: Mapping[str, Any]) -> None:
+    table = tomlkit.table()
+    for name, value in entry.items():
+        table[name] = _inline(value) if isinstance(value, Mapping) else value
+    if key not in doc:
+        doc.add(tomlkit.nl())
+        doc[key] = tomlkit.aot()
+    array = doc[key]
+    if not isinstance(array, AoT):
+        raise InputError(f"'{key}' in the file is not an array of tables ([[{key}]])")
+    if len(array) and not array[-1].as_string().endswith("\n\n"):
+        # A blank line before the new header; without it tomlkit can later glue a key added to
+        # the previous table onto the new header line.
+        array[-1].add(tomlkit.nl())
+    array.append(table)
+
+
+def new_document(fleet: str, rate_hz: float = 20.0, shape: str | None = None, count: int = 0,
+                 spacing: float = 3.0, d_m: float = 2.0, speed_mps: float = 0.5) -> TOMLDocument:
+    """A new formation file: defaults written out, and a generated shape if asked for."""
+    doc = tomlkit.document()
+    doc.add(tomlkit.comment(f"Formation '{fleet}' (see docs/formation-format.md)."))
+    doc["fleet"] = fleet
+    doc["rate_hz"] = rate_hz
+    defaults = tomlkit.table()
+    defaults.add(tomlkit.comment("vessel parameters: 'paper' (Table 1-2) or a TOML file path"))
+    for key, value in DEFAULT_SETTINGS.items():
+        defaults[key] = d_m if key == "d_m" else value
+    doc["defaults"] = defaults
+    if shape is not None:
+        data = generate(shape, count, spacing, d_m, speed_mps)
+        for entry in data["leaders"]:
+            _append(doc, "leaders", entry)
+        for entry in data["vessels"]:
+            _append(doc, "vessels", entry)
+    return doc
+
+
+def _entries(doc: TOMLDocument, key: str) -> list[Table]:
+    value = doc.get(key)
+    return list(value) if isinstance(value, AoT | list) else []
+
+
+def _find(doc: TOMLDocument, node_id: str) -> tuple[str, int, Table] | None:
+    for key in ("leaders", "vessels"):
+        for k, table in enumerate(_entries(doc, key)):
+            if table.get("id") == node_id:
+                return key, k, table
+    return None
+
+
+def ids(doc: TOMLDocument) -> list[str]:
+    return [str(t.get("id")) for key in ("leaders", "vessels") for t in _entries(doc, key)]
+
+
+def add_leader(doc: TOMLDocument, entry: Mapping[str, Any]) -> None:
+    if entry["id"] in ids(doc):
+        raise InputError(f"the id '{entry['id']}' is already used in this formation")
+    _append(doc, "leaders", entry)
+
+
+def follow_entry(leaders: list[str], distances: list[float], psi_deg: float | None,
+                 side: str | None) -> dict[str, Any]:
+    """The `follow` table of the editor's --follow/--l/--psi-deg/--side flags."""
+    if len(leaders) == 1:
+        if len(distances) != 1 or psi_deg is None or side is not None:
+            raise InputError("an l-psi relation (one leader) takes one --l and --psi-deg, and no --side")
+        return {"scheme": "l-psi", "leader": leaders[0], "l_m": distances[0], "psi_deg": psi_deg}
+    if len(leaders) == 2:
+        if len(distances) != 2 or psi_deg is not None:
+            raise InputError("an l-l relation (two leaders) takes --l L13,L23 and no --psi-deg")
+        return {"scheme": "l-l", "leaders": leaders, "l_m": distances, "side": side or "right"}
+    raise InputError(f"--follow takes one or two ids, not {len(leaders)}")
+
+
+def add_vessel(doc: TOMLDocument, entry: Mapping[str, Any]) -> None:
+    known = ids(doc)
+    if entry["id"] in known:
+        raise InputError(f"the id '{entry['id']}' is already used in this formation")
+    follow = entry["follow"]
+    for leader in [follow["leader"]] if "leader" in follow else follow["leaders"]:
+        if leader not in known:
+            raise InputError(f"'{leader}' is neither a leader nor a vessel of this formation")
+    _append(doc, "vessels", entry)
+
+
+def _relation_from_geometry(vessel_id: str, leaders: list[str], states: Mapping[str, Any],
+                            fallback_heading_of: str) -> dict[str, Any]:
+    """l-psi or l-l that puts `vessel_id`'s control point where the steady formation has it now."""
+    p = states[vessel_id].point
+    if len(leaders) == 2:
+        q1, q2 = states[leaders[0]].cg, states[leaders[1]].cg
+        a1 = math.atan2(p[1] - q1[1], p[0] - q1[0])
+        a2 = math.atan2(p[1] - q2[1], p[0] - q2[0])
+        if abs(math.sin(a2 - a1)) > math.sin(math.radians(20.0)):
+            ex, ey = q2[0] - q1[0], q2[1] - q1[1]
+            right = (p[0] - q1[0]) * (-ey) + (p[1] - q1[1]) * ex > 0.0
+            return {"scheme": "l-l", "leaders": leaders,
+                    "l_m": [round(math.dist(p, q1), 4), round(math.dist(p, q2), 4)],
+                    "side": "right" if right else "left"}
+        leaders = leaders[:1]
+    lead = states[leaders[0]]
+    psi = math.degrees(math.remainder(math.atan2(p[1] - lead.cg[1], p[0] - lead.cg[0]) - lead.heading,
+                                      math.tau))
+    return {"scheme": "l-psi", "leader": leaders[0], "l_m": round(math.dist(p, lead.cg), 4),
+            "psi_deg": round(psi, 4)}
+
+
+def remove(doc: TOMLDocument, node_id: str, path: str | Path, reassign: bool = False) -> list[str]:
+    """Remove a leader or vessel; returns the ids of reassigned followers.
+
+    Refuses while others follow it, unless `reassign`: then each follower takes the removed node's
+    first leader in its place, with distances (and bearing) that keep its control point where the
+    steady formation has it at t = 0.
+    """
+    found = _find(doc, node_id)
+    if found is None:
+        raise InputError(f"there is no leader or vessel '{node_id}' in this formation")
+    key, index, _table = found
+    formation = validate_document(doc, path)
+    followers = formation.followers_of(node_id)
+    if followers and not reassign:
+        raise InputError(
+            f"{', '.join(followers)} follow{'s' if len(followers) == 1 else ''} {node_id}; "
+            "reassign them first or pass --reassign")
+    if followers:
+        if key == "leaders":
+            raise InputError(f"{node_id} is a virtual leader; its followers have nothing to take its place")
+        removed = formation.vessel(node_id)
+        states = steady_at(formation, 0.0)
+        replacement = removed.follow.leaders[0]
+        for follower_id in followers:
+            follower = formation.vessel(follower_id)
+            old = list(follower.follow.leaders)
+            new = [replacement if x == node_id else x for x in old]
+            new = list(dict.fromkeys(new))  # an l-l follower of both collapses to one leader
+            relation = _relation_from_geometry(follower_id, new, states, replacement)
+            _, _, entry = _find(doc, follower_id)  # type: ignore[misc]
+            entry["follow"] = _inline(relation)
+    array = doc[key]
+    del array[index]
+    return followers
+
+
+def parse_value(text: str) -> Any:
+    """A TOML value from the command line; bare words are strings."""
+    try:
+        return tomlkit.parse(f"v = {text}")["v"]
+    except ParseError:
+        return text
+
+
+def set_value(doc: TOMLDocument, assignment: str) -> None:
+    """Apply `ID.key=value` (or `defaults.key=value`, `checks.key=value`, `fleet=value`)."""
+    if "=" not in assignment:
+        raise InputError(f"'{assignment}' is not of the form ID.key=value")
+    target, text = assignment.split("=", 1)
+    target = target.strip()
+    value = parse_value(text.strip())
+    if "." not in target:
+        if target not in ("fleet", "rate_hz"):
+            raise InputError(f"'{target}' needs an owner: write ID.{target}=... or defaults.{target}=...")
+        doc[target] = value
+        return
+    owner, dotted = target.split(".", 1)
+    if owner in SPECIAL_TABLES:
+        if owner not in doc:
+            doc[owner] = tomlkit.table()
+        table: Any = doc[owner]
+    else:
+        found = _find(doc, owner)
+        if found is None:
+            raise InputError(f"there is no leader or vessel '{owner}' in this formation")
+        table = found[2]
+        if dotted == "id":
+            raise InputError("ids cannot be changed with set; remove and add the node instead")
+    keys = dotted.split(".")
+    for key in keys[:-1]:
+        if key not in table:
+            table[key] = tomlkit.inline_table()
+        table = table[key]
+        if not isinstance(table, Mapping):
+            raise InputError(f"'{owner}.{key}' is a value, not a table")
+    table[keys[-1]] = value
+
+
+def describe_follow(follow: LL | LPsi) -> str:
+    if isinstance(follow, LPsi):
+        return f"l-psi {follow.leader}: l {follow.l_m:g} m, psi {math.degrees(follow.psi_rad):g} deg"
+    l_text = ", ".join(f"{x:g}" for x in follow.l_m)
+    return f"l-l {' + '.join(follow.leaders)}: l {l_text} m, {follow.side}"

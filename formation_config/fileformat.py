@@ -1,0 +1,301 @@
+"""Formation files (TOML): reading into a `Formation`, with one clear sentence for each problem.
+
+The layout is documented with a full example in docs/formation-format.md. Reading checks syntax, key
+names (with a did-you-mean), types and the trajectory parameters; everything about the graph and the
+physics (duplicate ids, unknown leaders, cycles, singular geometry, ...) is left to the checks
+(`formation_config.checks`), which report every problem at once.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from formation_config.errors import FormationFileError
+from formation_config.model import (
+    LL,
+    CheckSettings,
+    Follow,
+    Formation,
+    Leader,
+    LPsi,
+    Vessel,
+    VesselSettings,
+)
+from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
+from vessel.errors import InputError
+from vessel.params import VesselParams, load_params, paper_boat
+
+TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
+SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
+                "rudder_limit_deg", "max_speed_mps")
+CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s")
+FOLLOW_KEYS = ("scheme", "leader", "leaders", "l_m", "psi_deg", "side")
+START_KEYS = ("x_m", "y_m", "heading_deg")
+TRAJECTORY_KEYS: dict[str, tuple[str, ...]] = {
+    "line": ("start", "speed_mps", "initial_speed_mps", "ramp_s"),
+    "circle": ("start", "speed_mps", "yaw_rate_deg_s", "lead_in_s", "lead_in_speed_mps"),
+    "zigzag": ("start", "speed_mps", "amplitude_deg", "leg_s", "turn_s"),
+    "waypoints": ("points", "speed_mps", "max_yaw_rate_deg_s"),
+}
+DEFAULT_SETTINGS: dict[str, Any] = {
+    "params": "paper", "d_m": 2.0, "lambda_per_s": 0.2, "phi_mps": 0.2, "eta_mps2": 1.4,
+    "max_disturbance_n": [3.5, 3.5, 0.0], "rudder_limit_deg": 30.0, "max_speed_mps": 1.0,
+}
+_MISSING = object()
+
+
+class _Reader:
+    """Typed access to parsed TOML that raises `FormationFileError` naming the key."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str | None, problem: str) -> FormationFileError:
+        return FormationFileError(self.source, key, problem)
+
+    def only(self, table: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
+        for key in table:
+            if key not in allowed:
+                guess = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
+                hint = f"; did you mean '{guess[0]}'?" if guess else (
+                    f"; known keys: {', '.join(allowed)}.")
+                raise self.fail(f"{where}{key}", f"is not a known key{hint}")
+
+    def table(self, parent: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
+        value = parent.get(key, {})
+        if not isinstance(value, Mapping):
+            raise self.fail(f"{where}{key}", f"must be a table, not {value!r}.")
+        return value
+
+    def number(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> float:
+        value = table.get(key, default)
+        if value is _MISSING:
+            raise self.fail(f"{where}{key}", "is missing.")
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(f"{where}{key}", f"must be a number, not {value!r}.")
+        if not math.isfinite(value):
+            raise self.fail(f"{where}{key}", f"must be finite, not {value!r}.")
+        return float(value)
+
+    def positive(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> float:
+        value = self.number(table, key, where, default)
+        if value <= 0.0:
+            raise self.fail(f"{where}{key}", f"is {value:g} but must be greater than 0.")
+        return value
+
+    def string(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> str:
+        value = table.get(key, default)
+        if value is _MISSING:
+            raise self.fail(f"{where}{key}", "is missing.")
+        if not isinstance(value, str):
+            raise self.fail(f"{where}{key}", f"must be a string, not {value!r}.")
+        return value
+
+    def numbers(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> list[float]:
+        value = table.get(key, default)
+        if value is _MISSING:
+            raise self.fail(f"{where}{key}", "is missing.")
+        if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
+        ):
+            raise self.fail(f"{where}{key}", f"must be a list of finite numbers, not {value!r}.")
+        return [float(v) for v in value]
+
+
+def _settings(reader: _Reader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
+              base_dir: Path, cache: dict[str, tuple[VesselParams, str]]) -> VesselSettings:
+    merged = dict(base)
+    merged.update({k: table[k] for k in SETTING_KEYS if k in table})
+    params_name = reader.string(merged, "params", where)
+    if params_name not in cache:
+        if params_name == "paper":
+            cache[params_name] = (paper_boat(), "paper")
+        else:
+            path = Path(params_name)
+            path = path if path.is_absolute() else base_dir / path
+            cache[params_name] = (load_params(path), str(path))
+    params, source = cache[params_name]
+    disturbance = reader.numbers(merged, "max_disturbance_n", where)
+    if len(disturbance) not in (2, 3):
+        raise reader.fail(f"{where}max_disturbance_n",
+                          f"must hold 2 or 3 numbers (surge, sway[, yaw]), not {len(disturbance)}.")
+    disturbance = ([*disturbance, 0.0])[:3]
+    rudder_deg = reader.positive(merged, "rudder_limit_deg", where)
+    if rudder_deg >= 90.0:
+        raise reader.fail(f"{where}rudder_limit_deg", f"is {rudder_deg:g} but must be below 90.")
+    return VesselSettings(
+        params=params,
+        params_source=source,
+        d_m=reader.number(merged, "d_m", where),
+        lambda_per_s=reader.positive(merged, "lambda_per_s", where),
+        phi_mps=reader.positive(merged, "phi_mps", where),
+        eta_mps2=reader.positive(merged, "eta_mps2", where),
+        max_disturbance_n=(disturbance[0], disturbance[1], disturbance[2]),
+        rudder_limit_rad=math.radians(rudder_deg),
+        max_speed_mps=reader.positive(merged, "max_speed_mps", where),
+    )
+
+
+def trajectory_from_table(reader: _Reader, table: Mapping[str, Any], where: str) -> Trajectory:
+    kind = reader.string(table, "trajectory", where)
+    if kind not in TRAJECTORY_KEYS:
+        guess = difflib.get_close_matches(kind, list(TRAJECTORY_KEYS), n=1)
+        hint = f"; did you mean '{guess[0]}'?" if guess else f"; use one of {', '.join(TRAJECTORY_KEYS)}."
+        raise reader.fail(f"{where}trajectory", f"is '{kind}', not a known trajectory{hint}")
+    reader.only(table, ("id", "trajectory", *TRAJECTORY_KEYS[kind]), where)
+    speed = reader.positive(table, "speed_mps", where)
+    try:
+        if kind == "waypoints":
+            raw = table.get("points")
+            if not isinstance(raw, list) or not all(
+                isinstance(p, list) and len(p) == 2 and all(
+                    isinstance(c, int | float) and not isinstance(c, bool) for c in p) for p in raw
+            ):
+                raise reader.fail(f"{where}points", "must be a list of [x_m, y_m] pairs.")
+            return Waypoints([(float(p[0]), float(p[1])) for p in raw], speed,
+                             math.radians(reader.positive(table, "max_yaw_rate_deg_s", where, 6.0)))
+        start = reader.table(table, "start", where)
+        reader.only(start, START_KEYS, f"{where}start.")
+        x0 = reader.number(start, "x_m", f"{where}start.")
+        y0 = reader.number(start, "y_m", f"{where}start.")
+        heading = math.radians(reader.number(start, "heading_deg", f"{where}start.", 0.0))
+        if kind == "line":
+            initial = table.get("initial_speed_mps")
+            return StraightLine(x0, y0, heading, speed,
+                                None if initial is None else
+                                reader.number(table, "initial_speed_mps", where),
+                                reader.number(table, "ramp_s", where, 5.0))
+        if kind == "circle":
+            rate = reader.number(table, "yaw_rate_deg_s", where)
+            if rate == 0.0:
+                raise reader.fail(f"{where}yaw_rate_deg_s", "must not be 0 (use a line).")
+            lead_speed = table.get("lead_in_speed_mps")
+            return Circle(x0, y0, heading, speed, math.radians(rate),
+                          reader.number(table, "lead_in_s", where, 0.0),
+                          None if lead_speed is None else
+                          reader.positive(table, "lead_in_speed_mps", where))
+        return ZigZag(x0, y0, heading, speed,
+                      math.radians(reader.number(table, "amplitude_deg", where)),
+                      reader.number(table, "leg_s", where), reader.positive(table, "turn_s", where))
+    except FormationFileError:
+        raise
+    except InputError as exc:
+        raise reader.fail(f"{where}trajectory", f"cannot be built: {exc}.") from exc
+
+
+def _follow(reader: _Reader, table: Mapping[str, Any], where: str) -> Follow:
+    reader.only(table, FOLLOW_KEYS, where)
+    scheme = reader.string(table, "scheme", where)
+    if "leader" in table and "leaders" in table:
+        raise reader.fail(f"{where}leader", "and 'leaders' cannot both be given.")
+    if "leaders" in table:
+        raw = table["leaders"]
+        if not isinstance(raw, list) or not all(isinstance(x, str) for x in raw):
+            raise reader.fail(f"{where}leaders", f"must be a list of ids, not {raw!r}.")
+        leaders = tuple(raw)
+    else:
+        leaders = (reader.string(table, "leader", where),)
+    if scheme == "l-psi":
+        for key in ("side",):
+            if key in table:
+                raise reader.fail(f"{where}{key}", "belongs to l-l relations, not l-psi.")
+        return LPsi(leaders[0],
+                    reader.number(table, "l_m", where),
+                    math.radians(reader.number(table, "psi_deg", where)),
+                    extra_leaders=leaders[1:])
+    if scheme == "l-l":
+        if "psi_deg" in table:
+            raise reader.fail(f"{where}psi_deg", "belongs to l-psi relations, not l-l.")
+        side = reader.string(table, "side", where)
+        if side not in ("left", "right"):
+            raise reader.fail(f"{where}side", f"is '{side}' but must be 'left' or 'right'.")
+        return LL(leaders, tuple(reader.numbers(table, "l_m", where)), side)  # type: ignore[arg-type]
+    raise reader.fail(f"{where}scheme", f"is '{scheme}' but must be 'l-psi' or 'l-l'.")
+
+
+def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Formation:
+    """Build a `Formation` from a parsed document; `source` names it in errors."""
+    reader = _Reader(source)
+    base_dir = base_dir if base_dir is not None else Path(source).parent
+    reader.only(data, TOP_KEYS, "")
+    fleet = reader.string(data, "fleet", "")
+    rate = reader.number(data, "rate_hz", "")
+    origin_table = data.get("origin")
+    origin = None
+    if origin_table is not None:
+        if not isinstance(origin_table, Mapping):
+            raise reader.fail("origin", "must be a table with lat and lon.")
+        reader.only(origin_table, ("lat", "lon"), "origin.")
+        lat = reader.number(origin_table, "lat", "origin.")
+        lon = reader.number(origin_table, "lon", "origin.")
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+            raise reader.fail("origin", f"({lat:g}, {lon:g}) is not a latitude and longitude.")
+        origin = (lat, lon)
+    defaults_table = reader.table(data, "defaults", "")
+    reader.only(defaults_table, SETTING_KEYS, "defaults.")
+    base = dict(DEFAULT_SETTINGS)
+    base.update(defaults_table)
+    cache: dict[str, tuple[VesselParams, str]] = {}
+    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache)
+    checks_table = reader.table(data, "checks", "")
+    reader.only(checks_table, CHECK_KEYS, "checks.")
+    plain = CheckSettings()
+    checks = CheckSettings(
+        min_separation_m=reader.positive(checks_table, "min_separation_m", "checks.",
+                                         plain.min_separation_m),
+        collinear_margin_rad=math.radians(reader.positive(
+            checks_table, "collinear_margin_deg", "checks.", math.degrees(plain.collinear_margin_rad))),
+        horizon_s=reader.positive(checks_table, "horizon_s", "checks.", plain.horizon_s),
+        step_s=reader.positive(checks_table, "step_s", "checks.", plain.step_s),
+    )
+    leaders = []
+    for k, table in enumerate(_array(reader, data, "leaders")):
+        where = f"leaders[{k}]."
+        node_id = reader.string(table, "id", where)
+        where = f"leaders[{node_id}]."
+        leaders.append(Leader(node_id, trajectory_from_table(reader, table, where)))
+    vessels = []
+    for k, table in enumerate(_array(reader, data, "vessels")):
+        where = f"vessels[{k}]."
+        node_id = reader.string(table, "id", where)
+        where = f"vessels[{node_id}]."
+        reader.only(table, ("id", "follow", *SETTING_KEYS), where)
+        if "follow" not in table:
+            raise reader.fail(f"{where}follow", "is missing.")
+        follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
+        settings = (default_settings if not any(k in table for k in SETTING_KEYS)
+                    else _settings(reader, table, base, where, base_dir, cache))
+        vessels.append(Vessel(node_id, follow, settings))
+    return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source)
+
+
+def _array(reader: _Reader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
+    value = data.get(key, [])
+    if not isinstance(value, list) or not all(isinstance(v, Mapping) for v in value):
+        raise reader.fail(key, f"must be an array of tables ([[{key}]]).")
+    return value
+
+
+def parse_formation(text: str, source: str, base_dir: Path | None = None) -> Formation:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise FormationFileError(source, None, f"is not valid TOML ({exc}).") from exc
+    return formation_from_mapping(data, source, base_dir)
+
+
+def load_formation(path: str | Path) -> Formation:
+    """Read a formation file; every problem raises `InputError` with one sentence."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise FormationFileError(str(path), None, "does not exist.") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FormationFileError(str(path), None, f"cannot be read ({exc}).") from exc
+    return parse_formation(text, str(path), path.parent)

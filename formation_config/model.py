@@ -1,0 +1,116 @@
+"""The formation graph: virtual leaders with trajectories, and vessels each with one follow relation.
+
+Nodes are identified by id. A vessel follows either one node (`LPsi`: distance l from the leader's
+CG to the follower's control point, and bearing psi of that point relative to the leader's heading)
+or two distinct nodes (`LL`: distances l13 and l23, and `side`, which of the two mirror solutions:
+left or right of the line from the first leader to the second). Leaders may be virtual leaders or
+other vessels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from formation_config.trajectories import Trajectory
+from vessel.params import VesselParams
+
+Side = Literal["left", "right"]
+
+
+@dataclass(frozen=True, slots=True)
+class LPsi:
+    """l-psi: `l_m` [m] from the leader's CG to the control point, at `psi_rad` [rad] from the
+    leader's heading (clockwise; pi is straight behind). `extra_leaders` holds any further ids a
+    file named, so that the checks can report them."""
+
+    leader: str
+    l_m: float
+    psi_rad: float
+    extra_leaders: tuple[str, ...] = ()
+    scheme: str = "l-psi"
+
+    @property
+    def leaders(self) -> tuple[str, ...]:
+        return (self.leader, *self.extra_leaders)
+
+
+@dataclass(frozen=True, slots=True)
+class LL:
+    """l-l: `l_m` = (l13, l23) [m] to the CGs of `leaders` = (first, second); `side` of the line
+    from the first to the second."""
+
+    leaders: tuple[str, ...]
+    l_m: tuple[float, ...]
+    side: Side
+    scheme: str = "l-l"
+
+
+Follow = LPsi | LL
+
+
+@dataclass(frozen=True, slots=True)
+class VesselSettings:
+    """Per-vessel settings: [defaults] of the file, overridden by the vessel's own keys.
+
+    d_m: control point ahead of the CG [m]. lambda_per_s, phi_mps, eta_mps2: sliding-mode settings
+    (Table 4). max_disturbance_n: the largest disturbance (surge, sway, yaw) [N, N, N m] the gains
+    must reject. max_speed_mps: the boat's top speed.
+    """
+
+    params: VesselParams
+    params_source: str
+    d_m: float
+    lambda_per_s: float
+    phi_mps: float
+    eta_mps2: float
+    max_disturbance_n: tuple[float, float, float]
+    rudder_limit_rad: float
+    max_speed_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class Leader:
+    id: str
+    trajectory: Trajectory
+
+
+@dataclass(frozen=True, slots=True)
+class Vessel:
+    id: str
+    follow: Follow
+    settings: VesselSettings
+
+
+@dataclass(frozen=True, slots=True)
+class CheckSettings:
+    """How strict the checks are: minimum separation [m], collinearity margin [rad], and the horizon
+    [s] and step [s] at which the leaders' planned trajectories are sampled."""
+
+    min_separation_m: float = 1.6
+    collinear_margin_rad: float = 0.2617993877991494  # 15 deg
+    horizon_s: float = 120.0
+    step_s: float = 0.5
+
+
+@dataclass(frozen=True, slots=True)
+class Formation:
+    fleet: str
+    rate_hz: float
+    leaders: tuple[Leader, ...]
+    vessels: tuple[Vessel, ...]
+    origin: tuple[float, float] | None = None
+    checks: CheckSettings = field(default_factory=CheckSettings)
+    source: str = "<memory>"
+
+    def node_ids(self) -> list[str]:
+        return [n.id for n in self.leaders] + [v.id for v in self.vessels]
+
+    def vessel(self, vessel_id: str) -> Vessel:
+        for v in self.vessels:
+            if v.id == vessel_id:
+                return v
+        raise KeyError(vessel_id)
+
+    def followers_of(self, node_id: str) -> list[str]:
+        return [v.id for v in self.vessels if node_id in v.follow.leaders]
