@@ -23,19 +23,14 @@ from formation_config.files import write_text_atomically
 from formation_config.model import LL, Formation, LPsi
 from formation_config.shapes import generate
 from formation_config.steady import steady_at
-from vessel.errors import InputError
+from vessel.errors import InputError, read_user_file
 
 SPECIAL_TABLES = ("defaults", "checks", "origin")
 
 
 def read_document(path: str | Path) -> TOMLDocument:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise FormationFileError(str(path), None, "does not exist.") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormationFileError(str(path), None, f"cannot be read ({exc}).") from exc
+    text = read_user_file(path, FormationFileError)
     try:
         return tomlkit.parse(text)
     except ParseError as exc:

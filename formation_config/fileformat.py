@@ -27,7 +27,7 @@ from formation_config.model import (
     VesselSettings,
 )
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
-from vessel.errors import InputError
+from vessel.errors import InputError, read_user_file
 from vessel.params import VesselParams, load_params, paper_boat
 
 TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
@@ -292,10 +292,4 @@ def parse_formation(text: str, source: str, base_dir: Path | None = None) -> For
 def load_formation(path: str | Path) -> Formation:
     """Read a formation file; every problem raises `InputError` with one sentence."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise FormationFileError(str(path), None, "does not exist.") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise FormationFileError(str(path), None, f"cannot be read ({exc}).") from exc
-    return parse_formation(text, str(path), path.parent)
+    return parse_formation(read_user_file(path, FormationFileError), str(path), path.parent)

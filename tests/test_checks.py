@@ -26,6 +26,8 @@ def assert_triggers(doc, code, subject=None, source="test.toml"):
     if subject is not None:
         assert finding.subject == subject
     assert re.search(r"\d", finding.message), finding.message  # messages carry numbers
+    for name in finding.subject.replace("->", "~").split("~"):  # ... and name their subjects
+        assert name == "formation" or name in finding.message, finding.message
     assert finding.hint
     return finding
 

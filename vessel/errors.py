@@ -12,6 +12,9 @@ that the command line can print ``str(error)`` and exit non-zero.
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Protocol
+
 
 class SwarmError(Exception):
     """Base of every error this project raises on purpose."""
@@ -35,6 +38,20 @@ class ParameterFileError(InputError):
             f"vessel parameter file '{path}'"
         )
         super().__init__(f"{where} {problem}")
+
+
+class _FileErrorFactory(Protocol):
+    def __call__(self, path: str, key: str | None, problem: str) -> InputError: ...
+
+
+def read_user_file(path: Path, error: _FileErrorFactory) -> str:
+    """The text of a file a user named; a missing or unreadable file raises `error(...)`."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError as exc:
+        raise error(str(path), None, "does not exist.") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(str(path), None, f"cannot be read ({exc}).") from exc
 
 
 class GeometryError(SwarmError, ArithmeticError):

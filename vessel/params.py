@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vessel.errors import ParameterFileError
+from vessel.errors import ParameterFileError, read_user_file
 
 
 @dataclass(frozen=True, slots=True)
@@ -207,13 +207,7 @@ def parse_params(text: str, source: str) -> VesselParams:
 def load_params(path: str | Path) -> VesselParams:
     """Read and check a vessel parameter file."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise ParameterFileError(str(path), None, "does not exist.") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ParameterFileError(str(path), None, f"cannot be read ({exc}).") from exc
-    return parse_params(text, str(path))
+    return parse_params(read_user_file(path, ParameterFileError), str(path))
 
 
 @cache
