@@ -1,0 +1,112 @@
+"""`swarm sim run`: simulate a scenario and report the paper's metrics.
+
+    swarm sim run SCENARIO --engine inprocess [--controller smc|pid] [--seed N] [--duration S]
+                  [--disturbance-n F --disturbance-from-deg D] [--plant worst|random|nominal]
+                  [--no-noise] [--no-observer] [--out DIR] [--json]
+
+SCENARIO is a built-in (paper-straight, paper-circle, paper-zigzag), a scenario file or a formation
+file. The plant is the worst corner of Table 2 unless --plant says otherwise; sensor noise is on.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from sim_harness.engine import RunSettings, run
+from sim_harness.metrics import run_metrics
+from sim_harness.scenarios import BUILT_INS, load_scenario
+from vessel.errors import InputError
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, not {text!r}")
+    return value
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    sim = sub.add_parser("sim", help="simulate formations", description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
+    cmds = sim.add_subparsers(dest="sim_command", metavar="COMMAND", required=True)
+    r = cmds.add_parser("run", help="run a scenario and print its metrics")
+    r.add_argument("scenario", help=f"a built-in ({', '.join(BUILT_INS)}), a scenario or a formation file")
+    r.add_argument("--engine", choices=("inprocess",), default="inprocess",
+                   help="inprocess: every hull and controller in one loop (the reference)")
+    r.add_argument("--controller", choices=("smc", "pid"), default="smc",
+                   help="smc: course keeping, then sliding-mode formation control; pid: course keeping only")
+    r.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
+    r.add_argument("--duration", type=_finite, help="simulated seconds (default: the scenario's)")
+    r.add_argument("--disturbance-n", type=_finite, help="steady disturbance force [N]")
+    r.add_argument("--disturbance-from-deg", type=_finite, help="where it comes from [deg], 270 = West")
+    r.add_argument("--plant", choices=("worst", "random", "nominal"), help="hull parameters (Table 2)")
+    r.add_argument("--no-noise", action="store_true", help="perfect navigation")
+    r.add_argument("--no-observer", action="store_true",
+                   help="w_hat = 0, the paper's law without the disturbance observer")
+    r.add_argument("--out", metavar="DIR", help="write time series, metrics and figures here")
+    r.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    r.set_defaults(handler=run_command)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    env = scenario.environment
+    if args.disturbance_n is not None:
+        if args.disturbance_n < 0.0:
+            raise InputError(f"--disturbance-n must not be negative, not {args.disturbance_n:g}")
+        env = replace(env, disturbance_n=args.disturbance_n)
+    if args.disturbance_from_deg is not None:
+        env = replace(env, from_deg=args.disturbance_from_deg)
+    duration = scenario.duration_s if args.duration is None else args.duration
+    if duration <= 0.0 or duration > 24 * 3600:
+        raise InputError(f"--duration must lie in (0, 86400] s, not {duration:g}")
+    settings = RunSettings(
+        duration_s=duration, seed=scenario.seed if args.seed is None else args.seed,
+        controller=args.controller, perturbation=args.plant or scenario.perturbation,
+        noise=scenario.noise and not args.no_noise, environment=env, observer=not args.no_observer)
+    if not args.json:
+        print(f"simulating {scenario.name}: {len(scenario.formation.vessels)} vessels, {duration:g} s, "
+              f"{env.disturbance_n:g} N from {env.from_deg:g} deg, plant {settings.perturbation}, "
+              f"seed {settings.seed} ...", file=sys.stderr)
+    start = time.perf_counter()
+    result = run(scenario.formation, settings)
+    wall = time.perf_counter() - start
+    metrics = run_metrics(result)
+    report: dict[str, Any] = {
+        "scenario": scenario.name, "engine": args.engine, "controller": args.controller,
+        "seed": settings.seed, "duration_s": duration, "disturbance_n": env.disturbance_n,
+        "disturbance_from_deg": env.from_deg, "plant": settings.perturbation,
+        "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
+        "followers": metrics,
+    }
+    if args.out:
+        paths = Path(args.out)
+        from sim_harness.report import write_run  # matplotlib only when writing figures
+
+        write_run(result, report, paths)
+        report["out"] = str(paths)
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    print(f"{scenario.name}: {duration:g} s simulated in {wall:.2f} s ({duration / wall:.0f}x real time)")
+    for vid, m in metrics.items():
+        def fmt(x: Any) -> str:
+            return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
+
+        print(f"  {vid}: rms {fmt(m['rms_error_m'])} m, max {fmt(m['max_error_m'])} m, "
+              f"end {fmt(m['error_end_m'])} m, converged {fmt(m['converged_s'])} s, "
+              f"saturated {100 * m['saturated_fraction']:.1f} %, heading {m['heading_final_deg']:.1f} deg, "
+              f"lateral drift {fmt(m['lateral_drift_m'])} m, sliding alerts {m['sliding_violations']}")
+    if args.out:
+        print(f"wrote time series, metrics.json and figures to {args.out}")
+    return 0

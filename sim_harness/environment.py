@@ -1,0 +1,75 @@
+"""The shared environment: one steady disturbance with gusts and waves, and a steady current.
+
+The paper reports its disturbances as a total side force "out of West" (eq 50-53): 4.2 N, 9.0 N and
+0.8 N. Here that force has a steady part, gusts (a first-order Gauss-Markov process, standard
+deviation `gust_fraction` of the steady force, correlation time `gust_time_s`) and waves (a sum of
+sinusoids, `wave_fraction` of the steady force in amplitude); all act in the same global direction,
+at the CG (no moment). A current adds the damping force of the water moving past the hull:
+w = diag(d11, d22) R_z v_current. Every boat feels the same gust and wave at the same time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vessel.dynamics import BodyForces, HullState
+from vessel.params import VesselParams
+
+
+@dataclass(frozen=True, slots=True)
+class EnvironmentSpec:
+    """Disturbance force [N] coming from `from_deg` (clockwise from North; 270 = from the West),
+    its gusts and waves, and a current [m/s] flowing towards `current_to_deg`."""
+
+    disturbance_n: float = 0.0
+    from_deg: float = 270.0
+    gust_fraction: float = 0.15
+    gust_time_s: float = 3.0
+    wave_fraction: float = 0.1
+    wave_periods_s: tuple[float, ...] = (2.1, 3.3, 4.7)
+    current_mps: float = 0.0
+    current_to_deg: float = 90.0
+
+
+class Environment:
+    def __init__(self, spec: EnvironmentSpec, rng: np.random.Generator) -> None:
+        self.spec = spec
+        self.rng = rng
+        self.t = 0.0
+        self.gust = 0.0
+        to = math.radians(spec.from_deg + 180.0)
+        self.direction = (math.cos(to), math.sin(to))
+        count = max(1, len(spec.wave_periods_s))
+        self.wave_phase = rng.uniform(0.0, 2.0 * math.pi, size=count)
+        self.wave_amplitude = spec.wave_fraction * spec.disturbance_n / math.sqrt(count)
+        cur = math.radians(spec.current_to_deg)
+        self.current = (spec.current_mps * math.cos(cur), spec.current_mps * math.sin(cur))
+
+    def advance(self, dt: float) -> None:
+        """Move the gust process and the clock on by dt (exact discretisation of the process)."""
+        s = self.spec
+        if s.gust_fraction > 0.0 and s.disturbance_n > 0.0:
+            a = math.exp(-dt / s.gust_time_s)
+            sigma = s.gust_fraction * s.disturbance_n
+            self.gust = a * self.gust + sigma * math.sqrt(1.0 - a * a) * float(self.rng.standard_normal())
+        self.t += dt
+
+    def magnitude_n(self) -> float:
+        waves = sum(self.wave_amplitude * math.sin(2.0 * math.pi * self.t / period + phase)
+                    for period, phase in zip(self.spec.wave_periods_s, self.wave_phase, strict=False))
+        return self.spec.disturbance_n + self.gust + waves
+
+    def force_on(self, state: HullState, params: VesselParams) -> BodyForces:
+        """Body-frame disturbance on a hull (eq 3's w_l)."""
+        f = self.magnitude_n()
+        gx, gy = f * self.direction[0], f * self.direction[1]
+        c, s = math.cos(state.theta), math.sin(state.theta)
+        cx, cy = self.current
+        return BodyForces(
+            gx * c + gy * s + params.d11 * (cx * c + cy * s),
+            -gx * s + gy * c + params.d22 * (-cx * s + cy * c),
+            0.0,
+        )

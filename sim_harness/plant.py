@@ -1,0 +1,119 @@
+"""The simulated boat: a hull that is not the controller's model, its actuators and sensors.
+
+- Parameters: drawn within the Table 2 box (seeded), at its worst corner for the controller
+  (`vessel.gains.worst_corner`), or nominal.
+- Actuators: the one-quadrant speed range and the servo range; a first-order motor lag and a rudder
+  rate limit (neither is in the paper; the values are typical of RC drives and documented).
+- Sensors: Gaussian noise with the Table 2 bounds as standard deviations on u, v, r and the
+  accelerations; position and heading noise, which Table 2 does not give, default to 1 cm and 0.5 deg.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
+from vessel.gains import corner_params, worst_corner
+from vessel.params import VesselParams
+from vessel.propulsion import ActuatorCommand, forces_from_inputs
+
+Perturbation = Literal["worst", "random", "nominal"]
+
+
+def plant_params(nominal: VesselParams, perturbation: Perturbation, rng: np.random.Generator,
+                 d: float = 2.0) -> VesselParams:
+    """The true hull for a run."""
+    if perturbation == "nominal":
+        return nominal
+    if perturbation == "worst":
+        return corner_params(nominal, worst_corner(nominal, d))
+    u = nominal.uncertainty
+    sigma = {"m22": u.m22, "m33": u.m33, "d11": u.d11, "d22": u.d22, "d33": u.d33,
+             "thrust_coefficient": u.thrust_coefficient}
+    return nominal.scaled(**{k: 1.0 + float(rng.uniform(-s, s)) for k, s in sigma.items()})
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorModel:
+    """Motor lag [s] on the propeller speed and rudder rate limit [rad/s]."""
+
+    motor_lag_s: float = 0.15
+    rudder_rate_rad_s: float = math.radians(90.0)
+
+
+@dataclass(frozen=True, slots=True)
+class SensorNoise:
+    """Standard deviations of the navigation errors (SI units); `enabled` switches all off."""
+
+    position_m: float = 0.01
+    heading_rad: float = math.radians(0.5)
+    u_mps: float = 0.01
+    v_mps: float = 0.01
+    r_radps: float = math.radians(0.5)
+    u_dot_mps2: float = 0.01
+    v_dot_mps2: float = 0.01
+    r_dot_radps2: float = math.radians(0.5)
+    enabled: bool = True
+
+    @staticmethod
+    def table_2(params: VesselParams, enabled: bool = True) -> SensorNoise:
+        n = params.noise
+        return SensorNoise(u_mps=n.u_mps, v_mps=n.v_mps, r_radps=n.r_radps, u_dot_mps2=n.u_dot_mps2,
+                           v_dot_mps2=n.v_dot_mps2, r_dot_radps2=n.r_dot_radps2, enabled=enabled)
+
+
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """What the navigation unit reports: the state and the body accelerations."""
+
+    state: HullState
+    accel: BodyAcceleration
+
+
+class Plant:
+    """One hull with actuators; `step` integrates it over one plant step with RK4."""
+
+    def __init__(self, params: VesselParams, state: HullState,
+                 actuators: ActuatorModel = ActuatorModel()) -> None:
+        self.params = params
+        self.state = state
+        self.actuators = actuators
+        self.n_rps = 0.0
+        self.alpha_rad = 0.0
+        self.applied = BodyForces()
+
+    def step(self, dt: float, command: ActuatorCommand, disturbance: BodyForces) -> None:
+        a = self.actuators
+        p = self.params
+        target_n = min(max(command.n_rps, 0.0), p.max_rps)
+        self.n_rps += (target_n - self.n_rps) * (1.0 - math.exp(-dt / a.motor_lag_s))
+        limit = p.rudder_limit_rad
+        target_alpha = min(max(command.alpha_rad, -limit), limit)
+        move = a.rudder_rate_rad_s * dt
+        self.alpha_rad += min(max(target_alpha - self.alpha_rad, -move), move)
+        tau = forces_from_inputs(self.n_rps, self.alpha_rad, p)
+        self.applied = disturbance
+        self.state = rk4_step(self.state, tau, p, dt, disturbance)
+
+    def acceleration(self) -> BodyAcceleration:
+        """True body accelerations at the current state under the current forces."""
+        tau = forces_from_inputs(self.n_rps, self.alpha_rad, self.params)
+        return body_acceleration(self.state, tau, self.params, self.applied)
+
+    def measure(self, rng: np.random.Generator, noise: SensorNoise) -> Measurement:
+        s = self.state
+        acc = self.acceleration()
+        if not noise.enabled:
+            return Measurement(s, acc)
+        e = rng.standard_normal(9)
+        return Measurement(
+            HullState(s.x + noise.position_m * e[0], s.y + noise.position_m * e[1],
+                      s.theta + noise.heading_rad * e[2], s.u + noise.u_mps * e[3],
+                      s.v + noise.v_mps * e[4], s.r + noise.r_radps * e[5]),
+            BodyAcceleration(acc.u_dot + noise.u_dot_mps2 * e[6], acc.v_dot + noise.v_dot_mps2 * e[7],
+                             acc.r_dot + noise.r_dot_radps2 * e[8]),
+        )

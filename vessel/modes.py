@@ -1,0 +1,128 @@
+"""The vessel's mode machine (DESIGN.md): pure logic, one function from (state, inputs) to state.
+
+    idle       nothing commanded: thrust off, rudder centred
+    init       PID course keeping to the leaders' speed and heading (Sect. 6.1, as the paper starts)
+    formation  sliding-mode formation control, the planner re-seeded on entry
+    degraded   an l-l follower that lost one leader holds l-psi on the other
+    failsafe   no usable leader, invalid navigation or singular geometry: thrust off, rudder centred
+    manual     the card is switched to the radio: command nothing, track, re-seed on return
+
+Commands: start (leave idle or a latched abort), hold (course keeping only, no formation until the
+next start), stop (back to idle), abort (failsafe, latched until start). Init hands over to
+formation once speed and heading are in tune (`converged`) or after `init_timeout_s`, and only with
+all leaders fresh and the geometry usable. Failsafe that was not commanded recovers through init.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import StrEnum
+
+
+class Mode(StrEnum):
+    IDLE = "idle"
+    INIT = "init"
+    FORMATION = "formation"
+    DEGRADED = "degraded"
+    FAILSAFE = "failsafe"
+    MANUAL = "manual"
+
+
+class Command(StrEnum):
+    START = "start"
+    HOLD = "hold"
+    STOP = "stop"
+    ABORT = "abort"
+
+
+@dataclass(frozen=True, slots=True)
+class ModeInputs:
+    """What the machine looks at on one tick.
+
+    leaders_fresh: one flag per leader of the follow relation. geometry_ok: det(b_hat) margin and
+    the distances are usable. converged: the course keeping has speed and heading in tune.
+    """
+
+    t: float
+    navigation_ok: bool
+    leaders_fresh: tuple[bool, ...]
+    geometry_ok: bool = True
+    converged: bool = False
+    manual_switch: bool = False
+    command: Command | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ModeConfig:
+    init_timeout_s: float = 30.0
+    formation_enabled: bool = True  # False: course keeping only (the paper's first 30 s)
+    degraded_allowed: bool = True  # l-l followers may fall back to l-psi on one leader
+
+
+@dataclass(frozen=True, slots=True)
+class ModeState:
+    mode: Mode = Mode.IDLE
+    since_s: float = 0.0
+    running: bool = False  # a start is in force
+    held: bool = False
+    latched: bool = False  # failsafe by abort: only start leaves it
+    reason: str = "not started"
+
+
+def _to(state: ModeState, mode: Mode, t: float, reason: str, **changes: bool) -> ModeState:
+    if mode == state.mode and not changes:
+        return state
+    since = state.since_s if mode == state.mode else t
+    return replace(state, mode=mode, since_s=since, reason=reason, **changes)
+
+
+def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeConfig()) -> ModeState:
+    """The mode after this tick. Re-seeding on entry to formation or degraded is the caller's,
+    who sees `mode` change."""
+    t = inputs.t
+    cmd = inputs.command
+    if cmd is Command.STOP:
+        state = _to(state, Mode.IDLE, t, "stop commanded", running=False, held=False, latched=False)
+    elif cmd is Command.ABORT:
+        state = _to(state, Mode.FAILSAFE, t, "abort commanded", running=False, held=False, latched=True)
+    elif cmd is Command.START:
+        state = replace(state, running=True, held=False, latched=False)
+        if state.mode in (Mode.IDLE, Mode.FAILSAFE):
+            state = _to(state, Mode.INIT, t, "start commanded")
+    elif cmd is Command.HOLD and state.running:
+        state = replace(state, held=True)
+        if state.mode in (Mode.FORMATION, Mode.DEGRADED):
+            state = _to(state, Mode.INIT, t, "hold commanded")
+
+    if inputs.manual_switch:
+        return _to(state, Mode.MANUAL, t, "card switched to manual")
+    if state.mode is Mode.MANUAL:
+        state = _to(state, Mode.INIT if state.running else Mode.IDLE, t, "card back to computer")
+    if not state.running:
+        return state if state.latched or state.mode is Mode.IDLE else _to(state, Mode.IDLE, t, "idle")
+
+    fresh = inputs.leaders_fresh
+    if not inputs.navigation_ok:
+        return _to(state, Mode.FAILSAFE, t, "navigation invalid")
+    if not any(fresh):
+        return _to(state, Mode.FAILSAFE, t, "no fresh leader")
+    all_fresh = all(fresh)
+    mode = state.mode
+    if mode is Mode.FAILSAFE:
+        return _to(state, Mode.INIT, t, "leaders and navigation back")
+    if mode is Mode.INIT:
+        ready = inputs.converged or t - state.since_s >= config.init_timeout_s
+        if (config.formation_enabled and not state.held and ready and all_fresh
+                and inputs.geometry_ok):
+            return _to(state, Mode.FORMATION, t,
+                       "speed and heading in tune" if inputs.converged else "init timeout")
+        return state
+    if not inputs.geometry_ok:
+        return _to(state, Mode.FAILSAFE, t, "singular geometry")
+    if mode is Mode.FORMATION and not all_fresh:
+        if config.degraded_allowed and len(fresh) == 2:
+            return _to(state, Mode.DEGRADED, t, "one leader lost: l-psi on the other")
+        return _to(state, Mode.FAILSAFE, t, "leader lost")
+    if mode is Mode.DEGRADED and all_fresh:
+        return _to(state, Mode.FORMATION, t, "both leaders back")
+    return state
