@@ -30,6 +30,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed
 	$(BIN)/python bench/bench_model.py
 	$(BIN)/python bench/bench_formation.py
+	$(BIN)/python bench/bench_control.py
 
 clean:
 	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache .import_linter_cache

@@ -47,6 +47,7 @@ class Environment:
         self.wave_amplitude = spec.wave_fraction * spec.disturbance_n / math.sqrt(count)
         cur = math.radians(spec.current_to_deg)
         self.current = (spec.current_mps * math.cos(cur), spec.current_mps * math.sin(cur))
+        self._magnitude = self._compute_magnitude()
 
     def advance(self, dt: float) -> None:
         """Move the gust process and the clock on by dt (exact discretisation of the process)."""
@@ -56,8 +57,13 @@ class Environment:
             sigma = s.gust_fraction * s.disturbance_n
             self.gust = a * self.gust + sigma * math.sqrt(1.0 - a * a) * float(self.rng.standard_normal())
         self.t += dt
+        self._magnitude = self._compute_magnitude()
 
     def magnitude_n(self) -> float:
+        """The disturbance force now [N] (the same for every boat)."""
+        return self._magnitude
+
+    def _compute_magnitude(self) -> float:
         waves = sum(self.wave_amplitude * math.sin(2.0 * math.pi * self.t / period + phase)
                     for period, phase in zip(self.spec.wave_periods_s, self.wave_phase, strict=False))
         return self.spec.disturbance_n + self.gust + waves
