@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from formation_config.trajectories import Trajectory
+from vessel.autopilot import FollowSpec
 from vessel.params import VesselParams
 
 Side = Literal["left", "right"]
@@ -80,6 +81,13 @@ class Vessel:
     id: str
     follow: Follow
     settings: VesselSettings
+
+    def follow_spec(self) -> FollowSpec:
+        """The relation as the controller takes it."""
+        f = self.follow
+        if isinstance(f, LPsi):
+            return FollowSpec("l-psi", (f.l_m, f.psi_rad))
+        return FollowSpec("l-l", (f.l_m[0], f.l_m[1]), f.side)
 
 
 @dataclass(frozen=True, slots=True)

@@ -17,11 +17,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from formation_config.model import LL, Formation, LPsi, Vessel
+from formation_config.model import Formation, Vessel
 from formation_config.steady import steady_at
 from sim_harness.environment import Environment, EnvironmentSpec
 from sim_harness.plant import ActuatorModel, Perturbation, Plant, SensorNoise, plant_params
-from vessel.autopilot import FollowSpec, Telemetry, VesselController, desired_point
+from vessel.autopilot import Telemetry, VesselController, desired_point
 from vessel.dynamics import HullState
 from vessel.geometry import PointKinematics, leader_kinematics
 from vessel.modes import Command, Mode, ModeConfig
@@ -50,14 +50,6 @@ class RunSettings:
     layer_sampling: float = 1.0  # 0 keeps the file's phi even where it chatters at this rate
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     actuators: ActuatorModel = ActuatorModel()
-
-
-def follow_spec(vessel: Vessel) -> FollowSpec:
-    follow = vessel.follow
-    if isinstance(follow, LPsi):
-        return FollowSpec("l-psi", (follow.l_m, follow.psi_rad))
-    assert isinstance(follow, LL)
-    return FollowSpec("l-l", (follow.l_m[0], follow.l_m[1]), follow.side)
 
 
 def stream(seed: int, name: str, purpose: int) -> np.random.Generator:
@@ -107,7 +99,7 @@ def build_boats(formation: Formation, settings: RunSettings) -> dict[str, Boat]:
                                   settings.planner_rate_mps,
                                   sample_time_s=1.0 / formation.rate_hz * settings.layer_sampling)
         controller = VesselController(
-            s.params, follow_spec(vessel), smc,
+            s.params, vessel.follow_spec(), smc,
             ModeConfig(settings.init_timeout_s, formation_enabled=settings.controller == "smc"),
             observer_time_constant_s=2.0 if settings.observer else None)
         boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators), controller,

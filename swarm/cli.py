@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze
+from swarm.commands import analyze, nodes
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -29,6 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     analyze.register(sub)
     formation_commands.register(sub)
+    nodes.register(sub)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         entry.load()(sub)
     return parser

@@ -1,0 +1,304 @@
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version.
+
+    VesselState  ["S", 1, id, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags]
+    Telemetry    ["T", 1, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+                  error_m, flags, rejected, leader_ages{id: s}, w_hat[3]]
+    Alert        ["A", 1, id, t, level, code, text]
+    Formation    ["F", 1, fleet, toml_text]
+    Command      ["C", 1, command, target, t]
+    Ack          ["K", 1, id, command, accepted, mode, text]
+    Nav          ["N", 1, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 1, id, tick, n_rps, alpha]
+    Clock        ["Z", 1, tick, t]
+
+Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
+against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
+frame is the global NED of DESIGN.md.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import msgpack
+
+from vessel.errors import SwarmError
+from vessel.modes import Command as CommandName
+from vessel.modes import Mode
+
+VERSION = 1
+MAX_PAYLOAD = 64 * 1024
+MAX_TEXT = 2000
+POSITION_LIMIT_M = 1e7
+SPEED_LIMIT_MPS = 50.0
+RATE_LIMIT_RADPS = 20.0
+ACCEL_LIMIT = 500.0
+
+FLAG_SATURATED = 1
+FLAG_SLIDING = 2
+FLAG_DET_LOW = 4
+FLAG_VIRTUAL = 8
+LEVELS = ("info", "warning", "error")
+
+
+class WireError(SwarmError, ValueError):
+    """A payload that is not a valid message of the expected kind."""
+
+
+@dataclass(frozen=True, slots=True)
+class VesselState:
+    """A vessel's or virtual leader's state: position [m, NED], heading [rad], body rates [m/s,
+    rad/s] and body accelerations [m/s^2, rad/s^2]; t is the sender's clock [s]."""
+
+    id: str
+    seq: int
+    t: float
+    x: float
+    y: float
+    theta: float
+    u: float
+    v: float
+    r: float
+    u_dot: float
+    v_dot: float
+    r_dot: float
+    mode: str = Mode.IDLE.value
+    flags: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    id: str
+    seq: int
+    t: float
+    mode: str
+    reason: str
+    n_rps: float
+    alpha_rad: float
+    outputs: tuple[float, float]
+    desired: tuple[float, float]
+    s: tuple[float, float]
+    k: tuple[float, float]
+    error_m: float
+    flags: int
+    rejected: int
+    leader_ages_s: dict[str, float] = field(default_factory=dict)
+    w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class Alert:
+    id: str
+    t: float
+    level: str
+    code: str
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class FormationMessage:
+    fleet: str
+    toml: str
+
+
+@dataclass(frozen=True, slots=True)
+class CommandMessage:
+    command: str
+    target: str
+    t: float
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    id: str
+    command: str
+    accepted: bool
+    mode: str
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class Nav:
+    id: str
+    tick: int
+    t: float
+    x: float
+    y: float
+    theta: float
+    u: float
+    v: float
+    r: float
+    u_dot: float
+    v_dot: float
+    r_dot: float
+
+
+@dataclass(frozen=True, slots=True)
+class Act:
+    id: str
+    tick: int
+    n_rps: float
+    alpha_rad: float
+
+
+@dataclass(frozen=True, slots=True)
+class Clock:
+    tick: int
+    t: float
+
+
+Message = VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
+MODES = {m.value for m in Mode}
+COMMANDS = {c.value for c in CommandName}
+
+
+def _pack(items: list[Any]) -> bytes:
+    return msgpack.packb(items, use_bin_type=True)  # type: ignore[no-any-return]
+
+
+def _num(x: Any, name: str, limit: float = math.inf) -> float:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        raise WireError(f"{name} is not a number")
+    value = float(x)
+    if not math.isfinite(value) or abs(value) > limit:
+        raise WireError(f"{name} = {value!r} is not finite or out of range")
+    return value
+
+
+def _int(x: Any, name: str) -> int:
+    if isinstance(x, bool) or not isinstance(x, int) or x < 0 or x > 2**62:
+        raise WireError(f"{name} is not a non-negative integer")
+    return x
+
+
+def _text(x: Any, name: str, limit: int = MAX_TEXT) -> str:
+    if not isinstance(x, str) or len(x) > limit:
+        raise WireError(f"{name} is not a string of at most {limit} characters")
+    return x
+
+
+def _pair(x: Any, name: str, limit: float = math.inf, allow_nan: bool = False) -> tuple[float, float]:
+    if not isinstance(x, list | tuple) or len(x) != 2:
+        raise WireError(f"{name} is not a pair")
+    return (_maybe(x[0], name, limit, allow_nan), _maybe(x[1], name, limit, allow_nan))
+
+
+def _maybe(x: Any, name: str, limit: float, allow_nan: bool) -> float:
+    if allow_nan and isinstance(x, float) and math.isnan(x):
+        return x
+    return _num(x, name, limit)
+
+
+def encode(msg: Message) -> bytes:
+    if isinstance(msg, VesselState):
+        return _pack(["S", VERSION, msg.id, msg.seq, msg.t, msg.x, msg.y, msg.theta, msg.u, msg.v, msg.r,
+                      msg.u_dot, msg.v_dot, msg.r_dot, msg.mode, msg.flags])
+    if isinstance(msg, Telemetry):
+        return _pack(["T", VERSION, msg.id, msg.seq, msg.t, msg.mode, msg.reason, msg.n_rps, msg.alpha_rad,
+                      list(msg.outputs), list(msg.desired), list(msg.s), list(msg.k), msg.error_m,
+                      msg.flags, msg.rejected, dict(msg.leader_ages_s), list(msg.w_hat)])
+    if isinstance(msg, Alert):
+        return _pack(["A", VERSION, msg.id, msg.t, msg.level, msg.code, msg.text])
+    if isinstance(msg, FormationMessage):
+        return _pack(["F", VERSION, msg.fleet, msg.toml])
+    if isinstance(msg, CommandMessage):
+        return _pack(["C", VERSION, msg.command, msg.target, msg.t])
+    if isinstance(msg, Ack):
+        return _pack(["K", VERSION, msg.id, msg.command, msg.accepted, msg.mode, msg.text])
+    if isinstance(msg, Nav):
+        return _pack(["N", VERSION, msg.id, msg.tick, msg.t, msg.x, msg.y, msg.theta, msg.u, msg.v, msg.r,
+                      msg.u_dot, msg.v_dot, msg.r_dot])
+    if isinstance(msg, Act):
+        return _pack(["X", VERSION, msg.id, msg.tick, msg.n_rps, msg.alpha_rad])
+    if isinstance(msg, Clock):
+        return _pack(["Z", VERSION, msg.tick, msg.t])
+    raise TypeError(f"cannot encode {type(msg).__name__}")
+
+
+_LENGTHS = {"S": 16, "T": 18, "A": 7, "F": 4, "C": 5, "K": 7, "N": 14, "X": 6, "Z": 4}
+
+
+def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
+    """Decode and validate one message; `expect` is the tag wanted, `key_id` the id in its key."""
+    if not isinstance(payload, bytes | bytearray | memoryview) or len(payload) > MAX_PAYLOAD:
+        raise WireError("payload is not bytes of at most 64 KiB")
+    try:
+        items = msgpack.unpackb(bytes(payload), raw=False, strict_map_key=True, use_list=True,
+                                max_bin_len=MAX_PAYLOAD, max_str_len=MAX_PAYLOAD,
+                                max_array_len=4096, max_map_len=256)
+    except Exception as exc:  # msgpack raises several unrelated types on garbage
+        raise WireError(f"not msgpack ({type(exc).__name__})") from None
+    if not isinstance(items, list) or len(items) < 2 or not isinstance(items[0], str):
+        raise WireError("not a tagged message array")
+    tag = items[0]
+    if expect is not None and tag != expect:
+        raise WireError(f"tag {tag!r} where {expect!r} was expected")
+    if tag not in _LENGTHS:
+        raise WireError(f"unknown tag {tag!r}")
+    if items[1] != VERSION or isinstance(items[1], bool):
+        raise WireError(f"unsupported version {items[1]!r}")
+    if len(items) != _LENGTHS[tag]:
+        raise WireError(f"{tag} message has {len(items)} fields, not {_LENGTHS[tag]}")
+    msg = _build(tag, items[2:])
+    msg_id = getattr(msg, "id", None)
+    if key_id is not None and msg_id is not None and msg_id != key_id:
+        raise WireError(f"id {msg_id!r} does not match the key's {key_id!r}")
+    return msg
+
+
+def _mode(x: Any) -> str:
+    if x not in MODES:
+        raise WireError(f"unknown mode {x!r}")
+    return str(x)
+
+
+def _build(tag: str, f: list[Any]) -> Message:
+    P, V, R, A = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT
+    if tag == "S":
+        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t"), _num(f[3], "x", P),
+                           _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V),
+                           _num(f[7], "v", V), _num(f[8], "r", R), _num(f[9], "u_dot", A),
+                           _num(f[10], "v_dot", A), _num(f[11], "r_dot", A * 10), _mode(f[12]),
+                           _int(f[13], "flags"))
+    if tag == "T":
+        ages = f[14]
+        if not isinstance(ages, dict) or not all(isinstance(k, str) for k in ages):
+            raise WireError("leader ages are not a map of ids")
+        w = f[15]
+        if not isinstance(w, list) or len(w) != 3:
+            raise WireError("w_hat is not three numbers")
+        return Telemetry(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t"), _mode(f[3]),
+                         _text(f[4], "reason"), _num(f[5], "n", 1e4), _num(f[6], "alpha", 10.0),
+                         _pair(f[7], "outputs", P, True), _pair(f[8], "desired", P, True),
+                         _pair(f[9], "s", P, True), _pair(f[10], "k", P, True),
+                         _maybe(f[11], "error", P, True), _int(f[12], "flags"), _int(f[13], "rejected"),
+                         {k: _maybe(v, "age", math.inf, True) for k, v in ages.items()},
+                         (_num(w[0], "w", 1e4), _num(w[1], "w", 1e4), _num(w[2], "w", 1e4)))
+    if tag == "A":
+        level = _text(f[2], "level", 16)
+        if level not in LEVELS:
+            raise WireError(f"unknown alert level {level!r}")
+        return Alert(_text(f[0], "id", 64), _num(f[1], "t"), level, _text(f[3], "code", 100),
+                     _text(f[4], "text"))
+    if tag == "F":
+        return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD))
+    if tag == "C":
+        command = _text(f[0], "command", 16)
+        if command not in COMMANDS:
+            raise WireError(f"unknown command {command!r}")
+        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t"))
+    if tag == "K":
+        if not isinstance(f[2], bool):
+            raise WireError("accepted is not a boolean")
+        return Ack(_text(f[0], "id", 64), _text(f[1], "command", 16), f[2], _text(f[3], "mode", 16),
+                   _text(f[4], "text"))
+    if tag == "N":
+        return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t"), _num(f[3], "x", P),
+                   _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V), _num(f[7], "v", V),
+                   _num(f[8], "r", R), _num(f[9], "u_dot", A), _num(f[10], "v_dot", A),
+                   _num(f[11], "r_dot", A * 10))
+    if tag == "X":
+        return Act(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "n", 1e4), _num(f[3], "alpha", 10.0))
+    return Clock(_int(f[0], "tick"), _num(f[1], "t"))

@@ -1,0 +1,293 @@
+"""`swarm vessel run`, `swarm leader run`, `swarm supervisor`, `swarm status`, `swarm cmd`,
+`swarm router`: the processes of a fleet and the operator's tools.
+
+Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands
+thrust to zero first). Defaults keep everything on this machine: peers connect to
+tcp/127.0.0.1:7447 (where `swarm router` listens), multicast scouting is off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Protocol
+
+import zenoh
+
+from formation_config.checks import check_formation, has_errors
+from formation_config.fileformat import load_formation, parse_formation
+from formation_config.model import Formation
+from formation_config.steady import steady_at
+from formation_config.text import table
+from swarm import codec, keys
+from swarm.hardware import LocalHull
+from swarm.leader import LeaderNode
+from swarm.node import VesselNode
+from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
+from swarm.supervisor import Supervisor
+from vessel.dynamics import HullState
+from vessel.errors import InputError
+
+COMMANDS = ("start", "hold", "stop", "abort")
+
+
+class Runner(Protocol):
+    def start(self) -> None: ...
+
+    def run(self, stop: threading.Event) -> None: ...
+
+
+def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
+          stop: threading.Event | None = None) -> int:
+    """Open a session, start the runner, run it until SIGINT/SIGTERM, always close the session."""
+    stop = stop or threading.Event()
+
+    def handle(signum: int, frame: Any) -> None:
+        stop.set()
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            previous[sig] = signal.signal(sig, handle)
+    session = options.open()
+    try:
+        runner = make(session)
+        runner.start()
+        runner.run(stop)
+    finally:
+        session.close()
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+    return 0
+
+
+def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
+    """The validated formation from the supervisor (a late joiner's way in); bounded retries."""
+    key = keys.formation(fleet)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for reply in session.get(key, timeout=min(1.0, max(0.1, deadline - time.monotonic()))):
+            if reply.ok is None:
+                continue
+            try:
+                msg = codec.decode(reply.ok.payload.to_bytes(), "F")
+            except codec.WireError:
+                continue
+            assert isinstance(msg, codec.FormationMessage)
+            return parse_formation(msg.toml, f"zenoh:{key}", Path.cwd()), msg.toml
+        time.sleep(0.2)  # nobody answered yet: the queryable may not have reached us
+    raise InputError(f"no formation for fleet '{fleet}' within {timeout_s:g} s: is the supervisor running?")
+
+
+def _load_checked(path: str) -> tuple[Formation, str]:
+    formation = load_formation(path)
+    findings = check_formation(formation)
+    if has_errors(findings):
+        lines = "; ".join(f"{f.code} [{f.subject}] {f.message}" for f in findings if f.severity == "error")
+        raise InputError(f"formation '{path}' has errors, so nothing will move: {lines}")
+    return formation, Path(path).read_text(encoding="utf-8")
+
+
+def _fleet_of(args: argparse.Namespace) -> str:
+    if getattr(args, "fleet", None):
+        return keys.check_chunk(args.fleet, "fleet name")
+    if getattr(args, "formation", None):
+        return load_formation(args.formation).fleet
+    raise InputError("name the fleet with --fleet NAME or --formation FILE")
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    vessel = sub.add_parser("vessel", help="a vessel process")
+    vsub = vessel.add_subparsers(dest="vessel_command", metavar="COMMAND", required=True)
+    vrun = vsub.add_parser("run", help="run one vessel's node")
+    vrun.add_argument("--formation", metavar="FILE", help="formation file (or --fleet to ask the supervisor)")
+    vrun.add_argument("--fleet", help="fleet name, to fetch the formation from the supervisor")
+    vrun.add_argument("--id", required=True)
+    vrun.add_argument("--io", choices=("local",), default="local",
+                      help="local: a hull integrated in this process")
+    vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
+    vrun.add_argument("--from-deg", type=float, default=270.0, help="local hull: where the force comes from")
+    vrun.add_argument("--auto-start", action="store_true", help="start without waiting for 'swarm cmd start'")
+    add_zenoh_arguments(vrun)
+    vrun.set_defaults(handler=run_vessel)
+
+    leader = sub.add_parser("leader", help="a virtual leader process")
+    lsub = leader.add_subparsers(dest="leader_command", metavar="COMMAND", required=True)
+    lrun = lsub.add_parser("run", help="publish a virtual leader's trajectory")
+    lrun.add_argument("--formation", required=True, metavar="FILE")
+    lrun.add_argument("--id", required=True)
+    lrun.add_argument("--hold", action="store_true", help="stay at t = 0 until 'swarm cmd start'")
+    lrun.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] of t = 0")
+    add_zenoh_arguments(lrun)
+    lrun.set_defaults(handler=run_leader)
+
+    sup = sub.add_parser("supervisor", help="check and publish the formation, watch the fleet")
+    sup.add_argument("--formation", required=True, metavar="FILE")
+    add_zenoh_arguments(sup)
+    sup.set_defaults(handler=run_supervisor)
+
+    st = sub.add_parser("status", help="the fleet as the supervisor sees it")
+    st.add_argument("--fleet")
+    st.add_argument("--formation", metavar="FILE")
+    st.add_argument("--json", action="store_true")
+    st.add_argument("--timeout", type=float, default=3.0)
+    add_zenoh_arguments(st)
+    st.set_defaults(handler=run_status)
+
+    cm = sub.add_parser("cmd", help="send start, hold, stop or abort")
+    cm.add_argument("command", choices=COMMANDS)
+    cm.add_argument("--fleet")
+    cm.add_argument("--formation", metavar="FILE")
+    target = cm.add_mutually_exclusive_group(required=True)
+    target.add_argument("--id", help="one vessel or leader")
+    target.add_argument("--all", action="store_true", help="every vessel and leader")
+    cm.add_argument("--timeout", type=float, default=3.0)
+    add_zenoh_arguments(cm)
+    cm.set_defaults(handler=run_cmd)
+
+    rt = sub.add_parser("router", help="a Zenoh router for sites that want one")
+    add_zenoh_arguments(rt, listen_default=("tcp/127.0.0.1:7447",))
+    rt.set_defaults(handler=run_router, zenoh_mode_router=True)
+
+    from swarm.fleet import register as register_fleet
+
+    register_fleet(sub)
+
+
+def start_pose(formation: Formation, vessel_id: str, back_m: float = -1.0, right_m: float = 0.5,
+               speed_mps: float = 0.3) -> HullState:
+    """Where a local hull starts: 1 m behind and 0.5 m to starboard of its steady place."""
+    s = steady_at(formation, 0.0)[vessel_id]
+    c, sn = math.cos(s.heading), math.sin(s.heading)
+    return HullState(s.cg[0] + back_m * c - right_m * sn, s.cg[1] + back_m * sn + right_m * c,
+                     s.heading, speed_mps, 0.0, 0.0)
+
+
+def run_vessel(args: argparse.Namespace) -> int:
+    options = options_from_args(args)
+    keys.check_chunk(args.id, "id")
+    if args.formation:
+        formation, _ = _load_checked(args.formation)
+    elif not args.fleet:
+        raise InputError("give --formation FILE, or --fleet NAME to fetch it from the supervisor")
+    else:
+        formation = None
+
+    def make(session: zenoh.Session) -> Runner:
+        f = formation if formation is not None else fetch_formation(session, args.fleet)[0]
+        if args.id not in [v.id for v in f.vessels]:
+            raise InputError(f"'{args.id}' is not a vessel of fleet '{f.fleet}'")
+        vessel = f.vessel(args.id)
+        hull = LocalHull(vessel.settings.params, start_pose(f, args.id), args.side_force_n, args.from_deg)
+        return VesselNode(session, f, args.id, hull, auto_start=args.auto_start)
+
+    return serve(options, make)
+
+
+def run_leader(args: argparse.Namespace) -> int:
+    formation, _ = _load_checked(args.formation)
+    options = options_from_args(args)
+    return serve(options, lambda s: LeaderNode(s, formation, args.id, args.epoch, args.hold))
+
+
+def run_supervisor(args: argparse.Namespace) -> int:
+    formation = load_formation(args.formation)
+    findings = check_formation(formation)
+    for f in findings:
+        print(f"{f.severity}: {f.code} [{f.subject}] {f.message}", file=sys.stderr)
+    if has_errors(findings):
+        print(f"swarm: supervisor refuses '{args.formation}': "
+              f"{sum(f.severity == 'error' for f in findings)} errors (see above)", file=sys.stderr)
+        return 1
+    text = Path(args.formation).read_text(encoding="utf-8")
+    print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
+          f"{len(formation.leaders)} leaders", file=sys.stderr)
+    return serve(options_from_args(args), lambda s: Supervisor(s, formation, text))
+
+
+def run_status(args: argparse.Namespace) -> int:
+    fleet = _fleet_of(args)
+    with options_from_args(args).open() as session:
+        deadline = time.monotonic() + args.timeout
+        report = None
+        while report is None and time.monotonic() < deadline:
+            for reply in session.get(keys.status(fleet), timeout=1.0):
+                if reply.ok is not None:
+                    try:
+                        report = json.loads(reply.ok.payload.to_bytes())
+                    except ValueError:
+                        continue
+            if report is None:
+                time.sleep(0.2)
+    if report is None:
+        print(f"swarm: error: no status for fleet '{fleet}' within {args.timeout:g} s: "
+              "is its supervisor running?", file=sys.stderr)
+        return 1
+    if args.json:
+        print(json.dumps(report, indent=2))
+        return 0
+    rows = []
+    for node in report["nodes"]:
+        age = node["state_age_s"]
+        err = node["error_m"]
+        rows.append([node["id"], node["kind"], "yes" if node["alive"] else "no", node["mode"] or "-",
+                     ",".join(node["leaders"]) or "-", "-" if age is None else f"{age:.2f}",
+                     "-" if err is None else f"{err:.3f}", (node["alerts"] or ["-"])[-1]])
+    print(f"fleet {report['fleet']}")
+    print(table(["id", "kind", "alive", "mode", "leaders", "state age [s]", "error [m]", "last alert"], rows))
+    return 0
+
+
+def run_cmd(args: argparse.Namespace) -> int:
+    fleet = _fleet_of(args)
+    target = "*" if args.all else keys.check_chunk(args.id, "id")
+    key = keys.all_cmds(fleet) if args.all else keys.cmd(fleet, target)
+    payload = codec.encode(codec.CommandMessage(args.command, target, time.time()))
+    acks: dict[str, codec.Ack] = {}
+    with options_from_args(args).open() as session:
+        deadline = time.monotonic() + args.timeout
+        while time.monotonic() < deadline and (args.all or not acks):
+            for reply in session.get(key, payload=payload, timeout=min(1.0, args.timeout)):
+                if reply.ok is None:
+                    continue
+                try:
+                    ack = codec.decode(reply.ok.payload.to_bytes(), "K")
+                except codec.WireError:
+                    continue
+                assert isinstance(ack, codec.Ack)
+                acks[ack.id] = ack
+            if args.all and acks:
+                break
+            if not acks:
+                time.sleep(0.2)
+    if not acks:
+        print(f"swarm: error: nobody answered '{args.command}' on {key} within {args.timeout:g} s",
+              file=sys.stderr)
+        return 1
+    for ack in sorted(acks.values(), key=lambda a: a.id):
+        print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
+    return 0 if all(a.accepted for a in acks.values()) else 1
+
+
+class _Router:
+    def start(self) -> None:
+        pass
+
+    def run(self, stop: threading.Event) -> None:
+        while not stop.is_set():
+            stop.wait(0.5)
+
+
+def run_router(args: argparse.Namespace) -> int:
+    options = options_from_args(args)
+    options = SessionOptions(mode="router", listen=options.listen, connect=tuple(args.connect or ()),
+                             multicast_scouting=options.multicast_scouting, config_file=options.config_file)
+    print(f"zenoh router: {options.describe()}", file=sys.stderr)
+    return serve(options, lambda s: _Router())

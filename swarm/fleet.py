@@ -1,0 +1,182 @@
+"""`swarm fleet up F`: a router, the supervisor, every virtual leader and every vessel (with a local
+hull) as processes on this machine; the quickest way to watch a formation move. Ctrl-C (or SIGTERM)
+stops them all; if one dies the rest are torn down and the launcher says which and why.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from formation_config.checks import check_formation, has_errors
+from formation_config.fileformat import load_formation
+from swarm import codec, keys
+from swarm.session import SessionOptions
+from vessel.errors import InputError
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_for_port(port: int, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            s.settimeout(0.2)
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return True
+        time.sleep(0.05)
+    return False
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    process: subprocess.Popen[bytes] | None = None
+
+    def start(self) -> None:
+        self.process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, start_new_session=True)
+
+
+@dataclass
+class Fleet:
+    """The processes of one formation on this machine."""
+
+    formation_path: str
+    port: int
+    side_force_n: float = 0.0
+    children: list[Child] = field(default_factory=list)
+
+    def plan(self) -> None:
+        f = load_formation(self.formation_path)
+        findings = check_formation(f)
+        if has_errors(findings):
+            raise InputError(f"formation '{self.formation_path}' has errors; run "
+                             f"'swarm formation check {self.formation_path}'")
+        self.formation = f
+        exe = [sys.executable, "-m", "swarm"]
+        endpoint = f"tcp/127.0.0.1:{self.port}"
+        link = ["--connect", endpoint]
+        epoch = time.time() + 3.0  # every leader shares t = 0, once the vessels are up
+        path = self.formation_path
+        self.children = [Child("router", [*exe, "router", "--listen", endpoint])]
+        self.children.append(Child("supervisor", [*exe, "supervisor", "--formation", path, *link]))
+        for leader in f.leaders:
+            self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", path,
+                                                   "--id", leader.id, "--epoch", repr(epoch), *link]))
+        for vessel in f.vessels:
+            self.children.append(Child(vessel.id, [
+                *exe, "vessel", "run", "--formation", path, "--id", vessel.id, "--auto-start",
+                "--side-force-n", repr(self.side_force_n), *link]))
+
+    def start(self) -> None:
+        self.children[0].start()
+        if not wait_for_port(self.port, 10.0):
+            raise InputError(f"the router did not open port {self.port} within 10 s")
+        for child in self.children[1:]:
+            child.start()
+
+    def dead(self) -> list[tuple[str, int]]:
+        return [(c.name, c.process.returncode) for c in self.children
+                if c.process is not None and c.process.poll() is not None]
+
+    def stop(self, grace_s: float = 3.0) -> list[str]:
+        """SIGTERM every child (by pid, routers last), then SIGKILL what is left; returns those killed."""
+        killed = []
+        for child in reversed(self.children):
+            if child.process is not None and child.process.poll() is None:
+                child.process.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + grace_s
+        for child in reversed(self.children):
+            p = child.process
+            if p is None:
+                continue
+            try:
+                p.wait(timeout=max(0.05, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(timeout=5)
+                killed.append(child.name)
+        return killed
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    fleet = sub.add_parser("fleet", help="every process of a formation on this machine")
+    fsub = fleet.add_subparsers(dest="fleet_command", metavar="COMMAND", required=True)
+    up = fsub.add_parser("up", help="router, supervisor, leaders and vessels with local hulls")
+    up.add_argument("formation")
+    up.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    up.add_argument("--side-force-n", type=float, default=0.0, help="steady side force on each hull [N]")
+    up.add_argument("--duration", type=float, help="stop by itself after this many seconds")
+    up.set_defaults(handler=run_fleet_up)
+
+
+def run_fleet_up(args: argparse.Namespace) -> int:
+    port = args.port or free_port()
+    fleet = Fleet(args.formation, port, args.side_force_n)
+    fleet.plan()
+    stop = threading.Event()
+
+    def handle(signum: int, frame: Any) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+    latest: dict[str, codec.Telemetry] = {}
+    code = 0
+    try:
+        fleet.start()
+        options = SessionOptions(connect=(f"tcp/127.0.0.1:{port}",))
+        with options.open() as session:
+
+            def on_telemetry(sample: zenoh.Sample) -> None:
+                try:
+                    msg = codec.decode(sample.payload.to_bytes(), "T", keys.id_from_key(str(sample.key_expr)))
+                except codec.WireError:
+                    return
+                assert isinstance(msg, codec.Telemetry)
+                latest[msg.id] = msg
+
+            sub = session.declare_subscriber(keys.all_telemetry(fleet.formation.fleet), on_telemetry)
+            print(f"fleet '{fleet.formation.fleet}' up on tcp/127.0.0.1:{port}: "
+                  f"{', '.join(c.name for c in fleet.children)}; Ctrl-C stops", flush=True)
+            started = time.monotonic()
+            while not stop.wait(2.0):
+                dead = fleet.dead()
+                if dead:
+                    for name, rc in dead:
+                        print(f"{name} exited with code {rc}; stopping the fleet", file=sys.stderr)
+                    code = 1
+                    break
+                parts = []
+                for vid in sorted(latest):
+                    tel = latest[vid]
+                    err = "-" if not math.isfinite(tel.error_m) else f"{tel.error_m:.2f} m"
+                    parts.append(f"{vid} {tel.mode} {err}")
+                elapsed = time.monotonic() - started
+                print(f"t+{elapsed:5.0f} s  " + ("; ".join(parts) or "waiting"), flush=True)
+                if args.duration is not None and time.monotonic() - started >= args.duration:
+                    break
+            sub.undeclare()
+    finally:
+        killed = fleet.stop()
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+        if killed:
+            print(f"killed after the grace period: {', '.join(killed)}", file=sys.stderr)
+    print("fleet down", flush=True)
+    return code
+

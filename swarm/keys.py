@@ -1,0 +1,102 @@
+"""Every Zenoh key expression of the system, built in one place (DESIGN.md, "Keys").
+
+    swarm/<fleet>/vessel/<id>/state       VesselState of every vessel and virtual leader
+    swarm/<fleet>/vessel/<id>/telemetry   controller internals
+    swarm/<fleet>/vessel/<id>/alert       alerts
+    swarm/<fleet>/vessel/<id>/cmd         operator commands (queryable, answered with an ack)
+    swarm/<fleet>/alive/<id>              liveliness token of every process
+    swarm/<fleet>/formation               the validated formation (put and queryable)
+    swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
+    swarm/<fleet>/sim/clock               lockstep ticks
+    swarm/<fleet>/sim/<id>/nav            simulated navigation, world -> vessel
+    swarm/<fleet>/sim/<id>/act            simulated servo card, vessel -> world
+"""
+
+from __future__ import annotations
+
+import re
+
+from vessel.errors import InputError
+
+ROOT = "swarm"
+_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
+
+
+def check_chunk(value: str, what: str) -> str:
+    """A fleet name or id must be one plain key chunk (no '/', wildcards, '$', '#', '?', '@')."""
+    if not _CHUNK.fullmatch(value or ""):
+        raise InputError(f"the {what} {value!r} cannot be part of a key: use letters, digits, '_', '-', '.'")
+    return value
+
+
+def vessel_prefix(fleet: str, node_id: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/{check_chunk(node_id, 'id')}"
+
+
+def state(fleet: str, node_id: str) -> str:
+    return f"{vessel_prefix(fleet, node_id)}/state"
+
+
+def telemetry(fleet: str, node_id: str) -> str:
+    return f"{vessel_prefix(fleet, node_id)}/telemetry"
+
+
+def alert(fleet: str, node_id: str) -> str:
+    return f"{vessel_prefix(fleet, node_id)}/alert"
+
+
+def cmd(fleet: str, node_id: str) -> str:
+    return f"{vessel_prefix(fleet, node_id)}/cmd"
+
+
+def alive(fleet: str, node_id: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/alive/{check_chunk(node_id, 'id')}"
+
+
+def formation(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation"
+
+
+def status(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/status"
+
+
+def sim_clock(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/clock"
+
+
+def sim_nav(fleet: str, node_id: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/{check_chunk(node_id, 'id')}/nav"
+
+
+def sim_act(fleet: str, node_id: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/{check_chunk(node_id, 'id')}/act"
+
+
+# Wildcards, for watchers (the supervisor, the recorder, status).
+def all_states(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/state"
+
+
+def all_telemetry(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/telemetry"
+
+
+def all_alerts(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/alert"
+
+
+def all_cmds(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/cmd"
+
+
+def all_alive(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/alive/*"
+
+
+def id_from_key(key: str) -> str | None:
+    """The id of swarm/<fleet>/vessel/<id>/... or swarm/<fleet>/alive/<id>; None otherwise."""
+    parts = key.split("/")
+    if len(parts) >= 4 and parts[0] == ROOT and parts[2] in ("vessel", "alive"):
+        return parts[3]
+    return None

@@ -1,0 +1,104 @@
+"""The virtual leader process: its trajectory's state at the formation rate, on its state key.
+
+Time starts at the leader's epoch: immediately, at a given wall-clock time (so that several leaders
+share one origin), or at the `start` command when held. Body accelerations are those of motion
+tangent to the path: u' along the path, v' = 0, r' the yaw acceleration.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from formation_config.model import Formation
+from swarm import codec, keys
+from vessel.errors import InputError
+from vessel.modes import Mode
+
+
+@dataclass
+class LeaderNode:
+    session: zenoh.Session
+    formation: Formation
+    leader_id: str
+    epoch_wall: float | None = None  # wall-clock seconds of t = 0; None: now, unless held
+    held: bool = False
+    wall: Callable[[], float] = time.time
+
+    def __post_init__(self) -> None:
+        matches = [x for x in self.formation.leaders if x.id == self.leader_id]
+        if not matches:
+            known = ", ".join(x.id for x in self.formation.leaders) or "none"
+            raise InputError(
+                f"'{self.leader_id}' is not a virtual leader of this formation (leaders: {known})")
+        self.trajectory = matches[0].trajectory
+        self.period = 1.0 / self.formation.rate_hz
+        if self.epoch_wall is None and not self.held:
+            self.epoch_wall = self.wall()
+        self._declared: list[Any] = []
+        self._seq = 0
+
+    def start(self) -> None:
+        f, me = self.formation.fleet, self.leader_id
+        self._pub = self.session.declare_publisher(keys.state(f, me))
+        self._declared.append(self._pub)
+        self._declared.append(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
+        self._declared.append(self.session.liveliness().declare_token(keys.alive(f, me)))
+
+    def _on_command(self, query: zenoh.Query) -> None:
+        try:
+            msg = codec.decode(query.payload.to_bytes() if query.payload is not None else b"", "C")
+            assert isinstance(msg, codec.CommandMessage)
+            if msg.command == "start" and self.epoch_wall is None:
+                # The sender's time, so that every leader started by one command shares t = 0.
+                near = math.isfinite(msg.t) and abs(msg.t - self.wall()) < 5.0
+                self.epoch_wall = msg.t if near else self.wall()
+            elif msg.command in ("stop", "abort"):
+                self.epoch_wall = None  # hold where it is; a new start restarts the plan
+            ack = codec.Ack(self.leader_id, msg.command, True, self.mode().value, "leader")
+        except Exception as exc:
+            ack = codec.Ack(self.leader_id, "?", False, "idle", f"refused: {type(exc).__name__}")
+        query.reply(keys.cmd(self.formation.fleet, self.leader_id), codec.encode(ack))
+
+    def mode(self) -> Mode:
+        return Mode.FORMATION if self.epoch_wall is not None else Mode.IDLE
+
+    def state_at(self, t: float) -> codec.VesselState:
+        s = self.trajectory.sample(np.array([t]))
+        speed = float(s.speed[0])
+        along = (float(s.x_dot[0] * s.x_ddot[0] + s.y_dot[0] * s.y_ddot[0]) / speed) if speed > 0 else 0.0
+        self._seq += 1
+        return codec.VesselState(self.leader_id, self._seq, self.wall(), float(s.x[0]), float(s.y[0]),
+                                 float(s.theta[0]), speed, 0.0, float(s.r[0]), along, 0.0,
+                                 float(s.r_dot[0]), self.mode().value, codec.FLAG_VIRTUAL)
+
+    def tick(self) -> None:
+        t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
+        self._pub.put(codec.encode(self.state_at(t)))
+
+    def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
+        next_time = time.monotonic()
+        count = 0
+        try:
+            while not stop.is_set() and (max_ticks is None or count < max_ticks):
+                self.tick()
+                count += 1
+                next_time += self.period
+                delay = next_time - time.monotonic()
+                if delay < -self.period:
+                    next_time = time.monotonic()
+                elif delay > 0:
+                    stop.wait(delay)
+        finally:
+            for item in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    item.undeclare()
+            self._declared.clear()

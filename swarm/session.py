@@ -1,0 +1,107 @@
+"""Zenoh session configuration from command-line options or a zenoh config file.
+
+Defaults are safe on one machine: peer mode, multicast scouting off, loopback endpoints, scouting
+delay 50 ms (ZENOH_NOTES.md: without it, opens stall about 500 ms in a quarter of cases). A field
+deployment on a Wi-Fi mesh passes its own endpoints, turns multicast scouting on, or hands over a
+zenoh config file (TLS, user/password, access control: see the zenoh documentation for the keys).
+Sessions are closed by their owners on every path out (ZENOH_NOTES.md: an open session with
+callbacks hangs the interpreter at exit).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import zenoh
+
+from vessel.errors import InputError
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+# A peer needs an endpoint of its own: with `listen/endpoints: []` a peer behind a router received
+# nothing here (measured with eclipse-zenoh 1.10.2), so peers listen on a free loopback port.
+DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
+MODES = ("peer", "client", "router")
+
+
+@dataclass(frozen=True, slots=True)
+class SessionOptions:
+    mode: str = "peer"
+    listen: tuple[str, ...] = DEFAULT_LISTEN
+    connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
+    multicast_scouting: bool = False
+    scouting_delay_ms: int = 50
+    timestamps: bool = False
+    config_file: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def config(self) -> zenoh.Config:
+        """The zenoh Config: the file (if any) first, then the options on top."""
+        if self.config_file:
+            path = Path(self.config_file)
+            if not path.is_file():
+                raise InputError(f"zenoh config file '{path}' does not exist")
+            try:
+                conf = zenoh.Config.from_file(str(path))
+            except Exception as exc:
+                raise InputError(f"zenoh config file '{path}' cannot be used: {exc}") from exc
+        else:
+            conf = zenoh.Config()
+        settings: dict[str, Any] = {
+            "mode": self.mode,
+            "scouting/multicast/enabled": self.multicast_scouting,
+            "scouting/delay": self.scouting_delay_ms,
+            "timestamping/enabled": self.timestamps,
+            **self.extra,
+        }
+        if not self.config_file or self.listen:
+            settings["listen/endpoints"] = list(self.listen)
+        if not self.config_file or self.connect:
+            settings["connect/endpoints"] = list(self.connect)
+        for key, value in settings.items():
+            try:
+                conf.insert_json5(key, json.dumps(value))
+            except Exception as exc:
+                raise InputError(f"zenoh option {key} = {value!r} is refused: {exc}") from exc
+        return conf
+
+    def open(self) -> zenoh.Session:
+        zenoh.init_log_from_env_or("error")
+        try:
+            return zenoh.open(self.config())
+        except zenoh.ZError as exc:
+            raise InputError(f"cannot open a zenoh session ({self.describe()}): {exc}") from exc
+
+    def describe(self) -> str:
+        return (f"mode {self.mode}, listen {list(self.listen) or 'none'}, "
+                f"connect {list(self.connect) or 'none'}")
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser,
+                        listen_default: tuple[str, ...] = DEFAULT_LISTEN) -> None:
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--zenoh-mode", choices=MODES, default="peer", help="session mode (default peer)")
+    listen_text = ", ".join(listen_default) or "none"
+    group.add_argument("--listen", action="append", metavar="ENDPOINT",
+                       help=f"endpoint to listen on (repeatable; default {listen_text})")
+    group.add_argument("--connect", action="append", metavar="ENDPOINT",
+                       help=f"endpoint to connect to (repeatable; default {DEFAULT_ENDPOINT}, "
+                       "or $SWARM_CONNECT)")
+    group.add_argument("--multicast-scouting", action="store_true",
+                       help="find peers by multicast (off by default: loopback and tests)")
+    group.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (json5)")
+    parser.set_defaults(_listen_default=listen_default)
+
+
+def options_from_args(args: argparse.Namespace) -> SessionOptions:
+    connect = args.connect
+    if connect is None:
+        env = os.environ.get("SWARM_CONNECT")
+        connect = env.split(",") if env else [DEFAULT_ENDPOINT]
+    listen = args.listen if args.listen is not None else list(args._listen_default)
+    return SessionOptions(mode=args.zenoh_mode, listen=tuple(listen), connect=tuple(connect),
+                          multicast_scouting=args.multicast_scouting, config_file=args.zenoh_config)

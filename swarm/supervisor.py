@@ -1,0 +1,202 @@
+"""The supervisor: checks and publishes the formation, watches the fleet, raises alerts, answers
+status. It is never in the control loop: the formation flies without it.
+
+Alerts it raises (on swarm/<fleet>/vessel/supervisor/alert): a node's liveliness lost or back, a
+state older than `stale_periods` periods, a vessel's sliding-condition, det(b_hat)-margin or
+saturation flags (on their rising edge), and any two boats closer than the formation's minimum
+separation.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+
+from formation_config.model import Formation
+from swarm import codec, keys
+
+SUPERVISOR_ID = "supervisor"
+FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
+               (codec.FLAG_DET_LOW, "det-margin", "det(b_hat) margin low"),
+               (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
+
+
+@dataclass
+class NodeView:
+    id: str
+    kind: str
+    leaders: tuple[str, ...] = ()
+    alive: bool = False
+    state: codec.VesselState | None = None
+    received: float = -math.inf
+    telemetry: codec.Telemetry | None = None
+    stale: bool = False
+    flags: int = 0
+    alerts: deque[str] = field(default_factory=lambda: deque(maxlen=5))
+
+
+@dataclass
+class Supervisor:
+    session: zenoh.Session
+    formation: Formation
+    formation_text: str
+    stale_periods: float = 3.0
+    clock: Callable[[], float] = time.monotonic
+
+    def __post_init__(self) -> None:
+        f = self.formation
+        self.fleet = f.fleet
+        self.period = 1.0 / f.rate_hz
+        self.nodes: dict[str, NodeView] = {n.id: NodeView(n.id, "leader") for n in f.leaders}
+        for v in f.vessels:
+            self.nodes[v.id] = NodeView(v.id, "vessel", v.follow.leaders)
+        self.rejected = 0
+        self._declared: list[Any] = []
+        self._close_pairs: set[tuple[str, str]] = set()
+        self.published_alerts: list[codec.Alert] = []
+        self._closing = False
+        self._payload = codec.encode(codec.FormationMessage(self.fleet, self.formation_text))
+
+    def start(self) -> None:
+        s, f = self.session, self.fleet
+        self._pub_alert = s.declare_publisher(keys.alert(f, SUPERVISOR_ID),
+                                              congestion_control=zenoh.CongestionControl.BLOCK)
+        self._declared.append(self._pub_alert)
+        self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
+        self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
+        self._declared.append(s.declare_subscriber(keys.all_states(f), self._on_state))
+        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), self._on_telemetry))
+        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
+                                                                history=True))
+        self._declared.append(s.liveliness().declare_token(keys.alive(f, SUPERVISOR_ID)))
+        s.put(keys.formation(f), self._payload, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    # --- callbacks: decode, store ---------------------------------------------------------------
+
+    def _on_formation_query(self, query: zenoh.Query) -> None:
+        query.reply(keys.formation(self.fleet), self._payload)
+
+    def _on_status_query(self, query: zenoh.Query) -> None:
+        query.reply(keys.status(self.fleet), json.dumps(self.status()).encode("utf-8"))
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        node_id = keys.id_from_key(str(sample.key_expr))
+        view = self.nodes.get(node_id or "")
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "S", node_id)
+        except Exception:
+            self.rejected += 1
+            return
+        if view is None:
+            self.rejected += 1
+            return
+        assert isinstance(msg, codec.VesselState)
+        view.state = msg
+        view.received = self.clock()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        node_id = keys.id_from_key(str(sample.key_expr))
+        view = self.nodes.get(node_id or "")
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "T", node_id)
+        except Exception:
+            self.rejected += 1
+            return
+        if view is not None:
+            assert isinstance(msg, codec.Telemetry)
+            view.telemetry = msg
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        node_id = keys.id_from_key(str(sample.key_expr))
+        view = self.nodes.get(node_id or "")
+        if view is None:
+            return
+        alive = sample.kind == zenoh.SampleKind.PUT
+        if view.alive and not alive:
+            self._alert("warning", "liveliness.lost", view, f"{view.id} is gone (liveliness)")
+        elif alive and not view.alive and view.received > -math.inf:
+            self._alert("info", "liveliness.back", view, f"{view.id} is back")
+        view.alive = alive
+
+    # --- periodic -------------------------------------------------------------------------------
+
+    def tick(self) -> None:
+        now = self.clock()
+        bound = self.stale_periods * self.period
+        for view in self.nodes.values():
+            stale = view.state is not None and now - view.received > bound
+            if stale and not view.stale:
+                self._alert("warning", "state.stale", view,
+                            f"{view.id}: last state {now - view.received:.3f} s ago (bound {bound:.3f} s)")
+            elif view.stale and not stale:
+                self._alert("info", "state.back", view, f"{view.id}: states again")
+            view.stale = stale
+            tel = view.telemetry
+            if tel is not None:
+                rising = tel.flags & ~view.flags
+                for bit, code, text in FLAG_ALERTS:
+                    if rising & bit:
+                        self._alert("warning", code, view, f"{view.id}: {text}")
+                view.flags = tel.flags
+        self._check_separation()
+
+    def _check_separation(self) -> None:
+        minimum = self.formation.checks.min_separation_m
+        boats = [v for v in self.nodes.values() if v.kind == "vessel" and v.state is not None and not v.stale]
+        close: set[tuple[str, str]] = set()
+        for i, a in enumerate(boats):
+            for b in boats[i + 1:]:
+                assert a.state is not None and b.state is not None
+                dist = math.hypot(a.state.x - b.state.x, a.state.y - b.state.y)
+                if dist < minimum:
+                    pair = (min(a.id, b.id), max(a.id, b.id))
+                    close.add(pair)
+                    if pair not in self._close_pairs:
+                        self._alert("warning", "separation", a,
+                                    f"{pair[0]} and {pair[1]} are {dist:.2f} m apart (minimum {minimum:g} m)")
+        self._close_pairs = close
+
+    def _alert(self, level: str, code: str, view: NodeView, text: str) -> None:
+        alert = codec.Alert(SUPERVISOR_ID, time.time(), level, code, text)
+        view.alerts.append(f"{level}: {code}: {text}")
+        self.published_alerts.append(alert)
+        if self._closing:
+            return  # callbacks still draining while the supervisor shuts down
+        with contextlib.suppress(zenoh.ZError):
+            self._pub_alert.put(codec.encode(alert))
+
+    def status(self) -> dict[str, Any]:
+        now = self.clock()
+        nodes = []
+        for view in self.nodes.values():
+            tel = view.telemetry
+            nodes.append({
+                "id": view.id, "kind": view.kind, "alive": view.alive, "leaders": list(view.leaders),
+                "mode": (tel.mode if tel else (view.state.mode if view.state else None)),
+                "state_age_s": (now - view.received) if view.state is not None else None,
+                "error_m": (tel.error_m if tel and math.isfinite(tel.error_m) else None),
+                "rejected": tel.rejected if tel else None,
+                "alerts": list(view.alerts),
+            })
+        return {"fleet": self.fleet, "nodes": nodes, "rejected_by_supervisor": self.rejected}
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            while not stop.is_set():
+                self.tick()
+                stop.wait(self.period)
+        finally:
+            self._closing = True
+            for item in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    item.undeclare()
+            self._declared.clear()
