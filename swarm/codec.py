@@ -35,6 +35,7 @@ POSITION_LIMIT_M = 1e7
 SPEED_LIMIT_MPS = 50.0
 RATE_LIMIT_RADPS = 20.0
 ACCEL_LIMIT = 500.0
+TIME_LIMIT_S = 1e10  # wall-clock seconds since 1970, or simulated seconds
 
 FLAG_SATURATED = 1
 FLAG_SLIDING = 2
@@ -255,9 +256,9 @@ def _mode(x: Any) -> str:
 
 
 def _build(tag: str, f: list[Any]) -> Message:
-    P, V, R, A = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT
+    P, V, R, A, T = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT, TIME_LIMIT_S
     if tag == "S":
-        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t"), _num(f[3], "x", P),
+        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), _num(f[3], "x", P),
                            _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V),
                            _num(f[7], "v", V), _num(f[8], "r", R), _num(f[9], "u_dot", A),
                            _num(f[10], "v_dot", A), _num(f[11], "r_dot", A * 10), _mode(f[12]),
@@ -269,7 +270,7 @@ def _build(tag: str, f: list[Any]) -> Message:
         w = f[15]
         if not isinstance(w, list) or len(w) != 3:
             raise WireError("w_hat is not three numbers")
-        return Telemetry(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t"), _mode(f[3]),
+        return Telemetry(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), _mode(f[3]),
                          _text(f[4], "reason"), _num(f[5], "n", 1e4), _num(f[6], "alpha", 10.0),
                          _pair(f[7], "outputs", P, True), _pair(f[8], "desired", P, True),
                          _pair(f[9], "s", P, True), _pair(f[10], "k", P, True),
@@ -280,7 +281,7 @@ def _build(tag: str, f: list[Any]) -> Message:
         level = _text(f[2], "level", 16)
         if level not in LEVELS:
             raise WireError(f"unknown alert level {level!r}")
-        return Alert(_text(f[0], "id", 64), _num(f[1], "t"), level, _text(f[3], "code", 100),
+        return Alert(_text(f[0], "id", 64), _num(f[1], "t", T), level, _text(f[3], "code", 100),
                      _text(f[4], "text"))
     if tag == "F":
         return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD))
@@ -288,17 +289,17 @@ def _build(tag: str, f: list[Any]) -> Message:
         command = _text(f[0], "command", 16)
         if command not in COMMANDS:
             raise WireError(f"unknown command {command!r}")
-        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t"))
+        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t", T))
     if tag == "K":
         if not isinstance(f[2], bool):
             raise WireError("accepted is not a boolean")
         return Ack(_text(f[0], "id", 64), _text(f[1], "command", 16), f[2], _text(f[3], "mode", 16),
                    _text(f[4], "text"))
     if tag == "N":
-        return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t"), _num(f[3], "x", P),
+        return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t", T), _num(f[3], "x", P),
                    _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V), _num(f[7], "v", V),
                    _num(f[8], "r", R), _num(f[9], "u_dot", A), _num(f[10], "v_dot", A),
                    _num(f[11], "r_dot", A * 10))
     if tag == "X":
         return Act(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "n", 1e4), _num(f[3], "alpha", 10.0))
-    return Clock(_int(f[0], "tick"), _num(f[1], "t"))
+    return Clock(_int(f[0], "tick"), _num(f[1], "t", T))

@@ -46,6 +46,7 @@ class LeaderSlot:
     received: float = -math.inf
     alive: bool = True
     stale: bool = True
+    changed_at: float = -math.inf
 
     def kinematics(self, now: float) -> PointKinematics | None:
         """The leader's kinematics predicted to `now` from its last state (constant velocity and
@@ -78,6 +79,7 @@ class VesselNode:
     clock: Callable[[], float] = time.monotonic
     stale_periods: float = 3.0
     auto_start: bool = False
+    watch_interval_s: float = 0.005
     counters: NodeCounters = field(default_factory=NodeCounters)
 
     def __post_init__(self) -> None:
@@ -178,16 +180,11 @@ class VesselNode:
         fix = self.hardware.read()
         leaders: list[PointKinematics | None] = []
         ages: dict[str, float] = {}
+        self.watch(now)
         for slot in self.slots.values():
             age = now - slot.received
             ages[slot.id] = age if math.isfinite(age) else math.nan
-            stale = slot.state is None or age > self.stale_periods * self.period or not slot.alive
-            if stale != slot.stale:
-                self._alert("warning" if stale else "info", "leader.stale" if stale else "leader.back",
-                            f"leader {slot.id} {'stale' if stale else 'back'}"
-                            + (f": last state {age:.3f} s ago" if stale and math.isfinite(age) else ""))
-                slot.stale = stale
-            leaders.append(None if stale else slot.kinematics(now))
+            leaders.append(None if slot.stale else slot.kinematics(now))
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
         if fix is None:
@@ -206,6 +203,24 @@ class VesselNode:
         self._publish(t, fix, tel, ages)
         self.last = tel
         return tel
+
+    def watch(self, now: float | None = None) -> None:
+        """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
+        silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
+        now = self.clock() if now is None else now
+        bound = self.stale_periods * self.period
+        for slot in self.slots.values():
+            age = now - slot.received
+            stale = slot.state is None or age > bound or not slot.alive
+            if stale == slot.stale:
+                continue
+            slot.stale = stale
+            slot.changed_at = now
+            if stale:
+                detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
+                self._alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
+            else:
+                self._alert("info", "leader.back", f"leader {slot.id} back")
 
     def _publish(self, t: float, fix: Any, tel: Telemetry, ages: dict[str, float]) -> None:
         self._seq += 1
@@ -257,8 +272,10 @@ class VesselNode:
                 delay = next_time - self.clock()
                 if delay < -self.period:  # fell behind: do not try to catch up in a burst
                     next_time = self.clock()
-                elif delay > 0.0:
-                    stop.wait(delay)
+                while delay > 0.0 and not stop.is_set():
+                    stop.wait(min(delay, self.watch_interval_s))
+                    self.watch()
+                    delay = next_time - self.clock()
         finally:
             self.shutdown()
 

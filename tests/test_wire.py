@@ -1,0 +1,113 @@
+"""Keys and the wire codec: round trips, and every kind of bad payload rejected."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import random
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from swarm import codec, keys
+from vessel.errors import InputError
+
+FINITE = st.floats(-1e3, 1e3, allow_nan=False)
+ACCEL = st.floats(-100, 100)
+IDS = st.from_regex(r"[A-Za-z0-9_\-]{1,12}", fullmatch=True)
+MODES = st.sampled_from(sorted(codec.MODES))
+
+
+def test_keys():
+    assert keys.state("lake", "F1") == "swarm/lake/vessel/F1/state"
+    assert keys.cmd("lake", "F1") == "swarm/lake/vessel/F1/cmd"
+    assert keys.alive("lake", "F1") == "swarm/lake/alive/F1"
+    assert keys.formation("lake") == "swarm/lake/formation"
+    assert keys.sim_nav("lake", "F1") == "swarm/lake/sim/F1/nav"
+    assert keys.all_states("lake") == "swarm/lake/vessel/*/state"
+    assert keys.id_from_key("swarm/lake/vessel/F1/telemetry") == "F1"
+    assert keys.id_from_key("swarm/lake/formation") is None
+    for bad in ("F/1", "F*", "**", "", "a$b", "x?y", "@admin", "a#b"):
+        with pytest.raises(InputError):
+            keys.state("lake", bad)
+
+
+states = st.builds(codec.VesselState, IDS, st.integers(0, 2**40), FINITE, FINITE, FINITE, FINITE,
+                   st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5), ACCEL, ACCEL, ACCEL,
+                   MODES, st.integers(0, 15))
+
+
+@given(states)
+def test_state_round_trip(msg):
+    assert codec.decode(codec.encode(msg), "S", msg.id) == msg
+
+
+@given(st.builds(codec.Telemetry, IDS, st.integers(0, 1000), FINITE, MODES, st.text(max_size=50),
+                 st.floats(0, 132), st.floats(-0.6, 0.6), st.tuples(FINITE, FINITE),
+                 st.tuples(FINITE, FINITE), st.tuples(FINITE, FINITE), st.tuples(FINITE, FINITE),
+                 st.floats(0, 100), st.integers(0, 7), st.integers(0, 10**6),
+                 st.dictionaries(IDS, st.floats(0, 100), max_size=2), st.tuples(FINITE, FINITE, FINITE)))
+def test_telemetry_round_trip(msg):
+    assert codec.decode(codec.encode(msg), "T", msg.id) == msg
+
+
+@given(st.one_of(
+    st.builds(codec.Alert, IDS, FINITE, st.sampled_from(codec.LEVELS), st.text(max_size=20),
+              st.text(max_size=100)),
+    st.builds(codec.CommandMessage, st.sampled_from(sorted(codec.COMMANDS)), IDS, FINITE),
+    st.builds(codec.Ack, IDS, st.sampled_from(sorted(codec.COMMANDS)), st.booleans(), MODES,
+              st.text(max_size=50)),
+    st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
+    st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6)),
+    st.builds(codec.Clock, st.integers(0, 10**6), FINITE),
+    st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, FINITE, FINITE, FINITE, st.floats(-20, 20),
+              st.floats(-20, 20), st.floats(-5, 5), ACCEL, ACCEL, ACCEL),
+))
+def test_other_messages_round_trip(msg):
+    assert codec.decode(codec.encode(msg)) == msg
+
+
+VALID = codec.encode(codec.VesselState("L1", 5, 1.0, 1, 2, 0.1, 0.5, 0.0, 0.0, 0, 0, 0, "formation", 8))
+
+
+def mutations(rng: random.Random) -> bytes:
+    """An invalid payload for L1's state key, of one of many kinds."""
+    import msgpack
+
+    fields = ["S", 1, "L1", 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8]
+    kind = rng.randrange(10)
+    if kind == 0:
+        return bytes(rng.randrange(256) for _ in range(rng.randrange(0, 80)))
+    if kind == 1:
+        return VALID[: rng.randrange(0, len(VALID))]
+    if kind == 2:
+        fields[rng.randrange(3, 14)] = rng.choice([math.nan, math.inf, -math.inf, 1e30, "x", None, [], True])
+    elif kind == 3:
+        fields[2] = rng.choice(["F1", "L2", "", "L1/x"])
+    elif kind == 4:
+        fields[0] = rng.choice(["T", "A", "s", 5])
+    elif kind == 5:
+        fields[1] = rng.choice([0, 2, "1", None, True])
+    elif kind == 6:
+        fields = fields[: rng.randrange(0, 15)] if rng.random() < 0.5 else [*fields, 0]
+    elif kind == 7:
+        fields[14] = rng.choice(["flying", "", 3])
+    elif kind == 8:
+        fields[3] = rng.choice([-1, 1.5, "5", 2**62 + 1])
+    else:
+        return msgpack.packb({"S": fields})
+    return msgpack.packb(fields, use_bin_type=True)
+
+
+def test_every_mutation_is_rejected_with_wire_error():
+    rng = random.Random(1)
+    for _ in range(5000):
+        with pytest.raises(codec.WireError):
+            codec.decode(mutations(rng), "S", "L1")
+
+
+@given(st.binary(max_size=200))
+def test_random_bytes_never_raise_anything_else(data):
+    with contextlib.suppress(codec.WireError):
+        codec.decode(data)
