@@ -1,0 +1,184 @@
+"""Benchmark of the swarm over Zenoh; prints JSON.
+
+Targets (issue 5): leader publish -> follower's decoded state, one way, across processes on loopback,
+p50 and p99, within 1.2x of bare zenoh pub/sub with the same payload size in the same run; one node
+tick (decode, control, encode) <= 200 us median.
+
+A publisher process sends, interleaved at `--rate` Hz, a bare payload (send time packed in raw
+bytes, padded to the VesselState size) on one key and an encoded VesselState on another; this process
+receives both, the first with a plain callback, the second through the vessel node's own decode,
+validate and store callback. Latency = receive wall time - send wall time (one clock, one machine).
+Run: python bench/bench_zenoh.py [--count N] [--rate HZ]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import statistics
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from formation_config.fileformat import formation_from_mapping  # noqa: E402
+from swarm import codec, keys  # noqa: E402
+from swarm.commands.nodes import start_pose  # noqa: E402
+from swarm.fleet import free_port  # noqa: E402
+from swarm.hardware import LocalHull  # noqa: E402
+from swarm.node import VesselNode  # noqa: E402
+from swarm.session import SessionOptions  # noqa: E402
+
+FLEET = "bench"
+FORMATION = formation_from_mapping({
+    "fleet": FLEET, "rate_hz": 20.0,
+    "leaders": [{"id": "L1", "trajectory": "line", "speed_mps": 0.5, "start": {"x_m": 0.0, "y_m": 0.0}}],
+    "vessels": [{"id": "F1", "follow": {"scheme": "l-psi", "leader": "L1", "l_m": 3.0, "psi_deg": 180.0}}],
+}, "bench")
+
+
+def state_payload(seq: int) -> bytes:
+    """The leader of FORMATION at tick `seq` (0.5 m/s North from x = 0), stamped with the wall time."""
+    return codec.encode(codec.VesselState("L1", seq, time.time(), seq * 0.025, 0.0, 0.0, 0.5, 0.0,
+                                          0.0, 0.0, 0.0, 0.0, "formation", codec.FLAG_VIRTUAL))
+
+
+def publisher(endpoint: str, count: int, rate: float) -> None:
+    size = len(state_payload(1))
+    with SessionOptions(connect=(endpoint,)).open() as session:
+        bare = session.declare_publisher(f"{FLEET}/bare")
+        ours = session.declare_publisher(keys.state(FLEET, "L1"))
+        deadline = time.monotonic() + 10.0
+        while not (bare.matching_status.matching and ours.matching_status.matching):
+            if time.monotonic() > deadline:
+                raise SystemExit("no subscriber matched")
+            time.sleep(0.01)
+        period = 1.0 / rate
+        next_t = time.monotonic()
+        for seq in range(1, count + 1):
+            sends = [lambda: bare.put(struct.pack("<d", time.time()).ljust(size, b"\0")),
+                     lambda seq=seq: ours.put(state_payload(seq))]
+            for send in sends if seq % 2 else reversed(sends):  # neither always goes first
+                send()
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+        time.sleep(0.5)
+        bare.undeclare()
+        ours.undeclare()
+
+
+def pct(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
+
+
+def latency(count: int, rate: float) -> dict[str, object]:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    bare_ms: list[float] = []
+    ours_ms: list[float] = []
+    done = threading.Event()
+    with SessionOptions(listen=(endpoint,), connect=()).open() as session:
+        node = VesselNode(session, FORMATION, "F1", LocalHull(FORMATION.vessel("F1").settings.params,
+                                                              start_pose(FORMATION, "F1")))
+        decode_and_store = node._on_state_for("L1")  # the node's own subscriber callback
+        slot = node.slots["L1"]
+
+        def on_bare(sample) -> None:
+            sent = struct.unpack_from("<d", sample.payload.to_bytes())[0]
+            bare_ms.append((time.time() - sent) * 1e3)
+
+        def on_ours(sample) -> None:
+            decode_and_store(sample)
+            if slot.state is not None:
+                ours_ms.append((time.time() - slot.state.t) * 1e3)
+            if len(ours_ms) >= count:
+                done.set()
+
+        subs = [session.declare_subscriber(f"{FLEET}/bare", on_bare),
+                session.declare_subscriber(keys.state(FLEET, "L1"), on_ours)]
+        proc = subprocess.Popen([sys.executable, __file__, "--publisher", endpoint, "--count", str(count),
+                                 "--rate", str(rate)], cwd=ROOT)
+        done.wait(timeout=count / rate + 30.0)
+        proc.wait(timeout=30)
+        for s in subs:
+            s.undeclare()
+    warm = 50  # the first samples include connection set-up
+    b, o = bare_ms[warm:], ours_ms[warm:]
+    return {
+        "samples": len(o), "rate_hz": rate, "payload_bytes": len(state_payload(1)),
+        "bare_ms": {"p50": pct(b, 0.5), "p99": pct(b, 0.99)},
+        "ours_ms": {"p50": pct(o, 0.5), "p99": pct(o, 0.99)},
+        "ratio_p50": pct(o, 0.5) / pct(b, 0.5), "ratio_p99": pct(o, 0.99) / pct(b, 0.99),
+    }
+
+
+def node_tick(repeat: int) -> dict[str, float]:
+    port = free_port()
+    with SessionOptions(listen=(f"tcp/127.0.0.1:{port}",), connect=()).open() as session:
+        ticks = [0]
+        node = VesselNode(session, FORMATION, "F1", LocalHull(FORMATION.vessel("F1").settings.params,
+                                                              start_pose(FORMATION, "F1")), auto_start=True,
+                          clock=lambda: ticks[0] * 0.05)  # simulated time: a tick per 50 ms
+        node.start()
+        on_state = node._on_state_for("L1")
+
+        class Sample:
+            def __init__(self, data: bytes) -> None:
+                self.payload = self
+                self._data = data
+
+            def to_bytes(self) -> bytes:
+                return self._data
+
+        times = []
+        for k in range(repeat):
+            sample = Sample(state_payload(k + 1))
+            start = time.perf_counter()
+            on_state(sample)  # decode and validate the leader's state
+            node.tick()  # modes, control, encode, publish state and telemetry
+            times.append((time.perf_counter() - start) * 1e6)
+            node.hardware.advance(node.period)
+            ticks[0] += 1
+        modes = node.last.mode.value if node.last else None
+        node.shutdown()
+    steady = times[len(times) // 2:]
+    return {"median_us": statistics.median(steady), "p99_us": pct(steady, 0.99), "final_mode": modes}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--count", type=int, default=1500)
+    parser.add_argument("--rate", type=float, default=100.0)
+    parser.add_argument("--publisher", metavar="ENDPOINT", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.publisher:
+        publisher(args.publisher, args.count, args.rate)
+        return
+    lat = latency(args.count, args.rate)
+    tick = node_tick(2000)
+    report = {
+        "benchmark": "swarm-zenoh",
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "machine": {"python": platform.python_version(), "processor": platform.machine(),
+                    "cpus": os.cpu_count(), "system": platform.system()},
+        "targets": {"ratio_p50": 1.2, "ratio_p99": 1.2, "node_tick_median_us": 200.0},
+        "latency": lat, "node_tick": tick,
+        "met": {"p50": lat["ratio_p50"] <= 1.2, "p99": lat["ratio_p99"] <= 1.2,  # type: ignore[operator]
+                "tick": tick["median_us"] <= 200.0},  # type: ignore[operator]
+    }
+    print(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()
