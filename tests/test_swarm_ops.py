@@ -1,0 +1,151 @@
+"""The supervisor's alerts, `swarm status` and `swarm cmd`, the router's exit, and a leader's return."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import pytest
+
+from formation_config.fileformat import formation_from_mapping
+from swarm import codec, keys
+from swarm.cli import main
+from swarm.commands.nodes import start_pose
+from swarm.fleet import free_port, wait_for_port
+from swarm.hardware import LocalHull
+from swarm.supervisor import Supervisor
+from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
+from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
+from vessel.autopilot import VesselController
+from vessel.geometry import PointKinematics
+from vessel.modes import Command, Mode
+
+
+class FakeSample:
+    def __init__(self, key: str, data: bytes) -> None:
+        self.key_expr = key
+        self.payload = self
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+
+class FakePublisher:
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    def put(self, data: bytes) -> None:
+        self.sent.append(data)
+
+
+def _state(vid: str, seq: int, x: float, y: float) -> bytes:
+    return codec.encode(codec.VesselState(vid, seq, time.time(), x, y, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0,
+                                          "formation", 0))
+
+
+def _telemetry(vid: str, seq: int, flags: int) -> bytes:
+    nan2 = (math.nan, math.nan)
+    return codec.encode(codec.Telemetry(vid, seq, time.time(), "formation", "", 90.0, 0.0, nan2, nan2, nan2,
+                                        nan2, 0.05, flags, 0, {}, (0.0, 0.0, 0.0)))
+
+
+def test_supervisor_turns_telemetry_and_states_into_alerts():
+    now = [100.0]
+    sup = Supervisor(None, FORMATION, "", clock=lambda: now[0])  # type: ignore[arg-type]
+    sup._pub_alert = FakePublisher()
+    for vid in ("F1", "F2", "F3"):
+        sup.nodes[vid].alive = True
+    sup._on_state(FakeSample(keys.state("chain", "F1"), _state("F1", 1, 0.0, 0.0)))
+    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 1, 1.0, 0.0)))  # 1 m apart
+    sup._on_telemetry(FakeSample(keys.telemetry("chain", "F1"), _telemetry(
+        "F1", 1, codec.FLAG_SLIDING | codec.FLAG_DET_LOW | codec.FLAG_SATURATED)))
+    sup._on_state(FakeSample(keys.state("chain", "F3"), b"garbage"))
+    sup.tick()
+    codes = {a.code for a in sup.published_alerts}
+    assert {"sliding-condition", "det-margin", "saturation", "separation"} <= codes
+    assert sup.rejected == 1
+    assert len(sup._pub_alert.sent) == len(sup.published_alerts)
+    count = len(sup.published_alerts)
+    sup.tick()  # edges only: nothing new
+    assert len(sup.published_alerts) == count
+    now[0] += 1.0  # no states for a second: both vessels stale
+    sup.tick()
+    assert sum(a.code == "state.stale" for a in sup.published_alerts) == 2
+    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F1"), "kind": None})())
+    assert any(a.code == "liveliness.lost" for a in sup.published_alerts)
+    status = sup.status()
+    f1 = next(n for n in status["nodes"] if n["id"] == "F1")
+    assert f1["mode"] == "formation" and f1["error_m"] == pytest.approx(0.05)
+
+
+def test_status_and_cmd_commands(capsys):
+    text = ('fleet = "chain"\nrate_hz = 20.0\n[[leaders]]\nid = "L1"\ntrajectory = "line"\nspeed_mps = 0.5\n'
+            'start = { x_m = 0.0, y_m = 0.0 }\n[[vessels]]\nid = "F1"\n'
+            'follow = { scheme = "l-psi", leader = "L1", l_m = 3.0, psi_deg = 180.0 }\n')
+    formation = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")
+    with hub() as h:
+        run = Running()
+        try:
+            run.add(Supervisor(h.open(), formation, text))
+            f1 = node(h.open(), formation, "F1")
+            f1.auto_start = False
+            run.add(f1)
+            link = ["--connect", h.endpoint]
+            assert main(["cmd", "start", "--fleet", "chain", "--all", *link]) == 0
+            assert "F1: accepted start" in capsys.readouterr().out
+            assert wait_until(lambda: f1.last is not None and f1.last.mode is not Mode.IDLE, 5.0)
+            assert main(["status", "--fleet", "chain", "--json", *link]) == 0
+            report = __import__("json").loads(capsys.readouterr().out)
+            assert {n["id"] for n in report["nodes"]} == {"L1", "F1"}
+            assert main(["status", "--fleet", "chain", *link]) == 0
+            assert "F1" in capsys.readouterr().out
+            assert main(["cmd", "stop", "--fleet", "chain", "--id", "F1", *link]) == 0
+            assert wait_until(lambda: f1.last is not None and f1.last.mode is Mode.IDLE, 5.0)
+            assert main(["status", "--fleet", "nobody", "--timeout", "0.5", *link]) == 1
+            assert "no status" in capsys.readouterr().err
+        finally:
+            run.close()
+
+
+@pytest.mark.slow
+def test_router_exits_within_two_seconds_of_sigterm():
+    port = free_port()
+    p = spawn_swarm("router", "--listen", f"tcp/127.0.0.1:{port}")
+    try:
+        assert wait_for_port(port, 20.0)
+        start = time.monotonic()
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=10.0)
+        assert time.monotonic() - start <= 2.0 and p.returncode == 0
+    finally:
+        stop_process(p)
+
+
+def test_leader_return_reseeds_without_a_jump():
+    """Formation -> leader lost (failsafe) -> back: course keeping, then formation again with the
+    planned outputs starting where the outputs are."""
+    vessel = FORMATION.vessel("F1")
+    hull = LocalHull(vessel.settings.params, start_pose(FORMATION, "F1"))
+    ctl = VesselController(vessel.settings.params, vessel.follow_spec())
+    t, dt = 0.0, 0.05
+    entries = []
+    last_mode = None
+    for k in range(1600):
+        t = k * dt
+        lost = 700 <= k < 760
+        leader = None if lost else PointKinematics(0.5 * t, 0.0, 0.5, 0.0, 0.0, 0.0)
+        fix = hull.read()
+        tel = ctl.tick(t, dt, fix.state, fix.accel, (leader,), Command.START if k == 0 else None)
+        if tel.mode is Mode.FORMATION and last_mode is not Mode.FORMATION:
+            entries.append(tel)
+        last_mode = tel.mode
+        if lost:
+            assert tel.mode is Mode.FAILSAFE and tel.command.n_rps == 0.0
+        hull.command(tel.command)
+        hull.advance(dt)
+    assert len(entries) == 2
+    for tel in entries:  # re-seeded: no step in the desired outputs
+        assert tel.smc.y_d == pytest.approx(tel.smc.y, abs=1e-9)
+    assert tel.mode is Mode.FORMATION and abs(tel.smc.error[0]) < 0.3  # and back in formation
