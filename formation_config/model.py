@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from formation_config.trajectories import Trajectory
-from vessel.autopilot import FollowSpec
+from vessel.autopilot import FollowSpec, VesselController
+from vessel.modes import ModeConfig
 from vessel.params import VesselParams
+from vessel.smc import SlidingModeSettings
 
 Side = Literal["left", "right"]
 
@@ -81,6 +83,17 @@ class Vessel:
     id: str
     follow: Follow
     settings: VesselSettings
+
+    def controller(self, rate_hz: float, planner_rate_mps: float = 0.2, layer_sampling: float = 1.0,
+                   formation_enabled: bool = True, observer: bool = True,
+                   init_timeout_s: float = 30.0) -> VesselController:
+        """The vessel's control stack with its settings (one factory for every engine and node)."""
+        s = self.settings
+        smc = SlidingModeSettings(s.d_m, s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
+                                  planner_rate_mps, sample_time_s=layer_sampling / rate_hz)
+        return VesselController(s.params, self.follow_spec(), smc,
+                                ModeConfig(init_timeout_s, formation_enabled=formation_enabled),
+                                observer_time_constant_s=2.0 if observer else None)
 
     def follow_spec(self) -> FollowSpec:
         """The relation as the controller takes it."""

@@ -343,3 +343,17 @@ class Waypoints:
         out = _extrapolate_back(flat, self.points[0][0], self.points[0][1], self.heading0,
                                 self.speed, ahead)
         return TrajectorySample(*(getattr(out, f).reshape(t.shape) for f in TrajectorySample.__slots__))
+
+
+def body_state(trajectory: Trajectory, t: float) -> tuple[float, ...]:
+    """A leader's state at t as a hull would report it: (x, y, theta, u, v, r, u', v', r').
+
+    Motion is tangent to the path, so v = 0, u is the speed, u' the acceleration along the path,
+    v' = 0 and r' the yaw acceleration. The leader processes and the in-process engine both use this,
+    so that followers see the same numbers either way.
+    """
+    s = trajectory.sample(np.array([t]))
+    speed = float(s.speed[0])
+    along = float(s.x_dot[0] * s.x_ddot[0] + s.y_dot[0] * s.y_ddot[0]) / speed if speed > 0.0 else 0.0
+    return (float(s.x[0]), float(s.y[0]), float(s.theta[0]), speed, 0.0, float(s.r[0]), along, 0.0,
+            float(s.r_dot[0]))

@@ -20,9 +20,23 @@ from pathlib import Path
 from typing import Any
 
 from sim_harness.engine import RunSettings, run
+from sim_harness.launcher import run_processes
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from vessel.errors import InputError
+
+
+def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, Any]) -> None:
+    print(f"{name}: {duration:g} s simulated in {wall:.2f} s ({duration / wall:.0f}x real time)")
+
+    def fmt(x: Any) -> str:
+        return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
+
+    for vid, m in metrics.items():
+        print(f"  {vid}: rms {fmt(m['rms_error_m'])} m, max {fmt(m['max_error_m'])} m, "
+              f"end {fmt(m['error_end_m'])} m, converged {fmt(m['converged_s'])} s, "
+              f"saturated {100 * m['saturated_fraction']:.1f} %, heading {m['heading_final_deg']:.1f} deg, "
+              f"lateral drift {fmt(m['lateral_drift_m'])} m, sliding alerts {m['sliding_violations']}")
 
 
 def _finite(text: str) -> float:
@@ -41,8 +55,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     cmds = sim.add_subparsers(dest="sim_command", metavar="COMMAND", required=True)
     r = cmds.add_parser("run", help="run a scenario and print its metrics")
     r.add_argument("scenario", help=f"a built-in ({', '.join(BUILT_INS)}), a scenario or a formation file")
-    r.add_argument("--engine", choices=("inprocess",), default="inprocess",
-                   help="inprocess: every hull and controller in one loop (the reference)")
+    r.add_argument("--engine", choices=("inprocess", "processes"), default="inprocess",
+                   help="inprocess: every hull and controller in one loop (the reference); "
+                   "processes: a process per vessel and leader over Zenoh, and a world process")
+    r.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep",
+                   help="processes: lockstep (deterministic, equal to inprocess) or realtime")
     r.add_argument("--controller", choices=("smc", "pid"), default="smc",
                    help="smc: course keeping, then sliding-mode formation control; pid: course keeping only")
     r.add_argument("--seed", type=int, help="random seed (default: the scenario's)")
@@ -57,8 +74,25 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
     r.set_defaults(handler=run_command)
 
+    w = cmds.add_parser("world", help="the world process of a many-process run (started by 'sim run')")
+    w.add_argument("scenario")
+    w.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
+    w.add_argument("--seed", type=int)
+    w.add_argument("--duration", type=_finite)
+    w.add_argument("--disturbance-n", type=_finite)
+    w.add_argument("--disturbance-from-deg", type=_finite)
+    w.add_argument("--plant", choices=("worst", "random", "nominal"))
+    w.add_argument("--no-noise", action="store_true")
+    w.add_argument("--out", required=True, metavar="DIR")
+    w.add_argument("--wait-for", default="", help="comma-separated ids to wait for before tick 0")
+    w.add_argument("--timeout", type=_finite, default=10.0, help="lockstep: seconds to wait for a tick")
+    from swarm.session import add_zenoh_arguments
 
-def run_command(args: argparse.Namespace) -> int:
+    add_zenoh_arguments(w)
+    w.set_defaults(handler=run_world)
+
+
+def settings_from_args(args: argparse.Namespace) -> tuple[Any, RunSettings]:
     scenario = load_scenario(args.scenario)
     env = scenario.environment
     if args.disturbance_n is not None:
@@ -72,8 +106,56 @@ def run_command(args: argparse.Namespace) -> int:
         raise InputError(f"--duration must lie in (0, 86400] s, not {duration:g}")
     settings = RunSettings(
         duration_s=duration, seed=scenario.seed if args.seed is None else args.seed,
-        controller=args.controller, perturbation=args.plant or scenario.perturbation,
-        noise=scenario.noise and not args.no_noise, environment=env, observer=not args.no_observer)
+        controller=getattr(args, "controller", "smc"), perturbation=args.plant or scenario.perturbation,
+        noise=scenario.noise and not args.no_noise, environment=env,
+        observer=not getattr(args, "no_observer", False))
+    return scenario, settings
+
+
+def run_world(args: argparse.Namespace) -> int:
+    from sim_harness.world import WorldProcess
+    from swarm.commands.nodes import serve
+    from swarm.session import options_from_args
+
+    scenario, settings = settings_from_args(args)
+    wait_for = tuple(x for x in args.wait_for.split(",") if x)
+    return serve(options_from_args(args), lambda s: WorldProcess(s, scenario, settings, Path(args.out),
+                                                                 args.timeout, wait_for))
+
+
+def _forwarded(args: argparse.Namespace) -> list[str]:
+    out = []
+    for flag, value in (("--seed", args.seed), ("--duration", args.duration),
+                        ("--disturbance-n", args.disturbance_n),
+                        ("--disturbance-from-deg", args.disturbance_from_deg), ("--plant", args.plant)):
+        if value is not None:
+            out += [flag, str(value)]
+    if args.no_noise:
+        out.append("--no-noise")
+    return out
+
+
+def run_command(args: argparse.Namespace) -> int:
+    scenario, settings = settings_from_args(args)
+    env, duration = settings.environment, settings.duration_s
+    if args.engine == "processes":
+        if args.controller != "smc" or args.no_observer:
+            raise InputError("--engine processes runs the vessels' own controllers: no --controller pid "
+                             "or --no-observer")
+        out = Path(args.out or f"runs/{scenario.name}-{args.clock}")
+        start = time.perf_counter()
+        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json)
+        wall = time.perf_counter() - start
+        summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
+                   "seed": settings.seed, "duration_s": duration, "wall_s": wall,
+                   "real_time_factor": duration / wall, "followers": world["followers"],
+                   "out": str(out), "recording": str(out / "run.mcap")}
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            _print_summary(scenario.name, duration, wall, world["followers"])
+            print(f"recording {out / 'run.mcap'}; world series and metrics in {out}")
+        return 0
     if not args.json:
         print(f"simulating {scenario.name}: {len(scenario.formation.vessels)} vessels, {duration:g} s, "
               f"{env.disturbance_n:g} N from {env.from_deg:g} deg, plant {settings.perturbation}, "
@@ -98,15 +180,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
-    print(f"{scenario.name}: {duration:g} s simulated in {wall:.2f} s ({duration / wall:.0f}x real time)")
-    for vid, m in metrics.items():
-        def fmt(x: Any) -> str:
-            return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
-
-        print(f"  {vid}: rms {fmt(m['rms_error_m'])} m, max {fmt(m['max_error_m'])} m, "
-              f"end {fmt(m['error_end_m'])} m, converged {fmt(m['converged_s'])} s, "
-              f"saturated {100 * m['saturated_fraction']:.1f} %, heading {m['heading_final_deg']:.1f} deg, "
-              f"lateral drift {fmt(m['lateral_drift_m'])} m, sliding alerts {m['sliding_violations']}")
+    _print_summary(scenario.name, duration, wall, metrics)
     if args.out:
         print(f"wrote time series, metrics.json and figures to {args.out}")
     return 0

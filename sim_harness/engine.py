@@ -19,13 +19,14 @@ from numpy.typing import NDArray
 
 from formation_config.model import Formation, Vessel
 from formation_config.steady import steady_at
+from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec
-from sim_harness.plant import ActuatorModel, Perturbation, Plant, SensorNoise, plant_params
+from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from vessel.autopilot import Telemetry, VesselController, desired_point
-from vessel.dynamics import HullState
+from vessel.dynamics import BodyAcceleration, HullState
 from vessel.geometry import PointKinematics, leader_kinematics
-from vessel.modes import Command, Mode, ModeConfig
-from vessel.smc import SlidingModeSettings
+from vessel.modes import Command, Mode
+from vessel.propulsion import ActuatorCommand
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)
@@ -59,9 +60,10 @@ def stream(seed: int, name: str, purpose: int) -> np.random.Generator:
 
 @dataclass
 class Boat:
+    """One simulated hull: the true plant, its navigation noise and its recorded time series."""
+
     vessel: Vessel
     plant: Plant
-    controller: VesselController
     sensor_rng: np.random.Generator
     noise: SensorNoise
     record: dict[str, list[float]] = field(default_factory=lambda: {c: [] for c in CHANNELS})
@@ -89,95 +91,123 @@ def initial_states(formation: Formation, settings: RunSettings) -> dict[str, Hul
     return out
 
 
-def build_boats(formation: Formation, settings: RunSettings) -> dict[str, Boat]:
-    starts = initial_states(formation, settings)
-    boats = {}
-    for vessel in formation.vessels:
-        s = vessel.settings
-        true = plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1), s.d_m)
-        smc = SlidingModeSettings(s.d_m, s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
-                                  settings.planner_rate_mps,
-                                  sample_time_s=1.0 / formation.rate_hz * settings.layer_sampling)
-        controller = VesselController(
-            s.params, vessel.follow_spec(), smc,
-            ModeConfig(settings.init_timeout_s, formation_enabled=settings.controller == "smc"),
-            observer_time_constant_s=2.0 if settings.observer else None)
-        boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators), controller,
-                                stream(settings.seed, vessel.id, 2),
-                                SensorNoise.table_2(s.params, settings.noise))
-    return boats
+def controllers(formation: Formation, settings: RunSettings) -> dict[str, VesselController]:
+    """Every follower's control stack, as its node builds it (`Vessel.controller`)."""
+    return {v.id: v.controller(formation.rate_hz, settings.planner_rate_mps, settings.layer_sampling,
+                               settings.controller == "smc", settings.observer, settings.init_timeout_s)
+            for v in formation.vessels}
 
 
 def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinematics]:
+    """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`)."""
     out = {}
     for leader in formation.leaders:
-        s = leader.trajectory.sample(t)
-        out[leader.id] = PointKinematics(float(s.x), float(s.y), float(s.x_dot), float(s.y_dot),
-                                         float(s.x_ddot), float(s.y_ddot), float(s.theta), float(s.r),
-                                         float(s.r_dot))
+        x, y, theta, u, v, r, u_dot, v_dot, r_dot = body_state(leader.trajectory, t)
+        out[leader.id] = leader_kinematics(HullState(x, y, theta, u, v, r),
+                                           BodyAcceleration(u_dot, v_dot, r_dot))
     return out
 
 
-def _record(boat: Boat, t: float, tel: Telemetry, true_leaders: tuple[PointKinematics, ...]) -> None:
-    st = boat.plant.state
-    d = boat.vessel.settings.d_m
-    px, py = st.x + d * math.cos(st.theta), st.y + d * math.sin(st.theta)
-    target = desired_point(boat.controller.spec, true_leaders)
-    if target is None:
-        pdx = pdy = err = lat = math.nan
-    else:
-        (pdx, pdy), (vx, vy) = target
-        err = math.hypot(px - pdx, py - pdy)
-        speed = math.hypot(vx, vy)
-        lat = ((py - pdy) * vx - (px - pdx) * vy) / speed if speed > 1e-9 else math.nan
-    smc = tel.smc
-    nan2 = (math.nan, math.nan)
-    y, yd, s, k = (smc.y, smc.y_d, smc.s, smc.k) if smc is not None else (nan2, nan2, nan2, nan2)
-    values = (t, st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
-              tel.command.n_rps, tel.command.alpha_rad, boat.plant.n_rps, boat.plant.alpha_rad,
-              float(MODES.index(tel.mode)), y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
-              float(tel.command.saturated and tel.mode in (Mode.FORMATION, Mode.DEGRADED)),
-              float(tel.sliding_violation), float(tel.det_margin_low))
-    rec = boat.record
-    for name, value in zip(CHANNELS, values, strict=True):
-        rec[name].append(value)
+class SimWorld:
+    """Every hull of a formation in one shared environment: measure, integrate, record the truth.
+
+    The in-process engine and the world process both drive this, so that they compute the same."""
+
+    def __init__(self, formation: Formation, settings: RunSettings) -> None:
+        self.formation = formation
+        self.settings = settings
+        starts = initial_states(formation, settings)
+        self.boats: dict[str, Boat] = {}
+        for vessel in formation.vessels:
+            s = vessel.settings
+            true = plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1), s.d_m)
+            self.boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators),
+                                         stream(settings.seed, vessel.id, 2),
+                                         SensorNoise.table_2(s.params, settings.noise))
+        self.env = Environment(settings.environment, stream(settings.seed, "environment", 0))
+        self.dt = 1.0 / formation.rate_hz
+        self.substeps = max(1, round(self.dt / settings.plant_step_s))
+        self.ticks = round(settings.duration_s * formation.rate_hz)
+
+    def measure(self) -> dict[str, Measurement]:
+        return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
+
+    def truth(self, virtual: dict[str, PointKinematics]) -> dict[str, PointKinematics]:
+        out = dict(virtual)
+        for vid, b in self.boats.items():
+            out[vid] = leader_kinematics(b.plant.state, b.plant.acceleration())
+        return out
+
+    def record(self, vid: str, t: float, mode: Mode, n_cmd: float, alpha_cmd: float, saturated: bool,
+               y: tuple[float, float], yd: tuple[float, float], s: tuple[float, float],
+               k: tuple[float, float], violation: bool, det_low: bool,
+               truth: dict[str, PointKinematics]) -> None:
+        boat = self.boats[vid]
+        st = boat.plant.state
+        d = boat.vessel.settings.d_m
+        px, py = st.x + d * math.cos(st.theta), st.y + d * math.sin(st.theta)
+        target = desired_point(boat.vessel.follow_spec(), tuple(truth[x] for x in boat.vessel.follow.leaders))
+        if target is None:
+            pdx = pdy = err = lat = math.nan
+        else:
+            (pdx, pdy), (vx, vy) = target
+            err = math.hypot(px - pdx, py - pdy)
+            speed = math.hypot(vx, vy)
+            lat = ((py - pdy) * vx - (px - pdx) * vy) / speed if speed > 1e-9 else math.nan
+        values = (t, st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
+                  n_cmd, alpha_cmd, boat.plant.n_rps, boat.plant.alpha_rad, float(MODES.index(mode)),
+                  y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
+                  float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
+                  float(det_low))
+        rec = boat.record
+        for name, value in zip(CHANNELS, values, strict=True):
+            rec[name].append(value)
+
+    def record_telemetry(self, vid: str, t: float, tel: Telemetry,
+                         truth: dict[str, PointKinematics]) -> None:
+        smc = tel.smc
+        nan2 = (math.nan, math.nan)
+        y, yd, s, k = (smc.y, smc.y_d, smc.s, smc.k) if smc is not None else (nan2, nan2, nan2, nan2)
+        self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
+                    y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth)
+
+    def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
+        """Advance every hull over one control period under `commands`, on the plant step."""
+        h = self.dt / self.substeps
+        for _ in range(self.substeps):
+            for vid, boat in self.boats.items():
+                boat.plant.step(h, commands[vid], self.env.force_on(boat.plant.state, boat.plant.params))
+            self.env.advance(h)
+
+    def result(self) -> RunResult:
+        series = {vid: {c: np.asarray(v, dtype=float) for c, v in b.record.items()}
+                  for vid, b in self.boats.items()}
+        return RunResult(self.formation, self.settings, series,
+                         {vid: b.plant.params for vid, b in self.boats.items()})
 
 
 def run(formation: Formation, settings: RunSettings) -> RunResult:
-    """Simulate `formation` for `settings.duration_s` and return the time series."""
-    boats = build_boats(formation, settings)
-    env = Environment(settings.environment, stream(settings.seed, "environment", 0))
-    dt = 1.0 / formation.rate_hz
-    substeps = max(1, round(dt / settings.plant_step_s))
-    h = dt / substeps
-    ticks = round(settings.duration_s * formation.rate_hz)
-    order = [b for b in boats.values()]
-    for k in range(ticks + 1):
+    """Simulate `formation` for `settings.duration_s` in this process and return the time series."""
+    world = SimWorld(formation, settings)
+    ctls = controllers(formation, settings)
+    dt = world.dt
+    for k in range(world.ticks + 1):
         t = k * dt
         virtual = virtual_kinematics(formation, t)
-        measured = {b.vessel.id: b.plant.measure(b.sensor_rng, b.noise) for b in order}
+        measured = world.measure()
         published = dict(virtual)
-        truth = dict(virtual)
         for vid, m in measured.items():
             published[vid] = leader_kinematics(m.state, m.accel)
-            truth[vid] = leader_kinematics(boats[vid].plant.state, boats[vid].plant.acceleration())
+        truth = world.truth(virtual)
         commands = {}
-        for boat in order:
-            vid = boat.vessel.id
-            leaders = tuple(published[x] for x in boat.vessel.follow.leaders)
+        for vid, ctl in ctls.items():
+            vessel = world.boats[vid].vessel
             m = measured[vid]
-            tel = boat.controller.tick(t, dt, m.state, m.accel, leaders,
-                                       Command.START if k == 0 else None)
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple(published[x] for x in vessel.follow.leaders),
+                           Command.START if k == 0 else None)
             commands[vid] = tel.command
-            _record(boat, t, tel, tuple(truth[x] for x in boat.vessel.follow.leaders))
-        if k == ticks:
+            world.record_telemetry(vid, t, tel, truth)
+        if k == world.ticks:
             break
-        for _ in range(substeps):
-            for boat in order:
-                force = env.force_on(boat.plant.state, boat.plant.params)
-                boat.plant.step(h, commands[boat.vessel.id], force)
-            env.advance(h)
-    series = {vid: {c: np.asarray(v, dtype=float) for c, v in b.record.items()}
-              for vid, b in boats.items()}
-    truths = {vid: b.plant.params for vid, b in boats.items()}
-    return RunResult(formation, settings, series, dict(truths))
+        world.integrate(commands)
+    return world.result()

@@ -6,9 +6,11 @@ simulation world and the field adapters (servo card and navigation) plug in the 
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
 from vessel.params import VesselParams
@@ -71,3 +73,58 @@ class LocalHull:
 
     def close(self) -> None:
         self.applied = ActuatorCommand(0.0, 0.0)
+
+
+class WorldLink:
+    """The simulation world as the boat: navigation from `sim/<id>/nav`, commands to `sim/<id>/act`.
+
+    In lockstep the node waits for the navigation of each tick (`wait_nav`); in real time `read`
+    returns the newest."""
+
+    def __init__(self, session: Any, fleet: str, vessel_id: str) -> None:
+        from swarm import codec, keys
+
+        self._codec = codec
+        self.vessel_id = vessel_id
+        self.latest: Any = None
+        self.rejected = 0
+        self.arrived = threading.Event()
+        self._act_key = keys.sim_act(fleet, vessel_id)
+        self._tick = 0
+        self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), self._on_nav)
+        import zenoh
+
+        self._pub = session.declare_publisher(self._act_key, congestion_control=zenoh.CongestionControl.BLOCK)
+
+    def _on_nav(self, sample: Any) -> None:
+        try:
+            msg = self._codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
+        except Exception:
+            self.rejected += 1
+            return
+        self.latest = msg
+        self.arrived.set()
+
+    def fix_of(self, nav: Any) -> NavigationFix:
+        return NavigationFix(HullState(nav.x, nav.y, nav.theta, nav.u, nav.v, nav.r),
+                             BodyAcceleration(nav.u_dot, nav.v_dot, nav.r_dot))
+
+    def read(self) -> NavigationFix | None:
+        nav = self.latest
+        if nav is None:
+            return None
+        self._tick = nav.tick
+        return self.fix_of(nav)
+
+    def command(self, command: ActuatorCommand, tick: int | None = None) -> None:
+        k = self._tick if tick is None else tick
+        act = self._codec.Act(self.vessel_id, k, command.n_rps, command.alpha_rad)
+        self._pub.put(self._codec.encode(act))
+
+    def advance(self, dt: float) -> None:
+        pass
+
+    def close(self) -> None:
+        for item in (self._sub, self._pub):
+            with contextlib.suppress(Exception):
+                item.undeclare()

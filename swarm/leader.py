@@ -15,10 +15,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
 import zenoh
 
 from formation_config.model import Formation
+from formation_config.trajectories import body_state
 from swarm import codec, keys
 from vessel.errors import InputError
 from vessel.modes import Mode
@@ -71,18 +71,46 @@ class LeaderNode:
     def mode(self) -> Mode:
         return Mode.FORMATION if self.epoch_wall is not None else Mode.IDLE
 
-    def state_at(self, t: float) -> codec.VesselState:
-        s = self.trajectory.sample(np.array([t]))
-        speed = float(s.speed[0])
-        along = (float(s.x_dot[0] * s.x_ddot[0] + s.y_dot[0] * s.y_ddot[0]) / speed) if speed > 0 else 0.0
-        self._seq += 1
-        return codec.VesselState(self.leader_id, self._seq, self.wall(), float(s.x[0]), float(s.y[0]),
-                                 float(s.theta[0]), speed, 0.0, float(s.r[0]), along, 0.0,
-                                 float(s.r_dot[0]), self.mode().value, codec.FLAG_VIRTUAL)
+    def state_at(self, t: float, seq: int | None = None) -> codec.VesselState:
+        self._seq = self._seq + 1 if seq is None else seq
+        x, y, theta, u, v, r, u_dot, v_dot, r_dot = body_state(self.trajectory, t)
+        return codec.VesselState(self.leader_id, self._seq, self.wall(), x, y, theta, u, v, r, u_dot,
+                                 v_dot, r_dot, self.mode().value, codec.FLAG_VIRTUAL)
 
     def tick(self) -> None:
         t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
         self._pub.put(codec.encode(self.state_at(t)))
+
+    def run_lockstep(self, stop: threading.Event) -> None:
+        """Publish the state of tick k when the world's clock says k (t = k / rate)."""
+        arrived = threading.Event()
+        latest: list[int] = [-1]
+
+        def on_clock(sample: zenoh.Sample) -> None:
+            try:
+                msg = codec.decode(sample.payload.to_bytes(), "Z")
+            except codec.WireError:
+                return
+            assert isinstance(msg, codec.Clock)
+            latest[0] = max(latest[0], msg.tick)
+            arrived.set()
+
+        self.epoch_wall = 0.0  # moving: the mode reads formation
+        sub = self.session.declare_subscriber(keys.sim_clock(self.formation.fleet), on_clock)
+        self._declared.append(sub)
+        done = -1
+        try:
+            while not stop.is_set():
+                arrived.wait(0.05)
+                arrived.clear()
+                while done < latest[0]:
+                    done += 1
+                    self._pub.put(codec.encode(self.state_at(done * self.period, seq=done)))
+        finally:
+            for item in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    item.undeclare()
+            self._declared.clear()
 
     def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
         next_time = time.monotonic()

@@ -25,13 +25,12 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
-from swarm.hardware import Hardware
-from vessel.autopilot import Telemetry, VesselController
+from swarm.hardware import Hardware, NavigationFix
+from vessel.autopilot import Telemetry
 from vessel.dynamics import BodyAcceleration, HullState
 from vessel.geometry import PointKinematics, leader_kinematics
-from vessel.modes import Command, Mode, ModeConfig
+from vessel.modes import Command, Mode
 from vessel.propulsion import ActuatorCommand
-from vessel.smc import SlidingModeSettings
 
 STATE_FLAGS = {"saturated": codec.FLAG_SATURATED, "sliding": codec.FLAG_SLIDING,
                "det_low": codec.FLAG_DET_LOW}
@@ -48,6 +47,14 @@ class LeaderSlot:
     stale: bool = True
     changed_at: float = -math.inf
 
+    def exact(self) -> PointKinematics | None:
+        """The leader's kinematics exactly as its last state gives them."""
+        s = self.state
+        if s is None:
+            return None
+        return leader_kinematics(HullState(s.x, s.y, s.theta, s.u, s.v, s.r),
+                                 BodyAcceleration(s.u_dot, s.v_dot, s.r_dot))
+
     def kinematics(self, now: float) -> PointKinematics | None:
         """The leader's kinematics predicted to `now` from its last state (constant velocity and
         yaw rate over the age)."""
@@ -55,8 +62,10 @@ class LeaderSlot:
         if s is None:
             return None
         age = max(0.0, now - self.received)
-        k = leader_kinematics(HullState(s.x, s.y, s.theta, s.u, s.v, s.r),
-                              BodyAcceleration(s.u_dot, s.v_dot, s.r_dot))
+        k = self.exact()
+        assert k is not None
+        if age == 0.0:
+            return k
         return PointKinematics(k.x + k.x_dot * age, k.y + k.y_dot * age, k.x_dot, k.y_dot, k.x_ddot,
                                k.y_ddot, k.theta + k.theta_dot * age, k.theta_dot, k.theta_ddot)
 
@@ -84,13 +93,8 @@ class VesselNode:
 
     def __post_init__(self) -> None:
         self.vessel = self.formation.vessel(self.vessel_id)
-        s = self.vessel.settings
         self.period = 1.0 / self.formation.rate_hz
-        self.controller = VesselController(
-            s.params, self.vessel.follow_spec(),
-            SlidingModeSettings(s.d_m, s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
-                                sample_time_s=self.period),
-            ModeConfig())
+        self.controller = self.vessel.controller(self.formation.rate_hz)
         self.slots = {x: LeaderSlot(x) for x in self.vessel.follow.leaders}
         self.fleet = self.formation.fleet
         self._pending: list[Command] = []
@@ -104,6 +108,7 @@ class VesselNode:
         self._pub_state: Any = None
         self._pub_telemetry: Any = None
         self._pub_alert: Any = None
+        self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
 
     # --- wiring ---------------------------------------------------------------------------------
 
@@ -146,6 +151,7 @@ class VesselNode:
             slot.state = msg
             slot.received = self.clock()
             self.counters.received += 1
+            self.arrived.set()
 
         return on_state
 
@@ -175,8 +181,8 @@ class VesselNode:
     # --- the tick -------------------------------------------------------------------------------
 
     def tick(self) -> Telemetry:
+        """One tick on the node's own clock (real time)."""
         now = self.clock()
-        t = now - self._t0
         fix = self.hardware.read()
         leaders: list[PointKinematics | None] = []
         ages: dict[str, float] = {}
@@ -185,14 +191,19 @@ class VesselNode:
             age = now - slot.received
             ages[slot.id] = age if math.isfinite(age) else math.nan
             leaders.append(None if slot.stale else slot.kinematics(now))
+        return self.step(now - self._t0, fix, tuple(leaders), ages)
+
+    def step(self, t: float, fix: NavigationFix | None, leaders: tuple[PointKinematics | None, ...],
+             ages: dict[str, float], seq: int | None = None) -> Telemetry:
+        """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq)."""
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
         if fix is None:
             tel = self.controller.tick(t, self.period, HullState(0, 0, 0, 0, 0, 0),
-                                       BodyAcceleration(0.0, 0.0, 0.0), tuple(leaders), command,
+                                       BodyAcceleration(0.0, 0.0, 0.0), leaders, command,
                                        navigation_ok=False)
         else:
-            tel = self.controller.tick(t, self.period, fix.state, fix.accel, tuple(leaders), command)
+            tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command)
         self.hardware.command(tel.command)
         if tel.mode != self._last_mode:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
@@ -200,7 +211,7 @@ class VesselNode:
             self._last_mode = tel.mode
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
-        self._publish(t, fix, tel, ages)
+        self._publish(t, fix, tel, ages, seq)
         self.last = tel
         return tel
 
@@ -222,8 +233,9 @@ class VesselNode:
             else:
                 self._alert("info", "leader.back", f"leader {slot.id} back")
 
-    def _publish(self, t: float, fix: Any, tel: Telemetry, ages: dict[str, float]) -> None:
-        self._seq += 1
+    def _publish(self, t: float, fix: Any, tel: Telemetry, ages: dict[str, float],
+                 seq: int | None = None) -> None:
+        self._seq = self._seq + 1 if seq is None else seq
         flags = 0
         if tel.command.saturated:
             flags |= codec.FLAG_SATURATED
@@ -276,6 +288,40 @@ class VesselNode:
                     stop.wait(min(delay, self.watch_interval_s))
                     self.watch()
                     delay = next_time - self.clock()
+        finally:
+            self.shutdown()
+
+    def run_lockstep(self, stop: threading.Event, link: Any, timeout_s: float = 30.0) -> None:
+        """Tick k once the world's navigation for k and every leader's state for k are in
+        (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
+        k = 0
+        try:
+            while not stop.is_set():
+                deadline = self.clock() + timeout_s
+                while not stop.is_set():
+                    nav = link.latest
+                    ready = nav is not None and nav.tick >= k and all(
+                        s.state is not None and s.state.seq >= k for s in self.slots.values())
+                    if ready:
+                        break
+                    if self.clock() > deadline:
+                        missing = [s.id for s in self.slots.values() if s.state is None or s.state.seq < k]
+                        self._alert("error", "lockstep.timeout",
+                                    f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
+                                    f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
+                        return
+                    link.arrived.clear()
+                    self.arrived.clear()
+                    link.arrived.wait(0.002)
+                if stop.is_set():
+                    break
+                nav = link.latest
+                k = nav.tick
+                leaders = tuple(s.exact() for s in self.slots.values())
+                link._tick = k
+                ages = {s.id: 0.0 for s in self.slots.values()}
+                self.step(k * self.period, link.fix_of(nav), leaders, ages, seq=k)
+                k += 1
         finally:
             self.shutdown()
 

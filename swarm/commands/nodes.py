@@ -27,7 +27,7 @@ from formation_config.model import Formation
 from formation_config.steady import steady_at
 from formation_config.text import table
 from swarm import codec, keys
-from swarm.hardware import LocalHull
+from swarm.hardware import LocalHull, WorldLink
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
@@ -110,8 +110,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--formation", metavar="FILE", help="formation file (or --fleet to ask the supervisor)")
     vrun.add_argument("--fleet", help="fleet name, to fetch the formation from the supervisor")
     vrun.add_argument("--id", required=True)
-    vrun.add_argument("--io", choices=("local",), default="local",
-                      help="local: a hull integrated in this process")
+    vrun.add_argument("--io", choices=("local", "world"), default="local",
+                      help="local: a hull integrated in this process; world: the simulation world")
+    vrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                      help="lockstep: tick when the world's navigation and the leaders' states are in")
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
     vrun.add_argument("--from-deg", type=float, default=270.0, help="local hull: where the force comes from")
     vrun.add_argument("--auto-start", action="store_true", help="start without waiting for 'swarm cmd start'")
@@ -125,6 +127,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     lrun.add_argument("--id", required=True)
     lrun.add_argument("--hold", action="store_true", help="stay at t = 0 until 'swarm cmd start'")
     lrun.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] of t = 0")
+    lrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                      help="lockstep: publish tick k when the world's clock says k")
     add_zenoh_arguments(lrun)
     lrun.set_defaults(handler=run_leader)
 
@@ -151,6 +155,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     cm.add_argument("--timeout", type=float, default=3.0)
     add_zenoh_arguments(cm)
     cm.set_defaults(handler=run_cmd)
+
+    rec = sub.add_parser("record", help="record a fleet into an MCAP file")
+    rec.add_argument("-o", "--output", required=True, metavar="RUN.mcap")
+    rec.add_argument("--fleet")
+    rec.add_argument("--formation", metavar="FILE")
+    add_zenoh_arguments(rec)
+    rec.set_defaults(handler=run_record)
 
     rt = sub.add_parser("router", help="a Zenoh router for sites that want one")
     add_zenoh_arguments(rt, listen_default=("tcp/127.0.0.1:7447",))
@@ -185,15 +196,47 @@ def run_vessel(args: argparse.Namespace) -> int:
         if args.id not in [v.id for v in f.vessels]:
             raise InputError(f"'{args.id}' is not a vessel of fleet '{f.fleet}'")
         vessel = f.vessel(args.id)
+        if args.io == "world":
+            link = WorldLink(session, f.fleet, args.id)
+            node = VesselNode(session, f, args.id, link, auto_start=args.auto_start)
+            if args.clock == "lockstep":
+                return _Lockstep(node, link)
+            return node
+        if args.clock == "lockstep":
+            raise InputError("--clock lockstep needs --io world")
         hull = LocalHull(vessel.settings.params, start_pose(f, args.id), args.side_force_n, args.from_deg)
         return VesselNode(session, f, args.id, hull, auto_start=args.auto_start)
 
     return serve(options, make)
 
 
+class _Lockstep:
+    def __init__(self, node: VesselNode, link: WorldLink) -> None:
+        self.node, self.link = node, link
+
+    def start(self) -> None:
+        self.node.start()
+
+    def run(self, stop: threading.Event) -> None:
+        self.node.run_lockstep(stop, self.link)
+
+
+class _LockstepLeader:
+    def __init__(self, leader: LeaderNode) -> None:
+        self.leader = leader
+
+    def start(self) -> None:
+        self.leader.start()
+
+    def run(self, stop: threading.Event) -> None:
+        self.leader.run_lockstep(stop)
+
+
 def run_leader(args: argparse.Namespace) -> int:
     formation, _ = _load_checked(args.formation)
     options = options_from_args(args)
+    if args.clock == "lockstep":
+        return serve(options, lambda s: _LockstepLeader(LeaderNode(s, formation, args.id, 0.0)))
     return serve(options, lambda s: LeaderNode(s, formation, args.id, args.epoch, args.hold))
 
 
@@ -274,6 +317,16 @@ def run_cmd(args: argparse.Namespace) -> int:
     for ack in sorted(acks.values(), key=lambda a: a.id):
         print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
     return 0 if all(a.accepted for a in acks.values()) else 1
+
+
+def run_record(args: argparse.Namespace) -> int:
+    from swarm.recorder import Recorder
+
+    fleet = _fleet_of(args)
+    out = Path(args.output)
+    if not out.parent.is_dir():
+        raise InputError(f"cannot record to '{out}': the directory '{out.parent}' does not exist")
+    return serve(options_from_args(args), lambda s: Recorder(s, fleet, out))
 
 
 class _Router:

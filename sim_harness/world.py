@@ -1,0 +1,166 @@
+"""The world process: every hull of a scenario in one shared environment, over Zenoh.
+
+Lockstep (DESIGN.md): for tick k the world publishes each vessel's navigation on sim/<id>/nav and
+the clock on sim/clock (the virtual leaders publish their states of tick k on it); each vessel node
+computes tick k once its leaders' states for k are in and answers on sim/<id>/act; once every act
+(and telemetry) of tick k is in, the world integrates to k + 1. A vessel that does not answer within
+the timeout is named and the run stops. The arithmetic is `sim_harness.engine.SimWorld`'s, so a
+lockstep run equals the in-process engine for the same scenario and seed.
+
+At the end the world writes `series.npz` and `metrics.json` into its output folder.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from sim_harness.engine import CHANNELS, RunSettings, SimWorld, virtual_kinematics
+from sim_harness.metrics import run_metrics
+from sim_harness.scenarios import Scenario
+from swarm import codec, keys
+from vessel.errors import SwarmError
+from vessel.modes import Mode
+from vessel.propulsion import ActuatorCommand
+
+WORLD_ID = "world"
+
+
+class LockstepTimeout(SwarmError, TimeoutError):
+    """A vessel did not answer a tick in time."""
+
+
+class WorldProcess:
+    def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
+                 timeout_s: float = 10.0, wait_for: tuple[str, ...] = ()) -> None:
+        self.session = session
+        self.scenario = scenario
+        self.world = SimWorld(scenario.formation, settings)
+        self.out = out
+        self.timeout_s = timeout_s
+        self.fleet = scenario.formation.fleet
+        self.vessels = [v.id for v in scenario.formation.vessels]
+        self.wait_for = wait_for
+        self._acts: dict[int, dict[str, codec.Act]] = {}
+        self._tels: dict[int, dict[str, codec.Telemetry]] = {}
+        self._alive: set[str] = set()
+        self._event = threading.Event()
+        self._declared: list[Any] = []
+        self.rejected = 0
+        self.completed_ticks = 0
+
+    def start(self) -> None:
+        s, f = self.session, self.fleet
+        block = zenoh.CongestionControl.BLOCK
+        self._nav = {vid: s.declare_publisher(keys.sim_nav(f, vid), congestion_control=block)
+                     for vid in self.vessels}
+        self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
+        self._declared += [*self._nav.values(), self._clock]
+        self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", self._on_act))
+        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), self._on_telemetry))
+        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
+                                                                history=True))
+        self._declared.append(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
+
+    def _on_act(self, sample: zenoh.Sample) -> None:
+        parts = str(sample.key_expr).split("/")
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "X", parts[3] if len(parts) > 3 else None)
+        except codec.WireError:
+            self.rejected += 1
+            return
+        assert isinstance(msg, codec.Act)
+        self._acts.setdefault(msg.tick, {})[msg.id] = msg
+        self._event.set()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "T", keys.id_from_key(str(sample.key_expr)))
+        except codec.WireError:
+            self.rejected += 1
+            return
+        assert isinstance(msg, codec.Telemetry)
+        self._tels.setdefault(msg.seq, {})[msg.id] = msg
+        self._event.set()
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        node = keys.id_from_key(str(sample.key_expr))
+        if node is not None:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._alive.add(node)
+            else:
+                self._alive.discard(node)
+            self._event.set()
+
+    def _wait(self, done: Any, what: Any, stop: threading.Event, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not done():
+            if stop.is_set():
+                raise LockstepTimeout("stopped")
+            if time.monotonic() > deadline:
+                raise LockstepTimeout(what())
+            self._event.wait(0.002)
+            self._event.clear()
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            self._run(stop)
+        finally:
+            for item in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    item.undeclare()
+            self._declared.clear()
+
+    def _run(self, stop: threading.Event) -> None:
+        f = self.scenario.formation
+        needed = {x.id for x in f.leaders} | set(self.vessels) | set(self.wait_for)
+        self._wait(lambda: needed <= self._alive,
+                   lambda: f"not up after {self.timeout_s * 3:g} s: "
+                   + ", ".join(sorted(needed - self._alive)), stop, self.timeout_s * 3)
+        world = self.world
+        dt = world.dt
+        for k in range(world.ticks + 1):
+            t = k * dt
+            measured = world.measure()
+            for vid, m in measured.items():
+                s, a = m.state, m.accel
+                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
+                                                          a.u_dot, a.v_dot, a.r_dot)))
+            self._clock.put(codec.encode(codec.Clock(k, t)))
+            self._wait(lambda k=k: len(self._acts.get(k, {})) == len(self.vessels)
+                       and len(self._tels.get(k, {})) == len(self.vessels),
+                       lambda k=k: f"tick {k}: no answer from "
+                       + ", ".join(v for v in self.vessels if v not in self._acts.get(k, {})
+                                   or v not in self._tels.get(k, {})), stop, self.timeout_s)
+            truth = world.truth(virtual_kinematics(f, t))
+            acts = self._acts.pop(k)
+            tels = self._tels.pop(k)
+            for vid in self.vessels:
+                tel = tels[vid]
+                flags = tel.flags
+                world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
+                             bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
+                             bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), truth)
+            self.completed_ticks = k + 1
+            if k == world.ticks:
+                break
+            world.integrate({vid: ActuatorCommand(a.n_rps, a.alpha_rad) for vid, a in acts.items()})
+        self.write()
+
+    def write(self) -> None:
+        result = self.world.result()
+        self.out.mkdir(parents=True, exist_ok=True)
+        np.savez(self.out / "series.npz", **{f"{vid}/{c}": result.series[vid][c]  # type: ignore[arg-type]
+                                              for vid in result.series for c in CHANNELS})
+        metrics = run_metrics(result)
+        (self.out / "metrics.json").write_text(json.dumps(
+            {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.rejected},
+            indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x) + "\n")
