@@ -86,6 +86,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     w.add_argument("--out", required=True, metavar="DIR")
     w.add_argument("--wait-for", default="", help="comma-separated ids to wait for before tick 0")
     w.add_argument("--timeout", type=_finite, default=10.0, help="lockstep: seconds to wait for a tick")
+    w.add_argument("--speed-up", type=_finite, default=1.0, help="realtime: run this many times faster")
+    w.add_argument("--epoch", type=_finite, help="realtime: wall-clock time of t = 0 (the leaders')")
     from swarm.session import add_zenoh_arguments
 
     add_zenoh_arguments(w)
@@ -120,7 +122,8 @@ def run_world(args: argparse.Namespace) -> int:
     scenario, settings = settings_from_args(args)
     wait_for = tuple(x for x in args.wait_for.split(",") if x)
     return serve(options_from_args(args), lambda s: WorldProcess(s, scenario, settings, Path(args.out),
-                                                                 args.timeout, wait_for))
+                                                                 args.timeout, wait_for, args.clock,
+                                                                 args.speed_up, args.epoch))
 
 
 def _forwarded(args: argparse.Namespace) -> list[str]:

@@ -74,18 +74,19 @@ class Launch:
         link = ["--connect", f"tcp/127.0.0.1:{port}"]
         fp = str(formation_path)
         lockstep = ["--clock", self.clock]
-        self.children = [Child("router", [*exe, "router", "--listen", f"tcp/127.0.0.1:{port}"]),
+        # A peer hub, not a router: the peers then mesh directly (gossip), one hop per message.
+        self.children = [Child("router", [*exe, "router", "--as-peer", "--listen", f"tcp/127.0.0.1:{port}"]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *link]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link])]
-        epoch = ["--epoch", repr(time.time() + 5.0)] if self.clock == "realtime" else []
+        epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
                                                    *lockstep, *epoch, *link]))
         for vessel in f.vessels:
             self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
                                                    "--io", "world", *lockstep, "--auto-start", *link]))
-        self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *self.run_args,
+        self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *epoch, *self.run_args,
                                              "--out", str(self.out), "--wait-for", "recorder,supervisor",
                                              *link]))
 

@@ -27,6 +27,7 @@ from sim_harness.engine import CHANNELS, RunSettings, SimWorld, virtual_kinemati
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from swarm import codec, keys
+from swarm.session import direct
 from vessel.errors import SwarmError
 from vessel.modes import Mode
 from vessel.propulsion import ActuatorCommand
@@ -40,7 +41,11 @@ class LockstepTimeout(SwarmError, TimeoutError):
 
 class WorldProcess:
     def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
-                 timeout_s: float = 10.0, wait_for: tuple[str, ...] = ()) -> None:
+                 timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), clock: str = "lockstep",
+                 speed_up: float = 1.0, epoch_wall: float | None = None) -> None:
+        self.clock_mode = clock
+        self.speed_up = speed_up
+        self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock
         self.session = session
         self.scenario = scenario
         self.world = SimWorld(scenario.formation, settings)
@@ -64,8 +69,8 @@ class WorldProcess:
                      for vid in self.vessels}
         self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
         self._declared += [*self._nav.values(), self._clock]
-        self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", self._on_act))
-        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), self._on_telemetry))
+        self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", direct(self._on_act)))
+        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
         self._declared.append(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
@@ -112,7 +117,10 @@ class WorldProcess:
 
     def run(self, stop: threading.Event) -> None:
         try:
-            self._run(stop)
+            if self.clock_mode == "realtime":
+                self._run_realtime(stop)
+            else:
+                self._run(stop)
         finally:
             for item in reversed(self._declared):
                 with contextlib.suppress(Exception):
@@ -153,6 +161,53 @@ class WorldProcess:
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(a.n_rps, a.alpha_rad) for vid, a in acts.items()})
+        self.write()
+
+    def _run_realtime(self, stop: threading.Event) -> None:
+        """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
+        integrate with the newest command of each vessel (neutral if it has sent none)."""
+        f = self.scenario.formation
+        needed = {x.id for x in f.leaders} | set(self.vessels) | set(self.wait_for)
+        self._wait(lambda: needed <= self._alive,
+                   lambda: "not up: " + ", ".join(sorted(needed - self._alive)), stop, self.timeout_s * 3)
+        world = self.world
+        dt = world.dt
+        latest_act: dict[str, codec.Act] = {}
+        latest_tel: dict[str, codec.Telemetry] = {}
+        start = time.monotonic()
+        if self.epoch_wall is not None:  # tick 0 at the leaders' t = 0
+            start += self.epoch_wall - time.time()
+            stop.wait(max(0.0, start - time.monotonic()))
+        nan2 = (math.nan, math.nan)
+        for k in range(world.ticks + 1):
+            if stop.is_set():
+                break
+            t = k * dt
+            for vid, m in world.measure().items():
+                s, a = m.state, m.accel
+                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
+                                                          a.u_dot, a.v_dot, a.r_dot)))
+            self._clock.put(codec.encode(codec.Clock(k, t)))
+            stop.wait(max(0.0, start + (k + 1) * dt / self.speed_up - time.monotonic()))
+            for tick in sorted(self._acts):
+                latest_act.update(self._acts.pop(tick))
+            for tick in sorted(self._tels):
+                latest_tel.update(self._tels.pop(tick))
+            truth = world.truth(virtual_kinematics(f, t))
+            for vid in self.vessels:
+                tel = latest_tel.get(vid)
+                if tel is None:
+                    world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth)
+                    continue
+                flags = tel.flags
+                world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad, bool(flags & codec.FLAG_SATURATED),
+                             tel.outputs, tel.desired, tel.s, tel.k, bool(flags & codec.FLAG_SLIDING),
+                             bool(flags & codec.FLAG_DET_LOW), truth)
+            self.completed_ticks = k + 1
+            if k == world.ticks:
+                break
+            world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)
+                             if vid in latest_act else ActuatorCommand(0.0, 0.0) for vid in self.vessels})
         self.write()
 
     def write(self) -> None:

@@ -91,8 +91,11 @@ class WorldLink:
         self.arrived = threading.Event()
         self._act_key = keys.sim_act(fleet, vessel_id)
         self._tick = 0
-        self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), self._on_nav)
         import zenoh
+
+        from swarm.session import direct
+
+        self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
 
         self._pub = session.declare_publisher(self._act_key, congestion_control=zenoh.CongestionControl.BLOCK)
 

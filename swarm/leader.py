@@ -20,6 +20,7 @@ import zenoh
 from formation_config.model import Formation
 from formation_config.trajectories import body_state
 from swarm import codec, keys
+from swarm.session import direct
 from vessel.errors import InputError
 from vessel.modes import Mode
 
@@ -96,7 +97,7 @@ class LeaderNode:
             arrived.set()
 
         self.epoch_wall = 0.0  # moving: the mode reads formation
-        sub = self.session.declare_subscriber(keys.sim_clock(self.formation.fleet), on_clock)
+        sub = self.session.declare_subscriber(keys.sim_clock(self.formation.fleet), direct(on_clock))
         self._declared.append(sub)
         done = -1
         try:

@@ -26,6 +26,7 @@ import zenoh
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.hardware import Hardware, NavigationFix
+from swarm.session import direct
 from vessel.autopilot import Telemetry
 from vessel.dynamics import BodyAcceleration, HullState
 from vessel.geometry import PointKinematics, leader_kinematics
@@ -117,7 +118,8 @@ class VesselNode:
         f, me = self.fleet, self.vessel_id
         for leader in self.slots:
             key = keys.state(f, leader)
-            self._declared.append(s.declare_subscriber(key, self._on_state_for(leader)))
+            # Direct callbacks (on zenoh's thread): they only decode and store, and save a thread hop.
+            self._declared.append(s.declare_subscriber(key, direct(self._on_state_for(leader))))
             self.subscribed_keys.append(key)
         watch = [keys.alive(f, x) for x in self.slots]
         for key in watch:
@@ -294,6 +296,7 @@ class VesselNode:
     def run_lockstep(self, stop: threading.Event, link: Any, timeout_s: float = 30.0) -> None:
         """Tick k once the world's navigation for k and every leader's state for k are in
         (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
+        link.arrived = self.arrived  # one event for navigation and leader states
         k = 0
         try:
             while not stop.is_set():
@@ -310,9 +313,8 @@ class VesselNode:
                                     f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
                                     f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
                         return
-                    link.arrived.clear()
+                    self.arrived.wait(0.05)
                     self.arrived.clear()
-                    link.arrived.wait(0.002)
                 if stop.is_set():
                     break
                 nav = link.latest

@@ -1,4 +1,5 @@
-"""`swarm record -o run.mcap`: every state, telemetry, alert and the formation of a fleet into MCAP.
+"""`swarm record -o run.mcap`: every state, telemetry, alert and the formation of a fleet into MCAP
+(the simulation's own nav, act and clock keys are left out; the world writes its own series).
 
 Messages are stored as JSON (the decoded msgpack), one channel per key, with a JSON schema per
 message type, so that Foxglove and the `mcap` tools open them. The writer is chunked (64 KiB) and
@@ -89,7 +90,8 @@ class Recorder:
             self.count += 1
 
     def start(self) -> None:
-        self._declared.append(self.session.declare_subscriber(f"swarm/{self.fleet}/**", self._on_sample))
+        for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet)):
+            self._declared.append(self.session.declare_subscriber(key, self._on_sample))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 
     def run(self, stop: threading.Event) -> None:

@@ -81,6 +81,12 @@ class SessionOptions:
                 f"connect {list(self.connect) or 'none'}")
 
 
+def direct(callback: Any) -> Any:
+    """A subscriber callback run on zenoh's own thread (no hand-over to a Python thread). For
+    callbacks that only decode, store and set an event: they must not block or call zenoh."""
+    return zenoh.handlers.Callback(callback, indirect=False)
+
+
 def add_zenoh_arguments(parser: argparse.ArgumentParser,
                         listen_default: tuple[str, ...] = DEFAULT_LISTEN) -> None:
     group = parser.add_argument_group("zenoh")

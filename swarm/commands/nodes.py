@@ -165,6 +165,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     rt = sub.add_parser("router", help="a Zenoh router for sites that want one")
     add_zenoh_arguments(rt, listen_default=("tcp/127.0.0.1:7447",))
+    rt.add_argument("--as-peer", action="store_true",
+                    help="a peer hub instead: peers that connect to it then link to each other directly")
     rt.set_defaults(handler=run_router, zenoh_mode_router=True)
 
     from swarm.fleet import register as register_fleet
@@ -340,7 +342,10 @@ class _Router:
 
 def run_router(args: argparse.Namespace) -> int:
     options = options_from_args(args)
-    options = SessionOptions(mode="router", listen=options.listen, connect=tuple(args.connect or ()),
+    mode = "router" if args.zenoh_mode == "peer" and not args.as_peer else args.zenoh_mode
+    if args.as_peer:
+        mode = "peer"
+    options = SessionOptions(mode=mode, listen=options.listen, connect=tuple(args.connect or ()),
                              multicast_scouting=options.multicast_scouting, config_file=options.config_file)
     print(f"zenoh router: {options.describe()}", file=sys.stderr)
     return serve(options, lambda s: _Router())
