@@ -74,6 +74,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
     r.set_defaults(handler=run_command)
 
+    rep = sub.add_parser("report", help="figures and metrics of a recorded run")
+    rep.add_argument("run", help="a run folder (swarm sim run --out) or an .mcap recording")
+    rep.add_argument("-o", "--output", required=True, metavar="DIR")
+    rep.add_argument("--json", action="store_true")
+    rep.set_defaults(handler=run_report)
+
     w = cmds.add_parser("world", help="the world process of a many-process run (started by 'sim run')")
     w.add_argument("scenario")
     w.add_argument("--clock", choices=("lockstep", "realtime"), default="lockstep")
@@ -112,6 +118,33 @@ def settings_from_args(args: argparse.Namespace) -> tuple[Any, RunSettings]:
         noise=scenario.noise and not args.no_noise, environment=env,
         observer=not getattr(args, "no_observer", False))
     return scenario, settings
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from sim_harness.recording import load_run
+    from sim_harness.report import write_run
+
+    result = load_run(Path(args.run))
+    metrics = run_metrics(result)
+    out = Path(args.output)
+    write_run(result, {"source": args.run, "followers": metrics}, out, plots=True)
+    if args.json:
+        print(json.dumps({"source": args.run, "followers": metrics, "out": str(out)}, indent=2))
+        return 0
+    rows = []
+    for vid, m in metrics.items():
+        def f(x: Any) -> str:
+            return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
+
+        rows.append([vid, f(m["rms_error_m"]), f(m["max_error_m"]), f(m["converged_s"]),
+                     f"{100 * m['saturated_fraction']:.1f}", f(m["heading_final_deg"]), f(m["lateral_drift_m"]),
+                     str(m["sliding_violations"]), f(m["min_separation_m"])])
+    from formation_config.text import table
+
+    print(f"report of {args.run} -> {out}")
+    print(table(["vessel", "rms [m]", "max [m]", "converged [s]", "saturated [%]", "heading [deg]",
+                 "lateral drift [m]", "sliding alerts", "min separation [m]"], rows))
+    return 0
 
 
 def run_world(args: argparse.Namespace) -> int:

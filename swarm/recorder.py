@@ -94,10 +94,23 @@ class Recorder:
             self._declared.append(self.session.declare_subscriber(key, self._on_sample))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 
+    def _fetch_formation(self) -> None:
+        """The supervisor's put may have gone before this recorder subscribed: ask for it."""
+        for reply in self.session.get(keys.formation(self.fleet), timeout=1.0):
+            if reply.ok is not None and not self.has_formation:
+                self._on_sample(reply.ok)
+
+    @property
+    def has_formation(self) -> bool:
+        return keys.formation(self.fleet) in self._channels
+
     def run(self, stop: threading.Event) -> None:
         try:
-            while not stop.wait(0.5):
-                pass
+            attempts = 0
+            while not stop.wait(0.2):
+                if not self.has_formation and attempts < 100:
+                    attempts += 1
+                    self._fetch_formation()
         finally:
             for item in reversed(self._declared):
                 with contextlib.suppress(Exception):

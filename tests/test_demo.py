@@ -16,9 +16,12 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_demo_prints_tables_and_writes_plots(tmp_path):
     env = dict(os.environ, BIN=str(Path(sys.executable).parent), RUNS=str(tmp_path))
     proc = subprocess.run(["sh", str(ROOT / "scripts" / "demo.sh")], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
+    assert "F1: rms 0.0" in out and "report of" in out  # the processes run and its report
+    for name in ("run.mcap", "series.npz", "metrics.json", "report/F1_trajectory.png"):
+        assert (tmp_path / "paper-straight" / name).is_file(), name
     for expected in ("2.8622", "7.3715", "0.7029", "3.0283", "1.7351", "5.1493", "1.4607",
                      "4.23 N", "8.95 N", "0.82 N", "0.2268 m", "-12.56"):
         assert expected in out, expected
