@@ -19,10 +19,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from sim_harness.engine import RunSettings, run
-from sim_harness.launcher import run_processes
-from sim_harness.metrics import run_metrics
-from sim_harness.scenarios import BUILT_INS, load_scenario
 from vessel.errors import InputError
 
 
@@ -54,7 +50,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                          formatter_class=argparse.RawDescriptionHelpFormatter)
     cmds = sim.add_subparsers(dest="sim_command", metavar="COMMAND", required=True)
     r = cmds.add_parser("run", help="run a scenario and print its metrics")
-    r.add_argument("scenario", help=f"a built-in ({', '.join(BUILT_INS)}), a scenario or a formation file")
+    r.add_argument("scenario", help=f"a built-in ({', '.join(BUILT_IN_NAMES)}), a scenario or a formation file")
     r.add_argument("--engine", choices=("inprocess", "processes"), default="inprocess",
                    help="inprocess: every hull and controller in one loop (the reference); "
                    "processes: a process per vessel and leader over Zenoh, and a world process")
@@ -100,7 +96,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     w.set_defaults(handler=run_world)
 
 
-def settings_from_args(args: argparse.Namespace) -> tuple[Any, RunSettings]:
+BUILT_IN_NAMES = ("paper-straight", "paper-circle", "paper-zigzag")  # sim_harness.scenarios.BUILT_INS
+
+
+def settings_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
+    from sim_harness.engine import RunSettings
+    from sim_harness.scenarios import load_scenario
+
     scenario = load_scenario(args.scenario)
     env = scenario.environment
     if args.disturbance_n is not None:
@@ -121,6 +123,7 @@ def settings_from_args(args: argparse.Namespace) -> tuple[Any, RunSettings]:
 
 
 def run_report(args: argparse.Namespace) -> int:
+    from sim_harness.metrics import run_metrics
     from sim_harness.recording import load_run
     from sim_harness.report import write_run
 
@@ -172,6 +175,10 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
 
 
 def run_command(args: argparse.Namespace) -> int:
+    from sim_harness.engine import run
+    from sim_harness.launcher import run_processes
+    from sim_harness.metrics import run_metrics
+
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
     if args.engine == "processes":

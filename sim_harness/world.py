@@ -61,6 +61,9 @@ class WorldProcess:
         self._declared: list[Any] = []
         self.rejected = 0
         self.completed_ticks = 0
+        self.loop_wall_s = 0.0
+        self.missed_ticks = 0  # realtime: ticks whose period had already passed when they were due
+        self.leader_ages: list[float] = []  # realtime: the oldest leader state each vessel saw, per tick
 
     def start(self) -> None:
         s, f = self.session, self.fleet
@@ -135,6 +138,7 @@ class WorldProcess:
                    + ", ".join(sorted(needed - self._alive)), stop, self.timeout_s * 3)
         world = self.world
         dt = world.dt
+        began = time.monotonic()
         for k in range(world.ticks + 1):
             t = k * dt
             measured = world.measure()
@@ -161,6 +165,7 @@ class WorldProcess:
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(a.n_rps, a.alpha_rad) for vid, a in acts.items()})
+        self.loop_wall_s = time.monotonic() - began
         self.write()
 
     def _run_realtime(self, stop: threading.Event) -> None:
@@ -188,7 +193,10 @@ class WorldProcess:
                 self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
                                                           a.u_dot, a.v_dot, a.r_dot)))
             self._clock.put(codec.encode(codec.Clock(k, t)))
-            stop.wait(max(0.0, start + (k + 1) * dt / self.speed_up - time.monotonic()))
+            remaining = start + (k + 1) * dt / self.speed_up - time.monotonic()
+            if remaining < 0.0:
+                self.missed_ticks += 1
+            stop.wait(max(0.0, remaining))
             for tick in sorted(self._acts):
                 latest_act.update(self._acts.pop(tick))
             for tick in sorted(self._tels):
@@ -208,6 +216,11 @@ class WorldProcess:
                 break
             world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)
                              if vid in latest_act else ActuatorCommand(0.0, 0.0) for vid in self.vessels})
+            for tel in latest_tel.values():
+                ages = [a for a in tel.leader_ages_s.values() if math.isfinite(a)]
+                if ages and k > 40:  # past start-up
+                    self.leader_ages.append(max(ages))
+        self.loop_wall_s = time.monotonic() - start
         self.write()
 
     def write(self) -> None:
@@ -216,6 +229,9 @@ class WorldProcess:
         np.savez(self.out / "series.npz", **{f"{vid}/{c}": result.series[vid][c]  # type: ignore[arg-type]
                                               for vid in result.series for c in CHANNELS})
         metrics = run_metrics(result)
+        ages = sorted(self.leader_ages)
         (self.out / "metrics.json").write_text(json.dumps(
-            {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.rejected},
+            {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.rejected,
+             "loop_wall_s": self.loop_wall_s, "missed_ticks": self.missed_ticks,
+             "leader_age_p99_s": ages[int(0.99 * (len(ages) - 1))] if ages else None},
             indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x) + "\n")

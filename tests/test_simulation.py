@@ -148,3 +148,13 @@ def test_scenario_file_and_bad_input(tmp_path, capsys):
     assert main(["sim", "run", "no-such-scenario"]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(["sim", "run", "paper-straight", "--duration", "-5"]) == 2
+
+
+def test_command_lists_match_their_modules():
+    """The command line names these without importing the heavy modules; they must agree."""
+    from sim_harness.commands import BUILT_IN_NAMES
+    from sim_harness.scenarios import BUILT_INS
+    from swarm.commands.analyze import COEFFICIENT_SOURCES
+    from vessel.zero_dynamics import SOURCES
+
+    assert tuple(BUILT_INS) == BUILT_IN_NAMES and SOURCES == COEFFICIENT_SOURCES

@@ -13,7 +13,6 @@ import math
 from typing import Any
 
 from swarm.output import dump_json, table
-from vessel import zero_dynamics as zd
 from vessel.disturbance import lateral_disturbance, singular_distance
 from vessel.errors import InputError
 from vessel.params import VesselParams, load_params, paper_boat
@@ -44,6 +43,9 @@ def _params(args: argparse.Namespace) -> VesselParams:
     return load_params(args.params) if args.params else paper_boat()
 
 
+COEFFICIENT_SOURCES = ("model", "paper", "numeric")  # vessel.zero_dynamics.SOURCES, without scipy
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     analyze = sub.add_parser("analyze", help="the paper's analyses for one boat",
                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -62,7 +64,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "speed at a fixed kappa (Fig. 6: --kappa 9.5 --speed-range 0:20). Boundaries between "
         "unstable, underdamped and overdamped roots are found by bisection.",
     )
-    zero.add_argument("--coefficients", choices=zd.SOURCES, default="model",
+    zero.add_argument("--coefficients", choices=COEFFICIENT_SOURCES, default="model",
                       help="model: derived from the hull model (default); paper: the printed "
                       "values, to reproduce Figs. 5-6; numeric: numeric linearisation")
     zero.add_argument("--speed", type=_finite, metavar="U", help="fixed speed [m/s] for a kappa sweep")
@@ -124,7 +126,9 @@ def _complex(z: complex) -> list[float]:
     return [z.real, z.imag]
 
 
-def _sweep_from_args(args: argparse.Namespace) -> zd.Sweep:
+def _sweep_from_args(args: argparse.Namespace) -> Any:
+    from vessel import zero_dynamics as zd  # scipy: only for this command
+
     params = _params(args)
     kappa_sweep = args.kappa_range is not None or args.speed is not None
     speed_sweep = args.speed_range is not None or args.kappa is not None
@@ -143,8 +147,10 @@ def _sweep_from_args(args: argparse.Namespace) -> zd.Sweep:
     return zd.sweep(args.coefficients, params, "kappa", lo, hi, fixed, args.points)
 
 
-def zero_dynamics_report(result: zd.Sweep, params_name: str) -> dict[str, Any]:
+def zero_dynamics_report(result: Any, params_name: str) -> dict[str, Any]:
     """The JSON document of `swarm analyze zero-dynamics`."""
+    from vessel import zero_dynamics as zd
+
     report: dict[str, Any] = {
         "sweep": result.variable,
         "coefficients": result.source,
@@ -211,6 +217,8 @@ def run_zero_dynamics(args: argparse.Namespace) -> int:
 
 
 def run_heading_offset(args: argparse.Namespace) -> int:
+    from vessel import zero_dynamics as zd
+
     params = _params(args)
     if args.radius == 0.0:
         raise InputError("--radius must not be zero (a straight path has no heading offset)")
