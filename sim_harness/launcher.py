@@ -132,22 +132,33 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             world = launch.children[-1]
             started = time.monotonic()
             last_note = started
+            reported: dict[str, str] = {}
             while not stop.wait(0.1):
                 assert world.process is not None
                 if world.process.poll() is not None:
                     if world.process.returncode != 0:
                         failure = f"the world exited with code {world.process.returncode}: {world.tail()}"
                     break
-                dead = [c for c in launch.children[:-1] if c.process is not None and c.process.poll() is not None]
-                if dead:
-                    failure = "; ".join(f"{c.name} died with code {c.process.returncode} ({c.tail(3)})"
-                                        for c in dead if c.process is not None)
+                dead = [c for c in launch.children[:-1] if c.process is not None and c.process.poll() is not None
+                        and c.name not in reported]
+                for c in dead:
+                    assert c.process is not None
+                    reported[c.name] = f"{c.name} died with code {c.process.returncode} ({c.tail(3) or 'no output'})"
+                    if not quiet:
+                        print(f"  {reported[c.name]}", file=sys.stderr)
+                # A boat lost in real time is the fleet's problem, not the run's: it goes on (its followers
+                # degrade) and is reported at the end. Without the hub, recorder or supervisor it cannot.
+                infrastructure = [c for c in dead if c.name in ("router", "recorder", "supervisor")]
+                if infrastructure or (dead and clock == "lockstep"):
+                    failure = "; ".join(reported.values())
                     break
                 if not quiet and time.monotonic() - last_note > 2.0:
                     last_note = time.monotonic()
                     print(f"  ... {last_note - started:.0f} s, {world.tail(1)}", file=sys.stderr)
             if stop.is_set() and failure is None:
                 failure = "interrupted"
+            if failure is None and reported:
+                failure = "; ".join(reported.values())
         finally:
             killed = launch.stop()
     if killed and not quiet:

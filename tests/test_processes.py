@@ -114,7 +114,7 @@ def test_a_vessel_killed_mid_run(tmp_path):
     followers degrade to l-psi on their other leader, the launcher reports it and tears down."""
     wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
     out = tmp_path / "kill"
-    launcher = _launch(str(wedge), "--engine", "processes", "--clock", "realtime", "--duration", "60",
+    launcher = _launch(str(wedge), "--engine", "processes", "--clock", "realtime", "--duration", "40",
                        "--out", str(out))
     children: dict[int, str] = {}
     try:
