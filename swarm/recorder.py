@@ -22,6 +22,7 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from swarm import codec, keys
+from swarm.session import direct
 
 RECORDER_ID = "recorder"
 SCHEMAS = {
@@ -91,7 +92,7 @@ class Recorder:
 
     def start(self) -> None:
         for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet)):
-            self._declared.append(self.session.declare_subscriber(key, self._on_sample))
+            self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 
     def _fetch_formation(self) -> None:

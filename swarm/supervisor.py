@@ -23,6 +23,7 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.session import direct
 
 SUPERVISOR_ID = "supervisor"
 FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
@@ -73,8 +74,9 @@ class Supervisor:
         self._declared.append(self._pub_alert)
         self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
-        self._declared.append(s.declare_subscriber(keys.all_states(f), self._on_state))
-        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), self._on_telemetry))
+        # Direct callbacks: they decode and store, nothing more (no Python thread per message).
+        self._declared.append(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
+        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
         self._declared.append(s.liveliness().declare_token(keys.alive(f, SUPERVISOR_ID)))
