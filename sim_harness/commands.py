@@ -90,6 +90,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     w.add_argument("--timeout", type=_finite, default=10.0, help="lockstep: seconds to wait for a tick")
     w.add_argument("--speed-up", type=_finite, default=1.0, help="realtime: run this many times faster")
     w.add_argument("--epoch", type=_finite, help="realtime: wall-clock time of t = 0 (the leaders')")
+    w.add_argument("--pids", default="", help="ID=PID,... of the vessel processes, for kill events")
     from swarm.session import add_zenoh_arguments
 
     add_zenoh_arguments(w)
@@ -118,7 +119,7 @@ def settings_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
         duration_s=duration, seed=scenario.seed if args.seed is None else args.seed,
         controller=getattr(args, "controller", "smc"), perturbation=args.plant or scenario.perturbation,
         noise=scenario.noise and not args.no_noise, environment=env,
-        observer=not getattr(args, "no_observer", False))
+        observer=not getattr(args, "no_observer", False), events=scenario.events)
     return scenario, settings
 
 
@@ -150,6 +151,16 @@ def run_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pids(text: str) -> dict[str, int]:
+    out = {}
+    for item in filter(None, text.split(",")):
+        name, _, pid = item.partition("=")
+        if not pid.isdigit():
+            raise InputError(f"--pids wants ID=PID pairs, not {item!r}")
+        out[name] = int(pid)
+    return out
+
+
 def run_world(args: argparse.Namespace) -> int:
     from sim_harness.world import WorldProcess
     from swarm.commands.nodes import serve
@@ -159,7 +170,8 @@ def run_world(args: argparse.Namespace) -> int:
     wait_for = tuple(x for x in args.wait_for.split(",") if x)
     return serve(options_from_args(args), lambda s: WorldProcess(s, scenario, settings, Path(args.out),
                                                                  args.timeout, wait_for, args.clock,
-                                                                 args.speed_up, args.epoch))
+                                                                 args.speed_up, args.epoch,
+                                                                 _pids(args.pids)))
 
 
 def _forwarded(args: argparse.Namespace) -> list[str]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from formation_config.model import Formation, Vessel
 from formation_config.steady import steady_at
 from formation_config.trajectories import body_state
-from sim_harness.environment import Environment, EnvironmentSpec
+from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from vessel.autopilot import Telemetry, VesselController, desired_point
 from vessel.dynamics import BodyAcceleration, HullState
@@ -50,6 +50,7 @@ class RunSettings:
     planner_rate_mps: float = 0.2
     layer_sampling: float = 1.0  # 0 keeps the file's phi even where it chatters at this rate
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
+    events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
 
 
@@ -128,6 +129,20 @@ class SimWorld:
         self.dt = 1.0 / formation.rate_hz
         self.substeps = max(1, round(self.dt / settings.plant_step_s))
         self.ticks = round(settings.duration_s * formation.rate_hz)
+        self.dead: set[str] = set()
+        self._pending_events = list(settings.events)
+
+    def apply_events(self, t: float) -> list[str]:
+        """Carry out the events due by t; returns the vessels killed now."""
+        killed = []
+        while self._pending_events and self._pending_events[0].at_s <= t + 1e-9:
+            event = self._pending_events.pop(0)
+            if event.kill is not None:
+                self.dead.add(event.kill)
+                killed.append(event.kill)
+            if event.environment:
+                self.env.set_spec(replace(self.env.spec, **dict(event.environment)))  # type: ignore[arg-type]
+        return killed
 
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
@@ -171,6 +186,10 @@ class SimWorld:
         self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
                     y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth)
 
+    def record_dead(self, vid: str, t: float, truth: dict[str, PointKinematics]) -> None:
+        nan2 = (math.nan, math.nan)
+        self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth)
+
     def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
         """Advance every hull over one control period under `commands`, on the plant step."""
         h = self.dt / self.substeps
@@ -199,11 +218,18 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
         for vid, m in measured.items():
             published[vid] = leader_kinematics(m.state, m.accel)
         truth = world.truth(virtual)
+        world.apply_events(t)
+        for vid in world.dead:  # a dead computer publishes nothing; its card goes neutral
+            published.pop(vid, None)
         commands = {}
         for vid, ctl in ctls.items():
+            if vid in world.dead:
+                commands[vid] = ActuatorCommand(0.0, 0.0)
+                world.record_dead(vid, t, truth)
+                continue
             vessel = world.boats[vid].vessel
             m = measured[vid]
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(published[x] for x in vessel.follow.leaders),
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple(published.get(x) for x in vessel.follow.leaders),
                            Command.START if k == 0 else None)
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth)

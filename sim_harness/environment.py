@@ -20,6 +20,16 @@ from vessel.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)
+class Event:
+    """A timed change of a run: at `at_s` [s], a vessel's computer dies (`kill`), or the environment
+    changes (`environment`: EnvironmentSpec keys and their new values)."""
+
+    at_s: float
+    kill: str | None = None
+    environment: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True, slots=True)
 class EnvironmentSpec:
     """Disturbance force [N] coming from `from_deg` (clockwise from North; 270 = from the West),
     its gusts and waves, and a current [m/s] flowing towards `current_to_deg`."""
@@ -36,14 +46,19 @@ class EnvironmentSpec:
 
 class Environment:
     def __init__(self, spec: EnvironmentSpec, rng: np.random.Generator) -> None:
-        self.spec = spec
         self.rng = rng
         self.t = 0.0
         self.gust = 0.0
+        count = max(1, len(spec.wave_periods_s))
+        self.wave_phase = rng.uniform(0.0, 2.0 * math.pi, size=count)
+        self.set_spec(spec)
+
+    def set_spec(self, spec: EnvironmentSpec) -> None:
+        """Change the environment (a scenario event); the gust process and wave phases go on."""
+        self.spec = spec
         to = math.radians(spec.from_deg + 180.0)
         self.direction = (math.cos(to), math.sin(to))
         count = max(1, len(spec.wave_periods_s))
-        self.wave_phase = rng.uniform(0.0, 2.0 * math.pi, size=count)
         self.wave_amplitude = spec.wave_fraction * spec.disturbance_n / math.sqrt(count)
         cur = math.radians(spec.current_to_deg)
         self.current = (spec.current_mps * math.cos(cur), spec.current_mps * math.sin(cur))

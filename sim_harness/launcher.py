@@ -127,8 +127,13 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             launch.children[0].start(logs)
             if not wait_for_port(port, 15.0):
                 raise InputError(f"the router did not open port {port}")
-            for child in launch.children[1:]:
+            for child in launch.children[1:-1]:
                 child.start(logs)
+            vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"]]
+            pids = ",".join(f"{c.name}={c.process.pid}" for c in vessels if c.process is not None)
+            launch.children[-1].argv += ["--pids", pids]  # the world carries out kill events
+            launch.children[-1].start(logs)
+            expected = {e.kill for e in load_scenario(scenario).events if e.kill}
             world = launch.children[-1]
             started = time.monotonic()
             last_note = started
@@ -140,7 +145,7 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                         failure = f"the world exited with code {world.process.returncode}: {world.tail()}"
                     break
                 dead = [c for c in launch.children[:-1] if c.process is not None and c.process.poll() is not None
-                        and c.name not in reported]
+                        and c.name not in reported and c.name not in expected]
                 for c in dead:
                     assert c.process is not None
                     reported[c.name] = f"{c.name} died with code {c.process.returncode} ({c.tail(3) or 'no output'})"

@@ -28,7 +28,7 @@ from typing import Any
 from formation_config.errors import FormationFileError
 from formation_config.fileformat import TOP_KEYS, load_formation, parse_formation
 from formation_config.model import Formation
-from sim_harness.environment import EnvironmentSpec
+from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
 from vessel.errors import read_user_file
 
@@ -38,7 +38,7 @@ BUILT_INS: dict[str, tuple[str, float, float]] = {
     "paper-circle": ("paper-circle.toml", 9.0, 80.0),  # the lead-in and one full circle
     "paper-zigzag": ("paper-zigzag.toml", 0.8, 120.0),
 }
-SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant")
+SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant", "events")
 PLANT_KEYS = ("perturbation", "noise")
 
 
@@ -51,6 +51,41 @@ class Scenario:
     seed: int = 1
     perturbation: Perturbation = "worst"
     noise: bool = True
+    events: tuple[Event, ...] = ()
+
+
+EVENT_ENVIRONMENT_KEYS = ("disturbance_n", "from_deg", "current_mps", "current_to_deg", "gust_fraction",
+                          "wave_fraction")
+
+
+def _events(path: Path, raw: Any, formation: Formation) -> tuple[Event, ...]:
+    """[[events]]: each `at_s` and either `kill = "ID"` or environment keys with new values."""
+    if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
+        raise _fail(path, "events", "must be an array of tables ([[events]]).")
+    vessels = {v.id for v in formation.vessels}
+    out = []
+    for k, table in enumerate(raw):
+        where = f"events[{k}]"
+        at = table.get("at_s")
+        if isinstance(at, bool) or not isinstance(at, int | float) or not 0.0 <= at < 1e6:
+            raise _fail(path, f"{where}.at_s", f"must be a time in seconds, not {at!r}.")
+        kill = table.get("kill")
+        changes = []
+        for key, value in table.items():
+            if key in ("at_s", "kill"):
+                continue
+            if key not in EVENT_ENVIRONMENT_KEYS:
+                allowed = ", ".join(EVENT_ENVIRONMENT_KEYS)
+                raise _fail(path, f"{where}.{key}", f"is not an event key; use kill or {allowed}.")
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise _fail(path, f"{where}.{key}", f"must be a number, not {value!r}.")
+            changes.append((key, float(value)))
+        if kill is not None and (not isinstance(kill, str) or kill not in vessels):
+            raise _fail(path, f"{where}.kill", f"names {kill!r}, which is not a vessel of the formation.")
+        if (kill is None) == (not changes):
+            raise _fail(path, where, "needs either kill = ID or environment changes, not both or neither.")
+        out.append(Event(float(at), kill, tuple(changes)))
+    return tuple(sorted(out, key=lambda e: e.at_s))
 
 
 def bundled_formation(file_name: str) -> Formation:
@@ -120,6 +155,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     formation_path = Path(str(data["formation"]))
     formation = load_formation(formation_path if formation_path.is_absolute()
                                else path.parent / formation_path)
-    return Scenario(path.stem, formation, env, float(duration), seed, perturbation, noise)
+    events = _events(path, data.get("events", []), formation)
+    return Scenario(path.stem, formation, env, float(duration), seed, perturbation, noise, events)
 
 

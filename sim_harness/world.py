@@ -15,6 +15,8 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
+import signal
 import threading
 import time
 from pathlib import Path
@@ -42,7 +44,9 @@ class LockstepTimeout(SwarmError, TimeoutError):
 class WorldProcess:
     def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
                  timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), clock: str = "lockstep",
-                 speed_up: float = 1.0, epoch_wall: float | None = None) -> None:
+                 speed_up: float = 1.0, epoch_wall: float | None = None,
+                 pids: dict[str, int] | None = None) -> None:
+        self.pids = pids or {}  # vessel processes, for kill events
         self.clock_mode = clock
         self.speed_up = speed_up
         self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock
@@ -141,21 +145,26 @@ class WorldProcess:
         began = time.monotonic()
         for k in range(world.ticks + 1):
             t = k * dt
+            self._kill(world.apply_events(t))
+            alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
-            for vid, m in measured.items():
-                s, a = m.state, m.accel
+            for vid in alive:
+                s, a = measured[vid].state, measured[vid].accel
                 self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
                                                           a.u_dot, a.v_dot, a.r_dot)))
             self._clock.put(codec.encode(codec.Clock(k, t)))
-            self._wait(lambda k=k: len(self._acts.get(k, {})) == len(self.vessels)
-                       and len(self._tels.get(k, {})) == len(self.vessels),
-                       lambda k=k: f"tick {k}: no answer from "
-                       + ", ".join(v for v in self.vessels if v not in self._acts.get(k, {})
+            self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) and v in self._tels.get(k, {})
+                                                    for v in alive),
+                       lambda k=k, alive=alive: f"tick {k}: no answer from "
+                       + ", ".join(v for v in alive if v not in self._acts.get(k, {})
                                    or v not in self._tels.get(k, {})), stop, self.timeout_s)
             truth = world.truth(virtual_kinematics(f, t))
-            acts = self._acts.pop(k)
-            tels = self._tels.pop(k)
+            acts = self._acts.pop(k, {})
+            tels = self._tels.pop(k, {})
             for vid in self.vessels:
+                if vid in world.dead:
+                    world.record_dead(vid, t, truth)
+                    continue
                 tel = tels[vid]
                 flags = tel.flags
                 world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
@@ -164,9 +173,19 @@ class WorldProcess:
             self.completed_ticks = k + 1
             if k == world.ticks:
                 break
-            world.integrate({vid: ActuatorCommand(a.n_rps, a.alpha_rad) for vid, a in acts.items()})
+            world.integrate({vid: ActuatorCommand(acts[vid].n_rps, acts[vid].alpha_rad)
+                             if vid in acts and vid not in world.dead else ActuatorCommand(0.0, 0.0)
+                             for vid in self.vessels})
         self.loop_wall_s = time.monotonic() - began
         self.write()
+
+    def _kill(self, vessels: list[str]) -> None:
+        """A scenario's kill event: the vessel's process dies (SIGKILL), as a boat's computer would."""
+        for vid in vessels:
+            pid = self.pids.get(vid)
+            if pid is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
 
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
@@ -188,7 +207,10 @@ class WorldProcess:
             if stop.is_set():
                 break
             t = k * dt
+            self._kill(world.apply_events(t))
             for vid, m in world.measure().items():
+                if vid in world.dead:
+                    continue
                 s, a = m.state, m.accel
                 self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
                                                           a.u_dot, a.v_dot, a.r_dot)))
@@ -204,6 +226,9 @@ class WorldProcess:
             truth = world.truth(virtual_kinematics(f, t))
             for vid in self.vessels:
                 tel = latest_tel.get(vid)
+                if vid in world.dead:
+                    world.record_dead(vid, t, truth)
+                    continue
                 if tel is None:
                     world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth)
                     continue
@@ -215,7 +240,8 @@ class WorldProcess:
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)
-                             if vid in latest_act else ActuatorCommand(0.0, 0.0) for vid in self.vessels})
+                             if vid in latest_act and vid not in world.dead else ActuatorCommand(0.0, 0.0)
+                             for vid in self.vessels})
             for tel in latest_tel.values():
                 ages = [a for a in tel.leader_ages_s.values() if math.isfinite(a)]
                 if ages and k > 40:  # past start-up

@@ -161,6 +161,7 @@ class VesselNode:
         node = keys.id_from_key(str(sample.key_expr))
         if node in self.slots:
             self.slots[node].alive = sample.kind == zenoh.SampleKind.PUT
+            self.arrived.set()
 
     def _on_command(self, query: zenoh.Query) -> None:
         try:
@@ -303,8 +304,9 @@ class VesselNode:
                 deadline = self.clock() + timeout_s
                 while not stop.is_set():
                     nav = link.latest
+                    # A leader whose process is gone (liveliness) is not waited for: it is lost.
                     ready = nav is not None and nav.tick >= k and all(
-                        s.state is not None and s.state.seq >= k for s in self.slots.values())
+                        (s.state is not None and s.state.seq >= k) or not s.alive for s in self.slots.values())
                     if ready:
                         break
                     if self.clock() > deadline:
@@ -319,7 +321,8 @@ class VesselNode:
                     break
                 nav = link.latest
                 k = nav.tick
-                leaders = tuple(s.exact() for s in self.slots.values())
+                leaders = tuple(s.exact() if s.alive and s.state is not None and s.state.seq >= k else None
+                                for s in self.slots.values())
                 link._tick = k
                 ages = {s.id: 0.0 for s in self.slots.values()}
                 self.step(k * self.period, link.fix_of(nav), leaders, ages, seq=k)

@@ -154,3 +154,37 @@ def test_ctrl_c_leaves_no_process(tmp_path):
     assert launcher.returncode in (2, 130)
     assert wait_until(lambda: _gone(children), 5.0)
     assert Path(tmp_path / "run").is_dir()
+
+
+def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
+    """A scenario file's events: the current turns at 5 s, F1's process is killed at 10 s. Lockstep
+    processes and the in-process engine agree bit for bit; F1's l-l followers degrade."""
+    wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
+    scenario = tmp_path / "events.toml"
+    scenario.write_text(f'formation = "{wedge}"\nduration_s = 20.0\nseed = 2\n[environment]\ndisturbance_n = 2.0\n'
+                        "[[events]]\nat_s = 5.0\ncurrent_mps = 0.1\ncurrent_to_deg = 90.0\n"
+                        '[[events]]\nat_s = 10.0\nkill = "F1"\n')
+    out = tmp_path / "run"
+    assert main(["sim", "run", str(scenario), "--engine", "processes", "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    from sim_harness.commands import settings_from_args
+
+    class Args:
+        pass
+
+    args = Args()
+    args.scenario, args.seed, args.duration, args.disturbance_n = str(scenario), None, None, None
+    args.disturbance_from_deg, args.plant, args.no_noise = None, None, False
+    loaded, settings = settings_from_args(args)
+    assert [e.kill for e in settings.events] == [None, "F1"]
+    reference = run(loaded.formation, settings)
+    data = np.load(out / "series.npz")
+    for vid in reference.series:
+        for channel in CHANNELS:
+            assert np.array_equal(data[f"{vid}/{channel}"], reference.series[vid][channel], equal_nan=True), (
+                vid, channel)
+    modes = reference.series["F2"]["mode"]
+    from sim_harness.engine import MODES
+    from vessel.modes import Mode
+
+    assert MODES.index(Mode.DEGRADED) in set(modes[reference.series["F2"]["t"] > 10.0])
