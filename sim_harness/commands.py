@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from swarm.commands.analyze import _finite
 from vessel.errors import InputError
 
 
@@ -33,16 +33,6 @@ def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, A
               f"end {fmt(m['error_end_m'])} m, converged {fmt(m['converged_s'])} s, "
               f"saturated {100 * m['saturated_fraction']:.1f} %, heading {m['heading_final_deg']:.1f} deg, "
               f"lateral drift {fmt(m['lateral_drift_m'])} m, sliding alerts {m['sliding_violations']}")
-
-
-def _finite(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, not {text!r}")
-    return value
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -109,6 +109,19 @@ def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinemat
     return out
 
 
+def point_error(px: float, py: float,
+                target: tuple[tuple[float, float], tuple[float, float]] | None) -> tuple[float, float, float, float]:
+    """(desired x, desired y, error, lateral offset) of a control point at (px, py) against the
+    relation's desired point and velocity; NaN where there is none. Lateral is positive to starboard
+    of the desired path."""
+    if target is None:
+        return math.nan, math.nan, math.nan, math.nan
+    (pdx, pdy), (vx, vy) = target
+    speed = math.hypot(vx, vy)
+    lateral = ((py - pdy) * vx - (px - pdx) * vy) / speed if speed > 1e-9 else math.nan
+    return pdx, pdy, math.hypot(px - pdx, py - pdy), lateral
+
+
 class SimWorld:
     """Every hull of a formation in one shared environment: measure, integrate, record the truth.
 
@@ -162,13 +175,7 @@ class SimWorld:
         d = boat.vessel.settings.d_m
         px, py = st.x + d * math.cos(st.theta), st.y + d * math.sin(st.theta)
         target = desired_point(boat.vessel.follow_spec(), tuple(truth[x] for x in boat.vessel.follow.leaders))
-        if target is None:
-            pdx = pdy = err = lat = math.nan
-        else:
-            (pdx, pdy), (vx, vy) = target
-            err = math.hypot(px - pdx, py - pdy)
-            speed = math.hypot(vx, vy)
-            lat = ((py - pdy) * vx - (px - pdx) * vy) / speed if speed > 1e-9 else math.nan
+        pdx, pdy, err, lat = point_error(px, py, target)
         values = (t, st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
                   n_cmd, alpha_cmd, boat.plant.n_rps, boat.plant.alpha_rad, float(MODES.index(mode)),
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],

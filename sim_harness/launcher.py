@@ -10,7 +10,6 @@ period); none is left behind.
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import threading
@@ -22,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from sim_harness.scenarios import BUILT_INS, load_scenario
-from swarm.fleet import free_port, wait_for_port
+from swarm.fleet import free_port, terminate, wait_for_port
 from vessel.errors import InputError
 
 
@@ -91,21 +90,8 @@ class Launch:
                                              *link]))
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
-        killed = []
-        for child in reversed(self.children):
-            if child.process is not None and child.process.poll() is None:
-                child.process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        for child in reversed(self.children):
-            p = child.process
-            if p is None:
-                continue
-            try:
-                p.wait(timeout=max(0.05, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
-                killed.append(child.name)
+        killed = terminate([(c.name, c.process) for c in self.children], grace_s)
+        for child in self.children:
             if child.log is not None:
                 child.log.close()
         return killed

@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from formation_config.fileformat import parse_formation
 from formation_config.model import Formation
-from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings
+from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
 from vessel.autopilot import desired_point
 from vessel.dynamics import BodyAcceleration, HullState
 from vessel.errors import InputError
@@ -87,13 +87,7 @@ def series_from_recording(path: Path) -> RunResult:
                 i = int(np.clip(np.searchsorted(times, st["_log"]), 0, times.size - 1))
                 leads.append(_kin(leader_states[lid][i]))
             target = desired_point(spec, tuple(leads)) if len(leads) == len(vessel.follow.leaders) else None
-            if target is None:
-                pdx = pdy = err = lat = math.nan
-            else:
-                (pdx, pdy), (vx, vy) = target
-                err = math.hypot(px - pdx, py - pdy)
-                speed = math.hypot(vx, vy)
-                lat = ((py - pdy) * vx - (px - pdx) * vy) / speed if speed > 1e-9 else math.nan
+            pdx, pdy, err, lat = point_error(px, py, target)
             out = tel["outputs"], tel["desired"], tel["s"], tel["k"]
             y, yd, s, k = ([_num(v) for v in pair] for pair in out)
             mode = Mode(tel["mode"])

@@ -96,22 +96,27 @@ class Fleet:
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
         """SIGTERM every child (by pid, routers last), then SIGKILL what is left; returns those killed."""
-        killed = []
-        for child in reversed(self.children):
-            if child.process is not None and child.process.poll() is None:
-                child.process.send_signal(signal.SIGTERM)
-        deadline = time.monotonic() + grace_s
-        for child in reversed(self.children):
-            p = child.process
-            if p is None:
-                continue
-            try:
-                p.wait(timeout=max(0.05, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
-                killed.append(child.name)
-        return killed
+        return terminate([(c.name, c.process) for c in self.children], grace_s)
+
+
+def terminate(children: list[tuple[str, subprocess.Popen[bytes] | None]], grace_s: float = 3.0) -> list[str]:
+    """SIGTERM the given processes in reverse order of start, wait up to `grace_s` in all, then
+    SIGKILL any still running; returns the names of those killed. Only these pids are touched."""
+    for _name, p in reversed(children):
+        if p is not None and p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    killed = []
+    for name, p in reversed(children):
+        if p is None:
+            continue
+        try:
+            p.wait(timeout=max(0.05, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=5)
+            killed.append(name)
+    return killed
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
