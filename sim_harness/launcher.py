@@ -73,8 +73,9 @@ class Launch:
         link = ["--connect", f"tcp/127.0.0.1:{port}"]
         fp = str(formation_path)
         lockstep = ["--clock", self.clock]
-        # A peer hub, not a router: the peers then mesh directly (gossip), one hop per message.
-        self.children = [Child("router", [*exe, "router", "--as-peer", "--listen", f"tcp/127.0.0.1:{port}"]),
+        # A router, not a peer hub: with a hub the peers mesh directly, but a link that is not up yet
+        # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
+        self.children = [Child("router", [*exe, "router", "--listen", f"tcp/127.0.0.1:{port}"]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *link]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link])]

@@ -20,7 +20,7 @@ import zenoh
 from formation_config.model import Formation
 from formation_config.trajectories import body_state
 from swarm import codec, keys
-from swarm.session import direct
+from swarm.session import direct, wait_for_tokens
 from vessel.errors import InputError
 from vessel.modes import Mode
 
@@ -47,8 +47,13 @@ class LeaderNode:
         self._declared: list[Any] = []
         self._seq = 0
 
-    def start(self) -> None:
+    def start(self, lockstep: bool = False) -> None:
+        """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
         f, me = self.formation.fleet, self.leader_id
+        self._clock_latest = -1
+        self._clock_event = threading.Event()
+        if lockstep:
+            self._declared.append(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
         self._pub = self.session.declare_publisher(keys.state(f, me))
         self._declared.append(self._pub)
         self._declared.append(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
@@ -82,29 +87,31 @@ class LeaderNode:
         t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
         self._pub.put(codec.encode(self.state_at(t)))
 
+    def _on_clock(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "Z")
+        except codec.WireError:
+            return
+        assert isinstance(msg, codec.Clock)
+        self._clock_latest = max(self._clock_latest, msg.tick)
+        self._clock_event.set()
+
     def run_lockstep(self, stop: threading.Event) -> None:
-        """Publish the state of tick k when the world's clock says k (t = k / rate)."""
-        arrived = threading.Event()
-        latest: list[int] = [-1]
-
-        def on_clock(sample: zenoh.Sample) -> None:
-            try:
-                msg = codec.decode(sample.payload.to_bytes(), "Z")
-            except codec.WireError:
-                return
-            assert isinstance(msg, codec.Clock)
-            latest[0] = max(latest[0], msg.tick)
-            arrived.set()
-
+        """Publish the state of tick k when the world's clock says k (t = k / rate); needs
+        `start(lockstep=True)`."""
         self.epoch_wall = 0.0  # moving: the mode reads formation
-        sub = self.session.declare_subscriber(keys.sim_clock(self.formation.fleet), direct(on_clock))
-        self._declared.append(sub)
+        followers = [keys.alive(self.formation.fleet, f) for f in self.formation.followers_of(self.leader_id)]
+        wait_for_tokens(self.session, followers, stop)  # so that our state of tick 0 is not lost
+        arrived = self._clock_event
         done = -1
         try:
             while not stop.is_set():
                 arrived.wait(0.05)
                 arrived.clear()
-                while done < latest[0]:
+                latest = [self._clock_latest]
+                # A virtual leader's state depends on time alone: publish one tick ahead, so that a
+                # follower has it when the world's navigation for that tick arrives.
+                while done < latest[0] + 1:
                     done += 1
                     self._pub.put(codec.encode(self.state_at(done * self.period, seq=done)))
         finally:

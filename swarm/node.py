@@ -26,7 +26,7 @@ import zenoh
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.hardware import Hardware, NavigationFix
-from swarm.session import direct
+from swarm.session import direct, wait_for_tokens
 from vessel.autopilot import Telemetry
 from vessel.dynamics import BodyAcceleration, HullState
 from vessel.geometry import PointKinematics, leader_kinematics
@@ -47,6 +47,14 @@ class LeaderSlot:
     alive: bool = True
     stale: bool = True
     changed_at: float = -math.inf
+    by_seq: dict[int, codec.VesselState] = field(default_factory=dict)  # lockstep: the last few, by tick
+
+    def exact_at(self, seq: int) -> PointKinematics | None:
+        s = self.by_seq.get(seq)
+        if s is None:
+            return None
+        return leader_kinematics(HullState(s.x, s.y, s.theta, s.u, s.v, s.r),
+                                 BodyAcceleration(s.u_dot, s.v_dot, s.r_dot))
 
     def exact(self) -> PointKinematics | None:
         """The leader's kinematics exactly as its last state gives them."""
@@ -152,6 +160,9 @@ class VesselNode:
                 return
             slot.state = msg
             slot.received = self.clock()
+            slot.by_seq[msg.seq] = msg
+            if len(slot.by_seq) > 8:
+                del slot.by_seq[min(slot.by_seq)]
             self.counters.received += 1
             self.arrived.set()
 
@@ -298,6 +309,8 @@ class VesselNode:
         """Tick k once the world's navigation for k and every leader's state for k are in
         (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
         link.arrived = self.arrived  # one event for navigation and leader states
+        followers = [keys.alive(self.fleet, f) for f in self.formation.followers_of(self.vessel_id)]
+        wait_for_tokens(self.session, followers, stop)  # so that our state of tick 0 is not lost
         k = 0
         try:
             while not stop.is_set():
@@ -306,11 +319,11 @@ class VesselNode:
                     nav = link.latest
                     # A leader whose process is gone (liveliness) is not waited for: it is lost.
                     ready = nav is not None and nav.tick >= k and all(
-                        (s.state is not None and s.state.seq >= k) or not s.alive for s in self.slots.values())
+                        k in s.by_seq or not s.alive for s in self.slots.values())
                     if ready:
                         break
                     if self.clock() > deadline:
-                        missing = [s.id for s in self.slots.values() if s.state is None or s.state.seq < k]
+                        missing = [s.id for s in self.slots.values() if k not in s.by_seq]
                         self._alert("error", "lockstep.timeout",
                                     f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
                                     f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
@@ -321,7 +334,7 @@ class VesselNode:
                     break
                 nav = link.latest
                 k = nav.tick
-                leaders = tuple(s.exact() if s.alive and s.state is not None and s.state.seq >= k else None
+                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None
                                 for s in self.slots.values())
                 link._tick = k
                 ages = {s.id: 0.0 for s in self.slots.values()}

@@ -87,6 +87,34 @@ def direct(callback: Any) -> Any:
     return zenoh.handlers.Callback(callback, indirect=False)
 
 
+def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, timeout_s: float = 30.0) -> bool:
+    """Block until every liveliness token in `token_keys` is seen (or `stop` is set, or the timeout).
+
+    A peer's subscriptions travel ahead of its token on every link, so once its token has arrived
+    here its subscriptions have too: the first sample published to it afterwards is not lost."""
+    import threading
+    import time
+
+    seen: set[str] = set()
+    event = threading.Event()
+
+    def on_token(sample: zenoh.Sample) -> None:
+        if sample.kind == zenoh.SampleKind.PUT:
+            seen.add(str(sample.key_expr))
+            event.set()
+
+    subs = [session.liveliness().declare_subscriber(k, on_token, history=True) for k in token_keys]
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not set(token_keys) <= seen and time.monotonic() < deadline and not stop.is_set():
+            event.wait(0.05)
+            event.clear()
+        return set(token_keys) <= seen
+    finally:
+        for sub in subs:
+            sub.undeclare()
+
+
 def add_zenoh_arguments(parser: argparse.ArgumentParser,
                         listen_default: tuple[str, ...] = DEFAULT_LISTEN) -> None:
     group = parser.add_argument_group("zenoh")

@@ -228,7 +228,7 @@ class _LockstepLeader:
         self.leader = leader
 
     def start(self) -> None:
-        self.leader.start()
+        self.leader.start(lockstep=True)
 
     def run(self, stop: threading.Event) -> None:
         self.leader.run_lockstep(stop)
