@@ -29,6 +29,7 @@ from vessel.planner import OutputPlan, seed
 from vessel.propulsion import ActuatorCommand, inputs_from_controller_input
 
 Scheme = Literal["l-l", "l-psi"]
+GAIN_CAP = 50.0  # m/s^2: used only where the eq 45 bound is infinite
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,8 +147,11 @@ class SlidingModeController:
             gamma = (m.bearing[0] - follower.theta, m.bearing[1] - follower.theta)
             rows = output_rows(gamma, self.settings.d_m,
                                None if self.scheme == "l-l" else (m.y[0], m.y[0]))
-            self._gains = gain_bound(self.params, follower, rows, (q1, q2),
-                                     self.settings.max_disturbance_n, eta)
+            bound = gain_bound(self.params, follower, rows, (q1, q2), self.settings.max_disturbance_n, eta)
+            if bound.finite or self._gains is None:
+                # Where some corner's D is singular the bound is infinite: keep the last finite gains
+                # (or, at the very first tick, a large finite one) rather than command infinities.
+                self._gains = bound if bound.finite else GainBound((GAIN_CAP, GAIN_CAP), (0, 0), False)
         self._ticks += 1
         k1, k2 = self._gains.k
         if self.settings.sample_time_s > 0.0:
