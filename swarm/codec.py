@@ -24,6 +24,7 @@ from typing import Any
 
 import msgpack
 
+from vessel.dynamics import BodyAcceleration, HullState
 from vessel.errors import SwarmError
 from vessel.modes import Command as CommandName
 from vessel.modes import Mode
@@ -67,6 +68,9 @@ class VesselState:
     r_dot: float
     mode: str = Mode.IDLE.value
     flags: int = 0
+
+    def hull(self) -> tuple[HullState, BodyAcceleration]:
+        return _hull(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +138,14 @@ class Nav:
     u_dot: float
     v_dot: float
     r_dot: float
+
+    def hull(self) -> tuple[HullState, BodyAcceleration]:
+        return _hull(self)
+
+
+def _hull(s: VesselState | Nav) -> tuple[HullState, BodyAcceleration]:
+    """The state and body accelerations a message carries, as the vessel's own types."""
+    return HullState(s.x, s.y, s.theta, s.u, s.v, s.r), BodyAcceleration(s.u_dot, s.v_dot, s.r_dot)
 
 
 @dataclass(frozen=True, slots=True)

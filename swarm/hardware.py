@@ -12,6 +12,10 @@ import threading
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+import zenoh
+
+from swarm import codec, keys
+from swarm.session import direct
 from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
 from vessel.params import VesselParams
 from vessel.propulsion import ActuatorCommand, forces_from_inputs, limit_inputs
@@ -81,36 +85,28 @@ class WorldLink:
     In lockstep the node waits for the navigation of each tick (`wait_nav`); in real time `read`
     returns the newest."""
 
-    def __init__(self, session: Any, fleet: str, vessel_id: str) -> None:
-        from swarm import codec, keys
-
-        self._codec = codec
+    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str) -> None:
         self.vessel_id = vessel_id
-        self.latest: Any = None
+        self.latest: codec.Nav | None = None
         self.rejected = 0
         self.arrived = threading.Event()
-        self._act_key = keys.sim_act(fleet, vessel_id)
         self._tick = 0
-        import zenoh
-
-        from swarm.session import direct
-
         self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
-
-        self._pub = session.declare_publisher(self._act_key, congestion_control=zenoh.CongestionControl.BLOCK)
+        self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
+                                              congestion_control=zenoh.CongestionControl.BLOCK)
 
     def _on_nav(self, sample: Any) -> None:
         try:
-            msg = self._codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
+            msg = codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
         except Exception:
             self.rejected += 1
             return
+        assert isinstance(msg, codec.Nav)
         self.latest = msg
         self.arrived.set()
 
-    def fix_of(self, nav: Any) -> NavigationFix:
-        return NavigationFix(HullState(nav.x, nav.y, nav.theta, nav.u, nav.v, nav.r),
-                             BodyAcceleration(nav.u_dot, nav.v_dot, nav.r_dot))
+    def fix_of(self, nav: codec.Nav) -> NavigationFix:
+        return NavigationFix(*nav.hull())
 
     def read(self) -> NavigationFix | None:
         nav = self.latest
@@ -121,8 +117,7 @@ class WorldLink:
 
     def command(self, command: ActuatorCommand, tick: int | None = None) -> None:
         k = self._tick if tick is None else tick
-        act = self._codec.Act(self.vessel_id, k, command.n_rps, command.alpha_rad)
-        self._pub.put(self._codec.encode(act))
+        self._pub.put(codec.encode(codec.Act(self.vessel_id, k, command.n_rps, command.alpha_rad)))
 
     def advance(self, dt: float) -> None:
         pass

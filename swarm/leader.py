@@ -108,10 +108,9 @@ class LeaderNode:
             while not stop.is_set():
                 arrived.wait(0.05)
                 arrived.clear()
-                latest = [self._clock_latest]
                 # A virtual leader's state depends on time alone: publish one tick ahead, so that a
                 # follower has it when the world's navigation for that tick arrives.
-                while done < latest[0] + 1:
+                while done < self._clock_latest + 1:
                     done += 1
                     self._pub.put(codec.encode(self.state_at(done * self.period, seq=done)))
         finally:

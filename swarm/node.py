@@ -50,19 +50,13 @@ class LeaderSlot:
     by_seq: dict[int, codec.VesselState] = field(default_factory=dict)  # lockstep: the last few, by tick
 
     def exact_at(self, seq: int) -> PointKinematics | None:
+        """The leader's kinematics exactly as its state of tick `seq` gives them (lockstep)."""
         s = self.by_seq.get(seq)
-        if s is None:
-            return None
-        return leader_kinematics(HullState(s.x, s.y, s.theta, s.u, s.v, s.r),
-                                 BodyAcceleration(s.u_dot, s.v_dot, s.r_dot))
+        return None if s is None else leader_kinematics(*s.hull())
 
     def exact(self) -> PointKinematics | None:
         """The leader's kinematics exactly as its last state gives them."""
-        s = self.state
-        if s is None:
-            return None
-        return leader_kinematics(HullState(s.x, s.y, s.theta, s.u, s.v, s.r),
-                                 BodyAcceleration(s.u_dot, s.v_dot, s.r_dot))
+        return None if self.state is None else leader_kinematics(*self.state.hull())
 
     def kinematics(self, now: float) -> PointKinematics | None:
         """The leader's kinematics predicted to `now` from its last state (constant velocity and
