@@ -3,7 +3,9 @@
 Targets (issue 6): lockstep real-time factor, paper-straight >= 50x and the 7-vessel wedge >= 10x;
 real time at 20 Hz, the largest fleet of vessel processes with <= 1 % missed ticks and p99 leader-
 state age <= 100 ms (target >= 30 vessels); resident memory per vessel process <= 80 MB.
-Baseline in the same run: the in-process engine on the same scenario.
+Baselines in the same run: the in-process engine on the same scenario, and the CPU time a bare
+zenoh-python subscriber spends per delivered sample (the floor under every message of a tick);
+the lockstep runs also report the most CPU cores the whole fleet used at once.
 The real-time factor is taken over the world's tick loop (start-up excluded) and over the whole
 launch. Run: python bench/bench_processes.py [--sizes 5,10,20]
 """
@@ -31,10 +33,55 @@ from sim_harness.launcher import run_processes  # noqa: E402
 from sim_harness.scenarios import load_scenario  # noqa: E402
 
 
-def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, float]:
+def children() -> list[tuple[int, str]]:
+    out = subprocess.run(["ps", "-ww", "-o", "pid=,args=", "--ppid", str(os.getpid())], capture_output=True,
+                         text=True).stdout
+    return [(int(line.split(None, 1)[0]), line.split(None, 1)[1]) for line in out.splitlines() if line.strip()]
+
+
+def cpu_s(pid: int) -> float:
+    """User plus system CPU seconds of a process (0 once it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+class CpuSampler:
+    """Samples the CPU time of every child (the run's processes) every 0.5 s; `busiest_cores` is the
+    highest fleet-wide CPU rate over one second while the world's loop runs (cores in use)."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[float, dict[int, float]]] = []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self.stop.wait(0.5):
+            self.samples.append((time.monotonic(), {pid: cpu_s(pid) for pid, args in children()
+                                                    if " -m swarm " in args}))
+
+    def __enter__(self) -> CpuSampler:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join(timeout=5)
+
+    def busiest_cores(self) -> float | None:
+        rates = []
+        for (t0, a), (t1, b) in zip(self.samples, self.samples[2:], strict=False):
+            rates.append(sum(b[p] - a[p] for p in a if p in b) / (t1 - t0))
+        return max(rates) if rates else None
+
+
+def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
     start = time.perf_counter()
-    world = run_processes(scenario, tmp / f"ls-{Path(scenario).stem}", "lockstep", ["--duration", str(duration)],
-                          quiet=True)
+    with CpuSampler() as cpu:
+        world = run_processes(scenario, tmp / f"ls-{Path(scenario).stem}", "lockstep", ["--duration", str(duration)],
+                              quiet=True)
     wall = time.perf_counter() - start
     loaded = load_scenario(scenario)
     t0 = time.perf_counter()
@@ -42,7 +89,69 @@ def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, float]:
     inproc = time.perf_counter() - t0
     return {"duration_s": duration, "launch_wall_s": wall, "loop_wall_s": world["loop_wall_s"],
             "rtf_loop": duration / world["loop_wall_s"], "rtf_launch": duration / wall,
-            "inprocess_rtf": duration / inproc}
+            "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores()}
+
+
+def delivery_cpu(seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, float]:
+    """Baseline: CPU time a bare zenoh-python subscriber spends per delivered 111-byte sample, with
+    a callback on zenoh's thread that only counts (the cheapest way a sample reaches Python)."""
+    import socket
+
+    import zenoh
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    conf = zenoh.Config()
+    for key, value in {"mode": "peer", "scouting/multicast/enabled": False, "scouting/delay": 50,
+                       "listen/endpoints": [f"tcp/127.0.0.1:{port}"], "connect/endpoints": []}.items():
+        conf.insert_json5(key, json.dumps(value))
+    with zenoh.open(conf) as session:
+        up = threading.Event()
+        token = session.liveliness().declare_subscriber("bench/sub", lambda s: up.set(), history=True)
+        proc = subprocess.Popen([sys.executable, __file__, "--subscriber", str(port), "--seconds", str(seconds)],
+                                stdout=subprocess.PIPE, text=True)
+        try:
+            if not up.wait(20):
+                raise RuntimeError("the baseline subscriber did not come up")
+            pub = session.declare_publisher("bench/x")
+            payload = b"x" * 111
+            end = time.monotonic() + seconds + 1.0
+            while time.monotonic() < end and proc.poll() is None:
+                pub.put(payload)
+                time.sleep(1.0 / rate_hz)
+            out, _ = proc.communicate(timeout=20)
+        finally:
+            token.undeclare()
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return dict(json.loads(out))
+
+
+def subscriber(port: int, seconds: float) -> None:
+    import zenoh
+
+    conf = zenoh.Config()
+    for key, value in {"mode": "peer", "scouting/multicast/enabled": False, "scouting/delay": 50,
+                       "listen/endpoints": [], "connect/endpoints": [f"tcp/127.0.0.1:{port}"]}.items():
+        conf.insert_json5(key, json.dumps(value))
+    count = [0]
+
+    def on_sample(sample: object) -> None:
+        count[0] += 1
+
+    with zenoh.open(conf) as session:
+        sub = session.declare_subscriber("bench/x", zenoh.handlers.Callback(on_sample, indirect=False))
+        token = session.liveliness().declare_token("bench/sub")
+        while count[0] == 0:
+            time.sleep(0.01)
+        c0, n0, w0 = time.process_time(), count[0], time.monotonic()
+        time.sleep(seconds)
+        cpu, n, wall = time.process_time() - c0, count[0] - n0, time.monotonic() - w0
+        token.undeclare()
+        sub.undeclare()
+    print(json.dumps({"samples": n, "rate_hz": n / wall, "cpu_us_per_sample": 1e6 * cpu / max(1, n)}))
 
 
 def rss_mb(pid: int) -> float:
@@ -90,7 +199,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="5,10,20")
     parser.add_argument("--realtime-s", type=float, default=30.0)
+    parser.add_argument("--subscriber", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--seconds", type=float, default=5.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.subscriber is not None:
+        subscriber(args.subscriber, args.seconds)
+        return
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         wedge = str(ROOT / "formation_config" / "examples" / "wedge-7.toml")
@@ -101,6 +215,7 @@ def main() -> None:
                         "cpus": os.cpu_count(), "system": platform.system()},
             "targets": {"lockstep_paper_straight_rtf": 50, "lockstep_wedge_7_rtf": 10, "realtime_vessels": 30,
                         "missed_fraction": 0.01, "leader_age_p99_ms": 100, "vessel_rss_mb": 80},
+            "baseline_delivery": delivery_cpu(),
             "lockstep": {"paper_straight": lockstep("paper-straight", 120.0, tmp),
                          "wedge_7": lockstep(wedge, 60.0, tmp)},
             "realtime": [realtime(int(n), args.realtime_s, tmp) for n in args.sizes.split(",")],

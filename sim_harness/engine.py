@@ -166,22 +166,30 @@ class SimWorld:
             out[vid] = leader_kinematics(b.plant.state, b.plant.acceleration())
         return out
 
-    def record(self, vid: str, t: float, mode: Mode, n_cmd: float, alpha_cmd: float, saturated: bool,
-               y: tuple[float, float], yd: tuple[float, float], s: tuple[float, float],
-               k: tuple[float, float], violation: bool, det_low: bool,
-               truth: dict[str, PointKinematics]) -> None:
+    def snapshot(self, vid: str, truth: dict[str, PointKinematics]) -> tuple[float, ...]:
+        """The state-dependent part of a record for `vid` now: the CG state, the control point, its
+        desired point and error, and the actuators. Taken before the hulls move, so that the world
+        process can finish the record later, off its critical path."""
         boat = self.boats[vid]
         st = boat.plant.state
         d = boat.vessel.settings.d_m
         px, py = st.x + d * math.cos(st.theta), st.y + d * math.sin(st.theta)
         target = desired_point(boat.vessel.follow_spec(), tuple(truth[x] for x in boat.vessel.follow.leaders))
         pdx, pdy, err, lat = point_error(px, py, target)
-        values = (t, st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
-                  n_cmd, alpha_cmd, boat.plant.n_rps, boat.plant.alpha_rad, float(MODES.index(mode)),
+        return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
+                boat.plant.n_rps, boat.plant.alpha_rad)
+
+    def record(self, vid: str, t: float, mode: Mode, n_cmd: float, alpha_cmd: float, saturated: bool,
+               y: tuple[float, float], yd: tuple[float, float], s: tuple[float, float],
+               k: tuple[float, float], violation: bool, det_low: bool,
+               truth: dict[str, PointKinematics], snap: tuple[float, ...] | None = None) -> None:
+        """Append one row for `vid` at t; `snap` is a `snapshot` taken at t (now if not given)."""
+        g = self.snapshot(vid, truth) if snap is None else snap
+        values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], float(MODES.index(mode)),
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
                   float(det_low))
-        rec = boat.record
+        rec = self.boats[vid].record
         for name, value in zip(CHANNELS, values, strict=True):
             rec[name].append(value)
 
@@ -193,9 +201,10 @@ class SimWorld:
         self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
                     y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth)
 
-    def record_dead(self, vid: str, t: float, truth: dict[str, PointKinematics]) -> None:
+    def record_dead(self, vid: str, t: float, truth: dict[str, PointKinematics],
+                    snap: tuple[float, ...] | None = None) -> None:
         nan2 = (math.nan, math.nan)
-        self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth)
+        self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth, snap)
 
     def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
         """Advance every hull over one control period under `commands`, on the plant step."""

@@ -19,6 +19,7 @@ import os
 import signal
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -29,8 +30,10 @@ from sim_harness.engine import CHANNELS, RunSettings, SimWorld, virtual_kinemati
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from swarm import codec, keys
+from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
 from vessel.errors import SwarmError
+from vessel.geometry import PointKinematics
 from vessel.modes import Mode
 from vessel.propulsion import ActuatorCommand
 
@@ -39,6 +42,16 @@ WORLD_ID = "world"
 
 class LockstepTimeout(SwarmError, TimeoutError):
     """A vessel did not answer a tick in time."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Pending:
+    """A lockstep tick whose acts are in and whose records wait for the vessels' telemetry."""
+    k: int
+    t: float
+    alive: list[str]
+    truth: dict[str, PointKinematics]
+    snaps: dict[str, tuple[float, ...]]
 
 
 class WorldProcess:
@@ -143,6 +156,7 @@ class WorldProcess:
         world = self.world
         dt = world.dt
         began = time.monotonic()
+        pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
             self._kill(world.apply_events(t))
@@ -152,32 +166,45 @@ class WorldProcess:
                 s, a = measured[vid].state, measured[vid].accel
                 self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
                                                           a.u_dot, a.v_dot, a.r_dot)))
-            self._clock.put(codec.encode(codec.Clock(k, t)))
-            self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) and v in self._tels.get(k, {})
-                                                    for v in alive),
-                       lambda k=k, alive=alive: f"tick {k}: no answer from "
-                       + ", ".join(v for v in alive if v not in self._acts.get(k, {})
-                                   or v not in self._tels.get(k, {})), stop, self.timeout_s)
+            if k % CLOCK_EVERY_TICKS == 0:
+                self._clock.put(codec.encode(codec.Clock(k, t)))
+            # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
+            # snapshot (the hulls do not move before every act of k is in).
+            if pending is not None:
+                self._finish(pending, stop)
             truth = world.truth(virtual_kinematics(f, t))
+            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels})
+            self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
+                       lambda k=k, alive=alive: f"tick {k}: no command from "
+                       + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
             acts = self._acts.pop(k, {})
-            tels = self._tels.pop(k, {})
-            for vid in self.vessels:
-                if vid in world.dead:
-                    world.record_dead(vid, t, truth)
-                    continue
-                tel = tels[vid]
-                flags = tel.flags
-                world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
-                             bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
-                             bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), truth)
             self.completed_ticks = k + 1
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(acts[vid].n_rps, acts[vid].alpha_rad)
                              if vid in acts and vid not in world.dead else ActuatorCommand(0.0, 0.0)
                              for vid in self.vessels})
+        if pending is not None:
+            self._finish(pending, stop)
         self.loop_wall_s = time.monotonic() - began
         self.write()
+
+    def _finish(self, p: _Pending, stop: threading.Event) -> None:
+        """Record tick p.k once every living vessel's telemetry of that tick is in."""
+        self._wait(lambda: all(v in self._tels.get(p.k, {}) for v in p.alive),
+                   lambda: f"tick {p.k}: no telemetry from "
+                   + ", ".join(v for v in p.alive if v not in self._tels.get(p.k, {})), stop, self.timeout_s)
+        tels = self._tels.pop(p.k, {})
+        for vid in self.vessels:
+            if vid not in p.alive:
+                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid])
+                continue
+            tel = tels[vid]
+            flags = tel.flags
+            self.world.record(vid, p.t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
+                              bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
+                              bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), p.truth,
+                              p.snaps[vid])
 
     def _kill(self, vessels: list[str]) -> None:
         """A scenario's kill event: the vessel's process dies (SIGKILL), as a boat's computer would."""

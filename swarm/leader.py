@@ -24,6 +24,13 @@ from swarm.session import direct, wait_for_tokens
 from vessel.errors import InputError
 from vessel.modes import Mode
 
+# Lockstep: the world announces its tick every CLOCK_EVERY_TICKS ticks and a virtual leader keeps
+# LOCKSTEP_LEAD_TICKS of states published ahead of the newest announcement. Its states depend on
+# time alone, so running ahead changes nothing downstream; it spares a message per leader per tick
+# and lets zenoh batch a leader's states (each delivered sample costs about 0.1 ms of CPU here).
+CLOCK_EVERY_TICKS = 10
+LOCKSTEP_LEAD_TICKS = 2 * CLOCK_EVERY_TICKS
+
 
 @dataclass
 class LeaderNode:
@@ -108,9 +115,9 @@ class LeaderNode:
             while not stop.is_set():
                 arrived.wait(0.05)
                 arrived.clear()
-                # A virtual leader's state depends on time alone: publish one tick ahead, so that a
-                # follower has it when the world's navigation for that tick arrives.
-                while done < self._clock_latest + 1:
+                # A virtual leader's state depends on time alone: publish ahead of the world's clock,
+                # so that a follower has it when the world's navigation for that tick arrives.
+                while done < self._clock_latest + LOCKSTEP_LEAD_TICKS:
                     done += 1
                     self._pub.put(codec.encode(self.state_at(done * self.period, seq=done)))
         finally:

@@ -33,6 +33,9 @@ from vessel.geometry import PointKinematics, leader_kinematics
 from vessel.modes import Command, Mode
 from vessel.propulsion import ActuatorCommand
 
+# Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
+BY_SEQ_KEPT = 64
+
 STATE_FLAGS = {"saturated": codec.FLAG_SATURATED, "sliding": codec.FLAG_SLIDING,
                "det_low": codec.FLAG_DET_LOW}
 
@@ -155,7 +158,7 @@ class VesselNode:
             slot.state = msg
             slot.received = self.clock()
             slot.by_seq[msg.seq] = msg
-            if len(slot.by_seq) > 8:
+            if len(slot.by_seq) > BY_SEQ_KEPT:
                 del slot.by_seq[min(slot.by_seq)]
             self.counters.received += 1
             self.arrived.set()
@@ -212,6 +215,8 @@ class VesselNode:
                                        navigation_ok=False)
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command)
+        if fix is not None:  # followers first (in lockstep they wait for it), then the hull
+            self._publish_state(fix, tel, seq)
         self.hardware.command(tel.command)
         if tel.mode != self._last_mode:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
@@ -219,7 +224,7 @@ class VesselNode:
             self._last_mode = tel.mode
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
-        self._publish(t, fix, tel, ages, seq)
+        self._publish_telemetry(fix, tel, ages, seq)
         self.last = tel
         return tel
 
@@ -241,9 +246,8 @@ class VesselNode:
             else:
                 self._alert("info", "leader.back", f"leader {slot.id} back")
 
-    def _publish(self, t: float, fix: Any, tel: Telemetry, ages: dict[str, float],
-                 seq: int | None = None) -> None:
-        self._seq = self._seq + 1 if seq is None else seq
+    @staticmethod
+    def _flags(tel: Telemetry) -> int:
         flags = 0
         if tel.command.saturated:
             flags |= codec.FLAG_SATURATED
@@ -251,12 +255,19 @@ class VesselNode:
             flags |= codec.FLAG_SLIDING
         if tel.det_margin_low:
             flags |= codec.FLAG_DET_LOW
+        return flags
+
+    def _publish_state(self, fix: Any, tel: Telemetry, seq: int | None) -> None:
+        s, a = fix.state, fix.accel
+        self._pub_state.put(codec.encode(codec.VesselState(
+            self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), s.x, s.y, s.theta, s.u, s.v,
+            s.r, a.u_dot, a.v_dot, a.r_dot, tel.mode.value, self._flags(tel))))
+
+    def _publish_telemetry(self, fix: Any, tel: Telemetry, ages: dict[str, float],
+                           seq: int | None = None) -> None:
+        self._seq = self._seq + 1 if seq is None else seq
+        flags = self._flags(tel)
         wall = time.time()
-        if fix is not None:
-            s, a = fix.state, fix.accel
-            self._pub_state.put(codec.encode(codec.VesselState(
-                self.vessel_id, self._seq, wall, s.x, s.y, s.theta, s.u, s.v, s.r, a.u_dot, a.v_dot,
-                a.r_dot, tel.mode.value, flags)))
         error = math.nan
         if fix is not None and tel.desired_point is not None:
             d = self.vessel.settings.d_m
