@@ -29,6 +29,19 @@ class NavigationFix:
     accel: BodyAcceleration
 
 
+@dataclass(frozen=True, slots=True)
+class HardwareHealth:
+    """What the adapter knows about itself: the actuators answer, the card is switched to the
+    radio, and in one sentence what is wrong ("" when nothing is)."""
+
+    actuators_ok: bool = True
+    manual: bool = False
+    problem: str = ""
+
+
+HEALTHY = HardwareHealth()
+
+
 class Hardware(Protocol):
     def read(self) -> NavigationFix | None:
         """The latest navigation, or None when there is none (no fix, no data)."""
@@ -41,6 +54,9 @@ class Hardware(Protocol):
 
     def close(self) -> None:
         """Neutral (motor stopped, rudder centred) and release."""
+
+    def health(self) -> HardwareHealth:
+        """Actuators answering, manual switch, current problem."""
 
 
 class LocalHull:
@@ -77,6 +93,9 @@ class LocalHull:
 
     def close(self) -> None:
         self.applied = ActuatorCommand(0.0, 0.0)
+
+    def health(self) -> HardwareHealth:
+        return HEALTHY
 
 
 class WorldLink:
@@ -121,6 +140,9 @@ class WorldLink:
 
     def advance(self, dt: float) -> None:
         pass
+
+    def health(self) -> HardwareHealth:
+        return HEALTHY
 
     def close(self) -> None:
         for item in (self._sub, self._pub):

@@ -110,6 +110,7 @@ class VesselNode:
         self._seq = 0
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
+        self._hw_problem = ""
         self.last: Telemetry | None = None
         self._pub_state: Any = None
         self._pub_telemetry: Any = None
@@ -209,12 +210,21 @@ class VesselNode:
         """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq)."""
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
+        health = self.hardware.health()
+        if health.problem != self._hw_problem:
+            if health.problem:
+                self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)
+            else:
+                self._alert("info", "hardware", f"hardware back: {self._hw_problem} is over")
+            self._hw_problem = health.problem
         if fix is None:
             tel = self.controller.tick(t, self.period, HullState(0, 0, 0, 0, 0, 0),
                                        BodyAcceleration(0.0, 0.0, 0.0), leaders, command,
-                                       navigation_ok=False)
+                                       navigation_ok=False, manual_switch=health.manual,
+                                       actuators_ok=health.actuators_ok)
         else:
-            tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command)
+            tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
+                                       manual_switch=health.manual, actuators_ok=health.actuators_ok)
         if fix is not None:  # followers first (in lockstep they wait for it), then the hull
             self._publish_state(fix, tel, seq)
         self.hardware.command(tel.command)

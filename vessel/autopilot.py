@@ -127,7 +127,7 @@ class VesselController:
 
     def tick(self, t: float, dt: float, own: HullState, own_accel: BodyAcceleration,
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
-             navigation_ok: bool = True, manual_switch: bool = False) -> Telemetry:
+             navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True) -> Telemetry:
         """One control period with the measured state and body accelerations; leaders given as
         None are stale or gone."""
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
@@ -143,7 +143,7 @@ class VesselController:
         geometry_ok = self._geometry_ok(own, usable) if all(fresh) else True
         before = self.state.mode
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
-                                                       converged, manual_switch, command),
+                                                       converged, manual_switch, command, actuators_ok),
                                 self.mode_config)
         mode = self.state.mode
         entered = mode != before

@@ -50,6 +50,7 @@ class ModeInputs:
     converged: bool = False
     manual_switch: bool = False
     command: Command | None = None
+    actuators_ok: bool = True  # the servo card answers (field adapters)
 
 
 @dataclass(frozen=True, slots=True)
@@ -102,6 +103,8 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         return state if state.latched or state.mode is Mode.IDLE else _to(state, Mode.IDLE, t, "idle")
 
     fresh = inputs.leaders_fresh
+    if not inputs.actuators_ok:
+        return _to(state, Mode.FAILSAFE, t, "servo card not answering")
     if not inputs.navigation_ok:
         return _to(state, Mode.FAILSAFE, t, "navigation invalid")
     if not any(fresh):

@@ -1,0 +1,205 @@
+"""`swarm hw`: tools for a person at the dock.
+
+    swarm hw ssc set --port P --protocol maestro|minissc --rpm N --rudder-deg A [--seconds S]
+        send that command (eq 1-2 pulse widths), keep it alive, neutral on exit (Ctrl-C or S)
+    swarm hw ssc sweep --port P [--period-s T] [--cycles C]
+        motor stopped, the rudder moved slowly from centre to one limit, the other, and back
+    swarm hw nav monitor --port P | --udp HOST:PORT [--ins] --origin LAT,LON [--seconds S]
+        the decoded navigation, live, with what is wrong when there is no solution
+
+Settings not on the command line come from `--hw boat.toml` (default: the paper's boat file).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+
+from vessel.errors import InputError
+from vessel.hw.config import HardwareConfig, load_hardware
+from vessel.params import VesselParams, load_params, paper_boat
+
+
+def _hardware(args: argparse.Namespace) -> HardwareConfig:
+    if args.hw:
+        return load_hardware(args.hw)
+    with resources.as_file(resources.files("vessel").joinpath("data/boat.toml")) as path:
+        return load_hardware(Path(path))
+
+
+def _params(args: argparse.Namespace) -> VesselParams:
+    return load_params(args.params) if args.params else paper_boat()
+
+
+@contextmanager
+def _until_signal() -> Iterator[threading.Event]:
+    stop = threading.Event()
+
+    def handle(signum: int, frame: object) -> None:
+        stop.set()
+
+    previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _card_config(args: argparse.Namespace) -> HardwareConfig:
+    hw = _hardware(args)
+    card = replace(hw.card, port=args.port, **({"protocol": args.protocol} if args.protocol else {}),
+                   switch=replace(hw.card.switch, source="none"))
+    return replace(hw, card=card)
+
+
+def _open_card(args: argparse.Namespace) -> object:
+    from vessel.hw.ssc import ServoCard
+
+    hw = _card_config(args)
+    params = _params(args)
+    card = ServoCard(hw.card, params.max_rps, params.rudder_limit_rad,
+                     on_event=lambda level, code, text: print(f"{level}: {text}", file=sys.stderr))
+    if not card.start(wait_s=2.0):
+        card.stop()
+        raise InputError(f"servo card {hw.card.port}: {card.problem or 'cannot be opened'}")
+    return card
+
+
+def run_ssc_set(args: argparse.Namespace) -> int:
+    from vessel.hw.ssc import ServoCard
+
+    if not (math.isfinite(args.rpm) and math.isfinite(args.rudder_deg)):
+        raise InputError("--rpm and --rudder-deg must be finite numbers")
+    card = _open_card(args)
+    assert isinstance(card, ServoCard)
+    with _until_signal() as stop:
+        try:
+            p = card.command(args.rpm / 60.0, math.radians(args.rudder_deg))
+            note = " (clamped to the boat's range)" if p.clamped else ""
+            print(f"motor {p.motor_us:.2f} us, rudder {p.rudder_us:.2f} us{note}; "
+                  f"{'Ctrl-C' if args.seconds is None else f'{args.seconds:g} s'} to neutral", file=sys.stderr)
+            stop.wait(args.seconds)
+            while args.seconds is None and not stop.is_set():
+                stop.wait(0.5)
+        finally:
+            card.stop()
+    print("neutral: motor stopped, rudder centred", file=sys.stderr)
+    return 0
+
+
+def run_ssc_sweep(args: argparse.Namespace) -> int:
+    from vessel.hw.ssc import ServoCard
+
+    if not args.period_s > 0:
+        raise InputError("--period-s must be positive")
+    card = _open_card(args)
+    assert isinstance(card, ServoCard)
+    limit = card.limit_rad
+    with _until_signal() as stop:
+        try:
+            start = time.monotonic()
+            last_print = -math.inf
+            while not stop.is_set():
+                phase = (time.monotonic() - start) / args.period_s
+                if phase >= args.cycles:
+                    break
+                alpha = limit * math.sin(2.0 * math.pi * phase)  # centre, one limit, the other, centre
+                p = card.command(0.0, alpha)
+                if time.monotonic() - last_print >= 0.5:
+                    last_print = time.monotonic()
+                    print(f"rudder {math.degrees(alpha):6.1f} deg  {p.rudder_us:7.2f} us", file=sys.stderr)
+                stop.wait(0.02)
+        finally:
+            card.stop()
+    print("neutral: motor stopped, rudder centred", file=sys.stderr)
+    return 0
+
+
+def _origin(text: str | None, hw: HardwareConfig) -> tuple[float, float, float]:
+    if text is None:
+        if hw.nav.origin is None:
+            raise InputError("give --origin LAT,LON (degrees), the origin of the local north-east frame")
+        return hw.nav.origin
+    parts = text.split(",")
+    try:
+        lat, lon = float(parts[0]), float(parts[1])
+        alt = float(parts[2]) if len(parts) > 2 else 0.0
+    except (ValueError, IndexError) as exc:
+        raise InputError(f"--origin '{text}' must be LAT,LON or LAT,LON,ALT in degrees and metres") from exc
+    if len(parts) > 3 or not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise InputError(f"--origin '{text}' must be LAT,LON[,ALT] with -90 <= LAT <= 90 and -180 <= LON <= 180")
+    return lat, lon, alt
+
+
+def run_nav_monitor(args: argparse.Namespace) -> int:
+    from vessel.hw.nav import NavInput, describe
+
+    hw = _hardware(args)
+    if (args.port is None) == (args.udp is None):
+        raise InputError("give one of --port DEVICE or --udp HOST:PORT")
+    source = ("ins-udp" if args.ins else "nmea-udp") if args.udp else "nmea-serial"
+    if args.ins and args.port:
+        raise InputError("--ins is for --udp (the INS packet comes over UDP)")
+    nav_config = replace(hw.nav, source=source, udp=args.udp or hw.nav.udp, port=args.port or hw.nav.port,
+                         baud=args.baud or hw.nav.baud)
+    nav = NavInput(nav_config, _origin(args.origin, hw))
+    try:
+        nav.start()
+    except OSError as exc:
+        raise InputError(str(exc)) from exc
+    with _until_signal() as stop:
+        try:
+            end = math.inf if args.seconds is None else time.monotonic() + args.seconds
+            while not stop.is_set() and time.monotonic() < end:
+                solution = nav.solution()
+                problem = nav.problem
+                line = describe(solution) if solution is not None else f"no solution: {problem}"
+                print(f"{line}  [received {nav.received}, rejected {nav.rejected}]", flush=True)
+                stop.wait(1.0 / args.rate_hz)
+        finally:
+            nav.stop()
+    return 0
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    hw = sub.add_parser("hw", help="servo card and navigation tools for the dock")
+    hsub = hw.add_subparsers(dest="hw_command", metavar="COMMAND", required=True)
+    ssc = hsub.add_parser("ssc", help="the servo switch card")
+    ssub = ssc.add_subparsers(dest="ssc_command", metavar="COMMAND", required=True)
+    for name, handler, text in (("set", run_ssc_set, "send one command; neutral on exit"),
+                                ("sweep", run_ssc_sweep, "move the rudder slowly through its range")):
+        p = ssub.add_parser(name, help=text)
+        p.add_argument("--port", required=True, help="serial device or pyserial URL of the card")
+        p.add_argument("--protocol", choices=("maestro", "minissc"), help="default: the hardware file's")
+        p.add_argument("--hw", metavar="FILE", help="hardware file (default: the paper's boat)")
+        p.add_argument("--params", metavar="FILE", help="vessel parameter file (speed and rudder limits)")
+        if name == "set":
+            p.add_argument("--rpm", type=float, required=True, help="propeller speed [rev/min]")
+            p.add_argument("--rudder-deg", type=float, required=True, help="propeller angle [deg]")
+            p.add_argument("--seconds", type=float, help="hold this long, then neutral (default: until Ctrl-C)")
+        else:
+            p.add_argument("--period-s", type=float, default=10.0, help="one sweep [s] (default 10)")
+            p.add_argument("--cycles", type=float, default=1.0, help="how many sweeps (default 1)")
+        p.set_defaults(handler=handler)
+    nav = hsub.add_parser("nav", help="the navigation input")
+    nsub = nav.add_subparsers(dest="nav_command", metavar="COMMAND", required=True)
+    mon = nsub.add_parser("monitor", help="print the decoded navigation, live")
+    mon.add_argument("--port", help="serial device with NMEA 0183")
+    mon.add_argument("--udp", metavar="HOST:PORT", help="listen for NMEA (or --ins packets) on this address")
+    mon.add_argument("--ins", action="store_true", help="the UDP datagrams are INS state packets")
+    mon.add_argument("--baud", type=int, help="serial speed (default: the hardware file's)")
+    mon.add_argument("--origin", metavar="LAT,LON[,ALT]", help="origin of the local frame")
+    mon.add_argument("--hw", metavar="FILE", help="hardware file (default: the paper's boat)")
+    mon.add_argument("--rate-hz", type=float, default=2.0, help="lines per second (default 2)")
+    mon.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    mon.set_defaults(handler=run_nav_monitor)
