@@ -58,6 +58,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="w_hat = 0, the paper's law without the disturbance observer")
     r.add_argument("--out", metavar="DIR", help="write time series, metrics and figures here")
     r.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    r.add_argument("--hil", metavar="IDS", default="",
+                   help="processes, realtime: run these vessels (comma-separated) through the servo-card "
+                   "emulator and NMEA over UDP with --io field, the rest with --io world")
     r.set_defaults(handler=run_command)
 
     rep = sub.add_parser("report", help="figures and metrics of a recorded run")
@@ -85,6 +88,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     add_zenoh_arguments(w)
     w.set_defaults(handler=run_world)
+
+    b = cmds.add_parser("hil-bridge", help="one boat through the servo-card emulator and NMEA (started by 'sim run')")
+    b.add_argument("--formation", required=True, metavar="FILE")
+    b.add_argument("--id", required=True)
+    b.add_argument("--hw", required=True, metavar="FILE", help="the node's hardware file (card.port: the pty link)")
+    b.add_argument("--nmea-to", required=True, metavar="HOST:PORT", help="where the node listens for NMEA")
+    add_zenoh_arguments(b)
+    b.set_defaults(handler=run_hil_bridge)
 
 
 BUILT_IN_NAMES = ("paper-straight", "paper-circle", "paper-zigzag")  # sim_harness.scenarios.BUILT_INS
@@ -176,6 +187,12 @@ def _forwarded(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def run_hil_bridge(args: argparse.Namespace) -> int:
+    from sim_harness.hil import run_bridge
+
+    return run_bridge(args)
+
+
 def run_command(args: argparse.Namespace) -> int:
     from sim_harness.engine import run
     from sim_harness.launcher import run_processes
@@ -183,13 +200,16 @@ def run_command(args: argparse.Namespace) -> int:
 
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
+    if args.hil and args.engine != "processes":
+        raise InputError("--hil needs --engine processes --clock realtime")
     if args.engine == "processes":
         if args.controller != "smc" or args.no_observer:
             raise InputError("--engine processes runs the vessels' own controllers: no --controller pid "
                              "or --no-observer")
         out = Path(args.out or f"runs/{scenario.name}-{args.clock}")
         start = time.perf_counter()
-        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json)
+        hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
+        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil)
         wall = time.perf_counter() - start
         summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
                    "seed": settings.seed, "duration_s": duration, "wall_s": wall,

@@ -23,6 +23,42 @@ from typing import Any
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from swarm.fleet import free_port, terminate, wait_for_port
 from vessel.errors import InputError
+from vessel.hw.config import load_hardware
+
+HIL_ORIGIN = (47.0, 8.0)  # where a formation without [origin] is put for NMEA in a hardware-in-the-loop run
+
+
+def free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
+    """The hardware file of a boat in the loop: the paper's card on the emulator's pty link,
+    NMEA on a free loopback UDP port, the switch read from the card's input channel."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lat, lon = origin or HIL_ORIGIN
+    path = folder / f"{vessel_id}-boat.toml"
+    path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id}': the paper's boat file with the card on a pty.
+name = "{vessel_id}-in-the-loop"
+
+[card]
+port = "{folder.resolve() / (vessel_id + '.tty')}"
+protocol = "maestro"
+
+[card.switch]
+source = "maestro-input"
+channel = 5
+
+[nav]
+source = "nmea-udp"
+udp = "127.0.0.1:{free_udp_port()}"
+origin = {{ lat = {lat!r}, lon = {lon!r}, alt = 0.0 }}
+""", encoding="utf-8")
+    return path
 
 
 @dataclass
@@ -52,6 +88,7 @@ class Launch:
     clock: str = "lockstep"
     run_args: list[str] = field(default_factory=list)
     children: list[Child] = field(default_factory=list)
+    hil: tuple[str, ...] = ()
 
     def formation_path(self, stack: ExitStack) -> Path:
         if self.scenario in BUILT_INS:
@@ -83,11 +120,28 @@ class Launch:
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
                                                    *lockstep, *epoch, *link]))
+        unknown = sorted(set(self.hil) - {v.id for v in f.vessels})
+        if unknown:
+            raise InputError(f"--hil names '{unknown[0]}', which is not a vessel of fleet '{f.fleet}'")
+        if self.hil and self.clock != "realtime":
+            raise InputError("--hil needs --clock realtime: a boat on a serial card and NMEA keeps wall time")
+        wait_for = ["recorder", "supervisor"]
         for vessel in f.vessels:
+            if vessel.id in self.hil:
+                hw_file = write_hil_hardware(self.out / "hil", vessel.id, f.origin)
+                udp = load_hardware(hw_file).nav.udp
+                self.children.append(Child(f"{vessel.id}-card", [*exe, "sim", "hil-bridge", "--formation", fp,
+                                                                  "--id", vessel.id, "--hw", str(hw_file),
+                                                                  "--nmea-to", udp, *link]))
+                self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
+                                                       "--io", "field", "--hw", str(hw_file), "--auto-start",
+                                                       *link]))
+                wait_for.append(f"{vessel.id}-card")
+                continue
             self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
                                                    "--io", "world", *lockstep, "--auto-start", *link]))
         self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *epoch, *self.run_args,
-                                             "--out", str(self.out), "--wait-for", "recorder,supervisor",
+                                             "--out", str(self.out), "--wait-for", ",".join(wait_for),
                                              *link]))
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
@@ -99,12 +153,12 @@ class Launch:
 
 
 def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], quiet: bool = False,
-                  stop: threading.Event | None = None) -> dict[str, Any]:
+                  stop: threading.Event | None = None, hil: tuple[str, ...] = ()) -> dict[str, Any]:
     """Run the scenario as processes; returns the world's metrics (raises InputError on failure)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
-    launch = Launch(scenario, out, clock, run_args)
+    launch = Launch(scenario, out, clock, run_args, hil=hil)
     stop = stop or threading.Event()
     failure = None
     with ExitStack() as stack:

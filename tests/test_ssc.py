@@ -81,7 +81,9 @@ def test_minissc_positions_round_trip(position):
 def test_decoder_survives_garbage_and_resynchronises(garbage, channel, target):
     decoder = FrameDecoder()
     decoder.feed(garbage)  # never raises
-    frames = decoder.feed(maestro_set_target(channel, target / 4.0) + maestro_get_position(3))
+    # A trailing 0xFF in the garbage is a Mini SSC sync and takes the next two bytes, as on a real
+    # card: the frames after it may be lost, but the decoder is in step again by the second copy.
+    frames = decoder.feed((maestro_set_target(channel, target / 4.0) + maestro_get_position(3)) * 2)
     assert frames[-2:] == [SetTarget(channel, target), GetPosition(3)]
 
 
@@ -129,7 +131,7 @@ def test_unplugged_card_faults_then_reconnects_with_neutral_first(emulator):
         emulator.close()
         assert wait_until(lambda: not card.connected, 1.0)
         assert any(code == "ssc.fault" for _, code, _ in events)
-        assert "failsafe" in [t for _, c, t in events if c == "ssc.fault"][0]
+        assert "failsafe" in next(t for _, c, t in events if c == "ssc.fault")
         card.command(60.0, 0.2)  # while unplugged: nothing to write, nothing raised
         emulator.reopen()
         assert wait_until(lambda: card.connected, 1.0), "no reconnect within 1 s"

@@ -110,8 +110,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--formation", metavar="FILE", help="formation file (or --fleet to ask the supervisor)")
     vrun.add_argument("--fleet", help="fleet name, to fetch the formation from the supervisor")
     vrun.add_argument("--id", required=True)
-    vrun.add_argument("--io", choices=("local", "world"), default="local",
-                      help="local: a hull integrated in this process; world: the simulation world")
+    vrun.add_argument("--io", choices=("local", "world", "field"), default="local",
+                      help="local: a hull integrated in this process; world: the simulation world; "
+                      "field: the servo card and navigation of --hw")
+    vrun.add_argument("--hw", metavar="FILE", help="hardware file for --io field (see vessel/data/boat.toml)")
     vrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                       help="lockstep: tick when the world's navigation and the leaders' states are in")
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
@@ -193,6 +195,16 @@ def run_vessel(args: argparse.Namespace) -> int:
     else:
         formation = None
 
+    hw = None
+    if args.io == "field":
+        if not args.hw:
+            raise InputError("--io field needs --hw FILE (a hardware file such as vessel/data/boat.toml)")
+        from vessel.hw.config import load_hardware
+
+        hw = load_hardware(args.hw)
+    elif args.hw:
+        raise InputError("--hw is for --io field")
+
     def make(session: zenoh.Session) -> Runner:
         f = formation if formation is not None else fetch_formation(session, args.fleet)[0]
         if args.id not in [v.id for v in f.vessels]:
@@ -206,6 +218,13 @@ def run_vessel(args: argparse.Namespace) -> int:
             return node
         if args.clock == "lockstep":
             raise InputError("--clock lockstep needs --io world")
+        if args.io == "field":
+            from swarm.field import FieldHardware, field_origin
+
+            assert hw is not None
+            field = FieldHardware(hw, vessel.settings.params, field_origin(f, hw))
+            field.start()
+            return VesselNode(session, f, args.id, field, auto_start=args.auto_start)
         hull = LocalHull(vessel.settings.params, start_pose(f, args.id), args.side_force_n, args.from_deg)
         return VesselNode(session, f, args.id, hull, auto_start=args.auto_start)
 

@@ -124,6 +124,8 @@ class _Reader:
         return raw
 
 
+_CARD = CardConfig()  # the defaults (slots classes keep no class-level defaults)
+_NAV = NavConfig()
 _CARD_KEYS = ("port", "protocol", "baud", "keepalive_hz", "reconnect_min_s", "reconnect_max_s",
               "write_timeout_s", "channels", "motor", "rudder", "minissc", "switch")
 
@@ -150,22 +152,22 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
         r.number(rudder, "centre_us", "card.rudder.centre_us", PAPER_CALIBRATION.servo_centre_us, 500, 2500))
     pulse = (400.0, 2600.0)
     card = CardConfig(
-        port=r.text(c, "port", "card.port", CardConfig.port),
-        protocol=r.text(c, "protocol", "card.protocol", CardConfig.protocol, PROTOCOLS),
-        baud=r.integer(c, "baud", "card.baud", CardConfig.baud, 300, 4_000_000),
-        motor_channel=r.integer(ch, "motor", "card.channels.motor", CardConfig.motor_channel, 0, 23),
-        rudder_channel=r.integer(ch, "rudder", "card.channels.rudder", CardConfig.rudder_channel, 0, 23),
+        port=r.text(c, "port", "card.port", _CARD.port),
+        protocol=r.text(c, "protocol", "card.protocol", _CARD.protocol, PROTOCOLS),
+        baud=r.integer(c, "baud", "card.baud", _CARD.baud, 300, 4_000_000),
+        motor_channel=r.integer(ch, "motor", "card.channels.motor", _CARD.motor_channel, 0, 23),
+        rudder_channel=r.integer(ch, "rudder", "card.channels.rudder", _CARD.rudder_channel, 0, 23),
         calibration=calibration,
-        motor_min_us=r.number(motor, "min_us", "card.motor.min_us", CardConfig.motor_min_us, *pulse),
-        motor_max_us=r.number(motor, "max_us", "card.motor.max_us", CardConfig.motor_max_us, *pulse),
-        rudder_min_us=r.number(rudder, "min_us", "card.rudder.min_us", CardConfig.rudder_min_us, *pulse),
-        rudder_max_us=r.number(rudder, "max_us", "card.rudder.max_us", CardConfig.rudder_max_us, *pulse),
-        keepalive_hz=r.number(c, "keepalive_hz", "card.keepalive_hz", CardConfig.keepalive_hz, 1.0, 200.0),
-        reconnect_min_s=r.number(c, "reconnect_min_s", "card.reconnect_min_s", CardConfig.reconnect_min_s,
+        motor_min_us=r.number(motor, "min_us", "card.motor.min_us", _CARD.motor_min_us, *pulse),
+        motor_max_us=r.number(motor, "max_us", "card.motor.max_us", _CARD.motor_max_us, *pulse),
+        rudder_min_us=r.number(rudder, "min_us", "card.rudder.min_us", _CARD.rudder_min_us, *pulse),
+        rudder_max_us=r.number(rudder, "max_us", "card.rudder.max_us", _CARD.rudder_max_us, *pulse),
+        keepalive_hz=r.number(c, "keepalive_hz", "card.keepalive_hz", _CARD.keepalive_hz, 1.0, 200.0),
+        reconnect_min_s=r.number(c, "reconnect_min_s", "card.reconnect_min_s", _CARD.reconnect_min_s,
                                  0.01, 10.0),
-        reconnect_max_s=r.number(c, "reconnect_max_s", "card.reconnect_max_s", CardConfig.reconnect_max_s,
+        reconnect_max_s=r.number(c, "reconnect_max_s", "card.reconnect_max_s", _CARD.reconnect_max_s,
                                  0.01, 60.0),
-        write_timeout_s=r.number(c, "write_timeout_s", "card.write_timeout_s", CardConfig.write_timeout_s,
+        write_timeout_s=r.number(c, "write_timeout_s", "card.write_timeout_s", _CARD.write_timeout_s,
                                  0.01, 5.0),
         minissc_neutral_us=r.number(mini, "neutral_us", "card.minissc.neutral_us", 1500.0, *pulse),
         minissc_range_us=r.number(mini, "range_us", "card.minissc.range_us", 500.0, 10.0, 1100.0),
@@ -195,13 +197,13 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
                   r.number(o, "lon", "nav.origin.lon", 0.0, -180.0, 180.0),
                   r.number(o, "alt", "nav.origin.alt", 0.0, -1000.0, 10000.0))
     nav = NavConfig(
-        source=r.text(n, "source", "nav.source", NavConfig.source, NAV_SOURCES),
-        udp=r.text(n, "udp", "nav.udp", NavConfig.udp),
-        port=r.text(n, "port", "nav.port", NavConfig.port),
-        baud=r.integer(n, "baud", "nav.baud", NavConfig.baud, 300, 4_000_000),
-        max_age_s=r.number(n, "max_age_s", "nav.max_age_s", NavConfig.max_age_s, 0.01, 10.0),
-        min_quality=r.integer(n, "min_quality", "nav.min_quality", NavConfig.min_quality, 0, 9),
-        accel_tau_s=r.number(n, "accel_tau_s", "nav.accel_tau_s", NavConfig.accel_tau_s, 0.0, 10.0),
+        source=r.text(n, "source", "nav.source", _NAV.source, NAV_SOURCES),
+        udp=r.text(n, "udp", "nav.udp", _NAV.udp),
+        port=r.text(n, "port", "nav.port", _NAV.port),
+        baud=r.integer(n, "baud", "nav.baud", _NAV.baud, 300, 4_000_000),
+        max_age_s=r.number(n, "max_age_s", "nav.max_age_s", _NAV.max_age_s, 0.01, 10.0),
+        min_quality=r.integer(n, "min_quality", "nav.min_quality", _NAV.min_quality, 0, 9),
+        accel_tau_s=r.number(n, "accel_tau_s", "nav.accel_tau_s", _NAV.accel_tau_s, 0.0, 10.0),
         origin=origin)
     if nav.source.endswith("udp"):
         parse_host_port(nav.udp, "nav.udp", r)

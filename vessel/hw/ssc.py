@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import termios
 import threading
 import time
 from collections.abc import Callable
@@ -34,6 +35,10 @@ from vessel.hw.frames import (
 from vessel.pulse import esc_pulse_us, servo_pulse_us
 
 EventSink = Callable[[str, str, str], None]  # level, code, text
+# What a port can raise once its device is gone: pyserial's own errors, OSError, termios.error (from
+# a flush on a hung-up tty), ValueError and TypeError (a port closed under the call).
+PORT_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, ValueError, TypeError,
+                                                termios.error)
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,7 +143,7 @@ class ServoCard:
         try:
             self._port.write(data)
             self._port.flush()
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except PORT_ERRORS as exc:
             self._fault(f"write failed ({exc})")
             return False
         self._last_write = time.monotonic()
@@ -161,7 +166,7 @@ class ServoCard:
     def _try_open(self, first: bool = False) -> bool:
         try:
             port = self._opener(self.card)
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except PORT_ERRORS as exc:
             if first:
                 self.problem = f"servo card {self.card.port} cannot be opened ({exc})"
                 self._on_event("error", "ssc.open", f"{self.problem}; retrying")
@@ -185,13 +190,16 @@ class ServoCard:
             self._port.reset_input_buffer()  # stray bytes on the line are not an answer
             self._port.write(maestro_get_position(sw.channel))
             reply = self._port.read(2)
-        except (serial.SerialException, OSError, ValueError) as exc:
+        except PORT_ERRORS as exc:
             self._fault(f"switch read failed ({exc})")
             return
         if len(reply) != 2:
             return  # no answer this time: keep the last reading
-        high = parse_position_reply(reply) >= sw.threshold
-        self._switch_raw = (self._switch_raw + [high])[-2:]
+        value = parse_position_reply(reply)
+        if value > 1023:
+            return  # an input channel reads 0-1023: this is not its answer
+        high = value >= sw.threshold
+        self._switch_raw = ([*self._switch_raw, high])[-2:]
         if len(self._switch_raw) == 2 and self._switch_raw[0] == self._switch_raw[1]:
             manual = high == (sw.manual_when == "high")
             if manual != self.manual:
@@ -218,6 +226,8 @@ class ServoCard:
                     if self.card.switch.source == "maestro-input":
                         self._read_switch()
                     else:
-                        with contextlib.suppress(Exception):
+                        try:
                             self._port.reset_input_buffer()  # nothing to read: do not let bytes pile up
+                        except PORT_ERRORS as exc:
+                            self._fault(f"flush failed ({exc})")
             self._stop.wait(period)

@@ -1,0 +1,121 @@
+"""Hardware in the loop: one simulated boat driven through the field adapters.
+
+`swarm sim hil-bridge` stands between the world and a vessel node run with `--io field`:
+- the world's navigation for the vessel (`sim/<id>/nav`) goes out as NMEA 0183 over UDP, the
+  sentences a GPS and a gyro compass give (GGA position, VTG course and speed, HDT heading, ROT
+  rate of turn), converted to latitude and longitude about the origin;
+- the node's servo card is a `PtyCard`; each new pulse width becomes (n, alpha) by the inverse
+  of eq 1-2 and goes to the world as the vessel's act.
+The node thus runs the same serial, NMEA and navigation code as on the water.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import socket
+import threading
+from pathlib import Path
+from typing import Any
+
+import pymap3d
+import zenoh
+
+from formation_config.fileformat import load_formation
+from sim_harness.card_emulator import PtyCard
+from swarm import codec, keys
+from swarm.session import direct, options_from_args
+from vessel.hw import nmea
+from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
+from vessel.params import VesselParams
+
+DEFAULT_ORIGIN = (47.0, 8.0, 0.0)  # where a formation without [origin] is put for NMEA
+
+
+def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
+    """The sentences of one navigation sample, heading first and position last (a receiver's
+    epoch is complete when the position arrives). Simulated time is the UTC time of day."""
+    lat, lon, alt = pymap3d.ned2geodetic(nav.x, nav.y, 0.0, *origin)
+    c, s = math.cos(nav.theta), math.sin(nav.theta)
+    vn, ve = nav.u * c - nav.v * s, nav.u * s + nav.v * c
+    cog = math.degrees(math.atan2(ve, vn)) % 360.0
+    return "".join((nmea.hdt(math.degrees(nav.theta) % 360.0),
+                    nmea.rot(math.degrees(nav.r) * 60.0),
+                    nmea.vtg(cog, math.hypot(vn, ve)),
+                    nmea.gga(nav.t % nmea.DAY_S, float(lat), float(lon), alt_m=float(alt)))).encode("ascii")
+
+
+class Bridge:
+    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str, hw: HardwareConfig,
+                 params: VesselParams, link: Path, nmea_to: tuple[str, int],
+                 origin: tuple[float, float, float]) -> None:
+        self.session = session
+        self.fleet = fleet
+        self.vessel_id = vessel_id
+        self.origin = origin
+        self.nmea_to = nmea_to
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.card = PtyCard(link, hw.card, params.max_rps, params.rudder_limit_rad, on_pulse=self._send_act)
+        self._tick = 0
+        self._lock = threading.Lock()
+        self._declared: list[Any] = []
+        self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
+                                              congestion_control=zenoh.CongestionControl.BLOCK)
+        self._declared.append(self._pub)
+        self._declared.append(session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav)))
+        self.rejected = 0
+        self.sent = 0
+
+    def start(self) -> None:
+        self.card.start()
+        self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, self.bridge_id)))
+
+    @property
+    def bridge_id(self) -> str:
+        return f"{self.vessel_id}-card"
+
+    def _on_nav(self, sample: Any) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
+        except Exception:
+            self.rejected += 1
+            return
+        assert isinstance(msg, codec.Nav)
+        self._tick = msg.tick
+        with contextlib.suppress(OSError):
+            self.sock.sendto(nmea_burst(msg, self.origin), self.nmea_to)
+            self.sent += 1
+
+    def _send_act(self) -> None:
+        n, alpha = self.card.command()
+        with contextlib.suppress(zenoh.ZError):
+            self._pub.put(codec.encode(codec.Act(self.vessel_id, self._tick, n, alpha)))
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            while not stop.wait(0.2):
+                pass
+        finally:
+            for item in reversed(self._declared):
+                with contextlib.suppress(Exception):
+                    item.undeclare()
+            self.card.stop()
+            self.sock.close()
+
+
+def run_bridge(args: argparse.Namespace) -> int:
+    from swarm.commands.nodes import serve
+
+    formation = load_formation(args.formation)
+    if args.id not in [v.id for v in formation.vessels]:
+        from vessel.errors import InputError
+
+        raise InputError(f"'{args.id}' is not a vessel of fleet '{formation.fleet}'")
+    hw = load_hardware(args.hw)
+    params = formation.vessel(args.id).settings.params
+    origin = hw.nav.origin or ((*formation.origin, 0.0) if formation.origin else DEFAULT_ORIGIN)
+    target = parse_host_port(args.nmea_to, "--nmea-to")
+    link = Path(hw.card.port)
+    return serve(options_from_args(args),
+                 lambda s: Bridge(s, formation.fleet, args.id, hw, params, link, target, origin))

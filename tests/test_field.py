@@ -1,0 +1,204 @@
+"""A vessel node on the field adapters: the servo card on a pty emulator and NMEA over loopback UDP.
+
+Unplugging the card raises a failsafe alert and replugging reconnects within 1 s with neutral first;
+a receiver without a fix gives no state and an alert; random datagrams on the navigation port and
+random bytes on the serial line never stop the node."""
+
+from __future__ import annotations
+
+import random
+import socket
+from dataclasses import replace
+
+import pytest
+
+from sim_harness.card_emulator import PtyCard
+from sim_harness.hil import nmea_burst
+from sim_harness.launcher import free_udp_port
+from swarm import codec, keys
+from swarm.field import FieldHardware, field_origin
+from swarm.leader import LeaderNode
+from swarm.node import VesselNode
+from tests.test_swarm_nodes import FORMATION, Running
+from tests.zenoh_helpers import hub, wait_until
+from vessel.errors import InputError
+from vessel.hw import nmea
+from vessel.hw.config import CardConfig, HardwareConfig, NavConfig, SwitchConfig, load_hardware
+from vessel.modes import Mode
+
+ORIGIN = (47.0, 8.0, 0.0)
+
+
+class Boat:
+    """F1 of the chain formation on field adapters, its leader L1 running, alerts collected."""
+
+    def __init__(self, h, tmp_path) -> None:
+        link = tmp_path / "ssc0"
+        self.hw = HardwareConfig("test-boat", CardConfig(port=str(link), switch=SwitchConfig("maestro-input")),
+                                 NavConfig(udp=f"127.0.0.1:{free_udp_port()}", origin=ORIGIN))
+        params = FORMATION.vessel("F1").settings.params
+        self.emulator = PtyCard(link, self.hw.card, params.max_rps, params.rudder_limit_rad)
+        self.emulator.start()
+        self.field = FieldHardware(self.hw, params, ORIGIN)
+        self.field.start()
+        self.session = h.open()
+        self.alerts: list[codec.Alert] = []
+        self.states: list[codec.VesselState] = []
+        self._subs = [
+            self.session.declare_subscriber(keys.alert(FORMATION.fleet, "F1"), self._on_alert),
+            self.session.declare_subscriber(keys.state(FORMATION.fleet, "F1"),
+                                            lambda s: self.states.append(codec.decode(s.payload.to_bytes()))),
+        ]
+        self.running = Running()
+        self.running.add(LeaderNode(h.open(), FORMATION, "L1"))
+        self.node = VesselNode(h.open(), FORMATION, "F1", self.field, auto_start=True)
+        self.node.start()
+        assert wait_until(lambda: all(slot.state is not None for slot in self.node.slots.values()), 10.0)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.k = 0
+
+    def _on_alert(self, sample) -> None:
+        self.alerts.append(codec.decode(sample.payload.to_bytes()))
+
+    def send(self, data: bytes) -> None:
+        self.sock.sendto(data, ("127.0.0.1", int(self.hw.nav.udp.rsplit(":", 1)[1])))
+
+    def nav(self, quality: int = 1) -> None:
+        """One NMEA epoch of F1 at its place behind L1, moving at 0.5 m/s; waits until it is in."""
+        t = self.k * 0.05
+        burst = nmea_burst(codec.Nav("F1", self.k, t, -3.0 + 0.5 * t, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
+        if quality != 1:
+            burst = burst.replace(nmea.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t)).encode(),
+                                  nmea.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t), quality=quality).encode())
+        before = self.field.nav.received
+        self.send(burst)
+        assert wait_until(lambda: self.field.nav.received >= before + 4, 2.0)
+        self.k += 1
+
+    def tick(self, quality: int = 1):
+        self.nav(quality)
+        return self.node.tick()
+
+    def close(self) -> None:
+        self.running.close()
+        self.node.shutdown()
+        self.field.close()
+        self.emulator.stop()
+        self.sock.close()
+
+
+def _latlon(x: float) -> tuple[float, float]:
+    import pymap3d
+
+    lat, lon, _ = pymap3d.ned2geodetic(x, 0.0, 0.0, *ORIGIN)
+    return float(lat), float(lon)
+
+
+@pytest.fixture
+def boat(tmp_path):
+    with hub() as h:
+        b = Boat(h, tmp_path)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def _ticks_until(boat: Boat, predicate, limit: int = 200) -> bool:
+    for _ in range(limit):
+        tel = boat.tick()
+        if predicate(tel):
+            return True
+    return False
+
+
+def test_field_node_drives_the_card_from_nmea(boat):
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT and tel.command.n_rps > 1.0)
+    assert wait_until(lambda: boat.states and boat.states[-1].seq == boat.node._seq, 2.0)
+    state = boat.states[-1]
+    assert state.x == pytest.approx(-3.0 + 0.5 * (boat.k - 1) * 0.05, abs=0.01)
+    assert state.u == pytest.approx(0.5, abs=1e-3) and abs(state.v) < 1e-3
+    assert wait_until(lambda: boat.emulator.pulses.get(0, 1528.0) < 1527.0, 1.0)  # eq 1: faster is shorter
+
+
+def test_unplugged_card_is_failsafe_and_replugged_card_is_neutral_first(boat):
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT and tel.command.n_rps > 1.0)
+    boat.emulator.close()
+    assert wait_until(lambda: not boat.field.card.connected, 1.0)
+    tel = boat.tick()
+    assert tel.mode is Mode.FAILSAFE and tel.reason == "servo card not answering"
+    assert tel.command.n_rps == 0.0
+    assert wait_until(lambda: any(a.code == "hardware" and a.level == "error" and "servo card" in a.text
+                                  for a in boat.alerts), 2.0)
+    boat.emulator.reopen()
+    assert wait_until(lambda: boat.field.card.connected, 1.0), "no reconnect within 1 s"
+    first = boat.emulator.frames_since()[:2]
+    assert [(f.channel, f.pulse_us) for f in first] == [(0, 1528.0), (1, 1506.0)]
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+    assert wait_until(lambda: any(a.code == "hardware" and a.level == "info" for a in boat.alerts), 2.0)
+
+
+def test_receiver_without_a_fix_gives_no_state_and_an_alert(boat):
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+    assert wait_until(lambda: boat.states and boat.states[-1].seq == boat.node._seq, 2.0)
+    n_states, seq = len(boat.states), boat.node._seq
+    for _ in range(5):
+        tel = boat.tick(quality=0)
+    assert tel.mode is Mode.FAILSAFE and tel.reason == "navigation invalid"
+    assert boat.node.hardware.read() is None
+    assert wait_until(lambda: any(a.code == "hardware" and "fix" in a.text for a in boat.alerts), 2.0)
+    boat.tick()  # a fix again: its state is the next one anybody sees
+    assert wait_until(lambda: len(boat.states) > n_states, 2.0)
+    assert [st.seq for st in boat.states[n_states:]] == [seq + 6]  # no state without a fix
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+
+
+def test_random_bytes_on_the_nav_port_and_the_serial_line_never_stop_the_node(boat):
+    rng = random.Random(3)
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+    for i in range(300):
+        boat.send(bytes(rng.randrange(256) for _ in range(rng.randrange(0, 200))))
+        if i % 3 == 0:
+            boat.send(b"$GPGGA," + bytes(rng.randrange(32, 127) for _ in range(40)) + b"\r\n")
+        boat.emulator.inject(bytes(rng.randrange(256) for _ in range(rng.randrange(1, 32))))
+    assert wait_until(lambda: boat.field.nav.rejected >= 300, 3.0)
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT and tel.command.n_rps > 1.0)
+    assert boat.field.card.connected and boat.field.nav._thread is not None and boat.field.nav._thread.is_alive()
+
+
+def test_hardware_file_for_the_paper_boat_loads_and_bad_keys_are_one_sentence(tmp_path):
+    from importlib import resources
+
+    with resources.as_file(resources.files("vessel").joinpath("data/boat.toml")) as path:
+        hw = load_hardware(path)
+    assert (hw.card.protocol, hw.card.motor_channel, hw.card.rudder_channel) == ("maestro", 0, 1)
+    assert hw.card.calibration.esc_cubic == (-0.0002, 0.03, -2.66, 1528.0)
+    bad = tmp_path / "bad.toml"
+    for text, key in (('[card]\nprotocl = "maestro"\n', "card.protocl"),
+                      ('[card.channels]\nmotor = 1\nrudder = 1\n', "card.channels.rudder"),
+                      ('[card]\nprotocol = "minissc"\n[card.switch]\nsource = "maestro-input"\n', "card.switch.source"),
+                      ('[nav]\nudp = "nowhere"\n', "nav.udp"),
+                      ('[card.motor]\nmin_us = "low"\n', "card.motor.min_us")):
+        bad.write_text(text)
+        with pytest.raises(InputError) as err:
+            load_hardware(bad)
+        assert f"key '{key}'" in str(err.value) and str(bad) in str(err.value)
+        assert str(err.value).count(".") >= 1 and "\n" not in str(err.value)
+
+
+def test_field_origin_comes_from_the_hardware_file_or_the_formation():
+    hw = HardwareConfig("b", CardConfig(), NavConfig())
+    with pytest.raises(InputError, match="geodetic origin"):
+        field_origin(FORMATION, hw)
+    assert field_origin(replace(FORMATION, origin=(46.5, 7.25)), hw) == (46.5, 7.25, 0.0)
+    assert field_origin(FORMATION, replace(hw, nav=replace(hw.nav, origin=ORIGIN))) == ORIGIN
+
+
+def test_vessel_run_field_without_hw_is_one_sentence(capsys):
+    from swarm.cli import main
+
+    assert main(["vessel", "run", "--formation", "formation_config/examples/paper-straight.toml", "--id", "F1",
+                 "--io", "field"]) != 0
+    assert "--io field needs --hw" in capsys.readouterr().err
+
+
