@@ -14,16 +14,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vessel.errors import InputError
-from vessel.hw import nmea
+from vessel.hw import ins, nmea
+from vessel.hw.ins import InsPacket
+from vessel.hw.navstate import NavAssembler
 from vessel.hw.nmea import (
     GGA,
     HDT,
     RMC,
     ROT,
     VTG,
-    InsPacket,
     LineSplitter,
-    NavAssembler,
     NmeaError,
     PacketError,
     checksum,
@@ -546,14 +546,14 @@ packets = st.builds(InsPacket, st.floats(-1e9, 1e9), st.booleans(), LAT, LON, st
 
 @given(packets)
 def test_ins_round_trip(packet):
-    data = nmea.pack_ins(packet)
-    assert len(data) == nmea.INS_STRUCT.size == 68
-    assert nmea.unpack_ins(data) == packet  # float32 fields drawn at float32 precision: exact
+    data = ins.pack_ins(packet)
+    assert len(data) == ins.INS_STRUCT.size == 68
+    assert ins.unpack_ins(data) == packet  # float32 fields drawn at float32 precision: exact
 
 
 def test_ins_layout_by_hand():
     packet = InsPacket(12.5, True, 47.0, 8.5, 90.0, 400.0, 1.0, -0.5, 0.25, 0.1, 0.0, -0.1)
-    data = nmea.pack_ins(packet)
+    data = ins.pack_ins(packet)
     assert data[:8] == b"USVI\x01\x01\x00\x00"
     assert struct.unpack_from("<dddd", data, 8) == (12.5, 47.0, 8.5, 90.0)
     assert struct.unpack_from("<f", data, 40)[0] == 400.0
@@ -561,7 +561,7 @@ def test_ins_layout_by_hand():
 
 
 def test_ins_rejects_bad_packets():
-    good = nmea.pack_ins(InsPacket(0.0, True, 47.0, 8.5, 90.0, 400.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    good = ins.pack_ins(InsPacket(0.0, True, 47.0, 8.5, 90.0, 400.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     bad = {
         "bytes long": [good[:-1], good + b"\x00", b""],
         "not b'USVI'": [b"USVJ" + good[4:]],
@@ -574,23 +574,23 @@ def test_ins_rejects_bad_packets():
     for words, datas in bad.items():
         for data in datas:
             with pytest.raises(PacketError, match=words):
-                nmea.unpack_ins(data)
+                ins.unpack_ins(data)
     with pytest.raises(PacketError):
-        nmea.pack_ins(InsPacket(0.0, True, 47.0, 8.5, 90.0, 400.0, 1e39, 0.0, 0.0, 0.0, 0.0, 0.0))
+        ins.pack_ins(InsPacket(0.0, True, 47.0, 8.5, 90.0, 400.0, 1e39, 0.0, 0.0, 0.0, 0.0, 0.0))
     with pytest.raises(PacketError):
-        nmea.pack_ins(InsPacket(0.0, True, math.nan, 8.5, 90.0, 400.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        ins.pack_ins(InsPacket(0.0, True, math.nan, 8.5, 90.0, 400.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
 
 def test_ins_solution():
     lat, lon, alt = pymap3d.ned2geodetic(-12.0, 7.0, 0.0, *ORIGIN)
     packet = InsPacket(1.0, True, float(lat), float(lon), 270.0, float(alt), 1.2, 0.1, -0.05, 0.2, 0.0, 0.01)
-    state, accel = nmea.ins_solution(nmea.unpack_ins(nmea.pack_ins(packet)), ORIGIN)
+    state, accel = ins.ins_solution(ins.unpack_ins(ins.pack_ins(packet)), ORIGIN)
     assert (state.x, state.y) == (pytest.approx(-12.0, abs=0.01), pytest.approx(7.0, abs=0.01))
     assert state.theta == pytest.approx(-math.pi / 2)
     assert (state.u, state.v, state.r) == pytest.approx((1.2, 0.1, -0.05), abs=1e-6)
     assert (accel.u_dot, accel.v_dot, accel.r_dot) == pytest.approx((0.2, 0.0, 0.01), abs=1e-6)
     with pytest.raises(PacketError, match="fix is not valid"):
-        nmea.ins_solution(InsPacket(1.0, False, 47.0, 8.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
+        ins.ins_solution(InsPacket(1.0, False, 47.0, 8.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
 
 
 def test_course_ignored_below_slow_speed():

@@ -19,7 +19,9 @@ import serial
 
 from vessel.dynamics import BodyAcceleration, HullState
 from vessel.hw.config import NavConfig, parse_host_port
-from vessel.hw.nmea import LineSplitter, NavAssembler, NmeaError, ins_solution, parse_sentence, unpack_ins
+from vessel.hw.ins import ins_solution, unpack_ins
+from vessel.hw.navstate import NavAssembler
+from vessel.hw.nmea import LineSplitter, NmeaError, parse_sentence
 
 Solution = tuple[HullState, BodyAcceleration]
 
