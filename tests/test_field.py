@@ -202,3 +202,71 @@ def test_vessel_run_field_without_hw_is_one_sentence(capsys):
     assert "--io field needs --hw" in capsys.readouterr().err
 
 
+
+
+def _nav_burst(k: int) -> bytes:
+    t = 0.05 * k
+    return nmea_burst(codec.Nav("F1", k, t, 10.0 + 0.5 * t, -2.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
+
+
+def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
+    import os
+    import tty
+
+    from vessel.hw.nav import NavInput
+
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    nav = NavInput(NavConfig(source="nmea-serial", port=os.ttyname(slave), baud=4800), ORIGIN)
+    nav.start()
+    try:
+        for k in range(40):
+            os.write(master, _nav_burst(k)[:37])  # split mid-sentence: the reader must reassemble
+            os.write(master, _nav_burst(k)[37:] + (b"\xff\x00garbage\r\n" if k % 5 == 0 else b""))
+            if wait_until(lambda: nav.solution() is not None and nav.received >= 4 * (k + 1), 0.5) and k > 5:
+                break
+        solution = nav.solution()
+        assert solution is not None, nav.problem
+        state, _ = solution
+        assert state.x == pytest.approx(10.0 + 0.5 * 0.05 * k, abs=0.01) and state.y == pytest.approx(-2.0, abs=0.01)
+        assert nav.rejected >= 1
+    finally:
+        nav.stop()
+        os.close(master)
+        os.close(slave)
+
+
+@pytest.mark.parametrize("ins", [False, True])
+def test_hw_nav_monitor_prints_the_decoded_state(ins):
+    import subprocess
+    import sys
+
+    from tests.zenoh_helpers import ROOT
+    from vessel.hw.ins import InsPacket, pack_ins
+
+    port = free_udp_port()
+    argv = [sys.executable, "-m", "swarm", "hw", "nav", "monitor", "--udp", f"127.0.0.1:{port}",
+            "--origin", "47,8", "--seconds", "2.5", "--rate-hz", "10", *(["--ins"] if ins else [])]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        k = 0
+        while proc.poll() is None and k < 400:
+            if ins:
+                lat, lon = _latlon(10.0)
+                sock.sendto(pack_ins(InsPacket(0.05 * k, True, lat, lon, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0)),
+                            ("127.0.0.1", port))
+            else:
+                sock.sendto(_nav_burst(k), ("127.0.0.1", port))
+            sock.sendto(b"\x00 not navigation", ("127.0.0.1", port))
+            k += 1
+            wait_until(lambda: proc.poll() is not None, 0.02)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        sock.close()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    lines = out.splitlines()
+    assert any(line.startswith("x ") and "heading" in line for line in lines), out
+    assert "rejected 0" not in lines[-1]
