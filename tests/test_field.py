@@ -223,7 +223,7 @@ def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
         for k in range(40):
             os.write(master, _nav_burst(k)[:37])  # split mid-sentence: the reader must reassemble
             os.write(master, _nav_burst(k)[37:] + (b"\xff\x00garbage\r\n" if k % 5 == 0 else b""))
-            if wait_until(lambda: nav.solution() is not None and nav.received >= 4 * (k + 1), 0.5) and k > 5:
+            if wait_until(lambda k=k: nav.solution() is not None and nav.received >= 4 * (k + 1), 0.5) and k > 5:
                 break
         solution = nav.solution()
         assert solution is not None, nav.problem
