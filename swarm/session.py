@@ -26,6 +26,13 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # nothing here (measured with eclipse-zenoh 1.10.2), so peers listen on a free loopback port.
 DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
 MODES = ("peer", "client", "router")
+# zenoh's Rust runtime, unless the user set ZENOH_RUNTIME: every pool handed over to one pool of one
+# worker thread. A swarm process moves a few hundred small samples a second, and fewer threads
+# mean fewer wake-ups: measured here with eclipse-zenoh 1.10.2, the CPU a subscriber spends per
+# delivered sample fell from about 100 us to about 57 us and the loopback round trip from 0.30 to
+# 0.16 ms (docs/performance.md). The variable is read when zenoh first starts its runtime.
+LEAN_RUNTIME = ("(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app), "
+                "app: (worker_threads: 1))")
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,6 +77,7 @@ class SessionOptions:
         return conf
 
     def open(self) -> zenoh.Session:
+        os.environ.setdefault("ZENOH_RUNTIME", LEAN_RUNTIME)
         zenoh.init_log_from_env_or("error")
         try:
             return zenoh.open(self.config())
