@@ -33,6 +33,8 @@ from vessel.geometry import PointKinematics, leader_kinematics
 from vessel.modes import Command, Mode
 from vessel.propulsion import ActuatorCommand
 
+# How far past the staleness bound the loop wakes to look (so that the age is over the bound).
+STALE_SLACK_S = 0.001
 # Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
 BY_SEQ_KEPT = 64
 
@@ -94,7 +96,6 @@ class VesselNode:
     clock: Callable[[], float] = time.monotonic
     stale_periods: float = 3.0
     auto_start: bool = False
-    watch_interval_s: float = 0.005
     counters: NodeCounters = field(default_factory=NodeCounters)
 
     def __post_init__(self) -> None:
@@ -116,6 +117,7 @@ class VesselNode:
         self._pub_telemetry: Any = None
         self._pub_alert: Any = None
         self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
+        self._alive_changed = threading.Event()  # set on liveliness changes (wakes the real-time loop)
 
     # --- wiring ---------------------------------------------------------------------------------
 
@@ -171,6 +173,13 @@ class VesselNode:
         if node in self.slots:
             self.slots[node].alive = sample.kind == zenoh.SampleKind.PUT
             self.arrived.set()
+            self._alive_changed.set()
+
+    def _stale_deadline(self) -> float:
+        """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
+        bound = self.stale_periods * self.period
+        fresh = [slot.received + bound + STALE_SLACK_S for slot in self.slots.values() if not slot.stale]
+        return min(fresh, default=math.inf)
 
     def _on_command(self, query: zenoh.Query) -> None:
         try:
@@ -314,7 +323,11 @@ class VesselNode:
                 if delay < -self.period:  # fell behind: do not try to catch up in a burst
                     next_time = self.clock()
                 while delay > 0.0 and not stop.is_set():
-                    stop.wait(min(delay, self.watch_interval_s))
+                    # Sleep to the next tick, or to the moment a leader would go stale, or until a
+                    # liveliness change: no polling, so an idle node costs nothing between ticks.
+                    wait = min(delay, self._stale_deadline() - self.clock())
+                    self._alive_changed.wait(max(0.0, wait))
+                    self._alive_changed.clear()
                     self.watch()
                     delay = next_time - self.clock()
         finally:
