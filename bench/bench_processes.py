@@ -31,6 +31,7 @@ from formation_config.editor import new_document, save_document  # noqa: E402
 from sim_harness.engine import RunSettings, run  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
 from sim_harness.scenarios import load_scenario  # noqa: E402
+from swarm.session import LEAN_RUNTIME  # noqa: E402
 
 
 def children() -> list[tuple[int, str]]:
@@ -92,9 +93,10 @@ def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
             "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores()}
 
 
-def delivery_cpu(seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, float]:
+def delivery_cpu(runtime: str | None, seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, float]:
     """Baseline: CPU time a bare zenoh-python subscriber spends per delivered 111-byte sample, with
-    a callback on zenoh's thread that only counts (the cheapest way a sample reaches Python)."""
+    a callback on zenoh's thread that only counts (the cheapest way a sample reaches Python).
+    `runtime`: the subscriber's ZENOH_RUNTIME (None: zenoh's default)."""
     import socket
 
     import zenoh
@@ -109,8 +111,11 @@ def delivery_cpu(seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, flo
     with zenoh.open(conf) as session:
         up = threading.Event()
         token = session.liveliness().declare_subscriber("bench/sub", lambda s: up.set(), history=True)
+        env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
+        if runtime is not None:
+            env["ZENOH_RUNTIME"] = runtime
         proc = subprocess.Popen([sys.executable, __file__, "--subscriber", str(port), "--seconds", str(seconds)],
-                                stdout=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, text=True, env=env)
         try:
             if not up.wait(20):
                 raise RuntimeError("the baseline subscriber did not come up")
@@ -215,7 +220,8 @@ def main() -> None:
                         "cpus": os.cpu_count(), "system": platform.system()},
             "targets": {"lockstep_paper_straight_rtf": 50, "lockstep_wedge_7_rtf": 10, "realtime_vessels": 30,
                         "missed_fraction": 0.01, "leader_age_p99_ms": 100, "vessel_rss_mb": 80},
-            "baseline_delivery": delivery_cpu(),
+            "baseline_delivery": {"zenoh_default_runtime": delivery_cpu(None),
+                                  "lean_runtime": delivery_cpu(LEAN_RUNTIME)},
             "lockstep": {"paper_straight": lockstep("paper-straight", 120.0, tmp),
                          "wedge_7": lockstep(wedge, 60.0, tmp)},
             "realtime": [realtime(int(n), args.realtime_s, tmp) for n in args.sizes.split(",")],

@@ -35,7 +35,7 @@ from swarm.commands.nodes import start_pose  # noqa: E402
 from swarm.fleet import free_port  # noqa: E402
 from swarm.hardware import LocalHull  # noqa: E402
 from swarm.node import VesselNode  # noqa: E402
-from swarm.session import SessionOptions  # noqa: E402
+from swarm.session import SessionOptions, direct  # noqa: E402
 
 FLEET = "bench"
 FORMATION = formation_from_mapping({
@@ -105,8 +105,9 @@ def latency(count: int, rate: float) -> dict[str, object]:
             if len(ours_ms) >= count:
                 done.set()
 
-        subs = [session.declare_subscriber(f"{FLEET}/bare", on_bare),
-                session.declare_subscriber(keys.state(FLEET, "L1"), on_ours)]
+        # Both on zenoh's own thread, as the node declares its leader subscriptions (swarm.session.direct).
+        subs = [session.declare_subscriber(f"{FLEET}/bare", direct(on_bare)),
+                session.declare_subscriber(keys.state(FLEET, "L1"), direct(on_ours))]
         proc = subprocess.Popen([sys.executable, __file__, "--publisher", endpoint, "--count", str(count),
                                  "--rate", str(rate)], cwd=ROOT)
         done.wait(timeout=count / rate + 30.0)

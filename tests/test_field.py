@@ -12,6 +12,7 @@ from dataclasses import replace
 
 import pytest
 
+from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
 from sim_harness.hil import nmea_burst
 from sim_harness.launcher import free_udp_port
@@ -20,13 +21,15 @@ from swarm.field import FieldHardware, field_origin
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from tests.test_swarm_nodes import FORMATION, Running
-from tests.zenoh_helpers import hub, wait_until
+from tests.zenoh_helpers import ROOT, hub, wait_until
 from vessel.errors import InputError
 from vessel.hw import nmea
 from vessel.hw.config import CardConfig, HardwareConfig, NavConfig, SwitchConfig, load_hardware
 from vessel.modes import Mode
 
 ORIGIN = (47.0, 8.0, 0.0)
+FORMATION_FILE = ROOT / "formation_config" / "examples" / "paper-straight.toml"
+PAPER = load_formation(FORMATION_FILE)
 
 
 class Boat:
@@ -241,7 +244,6 @@ def test_hw_nav_monitor_prints_the_decoded_state(ins):
     import subprocess
     import sys
 
-    from tests.zenoh_helpers import ROOT
     from vessel.hw.ins import InsPacket, pack_ins
 
     port = free_udp_port()
@@ -270,3 +272,56 @@ def test_hw_nav_monitor_prints_the_decoded_state(ins):
     lines = out.splitlines()
     assert any(line.startswith("x ") and "heading" in line for line in lines), out
     assert "rejected 0" not in lines[-1]
+
+
+def test_vessel_run_io_field_moves_the_boat_and_leaves_it_neutral_on_ctrl_c(tmp_path):
+    import signal
+
+    from tests.zenoh_helpers import spawn_swarm, stop_process
+
+    paper = FORMATION_FILE
+    link = tmp_path / "ssc0"
+    udp = free_udp_port()
+    hw_file = tmp_path / "boat.toml"
+    hw_file.write_text(f'[card]\nport = "{link}"\n[nav]\nudp = "127.0.0.1:{udp}"\n'
+                       f'origin = {{ lat = {ORIGIN[0]}, lon = {ORIGIN[1]} }}\n')
+    params = PAPER.vessel("F1").settings.params
+    emulator = PtyCard(link, CardConfig(port=str(link)), params.max_rps, params.rudder_limit_rad)
+    emulator.start()
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    with hub() as h:
+        running = Running()
+        for leader in ("L1", "L2"):
+            running.add(LeaderNode(h.open(), PAPER, leader))
+        proc = spawn_swarm("vessel", "run", "--formation", str(paper), "--id", "F1", "--io", "field",
+                           "--hw", str(hw_file), "--auto-start", "--connect", h.endpoint)
+        try:
+            s0 = _steady_f1()
+            k = 0
+
+            def moving() -> bool:
+                nonlocal k
+                t = 0.05 * k
+                nav = codec.Nav("F1", k, t, s0[0] + 0.5 * t, s0[1], 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+                sock.sendto(nmea_burst(nav, ORIGIN), ("127.0.0.1", udp))
+                k += 1
+                return emulator.pulses.get(0, 1528.0) < 1500.0  # eq 1: thrust means a shorter pulse
+
+            assert wait_until(moving, 30.0, 0.05), proc.stderr.read1().decode() if proc.poll() is not None else ""
+            proc.send_signal(signal.SIGINT)
+            assert proc.wait(timeout=10) == 0
+            frames = emulator.frames_since()
+            assert [(f.channel, f.pulse_us) for f in frames[-2:]] == [(0, 1528.0), (1, 1506.0)]
+            assert emulator.pulses == {0: 1528.0, 1: 1506.0}
+        finally:
+            stop_process(proc)
+            running.close()
+            sock.close()
+            emulator.stop()
+
+
+def _steady_f1() -> tuple[float, float]:
+    from formation_config.steady import steady_at
+
+    s = steady_at(PAPER, 0.0)["F1"]
+    return s.cg[0], s.cg[1]
