@@ -25,10 +25,12 @@ import zenoh
 from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
 from swarm import codec, keys
-from swarm.session import direct, options_from_args
+from swarm.hardware import WorldLink
+from swarm.session import options_from_args
 from vessel.hw import nmea
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
 from vessel.params import VesselParams
+from vessel.propulsion import ActuatorCommand
 
 DEFAULT_ORIGIN = (47.0, 8.0, 0.0)  # where a formation without [origin] is put for NMEA
 
@@ -47,6 +49,8 @@ def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
 
 
 class Bridge:
+    """The world's side of one boat in the loop: its navigation out as NMEA, its card's pulses in as acts."""
+
     def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str, hw: HardwareConfig,
                  params: VesselParams, link: Path, nmea_to: tuple[str, int],
                  origin: tuple[float, float, float]) -> None:
@@ -57,49 +61,38 @@ class Bridge:
         self.nmea_to = nmea_to
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.card = PtyCard(link, hw.card, params.max_rps, params.rudder_limit_rad, on_pulse=self._send_act)
-        self._tick = 0
-        self._lock = threading.Lock()
-        self._declared: list[Any] = []
-        self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
-                                              congestion_control=zenoh.CongestionControl.BLOCK)
-        self._declared.append(self._pub)
-        self._declared.append(session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav)))
-        self.rejected = 0
+        self.world = WorldLink(session, fleet, vessel_id, on_nav=self._on_nav)  # sim/<id>/nav in, act out
+        self._token: Any = None
         self.sent = 0
 
     def start(self) -> None:
         self.card.start()
-        self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, self.bridge_id)))
+        self._token = self.session.liveliness().declare_token(keys.alive(self.fleet, self.bridge_id))
 
     @property
     def bridge_id(self) -> str:
         return f"{self.vessel_id}-card"
 
-    def _on_nav(self, sample: Any) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
-        except Exception:
-            self.rejected += 1
-            return
-        assert isinstance(msg, codec.Nav)
-        self._tick = msg.tick
+    def _on_nav(self, msg: codec.Nav) -> None:
         with contextlib.suppress(OSError):
             self.sock.sendto(nmea_burst(msg, self.origin), self.nmea_to)
             self.sent += 1
 
     def _send_act(self) -> None:
         n, alpha = self.card.command()
+        latest = self.world.latest
         with contextlib.suppress(zenoh.ZError):
-            self._pub.put(codec.encode(codec.Act(self.vessel_id, self._tick, n, alpha)))
+            self.world.command(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
 
     def run(self, stop: threading.Event) -> None:
         try:
             while not stop.wait(0.2):
                 pass
         finally:
-            for item in reversed(self._declared):
+            if self._token is not None:
                 with contextlib.suppress(Exception):
-                    item.undeclare()
+                    self._token.undeclare()
+            self.world.close()
             self.card.stop()
             self.sock.close()
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -104,8 +105,10 @@ class WorldLink:
     In lockstep the node waits for the navigation of each tick (`wait_nav`); in real time `read`
     returns the newest."""
 
-    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str) -> None:
+    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str,
+                 on_nav: Callable[[codec.Nav], None] | None = None) -> None:
         self.vessel_id = vessel_id
+        self.on_nav = on_nav  # called on zenoh's thread with each valid navigation sample
         self.latest: codec.Nav | None = None
         self.rejected = 0
         self.arrived = threading.Event()
@@ -123,6 +126,8 @@ class WorldLink:
         assert isinstance(msg, codec.Nav)
         self.latest = msg
         self.arrived.set()
+        if self.on_nav is not None:
+            self.on_nav(msg)
 
     def fix_of(self, nav: codec.Nav) -> NavigationFix:
         return NavigationFix(*nav.hull())
