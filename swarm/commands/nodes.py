@@ -110,9 +110,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--formation", metavar="FILE", help="formation file (or --fleet to ask the supervisor)")
     vrun.add_argument("--fleet", help="fleet name, to fetch the formation from the supervisor")
     vrun.add_argument("--id", required=True)
-    vrun.add_argument("--io", choices=("local", "world", "field"), default="local",
-                      help="local: a hull integrated in this process; world: the simulation world; "
-                      "field: the servo card and navigation of --hw")
+    vrun.add_argument("--io", choices=("local", "world", "field"),
+                      help="local: a hull integrated in this process (the default); world: the simulation "
+                      "world; field: the servo card and navigation of --hw (the default with --hw)")
     vrun.add_argument("--hw", metavar="FILE", help="hardware file for --io field (see vessel/data/boat.toml)")
     vrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                       help="lockstep: tick when the world's navigation and the leaders' states are in")
@@ -196,6 +196,8 @@ def run_vessel(args: argparse.Namespace) -> int:
         formation = None
 
     hw = None
+    if args.io is None:
+        args.io = "field" if args.hw else "local"
     if args.io == "field":
         if not args.hw:
             raise InputError("--io field needs --hw FILE (a hardware file such as vessel/data/boat.toml)")
