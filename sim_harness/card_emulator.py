@@ -40,10 +40,12 @@ class PtyCard:
         self.max_rps, self.limit_rad = max_rps, limit_rad
         self.on_pulse = on_pulse
         self.switch_value = 0
+        self.answer = True  # False: Get Position goes unanswered (a card that hangs)
         self.received: list[Received] = []
         self.pulses: dict[int, float] = {}
         self.skipped = 0
         self.queries = 0
+        self.listener_errors = 0
         self._lock = threading.Lock()
         self._master = -1
         self._slave = -1
@@ -63,13 +65,18 @@ class PtyCard:
 
     def _open_pty(self) -> None:
         master, slave = os.openpty()
-        tty.setraw(master)
-        tty.setraw(slave)  # until the driver configures it: no echo, no line editing
-        tmp = self.link.with_name(self.link.name + ".new")
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        os.symlink(os.ttyname(slave), tmp)
-        os.replace(tmp, self.link)
+        try:
+            tty.setraw(master)
+            tty.setraw(slave)  # until the driver configures it: no echo, no line editing
+            tmp = self.link.with_name(self.link.name + ".new")
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+            os.symlink(os.ttyname(slave), tmp)
+            os.replace(tmp, self.link)
+        except BaseException:
+            os.close(master)
+            os.close(slave)
+            raise
         with self._lock:
             self._master, self._slave = master, slave
             self._decoder = FrameDecoder()
@@ -89,6 +96,9 @@ class PtyCard:
         self.closed_at = time.monotonic()
 
     def reopen(self) -> None:
+        """Plug a new pty in under the same link (unplugging the old one first, if it is still in)."""
+        if self._master >= 0:
+            self.close()
         self._open_pty()
         self.reopened_at = time.monotonic()
 
@@ -130,7 +140,10 @@ class PtyCard:
                 ready, _, _ = select.select([master], [], [], 0.05)
                 if not ready:
                     continue
-                data = os.read(master, 1024)
+                with self._lock:
+                    if master != self._master:  # closed (and the number perhaps reused) meanwhile
+                        continue
+                    data = os.read(master, 1024)
             except (OSError, ValueError):  # closed under us, or no slave open yet
                 self._stop.wait(0.01)
                 continue
@@ -146,7 +159,7 @@ class PtyCard:
                         self._store(now, frame.channel, minissc_pulse_us(
                             frame.position, self.card.minissc_neutral_us, self.card.minissc_range_us))
                         changed = True
-                    elif isinstance(frame, GetPosition):
+                    elif isinstance(frame, GetPosition) and self.answer:
                         self.queries += 1
                         value = (self.switch_value if frame.channel == self.card.switch.channel
                                  else round(4 * self.pulses.get(frame.channel, 0.0)))
@@ -156,7 +169,10 @@ class PtyCard:
                     with contextlib.suppress(OSError):
                         os.write(self._master, replies)
             if changed and self.on_pulse is not None:
-                self.on_pulse()
+                try:
+                    self.on_pulse()
+                except Exception:
+                    self.listener_errors += 1
 
     def _store(self, now: float, channel: int, pulse_us: float) -> None:
         self.received.append(Received(now, channel, pulse_us))

@@ -89,6 +89,9 @@ class Bridge:
             while not stop.wait(0.2):
                 pass
         finally:
+            latest = self.world.latest  # the boat's computer is gone: its card goes neutral
+            with contextlib.suppress(Exception):
+                self.world.command(ActuatorCommand(0.0, 0.0), latest.tick if latest is not None else 0)
             if self._token is not None:
                 with contextlib.suppress(Exception):
                     self._token.undeclare()

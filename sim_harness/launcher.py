@@ -43,10 +43,10 @@ def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float]
     lat, lon = origin or HIL_ORIGIN
     path = folder / f"{vessel_id}-boat.toml"
     path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id}': the paper's boat file with the card on a pty.
-name = "{vessel_id}-in-the-loop"
+name = {json.dumps(vessel_id + "-in-the-loop")}
 
 [card]
-port = "{folder.resolve() / (vessel_id + '.tty')}"
+port = {json.dumps(str(folder.resolve() / (vessel_id + '.tty')))}
 protocol = "maestro"
 
 [card.switch]

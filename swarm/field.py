@@ -34,6 +34,7 @@ class FieldHardware:
         self.params = params
         self.card = ServoCard(hw.card, params.max_rps, params.rudder_limit_rad)
         self.nav = NavInput(hw.nav, origin)
+        self._faults_seen = 0
 
     def start(self) -> None:
         self.nav.start()
@@ -51,6 +52,10 @@ class FieldHardware:
         pass
 
     def health(self) -> HardwareHealth:
+        faults = self.card.faults
+        if faults != self._faults_seen:  # a fault since the last look, even one already over
+            self._faults_seen = faults
+            return HardwareHealth(False, self.card.manual, self.card.problem or self.card.last_fault)
         problem = self.card.problem if not self.card.connected else self.nav.problem
         return HardwareHealth(self.card.connected, self.card.manual, problem)
 

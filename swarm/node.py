@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import threading
 import time
 from collections.abc import Callable
@@ -40,6 +41,12 @@ BY_SEQ_KEPT = 64
 
 STATE_FLAGS = {"saturated": codec.FLAG_SATURATED, "sliding": codec.FLAG_SLIDING,
                "det_low": codec.FLAG_DET_LOW}
+
+
+def _cause(problem: str) -> str:
+    """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
+    cause), so that an age growing each tick raises one alert, not one a tick."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
 
 
 @dataclass
@@ -112,6 +119,7 @@ class VesselNode:
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
         self._hw_problem = ""
+        self._hw_cause = ""
         self.last: Telemetry | None = None
         self._pub_state: Any = None
         self._pub_telemetry: Any = None
@@ -220,12 +228,14 @@ class VesselNode:
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
         health = self.hardware.health()
-        if health.problem != self._hw_problem:
+        cause = _cause(health.problem)
+        if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
             if health.problem:
                 self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)
             else:
-                self._alert("info", "hardware", f"hardware back: {self._hw_problem} is over")
-            self._hw_problem = health.problem
+                self._alert("info", "hardware", f"hardware problem cleared: {self._hw_problem}")
+            self._hw_cause = cause
+        self._hw_problem = health.problem
         if fix is None:
             tel = self.controller.tick(t, self.period, HullState(0, 0, 0, 0, 0, 0),
                                        BodyAcceleration(0.0, 0.0, 0.0), leaders, command,

@@ -133,9 +133,11 @@ def test_unplugged_card_is_failsafe_and_replugged_card_is_neutral_first(boat):
     assert tel.command.n_rps == 0.0
     assert wait_until(lambda: any(a.code == "hardware" and a.level == "error" and "servo card" in a.text
                                   for a in boat.alerts), 2.0)
+    mark = len(boat.emulator.frames_since())
     boat.emulator.reopen()
     assert wait_until(lambda: boat.field.card.connected, 1.0), "no reconnect within 1 s"
-    first = boat.emulator.frames_since()[:2]
+    assert wait_until(lambda: len(boat.emulator.frames_since(mark)) >= 2, 1.0)
+    first = boat.emulator.frames_since(mark)[:2]
     assert [(f.channel, f.pulse_us) for f in first] == [(0, 1528.0), (1, 1506.0)]
     assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
     assert wait_until(lambda: any(a.code == "hardware" and a.level == "info" for a in boat.alerts), 2.0)
@@ -181,7 +183,10 @@ def test_hardware_file_for_the_paper_boat_loads_and_bad_keys_are_one_sentence(tm
                       ('[card.channels]\nmotor = 1\nrudder = 1\n', "card.channels.rudder"),
                       ('[card]\nprotocol = "minissc"\n[card.switch]\nsource = "maestro-input"\n', "card.switch.source"),
                       ('[nav]\nudp = "nowhere"\n', "nav.udp"),
-                      ('[card.motor]\nmin_us = "low"\n', "card.motor.min_us")):
+                      ('[card.motor]\nmin_us = "low"\n', "card.motor.min_us"),
+                      ('[card.motor]\nmax_us = 1500.0\n', "card.motor.esc_cubic"),
+                      ('[card.rudder]\nus_per_deg = 0.0\n', "card.rudder.us_per_deg"),
+                      ('[card.rudder]\ncentre_us = 2100.0\n', "card.rudder.centre_us")):
         bad.write_text(text)
         with pytest.raises(InputError) as err:
             load_hardware(bad)
@@ -325,3 +330,48 @@ def _steady_f1() -> tuple[float, float]:
 
     s = steady_at(PAPER, 0.0)["F1"]
     return s.cg[0], s.cg[1]
+
+
+def test_a_growing_age_raises_one_alert_not_one_a_tick(boat):
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+    # no more navigation: the position ages past max_age_s and keeps ageing every tick
+    assert wait_until(lambda: boat.field.read() is None, 2.0)
+    for _ in range(10):
+        boat.node.tick()
+        wait_until(lambda: False, 0.02)  # let the age grow between ticks
+    assert wait_until(lambda: any(a.code == "hardware" and "old" in a.text for a in boat.alerts), 2.0)
+    boat.tick()
+    assert wait_until(lambda: any(a.code == "hardware" and a.level == "info" for a in boat.alerts), 2.0)
+    stale = [a for a in boat.alerts if a.code == "hardware" and a.level == "warning" and "old" in a.text]
+    assert len(stale) == 1, [a.text for a in stale]
+
+
+def test_a_fault_over_between_two_ticks_is_still_seen(boat):
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+    card = boat.field.card
+    with card._lock:
+        card._fault("write failed (test)")  # as a failed write would, then the card comes straight back
+    assert wait_until(lambda: card.connected, 1.0)
+    tel = boat.tick()
+    assert tel.mode is Mode.FAILSAFE and tel.reason == "servo card not answering"
+    assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
+
+
+def test_one_listener_per_navigation_port():
+    from vessel.hw.nav import NavInput
+
+    port = free_udp_port()
+    first = NavInput(NavConfig(udp=f"127.0.0.1:{port}"), ORIGIN)
+    first.start()
+    try:
+        with pytest.raises(OSError, match="cannot listen"):
+            NavInput(NavConfig(udp=f"127.0.0.1:{port}"), ORIGIN).start()
+    finally:
+        first.stop()
+
+
+def test_nav_monitor_refuses_a_rate_of_zero(capsys):
+    from swarm.cli import main
+
+    assert main(["hw", "nav", "monitor", "--udp", "127.0.0.1:1", "--origin", "47,8", "--rate-hz", "0"]) == 2
+    assert "--rate-hz must be a positive number" in capsys.readouterr().err

@@ -28,9 +28,12 @@ def test_paper_straight_through_the_card_emulator_and_nmea_matches_io_world(tmp_
     after = a["t"][:n] >= 11.0  # both have converged (paper-straight: about 11 s)
     gap = np.hypot(a["px"][:n] - b["px"][:n], a["py"][:n] - b["py"][:n])[after]
     assert float(np.sqrt(np.mean(gap**2))) <= TOLERANCE_M
-    # The recording shows the boat went through the card: its pulses became the world's commands.
+    # The boat went through the card: "n" is the world's propeller speed, driven only by the acts the
+    # bridge made from the card's pulses, and it follows what the node commanded ("n_cmd").
     assert (tmp_path / "hil" / "hil" / "F1-boat.toml").is_file()
     assert np.nanmax(a["n"]) > 10.0
+    lagged = a["n"][after][40:] - a["n_cmd"][after][:-40]  # 2 s apart: well past the 0.15 s motor lag
+    assert abs(float(np.nanmean(lagged))) < 2.0  # rev/s
 
 
 def test_hil_needs_realtime(tmp_path):

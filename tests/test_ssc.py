@@ -8,6 +8,7 @@ import os
 import random
 import subprocess
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -133,12 +134,42 @@ def test_unplugged_card_faults_then_reconnects_with_neutral_first(emulator):
         assert any(code == "ssc.fault" for _, code, _ in events)
         assert "failsafe" in next(t for _, c, t in events if c == "ssc.fault")
         card.command(60.0, 0.2)  # while unplugged: nothing to write, nothing raised
+        mark = len(emulator.frames_since())
         emulator.reopen()
         assert wait_until(lambda: card.connected, 1.0), "no reconnect within 1 s"
-        assert wait_until(lambda: len(emulator.frames_since()) >= 2, 1.0)
-        after = emulator.frames_since()
+        assert wait_until(lambda: len(emulator.frames_since(mark)) >= 2, 1.0)
+        after = emulator.frames_since(mark)
+        assert after[0].at > emulator.reopened_at
         assert [(f.channel, f.pulse_us) for f in after[:2]] == [(0, 1528.0), (1, 1506.0)]
         assert card.reconnects == 1
+    finally:
+        card.stop()
+
+
+def test_a_command_not_repeated_decays_to_neutral(emulator):
+    events.clear()
+    card = _card(emulator, command_timeout_s=0.3)
+    assert card.start(wait_s=1.0)
+    try:
+        commanded = time.monotonic()
+        card.command(50.0, math.radians(10.0))
+        assert wait_until(lambda: emulator.pulses.get(0) == 1445.0, 1.0)
+        assert wait_until(lambda: emulator.pulses == {0: 1528.0, 1: 1506.0}, 2.0)
+        assert time.monotonic() - commanded >= 0.3
+        assert [c for _, c, _ in events].count("ssc.watchdog") == 1
+        assert card.connected  # the line is fine: only the commands stopped
+    finally:
+        card.stop()
+
+
+def test_a_card_that_stops_answering_is_a_fault(emulator):
+    card = _card(emulator, switch=SwitchConfig(source="maestro-input", channel=5))
+    assert card.start(wait_s=1.0)
+    try:
+        assert wait_until(lambda: emulator.queries >= 2, 2.0)
+        emulator.answer = False
+        assert wait_until(lambda: card.faults >= 1, 3.0)
+        assert "no answer to Get Position" in card.last_fault
     finally:
         card.stop()
 
@@ -206,7 +237,9 @@ def test_hw_ssc_set_writes_exactly_the_eq_1_2_frames(emulator, protocol):
 def test_hw_ssc_set_on_a_missing_port_is_one_sentence(tmp_path):
     done = _swarm("hw", "ssc", "set", "--port", str(tmp_path / "nothing"), "--rpm", "0", "--rudder-deg", "0")
     assert done.returncode != 0
-    assert "Traceback" not in done.stderr and "cannot be opened" in done.stderr
+    last = done.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in done.stderr
+    assert last.startswith("swarm: error: servo card") and "cannot be opened" in last, last
 
 
 def test_hw_ssc_sweep_moves_the_rudder_through_its_range_then_centres(emulator):

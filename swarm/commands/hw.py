@@ -70,8 +70,9 @@ def _open_card(args: argparse.Namespace) -> object:
     card = ServoCard(hw.card, params.max_rps, params.rudder_limit_rad,
                      on_event=lambda level, code, text: print(f"{level}: {text}", file=sys.stderr))
     if not card.start(wait_s=2.0):
+        problem = card.problem or f"servo card {hw.card.port} cannot be opened"
         card.stop()
-        raise InputError(f"servo card {hw.card.port}: {card.problem or 'cannot be opened'}")
+        raise InputError(problem)
     return card
 
 
@@ -88,9 +89,12 @@ def run_ssc_set(args: argparse.Namespace) -> int:
             note = " (clamped to the boat's range)" if p.clamped else ""
             print(f"motor {p.motor_us:.2f} us, rudder {p.rudder_us:.2f} us{note}; "
                   f"{'Ctrl-C' if args.seconds is None else f'{args.seconds:g} s'} to neutral", file=sys.stderr)
-            stop.wait(args.seconds)
-            while args.seconds is None and not stop.is_set():
-                stop.wait(0.5)
+            end = math.inf if args.seconds is None else time.monotonic() + args.seconds
+            while not stop.is_set() and time.monotonic() < end:
+                # repeated well within the card's command timeout, which would otherwise go neutral
+                stop.wait(min(0.1, max(0.0, end - time.monotonic())))
+                if not stop.is_set() and time.monotonic() < end:
+                    card.command(args.rpm / 60.0, math.radians(args.rudder_deg))
         finally:
             card.stop()
     print("neutral: motor stopped, rudder centred", file=sys.stderr)
@@ -145,6 +149,8 @@ def run_nav_monitor(args: argparse.Namespace) -> int:
     from vessel.hw.nav import NavInput, describe
 
     hw = _hardware(args)
+    if not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
+        raise InputError(f"--rate-hz must be a positive number, not {args.rate_hz:g}")
     if (args.port is None) == (args.udp is None):
         raise InputError("give one of --port DEVICE or --udp HOST:PORT")
     source = ("ins-udp" if args.ins else "nmea-udp") if args.udp else "nmea-serial"

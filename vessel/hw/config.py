@@ -56,6 +56,7 @@ class CardConfig:
     reconnect_min_s: float = 0.05
     reconnect_max_s: float = 0.5
     write_timeout_s: float = 0.2
+    command_timeout_s: float = 0.5
     minissc_neutral_us: float = 1500.0
     minissc_range_us: float = 500.0
     switch: SwitchConfig = field(default_factory=SwitchConfig)
@@ -127,7 +128,7 @@ class _Reader:
 _CARD = CardConfig()  # the defaults (slots classes keep no class-level defaults)
 _NAV = NavConfig()
 _CARD_KEYS = ("port", "protocol", "baud", "keepalive_hz", "reconnect_min_s", "reconnect_max_s",
-              "write_timeout_s", "channels", "motor", "rudder", "minissc", "switch")
+              "write_timeout_s", "command_timeout_s", "channels", "motor", "rudder", "minissc", "switch")
 
 
 def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfig:
@@ -169,6 +170,8 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
                                  0.01, 60.0),
         write_timeout_s=r.number(c, "write_timeout_s", "card.write_timeout_s", _CARD.write_timeout_s,
                                  0.01, 5.0),
+        command_timeout_s=r.number(c, "command_timeout_s", "card.command_timeout_s", _CARD.command_timeout_s,
+                                   0.05, 10.0),
         minissc_neutral_us=r.number(mini, "neutral_us", "card.minissc.neutral_us", 1500.0, *pulse),
         minissc_range_us=r.number(mini, "range_us", "card.minissc.range_us", 500.0, 10.0, 1100.0),
         switch=SwitchConfig(
@@ -186,6 +189,16 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
         raise r.fail("card.switch.source", "is 'maestro-input' but the card speaks Mini SSC, which cannot report.")
     if card.reconnect_min_s > card.reconnect_max_s:
         raise r.fail("card.reconnect_min_s", "must not exceed card.reconnect_max_s.")
+    if abs(calibration.servo_us_per_deg) < 0.1:
+        raise r.fail("card.rudder.us_per_deg", f"is {calibration.servo_us_per_deg:g}: eq 2 needs a slope, "
+                     "or the rudder cannot be steered.")
+    rest_motor, rest_rudder = calibration.esc_cubic[3], calibration.servo_centre_us  # eq 1 at n = 0, eq 2 at 0
+    if not card.motor_min_us <= rest_motor <= card.motor_max_us:
+        raise r.fail("card.motor.esc_cubic", f"puts the motor's rest at {rest_motor:g} us, outside card.motor "
+                     f"[{card.motor_min_us:g}, {card.motor_max_us:g}] us: neutral would not stop the propeller.")
+    if not card.rudder_min_us <= rest_rudder <= card.rudder_max_us:
+        raise r.fail("card.rudder.centre_us", f"is {rest_rudder:g} us, outside card.rudder "
+                     f"[{card.rudder_min_us:g}, {card.rudder_max_us:g}] us: neutral would not centre the rudder.")
     n = r.table(data, "nav", ("source", "udp", "port", "baud", "max_age_s", "min_quality", "accel_tau_s",
                               "origin"))
     origin = None

@@ -44,13 +44,13 @@ class NavInput:
         self.received = 0
         self.rejected = 0
         self.last_error = ""
+        self._port_down = False
         self.address: tuple[str, int] | None = None
 
     def start(self) -> None:
         if self.config.source in ("nmea-udp", "ins-udp"):
             host, port = parse_host_port(self.config.udp, "nav.udp")
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # no SO_REUSEADDR: one listener per port
             try:
                 sock.bind((host, port))
             except OSError as exc:
@@ -123,6 +123,8 @@ class NavInput:
     @property
     def problem(self) -> str:
         now = self.clock()
+        if self._port_down:
+            return self.last_error
         with self._lock:
             if self.config.source != "ins-udp":
                 self.assembler.solution(now)
@@ -164,18 +166,23 @@ class NavInput:
                     port = serial.serial_for_url(self.config.port, baudrate=self.config.baud, timeout=0.1)
                     backoff = 0.05
                 except (serial.SerialException, OSError, ValueError) as exc:
-                    self.last_error = f"navigation port {self.config.port}: {exc}"
+                    self.last_error = f"navigation port {self.config.port} cannot be opened ({exc})"
+                    self._port_down = True
                     self._stop.wait(backoff)
                     backoff = min(2 * backoff, 1.0)
                     continue
             try:
                 data = port.read(256)
-            except (serial.SerialException, OSError) as exc:
+            except Exception as exc:
                 self.last_error = f"navigation port {self.config.port}: {exc}"
+                self._port_down = True
                 with contextlib.suppress(Exception):
                     port.close()
                 port = None
+                self._stop.wait(backoff)
+                backoff = min(2 * backoff, 1.0)
                 continue
+            self._port_down = False
             now = self.clock()
             for line in splitter.feed(data):
                 try:

@@ -4,11 +4,13 @@
 - neutral (motor stopped: eq 1 at n = 0; rudder centred: eq 2 at alpha = 0) is written on open, on
   stop, after a fault and as the first frame after every reconnect;
 - the current frames are resent at `keepalive_hz`, so a card with a serial timeout set holds only as
-  long as the computer is alive;
+  long as the computer is alive; a command not repeated within `command_timeout_s` decays to neutral
+  (the node's thread, not only this one, must be alive for the boat to move);
 - a serial error closes the port, reports a fault and reconnects with a doubling back-off
   (reconnect_min_s up to reconnect_max_s); the node holds failsafe meanwhile (`connected` is False);
 - where the card reports the manual / computer switch (a Maestro input channel) it is read on every
-  keep-alive; two equal readings in a row are needed to change it, so a stray byte cannot flip it.
+  keep-alive; two equal readings in a row are needed to change it, so a stray byte cannot flip it;
+  five requests in a row without an answer are a fault.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from vessel.hw.frames import (
 from vessel.pulse import esc_pulse_us, servo_pulse_us
 
 EventSink = Callable[[str, str, str], None]  # level, code, text
+SILENT_REPLIES = 5  # Get Position requests in a row without an answer that count as a fault
 # What a port can raise once its device is gone: pyserial's own errors, OSError, termios.error (from
 # a flush on a hung-up tty), ValueError and TypeError (a port closed under the call).
 PORT_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, ValueError, TypeError,
@@ -75,7 +78,7 @@ def command_frames(card: CardConfig, p: Pulses) -> bytes:
 
 def open_port(card: CardConfig) -> Any:
     """A pyserial port (device path or pyserial URL), raw, with read and write timeouts."""
-    return serial.serial_for_url(card.port, baudrate=card.baud, timeout=0.05,
+    return serial.serial_for_url(card.port, baudrate=card.baud, timeout=min(0.05, 0.5 / card.keepalive_hz),
                                  write_timeout=card.write_timeout_s)
 
 
@@ -95,10 +98,13 @@ class ServoCard:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._last_write = -math.inf
+        self._last_command = -math.inf  # when the caller last commanded (the watchdog's clock)
+        self._silent_replies = 0
         self._switch_raw: list[bool] = []
         self.manual = card.switch.source == "fixed-manual"
         self.problem = "not opened"
         self.faults = 0
+        self.last_fault = ""
         self.reconnects = 0
         self.frames_written = 0
 
@@ -118,8 +124,11 @@ class ServoCard:
         return self.connected
 
     def command(self, n_rps: float, alpha_rad: float) -> Pulses:
+        """Send (n, alpha) now and keep it alive. The caller must repeat it within
+        `card.command_timeout_s`, or the keep-alive goes to neutral (a hung computer stops the boat)."""
         p = pulses(self.card, n_rps, alpha_rad, self.max_rps, self.limit_rad)
         with self._lock:
+            self._last_command = time.monotonic()
             self._target = p
             if self._port is not None:
                 self._write(command_frames(self.card, p))
@@ -141,8 +150,7 @@ class ServoCard:
 
     def _write(self, data: bytes) -> bool:
         try:
-            self._port.write(data)
-            self._port.flush()
+            self._port.write(data)  # bounded by the port's write timeout (no flush: tcdrain has none)
         except PORT_ERRORS as exc:
             self._fault(f"write failed ({exc})")
             return False
@@ -154,7 +162,7 @@ class ServoCard:
         self.faults += 1
         self._close()
         self._target = self.neutral
-        self.problem = f"servo card {self.card.port}: {why}"
+        self.problem = self.last_fault = f"servo card {self.card.port}: {why}"
         self._on_event("error", "ssc.fault", f"{self.problem}; failsafe, reconnecting")
 
     def _close(self) -> None:
@@ -194,7 +202,11 @@ class ServoCard:
             self._fault(f"switch read failed ({exc})")
             return
         if len(reply) != 2:
+            self._silent_replies += 1
+            if self._silent_replies >= SILENT_REPLIES:
+                self._fault(f"no answer to Get Position on channel {sw.channel} {SILENT_REPLIES} times in a row")
             return  # no answer this time: keep the last reading
+        self._silent_replies = 0
         value = parse_position_reply(reply)
         if value > 1023:
             return  # an input channel reads 0-1023: this is not its answer
@@ -220,7 +232,12 @@ class ServoCard:
                     backoff = min(2.0 * backoff, self.card.reconnect_max_s)
                 continue
             with self._lock:
-                if self._port is not None and time.monotonic() - self._last_write >= 0.9 * period:
+                now = time.monotonic()
+                if self._target != self.neutral and now - self._last_command > self.card.command_timeout_s:
+                    self._target = self.neutral
+                    self._on_event("error", "ssc.watchdog", f"no command for {self.card.command_timeout_s:g} s: "
+                                   "servo card set to neutral")
+                if self._port is not None and now - self._last_write >= 0.9 * period:
                     self._write(command_frames(self.card, self._target))
                 if self._port is not None:
                     if self.card.switch.source == "maestro-input":
