@@ -12,8 +12,9 @@ that the command line can print ``str(error)`` and exit non-zero.
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 
 class SwarmError(Exception):
@@ -42,6 +43,14 @@ class ParameterFileError(InputError):
 
 class _FileErrorFactory(Protocol):
     def __call__(self, path: str, key: str | None, problem: str) -> InputError: ...
+
+
+def parse_user_toml(text: str, source: str, error: _FileErrorFactory) -> dict[str, Any]:
+    """TOML text a user supplied; a syntax error raises `error(source, None, ...)`."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(source, None, f"is not valid TOML ({exc}).") from exc
 
 
 def read_user_file(path: Path, error: _FileErrorFactory) -> str:

@@ -8,7 +8,6 @@ non-finite or out-of-range value raises `ParameterFileError` naming the key and 
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import cache
@@ -16,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vessel.errors import ParameterFileError, read_user_file
+from vessel.errors import ParameterFileError, parse_user_toml, read_user_file
 
 
 @dataclass(frozen=True, slots=True)
@@ -197,11 +196,7 @@ def params_from_mapping(data: Mapping[str, Any], source: str) -> VesselParams:
 
 def parse_params(text: str, source: str) -> VesselParams:
     """Parse TOML text; `source` names it in error messages."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterFileError(source, None, f"is not valid TOML ({exc}).") from exc
-    return params_from_mapping(data, source)
+    return params_from_mapping(parse_user_toml(text, source, ParameterFileError), source)
 
 
 def load_params(path: str | Path) -> VesselParams:

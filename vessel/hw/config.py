@@ -8,13 +8,12 @@ boat is `vessel/data/boat.toml` (docs/field.md explains each key).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vessel.errors import InputError, read_user_file
+from vessel.errors import InputError, parse_user_toml, read_user_file
 from vessel.pulse import PAPER_CALIBRATION, PulseCalibration
 
 PROTOCOLS = ("maestro", "minissc")
@@ -234,11 +233,7 @@ def parse_host_port(text: str, key: str = "address", reader: _Reader | None = No
 
 
 def parse_hardware(text: str, source: str) -> HardwareConfig:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise HardwareFileError(source, None, f"is not valid TOML ({exc}).") from exc
-    return hardware_from_mapping(data, source)
+    return hardware_from_mapping(parse_user_toml(text, source, HardwareFileError), source)
 
 
 def load_hardware(path: str | Path) -> HardwareConfig:
