@@ -336,9 +336,13 @@ def test_a_growing_age_raises_one_alert_not_one_a_tick(boat):
     assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT)
     # no more navigation: the position ages past max_age_s and keeps ageing every tick
     assert wait_until(lambda: boat.field.read() is None, 2.0)
-    for _ in range(10):
+    texts: set[str] = set()
+    for _ in range(20000):  # tick until the problem has been worded with at least four different ages
         boat.node.tick()
-        wait_until(lambda: False, 0.02)  # let the age grow between ticks
+        texts.add(boat.field.nav.problem)
+        if len(texts) >= 4:
+            break
+    assert len(texts) >= 4, texts
     assert wait_until(lambda: any(a.code == "hardware" and "old" in a.text for a in boat.alerts), 2.0)
     boat.tick()
     assert wait_until(lambda: any(a.code == "hardware" and a.level == "info" for a in boat.alerts), 2.0)
