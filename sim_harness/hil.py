@@ -25,14 +25,13 @@ import zenoh
 from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
 from swarm import codec, keys
+from swarm.field import field_origin
 from swarm.hardware import WorldLink
 from swarm.session import options_from_args
 from vessel.hw import nmea
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
 from vessel.params import VesselParams
 from vessel.propulsion import ActuatorCommand
-
-DEFAULT_ORIGIN = (47.0, 8.0, 0.0)  # where a formation without [origin] is put for NMEA
 
 
 def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
@@ -110,7 +109,7 @@ def run_bridge(args: argparse.Namespace) -> int:
         raise InputError(f"'{args.id}' is not a vessel of fleet '{formation.fleet}'")
     hw = load_hardware(args.hw)
     params = formation.vessel(args.id).settings.params
-    origin = hw.nav.origin or ((*formation.origin, 0.0) if formation.origin else DEFAULT_ORIGIN)
+    origin = field_origin(formation, hw)  # the node's own rule, so both ends use one frame
     target = parse_host_port(args.nmea_to, "--nmea-to")
     link = Path(hw.card.port)
     return serve(options_from_args(args),
