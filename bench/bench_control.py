@@ -22,12 +22,12 @@ from formation_config.fileformat import formation_from_mapping
 from formation_config.shapes import generate
 from sim_harness.engine import RunSettings, run
 from sim_harness.scenarios import built_in
-from vessel.dynamics import BodyForces, HullState, rk4_step
-from vessel.gains import gain_bound, output_rows
-from vessel.geometry import PointKinematics
-from vessel.io_models import ll_model
-from vessel.params import paper_boat
-from vessel.smc import SlidingModeController, SlidingModeSettings
+from vessel.control.gains import gain_bound, output_rows
+from vessel.control.smc import SlidingModeController, SlidingModeSettings
+from vessel.model.dynamics import BodyForces, HullState, rk4_step
+from vessel.model.geometry import PointKinematics
+from vessel.model.io_models import ll_model
+from vessel.model.params import paper_boat
 
 
 def per_call_us(fn, number: int, repeat: int) -> dict[str, float]:

@@ -20,11 +20,11 @@ import timeit
 
 import numpy as np
 
-from vessel.dynamics import BodyForces, HullState, body_acceleration, rk4_step
-from vessel.geometry import leader_kinematics
-from vessel.io_models import ll_model, lpsi_model
-from vessel.params import paper_boat
-from vessel.propulsion import forces_from_inputs, inputs_from_force
+from vessel.model.dynamics import BodyForces, HullState, body_acceleration, rk4_step
+from vessel.model.geometry import leader_kinematics
+from vessel.model.io_models import ll_model, lpsi_model
+from vessel.model.params import paper_boat
+from vessel.model.propulsion import forces_from_inputs, inputs_from_force
 
 
 def per_call_us(fn, number: int, repeat: int) -> dict[str, float]:

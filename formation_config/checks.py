@@ -17,7 +17,7 @@ import numpy as np
 
 from formation_config.model import LL, Formation, LPsi, Vessel
 from formation_config.steady import Track, evaluation_order, steady_tracks
-from vessel.disturbance import singular_distance
+from vessel.analysis.disturbance import singular_distance
 
 Severity = Literal["error", "warning"]
 RATE_RANGE_HZ = (1.0, 50.0)

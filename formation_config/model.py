@@ -13,10 +13,10 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from formation_config.trajectories import Trajectory
-from vessel.autopilot import FollowSpec, VesselController
-from vessel.modes import ModeConfig
-from vessel.params import VesselParams
-from vessel.smc import SlidingModeSettings
+from vessel.control.modes import ModeConfig
+from vessel.control.smc import SlidingModeSettings
+from vessel.control.stack import FollowSpec, VesselController
+from vessel.model.params import VesselParams
 
 Side = Literal["left", "right"]
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from vessel.hw.config import CardConfig
 from vessel.hw.frames import FrameDecoder, GetPosition, MiniSsc, SetTarget, maestro_position_reply, minissc_pulse_us
-from vessel.pulse import esc_speed_rps, servo_angle_rad
+from vessel.model.pulse import esc_speed_rps, servo_angle_rad
 
 
 @dataclass(frozen=True, slots=True)

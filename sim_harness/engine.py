@@ -22,11 +22,11 @@ from formation_config.steady import steady_at
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
-from vessel.autopilot import Telemetry, VesselController, desired_point
-from vessel.dynamics import BodyAcceleration, HullState
-from vessel.geometry import PointKinematics, leader_kinematics
-from vessel.modes import Command, Mode
-from vessel.propulsion import ActuatorCommand
+from vessel.control.modes import Command, Mode
+from vessel.control.stack import Telemetry, VesselController, desired_point
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, leader_kinematics
+from vessel.model.propulsion import ActuatorCommand
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)

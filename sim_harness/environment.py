@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vessel.dynamics import BodyForces, HullState
-from vessel.params import VesselParams
+from vessel.model.dynamics import BodyForces, HullState
+from vessel.model.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)

@@ -30,8 +30,8 @@ from swarm.hardware import WorldLink
 from swarm.session import options_from_args
 from vessel.hw import nmea
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand
 
 
 def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:

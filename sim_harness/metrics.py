@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from sim_harness.engine import MODES, RunResult
-from vessel.modes import Mode
+from vessel.control.modes import Mode
 
 CONVERGED_M = 0.1
 

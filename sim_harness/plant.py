@@ -1,7 +1,7 @@
 """The simulated boat: a hull that is not the controller's model, its actuators and sensors.
 
 - Parameters: drawn within the Table 2 box (seeded), at its worst corner for the controller
-  (`vessel.gains.worst_corner`), or nominal.
+  (`vessel.control.gains.worst_corner`), or nominal.
 - Actuators: the one-quadrant speed range and the servo range; a first-order motor lag and a rudder
   rate limit (neither is in the paper; the values are typical of RC drives and documented).
 - Sensors: Gaussian noise with the Table 2 bounds as standard deviations on u, v, r and the
@@ -16,10 +16,10 @@ from typing import Literal
 
 import numpy as np
 
-from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
-from vessel.gains import corner_params, worst_corner
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand, forces_from_inputs
+from vessel.control.gains import corner_params, worst_corner
+from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
 
 Perturbation = Literal["worst", "random", "nominal"]
 

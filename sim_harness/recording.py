@@ -19,11 +19,11 @@ from mcap.reader import make_reader
 from formation_config.fileformat import parse_formation
 from formation_config.model import Formation
 from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
-from vessel.autopilot import desired_point
-from vessel.dynamics import BodyAcceleration, HullState
+from vessel.control.modes import Mode
+from vessel.control.stack import desired_point
 from vessel.errors import InputError
-from vessel.geometry import leader_kinematics
-from vessel.modes import Mode
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import leader_kinematics
 
 
 def read_mcap(path: Path) -> tuple[Formation, dict[str, list[dict[str, Any]]], dict[str, list[dict[str, Any]]]]:

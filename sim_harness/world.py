@@ -32,10 +32,10 @@ from sim_harness.scenarios import Scenario
 from swarm import codec, keys
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
+from vessel.control.modes import Mode
 from vessel.errors import SwarmError
-from vessel.geometry import PointKinematics
-from vessel.modes import Mode
-from vessel.propulsion import ActuatorCommand
+from vessel.model.geometry import PointKinematics
+from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
 

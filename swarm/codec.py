@@ -24,10 +24,10 @@ from typing import Any
 
 import msgpack
 
-from vessel.dynamics import BodyAcceleration, HullState
+from vessel.control.modes import Command as CommandName
+from vessel.control.modes import Mode
 from vessel.errors import SwarmError
-from vessel.modes import Command as CommandName
-from vessel.modes import Mode
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 VERSION = 1
 MAX_PAYLOAD = 64 * 1024

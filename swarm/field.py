@@ -14,8 +14,8 @@ from vessel.errors import InputError
 from vessel.hw.config import HardwareConfig
 from vessel.hw.nav import NavInput
 from vessel.hw.ssc import ServoCard
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand, limit_inputs
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, limit_inputs
 
 
 def field_origin(formation: Formation, hw: HardwareConfig) -> tuple[float, float, float]:

@@ -17,9 +17,9 @@ import zenoh
 
 from swarm import codec, keys
 from swarm.session import direct
-from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand, forces_from_inputs, limit_inputs
+from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, forces_from_inputs, limit_inputs
 
 
 @dataclass(frozen=True, slots=True)

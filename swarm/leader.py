@@ -21,8 +21,8 @@ from formation_config.model import Formation
 from formation_config.trajectories import body_state
 from swarm import codec, keys
 from swarm.session import direct, wait_for_tokens
+from vessel.control.modes import Mode
 from vessel.errors import InputError
-from vessel.modes import Mode
 
 # Lockstep: the world announces its tick every CLOCK_EVERY_TICKS ticks and a virtual leader keeps
 # LOCKSTEP_LEAD_TICKS of states published ahead of the newest announcement. Its states depend on

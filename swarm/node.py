@@ -28,11 +28,11 @@ from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.hardware import Hardware, NavigationFix
 from swarm.session import direct, wait_for_tokens
-from vessel.autopilot import Telemetry
-from vessel.dynamics import BodyAcceleration, HullState
-from vessel.geometry import PointKinematics, leader_kinematics
-from vessel.modes import Command, Mode
-from vessel.propulsion import ActuatorCommand
+from vessel.control.modes import Command, Mode
+from vessel.control.stack import Telemetry
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, leader_kinematics
+from vessel.model.propulsion import ActuatorCommand
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001

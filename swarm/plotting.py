@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from swarm.output import write_atomically
-from vessel.zero_dynamics import SOURCE_LABELS, Sweep
+from vessel.analysis.zero_dynamics import SOURCE_LABELS, Sweep
 
 _CLASS_COLOURS = {"unstable": "#d62728", "underdamped": "#ff7f0e", "critical": "#2ca02c",
                   "overdamped": "#1f77b4", "singular": "#7f7f7f"}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from vessel.params import VesselParams, paper_boat
+from vessel.model.params import VesselParams, paper_boat
 
 
 @pytest.fixture(scope="session")

@@ -9,17 +9,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from vessel.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
-from vessel.gains import corner_gains, corners, gain_bound, output_rows, worst_corner
-from vessel.geometry import PointKinematics
-from vessel.io_models import ll_model
-from vessel.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
-from vessel.observer import instantaneous_disturbance
-from vessel.params import paper_boat
-from vessel.pid import CourseKeeping, CourseReference
-from vessel.planner import plan
-from vessel.propulsion import forces_from_inputs
-from vessel.smc import sat
+from vessel.control.gains import corner_gains, corners, gain_bound, output_rows, worst_corner
+from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
+from vessel.control.observer import instantaneous_disturbance
+from vessel.control.pid import CourseKeeping, CourseReference
+from vessel.control.planner import plan
+from vessel.control.smc import sat
+from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
+from vessel.model.geometry import PointKinematics
+from vessel.model.io_models import ll_model
+from vessel.model.params import paper_boat
+from vessel.model.propulsion import forces_from_inputs
 
 BOAT = paper_boat()
 

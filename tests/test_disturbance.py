@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from vessel.disturbance import lateral_disturbance, singular_distance
+from vessel.analysis.disturbance import lateral_disturbance, singular_distance
 
 
 @pytest.mark.parametrize(

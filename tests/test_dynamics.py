@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from vessel.dynamics import (
+from vessel.model.dynamics import (
     NO_FORCE,
     BodyForces,
     HullState,
@@ -19,7 +19,7 @@ from vessel.dynamics import (
     global_to_body_acceleration,
     rk4_step,
 )
-from vessel.propulsion import forces_from_inputs
+from vessel.model.propulsion import forces_from_inputs
 
 
 def integrate(state, tau, params, dt, steps, disturbance=NO_FORCE):

@@ -22,10 +22,10 @@ from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from tests.test_swarm_nodes import FORMATION, Running
 from tests.zenoh_helpers import ROOT, hub, wait_until
+from vessel.control.modes import Mode
 from vessel.errors import InputError
 from vessel.hw import nmea
 from vessel.hw.config import CardConfig, HardwareConfig, NavConfig, SwitchConfig, load_hardware
-from vessel.modes import Mode
 
 ORIGIN = (47.0, 8.0, 0.0)
 FORMATION_FILE = ROOT / "formation_config" / "examples" / "paper-straight.toml"

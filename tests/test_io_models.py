@@ -18,10 +18,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from vessel.dynamics import BodyForces, HullState, body_acceleration, body_rhs
-from vessel.geometry import control_point, leader_kinematics
-from vessel.io_models import det_b_ll, det_b_lpsi, ll_model, lpsi_model
-from vessel.propulsion import forces_from_inputs
+from vessel.model.dynamics import BodyForces, HullState, body_acceleration, body_rhs
+from vessel.model.geometry import control_point, leader_kinematics
+from vessel.model.io_models import det_b_ll, det_b_lpsi, ll_model, lpsi_model
+from vessel.model.propulsion import forces_from_inputs
 
 D = 2.0  # control-point distance of the paper's tests [m]
 H = 1e-3

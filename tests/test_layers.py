@@ -18,12 +18,12 @@ def test_importing_vessel_pulls_in_no_io_or_plotting():
         m.name for m in pkgutil.walk_packages(vessel.__path__, "vessel.")
         if not m.name.startswith("vessel.hw")
     )
-    assert "vessel.io_models" in modules and "vessel.zero_dynamics" in modules
+    assert "vessel.model.io_models" in modules and "vessel.analysis.zero_dynamics" in modules
     code = (
         "import importlib, json, sys\n"
         f"for name in {modules!r}: importlib.import_module(name)\n"
-        "from vessel.params import paper_boat\n"
-        "from vessel.zero_dynamics import sweep\n"
+        "from vessel.model.params import paper_boat\n"
+        "from vessel.analysis.zero_dynamics import sweep\n"
         "sweep('numeric', paper_boat(), 'kappa', 0.0, 5.0, 0.5, points=11)\n"
         "print(json.dumps(sorted(sys.modules)))\n"
     )

@@ -11,7 +11,7 @@ import pytest
 
 from swarm.cli import main
 from vessel.errors import ParameterFileError
-from vessel.params import load_params, paper_boat
+from vessel.model.params import load_params, paper_boat
 
 BUNDLED = Path(__file__).resolve().parents[1] / "vessel" / "data" / "paper_boat.toml"
 

@@ -185,6 +185,6 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
                 vid, channel)
     modes = reference.series["F2"]["mode"]
     from sim_harness.engine import MODES
-    from vessel.modes import Mode
+    from vessel.control.modes import Mode
 
     assert MODES.index(Mode.DEGRADED) in set(modes[reference.series["F2"]["t"] > 10.0])

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vessel import pulse
-from vessel.params import paper_boat
-from vessel.propulsion import (
+from vessel.model import pulse
+from vessel.model.params import paper_boat
+from vessel.model.propulsion import (
     forces_from_inputs,
     inputs_from_controller_input,
     inputs_from_force,

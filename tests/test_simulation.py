@@ -15,7 +15,7 @@ from sim_harness.environment import EnvironmentSpec
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import built_in, load_scenario
 from swarm.cli import main
-from vessel.modes import Mode
+from vessel.control.modes import Mode
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "formation_config" / "examples"
 
@@ -155,6 +155,6 @@ def test_command_lists_match_their_modules():
     from sim_harness.commands import BUILT_IN_NAMES
     from sim_harness.scenarios import BUILT_INS
     from swarm.commands.analyze import COEFFICIENT_SOURCES
-    from vessel.zero_dynamics import SOURCES
+    from vessel.analysis.zero_dynamics import SOURCES
 
     assert tuple(BUILT_INS) == BUILT_IN_NAMES and SOURCES == COEFFICIENT_SOURCES

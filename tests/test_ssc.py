@@ -32,7 +32,7 @@ from vessel.hw.frames import (
     minissc_pulse_us,
 )
 from vessel.hw.ssc import ServoCard, command_frames, pulses
-from vessel.params import paper_boat
+from vessel.model.params import paper_boat
 
 BOAT = paper_boat()
 

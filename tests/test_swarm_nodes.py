@@ -21,7 +21,7 @@ from swarm.node import VesselNode
 from swarm.supervisor import Supervisor
 from tests.test_wire import mutations
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
-from vessel.modes import Mode
+from vessel.control.modes import Mode
 
 CHAIN = {
     "fleet": "chain", "rate_hz": 20.0,

@@ -17,9 +17,9 @@ from swarm.hardware import LocalHull
 from swarm.supervisor import Supervisor
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
-from vessel.autopilot import VesselController
-from vessel.geometry import PointKinematics
-from vessel.modes import Command, Mode
+from vessel.control.modes import Command, Mode
+from vessel.control.stack import VesselController
+from vessel.model.geometry import PointKinematics
 
 
 class FakeSample:

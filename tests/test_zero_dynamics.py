@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vessel import zero_dynamics as zd
+from vessel.analysis import zero_dynamics as zd
 
 BOUNDARY_TOL = 0.02  # the acceptance tolerance of the issue, in kappa or m/s
 

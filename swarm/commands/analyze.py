@@ -13,9 +13,9 @@ import math
 from typing import Any
 
 from swarm.output import dump_json, table
-from vessel.disturbance import lateral_disturbance, singular_distance
+from vessel.analysis.disturbance import lateral_disturbance, singular_distance
 from vessel.errors import InputError
-from vessel.params import VesselParams, load_params, paper_boat
+from vessel.model.params import VesselParams, load_params, paper_boat
 
 
 def _range(text: str) -> tuple[float, float]:
@@ -43,7 +43,7 @@ def _params(args: argparse.Namespace) -> VesselParams:
     return load_params(args.params) if args.params else paper_boat()
 
 
-COEFFICIENT_SOURCES = ("model", "paper", "numeric")  # vessel.zero_dynamics.SOURCES, without scipy
+COEFFICIENT_SOURCES = ("model", "paper", "numeric")  # vessel.analysis.zero_dynamics.SOURCES, without scipy
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -127,7 +127,7 @@ def _complex(z: complex) -> list[float]:
 
 
 def _sweep_from_args(args: argparse.Namespace) -> Any:
-    from vessel import zero_dynamics as zd  # scipy: only for this command
+    from vessel.analysis import zero_dynamics as zd  # scipy: only for this command
 
     params = _params(args)
     kappa_sweep = args.kappa_range is not None or args.speed is not None
@@ -149,7 +149,7 @@ def _sweep_from_args(args: argparse.Namespace) -> Any:
 
 def zero_dynamics_report(result: Any, params_name: str) -> dict[str, Any]:
     """The JSON document of `swarm analyze zero-dynamics`."""
-    from vessel import zero_dynamics as zd
+    from vessel.analysis import zero_dynamics as zd
 
     report: dict[str, Any] = {
         "sweep": result.variable,
@@ -217,7 +217,7 @@ def run_zero_dynamics(args: argparse.Namespace) -> int:
 
 
 def run_heading_offset(args: argparse.Namespace) -> int:
-    from vessel import zero_dynamics as zd
+    from vessel.analysis import zero_dynamics as zd
 
     params = _params(args)
     if args.radius == 0.0:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from vessel.errors import InputError
 from vessel.hw.config import HardwareConfig, load_hardware
-from vessel.params import VesselParams, load_params, paper_boat
+from vessel.model.params import VesselParams, load_params, paper_boat
 
 
 def _hardware(args: argparse.Namespace) -> HardwareConfig:

@@ -32,8 +32,8 @@ from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
-from vessel.dynamics import HullState
 from vessel.errors import InputError
+from vessel.model.dynamics import HullState
 
 COMMANDS = ("start", "hold", "stop", "abort")
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from vessel.errors import InputError, parse_user_toml, read_user_file
-from vessel.pulse import PAPER_CALIBRATION, PulseCalibration
+from vessel.model.pulse import PAPER_CALIBRATION, PulseCalibration
 
 PROTOCOLS = ("maestro", "minissc")
 SWITCH_SOURCES = ("none", "maestro-input", "fixed-manual")

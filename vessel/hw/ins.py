@@ -26,9 +26,9 @@ import math
 import struct
 from dataclasses import dataclass
 
-from vessel.dynamics import BodyAcceleration, HullState
 from vessel.hw.navstate import check_origin, ned_of, wrap_angle
 from vessel.hw.nmea import PacketError
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 INS_MAGIC = b"USVI"
 INS_VERSION = 1

@@ -17,11 +17,11 @@ from typing import Any
 
 import serial
 
-from vessel.dynamics import BodyAcceleration, HullState
 from vessel.hw.config import NavConfig, parse_host_port
 from vessel.hw.ins import ins_solution, unpack_ins
 from vessel.hw.navstate import NavAssembler
 from vessel.hw.nmea import LineSplitter, NmeaError, parse_sentence
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 Solution = tuple[HullState, BodyAcceleration]
 

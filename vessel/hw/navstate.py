@@ -13,9 +13,9 @@ import math
 
 import pymap3d
 
-from vessel.dynamics import BodyAcceleration, HullState
 from vessel.errors import InputError
 from vessel.hw.nmea import DAY_S, GGA, HDT, RMC, ROT, SLOW_MPS, VTG, WGS84, Sentence
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 
 def wrap_angle(angle_rad: float) -> float:

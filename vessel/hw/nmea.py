@@ -14,7 +14,7 @@ Sentences understood (any two-letter talker: GP, GN, GL, GA, HE, HC, II, IN ...)
 Units on the way in: angles in degrees, speeds in m/s (1 kn = 1852/3600 m/s exactly), time of day in
 seconds since UTC midnight. Empty fields become None. `NavAssembler` turns sentences into the project's
 global NED frame: x North, y East [m] about an origin, heading theta [rad] clockwise from North wrapped to
-(-pi, pi], body rates u, v [m/s] and r [rad/s] (see vessel.dynamics).
+(-pi, pi], body rates u, v [m/s] and r [rad/s] (see vessel.model.dynamics).
 
 Errors: NmeaError (vessel.errors.InputError, so a ValueError) for every bad sentence or argument;
 PacketError (NmeaError) for a bad INS packet (vessel.hw.ins). Each carries one sentence naming what is wrong.

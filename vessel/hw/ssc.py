@@ -34,7 +34,7 @@ from vessel.hw.frames import (
     minissc_position,
     parse_position_reply,
 )
-from vessel.pulse import esc_pulse_us, servo_pulse_us
+from vessel.model.pulse import esc_pulse_us, servo_pulse_us
 
 EventSink = Callable[[str, str, str], None]  # level, code, text
 SILENT_REPLIES = 5  # Get Position requests in a row without an answer that count as a fault

@@ -26,8 +26,8 @@ from functools import cache
 import numpy as np
 from numpy.typing import NDArray
 
-from vessel.dynamics import HullState
-from vessel.params import VesselParams
+from vessel.model.dynamics import HullState
+from vessel.model.params import VesselParams
 
 FloatArray = NDArray[np.float64]
 

@@ -8,7 +8,7 @@ internal dynamics are
 
 This module offers three sources for (a, b, c):
 
-- ``model``: derived from the model of `vessel.dynamics` (ERRATA)
+- ``model``: derived from the model of `vessel.model.dynamics` (ERRATA)
       a = m33 - m22 L d
       b = (m11 - m22)(L + d) u - d22 L d + d33
       c = -d22 L u + (m11 - m22) u^2 - L m22 u'
@@ -33,9 +33,9 @@ from typing import Literal
 
 from scipy.optimize import brentq
 
-from vessel.dynamics import BodyForces, HullState, body_acceleration
 from vessel.errors import GeometryError, InputError
-from vessel.params import VesselParams
+from vessel.model.dynamics import BodyForces, HullState, body_acceleration
+from vessel.model.params import VesselParams
 
 Source = Literal["model", "paper", "numeric"]
 SOURCES: tuple[Source, ...] = ("model", "paper", "numeric")

@@ -34,10 +34,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.dynamics import NO_FORCE, BodyForces, HullState
 from vessel.errors import GeometryError
-from vessel.geometry import PointKinematics
-from vessel.params import VesselParams
+from vessel.model.dynamics import NO_FORCE, BodyForces, HullState
+from vessel.model.geometry import PointKinematics
+from vessel.model.params import VesselParams
 
 Pair = tuple[float, float]
 

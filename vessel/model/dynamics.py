@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.params import VesselParams
+from vessel.model.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)

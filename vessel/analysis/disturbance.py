@@ -15,7 +15,7 @@ import itertools
 import math
 from dataclasses import dataclass
 
-from vessel.params import VesselParams
+from vessel.model.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)

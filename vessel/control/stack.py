@@ -10,14 +10,14 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from vessel.dynamics import NO_FORCE, BodyAcceleration, HullState
-from vessel.geometry import PointKinematics
-from vessel.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
-from vessel.observer import DisturbanceObserver
-from vessel.params import VesselParams
-from vessel.pid import CourseKeeping, CourseReference, PidGains
-from vessel.propulsion import ActuatorCommand
-from vessel.smc import Scheme, SlidingModeController, SlidingModeOutput, SlidingModeSettings
+from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
+from vessel.control.observer import DisturbanceObserver
+from vessel.control.pid import CourseKeeping, CourseReference, PidGains
+from vessel.control.smc import Scheme, SlidingModeController, SlidingModeOutput, SlidingModeSettings
+from vessel.model.dynamics import NO_FORCE, BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand
 
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 

@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.dynamics import BodyAcceleration, BodyForces, HullState
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand, forces_from_inputs
+from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
 
 
 def instantaneous_disturbance(state: HullState, accel: BodyAcceleration, tau: BodyForces,

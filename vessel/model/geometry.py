@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.dynamics import BodyAcceleration, HullState
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 
 @dataclass(frozen=True, slots=True)

@@ -8,7 +8,7 @@ For outputs y (l13, l23 for l-l; l, psi for l-psi) and their planned values y_d(
     sat(s, phi) = s / phi inside the boundary layer, sign(s) outside     (eq 40)
 
 u = [X, Y] / K_t is turned into (n, alpha) with the actuator limits. K comes from eq 45-47 over the
-corners of the Table 2 box (`vessel.gains`), refreshed every `gain_period_ticks` ticks since it
+corners of the Table 2 box (`vessel.control.gains`), refreshed every `gain_period_ticks` ticks since it
 changes slowly with the state. Units: s and phi in m/s, eta and k in m/s^2 for distances; for the
 psi channel of l-psi, phi, eta and the planner rate are divided by the target distance l, so that the
 same lateral speed and acceleration at the control point are meant.
@@ -20,13 +20,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Literal
 
-from vessel.dynamics import NO_FORCE, BodyForces, HullState
-from vessel.gains import GainBound, gain_bound, output_rows
-from vessel.geometry import PointKinematics
-from vessel.io_models import OutputModel, ll_model, lpsi_model
-from vessel.params import VesselParams
-from vessel.planner import OutputPlan, seed
-from vessel.propulsion import ActuatorCommand, inputs_from_controller_input
+from vessel.control.gains import GainBound, gain_bound, output_rows
+from vessel.control.planner import OutputPlan, seed
+from vessel.model.dynamics import NO_FORCE, BodyForces, HullState
+from vessel.model.geometry import PointKinematics
+from vessel.model.io_models import OutputModel, ll_model, lpsi_model
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, inputs_from_controller_input
 
 Scheme = Literal["l-l", "l-psi"]
 GAIN_CAP = 50.0  # m/s^2: used only where the eq 45 bound is infinite
@@ -121,7 +121,7 @@ class SlidingModeController:
     def step(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...],
              disturbance_estimate: BodyForces = NO_FORCE) -> SlidingModeOutput:
         """One control step. `disturbance_estimate` is w_hat as a body force (zero in the paper,
-        Sect. 6.2; `vessel.observer` estimates it)."""
+        Sect. 6.2; `vessel.control.observer` estimates it)."""
         if self.plan is None:
             self.enter(t, follower, leaders)
         assert self.plan is not None

@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.dynamics import BodyForces
-from vessel.params import VesselParams
+from vessel.model.dynamics import BodyForces
+from vessel.model.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)

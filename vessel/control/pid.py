@@ -21,9 +21,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from vessel.dynamics import HullState
-from vessel.params import VesselParams
-from vessel.propulsion import ActuatorCommand, limit_inputs
+from vessel.model.dynamics import HullState
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand, limit_inputs
 
 
 @dataclass(frozen=True, slots=True)
