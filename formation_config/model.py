@@ -10,15 +10,10 @@ other vessels.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 from formation_config.trajectories import Trajectory
-from vessel.control.modes import ModeConfig
-from vessel.control.smc import SlidingModeSettings
-from vessel.control.stack import FollowSpec, VesselController
 from vessel.model.params import VesselParams
-
-Side = Literal["left", "right"]
+from vessel.model.relation import FollowSpec, Side
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,17 +78,6 @@ class Vessel:
     id: str
     follow: Follow
     settings: VesselSettings
-
-    def controller(self, rate_hz: float, planner_rate_mps: float = 0.2, layer_sampling: float = 1.0,
-                   formation_enabled: bool = True, observer: bool = True,
-                   init_timeout_s: float = 30.0) -> VesselController:
-        """The vessel's control stack with its settings (one factory for every engine and node)."""
-        s = self.settings
-        smc = SlidingModeSettings(s.d_m, s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
-                                  planner_rate_mps, sample_time_s=layer_sampling / rate_hz)
-        return VesselController(s.params, self.follow_spec(), smc,
-                                ModeConfig(init_timeout_s, formation_enabled=formation_enabled),
-                                observer_time_constant_s=2.0 if observer else None)
 
     def follow_spec(self) -> FollowSpec:
         """The relation as the controller takes it."""

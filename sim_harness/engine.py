@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,11 +21,14 @@ from formation_config.steady import steady_at
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
+from swarm.core.control import ControlOptions, control_stack
 from vessel.control.modes import Command, Mode
-from vessel.control.stack import Telemetry, VesselController, desired_point
+from vessel.control.stack import ControlStack, TickReport
+from vessel.control.table import TABLES
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import PointKinematics, leader_kinematics
+from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.propulsion import ActuatorCommand
+from vessel.model.relation import desired_point
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)
@@ -39,7 +41,7 @@ CHANNELS = ("t", "x", "y", "theta", "u", "v", "r", "px", "py", "pdx", "pdy", "er
 class RunSettings:
     duration_s: float = 120.0
     seed: int = 1
-    controller: Literal["smc", "pid"] = "smc"
+    controller: str = "smc"  # a table of vessel.control.table.TABLES
     perturbation: Perturbation = "worst"
     noise: bool = True
     plant_step_s: float = 0.01
@@ -92,11 +94,16 @@ def initial_states(formation: Formation, settings: RunSettings) -> dict[str, Hul
     return out
 
 
-def controllers(formation: Formation, settings: RunSettings) -> dict[str, VesselController]:
-    """Every follower's control stack, as its node builds it (`Vessel.controller`)."""
-    return {v.id: v.controller(formation.rate_hz, settings.planner_rate_mps, settings.layer_sampling,
-                               settings.controller == "smc", settings.observer, settings.init_timeout_s)
-            for v in formation.vessels}
+def control_options(settings: RunSettings) -> ControlOptions:
+    """The run's use of the controllers (the many-process run gives its nodes the same)."""
+    return ControlOptions(TABLES[settings.controller], settings.planner_rate_mps, settings.layer_sampling,
+                          settings.observer, settings.init_timeout_s)
+
+
+def controllers(formation: Formation, settings: RunSettings) -> dict[str, ControlStack]:
+    """Every follower's control stack, as its node builds it (`swarm.core.control.control_stack`)."""
+    options = control_options(settings)
+    return {v.id: control_stack(v, formation.rate_hz, options) for v in formation.vessels}
 
 
 def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinematics]:
@@ -172,8 +179,7 @@ class SimWorld:
         process can finish the record later, off its critical path."""
         boat = self.boats[vid]
         st = boat.plant.state
-        d = boat.vessel.settings.d_m
-        px, py = st.x + d * math.cos(st.theta), st.y + d * math.sin(st.theta)
+        px, py = control_point(st, boat.vessel.settings.d_m)
         target = desired_point(boat.vessel.follow_spec(), tuple(truth[x] for x in boat.vessel.follow.leaders))
         pdx, pdy, err, lat = point_error(px, py, target)
         return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
@@ -193,11 +199,11 @@ class SimWorld:
         for name, value in zip(CHANNELS, values, strict=True):
             rec[name].append(value)
 
-    def record_telemetry(self, vid: str, t: float, tel: Telemetry,
+    def record_telemetry(self, vid: str, t: float, tel: TickReport,
                          truth: dict[str, PointKinematics]) -> None:
-        smc = tel.smc
+        tr = tel.tracking
         nan2 = (math.nan, math.nan)
-        y, yd, s, k = (smc.y, smc.y_d, smc.s, smc.k) if smc is not None else (nan2, nan2, nan2, nan2)
+        y, yd, s, k = (tr.y, tr.y_d, tr.s, tr.k) if tr is not None else (nan2, nan2, nan2, nan2)
         self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
                     y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth)
 

@@ -26,8 +26,8 @@ from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
 from swarm import codec, keys
 from swarm.field import field_origin
-from swarm.hardware import WorldLink
 from swarm.session import options_from_args
+from swarm.world_link import WorldLink
 from vessel.hw import nmea
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
 from vessel.model.params import VesselParams
@@ -81,7 +81,7 @@ class Bridge:
         n, alpha = self.card.command()
         latest = self.world.latest
         with contextlib.suppress(zenoh.ZError):
-            self.world.command(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
+            self.world.send(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
 
     def run(self, stop: threading.Event) -> None:
         try:
@@ -90,7 +90,7 @@ class Bridge:
         finally:
             latest = self.world.latest  # the boat's computer is gone: its card goes neutral
             with contextlib.suppress(Exception):
-                self.world.command(ActuatorCommand(0.0, 0.0), latest.tick if latest is not None else 0)
+                self.world.send(ActuatorCommand(0.0, 0.0), latest.tick if latest is not None else 0)
             if self._token is not None:
                 with contextlib.suppress(Exception):
                     self._token.undeclare()

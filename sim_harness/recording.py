@@ -20,10 +20,10 @@ from formation_config.fileformat import parse_formation
 from formation_config.model import Formation
 from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
 from vessel.control.modes import Mode
-from vessel.control.stack import desired_point
 from vessel.errors import InputError
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import leader_kinematics
+from vessel.model.geometry import control_point, leader_kinematics
+from vessel.model.relation import desired_point
 
 
 def read_mcap(path: Path) -> tuple[Formation, dict[str, list[dict[str, Any]]], dict[str, list[dict[str, Any]]]]:
@@ -75,10 +75,9 @@ def series_from_recording(path: Path) -> RunResult:
         period = 1.0 / formation.rate_hz  # one state and telemetry per tick: time from the sequence
         rows = []
         spec = vessel.follow_spec()
-        d = vessel.settings.d_m
         for tel in tels:
             st = own[tel["seq"]]
-            px, py = st["x"] + d * math.cos(st["theta"]), st["y"] + d * math.sin(st["theta"])
+            px, py = control_point(HullState(st["x"], st["y"], st["theta"], 0.0, 0.0, 0.0), vessel.settings.d_m)
             leads = []
             for lid in vessel.follow.leaders:
                 times = leader_times[lid]

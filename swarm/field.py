@@ -9,13 +9,13 @@ the mode machine turns into failsafe), `command` sends (n, alpha) through eq 1-2
 from __future__ import annotations
 
 from formation_config.model import Formation
-from swarm.hardware import HardwareHealth, NavigationFix
+from swarm.core.boat import HardwareHealth, NavigationFix
 from vessel.errors import InputError
 from vessel.hw.config import HardwareConfig
 from vessel.hw.nav import NavInput
 from vessel.hw.ssc import ServoCard
 from vessel.model.params import VesselParams
-from vessel.model.propulsion import ActuatorCommand, limit_inputs
+from vessel.model.propulsion import ActuatorCommand
 
 
 def field_origin(formation: Formation, hw: HardwareConfig) -> tuple[float, float, float]:
@@ -45,8 +45,7 @@ class FieldHardware:
         return None if solution is None else NavigationFix(*solution)
 
     def command(self, command: ActuatorCommand) -> None:
-        limited = limit_inputs(command.n_rps, command.alpha_rad, self.params)
-        self.card.command(limited.n_rps, limited.alpha_rad)
+        self.card.command(command.n_rps, command.alpha_rad)  # limited by the control stack
 
     def advance(self, dt: float) -> None:
         pass

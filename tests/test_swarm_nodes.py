@@ -15,7 +15,7 @@ from formation_config.fileformat import formation_from_mapping
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.commands.nodes import fetch_formation, start_pose
-from swarm.hardware import LocalHull
+from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.supervisor import Supervisor
@@ -99,8 +99,8 @@ def test_three_deep_chain_forms_up():
                 run.add(n)
 
             def formed() -> bool:
-                return all(n.last is not None and n.last.mode is Mode.FORMATION and n.last.smc is not None
-                           and abs(n.last.smc.error[0]) < 0.2 and abs(n.last.smc.error[1]) < 0.1
+                return all(n.last is not None and n.last.mode is Mode.FORMATION and n.last.tracking is not None
+                           and abs(n.last.tracking.error[0]) < 0.2 and abs(n.last.tracking.error[1]) < 0.1
                            for n in nodes)
 
             assert wait_until(formed, 60.0, 0.1), [(n.vessel_id, n.last.mode if n.last else None)

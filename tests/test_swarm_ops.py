@@ -12,13 +12,14 @@ from formation_config.fileformat import formation_from_mapping
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.commands.nodes import start_pose
+from swarm.core.boat import LocalHull
 from swarm.fleet import free_port, wait_for_port
-from swarm.hardware import LocalHull
 from swarm.supervisor import Supervisor
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
+from vessel.control.base import ControlContext
 from vessel.control.modes import Command, Mode
-from vessel.control.stack import VesselController
+from vessel.control.stack import ControlStack
 from vessel.model.geometry import PointKinematics
 
 
@@ -128,7 +129,7 @@ def test_leader_return_reseeds_without_a_jump():
     planned outputs starting where the outputs are."""
     vessel = FORMATION.vessel("F1")
     hull = LocalHull(vessel.settings.params, start_pose(FORMATION, "F1"))
-    ctl = VesselController(vessel.settings.params, vessel.follow_spec())
+    ctl = ControlStack(ControlContext(vessel.settings.params, vessel.follow_spec()))
     t, dt = 0.0, 0.05
     entries = []
     last_mode = None
@@ -147,5 +148,5 @@ def test_leader_return_reseeds_without_a_jump():
         hull.advance(dt)
     assert len(entries) == 2
     for tel in entries:  # re-seeded: no step in the desired outputs
-        assert tel.smc.y_d == pytest.approx(tel.smc.y, abs=1e-9)
-    assert tel.mode is Mode.FORMATION and abs(tel.smc.error[0]) < 0.3  # and back in formation
+        assert tel.tracking.y_d == pytest.approx(tel.tracking.y, abs=1e-9)
+    assert tel.mode is Mode.FORMATION and abs(tel.tracking.error[0]) < 0.3  # and back in formation

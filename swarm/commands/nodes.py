@@ -27,11 +27,12 @@ from formation_config.model import Formation
 from formation_config.steady import steady_at
 from formation_config.text import table
 from swarm import codec, keys
-from swarm.hardware import LocalHull, WorldLink
+from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
+from swarm.world_link import WorldLink
 from vessel.errors import InputError
 from vessel.model.dynamics import HullState
 

@@ -18,30 +18,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 from vessel.control.gains import GainBound, gain_bound, output_rows
 from vessel.control.planner import OutputPlan, seed
 from vessel.model.dynamics import NO_FORCE, BodyForces, HullState
-from vessel.model.geometry import PointKinematics
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
 from vessel.model.io_models import OutputModel, ll_model, lpsi_model
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, inputs_from_controller_input
+from vessel.model.relation import Scheme
 
-Scheme = Literal["l-l", "l-psi"]
 GAIN_CAP = 50.0  # m/s^2: used only where the eq 45 bound is infinite
 
 
 @dataclass(frozen=True, slots=True)
 class SlidingModeSettings:
-    """Table 4 settings and the planner's rate limit.
+    """Table 4 settings and the planner's rate limit (the control point's d is the vessel's, not here).
 
-    d_m: control point ahead of the CG [m]. lambda_per_s: Lambda. phi_mps: boundary layer.
+    lambda_per_s: Lambda. phi_mps: boundary layer.
     eta_mps2: sliding margin. max_disturbance_n: w_l max (surge N, sway N, yaw N m).
     planner_rate_mps: xi of eq 28 (peak rate of the planned distances).
     """
 
-    d_m: float = 2.0
     lambda_per_s: float = 0.2
     phi_mps: float = 0.2
     eta_mps2: float = 1.4
@@ -83,12 +81,14 @@ def _wrap(angle: float) -> float:
 
 @dataclass
 class SlidingModeController:
-    """The sliding-mode law for one follower; `enter` re-seeds the planner from the measured outputs."""
+    """The sliding-mode law for one follower with its control point `d_m` [m] ahead of the CG;
+    `enter` re-seeds the planner from the measured outputs."""
 
     params: VesselParams
     settings: SlidingModeSettings
     scheme: Scheme
     targets: tuple[float, float]
+    d_m: float = DEFAULT_CONTROL_POINT_M
     plan: OutputPlan | None = None
     _gains: GainBound | None = field(default=None, repr=False)
     _ticks: int = 0
@@ -101,7 +101,7 @@ class SlidingModeController:
 
     def model(self, follower: HullState, leaders: tuple[PointKinematics, ...],
               disturbance: BodyForces = NO_FORCE) -> OutputModel:
-        d = self.settings.d_m
+        d = self.d_m
         if self.scheme == "l-l":
             return ll_model(follower, leaders[0], leaders[1], self.params, d, disturbance)
         return lpsi_model(follower, leaders[0], self.params, d, disturbance)
@@ -145,7 +145,7 @@ class SlidingModeController:
         eta = (self.settings.eta_mps2 * scales[0], self.settings.eta_mps2 * scales[1])
         if self._gains is None or self._ticks % max(1, self.settings.gain_period_ticks) == 0:
             gamma = (m.bearing[0] - follower.theta, m.bearing[1] - follower.theta)
-            rows = output_rows(gamma, self.settings.d_m,
+            rows = output_rows(gamma, self.d_m,
                                None if self.scheme == "l-l" else (m.y[0], m.y[0]))
             bound = gain_bound(self.params, follower, rows, (q1, q2), self.settings.max_disturbance_n, eta)
             if bound.finite or self._gains is None:

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 from vessel.model.dynamics import BodyAcceleration, HullState
 
+DEFAULT_CONTROL_POINT_M = 2.0  # d [m]: the paper's control point ahead of the CG (Sect. 4, Table 4)
+
 
 @dataclass(frozen=True, slots=True)
 class PointKinematics:

@@ -1,25 +1,20 @@
 """The vessel node's one seam to the boat: navigation in, actuator command out.
 
-Implementations: `LocalHull` (a hull integrated inside the process, for quick runs and tests); the
-simulation world and the field adapters (servo card and navigation) plug in the same way.
+Implementations: `LocalHull` here (a hull integrated inside the process, for quick runs and tests),
+`swarm.world_link.WorldLink` (the simulation world's nav and act keys) and
+`swarm.field.FieldHardware` (the servo card and the navigation adapter). Commands arrive with the
+actuator limits applied (the control stack applies them, once); an adapter only moves them on.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
-import threading
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Protocol
 
-import zenoh
-
-from swarm import codec, keys
-from swarm.session import direct
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
 from vessel.model.params import VesselParams
-from vessel.model.propulsion import ActuatorCommand, forces_from_inputs, limit_inputs
+from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,7 +78,7 @@ class LocalHull:
         return NavigationFix(self.state, body_acceleration(self.state, tau, self.params, self._disturbance()))
 
     def command(self, command: ActuatorCommand) -> None:
-        self.applied = limit_inputs(command.n_rps, command.alpha_rad, self.params)
+        self.applied = command
 
     def advance(self, dt: float) -> None:
         steps = max(1, round(dt / self.step_s))
@@ -97,59 +92,3 @@ class LocalHull:
 
     def health(self) -> HardwareHealth:
         return HEALTHY
-
-
-class WorldLink:
-    """The simulation world as the boat: navigation from `sim/<id>/nav`, commands to `sim/<id>/act`.
-
-    In lockstep the node waits for the navigation of each tick (`wait_nav`); in real time `read`
-    returns the newest."""
-
-    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str,
-                 on_nav: Callable[[codec.Nav], None] | None = None) -> None:
-        self.vessel_id = vessel_id
-        self.on_nav = on_nav  # called on zenoh's thread with each valid navigation sample
-        self.latest: codec.Nav | None = None
-        self.rejected = 0
-        self.arrived = threading.Event()
-        self._tick = 0
-        self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
-        self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
-                                              congestion_control=zenoh.CongestionControl.BLOCK)
-
-    def _on_nav(self, sample: Any) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), "N", self.vessel_id)
-        except Exception:
-            self.rejected += 1
-            return
-        assert isinstance(msg, codec.Nav)
-        self.latest = msg
-        self.arrived.set()
-        if self.on_nav is not None:
-            self.on_nav(msg)
-
-    def fix_of(self, nav: codec.Nav) -> NavigationFix:
-        return NavigationFix(*nav.hull())
-
-    def read(self) -> NavigationFix | None:
-        nav = self.latest
-        if nav is None:
-            return None
-        self._tick = nav.tick
-        return self.fix_of(nav)
-
-    def command(self, command: ActuatorCommand, tick: int | None = None) -> None:
-        k = self._tick if tick is None else tick
-        self._pub.put(codec.encode(codec.Act(self.vessel_id, k, command.n_rps, command.alpha_rad)))
-
-    def advance(self, dt: float) -> None:
-        pass
-
-    def health(self) -> HardwareHealth:
-        return HEALTHY
-
-    def close(self) -> None:
-        for item in (self._sub, self._pub):
-            with contextlib.suppress(Exception):
-                item.undeclare()

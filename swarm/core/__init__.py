@@ -1,0 +1,10 @@
+"""The vessel node without a transport: the boat seam, the bus seam, and the tick pipeline.
+
+- `swarm.core.boat`    the hardware seam (navigation in, actuator out) and a local hull
+- `swarm.core.bus`     the bus seam (payloads out, leader states and commands in) and its loopback double
+- `swarm.core.control` the control stack of a vessel, built from its formation entry
+- `swarm.core.node`    `NodeCore`: leader slots, staleness, prediction, modes, control, alerts, and the
+                       real-time and lockstep tick sources
+
+Nothing here imports zenoh; `swarm.node` connects a core to a Zenoh session.
+"""

@@ -1,0 +1,95 @@
+"""The node core's seam to the network: encoded payloads out, leader states, presence and commands in.
+
+A bus carries bytes; the core encodes and decodes them (`swarm.codec`), so that every transport
+delivers exactly the same messages. When opened, a bus subscribes to the states and presence of the
+core's leaders only and routes them to `NodeSink.on_state` / `on_alive`, and answers commands on
+the core's command key with what `on_command` returns.
+
+`LoopbackBus` is the test double: everything published is kept in lists, and a test delivers
+leader states, presence and commands by calling it.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass, field
+from typing import Protocol
+
+
+class NodeSink(Protocol):
+    """What a bus calls on the node (from any thread; each call only decodes and stores)."""
+
+    leader_ids: tuple[str, ...]
+
+    def on_state(self, leader: str, payload: bytes) -> None: ...
+
+    def on_alive(self, node: str, alive: bool) -> None: ...
+
+    def on_command(self, payload: bytes) -> bytes: ...
+
+
+class Bus(Protocol):
+    def open(self, sink: NodeSink) -> None:
+        """Subscribe to the sink's leaders and serve its commands; declare the node present."""
+
+    def put_state(self, payload: bytes) -> None: ...
+
+    def put_telemetry(self, payload: bytes) -> None: ...
+
+    def put_alert(self, payload: bytes) -> None:
+        """Alerts are delivered reliably (they are rare and must not be dropped)."""
+
+    def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
+        """Block until every one of `node_ids` is present (so that the first put reaches it)."""
+
+    def close(self) -> None:
+        """Undeclare everything (the node is gone)."""
+
+
+@dataclass
+class LoopbackBus:
+    """A bus inside the process: puts are appended to lists, deliveries are method calls."""
+
+    states: list[bytes] = field(default_factory=list)
+    telemetry: list[bytes] = field(default_factory=list)
+    alerts: list[bytes] = field(default_factory=list)
+    present: set[str] = field(default_factory=set)
+    sink: NodeSink | None = None
+    closed: bool = False
+
+    def open(self, sink: NodeSink) -> None:
+        self.sink = sink
+
+    def put_state(self, payload: bytes) -> None:
+        self.states.append(payload)
+
+    def put_telemetry(self, payload: bytes) -> None:
+        self.telemetry.append(payload)
+
+    def put_alert(self, payload: bytes) -> None:
+        self.alerts.append(payload)
+
+    def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
+        return set(node_ids) <= self.present
+
+    def close(self) -> None:
+        self.closed = True
+
+    # --- the network's side ---------------------------------------------------------------------
+
+    def deliver_state(self, leader: str, payload: bytes) -> None:
+        """A state of `leader` arrives (only a subscribed leader's, as on a real bus)."""
+        assert self.sink is not None, "open the bus first"
+        if leader in self.sink.leader_ids:
+            self.sink.on_state(leader, payload)
+
+    def set_alive(self, node: str, alive: bool) -> None:
+        assert self.sink is not None, "open the bus first"
+        (self.present.add if alive else self.present.discard)(node)
+        if node in self.sink.leader_ids:
+            self.sink.on_alive(node, alive)
+
+    def command(self, payload: bytes) -> bytes:
+        """An operator's command; returns the encoded ack."""
+        assert self.sink is not None, "open the bus first"
+        return self.sink.on_command(payload)

@@ -1,0 +1,369 @@
+"""The vessel node's tick pipeline, without a transport (DESIGN.md, the vessel node).
+
+read navigation -> own state -> latest leader states (aged, predicted to now) -> mode machine ->
+controller -> (n, alpha), limits applied once by the stack -> hardware -> publish state, telemetry.
+
+The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
+`Hardware` (`swarm.core.boat`). Bus callbacks only decode, validate and store the newest state of a
+leader; a bad payload is counted and dropped. A leader is stale when its last state is older than
+`stale_periods` periods (default 3) or its presence has gone. Commands are answered with an ack and
+take effect on the next tick. Alerts are raised once per cause (a mode change, a leader going
+stale or coming back, a hardware problem starting or ending), not once per tick.
+
+Two tick sources drive a core: `run` on its own clock (real time, the field), and `run_lockstep`
+on the ticks of a simulation world (`LockstepSource`: a tick is computed once its navigation and
+every living leader's state of that tick are in).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from formation_config.model import Formation
+from swarm import codec
+from swarm.core.boat import Hardware, NavigationFix
+from swarm.core.bus import Bus
+from swarm.core.control import ControlOptions, control_stack
+from vessel.control.modes import Command, Mode
+from vessel.control.stack import TickReport
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
+from vessel.model.prediction import predict
+from vessel.model.propulsion import ActuatorCommand
+
+# How far past the staleness bound the loop wakes to look (so that the age is over the bound).
+STALE_SLACK_S = 0.001
+# Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
+BY_SEQ_KEPT = 64
+NAN2 = (math.nan, math.nan)
+
+
+def _cause(problem: str) -> str:
+    """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
+    cause), so that an age growing each tick raises one alert, not one a tick."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
+
+
+@dataclass
+class LeaderSlot:
+    """The newest valid state of one leader and when it arrived (monotonic seconds)."""
+
+    id: str
+    state: codec.VesselState | None = None
+    received: float = -math.inf
+    alive: bool = True
+    stale: bool = True
+    changed_at: float = -math.inf
+    by_seq: dict[int, codec.VesselState] = field(default_factory=dict)  # lockstep: the last few, by tick
+
+    def exact_at(self, seq: int) -> PointKinematics | None:
+        """The leader's kinematics exactly as its state of tick `seq` gives them (lockstep)."""
+        s = self.by_seq.get(seq)
+        return None if s is None else leader_kinematics(*s.hull())
+
+    def exact(self) -> PointKinematics | None:
+        """The leader's kinematics exactly as its last state gives them."""
+        return None if self.state is None else leader_kinematics(*self.state.hull())
+
+    def kinematics(self, now: float) -> PointKinematics | None:
+        """The leader's kinematics predicted to `now` from its last state (`vessel.model.prediction`)."""
+        k = self.exact()
+        return None if k is None else predict(k, now - self.received)
+
+
+@dataclass
+class NodeCounters:
+    received: int = 0
+    rejected: int = 0
+    commands: int = 0
+
+
+class LockstepSource(Protocol):
+    """The simulation world's navigation, one sample per tick (`swarm.world_link.WorldLink`)."""
+
+    latest: codec.Nav | None
+
+    def notify(self, event: threading.Event) -> None:
+        """Set `event` whenever a navigation sample arrives."""
+
+    def take(self, nav: codec.Nav) -> NavigationFix:
+        """The fix of `nav`; the next command answers its tick."""
+
+
+class NodeCore:
+    """One follower's node. `clock` is monotonic seconds (injectable for tests)."""
+
+    def __init__(self, formation: Formation, vessel_id: str, hardware: Hardware, bus: Bus,
+                 clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
+                 auto_start: bool = False, control: ControlOptions = ControlOptions()) -> None:
+        self.formation = formation
+        self.vessel_id = vessel_id
+        self.hardware = hardware
+        self.bus = bus
+        self.clock = clock
+        self.stale_periods = stale_periods
+        self.auto_start = auto_start
+        self.counters = NodeCounters()
+        self.vessel = formation.vessel(vessel_id)
+        self.period = 1.0 / formation.rate_hz
+        self.controller = control_stack(self.vessel, formation.rate_hz, control)
+        self.slots = {x: LeaderSlot(x) for x in self.vessel.follow.leaders}
+        self.leader_ids = tuple(self.slots)
+        self._pending: list[Command] = []
+        self._lock = threading.Lock()
+        self._seq = 0
+        self._t0 = self.clock()
+        self._last_mode: Mode | None = None
+        self._hw_problem = ""
+        self._hw_cause = ""
+        self._open = False
+        self.last: TickReport | None = None
+        self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
+        self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
+
+    # --- wiring ---------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        self.bus.open(self)
+        self._open = True
+        if self.auto_start:
+            self._pending.append(Command.START)
+
+    def on_state(self, leader: str, payload: bytes) -> None:
+        slot = self.slots.get(leader)
+        if slot is None:
+            self.counters.rejected += 1
+            return
+        try:
+            msg = codec.decode(payload, "S", leader)
+        except Exception:  # WireError and anything else: never let it escape into the transport
+            self.counters.rejected += 1
+            return
+        assert isinstance(msg, codec.VesselState)
+        if slot.state is not None and msg.seq <= slot.state.seq and msg.t <= slot.state.t:
+            self.counters.rejected += 1  # an old or replayed sample
+            return
+        slot.state = msg
+        slot.received = self.clock()
+        slot.by_seq[msg.seq] = msg
+        if len(slot.by_seq) > BY_SEQ_KEPT:
+            del slot.by_seq[min(slot.by_seq)]
+        self.counters.received += 1
+        self.arrived.set()
+
+    def on_alive(self, node: str, alive: bool) -> None:
+        if node in self.slots:
+            self.slots[node].alive = alive
+            self.arrived.set()
+            self.alive_changed.set()
+
+    def on_command(self, payload: bytes) -> bytes:
+        try:
+            msg = codec.decode(payload, "C")
+            assert isinstance(msg, codec.CommandMessage)
+            if msg.target not in ("*", self.vessel_id):
+                raise codec.WireError(f"command for {msg.target!r}")
+            with self._lock:
+                self._pending.append(Command(msg.command))
+            self.counters.commands += 1
+            mode = self.last.mode.value if self.last else Mode.IDLE.value
+            ack = codec.Ack(self.vessel_id, msg.command, True, mode, "queued for the next tick")
+        except (codec.WireError, ValueError) as exc:
+            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {exc}")
+        except Exception as exc:  # keep the command service alive
+            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {type(exc).__name__}")
+        return codec.encode(ack)
+
+    def stale_deadline(self) -> float:
+        """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
+        bound = self.stale_periods * self.period
+        fresh = [slot.received + bound + STALE_SLACK_S for slot in self.slots.values() if not slot.stale]
+        return min(fresh, default=math.inf)
+
+    # --- the tick -------------------------------------------------------------------------------
+
+    def tick(self) -> TickReport:
+        """One tick on the node's own clock (real time)."""
+        now = self.clock()
+        fix = self.hardware.read()
+        leaders: list[PointKinematics | None] = []
+        ages: dict[str, float] = {}
+        self.watch(now)
+        for slot in self.slots.values():
+            age = now - slot.received
+            ages[slot.id] = age if math.isfinite(age) else math.nan
+            leaders.append(None if slot.stale else slot.kinematics(now))
+        return self.step(now - self._t0, fix, tuple(leaders), ages)
+
+    def step(self, t: float, fix: NavigationFix | None, leaders: tuple[PointKinematics | None, ...],
+             ages: dict[str, float], seq: int | None = None) -> TickReport:
+        """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq)."""
+        with self._lock:
+            command = self._pending.pop(0) if self._pending else None
+        health = self.hardware.health()
+        cause = _cause(health.problem)
+        if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
+            if health.problem:
+                self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)
+            else:
+                self._alert("info", "hardware", f"hardware problem cleared: {self._hw_problem}")
+            self._hw_cause = cause
+        self._hw_problem = health.problem
+        if fix is None:
+            tel = self.controller.tick(t, self.period, HullState(0, 0, 0, 0, 0, 0),
+                                       BodyAcceleration(0.0, 0.0, 0.0), leaders, command,
+                                       navigation_ok=False, manual_switch=health.manual,
+                                       actuators_ok=health.actuators_ok)
+        else:
+            tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
+                                       manual_switch=health.manual, actuators_ok=health.actuators_ok)
+        if fix is not None:  # followers first (in lockstep they wait for it), then the hull
+            self._publish_state(fix, tel, seq)
+        self.hardware.command(tel.command)
+        if tel.mode != self._last_mode:
+            self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
+                        f"mode {tel.mode.value}: {tel.reason}")
+            self._last_mode = tel.mode
+        if tel.sliding_violation:
+            self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
+        self._publish_telemetry(fix, tel, ages, seq)
+        self.last = tel
+        return tel
+
+    def watch(self, now: float | None = None) -> None:
+        """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
+        silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
+        now = self.clock() if now is None else now
+        bound = self.stale_periods * self.period
+        for slot in self.slots.values():
+            age = now - slot.received
+            stale = slot.state is None or age > bound or not slot.alive
+            if stale == slot.stale:
+                continue
+            slot.stale = stale
+            slot.changed_at = now
+            if stale:
+                detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
+                self._alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
+            else:
+                self._alert("info", "leader.back", f"leader {slot.id} back")
+
+    @staticmethod
+    def _flags(tel: TickReport) -> int:
+        flags = 0
+        if tel.command.saturated:
+            flags |= codec.FLAG_SATURATED
+        if tel.sliding_violation:
+            flags |= codec.FLAG_SLIDING
+        if tel.det_margin_low:
+            flags |= codec.FLAG_DET_LOW
+        return flags
+
+    def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
+        s, a = fix.state, fix.accel
+        self.bus.put_state(codec.encode(codec.VesselState(
+            self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), s.x, s.y, s.theta, s.u, s.v,
+            s.r, a.u_dot, a.v_dot, a.r_dot, tel.mode.value, self._flags(tel))))
+
+    def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
+                           seq: int | None = None) -> None:
+        self._seq = self._seq + 1 if seq is None else seq
+        error = math.nan
+        if fix is not None and tel.desired_point is not None:
+            px, py = control_point(fix.state, self.vessel.settings.d_m)
+            error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
+        tr = tel.tracking
+        w = tel.disturbance
+        self.bus.put_telemetry(codec.encode(codec.Telemetry(
+            self.vessel_id, self._seq, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
+            tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
+            tr.k if tr else NAN2, error, self._flags(tel), self.counters.rejected, ages,
+            (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0))))
+
+    def _alert(self, level: str, code: str, text: str) -> None:
+        if self._open:
+            self.bus.put_alert(codec.encode(codec.Alert(self.vessel_id, time.time(), level, code, text)))
+
+    # --- the tick sources -----------------------------------------------------------------------
+
+    def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
+        """Tick at the formation rate until `stop` is set (or `max_ticks`), then shut down."""
+        next_time = self.clock()
+        count = 0
+        try:
+            while not stop.is_set() and (max_ticks is None or count < max_ticks):
+                self.tick()
+                self.hardware.advance(self.period)
+                count += 1
+                next_time += self.period
+                delay = next_time - self.clock()
+                if delay < -self.period:  # fell behind: do not try to catch up in a burst
+                    next_time = self.clock()
+                while delay > 0.0 and not stop.is_set():
+                    # Sleep to the next tick, or to the moment a leader would go stale, or until a
+                    # presence change: no polling, so an idle node costs nothing between ticks.
+                    wait = min(delay, self.stale_deadline() - self.clock())
+                    self.alive_changed.wait(max(0.0, wait))
+                    self.alive_changed.clear()
+                    self.watch()
+                    delay = next_time - self.clock()
+        finally:
+            self.shutdown()
+
+    def run_lockstep(self, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
+        """Tick k once the world's navigation for k and every leader's state for k are in
+        (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
+        source.notify(self.arrived)  # one event for navigation and leader states
+        self.bus.wait_for(self.formation.followers_of(self.vessel_id), stop)  # our state of tick 0 is not lost
+        k = 0
+        try:
+            while not stop.is_set():
+                deadline = self.clock() + timeout_s
+                while not stop.is_set():
+                    nav = source.latest
+                    # A leader whose process is gone (presence) is not waited for: it is lost.
+                    ready = nav is not None and nav.tick >= k and all(
+                        k in s.by_seq or not s.alive for s in self.slots.values())
+                    if ready:
+                        break
+                    if self.clock() > deadline:
+                        missing = [s.id for s in self.slots.values() if k not in s.by_seq]
+                        self._alert("error", "lockstep.timeout",
+                                    f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
+                                    f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
+                        return
+                    self.arrived.wait(0.05)
+                    self.arrived.clear()
+                if stop.is_set():
+                    break
+                nav = source.latest
+                assert nav is not None
+                k = nav.tick
+                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None
+                                for s in self.slots.values())
+                ages = {s.id: 0.0 for s in self.slots.values()}
+                self.step(k * self.period, source.take(nav), leaders, ages, seq=k)
+                k += 1
+        finally:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Thrust to zero first, tell the others, then close the bus."""
+        try:
+            self.hardware.command(ActuatorCommand(0.0, 0.0))
+            self.hardware.close()
+            self._alert("info", "shutdown", "node stopping: thrust zero, rudder centred")
+            if self._open:
+                self.bus.put_telemetry(codec.encode(codec.Telemetry(
+                    self.vessel_id, self._seq + 1, time.time(), Mode.IDLE.value, "shut down", 0.0, 0.0,
+                    NAN2, NAN2, NAN2, NAN2, math.nan, 0, self.counters.rejected, {}, (0.0, 0.0, 0.0))))
+        finally:
+            if self._open:
+                self.bus.close()
+            self._open = False

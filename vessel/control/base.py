@@ -1,0 +1,134 @@
+"""The seam between the control stack and its controllers.
+
+A controller is a small object behind the `Controller` protocol: `enter` is called once when its
+mode is entered (a sliding-mode law re-seeds its planner there), `step` once per control period
+afterwards. Both take the same `ControlInputs`; `step` returns a `ControlOutput`, the actuator
+request and the controller's own telemetry. The stack (`vessel.control.stack`) picks the controller
+for a mode and a scheme from a `ControlTable` (`vessel.control.table`) and never looks inside one.
+
+A factory builds a controller from a `ControlContext`: the boat, the follow relation and the
+settings that every controller may draw on.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+from vessel.control.pid import CourseReference, PidGains
+from vessel.control.smc import SlidingModeSettings
+from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
+from vessel.model.params import VesselParams
+from vessel.model.propulsion import ActuatorCommand
+from vessel.model.relation import FollowSpec
+
+NEUTRAL = ActuatorCommand(0.0, 0.0)
+NAN2 = (math.nan, math.nan)
+
+
+@dataclass(frozen=True, slots=True)
+class MonitorSettings:
+    """Runtime checks: how long the sliding condition may fail before it counts, the det(b_hat)
+    margin (|sin| of the angle between the leaders seen from p), and what "in tune" means for the
+    hand-over from course keeping."""
+
+    violation_hold_s: float = 1.0
+    det_margin: float = 0.2588190451025208  # sin 15 deg
+    tune_speed_mps: float = 0.05
+    tune_heading_rad: float = 0.08726646259971647  # 5 deg
+    tune_hold_s: float = 3.0
+
+
+@dataclass(frozen=True, slots=True)
+class ControlContext:
+    """What a controller factory may draw on: the nominal boat, the relation, the control point
+    distance d [m] (its one home is the vessel's settings) and the controllers' settings."""
+
+    params: VesselParams
+    spec: FollowSpec
+    d_m: float = DEFAULT_CONTROL_POINT_M
+    sliding_mode: SlidingModeSettings = field(default_factory=SlidingModeSettings)
+    pid_gains: PidGains = field(default_factory=PidGains)
+    monitor: MonitorSettings = field(default_factory=MonitorSettings)
+
+
+@dataclass(frozen=True, slots=True)
+class ControlInputs:
+    """One control period as a controller sees it.
+
+    own, own_accel: the measured state and body accelerations. leaders: the last known kinematics
+    of each leader of the relation, in its order; fresh: which of them are fresh this tick.
+    disturbance: w_hat as a body force [N, N, N m]. reference: the speed and heading of the
+    desired point (course keeping's reference), None without leaders.
+    """
+
+    t: float
+    dt: float
+    own: HullState
+    own_accel: BodyAcceleration
+    leaders: tuple[PointKinematics, ...]
+    fresh: tuple[bool, ...]
+    disturbance: BodyForces = NO_FORCE
+    reference: CourseReference | None = None
+
+    @property
+    def usable(self) -> tuple[PointKinematics, ...]:
+        """The leaders that are fresh now."""
+        return tuple(q for q, ok in zip(self.leaders, self.fresh, strict=True) if ok)
+
+
+@dataclass(frozen=True, slots=True)
+class OutputTracking:
+    """A controller that tracks two outputs says how: the outputs y, their planned values y_d,
+    the error e = y - y_d, the sliding variable s and the switching gains k (NaN where a controller
+    has none)."""
+
+    y: tuple[float, float] = NAN2
+    y_d: tuple[float, float] = NAN2
+    error: tuple[float, float] = NAN2
+    s: tuple[float, float] = NAN2
+    k: tuple[float, float] = NAN2
+
+
+@dataclass(frozen=True, slots=True)
+class ControlOutput:
+    """A controller's answer for one period: the actuator request and its own telemetry.
+
+    sliding_violation: the sliding condition (eq 42) has failed for longer than allowed.
+    det_margin_low: det(b_hat) is close to zero (the leaders nearly collinear with p).
+    """
+
+    command: ActuatorCommand
+    tracking: OutputTracking | None = None
+    sliding_violation: bool = False
+    det_margin_low: bool = False
+
+
+class Controller(Protocol):
+    """What the stack asks of a controller."""
+
+    def enter(self, inputs: ControlInputs) -> None:
+        """The controller's mode has just been entered with these inputs."""
+
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        """One control period."""
+
+
+ControllerFactory = Callable[[ControlContext], Controller]
+
+
+class Neutral:
+    """Thrust off, rudder centred: idle, failsafe, manual."""
+
+    def __init__(self, context: ControlContext) -> None:
+        del context
+
+    def enter(self, inputs: ControlInputs) -> None:
+        del inputs
+
+    def step(self, inputs: ControlInputs) -> ControlOutput:
+        del inputs
+        return ControlOutput(NEUTRAL)
