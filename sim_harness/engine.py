@@ -24,7 +24,7 @@ from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, S
 from swarm.core.control import ControlOptions, control_stack
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
-from vessel.control.table import TABLES
+from vessel.control.table import TABLES, ControlTable
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.propulsion import ActuatorCommand
@@ -41,7 +41,7 @@ CHANNELS = ("t", "x", "y", "theta", "u", "v", "r", "px", "py", "pdx", "pdy", "er
 class RunSettings:
     duration_s: float = 120.0
     seed: int = 1
-    controller: str = "smc"  # a table of vessel.control.table.TABLES
+    controller: str | ControlTable = "smc"  # a name in vessel.control.table.TABLES, or a table
     perturbation: Perturbation = "worst"
     noise: bool = True
     plant_step_s: float = 0.01
@@ -96,7 +96,8 @@ def initial_states(formation: Formation, settings: RunSettings) -> dict[str, Hul
 
 def control_options(settings: RunSettings) -> ControlOptions:
     """The run's use of the controllers (the many-process run gives its nodes the same)."""
-    return ControlOptions(TABLES[settings.controller], settings.planner_rate_mps, settings.layer_sampling,
+    table = TABLES[settings.controller] if isinstance(settings.controller, str) else settings.controller
+    return ControlOptions(table, settings.planner_rate_mps, settings.layer_sampling,
                           settings.observer, settings.init_timeout_s)
 
 

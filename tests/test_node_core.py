@@ -1,0 +1,120 @@
+"""The node core without a transport: driven through the loopback bus, zenoh never imported.
+
+The walk goes through the whole mode sequence of an l-l follower of two virtual leaders: idle until
+started, init (course keeping), formation, degraded when one leader falls silent, failsafe when the
+other does too. The clock is the test's own, so the walk is exact and takes no wall time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def walk() -> dict[str, object]:
+    """Run the sequence; return what a test checks (modes in order, alerts, counts, modules)."""
+    sys.path.insert(0, str(ROOT))
+    from formation_config.steady import steady_at
+    from formation_config.trajectories import body_state
+    from swarm import codec
+    from swarm.core.boat import LocalHull
+    from swarm.core.bus import LoopbackBus
+    from swarm.core.node import NodeCore
+    from tests.formations import base, formation
+    from vessel.model.dynamics import HullState
+
+    f = formation(base())
+    clock = [0.0]
+    steady = steady_at(f, 0.0)["F1"]
+    c, s = math.cos(steady.heading), math.sin(steady.heading)
+    hull = LocalHull(f.vessel("F1").settings.params,
+                     HullState(steady.cg[0] - c - 0.5 * s, steady.cg[1] - s + 0.5 * c, steady.heading, 0.3, 0, 0))
+    bus = LoopbackBus()
+    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0])
+    core.start()
+    period = core.period
+    silent: set[str] = set()
+    modes: list[str] = []
+    seq = 0
+    commands_zero_in_failsafe = True
+
+    def deliver(t: float) -> None:
+        nonlocal seq
+        seq += 1
+        for leader in f.leaders:
+            if leader.id in silent:
+                continue
+            x, y, theta, u, v, r, ud, vd, rd = body_state(leader.trajectory, t)
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(leader.id, seq, t, x, y, theta, u, v, r,
+                                                                        ud, vd, rd)))
+
+    def tick(k: int) -> str:
+        nonlocal commands_zero_in_failsafe
+        t = k * period
+        clock[0] = t
+        deliver(t)
+        report = core.tick()
+        hull.advance(period)
+        if report.mode.value == "failsafe":
+            commands_zero_in_failsafe &= report.command.n_rps == 0.0
+        if not modes or modes[-1] != report.mode.value:
+            modes.append(report.mode.value)
+        return report.mode.value
+
+    k = 0
+    for _ in range(10):  # not started: idle
+        tick(k)
+        k += 1
+    ack = codec.decode(bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0))), "K")
+    assert isinstance(ack, codec.Ack)
+    while k < 2000 and tick(k) != "formation":
+        k += 1
+    formation_at = k * period
+    for _ in range(400):  # settle in formation
+        k += 1
+        tick(k)
+    silent.add("L2")
+    for _ in range(20):
+        k += 1
+        tick(k)
+    silent.add("L1")
+    for _ in range(20):
+        k += 1
+        tick(k)
+    core.shutdown()
+    alerts = [a for a in map(lambda p: codec.decode(p, "A"), bus.alerts) if isinstance(a, codec.Alert)]
+    telemetry = [x for x in map(lambda p: codec.decode(p, "T"), bus.telemetry) if isinstance(x, codec.Telemetry)]
+    return {
+        "modes": modes, "ack_ok": ack.accepted, "formation_at_s": formation_at,
+        "alerts": [(a.code, a.text) for a in alerts],
+        "states": len(bus.states), "telemetry_modes": sorted({t.mode for t in telemetry}),
+        "last_error_m": [t.error_m for t in telemetry if t.mode == "formation"][-1],
+        "zero_in_failsafe": commands_zero_in_failsafe, "closed": bus.closed,
+        "zenoh_loaded": "zenoh" in sys.modules,
+    }
+
+
+def test_the_core_walks_every_mode_through_the_loopback_bus_without_zenoh():
+    code = f"import json, sys; sys.path.insert(0, {str(ROOT)!r}); from tests.test_node_core import walk; " \
+           "print(json.dumps(walk()))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True,
+                         cwd=ROOT).stdout
+    r = json.loads(out.strip().splitlines()[-1])
+    assert r["zenoh_loaded"] is False
+    assert r["modes"] == ["idle", "init", "formation", "degraded", "failsafe"]
+    assert r["ack_ok"] is True and r["closed"] is True
+    assert r["formation_at_s"] < 31.0  # in tune, or at the latest the 30 s init time-out
+    assert r["last_error_m"] < 0.1  # it really flew the formation before the leaders fell silent
+    assert r["zero_in_failsafe"] is True
+    codes = [code for code, _ in r["alerts"]]
+    assert [c for c in codes if c == "leader.stale"] == ["leader.stale", "leader.stale"]
+    texts = [text for code, text in r["alerts"] if code == "mode"]
+    assert [t.split(":")[0] for t in texts] == [f"mode {m}" for m in r["modes"]]
+    assert r["alerts"][-1][0] == "shutdown"
+    assert set(r["telemetry_modes"]) >= {"idle", "init", "formation", "degraded", "failsafe"}
+    assert r["states"] > 400
