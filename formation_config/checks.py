@@ -1,206 +1,29 @@
-"""Checks of a formation: pure functions that collect every finding, each with a code, a severity,
-its subject (a vessel, an edge "F2->F1" or a pair "F1~F2"), a message with the numbers and a hint.
+"""Checks of a formation: pure functions that collect every finding (`Finding`: a code, a severity,
+its subject, a message with the numbers and a hint).
 
-Families (the code's prefix): structure, singular, realisable, zero-dynamics, feasible, separation.
-The physics families run on the part of the graph that is structurally sound, over the steady
-formation sampled along the leaders' planned trajectories (`CheckSettings.horizon_s`, `step_s`).
+Families (the code's prefix): structure (`formation_config.structure`), singular, realisable,
+zero-dynamics, feasible, separation. The physics families run on the part of the graph that is
+structurally sound, over the steady formation sampled along the leaders' planned trajectories
+(`CheckSettings.horizon_s`, `step_s`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import asdict, dataclass
-from typing import Literal
 
 import numpy as np
 
-from formation_config.model import LL, Formation, LPsi, Vessel
+from formation_config.model import LL, Formation, Vessel
 from formation_config.steady import Track, evaluation_order, steady_tracks
+from formation_config.structure import Finding, check_structure, error, warning
 from vessel.analysis.disturbance import singular_distance
 
-Severity = Literal["error", "warning"]
-RATE_RANGE_HZ = (1.0, 50.0)
+__all__ = ["Finding", "check_formation", "check_structure", "has_errors"]
+
 NEAR_BAND_FACTOR = 1.5  # warn when d is within this factor of the singular band's edge
 FEASIBLE_THRUST_WARNING = 0.9  # warn above this share of the maximum thrust
 HEADING_OFFSET_WARNING_RAD = math.radians(30.0)
-
-
-@dataclass(frozen=True, slots=True)
-class Finding:
-    code: str
-    severity: Severity
-    subject: str
-    message: str
-    hint: str
-
-    def as_dict(self) -> dict[str, str]:
-        return asdict(self)
-
-
-def _error(code: str, subject: str, message: str, hint: str) -> Finding:
-    return Finding(code, "error", subject, message, hint)
-
-
-def _warning(code: str, subject: str, message: str, hint: str) -> Finding:
-    return Finding(code, "warning", subject, message, hint)
-
-
-# --- structure -------------------------------------------------------------------------------------
-
-
-def _strongly_connected(edges: dict[str, set[str]]) -> list[set[str]]:
-    """Tarjan's algorithm (iterative), components of more than one node or with a self-loop."""
-    index: dict[str, int] = {}
-    low: dict[str, int] = {}
-    on_stack: set[str] = set()
-    stack: list[str] = []
-    found: list[set[str]] = []
-    counter = 0
-    for root in edges:
-        if root in index:
-            continue
-        work = [(root, iter(sorted(edges[root])))]
-        index[root] = low[root] = counter
-        counter += 1
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            node, children = work[-1]
-            advanced = False
-            for child in children:
-                if child not in edges:
-                    continue
-                if child not in index:
-                    index[child] = low[child] = counter
-                    counter += 1
-                    stack.append(child)
-                    on_stack.add(child)
-                    work.append((child, iter(sorted(edges[child]))))
-                    advanced = True
-                    break
-                if child in on_stack:
-                    low[node] = min(low[node], index[child])
-            if advanced:
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[node])
-            if low[node] == index[node]:
-                component = set()
-                while True:
-                    member = stack.pop()
-                    on_stack.discard(member)
-                    component.add(member)
-                    if member == node:
-                        break
-                if len(component) > 1 or node in edges[node]:
-                    found.append(component)
-    return found
-
-
-def check_structure(formation: Formation) -> list[Finding]:
-    findings: list[Finding] = []
-    lo, hi = RATE_RANGE_HZ
-    if not lo <= formation.rate_hz <= hi:
-        findings.append(_error(
-            "structure.rate", "formation",
-            f"the formation rate is {formation.rate_hz:g} Hz, outside {lo:g}..{hi:g} Hz",
-            "set rate_hz between 1 and 50 (the paper's controller ran at 20 Hz)"))
-    ids = formation.node_ids()
-    seen: set[str] = set()
-    for node_id in ids:
-        if node_id in seen:
-            findings.append(_error("structure.duplicate-id", node_id,
-                                   f"the id '{node_id}' is used {ids.count(node_id)} times",
-                                   "give every leader and vessel its own id"))
-        seen.add(node_id)
-    virtual = {leader.id for leader in formation.leaders}
-    if not formation.leaders:
-        findings.append(_error("structure.no-virtual-leader", "formation",
-                               f"none of the {len(formation.vessels)} vessels can follow a path: "
-                               "the formation has no virtual leader",
-                               "add a [[leaders]] table with a trajectory"))
-    edges: dict[str, set[str]] = {v.id: set() for v in formation.vessels}
-    for vessel in formation.vessels:
-        findings.extend(_follow_structure(vessel, set(ids)))
-        edges[vessel.id] = {x for x in vessel.follow.leaders if x in edges or x in virtual}
-        if vessel.settings.d_m <= 0.0:
-            findings.append(_error(
-                "structure.distance", vessel.id,
-                f"vessel {vessel.id} has a control-point distance d = {vessel.settings.d_m:g} m",
-                "d must be positive: the control point sits ahead of the CG (the paper uses 2 m)"))
-    cyclic: set[str] = set()
-    vessel_edges = {k: {x for x in v if x in edges} for k, v in edges.items()}
-    for component in _strongly_connected(vessel_edges):
-        cyclic |= component
-        for member in component:
-            others = sorted(component - {member})
-            findings.append(_error(
-                "structure.cycle", member,
-                f"vessel {member} follows itself through a cycle"
-                + (f" with {', '.join(others)}" if others else ""),
-                "break the cycle: every chain of leaders must end at a virtual leader"))
-    reaches: dict[str, bool] = {}
-
-    def reaches_virtual(node: str, path: frozenset[str]) -> bool:
-        if node in virtual:
-            return True
-        if node in reaches:
-            return reaches[node]
-        if node in path or node not in edges:
-            return False
-        result = any(reaches_virtual(x, path | {node}) for x in edges[node]) if edges[node] else False
-        reaches[node] = result
-        return result
-
-    for vessel in formation.vessels:
-        if vessel.id not in cyclic and not reaches_virtual(vessel.id, frozenset()):
-            findings.append(_error(
-                "structure.unreachable", vessel.id,
-                f"vessel {vessel.id} does not reach a virtual leader through its leaders",
-                "follow a virtual leader, or a vessel that reaches one"))
-    return findings
-
-
-def _follow_structure(vessel: Vessel, ids: set[str]) -> Iterable[Finding]:
-    follow = vessel.follow
-    vid = vessel.id
-    for leader in follow.leaders:
-        if leader == vid:
-            yield _error("structure.self-follow", vid, f"vessel {vid} follows itself",
-                         "name another vessel or a virtual leader")
-        elif leader not in ids:
-            yield _error("structure.unknown-leader", f"{vid}->{leader}",
-                         f"vessel {vid} follows '{leader}', which is neither a leader nor a vessel",
-                         "check the spelling, or add that leader")
-    if isinstance(follow, LPsi):
-        if len(follow.leaders) != 1:
-            yield _error("structure.leader-count", vid,
-                         f"vessel {vid} has an l-psi relation with {len(follow.leaders)} leaders",
-                         "l-psi follows exactly one leader; use l-l for two")
-        if follow.l_m <= 0.0:
-            yield _error("structure.distance", vid,
-                         f"vessel {vid} has l = {follow.l_m:g} m to {follow.leader}",
-                         "distances must be positive")
-        return
-    assert isinstance(follow, LL)
-    if len(follow.leaders) != 2:
-        yield _error("structure.leader-count", vid,
-                     f"vessel {vid} has an l-l relation with {len(follow.leaders)} leaders",
-                     "l-l follows exactly two distinct leaders")
-    elif follow.leaders[0] == follow.leaders[1]:
-        yield _error("structure.same-leader", vid,
-                     f"vessel {vid} names {follow.leaders[0]} as both of its l-l leaders",
-                     "l-l needs two distinct leaders; use l-psi to follow one")
-    if len(follow.l_m) != 2:
-        yield _error("structure.distance-count", vid,
-                     f"vessel {vid} gives {len(follow.l_m)} distances for its l-l relation",
-                     "give l_m = [l13, l23], one per leader")
-    for leader, value in zip(follow.leaders, follow.l_m, strict=False):
-        if value <= 0.0:
-            yield _error("structure.distance", vid,
-                         f"vessel {vid} has l = {value:g} m to {leader}", "distances must be positive")
 
 
 # --- physics ---------------------------------------------------------------------------------------
@@ -232,13 +55,13 @@ def check_singular(vessel: Vessel, tracks: dict[str, Track], margin_rad: float) 
     vid = vessel.id
     nominal = singular_distance(settings.params).nominal_m
     if band[0] <= d <= band[1]:
-        findings.append(_error(
+        findings.append(error(
             "singular.d-band", vid,
             f"vessel {vid}: d = {d:g} m lies in the singular band {band[0]:.3f}..{band[1]:.3f} m "
             f"of eq 48 (nominal {nominal:.4f} m) under the Table 2 uncertainty",
             f"choose d well above {band[1]:.2f} m (the paper uses 2 m)"))
     elif band[0] / NEAR_BAND_FACTOR <= d <= band[1] * NEAR_BAND_FACTOR:
-        findings.append(_warning(
+        findings.append(warning(
             "singular.d-near", vid,
             f"vessel {vid}: d = {d:g} m is within a factor {NEAR_BAND_FACTOR:g} of the singular band "
             f"{band[0]:.3f}..{band[1]:.3f} m",
@@ -251,7 +74,7 @@ def check_singular(vessel: Vessel, tracks: dict[str, Track], margin_rad: float) 
         off = np.abs(np.remainder(a2 - a1 + 0.5 * math.pi, math.pi) - 0.5 * math.pi)
         k = int(np.argmin(off))
         if off[k] < margin_rad:
-            findings.append(_error(
+            findings.append(error(
                 "singular.collinear", vid,
                 f"vessel {vid}: its control point and leaders {first.id}, {second.id} are within "
                 f"{math.degrees(off[k]):.1f} deg of collinear at {_at(me, k)} "
@@ -271,7 +94,7 @@ def check_realisable(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
     if not bad.any():
         return []
     k = int(np.argmax(bad))
-    return [_error(
+    return [error(
         "realisable.triangle", vessel.id,
         f"vessel {vessel.id}: l13 = {l13:g} m and l23 = {l23:g} m cannot meet with its leaders "
         f"{first.id}, {second.id} {dist[k]:.2f} m apart at {_at(first, k)} "
@@ -298,7 +121,7 @@ def check_zero_dynamics(vessel: Vessel, tracks: dict[str, Track]) -> list[Findin
     findings = []
     if unstable.any():
         k = int(np.argmax(unstable))
-        findings.append(_error(
+        findings.append(error(
             "zero-dynamics.unstable", vid,
             f"vessel {vid}: the zero dynamics are unstable for kappa = {kappa:.2f} (d = {d:g} m) at "
             f"{u[k]:.2f} m/s, {_at(me, k)} (a = {a:.3f}, b = {b[k]:.3f}, c = {c[k]:.3f})",
@@ -307,7 +130,7 @@ def check_zero_dynamics(vessel: Vessel, tracks: dict[str, Track]) -> list[Findin
     under = bn * bn - 4.0 * cn < 0.0
     if under.any():
         k = int(np.argmax(under))
-        findings.append(_warning(
+        findings.append(warning(
             "zero-dynamics.underdamped", vid,
             f"vessel {vid}: the heading oscillates (underdamped zero dynamics) for kappa = "
             f"{kappa:.2f} at {u[k]:.2f} m/s, {_at(me, k)}",
@@ -320,7 +143,7 @@ def check_zero_dynamics(vessel: Vessel, tracks: dict[str, Track]) -> list[Findin
         offset = ((p.d33 - lever * d * p.d22) + ((lever + d) * p.m11 - d * p.m22) * u[k]) * radius_inv[k]
         offset = offset / denom if denom != 0.0 else math.inf
         if abs(offset) > HEADING_OFFSET_WARNING_RAD:
-            findings.append(_warning(
+            findings.append(warning(
                 "zero-dynamics.heading-offset", vid,
                 f"vessel {vid}: on its tightest curve (radius {1 / radius_inv[k]:.1f} m at "
                 f"{u[k]:.2f} m/s) the hull settles {math.degrees(abs(offset)):.0f} deg off its path",
@@ -337,7 +160,7 @@ def check_feasible(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
     speed = me.point_speed
     k = int(np.argmax(speed))
     if speed[k] > settings.max_speed_mps:
-        findings.append(_error(
+        findings.append(error(
             "feasible.speed", vid,
             f"vessel {vid} must reach {speed[k]:.2f} m/s at {_at(me, k)}, above its maximum "
             f"{settings.max_speed_mps:g} m/s",
@@ -351,10 +174,10 @@ def check_feasible(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
             f"at {speed[k]:.2f} m/s, inertia {p.m11 * accel[k]:.1f} N, disturbance {push:.1f} N) of "
             f"{p.max_thrust_n:.1f} N")
     if share > 1.0:
-        findings.append(_error("feasible.thrust", vid, text + ": thrust will saturate",
+        findings.append(error("feasible.thrust", vid, text + ": thrust will saturate",
                                "slow the formation or allow a smaller disturbance"))
     elif share > FEASIBLE_THRUST_WARNING:
-        findings.append(_warning("feasible.thrust", vid,
+        findings.append(warning("feasible.thrust", vid,
                                  text + f" ({100 * share:.0f} %): little margin is left",
                                  "slow the formation for margin against gusts"))
     return findings

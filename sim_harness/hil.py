@@ -28,7 +28,7 @@ from swarm import codec, keys
 from swarm.field import field_origin
 from swarm.session import options_from_args
 from swarm.world_link import WorldLink
-from vessel.hw import nmea
+from vessel.hw import nmea, nmea_write
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
@@ -41,10 +41,10 @@ def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
     c, s = math.cos(nav.theta), math.sin(nav.theta)
     vn, ve = nav.u * c - nav.v * s, nav.u * s + nav.v * c
     cog = math.degrees(math.atan2(ve, vn)) % 360.0
-    return "".join((nmea.hdt(math.degrees(nav.theta) % 360.0),
-                    nmea.rot(math.degrees(nav.r) * 60.0),
-                    nmea.vtg(cog, math.hypot(vn, ve)),
-                    nmea.gga(nav.t % nmea.DAY_S, float(lat), float(lon), alt_m=float(alt)))).encode("ascii")
+    return "".join((nmea_write.hdt(math.degrees(nav.theta) % 360.0),
+                    nmea_write.rot(math.degrees(nav.r) * 60.0),
+                    nmea_write.vtg(cog, math.hypot(vn, ve)),
+                    nmea_write.gga(nav.t % nmea.DAY_S, float(lat), float(lon), alt_m=float(alt)))).encode("ascii")
 
 
 class Bridge:

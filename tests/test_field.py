@@ -24,7 +24,7 @@ from tests.test_swarm_nodes import FORMATION, Running
 from tests.zenoh_helpers import ROOT, hub, wait_until
 from vessel.control.modes import Mode
 from vessel.errors import InputError
-from vessel.hw import nmea
+from vessel.hw import nmea, nmea_write
 from vessel.hw.config import CardConfig, HardwareConfig, NavConfig, SwitchConfig, load_hardware
 
 ORIGIN = (47.0, 8.0, 0.0)
@@ -71,8 +71,8 @@ class Boat:
         t = self.k * 0.05
         burst = nmea_burst(codec.Nav("F1", self.k, t, -3.0 + 0.5 * t, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
         if quality != 1:
-            burst = burst.replace(nmea.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t)).encode(),
-                                  nmea.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t), quality=quality).encode())
+            burst = burst.replace(nmea_write.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t)).encode(),
+                                  nmea_write.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t), quality=quality).encode())
         before = self.field.nav.received
         self.send(burst)
         assert wait_until(lambda: self.field.nav.received >= before + 4, 2.0)

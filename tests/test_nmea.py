@@ -14,7 +14,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vessel.errors import InputError
-from vessel.hw import ins, nmea
+from vessel.hw import ins, nmea_write
 from vessel.hw.ins import InsPacket
 from vessel.hw.navstate import NavAssembler
 from vessel.hw.nmea import (
@@ -27,9 +27,9 @@ from vessel.hw.nmea import (
     NmeaError,
     PacketError,
     checksum,
-    format_sentence,
     parse_sentence,
 )
+from vessel.hw.nmea_write import format_sentence
 
 KNOT = 1852.0 / 3600.0  # m/s, by definition
 ORIGIN = (47.2853, 8.5652, 406.0)  # lat, lon [deg], alt [m]: Lake Zurich
@@ -247,11 +247,11 @@ def test_format_sentence():
 
 
 def test_encoders_reject_impossible_values():
-    for make in (lambda: nmea.gga(0.0, 91.0, 0.0), lambda: nmea.gga(math.nan, 0.0, 0.0),
-                 lambda: nmea.rmc(0.0, 0.0, 181.0, 1.0, 0.0), lambda: nmea.vtg(0.0, -1.0),
-                 lambda: nmea.hdt(math.inf), lambda: nmea.rot(math.nan),
-                 lambda: nmea.gga(0.0, 0.0, 0.0, satellites=100),
-                 lambda: nmea.rmc(0.0, 0.0, 0.0, 1.0, 0.0, date="2024-06-14")):
+    for make in (lambda: nmea_write.gga(0.0, 91.0, 0.0), lambda: nmea_write.gga(math.nan, 0.0, 0.0),
+                 lambda: nmea_write.rmc(0.0, 0.0, 181.0, 1.0, 0.0), lambda: nmea_write.vtg(0.0, -1.0),
+                 lambda: nmea_write.hdt(math.inf), lambda: nmea_write.rot(math.nan),
+                 lambda: nmea_write.gga(0.0, 0.0, 0.0, satellites=100),
+                 lambda: nmea_write.rmc(0.0, 0.0, 0.0, 1.0, 0.0, date="2024-06-14")):
         with pytest.raises(NmeaError):
             make()
 
@@ -271,7 +271,7 @@ TIME_TOL_S = 5.1e-4  # time of day to the millisecond
 
 @given(TIME, LAT, LON, st.integers(0, 8), st.floats(-100.0, 5000.0), st.sampled_from(["GP", "GN", "GA"]))
 def test_gga_round_trip(time_s, lat, lon, quality, alt, talker):
-    fix = parse_sentence(nmea.gga(time_s, lat, lon, quality=quality, alt_m=alt, talker=talker))
+    fix = parse_sentence(nmea_write.gga(time_s, lat, lon, quality=quality, alt_m=alt, talker=talker))
     assert isinstance(fix, GGA) and fix.talker == talker and fix.quality == quality
     assert fix.time_s is not None and abs(math.remainder(fix.time_s - time_s, 86400.0)) <= TIME_TOL_S
     assert fix.lat_deg == pytest.approx(lat, abs=POSITION_TOL_DEG)
@@ -281,7 +281,7 @@ def test_gga_round_trip(time_s, lat, lon, quality, alt, talker):
 
 @given(TIME, LAT, LON, SPEED, ANGLE, st.booleans())
 def test_rmc_round_trip(time_s, lat, lon, sog, cog, valid):
-    fix = parse_sentence(nmea.rmc(time_s, lat, lon, sog, cog, valid=valid, date="140624"))
+    fix = parse_sentence(nmea_write.rmc(time_s, lat, lon, sog, cog, valid=valid, date="140624"))
     assert isinstance(fix, RMC) and fix.valid == valid and fix.date == "140624"
     assert fix.lat_deg == pytest.approx(lat, abs=POSITION_TOL_DEG)
     assert fix.lon_deg == pytest.approx(lon, abs=POSITION_TOL_DEG)
@@ -291,21 +291,21 @@ def test_rmc_round_trip(time_s, lat, lon, sog, cog, valid):
 
 @given(ANGLE, SPEED, ANGLE, st.floats(-5000.0, 5000.0))
 def test_vtg_hdt_rot_round_trip(cog, sog, heading, rate):
-    course = parse_sentence(nmea.vtg(cog, sog))
+    course = parse_sentence(nmea_write.vtg(cog, sog))
     assert isinstance(course, VTG) and course.sog_mps == pytest.approx(sog, abs=1e-3)
     assert course.cog_true_deg is not None and angle_gap_deg(course.cog_true_deg, cog) <= 1e-3
-    compass = parse_sentence(nmea.hdt(heading))
+    compass = parse_sentence(nmea_write.hdt(heading))
     assert isinstance(compass, HDT) and compass.heading_deg is not None
     assert angle_gap_deg(compass.heading_deg, heading) <= 1e-3
-    turn = parse_sentence(nmea.rot(rate))
+    turn = parse_sentence(nmea_write.rot(rate))
     assert isinstance(turn, ROT) and turn.valid and turn.rate_deg_per_min == pytest.approx(rate, abs=1e-3)
 
 
 def test_encoders_write_empty_fields_for_none():
-    assert parse_sentence(nmea.gga(None, None, None, quality=0, hdop=None, alt_m=None)) == GGA(
+    assert parse_sentence(nmea_write.gga(None, None, None, quality=0, hdop=None, alt_m=None)) == GGA(
         "GP", None, None, None, 0, 12, None, None)
-    assert parse_sentence(nmea.vtg(None, None)) == VTG("GP", None, None)
-    assert parse_sentence(nmea.rot(None, valid=False)) == ROT("HE", None, False)
+    assert parse_sentence(nmea_write.vtg(None, None)) == VTG("GP", None, None)
+    assert parse_sentence(nmea_write.rot(None, valid=False)) == ROT("HE", None, False)
 
 
 # --- line splitter --------------------------------------------------------------------------------------
@@ -371,10 +371,10 @@ def drive(motion, seconds, *, rate_hz=20.0, day_start_s=86398.0, jitter_s=0.0, w
         t = k / rate_hz
         x, y, theta, u, v, r, sog, course = motion(t)
         lat, lon, alt = pymap3d.ned2geodetic(x, y, 0.0, *ORIGIN)
-        lines = [nmea.gga((day_start_s + t) % 86400.0, float(lat), float(lon), alt_m=float(alt), talker="GN"),
-                 nmea.vtg(math.degrees(course) % 360.0, sog), nmea.hdt(math.degrees(theta) % 360.0)]
+        lines = [nmea_write.gga((day_start_s + t) % 86400.0, float(lat), float(lon), alt_m=float(alt), talker="GN"),
+                 nmea_write.vtg(math.degrees(course) % 360.0, sog), nmea_write.hdt(math.degrees(theta) % 360.0)]
         if with_rot:
-            lines.append(nmea.rot(math.degrees(r) * 60.0))
+            lines.append(nmea_write.rot(math.degrees(r) * 60.0))
         now = 500.0 + t + rng.uniform(-jitter_s, jitter_s)
         for line in lines:
             assembler.feed(parse_sentence(line.encode()), now)
@@ -448,7 +448,8 @@ def feed_all(assembler: NavAssembler, lines: list[str], now: float) -> None:
         assembler.feed(parse_sentence(line), now)
 
 
-GOOD = [nmea.gga(100.0, 47.2853, 8.5652, alt_m=406.0), nmea.vtg(10.0, 1.0), nmea.hdt(12.0), nmea.rot(6.0)]
+GOOD = [nmea_write.gga(100.0, 47.2853, 8.5652, alt_m=406.0), nmea_write.vtg(10.0, 1.0), nmea_write.hdt(12.0),
+        nmea_write.rot(6.0)]
 
 
 def test_good_fix_then_problem_empty():
@@ -467,9 +468,9 @@ def test_good_fix_then_problem_empty():
 
 
 @pytest.mark.parametrize(("position", "words"), [
-    (nmea.gga(100.0, 47.2853, 8.5652, quality=0), ["fix", "quality 0"]),
+    (nmea_write.gga(100.0, 47.2853, 8.5652, quality=0), ["fix", "quality 0"]),
     (UBLOX_NO_FIX, ["fix", "quality 0"]),
-    (nmea.rmc(100.0, 47.2853, 8.5652, 1.0, 10.0, valid=False), ["fix", "RMC", "V"]),
+    (nmea_write.rmc(100.0, 47.2853, 8.5652, 1.0, 10.0, valid=False), ["fix", "RMC", "V"]),
 ])
 def test_no_fix(position, words):
     assembler = NavAssembler(ORIGIN)
@@ -484,9 +485,9 @@ def test_min_quality_demands_rtk():
     assembler = NavAssembler(ORIGIN, min_quality=4)
     feed_all(assembler, GOOD, 1.0)
     assert assembler.solution(1.0) is None and "quality 1 is below the minimum 4" in assembler.problem
-    feed_all(assembler, [nmea.rmc(100.0, 47.2853, 8.5652, 1.0, 10.0)], 1.0)  # RMC cannot say RTK: not used
+    feed_all(assembler, [nmea_write.rmc(100.0, 47.2853, 8.5652, 1.0, 10.0)], 1.0)  # RMC cannot say RTK: not used
     assert assembler.solution(1.0) is None
-    feed_all(assembler, [nmea.gga(100.05, 47.2853, 8.5652, quality=4)], 1.05)
+    feed_all(assembler, [nmea_write.gga(100.05, 47.2853, 8.5652, quality=4)], 1.05)
     assert assembler.solution(1.05) is not None
 
 
@@ -495,13 +496,13 @@ def test_stale_inputs_named():
     feed_all(assembler, GOOD, 1.0)
     assert assembler.solution(1.5) is not None
     assert assembler.solution(1.6) is None and assembler.problem == "position is 0.60 s old (limit 0.5 s)"
-    feed_all(assembler, [nmea.gga(101.0, 47.2853, 8.5652)], 2.0)
+    feed_all(assembler, [nmea_write.gga(101.0, 47.2853, 8.5652)], 2.0)
     assert assembler.solution(2.0) is None and assembler.problem.startswith("heading is 1.00 s old")
-    feed_all(assembler, [nmea.hdt(12.0)], 2.0)
+    feed_all(assembler, [nmea_write.hdt(12.0)], 2.0)
     assert assembler.solution(2.0) is None and assembler.problem.startswith("speed over ground is")
-    feed_all(assembler, [nmea.vtg(10.0, 1.0)], 2.0)
+    feed_all(assembler, [nmea_write.vtg(10.0, 1.0)], 2.0)
     assert assembler.solution(2.0) is None and "yaw rate" in assembler.problem  # old ROT, one heading since
-    feed_all(assembler, [nmea.rot(6.0)], 2.0)
+    feed_all(assembler, [nmea_write.rot(6.0)], 2.0)
     assert assembler.solution(2.0) is not None
 
 
@@ -513,7 +514,7 @@ def test_missing_inputs_named():
     assert assembler.solution(1.0) is None and "no speed" in assembler.problem
     feed_all(assembler, [resign("GPVTG,,T,,M,2.0,N,,K")], 1.0)
     assert assembler.solution(1.0) is None and "no course" in assembler.problem
-    feed_all(assembler, [resign("GPVTG,,T,,M,0.02,N,,K"), nmea.rot(0.0)], 1.0)  # too slow for a course: fine
+    feed_all(assembler, [resign("GPVTG,,T,,M,0.02,N,,K"), nmea_write.rot(0.0)], 1.0)  # too slow for a course: fine
     solution = assembler.solution(1.0)
     assert solution is not None and solution[0].v == 0.0 and solution[0].u == pytest.approx(0.02 * KNOT)
 
@@ -521,7 +522,8 @@ def test_missing_inputs_named():
 def test_rmc_alone_gives_position_speed_and_course():
     assembler = NavAssembler(ORIGIN)
     lat, lon, _ = pymap3d.ned2geodetic(30.0, -40.0, 0.0, *ORIGIN)
-    feed_all(assembler, [nmea.rmc(5.0, float(lat), float(lon), 2.0, 90.0), nmea.hdt(90.0), nmea.rot(0.0)], 3.0)
+    feed_all(assembler, [nmea_write.rmc(5.0, float(lat), float(lon), 2.0, 90.0), nmea_write.hdt(90.0),
+                         nmea_write.rot(0.0)], 3.0)
     solution = assembler.solution(3.0)
     assert solution is not None
     state = solution[0]
@@ -596,11 +598,11 @@ def test_ins_solution():
 def test_course_ignored_below_slow_speed():
     # At 0.02 m/s the course over ground is noise: a course 90 deg off the heading must not become sway.
     assembler = NavAssembler(ORIGIN)
-    feed_all(assembler, [GOOD[0], nmea.vtg(90.0, 0.02), nmea.hdt(0.0), nmea.rot(0.0)], 1.0)
+    feed_all(assembler, [GOOD[0], nmea_write.vtg(90.0, 0.02), nmea_write.hdt(0.0), nmea_write.rot(0.0)], 1.0)
     solution = assembler.solution(1.0)
     assert solution is not None
     assert (solution[0].u, solution[0].v) == (pytest.approx(0.02, abs=1e-4), 0.0)
-    feed_all(assembler, [nmea.vtg(90.0, 0.2)], 1.0)  # at 0.2 m/s it is pure sway
+    feed_all(assembler, [nmea_write.vtg(90.0, 0.2)], 1.0)  # at 0.2 m/s it is pure sway
     solution = assembler.solution(1.0)
     assert solution is not None
     assert (solution[0].u, solution[0].v) == (pytest.approx(0.0, abs=1e-4), pytest.approx(0.2, abs=1e-4))

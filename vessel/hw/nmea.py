@@ -1,4 +1,4 @@
-"""NMEA 0183 navigation sentences: parse, encode, split a byte stream into lines.
+"""NMEA 0183 navigation sentences: parse, and split a byte stream into lines (encoders: `vessel.hw.nmea_write`).
 
 Pure functions and classes over `bytes` and `str`; the serial and UDP adapters only move bytes.
 
@@ -114,8 +114,8 @@ Sentence = GGA | RMC | VTG | HDT | ROT
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)", re.ASCII)
 _INTEGER = re.compile(r"\d+", re.ASCII)
 _TIME = re.compile(r"(\d\d)(\d\d)(\d\d(?:\.\d*)?)", re.ASCII)
-_DATE = re.compile(r"(\d\d)(\d\d)\d\d", re.ASCII)
-_COORDINATE = {  # axis: (pattern ddmm.mmm / dddmm.mmm, limit [deg], hemispheres +/-)
+DATE = re.compile(r"(\d\d)(\d\d)\d\d", re.ASCII)
+COORDINATE = {  # axis: (pattern ddmm.mmm / dddmm.mmm, limit [deg], hemispheres +/-)
     "latitude": (re.compile(r"(\d\d)(\d\d(?:\.\d*)?)", re.ASCII), 90.0, "NS"),
     "longitude": (re.compile(r"(\d\d\d)(\d\d(?:\.\d*)?)", re.ASCII), 180.0, "EW"),
 }
@@ -123,7 +123,7 @@ _ADDRESS = re.compile(r"[A-Z]{5}", re.ASCII)
 _HEX2 = re.compile(r"[0-9A-Fa-f]{2}", re.ASCII)
 
 
-def _quote(text: str, limit: int = 90) -> str:
+def shorten(text: str, limit: int = 90) -> str:
     shown = "".join(c if " " <= c <= "~" else f"\\x{ord(c):02x}" for c in text[: limit + 1])
     return shown if len(text) <= limit else shown[:limit] + "..."
 
@@ -138,7 +138,7 @@ class _Fields:
 
     def fail(self, index: int, name: str, why: str) -> NoReturn:
         value = self.fields[index]
-        raise NmeaError(f"NMEA {self.kind} field {index + 1} ({name}) '{_quote(value, 20)}' {why} "
+        raise NmeaError(f"NMEA {self.kind} field {index + 1} ({name}) '{shorten(value, 20)}' {why} "
                         f"in '{self.quoted}'")
 
     def number(self, index: int, name: str, lo: float = -math.inf, hi: float = math.inf) -> float | None:
@@ -178,7 +178,7 @@ class _Fields:
         return hours * 3600.0 + minutes * 60.0 + seconds
 
     def coordinate(self, index: int, axis: str) -> float | None:
-        pattern, limit, hemispheres = _COORDINATE[axis]
+        pattern, limit, hemispheres = COORDINATE[axis]
         text, hemisphere = self.fields[index], self.fields[index + 1]
         if not text and not hemisphere:
             return None
@@ -216,7 +216,7 @@ def _rmc(talker: str, f: _Fields) -> RMC:
     sog_kn = f.number(6, "speed over ground", 0.0)
     cog = f.number(7, "course over ground", 0.0, 360.0)
     date = f.fields[8]
-    if date and ((m := _DATE.fullmatch(date)) is None or not (1 <= int(m[1]) <= 31 and 1 <= int(m[2]) <= 12)):
+    if date and ((m := DATE.fullmatch(date)) is None or not (1 <= int(m[1]) <= 31 and 1 <= int(m[2]) <= 12)):
         f.fail(8, "date", "is not ddmmyy")
     f.number(9, "magnetic variation", 0.0, 180.0)
     f.letter(10, "magnetic variation direction", "EW")
@@ -266,7 +266,7 @@ def _as_text(line: bytes | str) -> str:
         try:
             text = bytes(line).decode("ascii")
         except UnicodeDecodeError as exc:
-            shown = _quote(bytes(line).decode("ascii", errors="backslashreplace"))
+            shown = shorten(bytes(line).decode("ascii", errors="backslashreplace"))
             raise NmeaError(f"NMEA line '{shown}' has a non-ASCII byte at position {exc.start}") from exc
     elif isinstance(line, str):
         text = line
@@ -276,17 +276,17 @@ def _as_text(line: bytes | str) -> str:
     if not text:
         raise NmeaError("empty NMEA line")
     if len(text) > MAX_LINE_BYTES:
-        raise NmeaError(f"NMEA line '{_quote(text)}' is {len(text)} characters long; the limit is "
+        raise NmeaError(f"NMEA line '{shorten(text)}' is {len(text)} characters long; the limit is "
                         f"{MAX_LINE_BYTES} (NMEA allows 82)")
     if not all(" " <= c <= "~" for c in text):
-        raise NmeaError(f"NMEA line '{_quote(text)}' contains characters that are not printable ASCII")
+        raise NmeaError(f"NMEA line '{shorten(text)}' contains characters that are not printable ASCII")
     return text
 
 
 def parse_sentence(line: bytes | str) -> Sentence:
     """One NMEA line (trailing CR/LF and whitespace allowed) to a sentence; NmeaError for anything else."""
     text = _as_text(line)
-    quoted = _quote(text)
+    quoted = shorten(text)
     if not text.startswith("$"):
         raise NmeaError(f"NMEA line '{quoted}' does not start with '$'")
     star = text.rfind("*")
@@ -294,7 +294,7 @@ def parse_sentence(line: bytes | str) -> Sentence:
         raise NmeaError(f"NMEA sentence '{quoted}' has no '*hh' checksum")
     body, given = text[1:star], text[star + 1 :]
     if not _HEX2.fullmatch(given):
-        raise NmeaError(f"NMEA sentence '{quoted}' ends in '{_quote(given, 10)}', not a two-digit hex checksum")
+        raise NmeaError(f"NMEA sentence '{quoted}' ends in '{shorten(given, 10)}', not a two-digit hex checksum")
     if "$" in body or "*" in body:
         raise NmeaError(f"NMEA sentence '{quoted}' has a stray '$' or '*' (two sentences run together?)")
     if (computed := checksum(body)) != int(given, 16):
@@ -302,7 +302,7 @@ def parse_sentence(line: bytes | str) -> Sentence:
                         f"{given.upper()}")
     address, *fields = body.split(",")
     if not _ADDRESS.fullmatch(address):
-        raise NmeaError(f"NMEA sentence '{quoted}' has address '{_quote(address, 10)}'; expected a two-letter "
+        raise NmeaError(f"NMEA sentence '{quoted}' has address '{shorten(address, 10)}'; expected a two-letter "
                         f"talker and a three-letter type such as GPGGA")
     talker, kind = address[:2], address[2:]
     if kind not in _PARSERS:
@@ -312,103 +312,6 @@ def parse_sentence(line: bytes | str) -> Sentence:
         raise NmeaError(f"NMEA {kind} sentence '{quoted}' has {len(fields)} fields; expected "
                         f"{' or '.join(map(str, counts))}")
     return parser(talker, _Fields(kind, fields, quoted))
-
-
-# --- encoders (the simulator's side) -------------------------------------------------------------------
-
-_FIELD_CHARS = re.compile(r"[ -~]*", re.ASCII)
-
-
-def format_sentence(talker: str, kind: str, fields: list[str]) -> str:
-    """`$TTKKK,f1,f2,...*HH\\r\\n` with the checksum computed."""
-    if not re.fullmatch(r"[A-Z]{2}", talker, re.ASCII) or not re.fullmatch(r"[A-Z]{3}", kind, re.ASCII):
-        raise NmeaError(f"NMEA address '{_quote(talker + kind, 10)}' must be two plus three capital letters")
-    for field in fields:
-        if not _FIELD_CHARS.fullmatch(field) or any(c in field for c in ",*$"):
-            raise NmeaError(f"NMEA field '{_quote(field, 20)}' must be printable ASCII without ',', '*' or '$'")
-    body = ",".join([talker + kind, *fields])
-    return f"${body}*{checksum(body):02X}\r\n"
-
-
-def _fixed(value: float | None, decimals: int, name: str, lo: float = -math.inf, hi: float = math.inf) -> str:
-    if value is None:
-        return ""
-    if not (math.isfinite(value) and lo <= value <= hi):
-        raise NmeaError(f"cannot encode {name} {value!r}: it must be a finite number in [{lo:g}, {hi:g}]")
-    return f"{value:.{decimals}f}"
-
-
-def _time_field(time_s: float | None) -> str:
-    if time_s is None:
-        return ""
-    _fixed(time_s, 3, "time of day")
-    milliseconds = round(time_s * 1000.0) % 86_400_000
-    hours, rest = divmod(milliseconds, 3_600_000)
-    minutes, rest = divmod(rest, 60_000)
-    return f"{hours:02d}{minutes:02d}{rest // 1000:02d}.{rest % 1000:03d}"
-
-
-def _angle_fields(value_deg: float | None, axis: str) -> list[str]:
-    """ddmm.mmmmmmm / dddmm.mmmmmmm (1e-7 minute = 0.2 mm) and the hemisphere letter."""
-    _, limit, hemispheres = _COORDINATE[axis]
-    if value_deg is None:
-        return ["", ""]
-    _fixed(value_deg, 7, axis, -limit, limit)
-    units = round(abs(value_deg) * 60.0 * 1e7)  # in 1e-7 minutes; integer carry avoids '60.0000000'
-    degrees, rest = divmod(units, 600_000_000)
-    width = 2 if axis == "latitude" else 3
-    return [f"{degrees:0{width}d}{rest // 10**7:02d}.{rest % 10**7:07d}", hemispheres[value_deg < 0.0]]
-
-
-def _course(value_deg: float | None, name: str) -> str:
-    if value_deg is None:
-        return ""
-    _fixed(value_deg, 3, name)
-    rounded = round(value_deg % 360.0, 3)
-    return f"{0.0 if rounded >= 360.0 else rounded:.3f}"
-
-
-def _knots(sog_mps: float | None) -> str:
-    return _fixed(None if sog_mps is None else sog_mps / KNOT_MPS, 4, "speed over ground [kn]", 0.0)
-
-
-def gga(time_s: float | None, lat_deg: float | None, lon_deg: float | None, *, quality: int = 1,
-        satellites: int = 12, hdop: float | None = 0.9, alt_m: float | None = 0.0, talker: str = "GP") -> str:
-    """A GGA sentence; position to 1e-7 minutes, altitude to the millimetre."""
-    if not (0 <= quality <= 9 and 0 <= satellites <= 99):
-        raise NmeaError(f"cannot encode GGA quality {quality} (0-9) with {satellites} satellites (0-99)")
-    return format_sentence(talker, "GGA", [
-        _time_field(time_s), *_angle_fields(lat_deg, "latitude"), *_angle_fields(lon_deg, "longitude"),
-        str(quality), f"{satellites:02d}", _fixed(hdop, 2, "HDOP", 0.0), _fixed(alt_m, 3, "altitude"),
-        "M", "", "M", "", ""])
-
-
-def rmc(time_s: float | None, lat_deg: float | None, lon_deg: float | None, sog_mps: float | None,
-        cog_deg: float | None, *, valid: bool = True, date: str = "", talker: str = "GP") -> str:
-    """An RMC sentence (NMEA 2.3, with mode indicator A or N); speed to 1e-4 kn, course to 1e-3 deg."""
-    if date and not _DATE.fullmatch(date):
-        raise NmeaError(f"cannot encode RMC date '{_quote(date, 20)}': it must be ddmmyy or empty")
-    return format_sentence(talker, "RMC", [
-        _time_field(time_s), "A" if valid else "V", *_angle_fields(lat_deg, "latitude"),
-        *_angle_fields(lon_deg, "longitude"), _knots(sog_mps), _course(cog_deg, "course over ground"), date,
-        "", "", "A" if valid else "N"])
-
-
-def vtg(cog_true_deg: float | None, sog_mps: float | None, *, talker: str = "GP") -> str:
-    """A VTG sentence (NMEA 2.3): true course to 1e-3 deg, speed to 1e-4 kn and 1e-4 km/h."""
-    kmh = _fixed(None if sog_mps is None else sog_mps * 3.6, 4, "speed over ground [km/h]", 0.0)
-    return format_sentence(talker, "VTG", [
-        _course(cog_true_deg, "course over ground"), "T", "", "M", _knots(sog_mps), "N", kmh, "K", "A"])
-
-
-def hdt(heading_deg: float | None, *, talker: str = "HE") -> str:
-    """An HDT sentence, heading to 1e-3 deg."""
-    return format_sentence(talker, "HDT", [_course(heading_deg, "heading"), "T"])
-
-
-def rot(rate_deg_per_min: float | None, *, valid: bool = True, talker: str = "HE") -> str:
-    """A ROT sentence, rate to 1e-3 deg/min (positive to starboard)."""
-    return format_sentence(talker, "ROT", [_fixed(rate_deg_per_min, 3, "rate of turn"), "A" if valid else "V"])
 
 
 class LineSplitter:
