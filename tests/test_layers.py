@@ -40,4 +40,32 @@ def test_import_linter_contracts_hold():
     proc = subprocess.run([str(linter), "--no-cache"], cwd=root, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Contracts: 3 kept, 0 broken" in proc.stdout
+    assert "Contracts: 6 kept, 0 broken" in proc.stdout  # layers, three forbidden, two inside vessel
+
+
+def test_no_import_cycle_among_the_project_modules():
+    """No module imports itself through others (lazy imports inside functions count too)."""
+    import grimp
+
+    graph = grimp.build_graph("swarm", "vessel", "formation_config", "sim_harness")
+    modules = set(graph.modules)
+    edges = {m: graph.find_modules_directly_imported_by(m) & modules for m in modules}
+    cycles = []
+    for start in sorted(modules):  # a cycle through `start`: `start` reachable from one of its imports
+        seen, frontier = set(), list(edges[start])
+        while frontier:
+            m = frontier.pop()
+            if m == start:
+                cycles.append(start)
+                break
+            if m not in seen:
+                seen.add(m)
+                frontier.extend(edges[m])
+    assert cycles == []
+
+
+def test_no_module_is_over_400_lines():
+    root = Path(__file__).resolve().parents[1]
+    long = {str(p.relative_to(root)): n for pkg in ("swarm", "vessel", "formation_config", "sim_harness")
+            for p in (root / pkg).rglob("*.py") if (n := len(p.read_text(encoding="utf-8").splitlines())) > 400}
+    assert long == {}
