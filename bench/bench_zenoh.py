@@ -32,9 +32,9 @@ sys.path.insert(0, str(ROOT))
 from formation_config.fileformat import formation_from_mapping  # noqa: E402
 from swarm import codec, keys  # noqa: E402
 from swarm.commands.nodes import start_pose  # noqa: E402
-from swarm.fleet import free_port  # noqa: E402
 from swarm.hardware import LocalHull  # noqa: E402
 from swarm.node import VesselNode  # noqa: E402
+from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct  # noqa: E402
 
 FLEET = "bench"

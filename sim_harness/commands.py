@@ -164,7 +164,7 @@ def _pids(text: str) -> dict[str, int]:
 
 def run_world(args: argparse.Namespace) -> int:
     from sim_harness.world import WorldProcess
-    from swarm.commands.nodes import serve
+    from swarm.processes import serve
     from swarm.session import options_from_args
 
     scenario, settings = settings_from_args(args)

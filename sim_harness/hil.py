@@ -100,7 +100,7 @@ class Bridge:
 
 
 def run_bridge(args: argparse.Namespace) -> int:
-    from swarm.commands.nodes import serve
+    from swarm.processes import serve
 
     formation = load_formation(args.formation)
     if args.id not in [v.id for v in formation.vessels]:

@@ -10,7 +10,6 @@ period); none is left behind.
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
 import threading
 import time
@@ -21,19 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from sim_harness.scenarios import BUILT_INS, load_scenario
-from swarm.fleet import free_port, terminate, wait_for_port
+from swarm.processes import Child, free_port, free_udp_port, terminate, wait_for_port
 from vessel.errors import InputError
 from vessel.hw.config import load_hardware
 
 HIL_ORIGIN = (47.0, 8.0)  # where a formation without [origin] is put for NMEA in a hardware-in-the-loop run
-
-
-def free_udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
 
 
 def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
@@ -59,26 +50,6 @@ udp = "127.0.0.1:{free_udp_port()}"
 origin = {{ lat = {lat!r}, lon = {lon!r}, alt = 0.0 }}
 """, encoding="utf-8")
     return path
-
-
-@dataclass
-class Child:
-    name: str
-    argv: list[str]
-    process: subprocess.Popen[bytes] | None = None
-    log: Any = None
-
-    def start(self, log_dir: Path) -> None:
-        self.log = (log_dir / f"{self.name}.log").open("wb")
-        self.process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self.log,
-                                        stderr=subprocess.STDOUT, start_new_session=True)
-
-    def tail(self, lines: int = 5) -> str:
-        if self.log is None:
-            return ""
-        self.log.flush()
-        text = Path(self.log.name).read_text(errors="replace").strip().splitlines()
-        return " | ".join(text[-lines:])
 
 
 @dataclass
@@ -145,11 +116,7 @@ class Launch:
                                              *link]))
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
-        killed = terminate([(c.name, c.process) for c in self.children], grace_s)
-        for child in self.children:
-            if child.log is not None:
-                child.log.close()
-        return killed
+        return terminate(self.children, grace_s)
 
 
 def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], quiet: bool = False,
@@ -185,11 +152,10 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                     if world.process.returncode != 0:
                         failure = f"the world exited with code {world.process.returncode}: {world.tail()}"
                     break
-                dead = [c for c in launch.children[:-1] if c.process is not None and c.process.poll() is not None
+                dead = [c for c in launch.children[:-1] if c.exit_code() is not None
                         and c.name not in reported and c.name not in expected]
                 for c in dead:
-                    assert c.process is not None
-                    reported[c.name] = f"{c.name} died with code {c.process.returncode} ({c.tail(3) or 'no output'})"
+                    reported[c.name] = f"{c.name} died with code {c.exit_code()} ({c.tail(3) or 'no output'})"
                     if not quiet:
                         print(f"  {reported[c.name]}", file=sys.stderr)
                 # A boat lost in real time is the fleet's problem, not the run's: it goes on (its followers

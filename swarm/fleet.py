@@ -8,8 +8,6 @@ from __future__ import annotations
 import argparse
 import math
 import signal
-import socket
-import subprocess
 import sys
 import threading
 import time
@@ -21,35 +19,9 @@ import zenoh
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation
 from swarm import codec, keys
+from swarm.processes import Child, free_port, terminate, wait_for_port
 from swarm.session import SessionOptions
 from vessel.errors import InputError
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def wait_for_port(port: int, timeout_s: float) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        with socket.socket() as s:
-            s.settimeout(0.2)
-            if s.connect_ex(("127.0.0.1", port)) == 0:
-                return True
-        time.sleep(0.05)
-    return False
-
-
-@dataclass
-class Child:
-    name: str
-    argv: list[str]
-    process: subprocess.Popen[bytes] | None = None
-
-    def start(self) -> None:
-        self.process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, start_new_session=True)
 
 
 @dataclass
@@ -91,32 +63,11 @@ class Fleet:
             child.start()
 
     def dead(self) -> list[tuple[str, int]]:
-        return [(c.name, c.process.returncode) for c in self.children
-                if c.process is not None and c.process.poll() is not None]
+        return [(c.name, code) for c in self.children if (code := c.exit_code()) is not None]
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
         """SIGTERM every child (by pid, routers last), then SIGKILL what is left; returns those killed."""
-        return terminate([(c.name, c.process) for c in self.children], grace_s)
-
-
-def terminate(children: list[tuple[str, subprocess.Popen[bytes] | None]], grace_s: float = 3.0) -> list[str]:
-    """SIGTERM the given processes in reverse order of start, wait up to `grace_s` in all, then
-    SIGKILL any still running; returns the names of those killed. Only these pids are touched."""
-    for _name, p in reversed(children):
-        if p is not None and p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    killed = []
-    for name, p in reversed(children):
-        if p is None:
-            continue
-        try:
-            p.wait(timeout=max(0.05, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(timeout=5)
-            killed.append(name)
-    return killed
+        return terminate(self.children, grace_s)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from swarm import codec, keys
-from swarm.fleet import free_port
+from swarm.processes import free_port
 from swarm.session import SessionOptions
 from tests.zenoh_helpers import ROOT, wait_until
 

@@ -12,8 +12,8 @@ from formation_config.fileformat import formation_from_mapping
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.commands.nodes import start_pose
-from swarm.fleet import free_port, wait_for_port
 from swarm.hardware import LocalHull
+from swarm.processes import free_port, wait_for_port
 from swarm.supervisor import Supervisor
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until

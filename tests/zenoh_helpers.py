@@ -13,7 +13,7 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.fleet import free_port
+from swarm.processes import free_port
 from swarm.session import SessionOptions
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -11,13 +11,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
 
 import zenoh
 
@@ -30,42 +27,13 @@ from swarm import codec, keys
 from swarm.hardware import LocalHull, WorldLink
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
+from swarm.processes import Runner, serve
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from vessel.errors import InputError
 from vessel.model.dynamics import HullState
 
 COMMANDS = ("start", "hold", "stop", "abort")
-
-
-class Runner(Protocol):
-    def start(self) -> None: ...
-
-    def run(self, stop: threading.Event) -> None: ...
-
-
-def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
-          stop: threading.Event | None = None) -> int:
-    """Open a session, start the runner, run it until SIGINT/SIGTERM, always close the session."""
-    stop = stop or threading.Event()
-
-    def handle(signum: int, frame: Any) -> None:
-        stop.set()
-
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, handle)
-    session = options.open()
-    try:
-        runner = make(session)
-        runner.start()
-        runner.run(stop)
-    finally:
-        session.close()
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-    return 0
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
