@@ -30,8 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from formation_config.fileformat import formation_from_mapping  # noqa: E402
+from formation_config.steady import start_pose  # noqa: E402
 from swarm import codec, keys  # noqa: E402
-from swarm.commands.nodes import start_pose  # noqa: E402
 from swarm.hardware import LocalHull  # noqa: E402
 from swarm.node import VesselNode  # noqa: E402
 from swarm.processes import free_port  # noqa: E402

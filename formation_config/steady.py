@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from formation_config import jets
 from formation_config.jets import Jet
 from formation_config.model import LL, Formation, LPsi, Vessel
+from vessel.model.dynamics import HullState
 
 FloatArray = NDArray[np.float64]
 
@@ -206,3 +207,28 @@ def steady_at(formation: Formation, t: float) -> dict[str, NodeState]:
         )
         for node_id, tr in steady_tracks(formation, [t]).items()
     }
+
+
+START_OFFSET_M = (-1.0, 0.5)  # ahead (negative: behind) and to starboard of the steady place [m]
+START_SPEED_MPS = 0.3
+
+
+def _offset(place: NodeState, offset_m: tuple[float, float], speed_mps: float) -> HullState:
+    ahead, right = offset_m
+    c, sn = math.cos(place.heading), math.sin(place.heading)
+    return HullState(place.cg[0] + ahead * c - right * sn, place.cg[1] + ahead * sn + right * c,
+                     place.heading, speed_mps, 0.0, 0.0)
+
+
+def start_pose(formation: Formation, vessel_id: str, offset_m: tuple[float, float] = START_OFFSET_M,
+               speed_mps: float = START_SPEED_MPS) -> HullState:
+    """Where a hull starts: by default 1 m behind and 0.5 m to starboard of its steady place at
+    t = 0, on the steady heading, at `speed_mps` forward and no sway or yaw rate."""
+    return _offset(steady_at(formation, 0.0)[vessel_id], offset_m, speed_mps)
+
+
+def start_poses(formation: Formation, offset_m: tuple[float, float] = START_OFFSET_M,
+                speed_mps: float = START_SPEED_MPS) -> dict[str, HullState]:
+    """`start_pose` of every vessel of the formation, by id."""
+    steady = steady_at(formation, 0.0)
+    return {vessel.id: _offset(steady[vessel.id], offset_m, speed_mps) for vessel in formation.vessels}

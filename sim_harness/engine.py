@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_config.model import Formation, Vessel
-from formation_config.steady import steady_at
+from formation_config.steady import start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
@@ -80,18 +80,6 @@ class RunResult:
     plant_params: dict[str, object]
 
 
-def initial_states(formation: Formation, settings: RunSettings) -> dict[str, HullState]:
-    steady = steady_at(formation, 0.0)
-    out = {}
-    back, right = settings.initial_offset_m
-    for vessel in formation.vessels:
-        s = steady[vessel.id]
-        c, sn = math.cos(s.heading), math.sin(s.heading)
-        out[vessel.id] = HullState(s.cg[0] + back * c - right * sn, s.cg[1] + back * sn + right * c,
-                                   s.heading, settings.initial_speed_mps, 0.0, 0.0)
-    return out
-
-
 def controllers(formation: Formation, settings: RunSettings) -> dict[str, VesselController]:
     """Every follower's control stack, as its node builds it (`Vessel.controller`)."""
     return {v.id: v.controller(formation.rate_hz, settings.planner_rate_mps, settings.layer_sampling,
@@ -130,7 +118,7 @@ class SimWorld:
     def __init__(self, formation: Formation, settings: RunSettings) -> None:
         self.formation = formation
         self.settings = settings
-        starts = initial_states(formation, settings)
+        starts = start_poses(formation, settings.initial_offset_m, settings.initial_speed_mps)
         self.boats: dict[str, Boat] = {}
         for vessel in formation.vessels:
             s = vessel.settings

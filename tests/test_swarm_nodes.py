@@ -12,9 +12,10 @@ import pytest
 import zenoh
 
 from formation_config.fileformat import formation_from_mapping
+from formation_config.steady import start_pose
 from swarm import codec, keys
 from swarm.cli import main
-from swarm.commands.nodes import fetch_formation, start_pose
+from swarm.commands.nodes import fetch_formation
 from swarm.hardware import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode

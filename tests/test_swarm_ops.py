@@ -9,9 +9,9 @@ import time
 import pytest
 
 from formation_config.fileformat import formation_from_mapping
+from formation_config.steady import start_pose
 from swarm import codec, keys
 from swarm.cli import main
-from swarm.commands.nodes import start_pose
 from swarm.hardware import LocalHull
 from swarm.processes import free_port, wait_for_port
 from swarm.supervisor import Supervisor

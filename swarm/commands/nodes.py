@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import threading
 import time
@@ -21,7 +20,7 @@ import zenoh
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation, parse_formation
 from formation_config.model import Formation
-from formation_config.steady import steady_at
+from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm import codec, keys
 from swarm.hardware import LocalHull, WorldLink
@@ -31,7 +30,6 @@ from swarm.processes import Runner, serve
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from vessel.errors import InputError
-from vessel.model.dynamics import HullState
 
 COMMANDS = ("start", "hold", "stop", "abort")
 
@@ -142,15 +140,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from swarm.fleet import register as register_fleet
 
     register_fleet(sub)
-
-
-def start_pose(formation: Formation, vessel_id: str, back_m: float = -1.0, right_m: float = 0.5,
-               speed_mps: float = 0.3) -> HullState:
-    """Where a local hull starts: 1 m behind and 0.5 m to starboard of its steady place."""
-    s = steady_at(formation, 0.0)[vessel_id]
-    c, sn = math.cos(s.heading), math.sin(s.heading)
-    return HullState(s.cg[0] + back_m * c - right_m * sn, s.cg[1] + back_m * sn + right_m * c,
-                     s.heading, speed_mps, 0.0, 0.0)
 
 
 def run_vessel(args: argparse.Namespace) -> int:
