@@ -9,11 +9,11 @@ import time
 import pytest
 
 from formation_config.fileformat import formation_from_mapping
+from formation_config.steady import start_pose
 from swarm import codec, keys
 from swarm.cli import main
-from swarm.commands.nodes import start_pose
 from swarm.core.boat import LocalHull
-from swarm.fleet import free_port, wait_for_port
+from swarm.processes import free_port, wait_for_port
 from swarm.supervisor import Supervisor
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until

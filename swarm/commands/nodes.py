@@ -10,63 +10,29 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import signal
 import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Protocol
 
 import zenoh
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation, parse_formation
 from formation_config.model import Formation
-from formation_config.steady import steady_at
+from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm import codec, keys
 from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
+from swarm.processes import Runner, serve
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from swarm.world_link import WorldLink
 from vessel.errors import InputError
-from vessel.model.dynamics import HullState
 
 COMMANDS = ("start", "hold", "stop", "abort")
-
-
-class Runner(Protocol):
-    def start(self) -> None: ...
-
-    def run(self, stop: threading.Event) -> None: ...
-
-
-def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
-          stop: threading.Event | None = None) -> int:
-    """Open a session, start the runner, run it until SIGINT/SIGTERM, always close the session."""
-    stop = stop or threading.Event()
-
-    def handle(signum: int, frame: Any) -> None:
-        stop.set()
-
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, handle)
-    session = options.open()
-    try:
-        runner = make(session)
-        runner.start()
-        runner.run(stop)
-    finally:
-        session.close()
-        for sig, old in previous.items():
-            signal.signal(sig, old)
-    return 0
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
@@ -175,15 +141,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     from swarm.fleet import register as register_fleet
 
     register_fleet(sub)
-
-
-def start_pose(formation: Formation, vessel_id: str, back_m: float = -1.0, right_m: float = 0.5,
-               speed_mps: float = 0.3) -> HullState:
-    """Where a local hull starts: 1 m behind and 0.5 m to starboard of its steady place."""
-    s = steady_at(formation, 0.0)[vessel_id]
-    c, sn = math.cos(s.heading), math.sin(s.heading)
-    return HullState(s.cg[0] + back_m * c - right_m * sn, s.cg[1] + back_m * sn + right_m * c,
-                     s.heading, speed_mps, 0.0, 0.0)
 
 
 def run_vessel(args: argparse.Namespace) -> int:
