@@ -36,6 +36,7 @@ from swarm.core.boat import LocalHull  # noqa: E402
 from swarm.node import VesselNode  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct  # noqa: E402
+from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 
 FLEET = "bench"
 FORMATION = formation_from_mapping({
@@ -47,8 +48,8 @@ FORMATION = formation_from_mapping({
 
 def state_payload(seq: int) -> bytes:
     """The leader of FORMATION at tick `seq` (0.5 m/s North from x = 0), stamped with the wall time."""
-    return codec.encode(codec.VesselState("L1", seq, time.time(), seq * 0.025, 0.0, 0.0, 0.5, 0.0,
-                                          0.0, 0.0, 0.0, 0.0, "formation", codec.FLAG_VIRTUAL))
+    return codec.encode(codec.VesselState("L1", seq, time.time(), HullState(seq * 0.025, 0.0, 0.0, 0.5, 0.0, 0.0),
+                                          BodyAcceleration(0.0, 0.0, 0.0), "formation", codec.FLAG_VIRTUAL))
 
 
 def publisher(endpoint: str, count: int, rate: float) -> None:

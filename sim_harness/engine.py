@@ -25,7 +25,6 @@ from swarm.core.control import ControlOptions, control_stack
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
-from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.relation import desired_point
@@ -99,9 +98,7 @@ def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinemat
     """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`)."""
     out = {}
     for leader in formation.leaders:
-        x, y, theta, u, v, r, u_dot, v_dot, r_dot = body_state(leader.trajectory, t)
-        out[leader.id] = leader_kinematics(HullState(x, y, theta, u, v, r),
-                                           BodyAcceleration(u_dot, v_dot, r_dot))
+        out[leader.id] = leader_kinematics(*body_state(leader.trajectory, t))
     return out
 
 

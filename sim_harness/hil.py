@@ -37,12 +37,13 @@ from vessel.model.propulsion import ActuatorCommand
 def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
     """The sentences of one navigation sample, heading first and position last (a receiver's
     epoch is complete when the position arrives). Simulated time is the UTC time of day."""
-    lat, lon, alt = pymap3d.ned2geodetic(nav.x, nav.y, 0.0, *origin)
-    c, s = math.cos(nav.theta), math.sin(nav.theta)
-    vn, ve = nav.u * c - nav.v * s, nav.u * s + nav.v * c
+    st = nav.state
+    lat, lon, alt = pymap3d.ned2geodetic(st.x, st.y, 0.0, *origin)
+    c, s = math.cos(st.theta), math.sin(st.theta)
+    vn, ve = st.u * c - st.v * s, st.u * s + st.v * c
     cog = math.degrees(math.atan2(ve, vn)) % 360.0
-    return "".join((nmea_write.hdt(math.degrees(nav.theta) % 360.0),
-                    nmea_write.rot(math.degrees(nav.r) * 60.0),
+    return "".join((nmea_write.hdt(math.degrees(st.theta) % 360.0),
+                    nmea_write.rot(math.degrees(st.r) * 60.0),
                     nmea_write.vtg(cog, math.hypot(vn, ve)),
                     nmea_write.gga(nav.t % nmea.DAY_S, float(lat), float(lon), alt_m=float(alt)))).encode("ascii")
 

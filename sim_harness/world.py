@@ -163,9 +163,8 @@ class WorldProcess:
             alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
             for vid in alive:
-                s, a = measured[vid].state, measured[vid].accel
-                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
-                                                          a.u_dot, a.v_dot, a.r_dot)))
+                m = measured[vid]
+                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
             if k % CLOCK_EVERY_TICKS == 0:
                 self._clock.put(codec.encode(codec.Clock(k, t)))
             # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
@@ -238,9 +237,7 @@ class WorldProcess:
             for vid, m in world.measure().items():
                 if vid in world.dead:
                     continue
-                s, a = m.state, m.accel
-                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, s.x, s.y, s.theta, s.u, s.v, s.r,
-                                                          a.u_dot, a.v_dot, a.r_dot)))
+                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
             self._clock.put(codec.encode(codec.Clock(k, t)))
             remaining = start + (k + 1) * dt / self.speed_up - time.monotonic()
             if remaining < 0.0:

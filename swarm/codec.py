@@ -19,7 +19,7 @@ frame is the global NED of DESIGN.md.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import msgpack
@@ -51,26 +51,19 @@ class WireError(SwarmError, ValueError):
 
 @dataclass(frozen=True, slots=True)
 class VesselState:
-    """A vessel's or virtual leader's state: position [m, NED], heading [rad], body rates [m/s,
-    rad/s] and body accelerations [m/s^2, rad/s^2]; t is the sender's clock [s]."""
+    """A vessel's or virtual leader's state: `state` (position [m, NED], heading [rad], body rates
+    [m/s, rad/s]) and body accelerations `accel` [m/s^2, rad/s^2]; t is the sender's clock [s]."""
 
     id: str
     seq: int
     t: float
-    x: float
-    y: float
-    theta: float
-    u: float
-    v: float
-    r: float
-    u_dot: float
-    v_dot: float
-    r_dot: float
+    state: HullState
+    accel: BodyAcceleration
     mode: str = Mode.IDLE.value
     flags: int = 0
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return _hull(self)
+        return self.state, self.accel
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,26 +119,39 @@ class Ack:
 
 @dataclass(frozen=True, slots=True)
 class Nav:
+    """The simulated navigation of tick `tick` at time t [s]: state and body accelerations as in
+    `VesselState`."""
+
     id: str
     tick: int
     t: float
-    x: float
-    y: float
-    theta: float
-    u: float
-    v: float
-    r: float
-    u_dot: float
-    v_dot: float
-    r_dot: float
+    state: HullState
+    accel: BodyAcceleration
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return _hull(self)
+        return self.state, self.accel
 
 
-def _hull(s: VesselState | Nav) -> tuple[HullState, BodyAcceleration]:
-    """The state and body accelerations a message carries, as the vessel's own types."""
-    return HullState(s.x, s.y, s.theta, s.u, s.v, s.r), BodyAcceleration(s.u_dot, s.v_dot, s.r_dot)
+def _hull_items(state: HullState, accel: BodyAcceleration) -> list[float]:
+    """The nine numbers of a hull on the wire, in their order (x, y, theta, u, v, r, u', v', r')."""
+    return [state.x, state.y, state.theta, state.u, state.v, state.r, accel.u_dot, accel.v_dot, accel.r_dot]
+
+
+def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
+    """The nine numbers back, each checked against its plausible range."""
+    P, V, R, A = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT
+    return (HullState(_num(f[0], "x", P), _num(f[1], "y", P), _num(f[2], "theta", 1e4), _num(f[3], "u", V),
+                      _num(f[4], "v", V), _num(f[5], "r", R)),
+            BodyAcceleration(_num(f[6], "u_dot", A), _num(f[7], "v_dot", A), _num(f[8], "r_dot", A * 10)))
+
+
+def flat(msg: Message) -> dict[str, Any]:
+    """A message as one flat mapping of its fields (hull numbers by name), as recordings keep it."""
+    out = asdict(msg)
+    for part in ("state", "accel"):
+        if isinstance(out.get(part), dict):
+            out.update(out.pop(part))
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,8 +212,8 @@ def _maybe(x: Any, name: str, limit: float, allow_nan: bool) -> float:
 
 def encode(msg: Message) -> bytes:
     if isinstance(msg, VesselState):
-        return _pack(["S", VERSION, msg.id, msg.seq, msg.t, msg.x, msg.y, msg.theta, msg.u, msg.v, msg.r,
-                      msg.u_dot, msg.v_dot, msg.r_dot, msg.mode, msg.flags])
+        return _pack(["S", VERSION, msg.id, msg.seq, msg.t, *_hull_items(msg.state, msg.accel), msg.mode,
+                      msg.flags])
     if isinstance(msg, Telemetry):
         return _pack(["T", VERSION, msg.id, msg.seq, msg.t, msg.mode, msg.reason, msg.n_rps, msg.alpha_rad,
                       list(msg.outputs), list(msg.desired), list(msg.s), list(msg.k), msg.error_m,
@@ -221,8 +227,7 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Ack):
         return _pack(["K", VERSION, msg.id, msg.command, msg.accepted, msg.mode, msg.text])
     if isinstance(msg, Nav):
-        return _pack(["N", VERSION, msg.id, msg.tick, msg.t, msg.x, msg.y, msg.theta, msg.u, msg.v, msg.r,
-                      msg.u_dot, msg.v_dot, msg.r_dot])
+        return _pack(["N", VERSION, msg.id, msg.tick, msg.t, *_hull_items(msg.state, msg.accel)])
     if isinstance(msg, Act):
         return _pack(["X", VERSION, msg.id, msg.tick, msg.n_rps, msg.alpha_rad])
     if isinstance(msg, Clock):
@@ -268,13 +273,10 @@ def _mode(x: Any) -> str:
 
 
 def _build(tag: str, f: list[Any]) -> Message:
-    P, V, R, A, T = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT, TIME_LIMIT_S
+    P, T = POSITION_LIMIT_M, TIME_LIMIT_S
     if tag == "S":
-        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), _num(f[3], "x", P),
-                           _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V),
-                           _num(f[7], "v", V), _num(f[8], "r", R), _num(f[9], "u_dot", A),
-                           _num(f[10], "v_dot", A), _num(f[11], "r_dot", A * 10), _mode(f[12]),
-                           _int(f[13], "flags"))
+        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), *_hull_of(f[3:12]),
+                           _mode(f[12]), _int(f[13], "flags"))
     if tag == "T":
         ages = f[14]
         if not isinstance(ages, dict) or not all(isinstance(k, str) for k in ages):
@@ -308,10 +310,7 @@ def _build(tag: str, f: list[Any]) -> Message:
         return Ack(_text(f[0], "id", 64), _text(f[1], "command", 16), f[2], _text(f[3], "mode", 16),
                    _text(f[4], "text"))
     if tag == "N":
-        return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t", T), _num(f[3], "x", P),
-                   _num(f[4], "y", P), _num(f[5], "theta", 1e4), _num(f[6], "u", V), _num(f[7], "v", V),
-                   _num(f[8], "r", R), _num(f[9], "u_dot", A), _num(f[10], "v_dot", A),
-                   _num(f[11], "r_dot", A * 10))
+        return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t", T), *_hull_of(f[3:12]))
     if tag == "X":
         return Act(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "n", 1e4), _num(f[3], "alpha", 10.0))
     return Clock(_int(f[0], "tick"), _num(f[1], "t", T))

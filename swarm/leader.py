@@ -86,9 +86,8 @@ class LeaderNode:
 
     def state_at(self, t: float, seq: int | None = None) -> codec.VesselState:
         self._seq = self._seq + 1 if seq is None else seq
-        x, y, theta, u, v, r, u_dot, v_dot, r_dot = body_state(self.trajectory, t)
-        return codec.VesselState(self.leader_id, self._seq, self.wall(), x, y, theta, u, v, r, u_dot,
-                                 v_dot, r_dot, self.mode().value, codec.FLAG_VIRTUAL)
+        return codec.VesselState(self.leader_id, self._seq, self.wall(), *body_state(self.trajectory, t),
+                                 self.mode().value, codec.FLAG_VIRTUAL)
 
     def tick(self) -> None:
         t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)

@@ -14,7 +14,6 @@ import json
 import math
 import threading
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import IO, Any
 
@@ -81,7 +80,7 @@ class Recorder:
         tag = TAGS.get(type(msg))
         if tag is None:  # commands and acks travel as queries, not samples
             return
-        data = json.dumps(_clean(asdict(msg))).encode()
+        data = json.dumps(_clean(codec.flat(msg))).encode()
         now = time.time_ns()
         with self._lock:
             if self._file.closed:

@@ -158,7 +158,7 @@ class Supervisor:
         for i, a in enumerate(boats):
             for b in boats[i + 1:]:
                 assert a.state is not None and b.state is not None
-                dist = math.hypot(a.state.x - b.state.x, a.state.y - b.state.y)
+                dist = math.hypot(a.state.state.x - b.state.state.x, a.state.state.y - b.state.state.y)
                 if dist < minimum:
                     pair = (min(a.id, b.id), max(a.id, b.id))
                     close.add(pair)

@@ -26,10 +26,12 @@ from vessel.control.modes import Mode
 from vessel.errors import InputError
 from vessel.hw import nmea, nmea_write
 from vessel.hw.config import CardConfig, HardwareConfig, NavConfig, SwitchConfig, load_hardware
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 ORIGIN = (47.0, 8.0, 0.0)
 FORMATION_FILE = ROOT / "formation_config" / "examples" / "paper-straight.toml"
 PAPER = load_formation(FORMATION_FILE)
+STILL = BodyAcceleration(0.0, 0.0, 0.0)
 
 
 class Boat:
@@ -69,7 +71,8 @@ class Boat:
     def nav(self, quality: int = 1) -> None:
         """One NMEA epoch of F1 at its place behind L1, moving at 0.5 m/s; waits until it is in."""
         t = self.k * 0.05
-        burst = nmea_burst(codec.Nav("F1", self.k, t, -3.0 + 0.5 * t, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
+        hull = HullState(-3.0 + 0.5 * t, 0.0, 0.0, 0.5, 0.0, 0.0)
+        burst = nmea_burst(codec.Nav("F1", self.k, t, hull, STILL), ORIGIN)
         if quality != 1:
             burst = burst.replace(nmea_write.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t)).encode(),
                                   nmea_write.gga(t % nmea.DAY_S, *_latlon(-3.0 + 0.5 * t), quality=quality).encode())
@@ -118,7 +121,7 @@ def _ticks_until(boat: Boat, predicate, limit: int = 200) -> bool:
 def test_field_node_drives_the_card_from_nmea(boat):
     assert _ticks_until(boat, lambda tel: tel.mode is Mode.INIT and tel.command.n_rps > 1.0)
     assert wait_until(lambda: boat.states and boat.states[-1].seq == boat.node._seq, 2.0)
-    state = boat.states[-1]
+    state = boat.states[-1].state
     assert state.x == pytest.approx(-3.0 + 0.5 * (boat.k - 1) * 0.05, abs=0.01)
     assert state.u == pytest.approx(0.5, abs=1e-3) and abs(state.v) < 1e-3
     assert wait_until(lambda: boat.emulator.pulses.get(0, 1528.0) < 1527.0, 1.0)  # eq 1: faster is shorter
@@ -214,7 +217,7 @@ def test_vessel_run_field_without_hw_is_one_sentence(capsys):
 
 def _nav_burst(k: int) -> bytes:
     t = 0.05 * k
-    return nmea_burst(codec.Nav("F1", k, t, 10.0 + 0.5 * t, -2.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), ORIGIN)
+    return nmea_burst(codec.Nav("F1", k, t, HullState(10.0 + 0.5 * t, -2.0, 0.0, 0.5, 0.0, 0.0), STILL), ORIGIN)
 
 
 def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
@@ -307,7 +310,7 @@ def test_vessel_run_io_field_moves_the_boat_and_leaves_it_neutral_on_ctrl_c(tmp_
             def moving() -> bool:
                 nonlocal k
                 t = 0.05 * k
-                nav = codec.Nav("F1", k, t, s0[0] + 0.5 * t, s0[1], 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0)
+                nav = codec.Nav("F1", k, t, HullState(s0[0] + 0.5 * t, s0[1], 0.0, 0.5, 0.0, 0.0), STILL)
                 sock.sendto(nmea_burst(nav, ORIGIN), ("127.0.0.1", udp))
                 k += 1
                 return emulator.pulses.get(0, 1528.0) < 1500.0  # eq 1: thrust means a shorter pulse

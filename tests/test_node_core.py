@@ -49,9 +49,8 @@ def walk() -> dict[str, object]:
         for leader in f.leaders:
             if leader.id in silent:
                 continue
-            x, y, theta, u, v, r, ud, vd, rd = body_state(leader.trajectory, t)
-            bus.deliver_state(leader.id, codec.encode(codec.VesselState(leader.id, seq, t, x, y, theta, u, v, r,
-                                                                        ud, vd, rd)))
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(leader.id, seq, t,
+                                                                        *body_state(leader.trajectory, t))))
 
     def tick(k: int) -> str:
         nonlocal commands_zero_in_failsafe

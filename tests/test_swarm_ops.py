@@ -20,6 +20,7 @@ from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.control.base import ControlContext
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack
+from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics
 
 
@@ -42,8 +43,8 @@ class FakePublisher:
 
 
 def _state(vid: str, seq: int, x: float, y: float) -> bytes:
-    return codec.encode(codec.VesselState(vid, seq, time.time(), x, y, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0,
-                                          "formation", 0))
+    return codec.encode(codec.VesselState(vid, seq, time.time(), HullState(x, y, 0.0, 0.5, 0.0, 0.0),
+                                          BodyAcceleration(0.0, 0.0, 0.0), "formation", 0))
 
 
 def _telemetry(vid: str, seq: int, flags: int) -> bytes:

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from swarm import codec, keys
 from vessel.errors import InputError
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 FINITE = st.floats(-1e3, 1e3, allow_nan=False)
 ACCEL = st.floats(-100, 100)
@@ -33,9 +34,10 @@ def test_keys():
             keys.state("lake", bad)
 
 
-states = st.builds(codec.VesselState, IDS, st.integers(0, 2**40), FINITE, FINITE, FINITE, FINITE,
-                   st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5), ACCEL, ACCEL, ACCEL,
-                   MODES, st.integers(0, 15))
+hulls = st.builds(HullState, FINITE, FINITE, FINITE, st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5))
+accels = st.builds(BodyAcceleration, ACCEL, ACCEL, ACCEL)
+states = st.builds(codec.VesselState, IDS, st.integers(0, 2**40), FINITE, hulls, accels, MODES,
+                   st.integers(0, 15))
 
 
 @given(states)
@@ -61,14 +63,14 @@ def test_telemetry_round_trip(msg):
     st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
     st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6)),
     st.builds(codec.Clock, st.integers(0, 10**6), FINITE),
-    st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, FINITE, FINITE, FINITE, st.floats(-20, 20),
-              st.floats(-20, 20), st.floats(-5, 5), ACCEL, ACCEL, ACCEL),
+    st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, hulls, accels),
 ))
 def test_other_messages_round_trip(msg):
     assert codec.decode(codec.encode(msg)) == msg
 
 
-VALID = codec.encode(codec.VesselState("L1", 5, 1.0, 1, 2, 0.1, 0.5, 0.0, 0.0, 0, 0, 0, "formation", 8))
+VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0.0, 0.0), BodyAcceleration(0, 0, 0),
+                                       "formation", 8))
 
 
 def mutations(rng: random.Random) -> bytes:

@@ -266,10 +266,9 @@ class NodeCore:
         return flags
 
     def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
-        s, a = fix.state, fix.accel
         self.bus.put_state(codec.encode(codec.VesselState(
-            self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), s.x, s.y, s.theta, s.u, s.v,
-            s.r, a.u_dot, a.v_dot, a.r_dot, tel.mode.value, self._flags(tel))))
+            self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), fix.state, fix.accel,
+            tel.mode.value, self._flags(tel))))
 
     def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
                            seq: int | None = None) -> None:
