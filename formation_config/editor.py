@@ -23,7 +23,8 @@ from formation_config.files import write_text_atomically
 from formation_config.model import LL, Formation, LPsi
 from formation_config.shapes import generate
 from formation_config.steady import steady_at
-from vessel.errors import InputError, read_user_file
+from vessel.errors import InputError
+from vessel.userfile import read_user_file
 
 SPECIAL_TABLES = ("defaults", "checks", "origin")
 

@@ -27,8 +27,9 @@ from formation_config.model import (
     VesselSettings,
 )
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
-from vessel.errors import InputError, read_user_file
+from vessel.errors import InputError
 from vessel.model.params import VesselParams, load_params, paper_boat
+from vessel.userfile import read_user_file
 
 TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",

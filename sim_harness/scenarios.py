@@ -30,7 +30,7 @@ from formation_config.fileformat import TOP_KEYS, load_formation, parse_formatio
 from formation_config.model import Formation
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
-from vessel.errors import read_user_file
+from vessel.userfile import read_user_file
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
     # name: (bundled formation, disturbance [N] from the West, duration [s])

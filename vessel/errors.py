@@ -1,20 +1,26 @@
 """The project's error tree. Every error a user can cause derives from `SwarmError`.
 
-    SwarmError (Exception)                  base: a sentence for the user, never a traceback
-     +-- InputError (ValueError)            something the user supplied is wrong
-     |    +-- ParameterFileError            a vessel parameter file: missing/bad key, syntax
-     |    +-- FormationFileError            a formation file (formation_config.errors)
-     +-- GeometryError (ArithmeticError)    a model evaluated where it is undefined (l = 0, det b = 0)
+    SwarmError (Exception)                   base: a sentence for the user, never a traceback
+     +-- InputError (ValueError)             something the user supplied is wrong
+     |    +-- UserFileError                  a TOML file a user named: missing, syntax, key, type, range
+     |    |    +-- ParameterFileError        a vessel parameter file
+     |    |    +-- HardwareFileError         a hardware file (vessel.hw.config)
+     |    |    +-- FormationFileError        a formation file (formation_config.errors)
+     |    +-- FrameError                     a servo-card frame that cannot be encoded (vessel.hw.frames)
+     |    +-- NmeaError                      an NMEA sentence or line that cannot be used (vessel.hw.nmea)
+     |         +-- PacketError               an INS state packet that cannot be used (vessel.hw.nmea)
+     +-- WireError (ValueError)              a payload that is not a valid message (swarm.codec)
+     +-- LockstepTimeout (TimeoutError)      a vessel did not answer a tick (sim_harness.world)
+     +-- GeometryError (ArithmeticError)     a model evaluated where it is undefined (l = 0, det b = 0)
 
-Lower-layer exceptions (OSError, tomllib.TOMLDecodeError) are mapped with ``raise ... from exc`` so
-that the command line can print ``str(error)`` and exit non-zero.
+Files are read and checked by `vessel.userfile`. Lower-layer exceptions (OSError,
+tomllib.TOMLDecodeError) are mapped with ``raise ... from exc`` so that the command line can print
+``str(error)`` and exit non-zero.
 """
 
 from __future__ import annotations
 
-import tomllib
-from pathlib import Path
-from typing import Any, Protocol
+from typing import ClassVar
 
 
 class SwarmError(Exception):
@@ -25,42 +31,27 @@ class InputError(SwarmError, ValueError):
     """Input supplied by a user (file, flag, message) is invalid."""
 
 
-class ParameterFileError(InputError):
-    """A vessel parameter file cannot be used.
+class UserFileError(InputError):
+    """A file a user named cannot be used.
 
-    `path` names the file, `key` the dotted key at fault (None for file-level problems).
+    `path` names the file, `key` the dotted key at fault (None for file-level problems) and `problem`
+    the rest of the sentence. Subclasses only set `kind`, the name the message gives the file.
     """
+
+    kind: ClassVar[str] = "file"
 
     def __init__(self, path: str, key: str | None, problem: str) -> None:
         self.path = path
         self.key = key
         self.problem = problem
-        where = f"key '{key}' in vessel parameter file '{path}'" if key else (
-            f"vessel parameter file '{path}'"
-        )
+        where = f"key '{key}' in {self.kind} '{path}'" if key else f"{self.kind} '{path}'"
         super().__init__(f"{where} {problem}")
 
 
-class _FileErrorFactory(Protocol):
-    def __call__(self, path: str, key: str | None, problem: str) -> InputError: ...
+class ParameterFileError(UserFileError):
+    """A vessel parameter file cannot be used."""
 
-
-def parse_user_toml(text: str, source: str, error: _FileErrorFactory) -> dict[str, Any]:
-    """TOML text a user supplied; a syntax error raises `error(source, None, ...)`."""
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise error(source, None, f"is not valid TOML ({exc}).") from exc
-
-
-def read_user_file(path: Path, error: _FileErrorFactory) -> str:
-    """The text of a file a user named; a missing or unreadable file raises `error(...)`."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise error(str(path), None, "does not exist.") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(str(path), None, f"cannot be read ({exc}).") from exc
+    kind = "vessel parameter file"
 
 
 class GeometryError(SwarmError, ArithmeticError):

@@ -13,19 +13,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vessel.errors import InputError, parse_user_toml, read_user_file
+from vessel.errors import InputError, UserFileError
 from vessel.model.pulse import PAPER_CALIBRATION, PulseCalibration
+from vessel.userfile import parse_user_toml, read_user_file
 
 PROTOCOLS = ("maestro", "minissc")
 SWITCH_SOURCES = ("none", "maestro-input", "fixed-manual")
 NAV_SOURCES = ("nmea-udp", "nmea-serial", "ins-udp")
 
 
-class HardwareFileError(InputError):
-    def __init__(self, path: str, key: str | None, problem: str) -> None:
-        self.path, self.key, self.problem = path, key, problem
-        where = f"key '{key}' in hardware file '{path}'" if key else f"hardware file '{path}'"
-        super().__init__(f"{where} {problem}")
+class HardwareFileError(UserFileError):
+    """A hardware file cannot be used."""
+
+    kind = "hardware file"
 
 
 @dataclass(frozen=True, slots=True)

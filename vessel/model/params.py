@@ -15,7 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vessel.errors import ParameterFileError, parse_user_toml, read_user_file
+from vessel.errors import ParameterFileError
+from vessel.userfile import parse_user_toml, read_user_file
 
 
 @dataclass(frozen=True, slots=True)
