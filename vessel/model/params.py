@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from vessel.errors import ParameterFileError
-from vessel.userfile import parse_user_toml, read_user_file
+from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,11 +94,11 @@ class VesselParams:
 
 _SCALABLE = ("m11", "m22", "m33", "d11", "d22", "d33", "thrust_coefficient")
 
-# (section, key, scale to SI units, (lower bound, upper bound, lower bound itself allowed))
-_POSITIVE = (0.0, math.inf, False)
-_NON_NEGATIVE = (0.0, math.inf, True)
-_FRACTION = (0.0, 0.99, True)  # below 1, so the lower corner stays positive
-_SCHEMA: tuple[tuple[str, str, float, tuple[float, float, bool]], ...] = (
+# (section, key, scale to SI units, bounds of the value as written: keywords of TomlReader.number)
+_POSITIVE: Mapping[str, float] = {"greater_than": 0.0}
+_NON_NEGATIVE: Mapping[str, float] = {"at_least": 0.0}
+_FRACTION: Mapping[str, float] = {"at_least": 0.0, "at_most": 0.99}  # below 1: the lower corner stays positive
+_SCHEMA: tuple[tuple[str, str, float, Mapping[str, float]], ...] = (
     ("mass", "m11_kg", 1.0, _POSITIVE),
     ("mass", "m22_kg", 1.0, _POSITIVE),
     ("mass", "m33_kg_m2", 1.0, _POSITIVE),
@@ -110,7 +110,7 @@ _SCHEMA: tuple[tuple[str, str, float, tuple[float, float, bool]], ...] = (
     ("propulsion", "water_density_kg_m3", 1.0, _POSITIVE),
     ("propulsion", "propeller_diameter_m", 1.0, _POSITIVE),
     ("propulsion", "max_rpm", 1.0 / 60.0, _POSITIVE),
-    ("propulsion", "rudder_limit_deg", math.pi / 180.0, (0.0, 90.0, False)),
+    ("propulsion", "rudder_limit_deg", math.pi / 180.0, {"greater_than": 0.0, "at_most": 90.0}),
     ("uncertainty", "m22", 1.0, _FRACTION),
     ("uncertainty", "m33", 1.0, _FRACTION),
     ("uncertainty", "d11", 1.0, _FRACTION),
@@ -124,48 +124,18 @@ _SCHEMA: tuple[tuple[str, str, float, tuple[float, float, bool]], ...] = (
     ("measurement_noise", "v_dot_mps2", 1.0, _NON_NEGATIVE),
     ("measurement_noise", "r_dot_deg_per_s2", math.pi / 180.0, _NON_NEGATIVE),
 )
-_SECTIONS = {section for section, *_ in _SCHEMA}
-
-
-def _number(path: str, dotted: str, raw: Any, bounds: tuple[float, float, bool]) -> float:
-    if isinstance(raw, bool) or not isinstance(raw, int | float):
-        raise ParameterFileError(path, dotted, f"must be a number, not {raw!r}.")
-    value = float(raw)
-    if not math.isfinite(value):
-        raise ParameterFileError(path, dotted, f"must be finite, not {raw!r}.")
-    lo, hi, inclusive = bounds
-    if value < lo or (value == lo and not inclusive):
-        relation = "zero or more" if inclusive else f"greater than {lo:g}"
-        raise ParameterFileError(path, dotted, f"is {value:g} but must be {relation}.")
-    if value > hi:
-        raise ParameterFileError(path, dotted, f"is {value:g} but must be at most {hi:g}.")
-    return value
+_SECTIONS = tuple(dict.fromkeys(section for section, *_ in _SCHEMA))
 
 
 def params_from_mapping(data: Mapping[str, Any], source: str) -> VesselParams:
     """Build `VesselParams` from a parsed TOML document; `source` names it in error messages."""
-    unknown = sorted(set(data) - _SECTIONS - {"name"})
-    if unknown:
-        raise ParameterFileError(source, unknown[0], "is not a known section or key.")
-    values: dict[tuple[str, str], float] = {}
-    for section, key, scale, bounds in _SCHEMA:
-        dotted = f"{section}.{key}"
-        table = data.get(section)
-        if table is None:
-            raise ParameterFileError(source, dotted, "is missing.")
-        if not isinstance(table, Mapping):
-            raise ParameterFileError(source, section, "must be a table of values.")
-        if key not in table:
-            raise ParameterFileError(source, dotted, "is missing.")
-        values[(section, key)] = _number(source, dotted, table[key], bounds) * scale
-    for section in _SECTIONS:
-        known = {key for sec, key, *_ in _SCHEMA if sec == section}
-        extra = sorted(set(data[section]) - known)
-        if extra:
-            raise ParameterFileError(source, f"{section}.{extra[0]}", "is not a known key.")
-    name = data.get("name", Path(source).stem)
-    if not isinstance(name, str):
-        raise ParameterFileError(source, "name", f"must be a string, not {name!r}.")
+    reader = TomlReader(source, ParameterFileError)
+    reader.only(data, ("name", *_SECTIONS))
+    tables = {section: reader.table(data, section, "", [key for sec, key, *_ in _SCHEMA if sec == section])
+              for section in _SECTIONS}
+    values = {(section, key): reader.number(tables[section], key, f"{section}.", **bounds) * scale
+              for section, key, scale, bounds in _SCHEMA}
+    name = reader.string(data, "name", "", Path(source).stem)
 
     def get(section: str, key: str) -> float:
         return values[(section, key)]
