@@ -8,10 +8,8 @@ physics (duplicate ids, unknown leaders, cycles, singular geometry, ...) is left
 
 from __future__ import annotations
 
-import difflib
 import math
-import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +27,7 @@ from formation_config.model import (
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
 from vessel.errors import InputError
 from vessel.model.params import VesselParams, load_params, paper_boat
-from vessel.userfile import read_user_file
+from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
 TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
@@ -47,68 +45,9 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "params": "paper", "d_m": 2.0, "lambda_per_s": 0.2, "phi_mps": 0.2, "eta_mps2": 1.4,
     "max_disturbance_n": [3.5, 3.5, 0.0], "rudder_limit_deg": 30.0, "max_speed_mps": 1.0,
 }
-_MISSING = object()
 
 
-class _Reader:
-    """Typed access to parsed TOML that raises `FormationFileError` naming the key."""
-
-    def __init__(self, source: str) -> None:
-        self.source = source
-
-    def fail(self, key: str | None, problem: str) -> FormationFileError:
-        return FormationFileError(self.source, key, problem)
-
-    def only(self, table: Mapping[str, Any], allowed: Sequence[str], where: str) -> None:
-        for key in table:
-            if key not in allowed:
-                guess = difflib.get_close_matches(key, allowed, n=1, cutoff=0.6)
-                hint = f"; did you mean '{guess[0]}'?" if guess else (
-                    f"; known keys: {', '.join(allowed)}.")
-                raise self.fail(f"{where}{key}", f"is not a known key{hint}")
-
-    def table(self, parent: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
-        value = parent.get(key, {})
-        if not isinstance(value, Mapping):
-            raise self.fail(f"{where}{key}", f"must be a table, not {value!r}.")
-        return value
-
-    def number(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> float:
-        value = table.get(key, default)
-        if value is _MISSING:
-            raise self.fail(f"{where}{key}", "is missing.")
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.fail(f"{where}{key}", f"must be a number, not {value!r}.")
-        if not math.isfinite(value):
-            raise self.fail(f"{where}{key}", f"must be finite, not {value!r}.")
-        return float(value)
-
-    def positive(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> float:
-        value = self.number(table, key, where, default)
-        if value <= 0.0:
-            raise self.fail(f"{where}{key}", f"is {value:g} but must be greater than 0.")
-        return value
-
-    def string(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> str:
-        value = table.get(key, default)
-        if value is _MISSING:
-            raise self.fail(f"{where}{key}", "is missing.")
-        if not isinstance(value, str):
-            raise self.fail(f"{where}{key}", f"must be a string, not {value!r}.")
-        return value
-
-    def numbers(self, table: Mapping[str, Any], key: str, where: str, default: Any = _MISSING) -> list[float]:
-        value = table.get(key, default)
-        if value is _MISSING:
-            raise self.fail(f"{where}{key}", "is missing.")
-        if not isinstance(value, list) or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
-        ):
-            raise self.fail(f"{where}{key}", f"must be a list of finite numbers, not {value!r}.")
-        return [float(v) for v in value]
-
-
-def _settings(reader: _Reader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
+def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
               base_dir: Path, cache: dict[str, tuple[VesselParams, str]]) -> VesselSettings:
     merged = dict(base)
     merged.update({k: table[k] for k in SETTING_KEYS if k in table})
@@ -126,9 +65,7 @@ def _settings(reader: _Reader, table: Mapping[str, Any], base: Mapping[str, Any]
         raise reader.fail(f"{where}max_disturbance_n",
                           f"must hold 2 or 3 numbers (surge, sway[, yaw]), not {len(disturbance)}.")
     disturbance = ([*disturbance, 0.0])[:3]
-    rudder_deg = reader.positive(merged, "rudder_limit_deg", where)
-    if rudder_deg >= 90.0:
-        raise reader.fail(f"{where}rudder_limit_deg", f"is {rudder_deg:g} but must be below 90.")
+    rudder_deg = reader.number(merged, "rudder_limit_deg", where, greater_than=0.0, below=90.0)
     return VesselSettings(
         params=params,
         params_source=source,
@@ -142,11 +79,10 @@ def _settings(reader: _Reader, table: Mapping[str, Any], base: Mapping[str, Any]
     )
 
 
-def trajectory_from_table(reader: _Reader, table: Mapping[str, Any], where: str) -> Trajectory:
+def trajectory_from_table(reader: TomlReader, table: Mapping[str, Any], where: str) -> Trajectory:
     kind = reader.string(table, "trajectory", where)
     if kind not in TRAJECTORY_KEYS:
-        guess = difflib.get_close_matches(kind, list(TRAJECTORY_KEYS), n=1)
-        hint = f"; did you mean '{guess[0]}'?" if guess else f"; use one of {', '.join(TRAJECTORY_KEYS)}."
+        hint = did_you_mean(kind, list(TRAJECTORY_KEYS)) or f"; use one of {', '.join(TRAJECTORY_KEYS)}."
         raise reader.fail(f"{where}trajectory", f"is '{kind}', not a known trajectory{hint}")
     reader.only(table, ("id", "trajectory", *TRAJECTORY_KEYS[kind]), where)
     speed = reader.positive(table, "speed_mps", where)
@@ -189,9 +125,9 @@ def trajectory_from_table(reader: _Reader, table: Mapping[str, Any], where: str)
         raise reader.fail(f"{where}trajectory", f"cannot be built: {exc}.") from exc
 
 
-def _follow(reader: _Reader, table: Mapping[str, Any], where: str) -> Follow:
+def _follow(reader: TomlReader, table: Mapping[str, Any], where: str) -> Follow:
     reader.only(table, FOLLOW_KEYS, where)
-    scheme = reader.string(table, "scheme", where)
+    scheme = reader.string(table, "scheme", where, choices=("l-psi", "l-l"))
     if "leader" in table and "leaders" in table:
         raise reader.fail(f"{where}leader", "and 'leaders' cannot both be given.")
     if "leaders" in table:
@@ -209,19 +145,15 @@ def _follow(reader: _Reader, table: Mapping[str, Any], where: str) -> Follow:
                     reader.number(table, "l_m", where),
                     math.radians(reader.number(table, "psi_deg", where)),
                     extra_leaders=leaders[1:])
-    if scheme == "l-l":
-        if "psi_deg" in table:
-            raise reader.fail(f"{where}psi_deg", "belongs to l-psi relations, not l-l.")
-        side = reader.string(table, "side", where)
-        if side not in ("left", "right"):
-            raise reader.fail(f"{where}side", f"is '{side}' but must be 'left' or 'right'.")
-        return LL(leaders, tuple(reader.numbers(table, "l_m", where)), side)  # type: ignore[arg-type]
-    raise reader.fail(f"{where}scheme", f"is '{scheme}' but must be 'l-psi' or 'l-l'.")
+    if "psi_deg" in table:  # scheme l-l
+        raise reader.fail(f"{where}psi_deg", "belongs to l-psi relations, not l-l.")
+    side = reader.string(table, "side", where, choices=("left", "right"))
+    return LL(leaders, tuple(reader.numbers(table, "l_m", where)), side)  # type: ignore[arg-type]
 
 
 def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Formation:
     """Build a `Formation` from a parsed document; `source` names it in errors."""
-    reader = _Reader(source)
+    reader = TomlReader(source, FormationFileError)
     base_dir = base_dir if base_dir is not None else Path(source).parent
     reader.only(data, TOP_KEYS, "")
     fleet = reader.string(data, "fleet", "")
@@ -255,13 +187,13 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
         step_s=reader.positive(checks_table, "step_s", "checks.", plain.step_s),
     )
     leaders = []
-    for k, table in enumerate(_array(reader, data, "leaders")):
+    for k, table in enumerate(reader.tables(data, "leaders")):
         where = f"leaders[{k}]."
         node_id = reader.string(table, "id", where)
         where = f"leaders[{node_id}]."
         leaders.append(Leader(node_id, trajectory_from_table(reader, table, where)))
     vessels = []
-    for k, table in enumerate(_array(reader, data, "vessels")):
+    for k, table in enumerate(reader.tables(data, "vessels")):
         where = f"vessels[{k}]."
         node_id = reader.string(table, "id", where)
         where = f"vessels[{node_id}]."
@@ -275,19 +207,8 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source)
 
 
-def _array(reader: _Reader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
-    value = data.get(key, [])
-    if not isinstance(value, list) or not all(isinstance(v, Mapping) for v in value):
-        raise reader.fail(key, f"must be an array of tables ([[{key}]]).")
-    return value
-
-
 def parse_formation(text: str, source: str, base_dir: Path | None = None) -> Formation:
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise FormationFileError(source, None, f"is not valid TOML ({exc}).") from exc
-    return formation_from_mapping(data, source, base_dir)
+    return formation_from_mapping(parse_user_toml(text, source, FormationFileError), source, base_dir)
 
 
 def load_formation(path: str | Path) -> Formation:
