@@ -19,18 +19,18 @@ A plain formation file is a scenario too, with no disturbance and the defaults b
 
 from __future__ import annotations
 
-import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
-from formation_config.errors import FormationFileError
 from formation_config.fileformat import TOP_KEYS, load_formation, parse_formation
 from formation_config.model import Formation
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
-from vessel.userfile import read_user_file
+from vessel.errors import UserFileError
+from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
     # name: (bundled formation, disturbance [N] from the West, duration [s])
@@ -58,33 +58,27 @@ EVENT_ENVIRONMENT_KEYS = ("disturbance_n", "from_deg", "current_mps", "current_t
                           "wave_fraction")
 
 
-def _events(path: Path, raw: Any, formation: Formation) -> tuple[Event, ...]:
+class ScenarioFileError(UserFileError):
+    """A scenario file cannot be used (the formation it names raises `FormationFileError`)."""
+
+    kind = "scenario file"
+
+
+def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation) -> tuple[Event, ...]:
     """[[events]]: each `at_s` and either `kill = "ID"` or environment keys with new values."""
-    if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
-        raise _fail(path, "events", "must be an array of tables ([[events]]).")
     vessels = {v.id for v in formation.vessels}
     out = []
-    for k, table in enumerate(raw):
-        where = f"events[{k}]"
-        at = table.get("at_s")
-        if isinstance(at, bool) or not isinstance(at, int | float) or not 0.0 <= at < 1e6:
-            raise _fail(path, f"{where}.at_s", f"must be a time in seconds, not {at!r}.")
-        kill = table.get("kill")
-        changes = []
-        for key, value in table.items():
-            if key in ("at_s", "kill"):
-                continue
-            if key not in EVENT_ENVIRONMENT_KEYS:
-                allowed = ", ".join(EVENT_ENVIRONMENT_KEYS)
-                raise _fail(path, f"{where}.{key}", f"is not an event key; use kill or {allowed}.")
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise _fail(path, f"{where}.{key}", f"must be a number, not {value!r}.")
-            changes.append((key, float(value)))
-        if kill is not None and (not isinstance(kill, str) or kill not in vessels):
-            raise _fail(path, f"{where}.kill", f"names {kill!r}, which is not a vessel of the formation.")
+    for k, table in enumerate(reader.tables(data, "events")):
+        where = f"events[{k}]."
+        reader.only(table, ("at_s", "kill", *EVENT_ENVIRONMENT_KEYS), where)
+        at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
+        changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
+        kill = reader.string(table, "kill", where) if "kill" in table else None
+        if kill is not None and kill not in vessels:
+            raise reader.fail(f"{where}kill", f"names {kill!r}, which is not a vessel of the formation.")
         if (kill is None) == (not changes):
-            raise _fail(path, where, "needs either kill = ID or environment changes, not both or neither.")
-        out.append(Event(float(at), kill, tuple(changes)))
+            raise reader.fail(f"events[{k}]", "needs either kill = ID or environment changes, not both or neither.")
+        out.append(Event(at, kill, changes))
     return tuple(sorted(out, key=lambda e: e.at_s))
 
 
@@ -99,63 +93,37 @@ def built_in(name: str) -> Scenario:
                     EnvironmentSpec(disturbance_n=force, from_deg=270.0), duration)
 
 
-def _fail(path: Path, key: str | None, problem: str) -> FormationFileError:
-    return FormationFileError(str(path), key, problem)
-
-
 def load_scenario(name_or_path: str) -> Scenario:
     """A built-in by name, a scenario file, or a formation file."""
     if name_or_path in BUILT_INS:
         return built_in(name_or_path)
     path = Path(name_or_path)
-    text = read_user_file(path, FormationFileError)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise _fail(path, None, f"is not valid TOML ({exc}).") from exc
+    data = parse_user_toml(read_user_file(path, ScenarioFileError), str(path), ScenarioFileError)
     if "formation" not in data:
         return Scenario(path.stem, load_formation(path), EnvironmentSpec())
+    reader = TomlReader(str(path), ScenarioFileError)
     for key in data:
-        if key not in SCENARIO_KEYS:
-            hint = " (is this a formation file with a stray 'formation' key?)" if key in TOP_KEYS else ""
-            raise _fail(path, key, f"is not a scenario key; use {', '.join(SCENARIO_KEYS)}{hint}.")
-    env_table: Any = data.get("environment", {})
-    allowed = {f.name for f in fields(EnvironmentSpec)}
-    if not isinstance(env_table, dict):
-        raise _fail(path, "environment", "must be a table.")
+        if key in TOP_KEYS:
+            raise reader.fail(key, f"is not a scenario key; use {', '.join(SCENARIO_KEYS)} "
+                              "(is this a formation file with a stray 'formation' key?).")
+    reader.only(data, SCENARIO_KEYS)
+    env_table = reader.table(data, "environment", "", sorted(f.name for f in fields(EnvironmentSpec)))
     env = EnvironmentSpec()
-    for key, value in env_table.items():
-        if key not in allowed:
-            raise _fail(path, f"environment.{key}", f"is not a known key; use {', '.join(sorted(allowed))}.")
+    for key in env_table:
+        value: Any
         if key == "wave_periods_s":
-            if not isinstance(value, list) or not all(isinstance(v, int | float) for v in value):
-                raise _fail(path, f"environment.{key}", "must be a list of numbers.")
-            value = tuple(float(v) for v in value)
-        elif isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(path, f"environment.{key}", f"must be a number, not {value!r}.")
+            value = tuple(reader.numbers(env_table, key, "environment."))
+        else:
+            reader.number(env_table, key, "environment.")
+            value = env_table[key]  # as written: an integer stays one in the run summary
         env = replace(env, **{key: value})
-    plant: Any = data.get("plant", {})
-    if not isinstance(plant, dict):
-        raise _fail(path, "plant", "must be a table.")
-    for key in plant:
-        if key not in PLANT_KEYS:
-            raise _fail(path, f"plant.{key}", f"is not a known key; use {', '.join(PLANT_KEYS)}.")
-    perturbation = plant.get("perturbation", "worst")
-    if perturbation not in ("worst", "random", "nominal"):
-        raise _fail(path, "plant.perturbation", f"is {perturbation!r}; use worst, random or nominal.")
-    noise = plant.get("noise", True)
-    if not isinstance(noise, bool):
-        raise _fail(path, "plant.noise", f"must be true or false, not {noise!r}.")
-    duration = data.get("duration_s", 120.0)
-    seed = data.get("seed", 1)
-    if isinstance(duration, bool) or not isinstance(duration, int | float) or duration <= 0:
-        raise _fail(path, "duration_s", f"must be a positive number, not {duration!r}.")
-    if isinstance(seed, bool) or not isinstance(seed, int):
-        raise _fail(path, "seed", f"must be an integer, not {seed!r}.")
-    formation_path = Path(str(data["formation"]))
+    plant = reader.table(data, "plant", "", PLANT_KEYS)
+    perturbation = reader.string(plant, "perturbation", "plant.", "worst", choices=("worst", "random", "nominal"))
+    noise = reader.boolean(plant, "noise", "plant.", True)
+    duration = reader.number(data, "duration_s", "", 120.0, greater_than=0.0)
+    seed = reader.integer(data, "seed", "", 1)
+    formation_path = Path(reader.string(data, "formation"))
     formation = load_formation(formation_path if formation_path.is_absolute()
                                else path.parent / formation_path)
-    events = _events(path, data.get("events", []), formation)
-    return Scenario(path.stem, formation, env, float(duration), seed, perturbation, noise, events)
-
-
+    events = _events(reader, data, formation)
+    return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events)

@@ -6,6 +6,7 @@
      |    |    +-- ParameterFileError        a vessel parameter file
      |    |    +-- HardwareFileError         a hardware file (vessel.hw.config)
      |    |    +-- FormationFileError        a formation file (formation_config.errors)
+     |    |    +-- ScenarioFileError         a scenario file (sim_harness.scenarios)
      |    +-- FrameError                     a servo-card frame that cannot be encoded (vessel.hw.frames)
      |    +-- NmeaError                      an NMEA sentence or line that cannot be used (vessel.hw.nmea)
      |         +-- PacketError               an INS state packet that cannot be used (vessel.hw.nmea)
