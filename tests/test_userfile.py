@@ -7,8 +7,11 @@ import math
 import pytest
 
 from formation_config.errors import FormationFileError
+from formation_config.fileformat import load_formation
+from sim_harness.scenarios import ScenarioFileError, load_scenario
 from vessel.errors import InputError, ParameterFileError, UserFileError
-from vessel.hw.config import HardwareFileError
+from vessel.hw.config import HardwareFileError, load_hardware
+from vessel.model.params import load_params
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 SOURCE = "lake/boat.toml"
@@ -97,7 +100,8 @@ def test_unknown_keys_get_a_did_you_mean_or_the_known_keys(reader):
 
 def test_the_kind_names_the_file_in_the_message():
     for error, kind in ((ParameterFileError, "vessel parameter file"), (HardwareFileError, "hardware file"),
-                        (FormationFileError, "formation file"), (UserFileError, "file")):
+                        (FormationFileError, "formation file"), (ScenarioFileError, "scenario file"),
+                        (UserFileError, "file")):
         with pytest.raises(error) as info:
             TomlReader("f.toml", error).number({}, "d_m", "vessels[F1].")
         assert str(info.value) == f"key 'vessels[F1].d_m' in {kind} 'f.toml' is missing."
@@ -123,3 +127,25 @@ def test_missing_file_unreadable_file_and_invalid_toml(tmp_path):
     good = tmp_path / "good.toml"
     good.write_text('name = "b"\n[mass]\nm11_kg = 7.8\n')
     assert parse_user_toml(read_user_file(good), str(good)) == {"name": "b", "mass": {"m11_kg": 7.8}}
+
+
+@pytest.mark.parametrize(
+    ("load", "error", "text", "key", "problem"),
+    [
+        (load_params, ParameterFileError, "[mass]\nm11_kg = 7.8\n", "mass.m22_kg", "is missing."),
+        (load_hardware, HardwareFileError, "[card]\nbaud = 9600.5\n", "card.baud",
+         "must be a whole number, not 9600.5."),
+        (load_formation, FormationFileError, 'fleet = "x"\nrate_hz = 20.0\nrate = 1\n', "rate",
+         "is not a known key; did you mean 'rate_hz'?"),
+        (load_scenario, ScenarioFileError, 'formation = "f.toml"\n[plant]\nnoise = 1\n', "plant.noise",
+         "must be true or false, not 1."),
+    ],
+)
+def test_every_file_format_raises_its_kind_of_the_one_error(tmp_path, load, error, text, key, problem):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(error) as info:
+        load(str(path))
+    assert isinstance(info.value, UserFileError)
+    assert (info.value.path, info.value.key, info.value.problem) == (str(path), key, problem)
+    assert str(info.value) == f"key '{key}' in {error.kind} '{path}' {problem}"
