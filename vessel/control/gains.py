@@ -80,14 +80,8 @@ def output_rows(gamma: tuple[float, float], d: float, distance: tuple[float, flo
                      [-inv * math.sin(g2), inv * math.cos(g2), inv * d * math.cos(g2)]])
 
 
-def gain_bound(
-    params: VesselParams,
-    state: HullState,
-    rows: FloatArray,
-    sr_dot_minus_f_hat: tuple[float, float],
-    max_disturbance: tuple[float, float, float],
-    eta: tuple[float, float],
-) -> GainBound:
+def gain_bound(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_minus_f_hat: tuple[float, float],
+               max_disturbance: tuple[float, float, float], eta: tuple[float, float]) -> GainBound:
     """Eq 45 over every corner; `rows` from `output_rows`, `sr_dot_minus_f_hat` = s_r' - f_hat - w_hat."""
     per_corner = corner_gains(params, state, rows, sr_dot_minus_f_hat, max_disturbance, eta)
     if per_corner is None:
@@ -100,14 +94,9 @@ def gain_bound(
     return GainBound((float(k1[i_1]), float(k2[i_2])), (i_1, i_2), True)
 
 
-def corner_gains(
-    params: VesselParams,
-    state: HullState,
-    rows: FloatArray,
-    sr_dot_minus_f_hat: tuple[float, float],
-    max_disturbance: tuple[float, float, float],
-    eta: tuple[float, float],
-) -> tuple[FloatArray, FloatArray] | None:
+def corner_gains(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_minus_f_hat: tuple[float, float],
+                 max_disturbance: tuple[float, float, float], eta: tuple[float, float]
+                 ) -> tuple[FloatArray, FloatArray] | None:
     """The eq 45 bound at each corner (None where b_hat is singular; inf where a corner's D is)."""
     c = corners(params)
     u, v, r = state.u, state.v, state.r

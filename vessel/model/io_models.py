@@ -135,14 +135,8 @@ def _distance_row(
             alpha, alpha_dot, gamma)
 
 
-def ll_model(
-    follower: HullState,
-    leader1: PointKinematics,
-    leader2: PointKinematics,
-    params: VesselParams,
-    d: float,
-    disturbance: BodyForces = NO_FORCE,
-) -> OutputModel:
+def ll_model(follower: HullState, leader1: PointKinematics, leader2: PointKinematics, params: VesselParams, d: float,
+             disturbance: BodyForces = NO_FORCE) -> OutputModel:
     """The l-l scheme (eq 24-25, corrected): outputs (l13, l23)."""
     fol = _follower(follower, params, d, disturbance)
     l1, l1_dot, f1, w1, b11, b12, a1, _, _ = _distance_row(fol, follower, leader1, params, d)
@@ -158,13 +152,8 @@ def ll_model(
     )
 
 
-def lpsi_model(
-    follower: HullState,
-    leader: PointKinematics,
-    params: VesselParams,
-    d: float,
-    disturbance: BodyForces = NO_FORCE,
-) -> OutputModel:
+def lpsi_model(follower: HullState, leader: PointKinematics, params: VesselParams, d: float,
+               disturbance: BodyForces = NO_FORCE) -> OutputModel:
     """The l-psi scheme (ERRATA): outputs (l, psi), psi = bearing(p - q1) - theta1 wrapped to (-pi, pi]."""
     fol = _follower(follower, params, d, disturbance)
     dist, l_dot, f_l, w_l, b11, b12, alpha, alpha_dot, gamma = _distance_row(

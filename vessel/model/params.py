@@ -94,75 +94,39 @@ class VesselParams:
 
 _SCALABLE = ("m11", "m22", "m33", "d11", "d22", "d33", "thrust_coefficient")
 
-# (section, key, scale to SI units, bounds of the value as written: keywords of TomlReader.number)
+# The file's sections: each key as written, the field it sets and the bounds of the value as written
+# (keywords of TomlReader.number). Keys in degrees and rpm are converted to radians and rev/s.
 _POSITIVE: Mapping[str, float] = {"greater_than": 0.0}
 _NON_NEGATIVE: Mapping[str, float] = {"at_least": 0.0}
 _FRACTION: Mapping[str, float] = {"at_least": 0.0, "at_most": 0.99}  # below 1: the lower corner stays positive
-_SCHEMA: tuple[tuple[str, str, float, Mapping[str, float]], ...] = (
-    ("mass", "m11_kg", 1.0, _POSITIVE),
-    ("mass", "m22_kg", 1.0, _POSITIVE),
-    ("mass", "m33_kg_m2", 1.0, _POSITIVE),
-    ("damping", "d11_kg_per_s", 1.0, _POSITIVE),
-    ("damping", "d22_kg_per_s", 1.0, _POSITIVE),
-    ("damping", "d33_kg_m2_per_s", 1.0, _POSITIVE),
-    ("propulsion", "thrust_coefficient", 1.0, _POSITIVE),
-    ("propulsion", "lever_arm_m", 1.0, _POSITIVE),
-    ("propulsion", "water_density_kg_m3", 1.0, _POSITIVE),
-    ("propulsion", "propeller_diameter_m", 1.0, _POSITIVE),
-    ("propulsion", "max_rpm", 1.0 / 60.0, _POSITIVE),
-    ("propulsion", "rudder_limit_deg", math.pi / 180.0, {"greater_than": 0.0, "at_most": 90.0}),
-    ("uncertainty", "m22", 1.0, _FRACTION),
-    ("uncertainty", "m33", 1.0, _FRACTION),
-    ("uncertainty", "d11", 1.0, _FRACTION),
-    ("uncertainty", "d22", 1.0, _FRACTION),
-    ("uncertainty", "d33", 1.0, _FRACTION),
-    ("uncertainty", "thrust_coefficient", 1.0, _FRACTION),
-    ("measurement_noise", "u_mps", 1.0, _NON_NEGATIVE),
-    ("measurement_noise", "v_mps", 1.0, _NON_NEGATIVE),
-    ("measurement_noise", "r_deg_per_s", math.pi / 180.0, _NON_NEGATIVE),
-    ("measurement_noise", "u_dot_mps2", 1.0, _NON_NEGATIVE),
-    ("measurement_noise", "v_dot_mps2", 1.0, _NON_NEGATIVE),
-    ("measurement_noise", "r_dot_deg_per_s2", math.pi / 180.0, _NON_NEGATIVE),
-)
-_SECTIONS = tuple(dict.fromkeys(section for section, *_ in _SCHEMA))
+_SECTIONS: Mapping[str, tuple[Mapping[str, str], Mapping[str, float]]] = {
+    "mass": ({"m11_kg": "m11", "m22_kg": "m22", "m33_kg_m2": "m33"}, _POSITIVE),
+    "damping": ({"d11_kg_per_s": "d11", "d22_kg_per_s": "d22", "d33_kg_m2_per_s": "d33"}, _POSITIVE),
+    "propulsion": ({"thrust_coefficient": "thrust_coefficient", "lever_arm_m": "lever_arm_m",
+                    "water_density_kg_m3": "water_density_kg_m3", "propeller_diameter_m": "propeller_diameter_m",
+                    "max_rpm": "max_rps", "rudder_limit_deg": "rudder_limit_rad"}, _POSITIVE),
+    "uncertainty": ({k: k for k in ("m22", "m33", "d11", "d22", "d33", "thrust_coefficient")}, _FRACTION),
+    "measurement_noise": ({"u_mps": "u_mps", "v_mps": "v_mps", "r_deg_per_s": "r_radps", "u_dot_mps2": "u_dot_mps2",
+                           "v_dot_mps2": "v_dot_mps2", "r_dot_deg_per_s2": "r_dot_radps2"}, _NON_NEGATIVE),
+}
+_TO_SI = {"max_rpm": 1.0 / 60.0, "rudder_limit_deg": math.pi / 180.0, "r_deg_per_s": math.pi / 180.0,
+          "r_dot_deg_per_s2": math.pi / 180.0}
+_OWN_BOUNDS: Mapping[str, Mapping[str, float]] = {"rudder_limit_deg": {"greater_than": 0.0, "at_most": 90.0}}
 
 
 def params_from_mapping(data: Mapping[str, Any], source: str) -> VesselParams:
     """Build `VesselParams` from a parsed TOML document; `source` names it in error messages."""
     reader = TomlReader(source, ParameterFileError)
     reader.only(data, ("name", *_SECTIONS))
-    tables = {section: reader.table(data, section, "", [key for sec, key, *_ in _SCHEMA if sec == section])
-              for section in _SECTIONS}
-    values = {(section, key): reader.number(tables[section], key, f"{section}.", **bounds) * scale
-              for section, key, scale, bounds in _SCHEMA}
+    values: dict[str, dict[str, float]] = {}
+    for section, (fields, bounds) in _SECTIONS.items():
+        table = reader.table(data, section, "", list(fields))
+        values[section] = {field: reader.number(table, key, f"{section}.", **_OWN_BOUNDS.get(key, bounds))
+                           * _TO_SI.get(key, 1.0) for key, field in fields.items()}
     name = reader.string(data, "name", "", Path(source).stem)
-
-    def get(section: str, key: str) -> float:
-        return values[(section, key)]
-
-    return VesselParams(
-        name=name,
-        m11=get("mass", "m11_kg"),
-        m22=get("mass", "m22_kg"),
-        m33=get("mass", "m33_kg_m2"),
-        d11=get("damping", "d11_kg_per_s"),
-        d22=get("damping", "d22_kg_per_s"),
-        d33=get("damping", "d33_kg_m2_per_s"),
-        thrust_coefficient=get("propulsion", "thrust_coefficient"),
-        lever_arm_m=get("propulsion", "lever_arm_m"),
-        water_density_kg_m3=get("propulsion", "water_density_kg_m3"),
-        propeller_diameter_m=get("propulsion", "propeller_diameter_m"),
-        max_rps=get("propulsion", "max_rpm"),
-        rudder_limit_rad=get("propulsion", "rudder_limit_deg"),
-        uncertainty=ParameterUncertainty(
-            *(get("uncertainty", k) for k in
-              ("m22", "m33", "d11", "d22", "d33", "thrust_coefficient"))
-        ),
-        noise=MeasurementNoise(
-            *(get("measurement_noise", k) for k in
-              ("u_mps", "v_mps", "r_deg_per_s", "u_dot_mps2", "v_dot_mps2", "r_dot_deg_per_s2"))
-        ),
-    )
+    return VesselParams(name=name, **values["mass"], **values["damping"], **values["propulsion"],
+                        uncertainty=ParameterUncertainty(**values["uncertainty"]),
+                        noise=MeasurementNoise(**values["measurement_noise"]))
 
 
 def parse_params(text: str, source: str) -> VesselParams:
