@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,9 @@ from formation_config.model import (
     VesselSettings,
 )
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
+from vessel.control.smc import SlidingModeSettings
 from vessel.errors import InputError
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
@@ -41,9 +44,12 @@ TRAJECTORY_KEYS: dict[str, tuple[str, ...]] = {
     "zigzag": ("start", "speed_mps", "amplitude_deg", "leg_s", "turn_s"),
     "waypoints": ("points", "speed_mps", "max_yaw_rate_deg_s"),
 }
+_SMC = SlidingModeSettings()
+# The defaults of a vessel's settings: the controller's own (one table, vessel.control.smc), the
+# paper's d, and the boat's top speed. Without rudder_limit_deg the parameter file's servo limit holds.
 DEFAULT_SETTINGS: dict[str, Any] = {
-    "params": "paper", "d_m": 2.0, "lambda_per_s": 0.2, "phi_mps": 0.2, "eta_mps2": 1.4,
-    "max_disturbance_n": [3.5, 3.5, 0.0], "rudder_limit_deg": 30.0, "max_speed_mps": 1.0,
+    "params": "paper", "d_m": DEFAULT_CONTROL_POINT_M, "lambda_per_s": _SMC.lambda_per_s, "phi_mps": _SMC.phi_mps,
+    "eta_mps2": _SMC.eta_mps2, "max_disturbance_n": list(_SMC.max_disturbance_n), "max_speed_mps": 1.0,
 }
 
 
@@ -65,7 +71,9 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         raise reader.fail(f"{where}max_disturbance_n",
                           f"must hold 2 or 3 numbers (surge, sway[, yaw]), not {len(disturbance)}.")
     disturbance = ([*disturbance, 0.0])[:3]
-    rudder_deg = reader.number(merged, "rudder_limit_deg", where, greater_than=0.0, below=90.0)
+    if "rudder_limit_deg" in merged:  # this boat's servo range, in place of the parameter file's
+        rudder_deg = reader.number(merged, "rudder_limit_deg", where, greater_than=0.0, below=90.0)
+        params = replace(params, rudder_limit_rad=math.radians(rudder_deg))
     return VesselSettings(
         params=params,
         params_source=source,
@@ -74,7 +82,6 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         phi_mps=reader.positive(merged, "phi_mps", where),
         eta_mps2=reader.positive(merged, "eta_mps2", where),
         max_disturbance_n=(disturbance[0], disturbance[1], disturbance[2]),
-        rudder_limit_rad=math.radians(rudder_deg),
         max_speed_mps=reader.positive(merged, "max_speed_mps", where),
     )
 

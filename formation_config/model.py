@@ -63,7 +63,6 @@ class VesselSettings:
     phi_mps: float
     eta_mps2: float
     max_disturbance_n: tuple[float, float, float]
-    rudder_limit_rad: float
     max_speed_mps: float
 
 

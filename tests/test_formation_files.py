@@ -195,3 +195,20 @@ def test_failed_edits_leave_the_file_untouched(hand, capsys):
         assert err.startswith("swarm: error: ") and "Traceback" not in err
         assert hand.read_bytes() == before
     assert [p.name for p in hand.parent.iterdir()] == ["lake.toml"]  # no temporary left
+
+
+def test_rudder_limit_of_the_file_is_the_boats_servo_range():
+    """`rudder_limit_deg` replaces the parameter file's servo range for that vessel (the controller
+    and a simulated plant both use it); without it the parameter file's range holds."""
+    from sim_harness.engine import RunSettings, run
+    from tests.formations import base, formation
+
+    doc = base()
+    plain = formation(doc)
+    assert plain.vessel("F1").settings.params.rudder_limit_rad == pytest.approx(math.radians(30.0))
+    doc["vessels"][0]["rudder_limit_deg"] = 12.0
+    narrow = formation(doc)
+    assert narrow.vessel("F1").settings.params.rudder_limit_rad == pytest.approx(math.radians(12.0))
+    s = run(narrow, RunSettings(duration_s=20.0, initial_offset_m=(-1.0, 3.0))).series["F1"]
+    assert np.max(np.abs(s["alpha_cmd"])) <= math.radians(12.0) + 1e-12
+    assert np.max(np.abs(s["alpha_cmd"])) == pytest.approx(math.radians(12.0))  # it did need the limit
