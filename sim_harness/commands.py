@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from dataclasses import replace
@@ -66,6 +67,19 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="processes, realtime: run these vessels (comma-separated) through the servo-card "
                    "emulator and NMEA over UDP with --io field, the rest with --io world")
     r.set_defaults(handler=run_command)
+
+    sw = cmds.add_parser("sweep", help="a formation's pass rate over disturbance directions, forces and seeds")
+    sw.add_argument("formation", help=f"a built-in ({', '.join(BUILT_IN_NAMES)}), a scenario or a formation file")
+    sw.add_argument("--directions", type=int, default=8, help="directions evenly spaced over 360 deg (default 8)")
+    sw.add_argument("--forces", default="0,3,6,9", help="disturbance forces [N], comma-separated (default 0,3,6,9)")
+    sw.add_argument("--seeds", type=int, default=1, help="seeds 1..N of each point (default 1)")
+    sw.add_argument("--plant", choices=("worst", "random"), default="worst", help="hull parameters (Table 2)")
+    sw.add_argument("--duration", type=_finite, help="simulated seconds per run (default: the scenario's)")
+    sw.add_argument("--out", metavar="DIR", help="where sweep.json and sweep-polar.png go (default runs/sweep-NAME)")
+    sw.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
+    sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead (tcp://host:port)")
+    sw.add_argument("--json", action="store_true", help="print the summary as JSON, no progress")
+    sw.set_defaults(handler=run_sweep)
 
     rep = sub.add_parser("report", help="figures and metrics of a recorded run")
     rep.add_argument("run", help="a run folder (swarm sim run --out) or an .mcap recording")
@@ -140,6 +154,46 @@ def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: 
         controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
         noise=scenario.noise and not no_noise, environment=env,
         observer=not no_observer, events=scenario.events)
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    from sim_harness.scenarios import load_scenario
+    from sim_harness.sweep import SweepSpec, execute, parse_forces, plan, progress_display
+    from sim_harness.sweep_report import settings_of, summary, summary_table, write_json, write_polar
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, not {args.workers}")
+    spec = SweepSpec(args.directions, parse_forces(args.forces), args.seeds, args.plant, args.duration)
+    scenario = load_scenario(args.formation)
+    jobs = plan(scenario, spec)
+    out = Path(args.out or f"runs/sweep-{scenario.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    duration = jobs[0].settings.duration_s
+    if not args.json:
+        print(f"sweeping {scenario.name}: {len(jobs)} runs of {duration:g} s on "
+              f"{args.dask or f'{args.workers or os.cpu_count() or 1} local workers'} ...", file=sys.stderr)
+    start = time.perf_counter()
+    with progress_display(len(jobs), not args.json) as progress:
+        runs = execute(jobs, args.workers, args.dask, progress)
+    wall = time.perf_counter() - start
+    result = summary(runs, spec.forces_n)
+    write_json(out / "sweep.json", {
+        "settings": settings_of(scenario, spec, duration),
+        "execution": {"executor": "dask" if args.dask else "local", "address": args.dask,
+                      "workers": None if args.dask else args.workers or os.cpu_count(), "wall_s": wall,
+                      "runs_per_s": len(runs) / wall if wall > 0 else None},
+        "summary": result, "runs": runs})
+    write_polar(out / "sweep-polar.png", runs, spec.forces_n,
+                f"{scenario.name}: worst follower rms error [m] by disturbance direction (from)",
+                spec.criteria.rms_m)
+    if args.json:
+        print(json.dumps({"formation": scenario.name, "out": str(out), "wall_s": wall, **result}, indent=2))
+        return 0
+    print(f"{scenario.name}: {result['passed']}/{result['runs']} runs pass in {wall:.1f} s "
+          f"(plant {spec.plant}, {duration:g} s each)")
+    print(summary_table(result))
+    print(f"wrote {out / 'sweep.json'} and {out / 'sweep-polar.png'}")
+    return 0
 
 
 def run_report(args: argparse.Namespace) -> int:

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import math
 import random
+import socket
 from dataclasses import replace
 
 import numpy as np
@@ -14,6 +16,7 @@ from formation_config.steady import steady_at
 from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings
 from sim_harness.metrics import follower_metrics, longest_run, right_of_line, run_metrics
 from sim_harness.scenarios import built_in
+from swarm.cli import main
 from vessel.control.modes import Mode
 from vessel.model.geometry import PointKinematics
 from vessel.model.relation import FollowSpec, desired_point
@@ -102,3 +105,97 @@ def test_longest_run():
     mask = np.array([1, 1, 0, 1, 1, 1, 0, 1], dtype=bool)
     assert longest_run(mask, np.full(8, 0.5)) == pytest.approx(1.5)
     assert longest_run(np.zeros(3, dtype=bool), np.ones(3)) == 0.0
+
+
+# ---------------------------------------------------------------- the sweep
+
+SMALL = ["paper-straight", "--directions", "2", "--forces", "0,3", "--seeds", "1", "--duration", "40"]
+
+
+def sweep(tmp_path, name, *extra):
+    out = tmp_path / name
+    assert main(["sim", "sweep", *SMALL, "--out", str(out), *extra]) == 0
+    return json.loads((out / "sweep.json").read_text()), out
+
+
+def test_grid_and_settings_are_those_of_sim_run():
+    import argparse
+
+    from sim_harness.commands import settings_from_args
+    from sim_harness.sweep import SweepSpec, grid, plan
+
+    points = grid(4, (0.0, 6.0), 2)
+    assert [(p.force_n, p.direction_deg, p.seed) for p in points[:4]] == [
+        (0.0, None, 1), (0.0, None, 2), (6.0, 0.0, 1), (6.0, 0.0, 2)]
+    assert sorted({p.direction_deg for p in points if p.force_n}) == [0.0, 90.0, 180.0, 270.0]
+    jobs = plan(built_in("paper-straight"), SweepSpec(4, (0.0, 6.0), 2, "worst", 40.0))
+    for job in (jobs[1], jobs[7]):
+        p = job.point
+        args = argparse.Namespace(scenario="paper-straight", seed=p.seed, duration=40.0, disturbance_n=p.force_n,
+                                  disturbance_from_deg=p.direction_deg, plant="worst", no_noise=False)
+        assert job.settings == settings_from_args(args)[1]
+
+
+@pytest.mark.slow
+def test_sweep_on_the_local_pool_writes_json_and_figure(tmp_path, capsys):
+    doc, out = sweep(tmp_path, "a", "--workers", "2")
+    printed = capsys.readouterr()
+    assert (out / "sweep-polar.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert doc["settings"]["runs"] == 3 and doc["settings"]["directions_deg"] == [0.0, 180.0]
+    assert [(r["force_n"], r["direction_deg"], r["seed"]) for r in doc["runs"]] == [
+        (0.0, None, 1), (3.0, 0.0, 1), (3.0, 180.0, 1)]
+    f1 = doc["runs"][1]["followers"]["F1"]
+    assert set(f1) >= {"rms_error_m", "max_error_m", "converged_s", "saturated_fraction", "min_separation_m",
+                       "wrong_side_s", "zero_thrust_formation_s", "shape_error_rms_m", "shape_error_max_m"}
+    assert f1["wrong_side_s"] == 0.0 and f1["rms_error_m"] < 0.1
+    assert doc["summary"]["runs"] == 3 and set(doc["summary"]["per_force"]) == {"0", "3"}
+    assert all(r["pass"] == (not r["failures"]) for r in doc["runs"])
+    assert "pass rate" in printed.out and "sweep: 3/3 runs" in printed.err
+    again, _ = sweep(tmp_path, "b", "--workers", "1", "--json")  # the same seed gives the same table
+    assert again["runs"] == doc["runs"]
+    printed = capsys.readouterr()
+    assert json.loads(printed.out)["passed"] == doc["summary"]["passed"] and printed.err == ""
+
+
+@pytest.mark.slow
+def test_sweep_on_a_local_dask_cluster_gives_the_same_table(tmp_path, capsys):
+    from distributed import LocalCluster
+
+    from sim_harness.sweep import SweepSpec, execute, plan
+
+    spec = SweepSpec(2, (0.0, 3.0), 1, "worst", 40.0)
+    jobs = plan(built_in("paper-straight"), spec)
+    local = execute(jobs, workers=2)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, protocol="tcp", host="127.0.0.1",
+                      dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        doc, _ = sweep(tmp_path, "dask", "--dask", cluster.scheduler_address, "--json")
+    assert doc["execution"]["executor"] == "dask"
+    assert doc["runs"] == local
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.parametrize(("flags", "words"), [
+    (["no-such-formation"], "no-such-formation"),
+    (["paper-straight", "--directions", "0"], "--directions must be at least 1"),
+    (["paper-straight", "--forces", "0,-3"], "not negative"),
+    (["paper-straight", "--forces", "abc"], "comma-separated forces"),
+    (["paper-straight", "--seeds", "0"], "--seeds must be at least 1"),
+    (["paper-straight", "--workers", "0"], "--workers must be at least 1"),
+    (["paper-straight", "--duration", "-1"], "--duration"),
+    (["paper-straight", "--dask", "tcp://127.0.0.1:PORT"], "cannot reach the Dask scheduler"),
+    (["paper-straight", "--dask", "no-port"], "cannot reach the Dask scheduler"),
+])
+def test_bad_input_gets_one_sentence(tmp_path, capsys, monkeypatch, flags, words):
+    import sim_harness.sweep
+
+    monkeypatch.setattr(sim_harness.sweep, "DASK_CONNECT_TIMEOUT_S", 1.0)
+    flags = [f.replace("PORT", str(free_port())) for f in flags]
+    assert main(["sim", "sweep", *flags, "--out", str(tmp_path / "x"), "--json"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("swarm: error: ") and words in err and "\n" not in err and "Traceback" not in err
