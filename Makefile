@@ -33,6 +33,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/bench_control.py
 	$(BIN)/python bench/bench_zenoh.py
 	$(BIN)/python bench/bench_processes.py
+	$(BIN)/python bench/bench_sweep.py
 
 clean:
 	rm -rf $(VENV) $(RUNS) .pytest_cache .ruff_cache .import_linter_cache
