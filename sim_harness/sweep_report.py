@@ -14,6 +14,9 @@ from formation_config.text import table
 from sim_harness.scenarios import Scenario
 from sim_harness.sweep import SweepSpec, grid
 
+CHECK_ORDER = ("rms_error_m", "max_error_m", "shape_error_max_m", "converged_s", "wrong_side_s", "min_separation_m",
+               "saturated_fraction", "zero_thrust_formation_s", "error")
+
 
 def settings_of(scenario: Scenario, spec: SweepSpec, duration_s: float) -> dict[str, Any]:
     points = grid(spec.directions, spec.forces_n, spec.seeds)
@@ -45,8 +48,10 @@ def summary(runs: list[dict[str, Any]], forces_n: tuple[float, ...]) -> dict[str
         passed = sum(1 for r in rows if r["pass"])
         checks: dict[str, int] = {}
         for r in rows:
-            for name in sorted({f["check"] for f in r["failures"]} | ({"error"} if "error" in r else set())):
+            failed = {f["check"] for f in r["failures"]} | ({"error"} if "error" in r else set())
+            for name in failed:
                 checks[name] = checks.get(name, 0) + 1
+        checks = {name: checks[name] for name in CHECK_ORDER if name in checks}
         return {"runs": len(rows), "passed": passed, "pass_rate": passed / len(rows) if rows else None,
                 "worst_rms_error_m": _worst(rows, "rms_error_m"), "worst_max_error_m": _worst(rows, "max_error_m"),
                 "worst_shape_error_max_m": _worst(rows, "shape_error_max_m"), "runs_failing_check": checks}
@@ -62,7 +67,8 @@ def write_json(path: Path, document: dict[str, Any]) -> None:
 def write_polar(path: Path, runs: list[dict[str, Any]], forces_n: tuple[float, ...], title: str,
                 rms_limit_m: float) -> None:
     """Worst follower rms error [m] by the direction the disturbance comes from, a line per force
-    (the worst over the seeds; force 0, which has no direction, as a dashed circle)."""
+    (the worst over the seeds; force 0, which has no direction, as a dashed circle). The radius turns
+    logarithmic when the largest error is over ten times the limit."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -89,11 +95,21 @@ def write_polar(path: Path, runs: list[dict[str, Any]], forces_n: tuple[float, .
         angles = np.radians([*directions, directions[0]])
         ax.plot(angles, [*worst, worst[0]], "o-", label=f"{force:g} N")
     ax.plot(ring, np.full_like(ring, rms_limit_m), ":", color="grey", label=f"limit {rms_limit_m:g} m")
+    values = [worst_rms(r) for r in runs]
+    finite = [v for v in values if math.isfinite(v) and v > 0.0]
+    if finite and max(finite) > 10.0 * rms_limit_m:  # a log radius keeps the small errors readable
+        ax.set_rscale("log")
+        ax.set_rlim(min(0.5 * min(finite), 0.5 * rms_limit_m), 2.0 * max(finite))
     ax.set_title(title, fontsize=10)
     ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8)
     fig.tight_layout()
     write_atomically(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
     plt.close(fig)
+
+
+SHORT = {"rms_error_m": "rms", "max_error_m": "max", "shape_error_max_m": "shape", "converged_s": "converged",
+         "wrong_side_s": "wrong side", "min_separation_m": "separation", "saturated_fraction": "saturated",
+         "zero_thrust_formation_s": "zero thrust", "error": "error"}
 
 
 def _fmt(x: Any, digits: int = 3) -> str:
@@ -105,9 +121,9 @@ def summary_table(result: dict[str, Any]) -> str:
     rows = []
     parts = [(f"{force} N", s) for force, s in result["per_force"].items()] + [("all", result)]
     for name, s in parts:
-        failing = ", ".join(f"{check} {count}" for check, count in sorted(s["runs_failing_check"].items()))
+        failing = ", ".join(f"{SHORT.get(check, check)} {count}" for check, count in s["runs_failing_check"].items())
         rows.append([name, s["runs"], s["passed"], "-" if s["pass_rate"] is None else f"{100 * s['pass_rate']:.0f} %",
                      _fmt(s["worst_rms_error_m"]), _fmt(s["worst_max_error_m"]), _fmt(s["worst_shape_error_max_m"]),
                      failing or "-"])
     return table(["force", "runs", "passed", "pass rate", "worst rms [m]", "worst max [m]", "worst shape [m]",
-                  "runs failing (check: runs)"], rows)
+                  "runs failing each check"], rows)
