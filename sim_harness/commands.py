@@ -1,8 +1,11 @@
-"""`swarm sim run`: simulate a scenario and report the paper's metrics.
+"""`swarm sim run`: simulate a scenario and report the paper's metrics; `swarm sim sweep`: its pass
+rate over disturbance directions, forces and seeds (sim_harness.sweep).
 
     swarm sim run SCENARIO --engine inprocess [--controller smc|pid] [--seed N] [--duration S]
                   [--disturbance-n F --disturbance-from-deg D] [--plant worst|random|nominal]
                   [--no-noise] [--no-observer] [--out DIR] [--json]
+    swarm sim sweep FORMATION [--directions 8] [--forces 0,3,6,9] [--seeds N] [--plant worst|random]
+                  [--duration S] [--out DIR] [--workers N] [--dask ADDRESS] [--json]
 
 SCENARIO is a built-in (paper-straight, paper-circle, paper-zigzag), a scenario file or a formation
 file. The plant is the worst corner of Table 2 unless --plant says otherwise; sensor noise is on.
@@ -15,16 +18,11 @@ import json
 import os
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, cast
+from typing import Any
 
 from swarm.commands.analyze import _finite
 from vessel.errors import InputError
-
-if TYPE_CHECKING:  # the engine and the scenarios load only when a command runs
-    from sim_harness.engine import RunSettings
-    from sim_harness.scenarios import Scenario
 
 
 def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, Any]) -> None:
@@ -120,7 +118,7 @@ BUILT_IN_NAMES = ("paper-straight", "paper-circle", "paper-zigzag")  # sim_harne
 
 
 def settings_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
-    from sim_harness.scenarios import load_scenario
+    from sim_harness.scenarios import load_scenario, scenario_settings
 
     scenario = load_scenario(args.scenario)
     settings = scenario_settings(
@@ -128,32 +126,6 @@ def settings_from_args(args: argparse.Namespace) -> tuple[Any, Any]:
         disturbance_from_deg=args.disturbance_from_deg, plant=args.plant, no_noise=args.no_noise,
         controller=getattr(args, "controller", "smc"), no_observer=getattr(args, "no_observer", False))
     return scenario, settings
-
-
-def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: float | None = None,
-                      disturbance_n: float | None = None, disturbance_from_deg: float | None = None,
-                      plant: str | None = None, no_noise: bool = False, controller: str = "smc",
-                      no_observer: bool = False) -> RunSettings:
-    """The RunSettings of `scenario` (a `sim_harness.scenarios.Scenario`) with the flags of
-    `swarm sim run` over it (None: the scenario's own); `swarm sim sweep` builds its runs here too."""
-    from sim_harness.engine import RunSettings
-    from sim_harness.plant import Perturbation
-
-    env = scenario.environment
-    if disturbance_n is not None:
-        if disturbance_n < 0.0:
-            raise InputError(f"--disturbance-n must not be negative, not {disturbance_n:g}")
-        env = replace(env, disturbance_n=disturbance_n)
-    if disturbance_from_deg is not None:
-        env = replace(env, from_deg=disturbance_from_deg)
-    duration = scenario.duration_s if duration is None else duration
-    if duration <= 0.0 or duration > 24 * 3600:
-        raise InputError(f"--duration must lie in (0, 86400] s, not {duration:g}")
-    return RunSettings(
-        duration_s=duration, seed=scenario.seed if seed is None else seed,
-        controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
-        noise=scenario.noise and not no_noise, environment=env,
-        observer=not no_observer, events=scenario.events)
 
 
 def run_sweep(args: argparse.Namespace) -> int:

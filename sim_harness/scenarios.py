@@ -27,9 +27,10 @@ from typing import Any, cast
 
 from formation_config.fileformat import TOP_KEYS, load_formation, parse_formation
 from formation_config.model import Formation
+from sim_harness.engine import RunSettings
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
-from vessel.errors import UserFileError
+from vessel.errors import InputError, UserFileError
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
@@ -127,3 +128,26 @@ def load_scenario(name_or_path: str) -> Scenario:
                                else path.parent / formation_path)
     events = _events(reader, data, formation)
     return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events)
+
+
+def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: float | None = None,
+                      disturbance_n: float | None = None, disturbance_from_deg: float | None = None,
+                      plant: str | None = None, no_noise: bool = False, controller: str = "smc",
+                      no_observer: bool = False) -> RunSettings:
+    """The RunSettings of `scenario` with the values of the flags of
+    `swarm sim run` over it (None: the scenario's own); `swarm sim sweep` builds its runs here too."""
+    env = scenario.environment
+    if disturbance_n is not None:
+        if disturbance_n < 0.0:
+            raise InputError(f"--disturbance-n must not be negative, not {disturbance_n:g}")
+        env = replace(env, disturbance_n=disturbance_n)
+    if disturbance_from_deg is not None:
+        env = replace(env, from_deg=disturbance_from_deg)
+    duration = scenario.duration_s if duration is None else duration
+    if duration <= 0.0 or duration > 24 * 3600:
+        raise InputError(f"--duration must lie in (0, 86400] s, not {duration:g}")
+    return RunSettings(
+        duration_s=duration, seed=scenario.seed if seed is None else seed,
+        controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
+        noise=scenario.noise and not no_noise, environment=env,
+        observer=not no_observer, events=scenario.events)

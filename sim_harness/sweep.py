@@ -2,7 +2,7 @@
 
 The grid: `directions` directions evenly spaced over 360 deg (0 = from the North, clockwise), each
 force of `forces_n` as the steady disturbance with its gusts and waves (the environment `swarm sim
-run --disturbance-n F --disturbance-from-deg D` builds, through `commands.scenario_settings`), and
+run --disturbance-n F --disturbance-from-deg D` builds, through `scenarios.scenario_settings`), and
 seeds 1..`seeds` (the plant drawn by `plant`, sensor noise as the scenario has it: on unless a
 scenario file turns it off). A force of 0 runs once per seed, with no direction: nothing then
 depends on it. Each run is the in-process engine followed by `sim_harness.metrics`, a pure function
@@ -24,10 +24,9 @@ from multiprocessing import get_context
 from typing import Any
 
 from formation_config.model import Formation
-from sim_harness.commands import scenario_settings
 from sim_harness.engine import RunSettings, run
 from sim_harness.metrics import run_metrics
-from sim_harness.scenarios import Scenario
+from sim_harness.scenarios import Scenario, scenario_settings
 from vessel.errors import InputError, SwarmError
 
 DASK_CONNECT_TIMEOUT_S = 10.0
