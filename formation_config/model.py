@@ -116,5 +116,12 @@ class Formation:
                 return v
         raise KeyError(vessel_id)
 
+    def control_distance(self, node_id: str) -> float:
+        """d [m] of a vessel; 0 for a virtual leader (its reference point is its CG)."""
+        for v in self.vessels:
+            if v.id == node_id:
+                return v.settings.d_m
+        return 0.0
+
     def followers_of(self, node_id: str) -> list[str]:
         return [v.id for v in self.vessels if node_id in v.follow.leaders]

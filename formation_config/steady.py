@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from formation_config import jets
 from formation_config.jets import Jet
-from formation_config.model import LL, Formation, LPsi, Vessel
+from formation_config.model import LL, Formation, Leader, LPsi, Vessel
 from vessel.model.dynamics import HullState
 
 FloatArray = NDArray[np.float64]
@@ -61,7 +62,9 @@ class Track:
 
 
 @dataclass(frozen=True, slots=True)
-class _Node:
+class NodeJet:
+    """A node's CG and heading as Taylor jets (over a grid of instants, or at one instant)."""
+
     cg_x: Jet
     cg_y: Jet
     heading: Jet
@@ -96,7 +99,7 @@ def evaluation_order(formation: Formation) -> list[Vessel]:
     return order
 
 
-def _point(vessel: Vessel, nodes: dict[str, _Node]) -> tuple[Jet, Jet, NDArray[np.bool_]]:
+def _point(vessel: Vessel, nodes: Mapping[str, NodeJet]) -> tuple[Jet, Jet, NDArray[np.bool_]]:
     follow = vessel.follow
     if isinstance(follow, LPsi):
         lead = nodes[follow.leader]
@@ -127,8 +130,8 @@ def _point(vessel: Vessel, nodes: dict[str, _Node]) -> tuple[Jet, Jet, NDArray[n
     return px, py, realisable
 
 
-def _leader_node(t: FloatArray, formation: Formation, index: int) -> tuple[Track, _Node]:
-    leader = formation.leaders[index]
+def leader_node(leader: Leader, t: FloatArray) -> tuple[Track, NodeJet]:
+    """A virtual leader's track and jets at the times `t`."""
     s = leader.trajectory.sample(t)
     speed = s.speed
     along = (s.x_dot * s.x_ddot + s.y_dot * s.y_ddot) / np.where(speed > 0.0, speed, 1.0)
@@ -143,30 +146,36 @@ def _leader_node(t: FloatArray, formation: Formation, index: int) -> tuple[Track
         point_x_ddot=s.x_ddot, point_y_ddot=s.y_ddot, realisable=np.ones_like(t, dtype=bool),
     )
     heading = jets.from_derivatives(s.theta, s.r, s.r_dot)
-    return track, _Node(x, y, heading)
+    return track, NodeJet(x, y, heading)
+
+
+def follower_node(vessel: Vessel, nodes: Mapping[str, NodeJet]) -> tuple[NodeJet, Jet, Jet, NDArray[np.bool_]]:
+    """A vessel's steady node from its leaders' nodes: its jets, its control point's jets (x, y) and
+    where its relation is realisable. The hull lies along the control point's path."""
+    px, py, realisable = _point(vessel, nodes)
+    vx, vy = px.derivative(), py.derivative()
+    moving = np.hypot(vx.value, vy.value) > 1e-9
+    heading = jets.atan2(vy, vx).padded(jets.ORDER)
+    fallback = nodes[vessel.follow.leaders[0]].heading
+    heading.c[:, ~moving] = fallback.c[:, ~moving]
+    sin, cos = heading.sin_cos()
+    d = vessel.settings.d_m
+    return NodeJet(px - cos * d, py - sin * d, heading), px, py, realisable
 
 
 def steady_tracks(formation: Formation, t: ArrayLike) -> dict[str, Track]:
     """Every evaluable node of the steady formation at the times `t`."""
     t = np.atleast_1d(np.asarray(t, dtype=float))
     tracks: dict[str, Track] = {}
-    nodes: dict[str, _Node] = {}
-    for k in range(len(formation.leaders)):
-        track, node = _leader_node(t, formation, k)
-        tracks[track.id], nodes[track.id] = track, node
+    nodes: dict[str, NodeJet] = {}
+    for leader in formation.leaders:
+        tracks[leader.id], nodes[leader.id] = leader_node(leader, t)
     for vessel in evaluation_order(formation):
-        px, py, realisable = _point(vessel, nodes)
-        vx, vy = px.derivative(), py.derivative()
-        moving = np.hypot(vx.value, vy.value) > 1e-9
-        heading = jets.atan2(vy, vx).padded(jets.ORDER)
-        fallback = nodes[vessel.follow.leaders[0]].heading
-        heading.c[:, ~moving] = fallback.c[:, ~moving]
-        sin, cos = heading.sin_cos()
-        d = vessel.settings.d_m
-        cg_x, cg_y = px - cos * d, py - sin * d
-        nodes[vessel.id] = _Node(cg_x, cg_y, heading)
+        node, px, py, realisable = follower_node(vessel, nodes)
+        nodes[vessel.id] = node
+        heading = node.heading
         tracks[vessel.id] = Track(
-            id=vessel.id, virtual=False, t=t, cg_x=cg_x.value, cg_y=cg_y.value,
+            id=vessel.id, virtual=False, t=t, cg_x=node.cg_x.value, cg_y=node.cg_y.value,
             heading=heading.value, yaw_rate=heading.rate,
             point_x=px.value, point_y=py.value, point_x_dot=px.rate, point_y_dot=py.rate,
             point_x_ddot=px.acceleration, point_y_ddot=py.acceleration, realisable=realisable,

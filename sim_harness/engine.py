@@ -17,11 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from formation_config.model import Formation, Vessel
-from formation_config.steady import start_poses
+from formation_config.references import formation_references, to_numbers
+from formation_config.steady import evaluation_order, start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
+from swarm.core.node import Seen, seen_leader
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -33,7 +35,7 @@ FloatArray = NDArray[np.float64]
 MODES = list(Mode)
 CHANNELS = ("t", "x", "y", "theta", "u", "v", "r", "px", "py", "pdx", "pdy", "error", "lateral",
             "n_cmd", "alpha_cmd", "n", "alpha", "mode", "y1", "y2", "yd1", "yd2", "s1", "s2", "k1", "k2",
-            "saturated", "violation", "det_low")
+            "saturated", "violation", "det_low", "shape")
 
 
 @dataclass(frozen=True, slots=True)
@@ -174,29 +176,34 @@ class SimWorld:
     def record(self, vid: str, t: float, mode: Mode, n_cmd: float, alpha_cmd: float, saturated: bool,
                y: tuple[float, float], yd: tuple[float, float], s: tuple[float, float],
                k: tuple[float, float], violation: bool, det_low: bool,
-               truth: dict[str, PointKinematics], snap: tuple[float, ...] | None = None) -> None:
-        """Append one row for `vid` at t; `snap` is a `snapshot` taken at t (now if not given)."""
+               truth: dict[str, PointKinematics], snap: tuple[float, ...] | None = None,
+               slots: dict[str, tuple[float, float]] | None = None) -> None:
+        """Append one row for `vid` at t; `snap` is a `snapshot` taken at t (now if not given);
+        `slots`, every vessel's reference control point at t (its slot in the steady formation of
+        the virtual leaders), gives the shape error."""
         g = self.snapshot(vid, truth) if snap is None else snap
+        slot = slots.get(vid) if slots is not None else None
+        shape = math.hypot(g[6] - slot[0], g[7] - slot[1]) if slot is not None else math.nan
         values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], float(MODES.index(mode)),
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
-                  float(det_low))
+                  float(det_low), shape)
         rec = self.boats[vid].record
         for name, value in zip(CHANNELS, values, strict=True):
             rec[name].append(value)
 
-    def record_telemetry(self, vid: str, t: float, tel: TickReport,
-                         truth: dict[str, PointKinematics]) -> None:
+    def record_telemetry(self, vid: str, t: float, tel: TickReport, truth: dict[str, PointKinematics],
+                         slots: dict[str, tuple[float, float]] | None = None) -> None:
         tr = tel.tracking
         nan2 = (math.nan, math.nan)
         y, yd, s, k = (tr.y, tr.y_d, tr.s, tr.k) if tr is not None else (nan2, nan2, nan2, nan2)
         self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
-                    y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth)
+                    y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth, None, slots)
 
     def record_dead(self, vid: str, t: float, truth: dict[str, PointKinematics],
-                    snap: tuple[float, ...] | None = None) -> None:
+                    snap: tuple[float, ...] | None = None, slots: dict[str, tuple[float, float]] | None = None) -> None:
         nan2 = (math.nan, math.nan)
-        self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth, snap)
+        self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth, snap, slots)
 
     def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
         """Advance every hull over one control period under `commands`, on the plant step."""
@@ -213,34 +220,51 @@ class SimWorld:
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
 
+def ctls_leaders(world: SimWorld, vid: str) -> tuple[str, ...]:
+    return world.boats[vid].vessel.follow.leaders
+
+
 def run(formation: Formation, settings: RunSettings) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series."""
     world = SimWorld(formation, settings)
     ctls = controllers(formation, settings)
     dt = world.dt
+    order = [v.id for v in evaluation_order(formation)]
     for k in range(world.ticks + 1):
         t = k * dt
         virtual = virtual_kinematics(formation, t)
         measured = world.measure()
-        published = dict(virtual)
-        for vid, m in measured.items():
-            published[vid] = leader_kinematics(m.state, m.accel)
         truth = world.truth(virtual)
         world.apply_events(t)
-        for vid in world.dead:  # a dead computer publishes nothing; its card goes neutral
-            published.pop(vid, None)
+        # What each node publishes this tick, as its followers see it: virtual leaders their
+        # trajectories, vessels their measured states with their references. A dead computer
+        # publishes nothing; its card goes neutral.
+        refs, slots = formation_references(formation, t)
+        seen: dict[str, Seen] = {}
+        for leader in formation.leaders:
+            seen[leader.id] = seen_leader(*body_state(leader.trajectory, t), to_numbers(refs[leader.id]), 0.0, 0.0)
+        for vid in order:
+            if vid in world.dead:
+                continue
+            m = measured[vid]
+            # The vessel's reference from its leaders' as received (a node without one of them has
+            # none); that is the chain's, already computed, to the bit.
+            ref = refs.get(vid)
+            received = all(x in seen and seen[x][1] is not None for x in ctls_leaders(world, vid))
+            own = to_numbers(ref) if ref is not None and received else None
+            seen[vid] = seen_leader(m.state, m.accel, own, 0.0, formation.control_distance(vid))
         commands = {}
         for vid, ctl in ctls.items():
             if vid in world.dead:
                 commands[vid] = ActuatorCommand(0.0, 0.0)
-                world.record_dead(vid, t, truth)
+                world.record_dead(vid, t, truth, None, slots)
                 continue
-            vessel = world.boats[vid].vessel
             m = measured[vid]
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(published.get(x) for x in vessel.follow.leaders),
+            tel = ctl.tick(t, dt, m.state, m.accel,
+                           tuple(seen[x][0] if x in seen else None for x in ctls_leaders(world, vid)),
                            Command.START if k == 0 else None)
             commands[vid] = tel.command
-            world.record_telemetry(vid, t, tel, truth)
+            world.record_telemetry(vid, t, tel, truth, slots)
         if k == world.ticks:
             break
         world.integrate(commands)

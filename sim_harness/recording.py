@@ -94,7 +94,8 @@ def series_from_recording(path: Path) -> RunResult:
                          px, py, pdx, pdy, err, lat, tel["n_rps"], tel["alpha_rad"], tel["n_rps"], tel["alpha_rad"],
                          float(MODES.index(mode)), y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                          float(bool(tel["flags"] & 1) and mode in (Mode.FORMATION, Mode.DEGRADED)),
-                         float(bool(tel["flags"] & 2)), float(bool(tel["flags"] & 4))))
+                         float(bool(tel["flags"] & 2)), float(bool(tel["flags"] & 4)),
+                         _num(tel.get("shape_error_m"))))
         arr = np.array(rows, dtype=float)
         series[vessel.id] = {c: arr[:, i] for i, c in enumerate(CHANNELS)}
     if not series:

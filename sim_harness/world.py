@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, RunSettings, SimWorld, virtual_kinematics
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
@@ -194,16 +195,17 @@ class WorldProcess:
                    lambda: f"tick {p.k}: no telemetry from "
                    + ", ".join(v for v in p.alive if v not in self._tels.get(p.k, {})), stop, self.timeout_s)
         tels = self._tels.pop(p.k, {})
+        slots = formation_references(self.world.formation, p.t)[1]
         for vid in self.vessels:
             if vid not in p.alive:
-                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid])
+                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], slots)
                 continue
             tel = tels[vid]
             flags = tel.flags
             self.world.record(vid, p.t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
                               bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
                               bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), p.truth,
-                              p.snaps[vid])
+                              p.snaps[vid], slots)
 
     def _kill(self, vessels: list[str]) -> None:
         """A scenario's kill event: the vessel's process dies (SIGKILL), as a boat's computer would."""
@@ -248,18 +250,20 @@ class WorldProcess:
             for tick in sorted(self._tels):
                 latest_tel.update(self._tels.pop(tick))
             truth = world.truth(virtual_kinematics(f, t))
+            slots = formation_references(f, t)[1]
             for vid in self.vessels:
                 tel = latest_tel.get(vid)
                 if vid in world.dead:
-                    world.record_dead(vid, t, truth)
+                    world.record_dead(vid, t, truth, None, slots)
                     continue
                 if tel is None:
-                    world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth)
+                    world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth,
+                                 None, slots)
                     continue
                 flags = tel.flags
                 world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad, bool(flags & codec.FLAG_SATURATED),
                              tel.outputs, tel.desired, tel.s, tel.k, bool(flags & codec.FLAG_SLIDING),
-                             bool(flags & codec.FLAG_DET_LOW), truth)
+                             bool(flags & codec.FLAG_DET_LOW), truth, None, slots)
             self.completed_ticks = k + 1
             if k == world.ticks:
                 break

@@ -1,19 +1,23 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version.
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (2).
 
-    VesselState  ["S", 1, id, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags]
-    Telemetry    ["T", 1, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
-                  error_m, flags, rejected, leader_ages{id: s}, w_hat[3]]
-    Alert        ["A", 1, id, t, level, code, text]
-    Formation    ["F", 1, fleet, toml_text]
-    Command      ["C", 1, command, target, t]
-    Ack          ["K", 1, id, command, accepted, mode, text]
-    Nav          ["N", 1, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 1, id, tick, n_rps, alpha]
-    Clock        ["Z", 1, tick, t]
+    VesselState  ["S", 2, id, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags, ref[15] | nil]
+    Telemetry    ["T", 2, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+                  error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
+    Alert        ["A", 2, id, t, level, code, text]
+    Formation    ["F", 2, fleet, toml_text]
+    Command      ["C", 2, command, target, t]
+    Ack          ["K", 2, id, command, accepted, mode, text]
+    Nav          ["N", 2, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 2, id, tick, n_rps, alpha]
+    Clock        ["Z", 2, tick, t]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
 frame is the global NED of DESIGN.md.
+
+Version 2 added to VesselState the sender's reference (`formation_config.references`: the CG and
+heading of its place in the steady formation as three order-4 Taylor jets, 15 numbers; nil until
+it has one) and to Telemetry the shape error (the control point against that reference's point).
 """
 
 from __future__ import annotations
@@ -29,7 +33,9 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 1
+VERSION = 2
+REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
+REF_LIMIT = 1e8
 MAX_PAYLOAD = 64 * 1024
 MAX_TEXT = 2000
 POSITION_LIMIT_M = 1e7
@@ -61,6 +67,7 @@ class VesselState:
     accel: BodyAcceleration
     mode: str = Mode.IDLE.value
     flags: int = 0
+    ref: tuple[float, ...] | None = None  # the sender's reference (see the module docstring)
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
         return self.state, self.accel
@@ -84,6 +91,7 @@ class Telemetry:
     rejected: int
     leader_ages_s: dict[str, float] = field(default_factory=dict)
     w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    shape_error_m: float = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -213,11 +221,11 @@ def _maybe(x: Any, name: str, limit: float, allow_nan: bool) -> float:
 def encode(msg: Message) -> bytes:
     if isinstance(msg, VesselState):
         return _pack(["S", VERSION, msg.id, msg.seq, msg.t, *_hull_items(msg.state, msg.accel), msg.mode,
-                      msg.flags])
+                      msg.flags, None if msg.ref is None else list(msg.ref)])
     if isinstance(msg, Telemetry):
         return _pack(["T", VERSION, msg.id, msg.seq, msg.t, msg.mode, msg.reason, msg.n_rps, msg.alpha_rad,
                       list(msg.outputs), list(msg.desired), list(msg.s), list(msg.k), msg.error_m,
-                      msg.flags, msg.rejected, dict(msg.leader_ages_s), list(msg.w_hat)])
+                      msg.flags, msg.rejected, dict(msg.leader_ages_s), list(msg.w_hat), msg.shape_error_m])
     if isinstance(msg, Alert):
         return _pack(["A", VERSION, msg.id, msg.t, msg.level, msg.code, msg.text])
     if isinstance(msg, FormationMessage):
@@ -235,7 +243,7 @@ def encode(msg: Message) -> bytes:
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
-_LENGTHS = {"S": 16, "T": 18, "A": 7, "F": 4, "C": 5, "K": 7, "N": 14, "X": 6, "Z": 4}
+_LENGTHS = {"S": 17, "T": 19, "A": 7, "F": 4, "C": 5, "K": 7, "N": 14, "X": 6, "Z": 4}
 
 
 def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
@@ -266,6 +274,14 @@ def decode(payload: bytes, expect: str | None = None, key_id: str | None = None)
     return msg
 
 
+def _ref(x: Any) -> tuple[float, ...] | None:
+    if x is None:
+        return None
+    if not isinstance(x, list) or len(x) != REF_NUMBERS:
+        raise WireError(f"ref is not nil or {REF_NUMBERS} numbers")
+    return tuple(_num(v, "ref", REF_LIMIT) for v in x)
+
+
 def _mode(x: Any) -> str:
     if x not in MODES:
         raise WireError(f"unknown mode {x!r}")
@@ -276,7 +292,7 @@ def _build(tag: str, f: list[Any]) -> Message:
     P, T = POSITION_LIMIT_M, TIME_LIMIT_S
     if tag == "S":
         return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), *_hull_of(f[3:12]),
-                           _mode(f[12]), _int(f[13], "flags"))
+                           _mode(f[12]), _int(f[13], "flags"), _ref(f[14]))
     if tag == "T":
         ages = f[14]
         if not isinstance(ages, dict) or not all(isinstance(k, str) for k in ages):
@@ -290,7 +306,8 @@ def _build(tag: str, f: list[Any]) -> Message:
                          _pair(f[9], "s", P, True), _pair(f[10], "k", P, True),
                          _maybe(f[11], "error", P, True), _int(f[12], "flags"), _int(f[13], "rejected"),
                          {k: _maybe(v, "age", math.inf, True) for k, v in ages.items()},
-                         (_num(w[0], "w", 1e4), _num(w[1], "w", 1e4), _num(w[2], "w", 1e4)))
+                         (_num(w[0], "w", 1e4), _num(w[1], "w", 1e4), _num(w[2], "w", 1e4)),
+                         _maybe(f[16], "shape error", P, True))
     if tag == "A":
         level = _text(f[2], "level", 16)
         if level not in LEVELS:

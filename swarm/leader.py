@@ -18,6 +18,7 @@ from typing import Any
 import zenoh
 
 from formation_config.model import Formation
+from formation_config.references import leader_reference, to_numbers
 from formation_config.trajectories import body_state
 from swarm import codec, keys
 from swarm.session import direct, wait_for_tokens
@@ -47,6 +48,7 @@ class LeaderNode:
             known = ", ".join(x.id for x in self.formation.leaders) or "none"
             raise InputError(
                 f"'{self.leader_id}' is not a virtual leader of this formation (leaders: {known})")
+        self.leader = matches[0]
         self.trajectory = matches[0].trajectory
         self.period = 1.0 / self.formation.rate_hz
         if self.epoch_wall is None and not self.held:
@@ -87,7 +89,7 @@ class LeaderNode:
     def state_at(self, t: float, seq: int | None = None) -> codec.VesselState:
         self._seq = self._seq + 1 if seq is None else seq
         return codec.VesselState(self.leader_id, self._seq, self.wall(), *body_state(self.trajectory, t),
-                                 self.mode().value, codec.FLAG_VIRTUAL)
+                                 self.mode().value, codec.FLAG_VIRTUAL, to_numbers(leader_reference(self.leader, t)))
 
     def tick(self) -> None:
         t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)

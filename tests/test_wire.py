@@ -6,6 +6,7 @@ import contextlib
 import math
 import random
 
+import msgpack
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -36,8 +37,9 @@ def test_keys():
 
 hulls = st.builds(HullState, FINITE, FINITE, FINITE, st.floats(-20, 20), st.floats(-20, 20), st.floats(-5, 5))
 accels = st.builds(BodyAcceleration, ACCEL, ACCEL, ACCEL)
+refs = st.none() | st.tuples(*[FINITE] * codec.REF_NUMBERS)
 states = st.builds(codec.VesselState, IDS, st.integers(0, 2**40), FINITE, hulls, accels, MODES,
-                   st.integers(0, 15))
+                   st.integers(0, 15), refs)
 
 
 @given(states)
@@ -49,9 +51,21 @@ def test_state_round_trip(msg):
                  st.floats(0, 132), st.floats(-0.6, 0.6), st.tuples(FINITE, FINITE),
                  st.tuples(FINITE, FINITE), st.tuples(FINITE, FINITE), st.tuples(FINITE, FINITE),
                  st.floats(0, 100), st.integers(0, 7), st.integers(0, 10**6),
-                 st.dictionaries(IDS, st.floats(0, 100), max_size=2), st.tuples(FINITE, FINITE, FINITE)))
+                 st.dictionaries(IDS, st.floats(0, 100), max_size=2), st.tuples(FINITE, FINITE, FINITE),
+                 st.floats(0, 100)))
 def test_telemetry_round_trip(msg):
     assert codec.decode(codec.encode(msg), "T", msg.id) == msg
+
+
+def test_a_reference_must_be_nil_or_all_its_numbers():
+    good = codec.VesselState("F1", 1, 0.0, HullState(0, 0, 0, 0, 0, 0), BodyAcceleration(0, 0, 0), "idle", 0,
+                             tuple(float(i) for i in range(codec.REF_NUMBERS)))
+    assert codec.decode(codec.encode(good), "S").ref == good.ref
+    for bad in (good.ref[:-1], (*good.ref[:-1], math.nan), (*good.ref[:-1], "x")):
+        items = msgpack.unpackb(codec.encode(good))
+        items[-1] = list(bad)
+        with pytest.raises(codec.WireError, match="ref"):
+            codec.decode(msgpack.packb(items))
 
 
 @given(st.one_of(

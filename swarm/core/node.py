@@ -26,6 +26,9 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from formation_config.model import Formation
+from formation_config.references import advanced, from_numbers, to_numbers, vessel_reference
+from formation_config.references import kinematics as ref_kinematics
+from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.bus import Bus
@@ -36,6 +39,7 @@ from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.prediction import predict
 from vessel.model.propulsion import ActuatorCommand
+from vessel.model.reference import leader_view
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001
@@ -50,6 +54,20 @@ def _cause(problem: str) -> str:
     return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
 
 
+Seen = tuple[PointKinematics, NodeJet | None]
+
+
+def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...] | None, age_s: float,
+                d_m: float) -> Seen:
+    """A leader as its follower's relation sees it (`vessel.model.reference.leader_view`) and its
+    reference, both carried `age_s` after its state: the measurement at constant velocity
+    (`vessel.model.prediction`), the reference along its Taylor series. Both engines and the node
+    call this, so that they see the same numbers."""
+    measured = predict(leader_kinematics(state, accel), age_s)
+    node = None if ref is None else advanced(from_numbers(ref), age_s)
+    return leader_view(measured, None if node is None else ref_kinematics(node), d_m), node
+
+
 @dataclass
 class LeaderSlot:
     """The newest valid state of one leader and when it arrived (monotonic seconds)."""
@@ -62,19 +80,21 @@ class LeaderSlot:
     changed_at: float = -math.inf
     by_seq: dict[int, codec.VesselState] = field(default_factory=dict)  # lockstep: the last few, by tick
 
-    def exact_at(self, seq: int) -> PointKinematics | None:
-        """The leader's kinematics exactly as its state of tick `seq` gives them (lockstep)."""
+    d_m: float = 0.0  # the leader's control-point distance (0 for a virtual leader)
+
+    def _seen(self, s: codec.VesselState, age_s: float) -> Seen:
+        return seen_leader(s.state, s.accel, s.ref, age_s, self.d_m)
+
+    def exact_at(self, seq: int) -> Seen | None:
+        """The leader and its reference exactly as its state of tick `seq` gives them (lockstep)."""
         s = self.by_seq.get(seq)
-        return None if s is None else leader_kinematics(*s.hull())
+        return None if s is None else self._seen(s, 0.0)
 
-    def exact(self) -> PointKinematics | None:
-        """The leader's kinematics exactly as its last state gives them."""
-        return None if self.state is None else leader_kinematics(*self.state.hull())
-
-    def kinematics(self, now: float) -> PointKinematics | None:
-        """The leader's kinematics predicted to `now` from its last state (`vessel.model.prediction`)."""
-        k = self.exact()
-        return None if k is None else predict(k, now - self.received)
+    def kinematics(self, now: float) -> Seen | None:
+        """The leader and its reference predicted to `now` from its last state (constant velocity
+        for the measurement, `vessel.model.prediction`; the reference along its Taylor series)."""
+        s = self.state
+        return None if s is None else self._seen(s, max(0.0, now - self.received))
 
 
 @dataclass
@@ -113,7 +133,9 @@ class NodeCore:
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
         self.controller = control_stack(self.vessel, formation.rate_hz, control)
-        self.slots = {x: LeaderSlot(x) for x in self.vessel.follow.leaders}
+        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x)) for x in self.vessel.follow.leaders}
+        self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
+        self.reference_point: tuple[float, float] | None = None
         self.leader_ids = tuple(self.slots)
         self._pending: list[Command] = []
         self._lock = threading.Lock()
@@ -192,18 +214,27 @@ class NodeCore:
         """One tick on the node's own clock (real time)."""
         now = self.clock()
         fix = self.hardware.read()
-        leaders: list[PointKinematics | None] = []
+        seen: list[Seen | None] = []
         ages: dict[str, float] = {}
         self.watch(now)
         for slot in self.slots.values():
             age = now - slot.received
             ages[slot.id] = age if math.isfinite(age) else math.nan
-            leaders.append(None if slot.stale else slot.kinematics(now))
-        return self.step(now - self._t0, fix, tuple(leaders), ages)
+            seen.append(None if slot.stale else slot.kinematics(now))
+        return self.step(now - self._t0, fix, tuple(seen), ages)
 
-    def step(self, t: float, fix: NavigationFix | None, leaders: tuple[PointKinematics | None, ...],
+    def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
+        refs = {slot: (x[1] if x is not None else None) for slot, x in zip(self.slots, seen, strict=True)}
+        got = vessel_reference(self.vessel, refs)
+        self.reference, self.reference_point = (None, None) if got is None else got
+
+    def step(self, t: float, fix: NavigationFix | None,
+             seen: tuple[Seen | None, ...],
              ages: dict[str, float], seq: int | None = None) -> TickReport:
-        """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq)."""
+        """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq).
+        `seen` holds each leader as its relation sees it and its reference (None where stale)."""
+        self._update_reference(seen)
+        leaders = tuple(None if x is None else x[0] for x in seen)
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
         health = self.hardware.health()
@@ -268,22 +299,25 @@ class NodeCore:
     def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
             self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), fix.state, fix.accel,
-            tel.mode.value, self._flags(tel))))
+            tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference))))
 
     def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
                            seq: int | None = None) -> None:
         self._seq = self._seq + 1 if seq is None else seq
-        error = math.nan
-        if fix is not None and tel.desired_point is not None:
+        error = shape = math.nan
+        if fix is not None:
             px, py = control_point(fix.state, self.vessel.settings.d_m)
-            error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
+            if tel.desired_point is not None:
+                error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
+            if self.reference_point is not None:
+                shape = math.hypot(px - self.reference_point[0], py - self.reference_point[1])
         tr = tel.tracking
         w = tel.disturbance
         self.bus.put_telemetry(codec.encode(codec.Telemetry(
             self.vessel_id, self._seq, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
             tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
             tr.k if tr else NAN2, error, self._flags(tel), self.counters.rejected, ages,
-            (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0))))
+            (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)))
 
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:

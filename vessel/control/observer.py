@@ -34,13 +34,20 @@ def instantaneous_disturbance(state: HullState, accel: BodyAcceleration, tau: Bo
 
 @dataclass
 class DisturbanceObserver:
-    """Low-pass filtered eq 3 residual; `limit_n` bounds each force component."""
+    """Low-pass filtered eq 3 residual, each component bounded in its own unit: `limit_n` [N] the
+    surge and sway forces, `limit_nm` [N m] the yaw moment (default: the force limit at the
+    propellers' lever arm L, the largest moment a force of that size makes on this boat)."""
 
     params: VesselParams
     time_constant_s: float = 2.0
     limit_n: float = 30.0
+    limit_nm: float | None = None
     estimate: BodyForces = BodyForces()
     _primed: bool = False
+
+    def __post_init__(self) -> None:
+        if self.limit_nm is None:
+            self.limit_nm = self.limit_n * self.params.lever_arm_m
 
     def reset(self) -> None:
         self.estimate = BodyForces()
@@ -51,9 +58,10 @@ class DisturbanceObserver:
         """One step with the measured state and accelerations and the inputs in force meanwhile."""
         raw = instantaneous_disturbance(state, accel, forces_from_inputs(applied.n_rps, applied.alpha_rad,
                                                                          self.params), self.params)
-        lim = self.limit_n
+        lim_n = self.limit_n
+        lim_nm = self.limit_nm if self.limit_nm is not None else lim_n * self.params.lever_arm_m
 
-        def clip(x: float) -> float:
+        def clip(x: float, lim: float = lim_n) -> float:
             return min(max(x, -lim), lim)
 
         if not self._primed:
@@ -64,5 +72,5 @@ class DisturbanceObserver:
         e = self.estimate
         self.estimate = BodyForces(clip(e.surge_n + a * (raw.surge_n - e.surge_n)),
                                    clip(e.sway_n + a * (raw.sway_n - e.sway_n)),
-                                   clip(e.yaw_nm + a * (raw.yaw_nm - e.yaw_nm)))
+                                   clip(e.yaw_nm + a * (raw.yaw_nm - e.yaw_nm), lim_nm))
         return self.estimate

@@ -11,7 +11,10 @@ u = [X, Y] / K_t is turned into (n, alpha) with the actuator limits. K comes fro
 corners of the Table 2 box (`vessel.control.gains`), refreshed every `gain_period_ticks` ticks since it
 changes slowly with the state. Units: s and phi in m/s, eta and k in m/s^2 for distances; for the
 psi channel of l-psi, phi, eta and the planner rate are divided by the target distance l, so that the
-same lateral speed and acceleration at the control point are meant.
+same lateral speed and acceleration at the control point are meant. The distance is the current one
+(the measured l), not the target: a follower entering at 11 m for a 3 m slot would otherwise plan
+3.7 times the lateral speed meant. At entry the psi plan's rate is xi / max(l0, l_target), so that
+l(t) psi'(t) <= xi all along the plan (l moves monotonically between the two).
 """
 
 from __future__ import annotations
@@ -93,10 +96,11 @@ class SlidingModeController:
     _gains: GainBound | None = field(default=None, repr=False)
     _ticks: int = 0
 
-    def channel_scales(self) -> tuple[float, float]:
-        """Per-output scaling of phi, eta and the planner rate (1/l for the psi channel)."""
+    def channel_scales(self, distance_m: float) -> tuple[float, float]:
+        """Per-output scaling of phi, eta and the planner rate: 1/l for the psi channel of l-psi,
+        with l the distance given (the measured one at run time)."""
         if self.scheme == "l-psi":
-            return 1.0, 1.0 / self.targets[0]
+            return 1.0, 1.0 / max(distance_m, 1e-3)
         return 1.0, 1.0
 
     def model(self, follower: HullState, leaders: tuple[PointKinematics, ...],
@@ -112,7 +116,7 @@ class SlidingModeController:
         targets = self.targets
         if self.scheme == "l-psi":  # move psi the short way round
             targets = (targets[0], m.y[1] + _wrap(targets[1] - m.y[1]))
-        scales = self.channel_scales()
+        scales = self.channel_scales(max(m.y[0], targets[0]))
         rate = self.settings.planner_rate_mps
         self.plan = seed(t, m.y, targets, (rate * scales[0], rate * scales[1]))
         self._gains = None
@@ -140,7 +144,7 @@ class SlidingModeController:
         sr2 = yddd2 - lam * ed2
         q1 = sr1 - m.f[0] - m.w[0]
         q2 = sr2 - m.f[1] - m.w[1]
-        scales = self.channel_scales()
+        scales = self.channel_scales(m.y[0])
         phi = (self.settings.phi_mps * scales[0], self.settings.phi_mps * scales[1])
         eta = (self.settings.eta_mps2 * scales[0], self.settings.eta_mps2 * scales[1])
         if self._gains is None or self._ticks % max(1, self.settings.gain_period_ticks) == 0:
