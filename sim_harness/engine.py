@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -18,7 +19,8 @@ from numpy.typing import NDArray
 
 from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, to_numbers
-from formation_config.steady import evaluation_order, start_poses
+from formation_config.references import kinematics as ref_kinematics
+from formation_config.steady import NodeJet, evaluation_order, start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
@@ -29,6 +31,7 @@ from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.propulsion import ActuatorCommand
+from vessel.model.reference import leader_view
 from vessel.model.relation import desired_point
 
 FloatArray = NDArray[np.float64]
@@ -155,10 +158,14 @@ class SimWorld:
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
 
-    def truth(self, virtual: dict[str, PointKinematics]) -> dict[str, PointKinematics]:
+    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, NodeJet]) -> dict[str, PointKinematics]:
+        """Every node as its followers' relations see it, from the true hulls: a vessel's true
+        control point set back along its reference course (`vessel.model.reference.leader_view`)."""
         out = dict(virtual)
         for vid, b in self.boats.items():
-            out[vid] = leader_kinematics(b.plant.state, b.plant.acceleration())
+            ref = refs.get(vid)
+            out[vid] = leader_view(leader_kinematics(b.plant.state, b.plant.acceleration()),
+                                   None if ref is None else ref_kinematics(ref), b.vessel.settings.d_m)
         return out
 
     def snapshot(self, vid: str, truth: dict[str, PointKinematics]) -> tuple[float, ...]:
@@ -234,12 +241,12 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
         t = k * dt
         virtual = virtual_kinematics(formation, t)
         measured = world.measure()
-        truth = world.truth(virtual)
+        refs, slots = formation_references(formation, t)
+        truth = world.truth(virtual, refs)
         world.apply_events(t)
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
-        refs, slots = formation_references(formation, t)
         seen: dict[str, Seen] = {}
         for leader in formation.leaders:
             seen[leader.id] = seen_leader(*body_state(leader.trajectory, t), to_numbers(refs[leader.id]), 0.0, 0.0)

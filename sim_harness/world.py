@@ -53,6 +53,7 @@ class _Pending:
     alive: list[str]
     truth: dict[str, PointKinematics]
     snaps: dict[str, tuple[float, ...]]
+    slots: dict[str, tuple[float, float]]
 
 
 class WorldProcess:
@@ -172,8 +173,9 @@ class WorldProcess:
             # snapshot (the hulls do not move before every act of k is in).
             if pending is not None:
                 self._finish(pending, stop)
-            truth = world.truth(virtual_kinematics(f, t))
-            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels})
+            refs, slots = formation_references(f, t)
+            truth = world.truth(virtual_kinematics(f, t), refs)
+            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots)
             self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
                        lambda k=k, alive=alive: f"tick {k}: no command from "
                        + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
@@ -195,7 +197,7 @@ class WorldProcess:
                    lambda: f"tick {p.k}: no telemetry from "
                    + ", ".join(v for v in p.alive if v not in self._tels.get(p.k, {})), stop, self.timeout_s)
         tels = self._tels.pop(p.k, {})
-        slots = formation_references(self.world.formation, p.t)[1]
+        slots = p.slots
         for vid in self.vessels:
             if vid not in p.alive:
                 self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], slots)
@@ -249,8 +251,8 @@ class WorldProcess:
                 latest_act.update(self._acts.pop(tick))
             for tick in sorted(self._tels):
                 latest_tel.update(self._tels.pop(tick))
-            truth = world.truth(virtual_kinematics(f, t))
-            slots = formation_references(f, t)[1]
+            refs, slots = formation_references(f, t)
+            truth = world.truth(virtual_kinematics(f, t), refs)
             for vid in self.vessels:
                 tel = latest_tel.get(vid)
                 if vid in world.dead:
