@@ -34,7 +34,7 @@ from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user
 
 TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
-                "rudder_limit_deg", "max_speed_mps")
+                "rudder_limit_deg", "max_speed_mps", "leader_feedback")
 CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s")
 FOLLOW_KEYS = ("scheme", "leader", "leaders", "l_m", "psi_deg", "side")
 START_KEYS = ("x_m", "y_m", "heading_deg")
@@ -50,6 +50,7 @@ _SMC = SlidingModeSettings()
 DEFAULT_SETTINGS: dict[str, Any] = {
     "params": "paper", "d_m": DEFAULT_CONTROL_POINT_M, "lambda_per_s": _SMC.lambda_per_s, "phi_mps": _SMC.phi_mps,
     "eta_mps2": _SMC.eta_mps2, "max_disturbance_n": list(_SMC.max_disturbance_n), "max_speed_mps": 1.0,
+    "leader_feedback": 0.5,
 }
 
 
@@ -83,6 +84,7 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         eta_mps2=reader.positive(merged, "eta_mps2", where),
         max_disturbance_n=(disturbance[0], disturbance[1], disturbance[2]),
         max_speed_mps=reader.positive(merged, "max_speed_mps", where),
+        leader_feedback=reader.number(merged, "leader_feedback", where, at_least=0.0, at_most=1.0),
     )
 
 

@@ -53,7 +53,8 @@ class VesselSettings:
 
     d_m: control point ahead of the CG [m]. lambda_per_s, phi_mps, eta_mps2: sliding-mode settings
     (Table 4). max_disturbance_n: the largest disturbance (surge, sway, yaw) [N, N, N m] the gains
-    must reject. max_speed_mps: the boat's top speed.
+    must reject. max_speed_mps: the boat's top speed. leader_feedback: the share of a vessel leader's
+    deviation from its reference this follower answers (`vessel.model.reference.leader_view`).
     """
 
     params: VesselParams
@@ -64,6 +65,7 @@ class VesselSettings:
     eta_mps2: float
     max_disturbance_n: tuple[float, float, float]
     max_speed_mps: float
+    leader_feedback: float = 0.5
 
 
 @dataclass(frozen=True, slots=True)

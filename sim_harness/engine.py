@@ -25,10 +25,11 @@ from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.node import Seen, seen_leader
+from swarm.core.leaders import seen_leader
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
+from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.reference import leader_view
@@ -56,8 +57,13 @@ class RunSettings:
     planner_rate_mps: float = 0.2
     layer_sampling: float = 1.0  # 0 keeps the file's phi even where it chatters at this rate
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
+    references: bool = True  # False: followers see vessel leaders as measured (no references published)
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
+
+
+Truth = dict[str, tuple[PointKinematics, PointKinematics | None, float]]
+"""Every node's true kinematics, its reference (None where it has none) and its d."""
 
 
 def stream(seed: int, name: str, purpose: int) -> np.random.Generator:
@@ -158,24 +164,26 @@ class SimWorld:
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
 
-    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, NodeJet]) -> dict[str, PointKinematics]:
-        """Every node as its followers' relations see it, from the true hulls: a vessel's true
-        control point set back along its reference course (`vessel.model.reference.leader_view`)."""
-        out = dict(virtual)
+    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, NodeJet]) -> Truth:
+        """Every node's true kinematics, with its reference and d: what a follower's relation sees of
+        it (`vessel.model.reference.leader_view`, with the follower's own feedback) follows."""
+        out: Truth = {x: (k, k, 0.0) for x, k in virtual.items()}
         for vid, b in self.boats.items():
             ref = refs.get(vid)
-            out[vid] = leader_view(leader_kinematics(b.plant.state, b.plant.acceleration()),
-                                   None if ref is None else ref_kinematics(ref), b.vessel.settings.d_m)
+            out[vid] = (leader_kinematics(b.plant.state, b.plant.acceleration()),
+                        None if ref is None else ref_kinematics(ref), b.vessel.settings.d_m)
         return out
 
-    def snapshot(self, vid: str, truth: dict[str, PointKinematics]) -> tuple[float, ...]:
+    def snapshot(self, vid: str, truth: Truth) -> tuple[float, ...]:
         """The state-dependent part of a record for `vid` now: the CG state, the control point, its
         desired point and error, and the actuators. Taken before the hulls move, so that the world
         process can finish the record later, off its critical path."""
         boat = self.boats[vid]
         st = boat.plant.state
         px, py = control_point(st, boat.vessel.settings.d_m)
-        target = desired_point(boat.vessel.follow_spec(), tuple(truth[x] for x in boat.vessel.follow.leaders))
+        feedback = boat.vessel.settings.leader_feedback
+        target = desired_point(boat.vessel.follow_spec(),
+                               tuple(leader_view(*truth[x], feedback) for x in boat.vessel.follow.leaders))
         pdx, pdy, err, lat = point_error(px, py, target)
         return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
                 boat.plant.n_rps, boat.plant.alpha_rad)
@@ -183,7 +191,7 @@ class SimWorld:
     def record(self, vid: str, t: float, mode: Mode, n_cmd: float, alpha_cmd: float, saturated: bool,
                y: tuple[float, float], yd: tuple[float, float], s: tuple[float, float],
                k: tuple[float, float], violation: bool, det_low: bool,
-               truth: dict[str, PointKinematics], snap: tuple[float, ...] | None = None,
+               truth: Truth, snap: tuple[float, ...] | None = None,
                slots: dict[str, tuple[float, float]] | None = None) -> None:
         """Append one row for `vid` at t; `snap` is a `snapshot` taken at t (now if not given);
         `slots`, every vessel's reference control point at t (its slot in the steady formation of
@@ -199,7 +207,7 @@ class SimWorld:
         for name, value in zip(CHANNELS, values, strict=True):
             rec[name].append(value)
 
-    def record_telemetry(self, vid: str, t: float, tel: TickReport, truth: dict[str, PointKinematics],
+    def record_telemetry(self, vid: str, t: float, tel: TickReport, truth: Truth,
                          slots: dict[str, tuple[float, float]] | None = None) -> None:
         tr = tel.tracking
         nan2 = (math.nan, math.nan)
@@ -207,7 +215,7 @@ class SimWorld:
         self.record(vid, t, tel.mode, tel.command.n_rps, tel.command.alpha_rad, tel.command.saturated,
                     y, yd, s, k, tel.sliding_violation, tel.det_margin_low, truth, None, slots)
 
-    def record_dead(self, vid: str, t: float, truth: dict[str, PointKinematics],
+    def record_dead(self, vid: str, t: float, truth: Truth,
                     snap: tuple[float, ...] | None = None, slots: dict[str, tuple[float, float]] | None = None) -> None:
         nan2 = (math.nan, math.nan)
         self.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth, snap, slots)
@@ -247,9 +255,9 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
-        seen: dict[str, Seen] = {}
+        published: dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]] = {}
         for leader in formation.leaders:
-            seen[leader.id] = seen_leader(*body_state(leader.trajectory, t), to_numbers(refs[leader.id]), 0.0, 0.0)
+            published[leader.id] = (*body_state(leader.trajectory, t), to_numbers(refs[leader.id]))
         for vid in order:
             if vid in world.dead:
                 continue
@@ -257,9 +265,9 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
             # The vessel's reference from its leaders' as received (a node without one of them has
             # none); that is the chain's, already computed, to the bit.
             ref = refs.get(vid)
-            received = all(x in seen and seen[x][1] is not None for x in ctls_leaders(world, vid))
-            own = to_numbers(ref) if ref is not None and received else None
-            seen[vid] = seen_leader(m.state, m.accel, own, 0.0, formation.control_distance(vid))
+            received = all(x in published and published[x][2] is not None for x in ctls_leaders(world, vid))
+            own = to_numbers(ref) if ref is not None and received and settings.references else None
+            published[vid] = (m.state, m.accel, own)
         commands = {}
         for vid, ctl in ctls.items():
             if vid in world.dead:
@@ -267,8 +275,10 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
                 world.record_dead(vid, t, truth, None, slots)
                 continue
             m = measured[vid]
+            feedback = world.boats[vid].vessel.settings.leader_feedback
             tel = ctl.tick(t, dt, m.state, m.accel,
-                           tuple(seen[x][0] if x in seen else None for x in ctls_leaders(world, vid)),
+                           tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)[0]
+                                 if x in published else None for x in ctls_leaders(world, vid)),
                            Command.START if k == 0 else None)
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)

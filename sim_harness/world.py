@@ -27,7 +27,7 @@ import numpy as np
 import zenoh
 
 from formation_config.references import formation_references
-from sim_harness.engine import CHANNELS, RunSettings, SimWorld, virtual_kinematics
+from sim_harness.engine import CHANNELS, RunSettings, SimWorld, Truth, virtual_kinematics
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from swarm import codec, keys
@@ -35,7 +35,6 @@ from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
-from vessel.model.geometry import PointKinematics
 from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
@@ -51,7 +50,7 @@ class _Pending:
     k: int
     t: float
     alive: list[str]
-    truth: dict[str, PointKinematics]
+    truth: Truth
     snaps: dict[str, tuple[float, ...]]
     slots: dict[str, tuple[float, float]]
 

@@ -21,7 +21,8 @@ from swarm import keys
 from swarm.core.boat import Hardware
 from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
-from swarm.core.node import LeaderSlot, NodeCore, NodeCounters
+from swarm.core.leaders import LeaderSlot
+from swarm.core.node import NodeCore, NodeCounters
 from swarm.session import direct, wait_for_tokens
 
 __all__ = ["LeaderSlot", "NodeCounters", "VesselNode", "ZenohBus"]

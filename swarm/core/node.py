@@ -22,24 +22,22 @@ import re
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 from formation_config.model import Formation
-from formation_config.references import advanced, from_numbers, to_numbers, vessel_reference
-from formation_config.references import kinematics as ref_kinematics
+from formation_config.references import to_numbers, vessel_reference
 from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.bus import Bus
 from swarm.core.control import ControlOptions, control_stack
+from swarm.core.leaders import LeaderSlot, Seen
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
-from vessel.model.prediction import predict
+from vessel.model.geometry import control_point
 from vessel.model.propulsion import ActuatorCommand
-from vessel.model.reference import leader_view
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001
@@ -52,49 +50,6 @@ def _cause(problem: str) -> str:
     """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
     cause), so that an age growing each tick raises one alert, not one a tick."""
     return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
-
-
-Seen = tuple[PointKinematics, NodeJet | None]
-
-
-def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...] | None, age_s: float,
-                d_m: float) -> Seen:
-    """A leader as its follower's relation sees it (`vessel.model.reference.leader_view`) and its
-    reference, both carried `age_s` after its state: the measurement at constant velocity
-    (`vessel.model.prediction`), the reference along its Taylor series. Both engines and the node
-    call this, so that they see the same numbers."""
-    measured = predict(leader_kinematics(state, accel), age_s)
-    node = None if ref is None else advanced(from_numbers(ref), age_s)
-    return leader_view(measured, None if node is None else ref_kinematics(node), d_m), node
-
-
-@dataclass
-class LeaderSlot:
-    """The newest valid state of one leader and when it arrived (monotonic seconds)."""
-
-    id: str
-    state: codec.VesselState | None = None
-    received: float = -math.inf
-    alive: bool = True
-    stale: bool = True
-    changed_at: float = -math.inf
-    by_seq: dict[int, codec.VesselState] = field(default_factory=dict)  # lockstep: the last few, by tick
-
-    d_m: float = 0.0  # the leader's control-point distance (0 for a virtual leader)
-
-    def _seen(self, s: codec.VesselState, age_s: float) -> Seen:
-        return seen_leader(s.state, s.accel, s.ref, age_s, self.d_m)
-
-    def exact_at(self, seq: int) -> Seen | None:
-        """The leader and its reference exactly as its state of tick `seq` gives them (lockstep)."""
-        s = self.by_seq.get(seq)
-        return None if s is None else self._seen(s, 0.0)
-
-    def kinematics(self, now: float) -> Seen | None:
-        """The leader and its reference predicted to `now` from its last state (constant velocity
-        for the measurement, `vessel.model.prediction`; the reference along its Taylor series)."""
-        s = self.state
-        return None if s is None else self._seen(s, max(0.0, now - self.received))
 
 
 @dataclass
@@ -133,7 +88,8 @@ class NodeCore:
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
         self.controller = control_stack(self.vessel, formation.rate_hz, control)
-        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x)) for x in self.vessel.follow.leaders}
+        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback)
+                      for x in self.vessel.follow.leaders}
         self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.leader_ids = tuple(self.slots)

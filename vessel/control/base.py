@@ -43,6 +43,10 @@ class MonitorSettings:
     tune_heading_rad: float = 0.08726646259971647  # 5 deg
     tune_hold_s: float = 3.0
     tune_filter_s: float = 1.0  # the speed and heading errors are low-passed before the test
+    side_fraction: float = 0.3  # l-l: rejoin when p is nearer the leaders' line than this share of the slot's
+    side_back_fraction: float = 0.7  # ... and back in formation once it is this far out again
+    no_thrust_s: float = 1.5  # formation with the propeller stopped this long: rejoin (the slot is behind)
+    rejoin_box_m: tuple[float, float, float] = (4.0, 0.5, 1.5)  # rejoined: behind the slot by 0.5-4 m, 1.5 m abeam
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +69,8 @@ class ControlInputs:
     own, own_accel: the measured state and body accelerations. leaders: the last known kinematics
     of each leader of the relation, in its order; fresh: which of them are fresh this tick.
     disturbance: w_hat as a body force [N, N, N m]. reference: the speed and heading of the
-    desired point (course keeping's reference), None without leaders.
+    desired point (course keeping's reference), None without leaders. target: the desired point and
+    its velocity [m, m/s] (where the relation puts the control point now), None where there is none.
     """
 
     t: float
@@ -76,6 +81,7 @@ class ControlInputs:
     fresh: tuple[bool, ...]
     disturbance: BodyForces = NO_FORCE
     reference: CourseReference | None = None
+    target: tuple[tuple[float, float], tuple[float, float]] | None = None
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:

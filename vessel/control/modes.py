@@ -4,13 +4,18 @@
     init       PID course keeping to the leaders' speed and heading (Sect. 6.1, as the paper starts)
     formation  sliding-mode formation control, the planner re-seeded on entry
     degraded   an l-l follower that lost one leader holds l-psi on the other
+    rejoin     formation cannot hold the slot (an l-l follower near or past the line of its leaders,
+               where two distances fix only a mirror pair; or no thrust: the slot is behind, and
+               the boat has no reverse): a manoeuvre that keeps steerage way back to a point
+               behind the slot, then formation again through the planner
     failsafe   no usable leader, invalid navigation or singular geometry: thrust off, rudder centred
     manual     the card is switched to the radio: command nothing, track, re-seed on return
 
 Commands: start (leave idle or a latched abort), hold (course keeping only, no formation until the
 next start), stop (back to idle), abort (failsafe, latched until start). Init hands over to
 formation once speed and heading are in tune (`converged`) or after `init_timeout_s`, and only with
-all leaders fresh and the geometry usable. Failsafe that was not commanded recovers through init.
+all leaders fresh and the geometry usable, and only on the right side of the leaders (else into
+rejoin). Failsafe that was not commanded recovers through init.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ class Mode(StrEnum):
     DEGRADED = "degraded"
     FAILSAFE = "failsafe"
     MANUAL = "manual"
+    REJOIN = "rejoin"  # last, so that the numbers of the others in recorded series stay as they were
 
 
 class Command(StrEnum):
@@ -51,6 +57,8 @@ class ModeInputs:
     manual_switch: bool = False
     command: Command | None = None
     actuators_ok: bool = True  # the servo card answers (field adapters)
+    rejoin: str = ""  # why formation cannot hold the slot now ("" when it can)
+    rejoined: bool = False  # the rejoin manoeuvre has reached its point
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +66,7 @@ class ModeConfig:
     init_timeout_s: float = 30.0
     formation_enabled: bool = True  # False: course keeping only (the paper's first 30 s)
     degraded_allowed: bool = True  # l-l followers may fall back to l-psi on one leader
+    rejoin_allowed: bool = True  # formation that cannot hold its slot goes to rejoin (else it stays)
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,7 +101,7 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
             state = _to(state, Mode.INIT, t, "start commanded")
     elif cmd is Command.HOLD and state.running:
         state = replace(state, held=True)
-        if state.mode in (Mode.FORMATION, Mode.DEGRADED):
+        if state.mode in (Mode.FORMATION, Mode.DEGRADED, Mode.REJOIN):
             state = _to(state, Mode.INIT, t, "hold commanded")
 
     if inputs.manual_switch:
@@ -115,11 +124,21 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         return _to(state, Mode.INIT, t, "leaders and navigation back")
     if mode is Mode.INIT:
         ready = inputs.converged or t - state.since_s >= config.init_timeout_s
-        if (config.formation_enabled and not state.held and ready and all_fresh
-                and inputs.geometry_ok):
-            return _to(state, Mode.FORMATION, t,
-                       "speed and heading in tune" if inputs.converged else "init timeout")
+        if config.formation_enabled and not state.held and ready and all_fresh:
+            if inputs.rejoin and config.rejoin_allowed:
+                return _to(state, Mode.REJOIN, t, inputs.rejoin)
+            if inputs.geometry_ok:
+                return _to(state, Mode.FORMATION, t,
+                           "speed and heading in tune" if inputs.converged else "init timeout")
         return state
+    if mode is Mode.REJOIN:
+        if not all_fresh:
+            return _to(state, Mode.FAILSAFE, t, "leader lost")
+        if inputs.rejoined and not inputs.rejoin and inputs.geometry_ok:
+            return _to(state, Mode.FORMATION, t, "rejoined: formation from where it is")
+        return state
+    if mode is Mode.FORMATION and inputs.rejoin and config.rejoin_allowed:
+        return _to(state, Mode.REJOIN, t, inputs.rejoin)
     if not inputs.geometry_ok:
         return _to(state, Mode.FAILSAFE, t, "singular geometry")
     if mode is Mode.FORMATION and not all_fresh:

@@ -80,7 +80,8 @@ class ControlStack:
         self._config = replace(
             self.mode_config,
             formation_enabled=self.mode_config.formation_enabled and self.table.has(Mode.FORMATION, scheme),
-            degraded_allowed=self.mode_config.degraded_allowed and self.table.has(Mode.DEGRADED, scheme))
+            degraded_allowed=self.mode_config.degraded_allowed and self.table.has(Mode.DEGRADED, scheme),
+            rejoin_allowed=self.mode_config.rejoin_allowed and self.table.has(Mode.REJOIN, scheme))
         self.observer = (DisturbanceObserver(self.context.params, self.observer_time_constant_s)
                          if self.observer_time_constant_s else None)
         self._controllers: dict[Mode, Controller] = {}
@@ -88,6 +89,8 @@ class ControlStack:
         self._last_leaders: tuple[PointKinematics | None, ...] = ()
         self._tuned_since: float | None = None
         self._tune_errors: tuple[float, float] | None = None  # low-passed speed [m/s] and heading [rad] errors
+        self._no_thrust_since: float | None = None
+        self._off_side = False
 
     def controller(self, mode: Mode) -> Controller:
         """The controller of `mode`, built from the table on first use and kept."""
@@ -114,12 +117,14 @@ class ControlStack:
         converged = self._in_tune(t, dt, own, reference)
         geometry_ok = self._geometry_ok(own, usable) if all(fresh) else True
         before = self.state.mode
+        rejoin, rejoined = self._slot_checks(t, own, known if complete else (), target)  # type: ignore[arg-type]
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
-                                                       converged, manual_switch, command, actuators_ok),
+                                                       converged, manual_switch, command, actuators_ok,
+                                                       rejoin, rejoined),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else tuple(True for _ in usable), w_hat, reference)
+                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target)
         ctl = self.controller(mode)
         if mode != before:
             ctl.enter(inputs)
@@ -130,6 +135,51 @@ class ControlStack:
                           self.observer.estimate if self.observer is not None else None)
 
     # --- the hand-over checks -------------------------------------------------------------------
+
+    def _slot_checks(self, t: float, own: HullState, leaders: tuple[PointKinematics, ...],
+                     target: tuple[tuple[float, float], tuple[float, float]] | None) -> tuple[str, bool]:
+        """Why formation cannot hold the slot now ("" when it can), and whether a rejoin is over.
+
+        l-l: the control point's distance from the line of its leaders, on the file's side, against
+        the slot's; under `side_fraction` of it the mirror point is near, and formation gives way to
+        rejoin until it is out past `side_back_fraction` again. Any scheme: the propeller stopped in
+        formation for `no_thrust_s` (the law asks for a force astern: the slot is behind). A rejoin
+        is over when p is behind the slot by `rejoin_box_m[1]`-`[0]` m and within `[2]` m abeam."""
+        m = self.context.monitor
+        spec = self.context.spec
+        px, py = control_point(own, self.context.d_m)
+        reason = ""
+        if spec.scheme == "l-l" and len(leaders) == 2 and target is not None:
+            q1, q2 = leaders
+            ex, ey = q2.x - q1.x, q2.y - q1.y
+            base = math.hypot(ex, ey)
+            if base > 1e-9:
+                sign = 1.0 if spec.side == "right" else -1.0
+                h = sign * (ex * (py - q1.y) - ey * (px - q1.x)) / base
+                (sx, sy), _ = target
+                h_slot = sign * (ex * (sy - q1.y) - ey * (sx - q1.x)) / base
+                limit = m.side_back_fraction if self._off_side else m.side_fraction
+                self._off_side = h < limit * h_slot
+                if self._off_side:
+                    reason = (f"{h:.2f} m from the line of its leaders on its side (the slot {h_slot:.2f} m): "
+                              "the mirror point is near")
+        if self.state.mode is Mode.FORMATION and self._applied.n_rps < 1.0:
+            if self._no_thrust_since is None:
+                self._no_thrust_since = t
+            if not reason and t - self._no_thrust_since >= m.no_thrust_s:
+                reason = f"no thrust for {t - self._no_thrust_since:.1f} s: the slot is behind"
+        else:
+            self._no_thrust_since = None
+        if target is None:
+            return reason, False
+        (sx, sy), (vx, vy) = target
+        speed = math.hypot(vx, vy)
+        if speed < 1e-6:
+            return reason, False
+        along = ((px - sx) * vx + (py - sy) * vy) / speed
+        across = (-(px - sx) * vy + (py - sy) * vx) / speed
+        far, near, abeam = m.rejoin_box_m
+        return reason, -far <= along <= -near and abs(across) <= abeam
 
     def _reference(self, target: tuple[tuple[float, float], tuple[float, float]] | None,
                    usable: tuple[PointKinematics, ...]) -> CourseReference | None:

@@ -18,6 +18,7 @@ from types import MappingProxyType
 from vessel.control.base import ControllerFactory, Neutral
 from vessel.control.followers import CourseKeeper, OneLeaderFallback, SlidingModeFollower
 from vessel.control.modes import Mode
+from vessel.control.rejoin import Rejoin
 from vessel.model.relation import Scheme
 
 Key = tuple[Mode, Scheme]
@@ -51,10 +52,13 @@ PAPER = ControlTable(MappingProxyType({
     (Mode.FORMATION, "l-l"): SlidingModeFollower,
     (Mode.FORMATION, "l-psi"): SlidingModeFollower,
     (Mode.DEGRADED, "l-l"): OneLeaderFallback,
+    (Mode.REJOIN, "l-l"): Rejoin,
+    (Mode.REJOIN, "l-psi"): Rejoin,
 }))
-"""The paper's stack: course keeping at start-up, then the sliding-mode law on the relation."""
+"""The paper's stack: course keeping at start-up, then the sliding-mode law on the relation, and the
+rejoin manoeuvre where that law cannot hold the slot."""
 
-COURSE_KEEPING_ONLY = PAPER.without(Mode.FORMATION).without(Mode.DEGRADED)
+COURSE_KEEPING_ONLY = PAPER.without(Mode.FORMATION).without(Mode.DEGRADED).without(Mode.REJOIN)
 """Course keeping throughout (the paper's first phase on its own, for comparison)."""
 
 TABLES: Mapping[str, ControlTable] = MappingProxyType({"smc": PAPER, "pid": COURSE_KEEPING_ONLY})
