@@ -61,13 +61,18 @@ def _column(count: int):
     return formation_from_mapping({"fleet": "c", "rate_hz": 20.0, **generate("column", count, 3.0)}, "c.toml")
 
 
+def _entries(r) -> dict[str, float]:
+    return {vid: float(s["t"][np.flatnonzero(s["mode"] == FORMATION_MODE)[0]]) for vid, s in r.series.items()}
+
+
 def test_followers_of_vessels_hand_over_in_tune_with_noise_on():
-    """Noise on: every follower of a 4-vessel column leaves course keeping because it is in tune,
-    well before the 30 s time-out."""
-    r = run(_column(4), RunSettings(duration_s=40.0))
-    for vid, s in r.series.items():
-        entry = np.flatnonzero(s["mode"] == FORMATION_MODE)
-        assert entry.size and s["t"][entry[0]] < 20.0, vid
+    """Noise on: every follower of a 5-vessel column leaves course keeping because it is in tune,
+    within seconds; with its reference built from its leader's measured state instead, a follower of
+    a vessel seldom stays in tune for the 3 s it needs and waits for the 30 s time-out."""
+    entries = _entries(run(_column(5), RunSettings(duration_s=40.0)))
+    assert max(entries.values()) < 10.0, entries
+    measured = _entries(run(_column(5), RunSettings(duration_s=40.0, references=False)))
+    assert measured["F5"] >= 29.9, measured
 
 
 def _side(s, f) -> np.ndarray:

@@ -33,16 +33,14 @@ NAN2 = (math.nan, math.nan)
 class MonitorSettings:
     """Runtime checks: how long the sliding condition may fail before it counts, the det(b_hat)
     margin (|sin| of the angle between the leaders seen from p), and what "in tune" means for the
-    hand-over from course keeping: speed and heading errors, low-passed over `tune_filter_s` (the
-    reference of a follower of vessels is built from measured, noisy states), within their bounds
-    for `tune_hold_s`."""
+    hand-over from course keeping (speed and heading errors within their bounds for `tune_hold_s`),
+    and when formation gives way to rejoin (`vessel.control.stack`)."""
 
     violation_hold_s: float = 1.0
     det_margin: float = 0.2588190451025208  # sin 15 deg
     tune_speed_mps: float = 0.05
     tune_heading_rad: float = 0.08726646259971647  # 5 deg
     tune_hold_s: float = 3.0
-    tune_filter_s: float = 1.0  # the speed and heading errors are low-passed before the test
     side_fraction: float = 0.3  # l-l: rejoin when p is nearer the leaders' line than this share of the slot's
     side_back_fraction: float = 0.7  # ... and back in formation once it is this far out again
     no_thrust_s: float = 1.5  # formation with the propeller stopped this long: rejoin (the slot is behind)

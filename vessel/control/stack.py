@@ -88,7 +88,6 @@ class ControlStack:
         self._applied = ActuatorCommand(0.0, 0.0)
         self._last_leaders: tuple[PointKinematics | None, ...] = ()
         self._tuned_since: float | None = None
-        self._tune_errors: tuple[float, float] | None = None  # low-passed speed [m/s] and heading [rad] errors
         self._no_thrust_since: float | None = None
         self._off_side = False
 
@@ -114,7 +113,7 @@ class ControlStack:
         complete = all(q is not None for q in known)
         target = desired_point(self.context.spec, known) if complete else None  # type: ignore[arg-type]
         reference = self._reference(target, usable)
-        converged = self._in_tune(t, dt, own, reference)
+        converged = self._in_tune(t, own, reference)
         geometry_ok = self._geometry_ok(own, usable) if all(fresh) else True
         before = self.state.mode
         rejoin, rejoined = self._slot_checks(t, own, known if complete else (), target)  # type: ignore[arg-type]
@@ -196,22 +195,10 @@ class ControlStack:
         heading = math.atan2(vy, vx) if speed > 1e-6 else lead.theta
         return CourseReference(speed, 0.0, heading, lead.theta_dot)
 
-    def _in_tune(self, t: float, dt: float, own: HullState, ref: CourseReference | None) -> bool:
+    def _in_tune(self, t: float, own: HullState, ref: CourseReference | None) -> bool:
         m = self.context.monitor
-        if ref is None:
-            self._tune_errors = None
-            self._tuned_since = None
-            return False
-        raw = (own.u - ref.u, math.remainder(own.theta - ref.theta, math.tau))
-        if self._tune_errors is None:
-            self._tune_errors = raw
-        else:
-            a = 1.0 - math.exp(-dt / m.tune_filter_s) if m.tune_filter_s > 0.0 else 1.0
-            prev = self._tune_errors
-            self._tune_errors = (prev[0] + a * (raw[0] - prev[0]),
-                                 prev[1] + a * math.remainder(raw[1] - prev[1], math.tau))
-        speed_error, heading_error = self._tune_errors
-        ok = abs(speed_error) < m.tune_speed_mps and abs(heading_error) < m.tune_heading_rad
+        ok = (ref is not None and abs(own.u - ref.u) < m.tune_speed_mps
+              and abs(math.remainder(own.theta - ref.theta, math.tau)) < m.tune_heading_rad)
         if not ok:
             self._tuned_since = None
             return False
