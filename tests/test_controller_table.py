@@ -41,7 +41,9 @@ def _held(table, doc):
 def test_a_registered_station_keeper_flies_in_the_in_process_engine():
     doc = base()
     doc["vessels"][0]["follow"] = {"scheme": "l-psi", "leader": "L1", "l_m": 2.0, "psi_deg": 180.0}
-    held, error = _held(PAPER.with_entry(Mode.FORMATION, "l-psi", StationKeeper), doc)
+    # Without rejoin: holding station stops the propeller by design, which rejoin would treat as a
+    # formation that cannot hold its slot.
+    held, error = _held(PAPER.without(Mode.REJOIN).with_entry(Mode.FORMATION, "l-psi", StationKeeper), doc)
     # The side force pushes it out of the 1 m dead band again and again; it comes back each time.
     assert held.max() < 1.5 and error > 50.0  # held its station while the leader sailed on
     followed, error = _held(PAPER, doc)  # the same run with the paper's table follows the leader
