@@ -10,6 +10,7 @@ period); none is left behind.
 from __future__ import annotations
 
 import json
+import signal
 import sys
 import threading
 import time
@@ -129,6 +130,12 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
     stop = stop or threading.Event()
     failure = None
     with ExitStack() as stack:
+        # SIGINT and SIGTERM only set `stop`: a KeyboardInterrupt raised at an arbitrary point (inside
+        # the Popen of a child, say) could leave that child started but unknown, and never stopped.
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old = signal.signal(sig, lambda signum, frame: stop.set())
+                stack.callback(signal.signal, sig, old)
         port = free_port()
         launch.plan(launch.formation_path(stack), port)
         try:
