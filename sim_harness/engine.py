@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, to_numbers
 from formation_config.references import kinematics as ref_kinematics
-from formation_config.steady import NodeJet, evaluation_order, start_poses
+from formation_config.steady import NodeJet, evaluation_order, start_pose, start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
@@ -53,11 +53,13 @@ class RunSettings:
     environment: EnvironmentSpec = EnvironmentSpec()
     initial_offset_m: tuple[float, float] = (-1.0, 0.5)  # behind, to starboard of the steady place
     initial_speed_mps: float = 0.3
+    start_offsets_m: tuple[tuple[str, float, float], ...] = ()  # (id, ahead, right): a vessel's own offset
     init_timeout_s: float = 30.0
     planner_rate_mps: float = 0.2
     layer_sampling: float = 1.0  # 0 keeps the file's phi even where it chatters at this rate
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
+    give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
 
@@ -96,13 +98,14 @@ def control_options(settings: RunSettings) -> ControlOptions:
     """The run's use of the controllers (the many-process run gives its nodes the same)."""
     table = TABLES[settings.controller] if isinstance(settings.controller, str) else settings.controller
     return ControlOptions(table, settings.planner_rate_mps, settings.layer_sampling,
-                          settings.observer, settings.init_timeout_s)
+                          settings.observer, settings.init_timeout_s, settings.give_way)
 
 
 def controllers(formation: Formation, settings: RunSettings) -> dict[str, ControlStack]:
     """Every follower's control stack, as its node builds it (`swarm.core.control.control_stack`)."""
     options = control_options(settings)
-    return {v.id: control_stack(v, formation.rate_hz, options) for v in formation.vessels}
+    return {v.id: control_stack(v, formation.rate_hz, options, min_separation_m=formation.checks.min_separation_m)
+            for v in formation.vessels}
 
 
 def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinematics]:
@@ -135,6 +138,8 @@ class SimWorld:
         self.formation = formation
         self.settings = settings
         starts = start_poses(formation, settings.initial_offset_m, settings.initial_speed_mps)
+        for vid, ahead, right in settings.start_offsets_m:
+            starts[vid] = start_pose(formation, vid, (ahead, right), settings.initial_speed_mps)
         self.boats: dict[str, Boat] = {}
         for vessel in formation.vessels:
             s = vessel.settings
@@ -245,6 +250,7 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
     ctls = controllers(formation, settings)
     dt = world.dt
     order = [v.id for v in evaluation_order(formation)]
+    boats = {v.id for v in formation.vessels}
     for k in range(world.ticks + 1):
         t = k * dt
         virtual = virtual_kinematics(formation, t)
@@ -276,10 +282,12 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
                 continue
             m = measured[vid]
             feedback = world.boats[vid].vessel.settings.leader_feedback
-            tel = ctl.tick(t, dt, m.state, m.accel,
-                           tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)[0]
-                                 if x in published else None for x in ctls_leaders(world, vid)),
-                           Command.START if k == 0 else None)
+            seen = tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
+                         if x in published else None for x in ctls_leaders(world, vid))
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen),
+                           Command.START if k == 0 else None,
+                           hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)
+                                       if x is not None and leader in boats))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
         if k == world.ticks:

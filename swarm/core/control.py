@@ -17,20 +17,25 @@ from vessel.control.table import PAPER, ControlTable
 class ControlOptions:
     """How a run uses the controllers beyond the file: the controller table, the planner's rate
     xi [m/s], the boundary-layer widening for the sampling rate (0: phi as given), the observer
-    (off: w_hat = 0, the paper's law) and init's time-out [s]."""
+    (off: w_hat = 0, the paper's law), init's time-out [s] and giving way to leaders (off: course
+    keeping and rejoin steer as if alone, `vessel.control.giveway`)."""
 
     table: ControlTable = PAPER
     planner_rate_mps: float = 0.2
     layer_sampling: float = 1.0
     observer: bool = True
     init_timeout_s: float = 30.0
+    give_way: bool = True
 
 
-def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = ControlOptions()) -> ControlStack:
-    """The control stack of `vessel` at the formation rate `rate_hz`."""
+def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = ControlOptions(), *,
+                  min_separation_m: float) -> ControlStack:
+    """The control stack of `vessel` at the formation rate `rate_hz`; `min_separation_m` is the
+    formation's (`checks.min_separation_m`), which course keeping and rejoin keep from every leader."""
     s = vessel.settings
     smc = SlidingModeSettings(s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
                               options.planner_rate_mps, sample_time_s=options.layer_sampling / rate_hz)
-    context = ControlContext(s.params, vessel.follow_spec(), s.d_m, smc)
+    context = ControlContext(s.params, vessel.follow_spec(), s.d_m, smc,
+                             min_separation_m=min_separation_m if options.give_way else None)
     return ControlStack(context, options.table, ModeConfig(options.init_timeout_s),
                         observer_time_constant_s=2.0 if options.observer else None)

@@ -19,7 +19,8 @@ from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.prediction import predict
 from vessel.model.reference import leader_view
 
-Seen = tuple[PointKinematics, NodeJet | None]
+Seen = tuple[PointKinematics, NodeJet | None, PointKinematics]
+"""A leader as the relation sees it, its reference, and its hull as measured (for giving way)."""
 
 
 def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...] | None, age_s: float,
@@ -27,10 +28,11 @@ def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...
     """A leader as its follower's relation sees it (`vessel.model.reference.leader_view`) and its
     reference, both carried `age_s` after its state: the measurement at constant velocity
     (`vessel.model.prediction`), the reference along its Taylor series. Both engines and the node
-    call this, so that they see the same numbers."""
+    call this, so that they see the same numbers. The third element is the measured hull, carried
+    the same way: where the boat is and how it moves, which giving way needs."""
     measured = predict(leader_kinematics(state, accel), age_s)
     node = None if ref is None else advanced(from_numbers(ref), age_s)
-    return leader_view(measured, None if node is None else ref_kinematics(node), d_m, feedback), node
+    return leader_view(measured, None if node is None else ref_kinematics(node), d_m, feedback), node, measured
 
 
 @dataclass

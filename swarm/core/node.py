@@ -87,12 +87,15 @@ class NodeCore:
         self.counters = NodeCounters()
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
-        self.controller = control_stack(self.vessel, formation.rate_hz, control)
+        self.controller = control_stack(self.vessel, formation.rate_hz, control,
+                                        min_separation_m=formation.checks.min_separation_m)
         self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback)
                       for x in self.vessel.follow.leaders}
         self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.leader_ids = tuple(self.slots)
+        boats = {v.id for v in formation.vessels}
+        self._boat_leaders = tuple(x in boats for x in self.slots)
         self._pending: list[Command] = []
         self._lock = threading.Lock()
         self._seq = 0
@@ -191,6 +194,7 @@ class NodeCore:
         `seen` holds each leader as its relation sees it and its reference (None where stale)."""
         self._update_reference(seen)
         leaders = tuple(None if x is None else x[0] for x in seen)
+        hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
         with self._lock:
             command = self._pending.pop(0) if self._pending else None
         health = self.hardware.health()
@@ -209,7 +213,8 @@ class NodeCore:
                                        actuators_ok=health.actuators_ok)
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
-                                       manual_switch=health.manual, actuators_ok=health.actuators_ok)
+                                       manual_switch=health.manual, actuators_ok=health.actuators_ok,
+                                       hulls=hulls)
         if fix is not None:  # followers first (in lockstep they wait for it), then the hull
             self._publish_state(fix, tel, seq)
         self.hardware.command(tel.command)

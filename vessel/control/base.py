@@ -50,7 +50,8 @@ class MonitorSettings:
 @dataclass(frozen=True, slots=True)
 class ControlContext:
     """What a controller factory may draw on: the nominal boat, the relation, the control point
-    distance d [m] (its one home is the vessel's settings) and the controllers' settings."""
+    distance d [m] (its one home is the vessel's settings), the controllers' settings and the
+    formation's minimum separation (its home is the formation's checks)."""
 
     params: VesselParams
     spec: FollowSpec
@@ -58,6 +59,7 @@ class ControlContext:
     sliding_mode: SlidingModeSettings = field(default_factory=SlidingModeSettings)
     pid_gains: PidGains = field(default_factory=PidGains)
     monitor: MonitorSettings = field(default_factory=MonitorSettings)
+    min_separation_m: float | None = None  # the formation's least CG distance [m]; None: none kept
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +71,7 @@ class ControlInputs:
     disturbance: w_hat as a body force [N, N, N m]. reference: the speed and heading of the
     desired point (course keeping's reference), None without leaders. target: the desired point and
     its velocity [m, m/s] (where the relation puts the control point now), None where there is none.
+    hulls: the measured CG kinematics of the fresh leaders that are boats (giving way keeps clear of them).
     """
 
     t: float
@@ -80,6 +83,7 @@ class ControlInputs:
     disturbance: BodyForces = NO_FORCE
     reference: CourseReference | None = None
     target: tuple[tuple[float, float], tuple[float, float]] | None = None
+    hulls: tuple[PointKinematics, ...] = ()
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:

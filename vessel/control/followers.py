@@ -13,16 +13,19 @@ from __future__ import annotations
 import math
 
 from vessel.control.base import NEUTRAL, ControlContext, ControlInputs, ControlOutput, MonitorSettings, OutputTracking
-from vessel.control.pid import CourseKeeping
+from vessel.control.giveway import give_way
+from vessel.control.pid import CourseKeeping, CourseReference
 from vessel.control.smc import SlidingModeController, SlidingModeOutput
 from vessel.model.relation import desired_point
 
 
 class CourseKeeper:
-    """Course keeping to the reference speed and heading; neutral while there is no reference."""
+    """Course keeping to the reference speed and heading, giving way to its leaders
+    (`vessel.control.giveway`); neutral while there is no reference."""
 
     def __init__(self, context: ControlContext) -> None:
         self.pid = CourseKeeping(context.params, context.pid_gains)
+        self.min_separation_m = context.min_separation_m
 
     def enter(self, inputs: ControlInputs) -> None:
         del inputs
@@ -31,7 +34,11 @@ class CourseKeeper:
     def step(self, inputs: ControlInputs) -> ControlOutput:
         if inputs.reference is None:
             return ControlOutput(NEUTRAL)
-        return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, inputs.reference))
+        ref = inputs.reference
+        heading, speed = give_way(inputs.own, ref.theta, ref.u, inputs.hulls, self.min_separation_m)
+        if (heading, speed) != (ref.theta, ref.u):
+            ref = CourseReference(speed, 0.0, heading, 0.0)
+        return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
 
 
 class SlidingMonitor:

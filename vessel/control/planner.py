@@ -7,6 +7,16 @@ value along the quintic with zero rate and acceleration at both ends:
 
 Its peak rate 15 |yf - y0| / (8 T) is held to `max_rate` (eq 28): T = 15 |yf - y0| / (8 max_rate).
 The printed right-hand side of eq 27 should read [l0, 0, 0, l_d, 0, 0] (ERRATA).
+
+Both outputs share one duration, the longer of the two that eq 28 gives (each channel's peak rate
+then stays within its bound). With one shared s(t), the planned outputs move along the straight
+segment from (y1_0, y2_0) to (y1_f, y2_f). For l-l this matters: the distances a point can have from
+two leaders a base b apart form the convex set |l13 - l23| <= b <= l13 + l23, whose edge is the
+collinear (singular, det(b_hat) = 0) configuration, so the margin to each edge moves linearly along
+the plan and is never less than at its ends. Planned apart, the shorter move finishes first and the
+plan can bend to the edge: a follower 6 m behind a 3 m slot in the wedge was planned to within 1 m of
+its leaders' line and never got in. Each planned distance also moves monotonically between its start
+and its target, so the follower never comes nearer a leader than the nearer of the two.
 """
 
 from __future__ import annotations
@@ -67,5 +77,10 @@ class OutputPlan:
 
 def seed(t0: float, measured: tuple[float, float], targets: tuple[float, float],
          max_rates: tuple[float, float]) -> OutputPlan:
-    return OutputPlan(plan(t0, measured[0], targets[0], max_rates[0]),
-                      plan(t0, measured[1], targets[1], max_rates[1]))
+    """Both outputs from where they are to their targets over one shared duration (eq 27-28, the
+    longer of the two channels' own; see the module docstring)."""
+    first = plan(t0, measured[0], targets[0], max_rates[0])
+    second = plan(t0, measured[1], targets[1], max_rates[1])
+    duration = max(first.duration_s, second.duration_s)
+    return OutputPlan(QuinticSegment(t0, measured[0], targets[0], duration),
+                      QuinticSegment(t0, measured[1], targets[1], duration))

@@ -11,6 +11,8 @@ along the slot's course, with course keeping (`vessel.control.pid`):
 - aim point abeam or astern: hold the slot's course at steerage speed, closing sideways by up to
   `max_offset_rad` of course, and let the slot come up.
 
+Rejoin gives way to its leaders (`vessel.control.giveway`) before it steers.
+
 The stack decides when the manoeuvre is over (behind the slot, abeam within a box, on the right side)
 and formation re-enters through the planner from where the boat is.
 """
@@ -21,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 from vessel.control.base import NEUTRAL, ControlContext, ControlInputs, ControlOutput
+from vessel.control.giveway import GiveWaySettings, give_way
 from vessel.control.pid import CourseKeeping, CourseReference
 from vessel.model.geometry import control_point
 
@@ -77,5 +80,8 @@ class Rejoin:
             heading = course + max(-st.max_offset_rad, min(st.max_offset_rad, 0.3 * across))
             speed = st.steerage_mps
         speed = max(st.steerage_mps, min(st.max_speed_mps, speed))
+        heading, speed = give_way(inputs.own, heading, speed, inputs.hulls, self.context.min_separation_m,
+                                  GiveWaySettings(steerage_mps=st.steerage_mps, max_speed_mps=st.max_speed_mps))
         ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
+

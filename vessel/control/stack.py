@@ -100,9 +100,10 @@ class ControlStack:
 
     def tick(self, t: float, dt: float, own: HullState, own_accel: BodyAcceleration,
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
-             navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True) -> TickReport:
+             navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True,
+             hulls: tuple[PointKinematics, ...] = ()) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
-        None are stale or gone."""
+        None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats."""
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
                  else NO_FORCE)
         fresh = tuple(q is not None for q in leaders)
@@ -123,7 +124,7 @@ class ControlStack:
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target)
+                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls)
         ctl = self.controller(mode)
         if mode != before:
             ctl.enter(inputs)
