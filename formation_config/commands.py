@@ -134,8 +134,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     draw.set_defaults(handler=run_draw)
 
 
-def _report_edit(path: str, formation: Formation) -> int:
-    findings = check_formation(formation)
+def _report_edit(path: str, formation: Formation, findings: list[Finding] | None = None) -> int:
+    findings = check_formation(formation) if findings is None else findings
     errors = sum(f.severity == "error" for f in findings)
     print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
           f"check: {errors} errors, {len(findings) - errors} warnings")
@@ -196,9 +196,9 @@ def run_remove(args: argparse.Namespace) -> int:
 
 def run_set(args: argparse.Namespace) -> int:
     doc = editor.read_document(args.file)
-    for assignment in args.assignments:
-        editor.set_value(doc, assignment)
-    return _report_edit(args.file, editor.save_document(doc, args.file))
+    formation, findings = editor.set_values(doc, args.assignments, args.file)
+    editor.save_document(doc, args.file)
+    return _report_edit(args.file, formation, findings)
 
 
 def _tree(formation: Formation) -> list[str]:

@@ -17,6 +17,7 @@ from tomlkit.exceptions import ParseError
 from tomlkit.items import AoT, InlineTable, Table
 from tomlkit.toml_document import TOMLDocument
 
+from formation_config.checks import Finding, check_formation
 from formation_config.errors import FormationFileError
 from formation_config.fileformat import DEFAULT_SETTINGS, parse_formation
 from formation_config.files import write_text_atomically
@@ -50,10 +51,28 @@ def save_document(doc: TOMLDocument, path: str | Path) -> Formation:
     return formation
 
 
+def _fresh(value: Any) -> Any:
+    """`value` as a new item of its own: tables become inline tables, nested all the way down.
+
+    Values taken out of another document carry that document's layout (a key parsed from
+    "v = 2.5" has no line end of its own); inserted as they are, tomlkit takes the line end from the
+    blank lines that follow the table, and once those are used up the next key lands on the next
+    table's header line. Fresh items get their own line end.
+    """
+    if isinstance(value, Mapping):
+        return _inline(value)
+    if isinstance(value, list):
+        array = tomlkit.array()
+        for item in value:
+            array.append(_fresh(item))
+        return array
+    return value
+
+
 def _inline(data: Mapping[str, Any]) -> InlineTable:
     table = tomlkit.inline_table()
     for key, value in data.items():
-        table[key] = value
+        table[key] = _fresh(value)
     return table
 
 
@@ -68,8 +87,7 @@ def _append(doc: TOMLDocument, key: str, entry: Mapping[str, Any]) -> None:
     if not isinstance(array, AoT):
         raise InputError(f"'{key}' in the file is not an array of tables ([[{key}]])")
     if len(array) and not array[-1].as_string().endswith("\n\n"):
-        # A blank line before the new header; without it tomlkit can later glue a key added to
-        # the previous table onto the new header line.
+        # A blank line before the new header, as in the files the editor writes itself.
         array[-1].add(tomlkit.nl())
     array.append(table)
 
@@ -202,9 +220,9 @@ def remove(doc: TOMLDocument, node_id: str, path: str | Path, reassign: bool = F
 
 
 def parse_value(text: str) -> Any:
-    """A TOML value from the command line; bare words are strings."""
+    """A TOML value from the command line, as plain Python (see `_fresh`); bare words are strings."""
     try:
-        return tomlkit.parse(f"v = {text}")["v"]
+        return tomlkit.parse(f"v = {text}")["v"].unwrap()
     except ParseError:
         return text
 
@@ -219,7 +237,7 @@ def set_value(doc: TOMLDocument, assignment: str) -> None:
     if "." not in target:
         if target not in ("fleet", "rate_hz"):
             raise InputError(f"'{target}' needs an owner: write ID.{target}=... or defaults.{target}=...")
-        doc[target] = value
+        doc[target] = _fresh(value)
         return
     owner, dotted = target.split(".", 1)
     if owner in SPECIAL_TABLES:
@@ -240,7 +258,36 @@ def set_value(doc: TOMLDocument, assignment: str) -> None:
         table = table[key]
         if not isinstance(table, Mapping):
             raise InputError(f"'{owner}.{key}' is a value, not a table")
-    table[keys[-1]] = value
+    table[keys[-1]] = _fresh(value)
+
+
+def _error_keys(findings: list[Finding]) -> set[tuple[str, str]]:
+    return {(f.code, f.subject) for f in findings if f.severity == "error"}
+
+
+def set_values(doc: TOMLDocument, assignments: list[str], path: str | Path) -> tuple[Formation, list[Finding]]:
+    """Apply the assignments and check the result: the formation and its findings.
+
+    Refuses (`InputError`, one sentence naming the assignment and the problem) when the result
+    cannot be read or has an error-level finding of `check` that the document did not have before;
+    nothing is written here, so a refused edit leaves the file as it was.
+    """
+    try:
+        before = _error_keys(check_formation(validate_document(doc, path)))
+    except FormationFileError:
+        before = set()  # the edit may be what makes the file readable again
+    for assignment in assignments:
+        set_value(doc, assignment)
+    formation = validate_document(doc, path)
+    findings = check_formation(formation)
+    new = [f for f in findings if f.severity == "error" and (f.code, f.subject) not in before]
+    if new:
+        subjects = {part for f in new for part in f.subject.replace("~", "->").split("->")}
+        named = [a for a in assignments if a.split("=", 1)[0].split(".", 1)[0].strip() in subjects]
+        more = f" (and {len(new) - 1} more errors of check)" if len(new) > 1 else ""
+        raise InputError(f"cannot set {', '.join(named or assignments)} in '{path}': {new[0].message}"
+                         f"{more}; {new[0].hint}; the file is unchanged")
+    return formation, findings
 
 
 def describe_follow(follow: LL | LPsi) -> str:

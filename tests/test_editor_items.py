@@ -1,0 +1,109 @@
+"""The formation editor and the errors of formation files: keys added in a row, edits that `check`
+refuses, the keys `set --help` lists, and every problem of a file reported at once."""
+
+from __future__ import annotations
+
+import shutil
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from formation_config import editor
+from formation_config.fileformat import load_formation
+from swarm.cli import main
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "formation_config" / "examples"
+
+# Keys a vessel does not have in wedge-7.toml, each with a value `check` accepts.
+NEW_VESSEL_KEYS = [("d_m", 2.5), ("lambda_per_s", 0.25), ("phi_mps", 0.3), ("eta_mps2", 1.5),
+                   ("max_speed_mps", 0.9)]
+
+
+@pytest.fixture()
+def wedge(tmp_path):
+    path = tmp_path / "r.toml"
+    shutil.copy(EXAMPLES / "wedge-7.toml", path)
+    return path
+
+
+@pytest.mark.parametrize("vessel", ["F1", "F4", "F7"])  # first, middle and last [[vessels]]
+def test_new_keys_in_a_row_on_one_vessel_keep_the_file_valid(wedge, capsys, vessel):
+    original = tomllib.loads(wedge.read_text())
+    comments = [line for line in wedge.read_text().splitlines() if line.startswith("#")]
+    index = [v["id"] for v in original["vessels"]].index(vessel)
+    expected = dict(original["vessels"][index])
+    for key, value in NEW_VESSEL_KEYS:
+        assert main(["formation", "set", str(wedge), f"{vessel}.{key}={value}"]) == 0, key
+        capsys.readouterr()
+        text = wedge.read_text()
+        data = tomllib.loads(text)  # valid TOML after every edit
+        expected[key] = value
+        assert data["vessels"][index] == expected
+        others = [v for k, v in enumerate(data["vessels"]) if k != index]
+        assert others == [v for k, v in enumerate(original["vessels"]) if k != index]
+        assert data["leaders"] == original["leaders"] and data["defaults"] == original["defaults"]
+    assert [line for line in text.splitlines() if line.startswith("#")] == comments
+    # Round trip: read and written again it is the same text, and it reads as the values set.
+    copy = wedge.with_name("copy.toml")
+    editor.save_document(editor.read_document(wedge), copy)
+    assert copy.read_text() == text
+    settings = load_formation(wedge).vessel(vessel).settings
+    assert (settings.d_m, settings.lambda_per_s, settings.phi_mps, settings.eta_mps2,
+            settings.max_speed_mps) == tuple(value for _, value in NEW_VESSEL_KEYS)
+
+
+def test_new_keys_on_leaders_tables_and_nested_values(wedge, capsys):
+    steps = [["L1.ramp_s=4"], ["L2.ramp_s=4"], ["F2.follow.side=\"right\""],
+             ["checks.min_separation_m=0.8"], ["checks.horizon_s=60"], ["F2.rudder_limit_deg=25"],
+             ["F2.max_disturbance_n=[3, 3]"], ["origin.lat=48.5", "origin.lon=9.1"]]
+    for step in steps:
+        assert main(["formation", "set", str(wedge), *step]) == 0, step
+        capsys.readouterr()
+        tomllib.loads(wedge.read_text())
+    data = tomllib.loads(wedge.read_text())
+    assert [leader["ramp_s"] for leader in data["leaders"]] == [4, 4]
+    assert data["checks"] == {"min_separation_m": 0.8, "horizon_s": 60}
+    assert data["origin"] == {"lat": 48.5, "lon": 9.1}
+    assert data["vessels"][1]["max_disturbance_n"] == [3, 3]
+    formation = load_formation(wedge)
+    assert formation.origin == (48.5, 9.1) and formation.checks.min_separation_m == 0.8
+    assert formation.vessel("F2").settings.max_disturbance_n == (3.0, 3.0, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("assignment", "phrases"),
+    [
+        ("F1.d_m=-1", ["F1.d_m=-1", "control-point distance d = -1 m"]),
+        ("F4.d_m=0.23", ["F4.d_m=0.23", "singular band"]),
+        ("F3.follow.l_m=[1, 1]", ["F3.follow.l_m=[1, 1]", "collinear"]),
+    ],
+)
+def test_set_refuses_what_check_calls_an_error(wedge, capsys, assignment, phrases):
+    before = wedge.read_bytes()
+    assert main(["formation", "set", str(wedge), assignment]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"swarm: error: cannot set {assignment} in '{wedge}': ")
+    assert all(p in err for p in phrases) and err.count("\n") == 1 and "Traceback" not in err
+    assert wedge.read_bytes() == before
+    assert [p.name for p in wedge.parent.iterdir()] == ["r.toml"]  # no temporary left
+    # The same value written by hand is what `check` reports as an error (exit 1).
+    owner, rest = assignment.split(".", 1)
+    key, value = rest.split("=", 1)
+    data = tomllib.loads(before.decode())
+    vessel = next(v for v in data["vessels"] if v["id"] == owner)
+    if key.startswith("follow."):
+        vessel["follow"][key.split(".")[1]] = tomllib.loads(f"v = {value}")["v"]
+    else:
+        vessel[key] = tomllib.loads(f"v = {value}")["v"]
+    from formation_config.checks import check_formation, has_errors
+    from formation_config.fileformat import formation_from_mapping
+
+    assert has_errors(check_formation(formation_from_mapping(data, str(wedge))))
+
+
+def test_set_names_only_the_assignment_at_fault(wedge, capsys):
+    assert main(["formation", "set", str(wedge), "F2.phi_mps=0.3", "F5.d_m=-2"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot set F5.d_m=-2 in" in err and "F2.phi_mps" not in err
+
