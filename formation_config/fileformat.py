@@ -32,7 +32,10 @@ from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
-TOP_KEYS = ("fleet", "rate_hz", "origin", "defaults", "checks", "leaders", "vessels")
+TOP_VALUES = ("fleet", "rate_hz")
+TOP_TABLES = ("origin", "defaults", "checks")
+TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
+ORIGIN_KEYS = ("lat", "lon")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
                 "rudder_limit_deg", "max_speed_mps", "leader_feedback")
 CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s")
@@ -160,34 +163,25 @@ def _follow(reader: TomlReader, table: Mapping[str, Any], where: str) -> Follow:
     return LL(leaders, tuple(reader.numbers(table, "l_m", where)), side)  # type: ignore[arg-type]
 
 
-def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Formation:
-    """Build a `Formation` from a parsed document; `source` names it in errors."""
-    reader = TomlReader(source, FormationFileError)
-    base_dir = base_dir if base_dir is not None else Path(source).parent
-    reader.only(data, TOP_KEYS, "")
-    fleet = reader.string(data, "fleet", "")
-    rate = reader.number(data, "rate_hz", "")
+def _origin(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
     origin_table = data.get("origin")
-    origin = None
-    if origin_table is not None:
-        if not isinstance(origin_table, Mapping):
-            raise reader.fail("origin", "must be a table with lat and lon.")
-        reader.only(origin_table, ("lat", "lon"), "origin.")
-        lat = reader.number(origin_table, "lat", "origin.")
-        lon = reader.number(origin_table, "lon", "origin.")
-        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-            raise reader.fail("origin", f"({lat:g}, {lon:g}) is not a latitude and longitude.")
-        origin = (lat, lon)
-    defaults_table = reader.table(data, "defaults", "")
-    reader.only(defaults_table, SETTING_KEYS, "defaults.")
-    base = dict(DEFAULT_SETTINGS)
-    base.update(defaults_table)
-    cache: dict[str, tuple[VesselParams, str]] = {}
-    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache)
+    if origin_table is None:
+        return None
+    if not isinstance(origin_table, Mapping):
+        raise reader.fail("origin", "must be a table with lat and lon.")
+    reader.only(origin_table, ORIGIN_KEYS, "origin.")
+    lat = reader.number(origin_table, "lat", "origin.")
+    lon = reader.number(origin_table, "lon", "origin.")
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise reader.fail("origin", f"({lat:g}, {lon:g}) is not a latitude and longitude.")
+    return lat, lon
+
+
+def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:
     checks_table = reader.table(data, "checks", "")
     reader.only(checks_table, CHECK_KEYS, "checks.")
     plain = CheckSettings()
-    checks = CheckSettings(
+    return CheckSettings(
         min_separation_m=reader.positive(checks_table, "min_separation_m", "checks.",
                                          plain.min_separation_m),
         collinear_margin_rad=math.radians(reader.positive(
@@ -195,25 +189,63 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
         horizon_s=reader.positive(checks_table, "horizon_s", "checks.", plain.horizon_s),
         step_s=reader.positive(checks_table, "step_s", "checks.", plain.step_s),
     )
+
+
+def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Formation:
+    """Build a `Formation` from a parsed document; `source` names it in errors.
+
+    Each part (the top keys, origin, defaults, checks, every leader and vessel) is read on its own,
+    so that one error lists every problem of the file, not just the first.
+    """
+    reader = TomlReader(source, FormationFileError)
+    base_dir = base_dir if base_dir is not None else Path(source).parent
+    fleet, rate, origin, checks = "", 0.0, None, CheckSettings()
+    with reader.gather():
+        reader.only(data, TOP_KEYS, "")
+        fleet = reader.string(data, "fleet", "")
+    with reader.gather():
+        rate = reader.number(data, "rate_hz", "")
+    with reader.gather():
+        origin = _origin(reader, data)
+    cache: dict[str, tuple[VesselParams, str]] = {}
+    base = dict(DEFAULT_SETTINGS)
+    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache)
+    with reader.gather():
+        defaults_table = reader.table(data, "defaults", "")
+        reader.only(defaults_table, SETTING_KEYS, "defaults.")
+        merged = {**DEFAULT_SETTINGS, **defaults_table}
+        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache)
+        base = merged  # a broken [defaults] is reported once, not again under every vessel
+    with reader.gather():
+        checks = _checks(reader, data)
     leaders = []
-    for k, table in enumerate(reader.tables(data, "leaders")):
-        where = f"leaders[{k}]."
-        node_id = reader.string(table, "id", where)
-        where = f"leaders[{node_id}]."
-        leaders.append(Leader(node_id, trajectory_from_table(reader, table, where)))
+    for k, table in enumerate(_tables(reader, data, "leaders")):
+        with reader.gather():
+            where = f"leaders[{k}]."
+            node_id = reader.string(table, "id", where)
+            where = f"leaders[{node_id}]."
+            leaders.append(Leader(node_id, trajectory_from_table(reader, table, where)))
     vessels = []
-    for k, table in enumerate(reader.tables(data, "vessels")):
-        where = f"vessels[{k}]."
-        node_id = reader.string(table, "id", where)
-        where = f"vessels[{node_id}]."
-        reader.only(table, ("id", "follow", *SETTING_KEYS), where)
-        if "follow" not in table:
-            raise reader.fail(f"{where}follow", "is missing.")
-        follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
-        settings = (default_settings if not any(k in table for k in SETTING_KEYS)
-                    else _settings(reader, table, base, where, base_dir, cache))
-        vessels.append(Vessel(node_id, follow, settings))
+    for k, table in enumerate(_tables(reader, data, "vessels")):
+        with reader.gather():
+            where = f"vessels[{k}]."
+            node_id = reader.string(table, "id", where)
+            where = f"vessels[{node_id}]."
+            reader.only(table, ("id", "follow", *SETTING_KEYS), where)
+            if "follow" not in table:
+                raise reader.fail(f"{where}follow", "is missing.")
+            follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
+            settings = (default_settings if not any(k in table for k in SETTING_KEYS)
+                        else _settings(reader, table, base, where, base_dir, cache))
+            vessels.append(Vessel(node_id, follow, settings))
+    reader.finish()
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source)
+
+
+def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
+    with reader.gather():
+        return reader.tables(data, key)
+    return []
 
 
 def parse_formation(text: str, source: str, base_dir: Path | None = None) -> Formation:

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from formation_config import editor
-from formation_config.fileformat import load_formation
+from formation_config.errors import FormationFileError
+from formation_config.fileformat import load_formation, parse_formation
 from swarm.cli import main
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "formation_config" / "examples"
@@ -107,3 +108,88 @@ def test_set_names_only_the_assignment_at_fault(wedge, capsys):
     err = capsys.readouterr().err
     assert "cannot set F5.d_m=-2 in" in err and "F2.phi_mps" not in err
 
+
+# --- every problem of a file at once ---------------------------------------------------------------
+
+MISSPELT = """\
+fleet = "lake"
+rate_hz = 20.0
+fleeet = "x"
+
+[defaults]
+dm = 2.0
+phi_mps = "fast"
+
+[[leaders]]
+id = "L1"
+trajectory = "line"
+sped_mps = 0.5
+start = { x_m = 3.5, y_m = 0.0 }
+
+[[vessels]]
+id = "F1"
+follow = { scheme = "l-psi", leader = "L1", l_m = 3.0, psi_deg = 180.0, sidee = "left" }
+lamda_per_s = 0.2
+
+[[vessels]]
+id = "F2"
+follow = { scheme = "l-psi", leader = "F1", l_m = 3.0, psi_deg = 180.0 }
+d_m = "far"
+"""
+
+# (key, problem) of each mistake above, in file order.
+MISTAKES = [
+    ("fleeet", "is not a known key; did you mean 'fleet'?"),
+    ("defaults.dm", "is not a known key; did you mean 'd_m'?"),
+    ("defaults.phi_mps", "must be a number, not 'fast'."),
+    ("leaders[L1].sped_mps", "is not a known key; did you mean 'speed_mps'?"),
+    ("vessels[F1].lamda_per_s", "is not a known key; did you mean 'lambda_per_s'?"),
+    ("vessels[F1].follow.sidee", "is not a known key; did you mean 'side'?"),
+    ("vessels[F2].d_m", "must be a number, not 'far'."),
+]
+
+
+def test_a_file_error_lists_every_problem_with_its_key(tmp_path, capsys):
+    path = tmp_path / "lake.toml"
+    path.write_text(MISSPELT)
+    with pytest.raises(FormationFileError) as info:
+        parse_formation(MISSPELT, str(path))
+    lines = str(info.value).splitlines()
+    assert lines[0] == f"formation file '{path}' has {len(MISTAKES)} problems:"
+    assert lines[1:] == [f"  key '{key}' {problem}" for key, problem in MISTAKES]
+    for argv in (["formation", "check", str(path)], ["sim", "run", str(path)]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err == f"swarm: error: {info.value}\n"
+    # Fixed one by one, the list shrinks to the one problem left, reported as a single sentence.
+    text = MISSPELT
+    for (key, _), (wrong, right) in zip(MISTAKES[:-1], [
+            ('fleeet = "x"\n', ""), ("dm = 2.0\n", ""), ('phi_mps = "fast"\n', ""),
+            ("sped_mps", "speed_mps"), ("lamda_per_s", "lambda_per_s"), (', sidee = "left"', "")],
+            strict=True):
+        with pytest.raises(FormationFileError) as info:
+            parse_formation(text, "f.toml")
+        assert f"'{key}'" in str(info.value)
+        text = text.replace(wrong, right)
+    with pytest.raises(FormationFileError) as info:
+        parse_formation(text, "f.toml")
+    assert str(info.value) == "key 'vessels[F2].d_m' in formation file 'f.toml' must be a number, not 'far'."
+    assert (info.value.key, info.value.problem) == ("vessels[F2].d_m", "must be a number, not 'far'.")
+    assert len(parse_formation(text.replace('d_m = "far"', "d_m = 2.0"), "f.toml").vessels) == 2
+
+
+def test_several_unknown_keys_of_one_table_in_any_file(tmp_path):
+    """Every file format reads its tables with the same reader: a parameter file with two
+    misspelt keys names both."""
+    from vessel.errors import ParameterFileError
+    from vessel.model.params import load_params
+
+    source = Path(__file__).resolve().parents[1] / "vessel" / "data" / "paper_boat.toml"
+    path = tmp_path / "boat.toml"
+    path.write_text(source.read_text().replace("m11_kg", "m11_kgg").replace("m22_kg", "m22kg"))
+    with pytest.raises(ParameterFileError) as info:
+        load_params(path)
+    assert str(info.value).splitlines() == [
+        f"vessel parameter file '{path}' has 2 problems:",
+        "  key 'mass.m11_kgg' is not a known key; did you mean 'm11_kg'?",
+        "  key 'mass.m22kg' is not a known key; did you mean 'm22_kg'?"]

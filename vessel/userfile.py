@@ -8,15 +8,20 @@ naming the dotted key. Each file format passes the `UserFileError` subclass that
 Keys are addressed as `(table, key, where)`: `where` is the dotted path of `table` with a trailing
 dot ("card.", "vessels[F1].follow.", "" at the top), so the key named in the error is `where + key`.
 A `default` makes the key optional; without one a missing key is an error.
+
+A file with several problems reports them all at once: `only` names every unknown key of a table,
+and a reader can gather the errors of independent parts (`with reader.gather(): ...` around each
+table) and raise them together with `finish()`: one error, its message a line per problem.
 """
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import enum
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Final
 
@@ -69,10 +74,45 @@ class TomlReader:
     def __init__(self, source: str, error: type[UserFileError] = UserFileError) -> None:
         self.source = source
         self.error = error
+        self.problems: list[UserFileError] = []
+        self._gathering = 0
+        self._meant: set[str] = set()  # keys a misspelled key was taken for
 
     def fail(self, key: str | None, problem: str) -> UserFileError:
         """The error for `key` (None: the whole file); the caller raises it."""
         return self.error(self.source, key, problem)
+
+    def _record(self, problem: UserFileError) -> None:
+        if all(str(p) != str(problem) for p in self.problems):  # a shared file fails once
+            self.problems.append(problem)
+
+    @contextlib.contextmanager
+    def gather(self) -> Iterator[None]:
+        """Record a file error raised inside (that part is abandoned) instead of raising it; within,
+        `only` records unknown keys and lets the reading go on. Raise them with `finish()`."""
+        self._gathering += 1
+        try:
+            yield
+        except UserFileError as exc:
+            self._record(exc)
+        finally:
+            self._gathering -= 1
+
+    def finish(self) -> None:
+        """Raise what was gathered: the one error as it is, or one error listing them all."""
+        # "'speed_mps' is missing" says nothing that "'sped_mps' ...; did you mean 'speed_mps'?" did not
+        problems = [p for p in self.problems if not (p.problem == "is missing." and p.key in self._meant)]
+        self.problems = []
+        if len(problems) == 1:
+            raise problems[0]
+        if problems:
+            lines = "".join(f"\n  {self._line(p)}" for p in problems)
+            raise self.fail(None, f"has {len(problems)} problems:{lines}")
+
+    def _line(self, problem: UserFileError) -> str:
+        if problem.path != self.source or type(problem) is not self.error:
+            return str(problem)  # another file (a parameter file named here): it names itself
+        return f"key '{problem.key}' {problem.problem}" if problem.key else problem.problem
 
     def _get(self, table: Mapping[str, Any], key: str, where: str, default: object) -> Any:
         value = table.get(key, default)
@@ -81,11 +121,15 @@ class TomlReader:
         return value
 
     def only(self, table: Mapping[str, Any], allowed: Sequence[str], where: str = "") -> None:
-        """Refuse the first key of `table` (in file order) that is not in `allowed`, with a hint."""
+        """Refuse every key of `table` that is not in `allowed`, each with a hint (in file order)."""
         for key in table:
             if key not in allowed:
                 hint = did_you_mean(key, allowed) or f"; known keys: {', '.join(allowed)}."
-                raise self.fail(f"{where}{key}", f"is not a known key{hint}")
+                self._record(self.fail(f"{where}{key}", f"is not a known key{hint}"))
+                self._meant.update(f"{where}{guess}" for guess in
+                                   difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6))
+        if not self._gathering:
+            self.finish()
 
     def table(self, parent: Mapping[str, Any], key: str, where: str = "",
               keys: Sequence[str] | None = None) -> Mapping[str, Any]:
