@@ -18,12 +18,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
 from formation_config import editor
 from formation_config.checks import Finding, check_formation, has_errors
-from formation_config.fileformat import load_formation
+from formation_config.fileformat import (
+    CHECK_KEYS,
+    FOLLOW_KEYS,
+    ORIGIN_KEYS,
+    SETTING_KEYS,
+    START_KEYS,
+    TOP_VALUES,
+    TRAJECTORY_KEYS,
+    load_formation,
+)
 from formation_config.model import Formation
 from formation_config.shapes import SHAPES
 from formation_config.steady import steady_at
@@ -56,6 +66,25 @@ def _points(text: str) -> list[list[float]]:
     if not pairs or any(len(p) != 2 for p in pairs):
         raise argparse.ArgumentTypeError(f"expected 'x,y x,y ...', not {text!r}")
     return pairs
+
+
+def settable_keys() -> str:
+    """The keys `set` can change, from the file format's own key tables."""
+    groups = [("", [f"{k}=..." for k in TOP_VALUES]),
+              ("defaults.KEY, and ID.KEY of a vessel:", list(SETTING_KEYS)),
+              ("ID.follow.KEY of a vessel:", list(FOLLOW_KEYS)),
+              ("ID.KEY of a leader:", [f"trajectory ({', '.join(TRAJECTORY_KEYS)})"])]
+    groups += [(f"ID.KEY of a leader, trajectory = \"{kind}\":", list(keys)) for kind, keys in TRAJECTORY_KEYS.items()]
+    groups += [("ID.start.KEY of a leader:", list(START_KEYS)), ("checks.KEY:", list(CHECK_KEYS)),
+               ("origin.KEY:", list(ORIGIN_KEYS))]
+    lines = ["keys (see docs/formation-format.md):"]
+    for title, keys in groups:
+        lines += textwrap.wrap(f"{title} {', '.join(keys)}".strip(), 96, initial_indent="  ",
+                               subsequent_indent="      ")
+    lines += ["values are TOML (2.5, [3.1, 3.1], {x_m = 0, y_m = 0}, \"boat.toml\"); a bare word is a",
+              "string. An edit that 'swarm formation check' would call an error is refused, and the",
+              "file is left as it was."]
+    return "\n".join(lines)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -112,7 +141,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                      help="let its followers follow its own leader instead")
     rem.set_defaults(handler=run_remove)
 
-    st = cmds.add_parser("set", help="set values: ID.key=value, defaults.key=value, fleet=NAME")
+    st = cmds.add_parser("set", help="set values: ID.key=value, defaults.key=value, fleet=NAME",
+                         epilog=settable_keys(), formatter_class=argparse.RawDescriptionHelpFormatter)
     st.add_argument("file")
     st.add_argument("assignments", nargs="+", metavar="ID.key=value")
     st.set_defaults(handler=run_set)

@@ -19,15 +19,13 @@ from tomlkit.toml_document import TOMLDocument
 
 from formation_config.checks import Finding, check_formation
 from formation_config.errors import FormationFileError
-from formation_config.fileformat import DEFAULT_SETTINGS, parse_formation
+from formation_config.fileformat import DEFAULT_SETTINGS, TOP_TABLES, TOP_VALUES, parse_formation
 from formation_config.files import write_text_atomically
 from formation_config.model import LL, Formation, LPsi
 from formation_config.shapes import generate
 from formation_config.steady import steady_at
 from vessel.errors import InputError
 from vessel.userfile import read_user_file
-
-SPECIAL_TABLES = ("defaults", "checks", "origin")
 
 
 def read_document(path: str | Path) -> TOMLDocument:
@@ -235,12 +233,12 @@ def set_value(doc: TOMLDocument, assignment: str) -> None:
     target = target.strip()
     value = parse_value(text.strip())
     if "." not in target:
-        if target not in ("fleet", "rate_hz"):
+        if target not in TOP_VALUES:
             raise InputError(f"'{target}' needs an owner: write ID.{target}=... or defaults.{target}=...")
         doc[target] = _fresh(value)
         return
     owner, dotted = target.split(".", 1)
-    if owner in SPECIAL_TABLES:
+    if owner in TOP_TABLES:
         if owner not in doc:
             doc[owner] = tomlkit.table()
         table: Any = doc[owner]

@@ -193,3 +193,53 @@ def test_several_unknown_keys_of_one_table_in_any_file(tmp_path):
         f"vessel parameter file '{path}' has 2 problems:",
         "  key 'mass.m11_kgg' is not a known key; did you mean 'm11_kg'?",
         "  key 'mass.m22kg' is not a known key; did you mean 'm22_kg'?"]
+
+
+# --- set --help --------------------------------------------------------------------------------------
+
+
+def _leaf_keys(table, prefix=""):
+    """Every key of a parsed table, dotted: "start.x_m"."""
+    for key, value in table.items():
+        if isinstance(value, dict):
+            yield from _leaf_keys(value, f"{prefix}{key}.")
+        else:
+            yield prefix + key
+
+
+def test_set_help_lists_every_key_of_the_examples_and_the_documented_file(capsys):
+    assert main(["formation", "set", "--help"]) == 0
+    text = capsys.readouterr().out
+    lines = text[text.index("keys (see"):].replace("\n      ", " ").splitlines()
+    groups = {}  # the title of each line of keys: the keys it lists
+    for line in lines[1:]:
+        if line.startswith("  ") and ": " in line:
+            title, keys = line.strip().split(": ", 1)
+            groups[title] = set(keys.split(", "))
+    assert lines[1] == "  fleet=..., rate_hz=..."
+    assert {f'ID.KEY of a leader, trajectory = "{kind}"' for kind in ("line", "circle", "zigzag",
+                                                                       "waypoints")} <= set(groups)
+    documented = Path(__file__).resolve().parents[1] / "docs" / "formation-format.md"
+    block = documented.read_text().split("```toml\n", 1)[1].split("```", 1)[0]
+    sources = [tomllib.loads(block)] + [tomllib.loads(p.read_text()) for p in EXAMPLES.glob("*.toml")]
+    seen = 0
+    for data in sources:
+        for table in ("defaults", "checks", "origin"):
+            title = "defaults.KEY, and ID.KEY of a vessel" if table == "defaults" else f"{table}.KEY"
+            for key in data.get(table, {}):
+                assert key in groups[title], (table, key)
+                seen += 1
+        for leader in data.get("leaders", []):
+            for dotted in _leaf_keys(leader):
+                where, _, key = dotted.rpartition(".")
+                title = ("ID.start.KEY of a leader" if where == "start" else
+                         f'ID.KEY of a leader, trajectory = "{leader["trajectory"]}"')
+                assert key in ("id", "trajectory") or key in groups[title], dotted
+                seen += 1
+        for vessel in data.get("vessels", []):
+            for dotted in _leaf_keys(vessel):
+                where, _, key = dotted.rpartition(".")
+                title = "ID.follow.KEY of a vessel" if where == "follow" else "defaults.KEY, and ID.KEY of a vessel"
+                assert key == "id" or key in groups[title], dotted
+                seen += 1
+    assert seen > 100  # the examples and the documented file did have keys to look up
