@@ -45,16 +45,16 @@ def _numbers(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers, not {text!r}") from None
     if not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"expected finite numbers, not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be finite numbers, not {text!r}")
     return values
 
 
 def _ids(text: str) -> list[str]:
     parts = [x.strip() for x in text.split(",")]
     if not all(parts):
-        raise argparse.ArgumentTypeError(f"expected comma-separated ids, not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be comma-separated ids, not {text!r}")
     return parts
 
 
@@ -62,9 +62,9 @@ def _points(text: str) -> list[list[float]]:
     try:
         pairs = [[float(c) for c in pair.split(",")] for pair in text.split()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'x,y x,y ...', not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be points 'x,y x,y ...', not {text!r}") from None
     if not pairs or any(len(p) != 2 for p in pairs):
-        raise argparse.ArgumentTypeError(f"expected 'x,y x,y ...', not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be points 'x,y x,y ...', not {text!r}")
     return pairs
 
 

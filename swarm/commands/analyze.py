@@ -18,24 +18,61 @@ from vessel.errors import InputError
 from vessel.model.params import VesselParams, load_params, paper_boat
 
 
-def _range(text: str) -> tuple[float, float]:
-    try:
-        lo_text, hi_text = text.split(":")
-        lo, hi = float(lo_text), float(hi_text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LO:HI (two numbers), not {text!r}") from None
-    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-        raise argparse.ArgumentTypeError(f"the range {text!r} needs finite LO < HI")
-    return lo, hi
-
-
 def _finite(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be a number, not {text!r}") from None
     if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"expected a finite number, not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be a finite number, not {text!r}")
+    return value
+
+
+def _at_least_zero(text: str) -> float:
+    value = _finite(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, not {text}")
+    return value
+
+
+def _above_zero(text: str) -> float:
+    value = _finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be greater than 0, not {text}")
+    return value
+
+
+def _not_zero(text: str) -> float:
+    value = _finite(text)
+    if value == 0.0:
+        raise argparse.ArgumentTypeError("must not be 0: a straight path has no heading offset")
+    return value
+
+
+def _range(text: str) -> tuple[float, float]:
+    """LO:HI with 0 <= LO < HI (both sweeps, speed and kappa = d/L, start at 0 at the lowest)."""
+    try:
+        lo_text, hi_text = text.split(":")
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be LO:HI (two numbers), not {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise argparse.ArgumentTypeError(f"must be finite LO < HI, not {text!r}")
+    if lo < 0.0:
+        raise argparse.ArgumentTypeError(f"must not start below 0, not {text!r}")
+    return lo, hi
+
+
+POINTS_RANGE = (2, 100_000)
+
+
+def _points(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, not {text!r}") from None
+    if not POINTS_RANGE[0] <= value <= POINTS_RANGE[1]:
+        raise argparse.ArgumentTypeError(f"must lie in {POINTS_RANGE[0]}..{POINTS_RANGE[1]}, not {value}")
     return value
 
 
@@ -67,11 +104,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     zero.add_argument("--coefficients", choices=COEFFICIENT_SOURCES, default="model",
                       help="model: derived from the hull model (default); paper: the printed "
                       "values, to reproduce Figs. 5-6; numeric: numeric linearisation")
-    zero.add_argument("--speed", type=_finite, metavar="U", help="fixed speed [m/s] for a kappa sweep")
-    zero.add_argument("--kappa-range", type=_range, metavar="LO:HI", help="kappa range to sweep")
-    zero.add_argument("--kappa", type=_finite, metavar="K", help="fixed kappa for a speed sweep")
-    zero.add_argument("--speed-range", type=_range, metavar="LO:HI", help="speed range [m/s]")
-    zero.add_argument("--points", type=int, default=401, help="grid points (default 401)")
+    zero.add_argument("--speed", type=_at_least_zero, metavar="U", help="fixed speed [m/s] for a kappa sweep")
+    zero.add_argument("--kappa-range", type=_range, metavar="LO:HI", help="kappa range to sweep, LO >= 0")
+    zero.add_argument("--kappa", type=_at_least_zero, metavar="K", help="fixed kappa for a speed sweep")
+    zero.add_argument("--speed-range", type=_range, metavar="LO:HI", help="speed range [m/s], LO >= 0")
+    zero.add_argument("--points", type=_points, default=401, help="grid points, 2..100000 (default 401)")
     zero.add_argument("--plot", metavar="FILE.png", help="draw the root locus to this PNG")
     zero.set_defaults(handler=run_zero_dynamics)
 
@@ -79,12 +116,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "heading-offset", parents=[common],
         help="equilibrium heading offset on a circle",
         description="Steady offset between heading and the control point's velocity on a circle "
-        "of radius R (> 0 for a starboard turn): model-derived (ERRATA), the nonlinear internal "
+        "of radius R (> 0 for a starboard turn): model-derived (eq 22-23 as corrected in "
+        "docs/model.md), the nonlinear internal "
         "dynamics, and the paper's eq 23 as printed.",
     )
-    heading.add_argument("--speed", type=_finite, default=0.5, metavar="U", help="speed [m/s]")
-    heading.add_argument("--kappa", type=_finite, default=9.5, metavar="K", help="kappa = d/L")
-    heading.add_argument("--radius", type=_finite, default=6.75, metavar="R",
+    heading.add_argument("--speed", type=_above_zero, default=0.5, metavar="U", help="speed [m/s], > 0")
+    heading.add_argument("--kappa", type=_above_zero, default=9.5, metavar="K", help="kappa = d/L, > 0")
+    heading.add_argument("--radius", type=_not_zero, default=6.75, metavar="R",
                          help="radius of the control point's circle [m], > 0 starboard")
     heading.set_defaults(handler=run_heading_offset)
 
@@ -94,9 +132,10 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         description="w_v = d22 v - 2 rho D^4 K_t n|n| sin(alpha) from a steady run under course "
         "keeping (v' = 0, r = 0), as the paper estimates its disturbances (eq 50-53).",
     )
-    dist.add_argument("--rpm", type=_finite, required=True, metavar="N", help="propeller speed [rpm]")
+    dist.add_argument("--rpm", type=_at_least_zero, required=True, metavar="N",
+                      help="propeller speed [rpm], 0 up to the boat's maximum")
     dist.add_argument("--rudder-deg", type=_finite, required=True, metavar="A",
-                      help="propeller angle [deg]")
+                      help="propeller angle [deg], within the boat's servo range")
     dist.add_argument("--sway-mps", type=_finite, required=True, metavar="V", help="sway speed [m/s]")
     dist.set_defaults(handler=run_disturbance)
 
@@ -136,8 +175,6 @@ def _sweep_from_args(args: argparse.Namespace) -> Any:
         raise InputError(
             "choose either --speed U --kappa-range LO:HI or --kappa K --speed-range LO:HI, not both"
         )
-    if args.points < 2 or args.points > 100_000:
-        raise InputError(f"--points must lie in 2..100000, not {args.points}")
     if speed_sweep:
         lo, hi = args.speed_range or (0.0, 20.0)
         fixed = 9.5 if args.kappa is None else args.kappa
@@ -220,10 +257,6 @@ def run_heading_offset(args: argparse.Namespace) -> int:
     from vessel.analysis import zero_dynamics as zd
 
     params = _params(args)
-    if args.radius == 0.0:
-        raise InputError("--radius must not be zero (a straight path has no heading offset)")
-    if args.speed <= 0.0:
-        raise InputError(f"--speed must be positive, not {args.speed:g}")
     d = args.kappa * params.lever_arm_m
     model = zd.heading_offset_model(params, d, args.speed, args.radius)
     numeric = zd.heading_offset_numeric(params, d, args.speed, args.radius)
@@ -237,7 +270,7 @@ def run_heading_offset(args: argparse.Namespace) -> int:
         args, report,
         f"Equilibrium heading offset, u = {args.speed:g} m/s, kappa = {args.kappa:g} "
         f"(d = {d:.3f} m), radius {args.radius:g} m",
-        [["model-derived (linearised, ERRATA)", f"{report['model_deg']:.2f} deg"],
+        [["model-derived (linearised, corrected)", f"{report['model_deg']:.2f} deg"],
          ["nonlinear internal dynamics", f"{report['numeric_deg']:.2f} deg"],
          ["paper eq 23 as printed", f"{report['paper_eq23_deg']:.2f} deg"]],
     )
@@ -245,6 +278,13 @@ def run_heading_offset(args: argparse.Namespace) -> int:
 
 def run_disturbance(args: argparse.Namespace) -> int:
     params = _params(args)
+    # The files give these in rpm and degrees; converted to SI and back they may differ in the last bit.
+    max_rpm, limit_deg = 60.0 * params.max_rps, math.degrees(params.rudder_limit_rad)
+    if args.rpm > max_rpm * (1.0 + 1e-12):
+        raise InputError(f"--rpm must lie in 0..{max_rpm:g}, the speed controller's range, not {args.rpm:g}")
+    if abs(args.rudder_deg) > limit_deg * (1.0 + 1e-12):
+        raise InputError(f"--rudder-deg must lie in -{limit_deg:g}..{limit_deg:g}, the servo's range, "
+                         f"not {args.rudder_deg:g}")
     est = lateral_disturbance(args.rpm, math.radians(args.rudder_deg), args.sway_mps, params)
     report = {
         "w_v_N": est.w_v_n,
