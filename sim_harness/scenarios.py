@@ -19,6 +19,7 @@ A plain formation file is a scenario too, with no disturbance and the defaults b
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, fields, replace
 from importlib import resources
@@ -88,6 +89,17 @@ def bundled_formation(file_name: str) -> Formation:
     return parse_formation(text, f"formation_config/examples/{file_name}")
 
 
+def _nearest_built_ins(name: str) -> str:
+    """"; did you mean 'paper-straight'?" for the built-ins closest to `name` (difflib's ratio at
+    least 0.6 and within 0.1 of the best), else the list of them."""
+    score = {b: difflib.SequenceMatcher(None, Path(name).stem, b).ratio() for b in BUILT_INS}
+    best = max(score.values())
+    close = sorted((b for b in BUILT_INS if score[b] >= max(0.6, best - 0.1)), key=lambda b: -score[b])
+    if close:
+        return f"; did you mean {' or '.join(repr(c) for c in close)}?"
+    return f"; the built-ins are {', '.join(BUILT_INS)}"
+
+
 def built_in(name: str) -> Scenario:
     file_name, force, duration = BUILT_INS[name]
     return Scenario(name, bundled_formation(file_name),
@@ -99,6 +111,9 @@ def load_scenario(name_or_path: str) -> Scenario:
     if name_or_path in BUILT_INS:
         return built_in(name_or_path)
     path = Path(name_or_path)
+    if not path.exists():
+        raise InputError(f"'{name_or_path}' is neither a built-in scenario nor a file "
+                         f"('{path}' does not exist){_nearest_built_ins(name_or_path)}")
     data = parse_user_toml(read_user_file(path, ScenarioFileError), str(path), ScenarioFileError)
     if "formation" not in data:
         return Scenario(path.stem, load_formation(path), EnvironmentSpec())

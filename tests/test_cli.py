@@ -160,3 +160,19 @@ def test_analyze_accepts_the_edges_of_its_ranges(capsys):
     assert main(["analyze", "zero-dynamics", "--speed", "0", "--kappa-range", "0:5", "--points", "2",
                  "--json"]) == 0
     capsys.readouterr()
+
+
+@pytest.mark.parametrize(
+    ("argv", "suggestion"),
+    [
+        (["sim", "run", "paper-stright"], "; did you mean 'paper-straight'?"),
+        (["sim", "sweep", "paper-circel"], "; did you mean 'paper-circle'?"),
+        (["sim", "run", "runs/lake.toml"], "; the built-ins are paper-straight, paper-circle, paper-zigzag"),
+    ],
+)
+def test_a_misspelt_scenario_is_neither_built_in_nor_a_file(capsys, argv, suggestion):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    name = argv[2]
+    assert err == (f"swarm: error: '{name}' is neither a built-in scenario nor a file ('{name}' does not "
+                   f"exist){suggestion}\n")
