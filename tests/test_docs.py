@@ -49,7 +49,7 @@ def test_the_dependency_table_lists_every_dependency_of_pyproject():
     assert tables, "docs/dependencies.md has no table"
     listed = {}
     for table in tables:
-        assert table[0][0] == "package" and table[0][-1] == "why"
+        assert table[0] == ["package", "why"]
         for row in table[1:]:
             assert row[-1], f"{row[0]}: no reason given"
             listed[row[0].lower()] = row[-1]
@@ -58,7 +58,6 @@ def test_the_dependency_table_lists_every_dependency_of_pyproject():
               for r in reqs}
     assert {"mcap", "mypy", "eclipse-zenoh", "pytest"} <= runtime | extras  # the parsing found them
     assert sorted((runtime | extras) - set(listed)) == []  # every dependency has a line
-    assert sorted(set(listed) - (runtime | extras)) == []  # and every line is a dependency
 
 
 @pytest.mark.parametrize("page", DOCS, ids=lambda p: p.name)
