@@ -120,6 +120,20 @@ def test_the_installed_command_prints_one_line_and_exits_2():
                            "(see 'swarm sim run --help')\n")
 
 
+def test_output_into_a_closed_pipe_ends_quietly():
+    """`swarm ... | head`: the reader goes away; the command stops with the exit status of a
+    SIGPIPE (128 + 13) and no traceback. The pipe is closed before the interpreter has even
+    started, so the first write meets it closed."""
+    import subprocess
+    import sys
+
+    child = subprocess.Popen([sys.executable, "-m", "swarm", "analyze", "zero-dynamics", "--json"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    child.stdout.close()
+    err = child.stderr.read().decode()
+    assert child.wait(timeout=60) == 141 and err == ""
+
+
 @pytest.mark.parametrize(
     ("argv", "phrase"),
     [

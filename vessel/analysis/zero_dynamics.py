@@ -42,7 +42,7 @@ SOURCES: tuple[Source, ...] = ("model", "paper", "numeric")
 Classification = Literal["unstable", "underdamped", "critical", "overdamped", "singular"]
 
 SOURCE_LABELS: dict[str, str] = {
-    "model": "coefficients derived from the model (docs/model.md, corrected)",
+    "model": "derived from the model (corrected, docs/model.md)",
     "paper": "paper's printed coefficients (eq 20 values; paper's boat only)",
     "numeric": "numeric linearisation of the internal dynamics",
 }
