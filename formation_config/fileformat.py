@@ -1,9 +1,10 @@
 """Formation files (TOML): reading into a `Formation`, with one clear sentence for each problem.
 
 The layout is documented with a full example in docs/formation-format.md. Reading checks syntax, key
-names (with a did-you-mean), types and the trajectory parameters; everything about the graph and the
-physics (duplicate ids, unknown leaders, cycles, singular geometry, ...) is left to the checks
-(`formation_config.checks`), which report every problem at once.
+names (with a did-you-mean), types and the trajectory parameters, and reports every such problem of
+the file at once (one error, a line per key); everything about the graph and the physics (duplicate
+ids, unknown leaders, cycles, singular geometry, ...) is left to the checks (`formation_config.checks`),
+which also report every problem at once.
 """
 
 from __future__ import annotations
