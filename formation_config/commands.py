@@ -18,12 +18,22 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
 from formation_config import editor
 from formation_config.checks import Finding, check_formation, has_errors
-from formation_config.fileformat import load_formation
+from formation_config.fileformat import (
+    CHECK_KEYS,
+    FOLLOW_KEYS,
+    ORIGIN_KEYS,
+    SETTING_KEYS,
+    START_KEYS,
+    TOP_VALUES,
+    TRAJECTORY_KEYS,
+    load_formation,
+)
 from formation_config.model import Formation
 from formation_config.shapes import SHAPES
 from formation_config.steady import steady_at
@@ -35,16 +45,16 @@ def _numbers(text: str) -> list[float]:
     try:
         values = [float(x) for x in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be comma-separated numbers, not {text!r}") from None
     if not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"expected finite numbers, not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be finite numbers, not {text!r}")
     return values
 
 
 def _ids(text: str) -> list[str]:
     parts = [x.strip() for x in text.split(",")]
     if not all(parts):
-        raise argparse.ArgumentTypeError(f"expected comma-separated ids, not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be comma-separated ids, not {text!r}")
     return parts
 
 
@@ -52,10 +62,29 @@ def _points(text: str) -> list[list[float]]:
     try:
         pairs = [[float(c) for c in pair.split(",")] for pair in text.split()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'x,y x,y ...', not {text!r}") from None
+        raise argparse.ArgumentTypeError(f"must be points 'x,y x,y ...', not {text!r}") from None
     if not pairs or any(len(p) != 2 for p in pairs):
-        raise argparse.ArgumentTypeError(f"expected 'x,y x,y ...', not {text!r}")
+        raise argparse.ArgumentTypeError(f"must be points 'x,y x,y ...', not {text!r}")
     return pairs
+
+
+def settable_keys() -> str:
+    """The keys `set` can change, from the file format's own key tables."""
+    groups = [("", [f"{k}=..." for k in TOP_VALUES]),
+              ("defaults.KEY, and ID.KEY of a vessel:", list(SETTING_KEYS)),
+              ("ID.follow.KEY of a vessel:", list(FOLLOW_KEYS)),
+              ("ID.KEY of a leader:", [f"trajectory ({', '.join(TRAJECTORY_KEYS)})"])]
+    groups += [(f"ID.KEY of a leader, trajectory = \"{kind}\":", list(keys)) for kind, keys in TRAJECTORY_KEYS.items()]
+    groups += [("ID.start.KEY of a leader:", list(START_KEYS)), ("checks.KEY:", list(CHECK_KEYS)),
+               ("origin.KEY:", list(ORIGIN_KEYS))]
+    lines = ["keys (see docs/formation-format.md):"]
+    for title, keys in groups:
+        lines += textwrap.wrap(f"{title} {', '.join(keys)}".strip(), 96, initial_indent="  ",
+                               subsequent_indent="      ")
+    lines += ["values are TOML (2.5, [3.1, 3.1], {x_m = 0, y_m = 0}, \"boat.toml\"); a bare word is a",
+              "string. An edit that 'swarm formation check' would call an error is refused, and the",
+              "file is left as it was."]
+    return "\n".join(lines)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -112,7 +141,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                      help="let its followers follow its own leader instead")
     rem.set_defaults(handler=run_remove)
 
-    st = cmds.add_parser("set", help="set values: ID.key=value, defaults.key=value, fleet=NAME")
+    st = cmds.add_parser("set", help="set values: ID.key=value, defaults.key=value, fleet=NAME",
+                         epilog=settable_keys(), formatter_class=argparse.RawDescriptionHelpFormatter)
     st.add_argument("file")
     st.add_argument("assignments", nargs="+", metavar="ID.key=value")
     st.set_defaults(handler=run_set)
@@ -134,8 +164,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     draw.set_defaults(handler=run_draw)
 
 
-def _report_edit(path: str, formation: Formation) -> int:
-    findings = check_formation(formation)
+def _report_edit(path: str, formation: Formation, findings: list[Finding] | None = None) -> int:
+    findings = check_formation(formation) if findings is None else findings
     errors = sum(f.severity == "error" for f in findings)
     print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
           f"check: {errors} errors, {len(findings) - errors} warnings")
@@ -196,9 +226,9 @@ def run_remove(args: argparse.Namespace) -> int:
 
 def run_set(args: argparse.Namespace) -> int:
     doc = editor.read_document(args.file)
-    for assignment in args.assignments:
-        editor.set_value(doc, assignment)
-    return _report_edit(args.file, editor.save_document(doc, args.file))
+    formation, findings = editor.set_values(doc, args.assignments, args.file)
+    editor.save_document(doc, args.file)
+    return _report_edit(args.file, formation, findings)
 
 
 def _tree(formation: Formation) -> list[str]:
