@@ -121,3 +121,22 @@ def test_a_follower_gives_way_to_its_leader_when_they_start_on_each_others_slots
     assert max(float(kept.series[v]["error"][-1]) for v in kept.series) < 0.1
     pairs = itertools.combinations(kept.series, 2)
     assert min(_closest(kept, a, b) for a, b in pairs) > 1.0
+
+
+def test_the_recorded_shape_error_equals_the_metrics_own():
+    """The shape error is computed twice on purpose: per tick in the engine (each control point
+    against its reference from the chain of references) and afterwards in the metrics (against the
+    steady formation evaluated over the whole series). The two routes agree to 1e-9 m on a
+    5-vessel column under a side force, where the shape matters."""
+    from sim_harness.environment import EnvironmentSpec
+    from sim_harness.metrics import steady_slots
+
+    f = formation_from_mapping({"fleet": "c", "rate_hz": 20.0, **generate("column", 5, 3.0)}, "c.toml")
+    r = run(f, RunSettings(duration_s=20.0, environment=EnvironmentSpec(3.0, 90.0)))
+    for vid, s in r.series.items():
+        track = steady_slots(r, vid)
+        assert track is not None
+        dist = np.hypot(s["px"] - track.point_x, s["py"] - track.point_y)
+        use = track.realisable & np.isfinite(s["shape"])
+        assert use.sum() > 0.9 * len(s["t"])
+        assert np.max(np.abs(dist[use] - s["shape"][use])) < 1e-9, vid
