@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -78,6 +79,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead (tcp://host:port)")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON, no progress")
     sw.set_defaults(handler=run_sweep)
+
+    tr = cmds.add_parser("trial", help="an open-loop trial plan against a known hull, recorded as on the water")
+    tr.add_argument("plan", help="trial plan file (TOML)")
+    tr.add_argument("--params", metavar="FILE", help="the hull's true parameters (default: the paper's boat)")
+    tr.add_argument("-o", "--output", required=True, metavar="FILE", help="the recording to write (.mcap)")
+    tr.add_argument("--seed", type=int, default=1, help="sensor-noise seed (default 1)")
+    tr.add_argument("--no-noise", action="store_true", help="perfect navigation")
+    tr.set_defaults(handler=run_trial_command)
 
     rep = sub.add_parser("report", help="figures and metrics of a recorded run")
     rep.add_argument("run", help="a run folder (swarm sim run --out) or an .mcap recording")
@@ -165,6 +174,28 @@ def run_sweep(args: argparse.Namespace) -> int:
           f"(plant {spec.plant}, {duration:g} s each)")
     print(summary_table(result))
     print(f"wrote {out / 'sweep.json'} and {out / 'sweep-polar.png'}")
+    return 0
+
+
+def run_trial_command(args: argparse.Namespace) -> int:
+    from formation_config.files import write_atomically
+    from sim_harness.trial import run_trial
+    from vessel.analysis.trial_plan import load_plan
+    from vessel.model.params import load_params, paper_boat
+    from vessel.userfile import read_user_file
+
+    hull = load_params(args.params) if args.params else paper_boat()
+    plan = load_plan(args.plan, round(hull.max_rps * 60.0, 6), round(math.degrees(hull.rudder_limit_rad), 9))
+    text = read_user_file(Path(args.plan))
+    ticks = 0
+
+    def write(tmp: Path) -> None:
+        nonlocal ticks
+        ticks = run_trial(plan, text, hull, tmp, seed=args.seed, noise=not args.no_noise)
+
+    write_atomically(args.output, write)
+    print(f"{plan.name}: {len(plan.legs)} legs, {plan.duration_s:g} s at {plan.rate_hz:g} Hz on '{hull.name}' "
+          f"({ticks} ticks) -> {args.output}")
     return 0
 
 

@@ -31,6 +31,7 @@ from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
+from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.reference import leader_view
 from vessel.model.relation import desired_point
@@ -60,6 +61,7 @@ class RunSettings:
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
+    hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
 
@@ -143,7 +145,8 @@ class SimWorld:
         self.boats: dict[str, Boat] = {}
         for vessel in formation.vessels:
             s = vessel.settings
-            true = plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1), s.d_m)
+            true = settings.hull or plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1),
+                                                 s.d_m)
             self.boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators),
                                          stream(settings.seed, vessel.id, 2),
                                          SensorNoise.table_2(s.params, settings.noise))

@@ -31,7 +31,7 @@ def run_trial(plan: TrialPlan, plan_text: str, hull: VesselParams, out: Path, *,
     plant = Plant(hull, HullState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), actuators)
     sensor = sensor or SensorNoise.table_2(hull, enabled=noise)
     dt = 1.0 / plan.rate_hz
-    ticks = int(round(plan.duration_s * plan.rate_hz))
+    ticks = round(plan.duration_s * plan.rate_hz)
     log = TrialLog(out, recorded_params or hull, plan_text, plan.name, motor_lag_s=actuators.motor_lag_s,
                    rudder_rate_rad_s=actuators.rudder_rate_rad_s, accelerations="measured",
                    source="simulation")

@@ -46,7 +46,7 @@ class TrialLog:
 
     def __init__(self, path: Path, params: VesselParams, plan_text: str, plan_name: str, *,
                  motor_lag_s: float, rudder_rate_rad_s: float, accelerations: str, source: str) -> None:
-        self._file: IO[bytes] = Path(path).open("wb")
+        self._file: IO[bytes] = Path(path).open("wb")  # noqa: SIM115 (closed by close())
         self._writer = Writer(self._file, chunk_size=64 * 1024, compression=CompressionType.NONE)
         self._writer.start(profile="", library="usv-swarm")
         self._channels: dict[str, int] = {}
@@ -62,7 +62,7 @@ class TrialLog:
         self._put("trial/plan", 0.0, {"name": plan_name, "toml": plan_text})
 
     def _put(self, topic: str, t: float, data: dict[str, Any]) -> None:
-        ns = max(0, int(round(t * 1e9)))
+        ns = max(0, round(t * 1e9))
         self._writer.add_message(channel_id=self._channels[topic], log_time=ns, publish_time=ns,
                                  data=json.dumps(data).encode(), sequence=self._count)
         self._count += 1

@@ -74,8 +74,8 @@ def _stack(parts: Sequence[Samples]) -> Samples:
 
 
 def params_with(base: VesselParams, mass_kg: float, x: Sequence[float]) -> VesselParams:
-    values = dict(zip(NAMES, (float(v) for v in x), strict=True))
-    return replace(base, m11=mass_kg, **values)
+    m22, m33, d11, d22, d33, k_t = (float(v) for v in x)
+    return replace(base, m11=mass_kg, m22=m22, m33=m33, d11=d11, d22=d22, d33=d33, thrust_coefficient=k_t)
 
 
 def calibrate(records: Sequence[tuple[str, TrialRecord]], base: VesselParams, mass_kg: float, *,

@@ -96,7 +96,7 @@ def noise_moments(s: Samples, m11: float, variance: Mapping[str, float]) -> tupl
     var = {c: float(variance.get(c, 0.0)) for c in CHANNELS}
     uu, vv, rr = np.sum(s.u**2), np.sum(s.v**2), np.sum(s.r**2)
     n = float(s.u.size)
-    vr = np.sum(s.r**2) * var["v"] + vv * var["r"]  # surge: v r
+    vr = rr * var["v"] + vv * var["r"]  # surge: v r
     uv = vv * var["u"] + uu * var["v"]  # yaw: u v
     c = np.zeros((6, 6))
     c[0, 0] = vr + n * var["v_dot"] + uv
@@ -106,7 +106,6 @@ def noise_moments(s: Samples, m11: float, variance: Mapping[str, float]) -> tupl
     c[4, 4] = n * var["r"]
     d = np.zeros(6)
     d[0] = m11 * uv
-    del rr
     return c, d
 
 

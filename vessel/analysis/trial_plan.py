@@ -135,25 +135,34 @@ def plan_from_mapping(data: Mapping[str, Any], source: str, max_rpm: float = mat
                       rudder_limit_deg: float = 90.0) -> TrialPlan:
     """Check a parsed plan completely (every problem named at once) against the boat's limits."""
     reader = TomlReader(source, TrialPlanError)
-    reader.only(data, ("name", "rate_hz", "neutral_s", "leg"))
+    with reader.gather():
+        reader.only(data, ("name", "rate_hz", "neutral_s", "leg"))
     name = reader.string(data, "name", "", Path(source).stem)
     rate = reader.number(data, "rate_hz", "", 20.0, greater_than=0.0, at_most=200.0)
     neutral = reader.number(data, "neutral_s", "", 4.0, at_least=0.0)
     legs: list[Leg] = []
     for i, leg in enumerate(reader.tables(data, "leg")):
         where = f"leg[{i}]."
+        values: dict[str, float] = {}
+        kind = "ramp"
         with reader.gather():
             kind = reader.string(leg, "kind", where, choices=("ramp", "zigzag"))
-            reader.only(leg, _RAMP_KEYS if kind == "ramp" else _ZIGZAG_KEYS, where)
-            rudder = math.radians(reader.number(leg, "rudder_deg", where, at_least=-rudder_limit_deg,
-                                                at_most=rudder_limit_deg))
-            n = reader.number(leg, "rpm", where, greater_than=0.0, at_most=max_rpm) / 60.0
-            ramp = reader.number(leg, "ramp_s", where, greater_than=0.0)
-            if kind == "ramp":
-                legs.append(RampLeg(rudder, n, ramp, reader.number(leg, "hold_s", where, at_least=0.0)))
-            else:
-                legs.append(ZigzagLeg(abs(rudder), n, reader.number(leg, "step_s", where, greater_than=0.0),
-                                      reader.integer(leg, "steps", where, at_least=1), ramp))
+        reader.only(leg, _RAMP_KEYS if kind == "ramp" else _ZIGZAG_KEYS, where)
+        bounds: dict[str, dict[str, float]] = {
+            "rudder_deg": {"at_least": -rudder_limit_deg, "at_most": rudder_limit_deg},
+            "rpm": {"greater_than": 0.0, "at_most": max_rpm}, "ramp_s": {"greater_than": 0.0},
+            "hold_s": {"at_least": 0.0}, "step_s": {"greater_than": 0.0}}
+        for key in (_RAMP_KEYS if kind == "ramp" else _ZIGZAG_KEYS)[1:]:
+            with reader.gather():
+                values[key] = (float(reader.integer(leg, key, where, at_least=1)) if key == "steps"
+                               else reader.number(leg, key, where, **bounds[key]))
+        if len(values) < len(_RAMP_KEYS if kind == "ramp" else _ZIGZAG_KEYS) - 1:
+            continue
+        rudder, n = math.radians(values["rudder_deg"]), values["rpm"] / 60.0
+        if kind == "ramp":
+            legs.append(RampLeg(rudder, n, values["ramp_s"], values["hold_s"]))
+        else:
+            legs.append(ZigzagLeg(abs(rudder), n, values["step_s"], int(values["steps"]), values["ramp_s"]))
     reader.finish()
     if not legs:
         raise TrialPlanError(source, "leg", "is missing: a plan needs at least one [[leg]].")

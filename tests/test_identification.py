@@ -1,0 +1,149 @@
+"""Calibrating a boat: simulated trials of known hulls, `swarm identify`, eq 15 by hand, bad recordings,
+and the identified file driving a formation as the true parameters do."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim_harness.plant import plant_params
+from sim_harness.trial import run_trial
+from swarm.cli import main
+from vessel.analysis.identification import NAMES, finite_difference_bounds
+from vessel.analysis.trial_plan import command_at, load_plan, parse_plan
+from vessel.model.params import load_params, paper_boat
+
+BASE = paper_boat()
+
+
+def _plan_path(name: str) -> Path:
+    return Path(str(resources.files("vessel").joinpath(f"data/trial-{name}.toml")))
+
+
+def _hulls() -> list:
+    # The paper's boat and two hulls drawn uniformly inside Table 2's box (seeded).
+    return [BASE] + [plant_params(BASE, "random", np.random.default_rng(seed)) for seed in (11, 12)]
+
+
+def _trial(tmp_path: Path, plan: str, hull, seed: int) -> Path:
+    from formation_config.fileformat import load_formation  # noqa: F401  (the package imports cleanly)
+
+    out = tmp_path / f"{plan}-{seed}.mcap"
+    run_trial(load_plan(_plan_path(plan)), _plan_path(plan).read_text(), hull, out, seed=seed, recorded_params=BASE)
+    return out
+
+
+def _identify(tmp_path: Path, recording: Path, capsys: pytest.CaptureFixture[str]) -> dict:
+    out = tmp_path / f"{recording.stem}-params.toml"
+    assert main(["identify", str(recording), "--mass", "7.8", "-o", str(out), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_identify_recovers_three_hulls_from_the_zigzag_plan_and_bounds_hold(tmp_path, capsys):
+    for seed, hull in enumerate(_hulls(), start=1):
+        report = _identify(tmp_path, _trial(tmp_path, "zigzag", hull, seed), capsys)
+        for name in NAMES:
+            p = report["parameters"][name]
+            true = getattr(hull, name)
+            tolerance = 0.10 if name == "m33" else 0.03  # the issue's acceptance
+            assert abs(p["value"] / true - 1.0) < tolerance, (seed, name, p["value"], true)
+            assert abs(p["value"] - true) <= p["bound"], (seed, name)  # the reported bound holds the truth
+        written = load_params(report["out"])  # the file is one the project reads as it is
+        assert written.m11 == 7.8 and written.uncertainty.m33 == pytest.approx(
+            report["parameters"]["m33"]["relative_bound"])
+        assert all(v["fit_track_pct"] > 80.0 for v in report["validation"])
+
+
+def test_the_paper_plan_alone_leaves_m33_uncertain_and_says_so(tmp_path, capsys):
+    paper = _identify(tmp_path, _trial(tmp_path, "paper", BASE, 1), capsys)
+    zigzag = _identify(tmp_path, _trial(tmp_path, "zigzag", BASE, 1), capsys)
+    m33_paper = paper["parameters"]["m33"]["relative_bound"]
+    assert m33_paper > 0.2 and m33_paper > 2.5 * zigzag["parameters"]["m33"]["relative_bound"]
+    assert any(w.startswith("m33 is poorly excited") and "zig-zag" in w for w in paper["warnings"])
+    assert not any(w.startswith("m33") for w in zigzag["warnings"])
+
+
+def test_eq15_against_a_case_solved_by_hand():
+    # One parameter d from m u' = -d u (m = 1), two samples u = (1, 2), u' = (-1, -2): least squares
+    # d = -sum(u u') / sum(u^2) = 1. Moving u by +-0.1: d' = 5.3/5.62 = 0.943060 and 4.7/4.42 = 1.063348;
+    # moving u' by +-0.1: d' = 4.7/5 = 0.94 and 5.3/5 = 1.06. Eq 15: Delta d = max |d - d'| = 0.063348.
+    def estimate(ch):
+        return np.array([-np.sum(ch["u"] * ch["u_dot"]) / np.sum(ch["u"] ** 2)])
+
+    channels = {"u": np.array([1.0, 2.0]), "u_dot": np.array([-1.0, -2.0])}
+    assert estimate(channels)[0] == pytest.approx(1.0)
+    bound = finite_difference_bounds(estimate, channels, {"u": 0.1, "u_dot": 0.1})
+    assert bound[0] == pytest.approx(4.7 / 4.42 - 1.0, rel=1e-12)
+    only_acc = finite_difference_bounds(estimate, channels, {"u_dot": 0.1})
+    assert only_acc[0] == pytest.approx(0.06, rel=1e-12)
+
+
+def test_plans_give_the_papers_engine_profile_and_neutral_between_legs():
+    plan = parse_plan('rate_hz = 10\nneutral_s = 2\n[[leg]]\nkind = "ramp"\nrudder_deg = 10\nrpm = 600\n'
+                      'ramp_s = 1\nhold_s = 2\n[[leg]]\nkind = "zigzag"\nrudder_deg = 20\nrpm = 600\n'
+                      'step_s = 1\nsteps = 3\nramp_s = 1\n', "p.toml")
+    assert command_at(plan, 1.0) == (0.0, 0.0, -1)
+    n, alpha, leg = command_at(plan, 2.5)
+    assert (leg, n, alpha) == (0, pytest.approx(5.0), pytest.approx(math.radians(10)))  # half-way up the ramp
+    assert command_at(plan, 4.0)[0] == pytest.approx(10.0)
+    assert command_at(plan, 6.5)[2] == -1  # neutral between the legs
+    zig = [command_at(plan, t)[1] for t in (9.5, 10.5, 11.5)]
+    assert zig == pytest.approx([math.radians(20), -math.radians(20), math.radians(20)])
+    assert command_at(plan, plan.duration_s - 0.01) == (0.0, 0.0, -1)
+
+
+def test_bad_plans_and_bad_recordings_get_one_sentence_each(tmp_path, capsys):
+    bad_plan = tmp_path / "bad.toml"
+    bad_plan.write_text('[[leg]]\nkind = "ramp"\nrudder_deg = 40\nrpm = 9000\nramp_s = 1\nhold_s = 1\n')
+    assert main(["sim", "trial", str(bad_plan), "-o", str(tmp_path / "x.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert "leg[0].rudder_deg" in err and "leg[0].rpm" in err and not (tmp_path / "x.mcap").exists()
+
+    def recording(text: str, name: str) -> Path:
+        plan = tmp_path / f"{name}.toml"
+        plan.write_text(text)
+        out = tmp_path / f"{name}.mcap"
+        assert main(["sim", "trial", str(plan), "-o", str(out)]) == 0
+        return out
+
+    still = recording('neutral_s = 1\n[[leg]]\nkind = "ramp"\nrudder_deg = 0\nrpm = 1\nramp_s = 1\nhold_s = 1\n',
+                      "still")
+    saturated = recording('neutral_s = 1\n[[leg]]\nkind = "ramp"\nrudder_deg = 30\nrpm = 5000\nramp_s = 2\n'
+                          'hold_s = 3\n', "saturated")
+    not_trial = tmp_path / "other.mcap"
+    not_trial.write_bytes(b"not an mcap file")
+    for path, words in ((still, "shows no motion"), (saturated, "holds the rudder at its limit"),
+                        (not_trial, "cannot be read as MCAP")):
+        capsys.readouterr()
+        assert main(["identify", str(path), "--mass", "7.8", "-o", str(tmp_path / "out.toml")]) == 2
+        err = capsys.readouterr().err.strip()
+        assert words in err and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "out.toml").exists()
+
+
+def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_path, capsys):
+    from formation_config.fileformat import load_formation
+    from sim_harness.engine import RunSettings, run
+    from sim_harness.metrics import run_metrics
+
+    hull = _hulls()[1]
+    report = _identify(tmp_path, _trial(tmp_path, "zigzag", hull, 2), capsys)
+    true_file = tmp_path / "true.toml"
+    from vessel.model.params_text import format_params
+
+    true_file.write_text(format_params(replace(hull, uncertainty=load_params(report["out"]).uncertainty)))
+    example = Path(str(resources.files("formation_config").joinpath("examples/paper-straight.toml"))).read_text()
+    rms = {}
+    for label, params in (("true", true_file), ("identified", Path(report["out"]))):
+        path = tmp_path / f"straight-{label}.toml"
+        path.write_text(example.replace('params = "paper"', f'params = "{params}"', 1))
+        assert main(["formation", "check", str(path)]) == 0
+        result = run(load_formation(path), RunSettings(duration_s=40.0, hull=hull))
+        rms[label] = max(m["rms_error_m"] for m in run_metrics(result).values())
+    assert abs(rms["identified"] - rms["true"]) < 0.005, rms
