@@ -7,6 +7,9 @@
     swarm hw nav monitor --port P | --udp HOST:PORT [--ins] --origin LAT,LON [--seconds S]
         the decoded navigation, live, with what is wrong when there is no solution
 
+    swarm hw trial PLAN -o trial.mcap [--hw boat.toml]
+        fly an open-loop trial plan (neutral between legs and on any fault) and record it
+
 Settings not on the command line come from `--hw boat.toml` (default: the paper's boat file).
 """
 
@@ -209,3 +212,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     mon.add_argument("--rate-hz", type=float, default=2.0, help="lines per second (default 2)")
     mon.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     mon.set_defaults(handler=run_nav_monitor)
+    from swarm.commands.hw_trial import register as register_trial
+
+    register_trial(hsub)

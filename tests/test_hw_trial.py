@@ -1,0 +1,131 @@
+"""`swarm hw trial` on the field adapters: the servo card on a pty emulator, NMEA over loopback UDP.
+
+The runner sends the plan's commands (read back from the card's pulses), neutral between legs, and
+ends with neutral and a readable recording when the plan is flown, when the card stops answering
+and when the navigation is lost."""
+
+from __future__ import annotations
+
+import math
+import socket
+
+import pytest
+
+from sim_harness.card_emulator import PtyCard
+from sim_harness.hil import nmea_burst
+from swarm import codec
+from swarm.field import FieldHardware
+from swarm.processes import free_udp_port
+from swarm.trial_log import read_trial
+from swarm.trial_runner import TrialRunner
+from tests.zenoh_helpers import wait_until
+from vessel.analysis.trial_plan import command_at, parse_plan
+from vessel.hw.config import CardConfig, HardwareConfig, NavConfig
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.params import paper_boat
+
+ORIGIN = (47.0, 8.0, 0.0)
+PLAN_TEXT = """name = "short"
+rate_hz = 20.0
+neutral_s = 0.5
+
+[[leg]]
+kind = "ramp"
+rudder_deg = 10.0
+rpm = 3000.0
+ramp_s = 0.5
+hold_s = 0.5
+"""
+
+
+class Rig:
+    def __init__(self, tmp_path) -> None:
+        self.params = paper_boat()
+        link = tmp_path / "ssc0"
+        self.hw = HardwareConfig("trial-boat", CardConfig(port=str(link)),
+                                 NavConfig(udp=f"127.0.0.1:{free_udp_port()}", origin=ORIGIN))
+        self.card = PtyCard(link, self.hw.card, self.params.max_rps, self.params.rudder_limit_rad)
+        self.card.start()
+        self.field = FieldHardware(self.hw, self.params, ORIGIN)
+        self.field.start()
+        self.plan = parse_plan(PLAN_TEXT, "short.toml")
+        self.out = tmp_path / "trial.mcap"
+        self.runner = TrialRunner(self.plan, PLAN_TEXT, self.field, self.params, self.out, nav_timeout_s=0.3)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.k = 0
+
+    def nav(self) -> None:
+        """One NMEA epoch, moving North at 0.3 m/s; waits until the input has it."""
+        t = self.k * 0.05
+        burst = nmea_burst(codec.Nav("F1", self.k, t, HullState(0.3 * t, 0.0, 0.0, 0.3, 0.0, 0.0),
+                                     BodyAcceleration(0.0, 0.0, 0.0)), ORIGIN)
+        before = self.field.nav.received
+        self.sock.sendto(burst, ("127.0.0.1", int(self.hw.nav.udp.rsplit(":", 1)[1])))
+        assert wait_until(lambda: self.field.nav.received >= before + 4, 2.0)
+        self.k += 1
+
+    def close(self) -> None:
+        self.field.close()
+        self.card.stop()
+        self.sock.close()
+
+
+@pytest.fixture
+def rig(tmp_path):
+    r = Rig(tmp_path)
+    try:
+        yield r
+    finally:
+        r.close()
+
+
+def test_a_trial_sends_the_plan_holds_neutral_between_legs_and_records_it(rig):
+    seen = []
+    outcome = None
+    for _ in range(rig.runner.ticks + 1):
+        rig.nav()
+        outcome = rig.runner.tick()
+        if outcome is not None:
+            break
+        t = (rig.runner.k - 1) / rig.plan.rate_hz
+        n, alpha, leg = command_at(rig.plan, t)
+        assert wait_until(lambda n=n, alpha=alpha: abs(rig.card.command()[0] - n) < 0.6
+                          and abs(rig.card.command()[1] - alpha) < math.radians(0.3), 1.0), (t, rig.card.command())
+        seen.append(leg)
+    assert outcome is not None and outcome.ended == "completed"
+    assert seen[0] == -1 and 0 in seen and seen[-1] == -1  # neutral, the leg, neutral after it
+    assert wait_until(lambda: rig.card.command() == (0.0, 0.0), 1.0)
+    rec = read_trial(rig.out)
+    assert rec.source == "field" and rec.accelerations in ("none", "derived")
+    assert len(rec.record.t) == rig.runner.ticks
+    assert max(rec.record.n_cmd_rps) == pytest.approx(3000.0 / 60.0)
+    assert any("trial completed" in e for e in rec.events)
+
+
+def test_a_card_that_stops_answering_ends_the_trial_in_neutral(rig):
+    for _ in range(15):  # into the leg: the propeller turning
+        rig.nav()
+        assert rig.runner.tick() is None
+    assert rig.card.command()[0] > 0.0 or wait_until(lambda: rig.card.command()[0] > 0.0, 1.0)
+    rig.card.close()
+    assert wait_until(lambda: not rig.field.card.connected, 2.0)
+    rig.nav()
+    outcome = rig.runner.tick()
+    assert outcome is not None and outcome.ended == "fault"
+    rec = read_trial(rig.out)  # closed, readable as it stands
+    assert rec.record.n_cmd_rps[-1] == 0.0 and any("trial fault" in e for e in rec.events)
+
+
+def test_lost_navigation_is_neutral_at_once_and_a_fault_after_the_timeout(rig):
+    for _ in range(15):
+        rig.nav()
+        assert rig.runner.tick() is None
+    wall = rig.field.nav.clock
+    rig.field.nav.clock = lambda: wall() + 5.0  # no more fixes, and the newest is now 5 s old
+    outcomes = []
+    for _ in range(20):
+        outcomes.append(rig.runner.tick())
+        if outcomes[-1] is not None:
+            break
+    assert outcomes[-1] is not None and outcomes[-1].ended == "fault" and "navigation" in outcomes[-1].reason
+    assert wait_until(lambda: rig.card.command() == (0.0, 0.0), 1.0)
