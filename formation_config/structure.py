@@ -15,6 +15,10 @@ from formation_config.model import LL, Formation, LPsi, Vessel
 
 Severity = Literal["error", "warning"]
 RATE_RANGE_HZ = (1.0, 50.0)
+# Ids the fleet's own processes take on the network (their liveliness tokens, alert keys and the
+# sender of commands): a leader or vessel of one of these names would share their keys. The swarm
+# package's key module uses this list (`swarm.keys.RESERVED_IDS`).
+RESERVED_IDS = ("supervisor", "recorder", "view", "operator", "world")
 
 
 @dataclass(frozen=True, slots=True)
@@ -106,6 +110,11 @@ def check_structure(formation: Formation) -> list[Finding]:
                                    f"the id '{node_id}' is used {ids.count(node_id)} times",
                                    "give every leader and vessel its own id"))
         seen.add(node_id)
+    for node_id in sorted(set(ids) & set(RESERVED_IDS)):
+        findings.append(error("structure.reserved-id", node_id,
+                               f"the id '{node_id}' is one of the {len(RESERVED_IDS)} ids reserved for "
+                               f"the fleet's own processes (it would share the '{node_id}' process's keys)",
+                               f"rename it; these ids are reserved: {', '.join(RESERVED_IDS)}"))
     virtual = {leader.id for leader in formation.leaders}
     if not formation.leaders:
         findings.append(error("structure.no-virtual-leader", "formation",

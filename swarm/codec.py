@@ -1,15 +1,16 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (2).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (3).
 
-    VesselState  ["S", 2, id, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags, ref[15] | nil]
-    Telemetry    ["T", 2, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    VesselState  ["S", 3, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+                  ref[15] | nil]
+    Telemetry    ["T", 3, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 2, id, t, level, code, text]
-    Formation    ["F", 2, fleet, toml_text]
-    Command      ["C", 2, command, target, t]
-    Ack          ["K", 2, id, command, accepted, mode, text]
-    Nav          ["N", 2, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 2, id, tick, n_rps, alpha]
-    Clock        ["Z", 2, tick, t]
+    Alert        ["A", 3, id, t, level, code, text]
+    Formation    ["F", 3, fleet, toml_text]
+    Command      ["C", 3, command, target, t, sender]
+    Ack          ["K", 3, id, command, accepted, mode, text]
+    Nav          ["N", 3, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 3, id, tick, n_rps, alpha]
+    Clock        ["Z", 3, tick, t]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -18,11 +19,18 @@ frame is the global NED of DESIGN.md.
 Version 2 added to VesselState the sender's reference (`formation_config.references`: the CG and
 heading of its place in the steady formation as three order-4 Taylor jets, 15 numbers; nil until
 it has one) and to Telemetry the shape error (the control point against that reference's point).
+
+Version 3 added to VesselState the sender's epoch (a random 64-bit session number drawn when its
+process starts, `new_epoch`), so that a receiver tells a restarted sender from a replayed or forged
+stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`operator` for
+`swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
+refused with an error that names both versions: every node of a fleet must run one version.
 """
 
 from __future__ import annotations
 
 import math
+import secrets
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -33,7 +41,8 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 2
+VERSION = 3
+EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
 MAX_PAYLOAD = 64 * 1024
@@ -58,7 +67,8 @@ class WireError(SwarmError, ValueError):
 @dataclass(frozen=True, slots=True)
 class VesselState:
     """A vessel's or virtual leader's state: `state` (position [m, NED], heading [rad], body rates
-    [m/s, rad/s]) and body accelerations `accel` [m/s^2, rad/s^2]; t is the sender's clock [s]."""
+    [m/s, rad/s]) and body accelerations `accel` [m/s^2, rad/s^2]; t is the sender's clock [s];
+    `epoch` the sender's session number (`new_epoch`), seq its count of states within that epoch."""
 
     id: str
     seq: int
@@ -68,6 +78,7 @@ class VesselState:
     mode: str = Mode.IDLE.value
     flags: int = 0
     ref: tuple[float, ...] | None = None  # the sender's reference (see the module docstring)
+    epoch: int = 0
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
         return self.state, self.accel
@@ -111,9 +122,13 @@ class FormationMessage:
 
 @dataclass(frozen=True, slots=True)
 class CommandMessage:
+    """`target` is one id or "*" (every node); `sender` the id the sender gives itself (see
+    `swarm.core.commands`: with no site nothing authenticates it)."""
+
     command: str
     target: str
     t: float
+    sender: str = ""
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,6 +196,11 @@ MODES = {m.value for m in Mode}
 COMMANDS = {c.value for c in CommandName}
 
 
+def new_epoch() -> int:
+    """A sender's epoch: a random 64-bit number, drawn once when its process starts."""
+    return secrets.randbits(64)
+
+
 def _pack(items: list[Any]) -> bytes:
     return msgpack.packb(items, use_bin_type=True)  # type: ignore[no-any-return]
 
@@ -220,7 +240,7 @@ def _maybe(x: Any, name: str, limit: float, allow_nan: bool) -> float:
 
 def encode(msg: Message) -> bytes:
     if isinstance(msg, VesselState):
-        return _pack(["S", VERSION, msg.id, msg.seq, msg.t, *_hull_items(msg.state, msg.accel), msg.mode,
+        return _pack(["S", VERSION, msg.id, msg.epoch, msg.seq, msg.t, *_hull_items(msg.state, msg.accel), msg.mode,
                       msg.flags, None if msg.ref is None else list(msg.ref)])
     if isinstance(msg, Telemetry):
         return _pack(["T", VERSION, msg.id, msg.seq, msg.t, msg.mode, msg.reason, msg.n_rps, msg.alpha_rad,
@@ -231,7 +251,7 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, FormationMessage):
         return _pack(["F", VERSION, msg.fleet, msg.toml])
     if isinstance(msg, CommandMessage):
-        return _pack(["C", VERSION, msg.command, msg.target, msg.t])
+        return _pack(["C", VERSION, msg.command, msg.target, msg.t, msg.sender])
     if isinstance(msg, Ack):
         return _pack(["K", VERSION, msg.id, msg.command, msg.accepted, msg.mode, msg.text])
     if isinstance(msg, Nav):
@@ -243,7 +263,7 @@ def encode(msg: Message) -> bytes:
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
-_LENGTHS = {"S": 17, "T": 19, "A": 7, "F": 4, "C": 5, "K": 7, "N": 14, "X": 6, "Z": 4}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 4, "C": 6, "K": 7, "N": 14, "X": 6, "Z": 4}
 
 
 def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
@@ -264,7 +284,8 @@ def decode(payload: bytes, expect: str | None = None, key_id: str | None = None)
     if tag not in _LENGTHS:
         raise WireError(f"unknown tag {tag!r}")
     if items[1] != VERSION or isinstance(items[1], bool):
-        raise WireError(f"unsupported version {items[1]!r}")
+        raise WireError(f"{tag} message of version {items[1]!r}: this node speaks version {VERSION} "
+                        "(run one version of swarm on every node of the fleet)")
     if len(items) != _LENGTHS[tag]:
         raise WireError(f"{tag} message has {len(items)} fields, not {_LENGTHS[tag]}")
     msg = _build(tag, items[2:])
@@ -291,8 +312,11 @@ def _mode(x: Any) -> str:
 def _build(tag: str, f: list[Any]) -> Message:
     P, T = POSITION_LIMIT_M, TIME_LIMIT_S
     if tag == "S":
-        return VesselState(_text(f[0], "id", 64), _int(f[1], "seq"), _num(f[2], "t", T), *_hull_of(f[3:12]),
-                           _mode(f[12]), _int(f[13], "flags"), _ref(f[14]))
+        epoch = f[1]
+        if isinstance(epoch, bool) or not isinstance(epoch, int) or not 0 <= epoch <= EPOCH_LIMIT:
+            raise WireError("epoch is not a 64-bit unsigned integer")
+        return VesselState(_text(f[0], "id", 64), _int(f[2], "seq"), _num(f[3], "t", T), *_hull_of(f[4:13]),
+                           _mode(f[13]), _int(f[14], "flags"), _ref(f[15]), epoch)
     if tag == "T":
         ages = f[14]
         if not isinstance(ages, dict) or not all(isinstance(k, str) for k in ages):
@@ -320,7 +344,7 @@ def _build(tag: str, f: list[Any]) -> Message:
         command = _text(f[0], "command", 16)
         if command not in COMMANDS:
             raise WireError(f"unknown command {command!r}")
-        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t", T))
+        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t", T), _text(f[3], "sender", 64))
     if tag == "K":
         if not isinstance(f[2], bool):
             raise WireError("accepted is not a boolean")

@@ -16,6 +16,9 @@ from __future__ import annotations
 
 import re
 
+# Ids of the fleet's own processes (supervisor, recorder, view, operator, world): never a leader's
+# or vessel's; `swarm formation check` refuses them.
+from formation_config.structure import RESERVED_IDS as RESERVED_IDS
 from vessel.errors import InputError
 
 ROOT = "swarm"

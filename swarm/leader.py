@@ -1,14 +1,18 @@
 """The virtual leader process: its trajectory's state at the formation rate, on its state key.
 
 Time starts at the leader's epoch: immediately, at a given wall-clock time (so that several leaders
-share one origin), or at the `start` command when held. Body accelerations are those of motion
-tangent to the path: u' along the path, v' = 0, r' the yaw acceleration.
+share one origin), or at the `start` command when held, on the leader's own clock (a sender's time
+is not trusted). Body accelerations are those of motion tangent to the path: u' along the path,
+v' = 0, r' the yaw acceleration.
+
+A held leader (before its start, and after `stop` or `abort`) stays where it is: it publishes the
+point of its path where it stopped with zero speed, rates and accelerations, a reference that does
+not move and mode idle. A later `start` resumes the path from there.
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -21,9 +25,11 @@ from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from formation_config.trajectories import body_state
 from swarm import codec, keys
+from swarm.core.commands import refusal
 from swarm.session import direct, wait_for_tokens
 from vessel.control.modes import Mode
 from vessel.errors import InputError
+from vessel.model.dynamics import BodyAcceleration, HullState
 
 # Lockstep: the world announces its tick every CLOCK_EVERY_TICKS ticks and a virtual leader keeps
 # LOCKSTEP_LEAD_TICKS of states published ahead of the newest announcement. Its states depend on
@@ -31,6 +37,13 @@ from vessel.errors import InputError
 # and lets zenoh batch a leader's states (each delivered sample costs about 0.1 ms of CPU here).
 CLOCK_EVERY_TICKS = 10
 LOCKSTEP_LEAD_TICKS = 2 * CLOCK_EVERY_TICKS
+
+
+def _still(ref: tuple[float, ...]) -> tuple[float, ...]:
+    """A reference (`formation_config.references.to_numbers`) with its value kept and every
+    derivative zero: a point that does not move."""
+    k = len(ref) // 3
+    return tuple(x if i % k == 0 else 0.0 for i, x in enumerate(ref))
 
 
 @dataclass
@@ -55,6 +68,9 @@ class LeaderNode:
             self.epoch_wall = self.wall()
         self._declared: list[Any] = []
         self._seq = 0
+        self.session_epoch = codec.new_epoch()  # this process's session number, in every state
+        self.held_t = 0.0  # the trajectory time [s] where the leader holds while epoch_wall is None
+        self._lock = threading.Lock()
 
     def start(self, lockstep: bool = False) -> None:
         """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
@@ -72,28 +88,53 @@ class LeaderNode:
         try:
             msg = codec.decode(query.payload.to_bytes() if query.payload is not None else b"", "C")
             assert isinstance(msg, codec.CommandMessage)
-            if msg.command == "start" and self.epoch_wall is None:
-                # The sender's time, so that every leader started by one command shares t = 0.
-                near = math.isfinite(msg.t) and abs(msg.t - self.wall()) < 5.0
-                self.epoch_wall = msg.t if near else self.wall()
-            elif msg.command in ("stop", "abort"):
-                self.epoch_wall = None  # hold where it is; a new start restarts the plan
+            refused = refusal(msg.target, msg.sender, self.leader_id)
+            if refused:
+                raise codec.WireError(refused)
+            self.command(msg.command)
             ack = codec.Ack(self.leader_id, msg.command, True, self.mode().value, "leader")
+        except codec.WireError as exc:
+            ack = codec.Ack(self.leader_id, "?", False, "idle", f"refused: {exc}")
         except Exception as exc:
             ack = codec.Ack(self.leader_id, "?", False, "idle", f"refused: {type(exc).__name__}")
         query.reply(keys.cmd(self.formation.fleet, self.leader_id), codec.encode(ack))
 
+    def command(self, name: str) -> None:
+        """`start` moves on from where the leader holds (t = 0 the first time), on this leader's
+        own clock; `stop` and `abort` hold it where it is; `hold` changes nothing here."""
+        with self._lock:
+            if name == "start" and self.epoch_wall is None:
+                self.epoch_wall = self.wall() - self.held_t
+            elif name in ("stop", "abort") and self.epoch_wall is not None:
+                self.held_t = self._moving_t(self.epoch_wall)
+                self.epoch_wall = None
+
     def mode(self) -> Mode:
         return Mode.FORMATION if self.epoch_wall is not None else Mode.IDLE
 
-    def state_at(self, t: float, seq: int | None = None) -> codec.VesselState:
+    def _moving_t(self, epoch_wall: float) -> float:
+        return max(0.0, self.wall() - epoch_wall)
+
+    def state_at(self, t: float, seq: int | None = None, moving: bool = True) -> codec.VesselState:
+        """The state at trajectory time t; a leader not `moving` is still there (module docstring)."""
         self._seq = self._seq + 1 if seq is None else seq
-        return codec.VesselState(self.leader_id, self._seq, self.wall(), *body_state(self.trajectory, t),
-                                 self.mode().value, codec.FLAG_VIRTUAL, to_numbers(leader_reference(self.leader, t)))
+        hull, accel = body_state(self.trajectory, t)
+        ref = to_numbers(leader_reference(self.leader, t))
+        if not moving:
+            hull = HullState(hull.x, hull.y, hull.theta, 0.0, 0.0, 0.0)
+            accel = BodyAcceleration(0.0, 0.0, 0.0)
+            ref = _still(ref)
+        return codec.VesselState(self.leader_id, self._seq, self.wall(), hull, accel,
+                                 (Mode.FORMATION if moving else Mode.IDLE).value, codec.FLAG_VIRTUAL, ref,
+                                 self.session_epoch)
 
     def tick(self) -> None:
-        t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
-        self._pub.put(codec.encode(self.state_at(t)))
+        with self._lock:
+            epoch_wall, held_t = self.epoch_wall, self.held_t
+        if epoch_wall is None:
+            self._pub.put(codec.encode(self.state_at(held_t, moving=False)))
+        else:
+            self._pub.put(codec.encode(self.state_at(self._moving_t(epoch_wall))))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:

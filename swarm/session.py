@@ -19,6 +19,7 @@ from typing import Any
 
 import zenoh
 
+from swarm.codec import MAX_PAYLOAD
 from vessel.errors import InputError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -26,6 +27,10 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 # nothing here (measured with eclipse-zenoh 1.10.2), so peers listen on a free loopback port.
 DEFAULT_LISTEN = ("tcp/127.0.0.1:0",)
 MODES = ("peer", "client", "router")
+# The largest message a session reassembles from fragments [bytes] (zenoh's
+# transport/link/rx/max_message_size, default 1 GiB): twice the codec's limit, so that every valid
+# message passes and a huge put is dropped by zenoh as it arrives, before it fills memory.
+MAX_MESSAGE_BYTES = 2 * MAX_PAYLOAD
 # zenoh's Rust runtime, unless the user set ZENOH_RUNTIME: every pool handed over to one pool of one
 # worker thread. A swarm process moves a few hundred small samples a second, and fewer threads
 # mean fewer wake-ups: measured here with eclipse-zenoh 1.10.2, the CPU a subscriber spends per
@@ -63,6 +68,7 @@ class SessionOptions:
             "scouting/multicast/enabled": self.multicast_scouting,
             "scouting/delay": self.scouting_delay_ms,
             "timestamping/enabled": self.timestamps,
+            "transport/link/rx/max_message_size": MAX_MESSAGE_BYTES,
             **self.extra,
         }
         if not self.config_file or self.listen:

@@ -5,6 +5,11 @@ Alerts it raises (on swarm/<fleet>/vessel/supervisor/alert): a node's liveliness
 state older than `stale_periods` periods, a vessel's sliding-condition, det(b_hat)-margin or
 saturation flags (on their rising edge), and any two boats closer than the formation's minimum
 separation.
+
+A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
+so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
+separation alert) once its real states are in. The alerts kept in memory (`published_alerts`, the
+last few per node in the status) are bounded.
 """
 
 from __future__ import annotations
@@ -23,9 +28,11 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.core.sequence import SequenceGate
 from swarm.session import direct
 
 SUPERVISOR_ID = "supervisor"
+ALERTS_KEPT = 1000  # the newest alerts kept in `published_alerts` (the bus has them all)
 FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
                (codec.FLAG_DET_LOW, "det-margin", "det(b_hat) margin low"),
                (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
@@ -43,6 +50,7 @@ class NodeView:
     stale: bool = False
     flags: int = 0
     alerts: deque[str] = field(default_factory=lambda: deque(maxlen=5))
+    gate: SequenceGate | None = None
 
 
 @dataclass
@@ -60,10 +68,12 @@ class Supervisor:
         self.nodes: dict[str, NodeView] = {n.id: NodeView(n.id, "leader") for n in f.leaders}
         for v in f.vessels:
             self.nodes[v.id] = NodeView(v.id, "vessel", v.follow.leaders)
+        for view in self.nodes.values():
+            view.gate = SequenceGate(self.period)
         self.rejected = 0
         self._declared: list[Any] = []
         self._close_pairs: set[tuple[str, str]] = set()
-        self.published_alerts: list[codec.Alert] = []
+        self.published_alerts: deque[codec.Alert] = deque(maxlen=ALERTS_KEPT)
         self._closing = False
         self._payload = codec.encode(codec.FormationMessage(self.fleet, self.formation_text))
 
@@ -102,8 +112,12 @@ class Supervisor:
             self.rejected += 1
             return
         assert isinstance(msg, codec.VesselState)
+        now = self.clock()
+        if view.gate is not None and not view.gate.offer(msg, now):
+            self.rejected += 1  # old, replayed, too far ahead, or of another epoch
+            return
         view.state = msg
-        view.received = self.clock()
+        view.received = now
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         node_id = keys.id_from_key(str(sample.key_expr))

@@ -39,7 +39,7 @@ hulls = st.builds(HullState, FINITE, FINITE, FINITE, st.floats(-20, 20), st.floa
 accels = st.builds(BodyAcceleration, ACCEL, ACCEL, ACCEL)
 refs = st.none() | st.tuples(*[FINITE] * codec.REF_NUMBERS)
 states = st.builds(codec.VesselState, IDS, st.integers(0, 2**40), FINITE, hulls, accels, MODES,
-                   st.integers(0, 15), refs)
+                   st.integers(0, 15), refs, st.integers(0, codec.EPOCH_LIMIT))
 
 
 @given(states)
@@ -71,7 +71,7 @@ def test_a_reference_must_be_nil_or_all_its_numbers():
 @given(st.one_of(
     st.builds(codec.Alert, IDS, FINITE, st.sampled_from(codec.LEVELS), st.text(max_size=20),
               st.text(max_size=100)),
-    st.builds(codec.CommandMessage, st.sampled_from(sorted(codec.COMMANDS)), IDS, FINITE),
+    st.builds(codec.CommandMessage, st.sampled_from(sorted(codec.COMMANDS)), IDS, FINITE, IDS),
     st.builds(codec.Ack, IDS, st.sampled_from(sorted(codec.COMMANDS)), st.booleans(), MODES,
               st.text(max_size=50)),
     st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
@@ -84,33 +84,55 @@ def test_other_messages_round_trip(msg):
 
 
 VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0.0, 0.0), BodyAcceleration(0, 0, 0),
-                                       "formation", 8))
+                                       "formation", 8, None, 2**63 + 7))
+
+
+def test_version_2_is_refused_with_an_error_naming_both_versions():
+    items = msgpack.unpackb(VALID)
+    assert items[:4] == ["S", 3, "L1", 2**63 + 7]  # the epoch follows the id
+    old = ["S", 2, *items[2:3], *items[4:]]  # a version-2 state: no epoch
+    with pytest.raises(codec.WireError, match="version 2: this node speaks version 3"):
+        codec.decode(msgpack.packb(old), "S", "L1")
+    for bad in (-1, -(2**63), 1.5, True, "1", None):  # msgpack cannot carry 2**64 or more
+        items[3] = bad
+        with pytest.raises(codec.WireError, match="epoch"):
+            codec.decode(msgpack.packb(items), "S", "L1")
+
+
+def test_flat_keeps_every_field_and_adds_the_epoch():
+    msg = codec.decode(VALID, "S", "L1")
+    flat = codec.flat(msg)
+    assert flat["epoch"] == 2**63 + 7 and flat["seq"] == 5 and flat["x"] == 1.0 and flat["u"] == 0.5
+    assert {"id", "seq", "t", "x", "y", "theta", "u", "v", "r", "u_dot", "v_dot", "r_dot", "mode", "flags",
+            "ref"} < set(flat)
 
 
 def mutations(rng: random.Random) -> bytes:
     """An invalid payload for L1's state key, of one of many kinds."""
     import msgpack
 
-    fields = ["S", 1, "L1", 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8]
-    kind = rng.randrange(10)
+    fields = ["S", 3, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8, None]
+    kind = rng.randrange(11)
     if kind == 0:
         return bytes(rng.randrange(256) for _ in range(rng.randrange(0, 80)))
     if kind == 1:
         return VALID[: rng.randrange(0, len(VALID))]
     if kind == 2:
-        fields[rng.randrange(3, 14)] = rng.choice([math.nan, math.inf, -math.inf, 1e30, "x", None, [], True])
+        fields[rng.randrange(5, 15)] = rng.choice([math.nan, math.inf, -math.inf, 1e30, "x", None, [], True])
     elif kind == 3:
         fields[2] = rng.choice(["F1", "L2", "", "L1/x"])
     elif kind == 4:
         fields[0] = rng.choice(["T", "A", "s", 5])
     elif kind == 5:
-        fields[1] = rng.choice([0, 2, "1", None, True])
+        fields[1] = rng.choice([0, 2, "3", None, True])
     elif kind == 6:
-        fields = fields[: rng.randrange(0, 15)] if rng.random() < 0.5 else [*fields, 0]
+        fields = fields[: rng.randrange(0, 17)] if rng.random() < 0.5 else [*fields, 0]
     elif kind == 7:
-        fields[14] = rng.choice(["flying", "", 3])
+        fields[15] = rng.choice(["flying", "", 3])
     elif kind == 8:
-        fields[3] = rng.choice([-1, 1.5, "5", 2**62 + 1])
+        fields[3] = rng.choice([-1, 1.5, "5", None])  # the epoch
+    elif kind == 9:
+        fields[4] = rng.choice([-1, 1.5, "5", 2**62 + 1])  # the sequence number
     else:
         return msgpack.packb({"S": fields})
     return msgpack.packb(fields, use_bin_type=True)

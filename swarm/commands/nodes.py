@@ -24,6 +24,7 @@ from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm import codec, keys
 from swarm.core.boat import LocalHull
+from swarm.core.commands import OPERATOR
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
@@ -36,10 +37,14 @@ COMMANDS = ("start", "hold", "stop", "abort")
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
-    """The validated formation from the supervisor (a late joiner's way in); bounded retries."""
+    """The formation from the supervisor (a late joiner's way in), checked exactly as a file given
+    with --formation is; bounded retries. Every reply of one query is read: when they differ, or the
+    formation is not for `fleet` or has errors, nothing is used (without a site, any peer can answer)."""
     key = keys.formation(fleet)
+    where = f"zenoh:{key}"
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
+        texts: set[str] = set()
         for reply in session.get(key, timeout=min(1.0, max(0.1, deadline - time.monotonic()))):
             if reply.ok is None:
                 continue
@@ -48,18 +53,31 @@ def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0)
             except codec.WireError:
                 continue
             assert isinstance(msg, codec.FormationMessage)
-            return parse_formation(msg.toml, f"zenoh:{key}", Path.cwd()), msg.toml
+            texts.add(msg.toml)
+        if len(texts) > 1:
+            raise InputError(f"{len(texts)} different formations answered on {key}: refusing them all "
+                             "(is a second supervisor or an impostor on the network?)")
+        if texts:
+            text = texts.pop()
+            formation = _checked(parse_formation(text, where, Path.cwd()), where)
+            if formation.fleet != fleet:
+                raise InputError(f"the formation from {key} is for fleet '{formation.fleet}', not '{fleet}'")
+            return formation, text
         time.sleep(0.2)  # nobody answered yet: the queryable may not have reached us
     raise InputError(f"no formation for fleet '{fleet}' within {timeout_s:g} s: is the supervisor running?")
 
 
-def _load_checked(path: str) -> tuple[Formation, str]:
-    formation = load_formation(path)
+def _checked(formation: Formation, where: str) -> Formation:
+    """The formation if `swarm formation check` finds no error in it; otherwise an InputError."""
     findings = check_formation(formation)
     if has_errors(findings):
         lines = "; ".join(f"{f.code} [{f.subject}] {f.message}" for f in findings if f.severity == "error")
-        raise InputError(f"formation '{path}' has errors, so nothing will move: {lines}")
-    return formation, Path(path).read_text(encoding="utf-8")
+        raise InputError(f"formation '{where}' has errors, so nothing will move: {lines}")
+    return formation
+
+
+def _load_checked(path: str) -> tuple[Formation, str]:
+    return _checked(load_formation(path), path), Path(path).read_text(encoding="utf-8")
 
 
 def _fleet_of(args: argparse.Namespace) -> str:
@@ -273,7 +291,7 @@ def run_cmd(args: argparse.Namespace) -> int:
     fleet = _fleet_of(args)
     target = "*" if args.all else keys.check_chunk(args.id, "id")
     key = keys.all_cmds(fleet) if args.all else keys.cmd(fleet, target)
-    payload = codec.encode(codec.CommandMessage(args.command, target, time.time()))
+    payload = codec.encode(codec.CommandMessage(args.command, target, time.time(), OPERATOR))
     acks: dict[str, codec.Ack] = {}
     with options_from_args(args).open() as session:
         deadline = time.monotonic() + args.timeout

@@ -14,6 +14,7 @@ from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import NodeJet
 from swarm import codec
+from swarm.core.sequence import SequenceGate
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.prediction import predict
@@ -37,7 +38,8 @@ def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...
 
 @dataclass
 class LeaderSlot:
-    """The newest valid state of one leader and when it arrived (monotonic seconds)."""
+    """The newest accepted state of one leader and when it arrived (monotonic seconds); `gate`
+    decides which states are accepted (`swarm.core.sequence`)."""
 
     id: str
     state: codec.VesselState | None = None
@@ -49,6 +51,7 @@ class LeaderSlot:
 
     d_m: float = 0.0  # the leader's control-point distance (0 for a virtual leader)
     feedback: float = 1.0  # the follower's share of the leader's deviation it answers
+    gate: SequenceGate = field(default_factory=lambda: SequenceGate(0.1))
 
     def _seen(self, s: codec.VesselState, age_s: float) -> Seen:
         return seen_leader(s.state, s.accel, s.ref, age_s, self.d_m, self.feedback)

@@ -6,9 +6,11 @@ controller -> (n, alpha), limits applied once by the stack -> hardware -> publis
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
 `Hardware` (`swarm.core.boat`). Bus callbacks only decode, validate and store the newest state of a
 leader; a bad payload is counted and dropped. A leader is stale when its last state is older than
-`stale_periods` periods (default 3) or its presence has gone. Commands are answered with an ack and
-take effect on the next tick. Alerts are raised once per cause (a mode change, a leader going
-stale or coming back, a hardware problem starting or ending), not once per tick.
+`stale_periods` periods (default 3) or its presence has gone. Which states of a leader are accepted
+is `swarm.core.sequence`'s rule (epoch and sequence). Commands are answered with an ack, wait in a
+bounded queue (`swarm.core.commands`: newest of each kind, abort first) and take effect one a
+tick. Alerts are raised once per cause (a mode change, a leader going stale or coming back, a
+hardware problem starting or ending), not once per tick.
 
 Two tick sources drive a core: `run` on its own clock (real time, the field), and `run_lockstep`
 on the ticks of a simulation world (`LockstepSource`: a tick is computed once its navigation and
@@ -31,8 +33,10 @@ from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.bus import Bus
+from swarm.core.commands import CommandQueue, refusal
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import LeaderSlot, Seen
+from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -89,16 +93,17 @@ class NodeCore:
         self.period = 1.0 / formation.rate_hz
         self.controller = control_stack(self.vessel, formation.rate_hz, control,
                                         min_separation_m=formation.checks.min_separation_m)
-        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback)
+        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback,
+                                    gate=SequenceGate(self.period))
                       for x in self.vessel.follow.leaders}
         self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.leader_ids = tuple(self.slots)
         boats = {v.id for v in formation.vessels}
         self._boat_leaders = tuple(x in boats for x in self.slots)
-        self._pending: list[Command] = []
-        self._lock = threading.Lock()
+        self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         self._seq = 0
+        self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
         self._hw_problem = ""
@@ -114,7 +119,7 @@ class NodeCore:
         self.bus.open(self)
         self._open = True
         if self.auto_start:
-            self._pending.append(Command.START)
+            self.commands.push(Command.START)
 
     def on_state(self, leader: str, payload: bytes) -> None:
         slot = self.slots.get(leader)
@@ -127,11 +132,14 @@ class NodeCore:
             self.counters.rejected += 1
             return
         assert isinstance(msg, codec.VesselState)
-        if slot.state is not None and msg.seq <= slot.state.seq and msg.t <= slot.state.t:
-            self.counters.rejected += 1  # an old or replayed sample
+        now = self.clock()
+        if not slot.gate.offer(msg, now):  # old, replayed, too far ahead, or of another epoch
+            self.counters.rejected += 1
             return
+        if slot.gate.adopted:  # a restarted leader: its old states mean nothing now
+            slot.by_seq.clear()
         slot.state = msg
-        slot.received = self.clock()
+        slot.received = now
         slot.by_seq[msg.seq] = msg
         if len(slot.by_seq) > BY_SEQ_KEPT:
             del slot.by_seq[min(slot.by_seq)]
@@ -148,10 +156,10 @@ class NodeCore:
         try:
             msg = codec.decode(payload, "C")
             assert isinstance(msg, codec.CommandMessage)
-            if msg.target not in ("*", self.vessel_id):
-                raise codec.WireError(f"command for {msg.target!r}")
-            with self._lock:
-                self._pending.append(Command(msg.command))
+            refused = refusal(msg.target, msg.sender, self.vessel_id)
+            if refused:
+                raise codec.WireError(refused)
+            self.commands.push(Command(msg.command))
             self.counters.commands += 1
             mode = self.last.mode.value if self.last else Mode.IDLE.value
             ack = codec.Ack(self.vessel_id, msg.command, True, mode, "queued for the next tick")
@@ -195,8 +203,7 @@ class NodeCore:
         self._update_reference(seen)
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
-        with self._lock:
-            command = self._pending.pop(0) if self._pending else None
+        command = self.commands.pop()
         health = self.hardware.health()
         cause = _cause(health.problem)
         if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
@@ -260,7 +267,8 @@ class NodeCore:
     def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
             self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), fix.state, fix.accel,
-            tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference))))
+            tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference),
+            self.epoch)))
 
     def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
                            seq: int | None = None) -> None:

@@ -1,0 +1,68 @@
+"""Operator commands on their way into a node: who may send them, and the queue they wait in.
+
+Who: a command names its target (one id, or "*" for every node) and its sender. A node takes a
+command addressed to its own id from anyone who can reach its command key, and a wildcard command
+only when the sender is `operator` (`OPERATOR`). Without a site nothing authenticates the sender:
+the id is what the sender says it is, so the rule only keeps a stray or careless peer from
+commanding the whole fleet at once. With a site, access control lets only the operator's
+certificate query command keys at all, and the rule holds on top of it.
+
+The queue: one tick takes at most one command (the mode machine sees one a tick). Pending commands
+are kept one per kind, so the queue never holds more than the four kinds: a newer command of a kind
+replaces the waiting one (and takes its place at the back), and `abort` pre-empts everything:
+whatever was waiting before it is dropped and it is taken at the next tick. Commands that arrive
+after an abort wait behind it, newest of each kind.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterable
+
+from vessel.control.modes import Command
+
+OPERATOR = "operator"
+WILDCARD = "*"
+
+
+def refusal(target: str, sender: str, node_id: str) -> str | None:
+    """Why a node `node_id` refuses a command for `target` from `sender`; None when it takes it."""
+    if target == WILDCARD:
+        if sender != OPERATOR:
+            return f"a command for every node ('*') is taken only from '{OPERATOR}', not from {sender!r}"
+        return None
+    if target != node_id:
+        return f"the command is for {target!r}, not for {node_id!r}"
+    return None
+
+
+class CommandQueue:
+    """Pending commands, newest of each kind, abort first (module docstring). Thread-safe: the
+    transport pushes from its threads, the tick pops."""
+
+    def __init__(self, initial: Iterable[Command] = ()) -> None:
+        self._lock = threading.Lock()
+        self._pending: list[Command] = []
+        for command in initial:
+            self.push(command)
+
+    def push(self, command: Command) -> None:
+        with self._lock:
+            if command is Command.ABORT:
+                self._pending.clear()
+            elif command in self._pending:
+                self._pending.remove(command)
+            self._pending.append(command)
+
+    def pop(self) -> Command | None:
+        """The command for this tick (None when nothing waits)."""
+        with self._lock:
+            return self._pending.pop(0) if self._pending else None
+
+    def __len__(self) -> int:
+        with self._lock:
+            return len(self._pending)
+
+    def pending(self) -> tuple[Command, ...]:
+        with self._lock:
+            return tuple(self._pending)
