@@ -45,7 +45,9 @@ def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         texts: set[str] = set()
-        for reply in session.get(key, timeout=min(1.0, max(0.1, deadline - time.monotonic()))):
+        # Every answer, not zenoh's consolidated one: a second answer must be seen to be refused.
+        for reply in session.get(key, timeout=min(1.0, max(0.1, deadline - time.monotonic())),
+                                 consolidation=zenoh.ConsolidationMode.NONE):
             if reply.ok is None:
                 continue
             try:
