@@ -192,13 +192,13 @@ def test_stop_and_abort_hold_a_virtual_leader_where_it_is():
 
     start = last()
     assert (start.state.u, start.mode) == (0.0, "idle")  # held before its start: still
-    # A start whose sender's clock is 30 s behind: the leader's own clock sets its t = 0.
-    query = FakeQuery(codec.encode(codec.CommandMessage("start", "L1", wall[0] - 30.0, OPERATOR)))
+    # A start whose sender's clock is 3 s behind: the leader's own clock sets its t = 0.
+    query = FakeQuery(codec.encode(codec.CommandMessage("start", "L1", wall[0] - 3.0, OPERATOR)))
     leader._on_command(query)
     assert codec.decode(query.replies[0], "K").accepted
     wall[0] += 10.0
     moving = last()
-    expected, _ = body_state(f.leaders[0].trajectory, 10.0)  # 10 s along its path, not 40
+    expected, _ = body_state(f.leaders[0].trajectory, 10.0)  # 10 s along its path, not 13
     assert moving.state.x == pytest.approx(expected.x) and moving.state.u == pytest.approx(0.5)
     along_s = 10.0  # where the leader is on its path [s of its trajectory]
     for name in ("stop", "abort"):
