@@ -102,7 +102,7 @@ def test_a_late_joiner_refuses_a_singular_formation_from_an_impostor():
         queryable = impostor.declare_queryable(keys.formation("chain"),
                                                lambda q: q.reply(keys.formation("chain"), payload))
         try:
-            with pytest.raises(InputError, match="singular.d-band"):
+            with pytest.raises(InputError, match=r"singular\.d-band"):
                 fetch_formation(h.open(), "chain", timeout_s=10.0)
             # With the real supervisor answering too, the two answers differ: neither is used.
             run = Running()
