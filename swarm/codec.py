@@ -20,7 +20,7 @@ Version 2 added to VesselState the sender's reference (`formation_config.referen
 heading of its place in the steady formation as three order-4 Taylor jets, 15 numbers; nil until
 it has one) and to Telemetry the shape error (the control point against that reference's point).
 
-Version 3 added to VesselState the sender's epoch (a random 64-bit session number drawn when its
+Version 3 added to VesselState the sender's epoch (a random 53-bit session number drawn when its
 process starts, `new_epoch`), so that a receiver tells a restarted sender from a replayed or forged
 stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`operator` for
 `swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
@@ -197,8 +197,9 @@ COMMANDS = {c.value for c in CommandName}
 
 
 def new_epoch() -> int:
-    """A sender's epoch: a random 64-bit number, drawn once when its process starts."""
-    return secrets.randbits(64)
+    """A sender's epoch: a random 53-bit number, drawn once when its process starts (53 bits, so that
+    it survives JSON readers that hold every number as a double, such as a browser's)."""
+    return secrets.randbits(53)
 
 
 def _pack(items: list[Any]) -> bytes:
