@@ -22,8 +22,9 @@ from formation_config.errors import FormationFileError
 from formation_config.fileformat import DEFAULT_SETTINGS, TOP_TABLES, TOP_VALUES, parse_formation
 from formation_config.files import write_text_atomically
 from formation_config.model import LL, Formation, LPsi
+from formation_config.repair import relation_from_geometry
 from formation_config.shapes import generate
-from formation_config.steady import steady_at
+from formation_config.steady import NodeState, steady_at
 from vessel.errors import InputError
 from vessel.userfile import read_user_file
 
@@ -159,26 +160,15 @@ def add_vessel(doc: TOMLDocument, entry: Mapping[str, Any]) -> None:
     _append(doc, "vessels", entry)
 
 
-def _relation_from_geometry(vessel_id: str, leaders: list[str], states: Mapping[str, Any],
-                            fallback_heading_of: str) -> dict[str, Any]:
-    """l-psi or l-l that puts `vessel_id`'s control point where the steady formation has it now."""
-    p = states[vessel_id].point
-    if len(leaders) == 2:
-        q1, q2 = states[leaders[0]].cg, states[leaders[1]].cg
-        a1 = math.atan2(p[1] - q1[1], p[0] - q1[0])
-        a2 = math.atan2(p[1] - q2[1], p[0] - q2[0])
-        if abs(math.sin(a2 - a1)) > math.sin(math.radians(20.0)):
-            ex, ey = q2[0] - q1[0], q2[1] - q1[1]
-            right = (p[0] - q1[0]) * (-ey) + (p[1] - q1[1]) * ex > 0.0
-            return {"scheme": "l-l", "leaders": leaders,
-                    "l_m": [round(math.dist(p, q1), 4), round(math.dist(p, q2), 4)],
-                    "side": "right" if right else "left"}
-        leaders = leaders[:1]
-    lead = states[leaders[0]]
-    psi = math.degrees(math.remainder(math.atan2(p[1] - lead.cg[1], p[0] - lead.cg[0]) - lead.heading,
-                                      math.tau))
-    return {"scheme": "l-psi", "leader": leaders[0], "l_m": round(math.dist(p, lead.cg), 4),
-            "psi_deg": round(psi, 4)}
+def _relation_from_geometry(vessel_id: str, leaders: list[str], states: Mapping[str, NodeState]) -> dict[str, Any]:
+    """The relation `formation_config.repair.relation_from_geometry` gives, as a file's table (rounded
+    to 0.1 mm and 1e-4 deg for a readable file)."""
+    follow = relation_from_geometry(leaders, states[vessel_id].point, states)
+    if isinstance(follow, LL):
+        return {"scheme": "l-l", "leaders": list(follow.leaders), "l_m": [round(x, 4) for x in follow.l_m],
+                "side": follow.side}
+    return {"scheme": "l-psi", "leader": follow.leader, "l_m": round(follow.l_m, 4),
+            "psi_deg": round(math.degrees(follow.psi_rad), 4)}
 
 
 def remove(doc: TOMLDocument, node_id: str, path: str | Path, reassign: bool = False) -> list[str]:
@@ -209,7 +199,7 @@ def remove(doc: TOMLDocument, node_id: str, path: str | Path, reassign: bool = F
             old = list(follower.follow.leaders)
             new = [replacement if x == node_id else x for x in old]
             new = list(dict.fromkeys(new))  # an l-l follower of both collapses to one leader
-            relation = _relation_from_geometry(follower_id, new, states, replacement)
+            relation = _relation_from_geometry(follower_id, new, states)
             _, _, entry = _find(doc, follower_id)  # type: ignore[misc]
             entry["follow"] = _inline(relation)
     array = doc[key]
