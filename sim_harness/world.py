@@ -90,7 +90,7 @@ class WorldProcess:
                      for vid in self.vessels}
         self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
         self._declared += [*self._nav.values(), self._clock]
-        self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", direct(self._on_act)))
+        self._declared.append(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
         self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))

@@ -20,7 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any, NoReturn
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze, hw, nodes
+from swarm.commands import analyze, hw, nodes, site
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -91,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     formation_commands.register(sub)
     nodes.register(sub)
     hw.register(sub)
+    site.register(sub)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         entry.load()(sub)
     return parser

@@ -21,6 +21,8 @@ from formation_config.fileformat import load_formation
 from swarm import codec, keys
 from swarm.processes import Child, free_port, terminate, wait_for_port
 from swarm.session import SessionOptions
+from swarm.site import Site
+from swarm.site import load as load_site
 from vessel.errors import InputError
 
 
@@ -32,6 +34,8 @@ class Fleet:
     port: int
     side_force_n: float = 0.0
     children: list[Child] = field(default_factory=list)
+    site: Site | None = None  # run every process with its identity and rules from this site
+    host: str = "127.0.0.1"  # of the router
 
     def plan(self) -> None:
         f = load_formation(self.formation_path)
@@ -42,23 +46,37 @@ class Fleet:
         self.formation = f
         exe = [sys.executable, "-m", "swarm"]
         endpoint = f"tcp/127.0.0.1:{self.port}"
-        link = ["--connect", endpoint]
+        site = self.site
+        if site is not None:
+            site.check_formation(f)
+            self.host, self.port = site.host_port("router")
+
+        def link(node_id: str) -> list[str]:
+            return ["--zenoh-config", str(site.config(node_id))] if site is not None else ["--connect", endpoint]
+
         epoch = time.time() + 3.0  # every leader shares t = 0, once the vessels are up
         path = self.formation_path
-        self.children = [Child("router", [*exe, "router", "--listen", endpoint])]
-        self.children.append(Child("supervisor", [*exe, "supervisor", "--formation", path, *link]))
+        router = ["--zenoh-config", str(site.config("router"))] if site is not None else ["--listen", endpoint]
+        self.children = [Child("router", [*exe, "router", *router])]
+        self.children.append(Child("supervisor", [*exe, "supervisor", "--formation", path, *link("supervisor")]))
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", path,
-                                                   "--id", leader.id, "--epoch", repr(epoch), *link]))
+                                                   "--id", leader.id, "--epoch", repr(epoch), *link(leader.id)]))
         for vessel in f.vessels:
             self.children.append(Child(vessel.id, [
                 *exe, "vessel", "run", "--formation", path, "--id", vessel.id, "--auto-start",
-                "--side-force-n", repr(self.side_force_n), *link]))
+                "--side-force-n", repr(self.side_force_n), *link(vessel.id)]))
+
+    def watcher(self) -> SessionOptions:
+        """The launcher's own session (it reads telemetry): the site's view identity, or the router."""
+        if self.site is not None:
+            return SessionOptions(config_file=str(self.site.config("view")))
+        return SessionOptions(connect=(f"tcp/127.0.0.1:{self.port}",))
 
     def start(self) -> None:
         self.children[0].start()
-        if not wait_for_port(self.port, 10.0):
-            raise InputError(f"the router did not open port {self.port} within 10 s")
+        if not wait_for_port(self.port, 10.0, self.host):
+            raise InputError(f"the router did not open port {self.host}:{self.port} within 10 s")
         for child in self.children[1:]:
             child.start()
 
@@ -78,12 +96,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     up.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
     up.add_argument("--side-force-n", type=float, default=0.0, help="steady side force on each hull [N]")
     up.add_argument("--duration", type=float, help="stop by itself after this many seconds")
+    up.add_argument("--site", metavar="DIR", help="run every process with its identity, mutual TLS and access "
+                    "rules from this site ('swarm site init'); the router's port is the site's")
     up.set_defaults(handler=run_fleet_up)
 
 
 def run_fleet_up(args: argparse.Namespace) -> int:
+    if args.site and args.port:
+        raise InputError("--port is for a fleet without --site: a site's router listens where the site says")
     port = args.port or free_port()
-    fleet = Fleet(args.formation, port, args.side_force_n)
+    fleet = Fleet(args.formation, port, args.side_force_n, site=load_site(args.site) if args.site else None)
     fleet.plan()
     stop = threading.Event()
 
@@ -95,8 +117,7 @@ def run_fleet_up(args: argparse.Namespace) -> int:
     code = 0
     try:
         fleet.start()
-        options = SessionOptions(connect=(f"tcp/127.0.0.1:{port}",))
-        with options.open() as session:
+        with fleet.watcher().open() as session:
 
             def on_telemetry(sample: zenoh.Sample) -> None:
                 try:
@@ -107,7 +128,8 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 latest[msg.id] = msg
 
             sub = session.declare_subscriber(keys.all_telemetry(fleet.formation.fleet), on_telemetry)
-            print(f"fleet '{fleet.formation.fleet}' up on tcp/127.0.0.1:{port}: "
+            where = f"the site {args.site}" if args.site else f"tcp/127.0.0.1:{port}"
+            print(f"fleet '{fleet.formation.fleet}' up on {where}: "
                   f"{', '.join(c.name for c in fleet.children)}; Ctrl-C stops", flush=True)
             started = time.monotonic()
             while not stop.wait(2.0):

@@ -94,6 +94,24 @@ def all_alive(fleet: str) -> str:
     return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/alive/*"
 
 
+def all_sim_nav(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/*/nav"
+
+
+def all_sim_act(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/*/act"
+
+
+def all_vessel_keys(fleet: str) -> str:
+    """Every state, telemetry, alert and command key of the fleet (the recorder's subscription)."""
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/**"
+
+
+def everything(fleet: str) -> str:
+    """Every key of the fleet (what a router relays)."""
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/**"
+
+
 def id_from_key(key: str) -> str | None:
     """The id of swarm/<fleet>/vessel/<id>/... or swarm/<fleet>/alive/<id>; None otherwise."""
     parts = key.split("/")

@@ -37,17 +37,39 @@ LEAN_RUNTIME = ("(rx: (handover: app), acc: (handover: app), tx: (handover: app)
 
 @dataclass(frozen=True, slots=True)
 class SessionOptions:
-    mode: str = "peer"
-    listen: tuple[str, ...] = DEFAULT_LISTEN
-    connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
-    multicast_scouting: bool = False
-    scouting_delay_ms: int = 50
-    timestamps: bool = False
+    """How to open a session. A field left at None is not set: without a config file it takes the
+    default of this machine (peer, DEFAULT_LISTEN, DEFAULT_ENDPOINT, no multicast, 50 ms scouting
+    delay, no timestamps); with a config file the file's own value is kept. Only what is set here
+    (on the command line) overrides the file."""
+
+    mode: str | None = None
+    listen: tuple[str, ...] | None = None
+    connect: tuple[str, ...] | None = None
+    multicast_scouting: bool | None = None
+    scouting_delay_ms: int | None = None
+    timestamps: bool | None = None
     config_file: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
 
+    def settings(self) -> dict[str, Any]:
+        """The keys this puts over the config: every default without a file, only what is set with one."""
+        chosen: dict[str, Any] = {
+            "mode": self.mode,
+            "listen/endpoints": None if self.listen is None else list(self.listen),
+            "connect/endpoints": None if self.connect is None else list(self.connect),
+            "scouting/multicast/enabled": self.multicast_scouting,
+            "scouting/delay": self.scouting_delay_ms,
+            "timestamping/enabled": self.timestamps,
+        }
+        if not self.config_file:
+            defaults = {"mode": "peer", "listen/endpoints": list(DEFAULT_LISTEN),
+                        "connect/endpoints": [DEFAULT_ENDPOINT], "scouting/multicast/enabled": False,
+                        "scouting/delay": 50, "timestamping/enabled": False}
+            chosen = {k: defaults[k] if v is None else v for k, v in chosen.items()}
+        return {**{k: v for k, v in chosen.items() if v is not None}, **self.extra}
+
     def config(self) -> zenoh.Config:
-        """The zenoh Config: the file (if any) first, then the options on top."""
+        """The zenoh Config: the file (if any) first, then what is set here on top."""
         if self.config_file:
             path = Path(self.config_file)
             if not path.is_file():
@@ -58,18 +80,7 @@ class SessionOptions:
                 raise InputError(f"zenoh config file '{path}' cannot be used: {exc}") from exc
         else:
             conf = zenoh.Config()
-        settings: dict[str, Any] = {
-            "mode": self.mode,
-            "scouting/multicast/enabled": self.multicast_scouting,
-            "scouting/delay": self.scouting_delay_ms,
-            "timestamping/enabled": self.timestamps,
-            **self.extra,
-        }
-        if not self.config_file or self.listen:
-            settings["listen/endpoints"] = list(self.listen)
-        if not self.config_file or self.connect:
-            settings["connect/endpoints"] = list(self.connect)
-        for key, value in settings.items():
+        for key, value in self.settings().items():
             try:
                 conf.insert_json5(key, json.dumps(value))
             except Exception as exc:
@@ -85,8 +96,14 @@ class SessionOptions:
             raise InputError(f"cannot open a zenoh session ({self.describe()}): {exc}") from exc
 
     def describe(self) -> str:
-        return (f"mode {self.mode}, listen {list(self.listen) or 'none'}, "
-                f"connect {list(self.connect) or 'none'}")
+        chosen = self.settings()
+        source = f"config file {self.config_file}" if self.config_file else "the defaults"
+
+        def shown(key: str) -> str:
+            return str(chosen[key] or "none") if key in chosen else f"as in {source}"
+
+        return (f"mode {chosen.get('mode', 'as in ' + source)}, listen {shown('listen/endpoints')}, "
+                f"connect {shown('connect/endpoints')}")
 
 
 def direct(callback: Any) -> Any:
@@ -126,24 +143,32 @@ def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, ti
 def add_zenoh_arguments(parser: argparse.ArgumentParser,
                         listen_default: tuple[str, ...] = DEFAULT_LISTEN) -> None:
     group = parser.add_argument_group("zenoh")
-    group.add_argument("--zenoh-mode", choices=MODES, default="peer", help="session mode (default peer)")
+    group.add_argument("--zenoh-mode", choices=MODES, help="session mode (default peer, or the config file's)")
     listen_text = ", ".join(listen_default) or "none"
     group.add_argument("--listen", action="append", metavar="ENDPOINT",
                        help=f"endpoint to listen on (repeatable; default {listen_text})")
     group.add_argument("--connect", action="append", metavar="ENDPOINT",
                        help=f"endpoint to connect to (repeatable; default {DEFAULT_ENDPOINT}, "
                        "or $SWARM_CONNECT)")
-    group.add_argument("--multicast-scouting", action="store_true",
+    group.add_argument("--multicast-scouting", action="store_true", default=None,
                        help="find peers by multicast (off by default: loopback and tests)")
-    group.add_argument("--zenoh-config", metavar="FILE", help="a zenoh config file (json5)")
+    group.add_argument("--zenoh-config", metavar="FILE",
+                       help="a zenoh config file (json5, such as a site's); its settings are kept except those "
+                       "given here on the command line, and $SWARM_CONNECT is not read")
     parser.set_defaults(_listen_default=listen_default)
 
 
 def options_from_args(args: argparse.Namespace) -> SessionOptions:
+    """Session options from the command line: what it sets, over the config file if one is given,
+    else over the defaults ($SWARM_CONNECT, then DEFAULT_ENDPOINT, for connect)."""
     connect = args.connect
-    if connect is None:
-        env = os.environ.get("SWARM_CONNECT")
-        connect = env.split(",") if env else [DEFAULT_ENDPOINT]
-    listen = args.listen if args.listen is not None else list(args._listen_default)
-    return SessionOptions(mode=args.zenoh_mode, listen=tuple(listen), connect=tuple(connect),
+    listen = args.listen
+    if args.zenoh_config is None:
+        if connect is None:
+            env = os.environ.get("SWARM_CONNECT")
+            connect = env.split(",") if env else [DEFAULT_ENDPOINT]
+        if listen is None:
+            listen = list(args._listen_default)
+    return SessionOptions(mode=args.zenoh_mode, listen=None if listen is None else tuple(listen),
+                          connect=None if connect is None else tuple(connect),
                           multicast_scouting=args.multicast_scouting, config_file=args.zenoh_config)

@@ -321,10 +321,10 @@ class _Router:
 
 def run_router(args: argparse.Namespace) -> int:
     options = options_from_args(args)
-    mode = "router" if args.zenoh_mode == "peer" and not args.as_peer else args.zenoh_mode
-    if args.as_peer:
-        mode = "peer"
-    options = SessionOptions(mode=mode, listen=options.listen, connect=tuple(args.connect or ()),
+    # A router unless told otherwise (or the config file says): --as-peer, --zenoh-mode, the file's mode.
+    mode = "peer" if args.as_peer else args.zenoh_mode or (None if options.config_file else "router")
+    connect = tuple(args.connect) if args.connect is not None else (None if options.config_file else ())
+    options = SessionOptions(mode=mode, listen=options.listen, connect=connect,
                              multicast_scouting=options.multicast_scouting, config_file=options.config_file)
     print(f"zenoh router: {options.describe()}", file=sys.stderr)
     return serve(options, lambda s: _Router())

@@ -1,0 +1,78 @@
+"""`swarm site init FORMATION --out DIR`: the identities, certificates and access rules of a formation
+on a real mesh (swarm.site; docs/site.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from formation_config.checks import check_formation, has_errors
+from formation_config.fileformat import load_formation
+from formation_config.text import table
+from swarm import site as sites
+from swarm.site import layout
+from vessel.errors import InputError
+
+
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    site = sub.add_parser("site", help="identities, certificates and access rules of a formation")
+    ssub = site.add_subparsers(dest="site_command", metavar="COMMAND", required=True)
+    init = ssub.add_parser(
+        "init", help="make a site: an authority, and a key, certificate and zenoh config for every node",
+        description="Make a certificate authority and, for every vessel and virtual leader of FORMATION and "
+        "for supervisor, recorder, view, operator and router, a key, a certificate (CN = the id) and a zenoh "
+        "config that --zenoh-config takes as it is: mutual TLS only, access rules from the graph, deny by default.")
+    init.add_argument("formation", metavar="FORMATION")
+    init.add_argument("--out", required=True, metavar="DIR", help="a new (or empty) folder for the site")
+    init.add_argument("--endpoint", action="append", default=[], metavar="ID=tls/HOST:PORT",
+                      help="where ID listens on the mesh (repeatable); others get HOST:PORT from --host and "
+                      "--base-port")
+    init.add_argument("--host", default=layout.DEFAULT_HOST,
+                      help=f"host of the endpoints not given (default {layout.DEFAULT_HOST}: one machine)")
+    init.add_argument("--base-port", type=int, default=layout.DEFAULT_BASE_PORT,
+                      help=f"first port of the endpoints not given, counted up (default {layout.DEFAULT_BASE_PORT})")
+    init.add_argument("--hub", action="append", metavar="ID",
+                      help="every node connects to these (repeatable; default: router)")
+    init.add_argument("--simulation", action="store_true",
+                      help="add the simulation's world identity and the nav, act and clock keys")
+    init.add_argument("--days", type=int, default=365, help="certificates valid this many days (default 365)")
+    init.add_argument("--name", help="site name in the certificates (default: the fleet name)")
+    init.add_argument("--json", action="store_true", help="print the site as JSON")
+    init.set_defaults(handler=run_init)
+
+
+def _endpoints(items: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        node_id, sep, endpoint = item.partition("=")
+        if not sep or not node_id or not endpoint:
+            raise InputError(f"--endpoint must be ID=tls/HOST:PORT, not '{item}'")
+        if node_id in out:
+            raise InputError(f"--endpoint gives '{node_id}' twice")
+        out[node_id] = endpoint
+    return out
+
+
+def run_init(args: argparse.Namespace) -> int:
+    formation = load_formation(args.formation)
+    if has_errors(check_formation(formation)):
+        raise InputError(f"formation '{args.formation}' has errors; run 'swarm formation check {args.formation}'")
+    if not 0 < args.base_port < 65536:
+        raise InputError(f"--base-port must be a port number, not {args.base_port}")
+    if args.days < 1:
+        raise InputError(f"--days must be at least 1, not {args.days}")
+    planned = sites.plan(formation, _endpoints(args.endpoint), tuple(args.hub or ("router",)), args.simulation,
+                         args.base_port, args.host, args.name)
+    site = sites.write(planned, formation, args.out, args.days)
+    if args.json:
+        print(json.dumps({"site": site.name, "folder": str(site.folder), "hubs": list(site.hubs),
+                          "nodes": {n.id: {"kind": n.kind, "mode": n.mode, "endpoint": n.endpoint,
+                                           "config": str(site.config(n.id))} for n in site.nodes.values()}},
+                         indent=2))
+        return 0
+    print(f"site '{site.name}' for fleet '{site.fleet}' in {site.folder}: every node connects to "
+          f"{', '.join(site.hubs)}")
+    print(table(["id", "kind", "mode", "listens on", "config"],
+                [[n.id, n.kind, n.mode, n.endpoint or "-", str(site.config(n.id))] for n in site.nodes.values()]))
+    print(f"keep {site.folder / 'ca' / 'ca.key'} off the boats; each node needs only its own zenoh.json5")
+    return 0
