@@ -64,6 +64,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--hil", metavar="IDS", default="",
                    help="processes, realtime: run these vessels (comma-separated) through the servo-card "
                    "emulator and NMEA over UDP with --io field, the rest with --io world")
+    r.add_argument("--site", metavar="DIR",
+                   help="processes: every process with its identity, mutual TLS and access rules from this site "
+                   "('swarm site init --simulation')")
     r.set_defaults(handler=run_command)
 
     sw = cmds.add_parser("sweep", help="a formation's pass rate over disturbance directions, forces and seeds")
@@ -246,6 +249,8 @@ def run_command(args: argparse.Namespace) -> int:
     env, duration = settings.environment, settings.duration_s
     if args.hil and args.engine != "processes":
         raise InputError("--hil needs --engine processes --clock realtime")
+    if args.site and args.engine != "processes":
+        raise InputError("--site is for --engine processes: the in-process engine opens no link")
     if args.engine == "processes":
         if args.controller != "smc" or args.no_observer:
             raise InputError("--engine processes runs the vessels' own controllers: no --controller pid "
@@ -253,7 +258,8 @@ def run_command(args: argparse.Namespace) -> int:
         out = Path(args.out or f"runs/{scenario.name}-{args.clock}")
         start = time.perf_counter()
         hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
-        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil)
+        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil,
+                              site=args.site)
         wall = time.perf_counter() - start
         summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
                    "seed": settings.seed, "duration_s": duration, "wall_s": wall,

@@ -22,6 +22,8 @@ from typing import Any
 
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from swarm.processes import Child, free_port, free_udp_port, terminate, wait_for_port
+from swarm.site import Site
+from swarm.site import load as load_site
 from vessel.errors import InputError
 from vessel.hw.config import load_hardware
 
@@ -61,6 +63,7 @@ class Launch:
     run_args: list[str] = field(default_factory=list)
     children: list[Child] = field(default_factory=list)
     hil: tuple[str, ...] = ()
+    site: Site | None = None  # every process with its identity and rules from this site
 
     def formation_path(self, stack: ExitStack) -> Path:
         if self.scenario in BUILT_INS:
@@ -79,19 +82,28 @@ class Launch:
         scenario = load_scenario(self.scenario)  # validates before anything starts
         f = scenario.formation
         exe = [sys.executable, "-m", "swarm"]
-        link = ["--connect", f"tcp/127.0.0.1:{port}"]
+        site = self.site
+        if site is not None:
+            site.check_formation(f, need_world=True)
+            if self.hil:
+                raise InputError("--hil and --site do not go together yet: the card bridges have no identity")
+
+        def link(node_id: str) -> list[str]:
+            return ["--zenoh-config", str(site.config(node_id))] if site else ["--connect", f"tcp/127.0.0.1:{port}"]
+
         fp = str(formation_path)
         lockstep = ["--clock", self.clock]
         # A router, not a peer hub: with a hub the peers mesh directly, but a link that is not up yet
         # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
-        self.children = [Child("router", [*exe, "router", "--listen", f"tcp/127.0.0.1:{port}"]),
+        router = ["--zenoh-config", str(site.config("router"))] if site else ["--listen", f"tcp/127.0.0.1:{port}"]
+        self.children = [Child("router", [*exe, "router", *router]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
-                                            *link]),
-                         Child("supervisor", [*exe, "supervisor", "--formation", fp, *link])]
+                                            *link("recorder")]),
+                         Child("supervisor", [*exe, "supervisor", "--formation", fp, *link("supervisor")])]
         epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
-                                                   *lockstep, *epoch, *link]))
+                                                   *lockstep, *epoch, *link(leader.id)]))
         unknown = sorted(set(self.hil) - {v.id for v in f.vessels})
         if unknown:
             raise InputError(f"--hil names '{unknown[0]}', which is not a vessel of fleet '{f.fleet}'")
@@ -104,29 +116,31 @@ class Launch:
                 udp = load_hardware(hw_file).nav.udp
                 self.children.append(Child(f"{vessel.id}-card", [*exe, "sim", "hil-bridge", "--formation", fp,
                                                                   "--id", vessel.id, "--hw", str(hw_file),
-                                                                  "--nmea-to", udp, *link]))
+                                                                  "--nmea-to", udp, *link(vessel.id)]))
                 self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
                                                        "--io", "field", "--hw", str(hw_file), "--auto-start",
-                                                       *link]))
+                                                       *link(vessel.id)]))
                 wait_for.append(f"{vessel.id}-card")
                 continue
             self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
-                                                   "--io", "world", *lockstep, "--auto-start", *link]))
+                                                   "--io", "world", *lockstep, "--auto-start", *link(vessel.id)]))
         self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *epoch, *self.run_args,
                                              "--out", str(self.out), "--wait-for", ",".join(wait_for),
-                                             *link]))
+                                             *link("world")]))
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
         return terminate(self.children, grace_s)
 
 
 def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], quiet: bool = False,
-                  stop: threading.Event | None = None, hil: tuple[str, ...] = ()) -> dict[str, Any]:
-    """Run the scenario as processes; returns the world's metrics (raises InputError on failure)."""
+                  stop: threading.Event | None = None, hil: tuple[str, ...] = (),
+                  site: str | None = None) -> dict[str, Any]:
+    """Run the scenario as processes (with the identities of `site`, a folder, if given); returns the
+    world's metrics (raises InputError on failure)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
-    launch = Launch(scenario, out, clock, run_args, hil=hil)
+    launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site) if site else None)
     stop = stop or threading.Event()
     failure = None
     with ExitStack() as stack:
@@ -136,12 +150,12 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old = signal.signal(sig, lambda signum, frame: stop.set())
                 stack.callback(signal.signal, sig, old)
-        port = free_port()
+        host, port = launch.site.host_port("router") if launch.site else ("127.0.0.1", free_port())
         launch.plan(launch.formation_path(stack), port)
         try:
             launch.children[0].start(logs)
-            if not wait_for_port(port, 15.0):
-                raise InputError(f"the router did not open port {port}")
+            if not wait_for_port(port, 15.0, host):
+                raise InputError(f"the router did not open port {host}:{port}")
             for child in launch.children[1:-1]:
                 child.start(logs)
             vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"]]
