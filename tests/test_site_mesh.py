@@ -58,7 +58,8 @@ def test_f1_cannot_put_l1_state_directly_or_through_the_router(tmp_path):
         assert wait_until(lambda: real.matching_status.matching, 10.0)
         real.put(b"real L1")
         assert wait_until(lambda: ("L1", b"real L1") in got, 5.0)
-        routed = s.open(site.config("F1"), listen=(), connect=(site.nodes["router"].endpoint,))
+        # A client, so that it has no link but the router's (a peer would meet F2 by gossip and link to it).
+        routed = s.open(site.config("F1"), mode="client", listen=(), connect=(site.nodes["router"].endpoint,))
         direct = s.open(site.config("F1"), listen=(), connect=(site.nodes["F2"].endpoint,))
         assert wait_until(lambda: str(f2.info.zid()) in _zids(direct.info.peers_zid()), 10.0)
         for name, forger in (("routed", routed), ("direct", direct)):
@@ -66,8 +67,9 @@ def test_f1_cannot_put_l1_state_directly_or_through_the_router(tmp_path):
             assert wait_until(lambda own=own: own.matching_status.matching, 10.0)
             for _ in range(10):
                 forger.put(keys.state(FLEET, "L1"), f"forged {name}".encode())
-            own.put(f"marker {name}".encode())  # after the forgeries, on the same link: F1 may put this
+            forger.put(keys.state(FLEET, "F1"), f"marker {name}".encode())  # after them, same link: F1 may put this
             assert wait_until(lambda name=name: ("F1", f"marker {name}".encode()) in got, 5.0), name
+        assert not routed.info.peers_zid()  # the routed one had no link but the router's
         with lock:
             assert [p for who, p in got if who == "L1"] == [b"real L1"], got
 
