@@ -109,7 +109,7 @@ def test_only_the_supervisor_answers_the_formation_query(tmp_path):
     with sessions() as s:
         s.open(site.config("router"))
         joiner = s.open(site.config("F2"))
-        impostors = {"L1": s.open(site.config("L1"), listen=()),  # through the router
+        impostors = {"L1": s.open(site.config("L1"), mode="client", listen=()),  # through the router only
                      "F1": s.open(site.config("F1"), listen=(), connect=(site.nodes["F2"].endpoint,))}  # direct
         seen: set[str] = set()
         joiner.liveliness().declare_subscriber(keys.all_alive(FLEET), lambda x: seen.add(str(x.key_expr)),
