@@ -3,6 +3,7 @@ process it started listens on anything but its TLS endpoint from the site (read 
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -10,11 +11,14 @@ from pathlib import Path
 
 import pytest
 
+from formation_config.fileformat import load_formation
 from swarm import codec, keys
 from swarm.processes import wait_for_port
 from swarm.session import SessionOptions
+from swarm.site import load as load_site
 from tests.site_helpers import STRAIGHT, make_site
 from tests.zenoh_helpers import ROOT, wait_until
+from vessel.errors import InputError
 
 
 def _children_of(pid: int) -> list[int]:
@@ -75,3 +79,21 @@ def test_fleet_up_on_a_site_flies_over_mutual_tls_with_no_plaintext_port(tmp_pat
         launcher.send_signal(signal.SIGINT)
         launcher.wait(timeout=20)
     assert launcher.returncode == 0, launcher.stderr.read().decode()
+
+
+@pytest.mark.slow
+def test_lockstep_simulation_on_a_site_reaches_formation_mode(tmp_path, capsys):
+    from swarm.cli import main
+
+    site = make_site(tmp_path / "site", STRAIGHT, simulation=True)
+    out = tmp_path / "run"
+    assert main(["sim", "run", "paper-straight", "--engine", "processes", "--site", str(site.folder),
+                 "--duration", "10", "--out", str(out), "--json"]) == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["followers"]["F1"]["formation_entry_s"] is not None
+    assert metrics["missed_ticks"] == 0
+    made = load_site(site.folder)
+    with pytest.raises(InputError, match="no simulation identities"):
+        made_plain = make_site(tmp_path / "plain", STRAIGHT)
+        made_plain.check_formation(load_formation(STRAIGHT), need_world=True)
+    assert made.simulation
