@@ -18,6 +18,7 @@ from typing import Any
 from formation_config.errors import FormationFileError
 from formation_config.model import (
     LL,
+    REPAIR_DELAY_S,
     CheckSettings,
     Follow,
     Formation,
@@ -33,7 +34,7 @@ from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
-TOP_VALUES = ("fleet", "rate_hz")
+TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s")
 TOP_TABLES = ("origin", "defaults", "checks")
 TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
 ORIGIN_KEYS = ("lat", "lon")
@@ -206,6 +207,9 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
         fleet = reader.string(data, "fleet", "")
     with reader.gather():
         rate = reader.number(data, "rate_hz", "")
+    repair_delay = REPAIR_DELAY_S
+    with reader.gather():
+        repair_delay = reader.number(data, "repair_delay_s", "", REPAIR_DELAY_S, greater_than=0.0, at_most=600.0)
     with reader.gather():
         origin = _origin(reader, data)
     cache: dict[str, tuple[VesselParams, str]] = {}
@@ -240,7 +244,7 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                         else _settings(reader, table, base, where, base_dir, cache))
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
-    return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source)
+    return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay)
 
 
 def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:

@@ -99,6 +99,9 @@ class CheckSettings:
     step_s: float = 0.5
 
 
+REPAIR_DELAY_S = 3.0  # default of the file's `repair_delay_s` [s]
+
+
 @dataclass(frozen=True, slots=True)
 class Formation:
     fleet: str
@@ -108,6 +111,7 @@ class Formation:
     origin: tuple[float, float] | None = None
     checks: CheckSettings = field(default_factory=CheckSettings)
     source: str = "<memory>"
+    repair_delay_s: float = REPAIR_DELAY_S  # a leader lost this long: its followers repair the graph
 
     def node_ids(self) -> list[str]:
         return [n.id for n in self.leaders] + [v.id for v in self.vessels]

@@ -23,6 +23,7 @@ from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import NodeJet, evaluation_order, start_pose, start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
+from sim_harness.live import LiveFormation, LogEntry
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import seen_leader
@@ -94,6 +95,7 @@ class RunResult:
     settings: RunSettings
     series: dict[str, dict[str, FloatArray]]
     plant_params: dict[str, object]
+    log: list[LogEntry] = field(default_factory=list)  # changes of the formation, as the supervisor says them
 
 
 def control_options(settings: RunSettings) -> ControlOptions:
@@ -157,17 +159,20 @@ class SimWorld:
         self.dead: set[str] = set()
         self._pending_events = list(settings.events)
 
-    def apply_events(self, t: float) -> list[str]:
-        """Carry out the events due by t; returns the vessels killed now."""
-        killed = []
+    def apply_events(self, t: float) -> list[Event]:
+        """Carry out the events due by t (kills, restarts, the environment); returns them all, for
+        the caller to carry out what concerns the formation (`sim_harness.live`)."""
+        due = []
         while self._pending_events and self._pending_events[0].at_s <= t + 1e-9:
             event = self._pending_events.pop(0)
             if event.kill is not None:
                 self.dead.add(event.kill)
-                killed.append(event.kill)
+            if event.restart is not None:
+                self.dead.discard(event.restart)
             if event.environment:
                 self.env.set_spec(replace(self.env.spec, **dict(event.environment)))  # type: ignore[arg-type]
-        return killed
+            due.append(event)
+        return due
 
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
@@ -247,6 +252,41 @@ def ctls_leaders(world: SimWorld, vid: str) -> tuple[str, ...]:
     return world.boats[vid].vessel.follow.leaders
 
 
+def formation_ids(live: LiveFormation) -> set[str]:
+    return {v.id for v in live.current.vessels}
+
+
+def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlStack], events: list[Event],
+                 t: float, settings: RunSettings, starting: set[str]) -> bool:
+    """Carry out what the tick's events and the repair rule do to the formation (`sim_harness.live`):
+    stacks switched to their new relations, a restarted vessel given a new stack and started (added
+    to `starting`). True when the formation in force changed."""
+    changed: set[str] = set()
+    version = live.version
+    for event in events:
+        if event.kill is not None:
+            live.lose(event.kill, t)
+        if event.restart is not None:
+            vid = event.restart
+            changed |= live.restart(vid, t)
+            if vid in formation_ids(live):
+                world.boats[vid].vessel = live.current.vessel(vid)
+                ctls[vid] = control_stack(world.boats[vid].vessel, live.current.rate_hz, control_options(settings),
+                                          min_separation_m=live.current.checks.min_separation_m)
+                starting.add(vid)
+                changed.discard(vid)
+        if event.apply is not None:
+            points = {vid: control_point(b.plant.state, b.vessel.settings.d_m)
+                      for vid, b in world.boats.items() if vid not in world.dead}
+            live.apply(event.apply, t, points)
+    changed |= live.tick(t)
+    for vid in changed:
+        if vid in formation_ids(live) and vid not in starting:
+            world.boats[vid].vessel = live.current.vessel(vid)
+            ctls[vid].switch(world.boats[vid].vessel.follow_spec())
+    return live.version != version
+
+
 def run(formation: Formation, settings: RunSettings) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series."""
     world = SimWorld(formation, settings)
@@ -254,13 +294,17 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
     dt = world.dt
     order = [v.id for v in evaluation_order(formation)]
     boats = {v.id for v in formation.vessels}
+    live = LiveFormation(formation, formation)
     for k in range(world.ticks + 1):
         t = k * dt
+        starting = {vid for vid in ctls if k == 0}
+        if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
+            formation = live.current
+            order = [v.id for v in evaluation_order(formation)]
         virtual = virtual_kinematics(formation, t)
         measured = world.measure()
         refs, slots = formation_references(formation, t)
         truth = world.truth(virtual, refs)
-        world.apply_events(t)
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
@@ -287,8 +331,10 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
             feedback = world.boats[vid].vessel.settings.leader_feedback
             seen = tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
                          if x in published else None for x in ctls_leaders(world, vid))
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen),
-                           Command.START if k == 0 else None,
+            command = Command.START if vid in starting else None
+            if command is None and vid not in formation_ids(live):
+                command = Command.HOLD  # no slot in the version in force
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
                            hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)
                                        if x is not None and leader in boats))
             commands[vid] = tel.command
@@ -296,4 +342,6 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
         if k == world.ticks:
             break
         world.integrate(commands)
-    return world.result()
+    result = world.result()
+    result.log.extend(live.log)
+    return result

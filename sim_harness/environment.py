@@ -15,18 +15,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from formation_config.model import Formation
 from vessel.model.dynamics import BodyForces, HullState
 from vessel.model.params import VesselParams
 
 
 @dataclass(frozen=True, slots=True)
 class Event:
-    """A timed change of a run: at `at_s` [s], a vessel's computer dies (`kill`), or the environment
-    changes (`environment`: EnvironmentSpec keys and their new values)."""
+    """A timed change of a run: at `at_s` [s], a vessel's computer dies (`kill`) or comes back
+    (`restart`), the environment changes (`environment`: EnvironmentSpec keys and their new
+    values), or the operator applies a new version of the formation (`apply`)."""
 
     at_s: float
     kill: str | None = None
     environment: tuple[tuple[str, float], ...] = ()
+    restart: str | None = None
+    apply: Formation | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -160,7 +160,7 @@ class WorldProcess:
         pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
-            self._kill(world.apply_events(t))
+            self._kill([e.kill for e in world.apply_events(t) if e.kill is not None])
             alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
             for vid in alive:
@@ -236,7 +236,7 @@ class WorldProcess:
             if stop.is_set():
                 break
             t = k * dt
-            self._kill(world.apply_events(t))
+            self._kill([e.kill for e in world.apply_events(t) if e.kill is not None])
             for vid, m in world.measure().items():
                 if vid in world.dead:
                     continue

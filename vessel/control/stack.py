@@ -20,7 +20,7 @@ from vessel.control.table import PAPER, ControlTable
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
 from vessel.model.geometry import PointKinematics, control_point
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
-from vessel.model.relation import desired_point
+from vessel.model.relation import FollowSpec, desired_point
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,20 +76,37 @@ class ControlStack:
     state: ModeState = field(default_factory=ModeState)
 
     def __post_init__(self) -> None:
+        self._configure()
+        self.observer = (DisturbanceObserver(self.context.params, self.observer_time_constant_s)
+                         if self.observer_time_constant_s else None)
+        self._applied = ActuatorCommand(0.0, 0.0)
+        self._reset_relation()
+
+    def _configure(self) -> None:
         scheme = self.context.spec.scheme
         self._config = replace(
             self.mode_config,
             formation_enabled=self.mode_config.formation_enabled and self.table.has(Mode.FORMATION, scheme),
             degraded_allowed=self.mode_config.degraded_allowed and self.table.has(Mode.DEGRADED, scheme),
             rejoin_allowed=self.mode_config.rejoin_allowed and self.table.has(Mode.REJOIN, scheme))
-        self.observer = (DisturbanceObserver(self.context.params, self.observer_time_constant_s)
-                         if self.observer_time_constant_s else None)
+
+    def _reset_relation(self) -> None:
         self._controllers: dict[Mode, Controller] = {}
-        self._applied = ActuatorCommand(0.0, 0.0)
         self._last_leaders: tuple[PointKinematics | None, ...] = ()
         self._tuned_since: float | None = None
         self._no_thrust_since: float | None = None
         self._off_side = False
+        self._reenter = False
+
+    def switch(self, spec: FollowSpec) -> None:
+        """Follow `spec` from the next tick on (a new version of the formation, or a repair): the
+        relation's controllers are built anew and the mode's controller is entered again on the next
+        tick, so that formation re-seeds its planner from where the boat is and no output steps. The
+        mode machine, the observer and the last command carry on."""
+        self.context = replace(self.context, spec=spec)
+        self._configure()
+        self._reset_relation()
+        self._reenter = True
 
     def controller(self, mode: Mode) -> Controller:
         """The controller of `mode`, built from the table on first use and kept."""
@@ -126,8 +143,9 @@ class ControlStack:
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
                                fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls)
         ctl = self.controller(mode)
-        if mode != before:
+        if mode != before or self._reenter:
             ctl.enter(inputs)
+            self._reenter = False
         out = _limited(ctl.step(inputs), self.context)
         self._applied = out.command
         return TickReport(t, mode, self.state.reason, out.command, reference,

@@ -1,0 +1,143 @@
+"""Live formations in the in-process engine: repair after a loss, a boat that comes back, and a new
+version applied at a time.
+
+The engine asks `LiveFormation.tick(t)` once per tick, after the events of the tick; it answers with
+the formation in force and the vessels whose relation changed, which the engine switches
+(`ControlStack.switch`: formation re-enters through the planner from where the boat is).
+
+- Loss and repair: a vessel killed at t_k is lost to its followers; at t_k + the formation's
+  `repair_delay_s` every node applies `formation_config.repair.repair` to the set of lost ids (the
+  same pure rule everywhere, so no coordinator is needed).
+- Restart: the vessel's computer comes back; it joins at the slot `formation_config.repair.join`
+  gives, at the spacing of the tail it joins.
+- Apply: a new version is checked as the supervisor checks it (`check_formation` and the transition
+  check below); refused, nothing changes and the refusal is logged with its findings; accepted, it
+  switches `SWITCH_DELAY_S` later, the moment every node is told to switch at.
+
+The transition check: every boat moves on a straight line from where it is to its new slot (its
+place in the new steady formation at the switch time), all at once, over the same time; no two of
+them may come nearer than the formation's minimum separation on the way (a vessel without a slot in
+the new version holds where it is).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from formation_config.checks import check_formation
+from formation_config.model import LL, Formation, LPsi, Vessel
+from formation_config.repair import join, repair
+from formation_config.steady import steady_at
+
+SWITCH_DELAY_S = 1.0  # an accepted version switches this long after it is announced [s]
+
+
+@dataclass(frozen=True, slots=True)
+class LogEntry:
+    """What the supervisor would say: at t, a level and a sentence."""
+
+    t: float
+    level: str
+    text: str
+
+
+def transition_problems(old_points: Mapping[str, tuple[float, float]], new: Formation, t: float,
+                        samples: int = 101) -> list[str]:
+    """Pairs that would come nearer than `new`'s minimum separation moving in straight lines from
+    `old_points` (each boat's control point now) to their slots in `new` at t (see the docstring)."""
+    slots = steady_at(new, t)
+    ids = sorted(old_points)
+    start = np.array([old_points[x] for x in ids], dtype=float)
+    end = np.array([slots[x].point if x in slots else old_points[x] for x in ids], dtype=float)
+    s = np.linspace(0.0, 1.0, samples)[:, None, None]
+    path = start[None] + s * (end - start)[None]  # (samples, boats, 2)
+    minimum = new.checks.min_separation_m
+    out = []
+    for i in range(len(ids)):
+        for j in range(i + 1, len(ids)):
+            gap = float(np.min(np.hypot(*(path[:, i] - path[:, j]).T)))
+            if gap < minimum:
+                out.append(f"{ids[i]} and {ids[j]} would pass {gap:.2f} m apart on the way to their new slots "
+                           f"(minimum {minimum:g} m)")
+    return out
+
+
+def _spacing(vessel: Vessel) -> float:
+    follow = vessel.follow
+    if isinstance(follow, LPsi):
+        return follow.l_m
+    assert isinstance(follow, LL)
+    return min(follow.l_m)
+
+
+@dataclass
+class LiveFormation:
+    """The formation in force during a run, and why it changed (see the module docstring)."""
+
+    current: Formation
+    original: Formation
+    log: list[LogEntry] = field(default_factory=list)
+    lost_at: dict[str, float] = field(default_factory=dict)
+    pending: list[tuple[float, Formation]] = field(default_factory=list)
+    version: int = 0
+
+    def lose(self, vessel_id: str, t: float) -> None:
+        self.lost_at.setdefault(vessel_id, t)
+
+    def restart(self, vessel_id: str, t: float) -> set[str]:
+        """The vessel's computer is back: it joins at a free tail slot; the vessels that changed."""
+        self.lost_at.pop(vessel_id, None)
+        in_graph = {v.id for v in self.current.vessels}
+        if vessel_id in in_graph:
+            return set()
+        followed = {x for w in self.current.vessels for x in w.follow.leaders}
+        tails = [v for v in self.current.vessels if v.id not in followed]
+        spacing = min((_spacing(v) for v in tails), default=_spacing(self.original.vessel(vessel_id)))
+        got = join(self.current, self.original.vessel(vessel_id), spacing)
+        if got is None:
+            self.log.append(LogEntry(t, "warning", f"{vessel_id} is back but no free slot passes the checks: it holds"))
+            return set()
+        self._adopt(got[0], t, [got[1].text and f"{vessel_id}: {got[1].text}"])
+        return {vessel_id}
+
+    def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> bool:
+        """A new version requested at t: checked, then switched `SWITCH_DELAY_S` later, or refused."""
+        errors = [f for f in check_formation(new) if f.severity == "error"]
+        problems = [f"{f.subject}: {f.message}" for f in errors]
+        if new.fleet != self.current.fleet:
+            problems.insert(0, f"it is for fleet '{new.fleet}', not '{self.current.fleet}'")
+        if not problems:
+            problems = transition_problems(points, new, t + SWITCH_DELAY_S)
+        if problems:
+            self.log.append(LogEntry(t, "error", f"version {self.version + 1} refused: " + "; ".join(problems)))
+            return False
+        self.pending.append((t + SWITCH_DELAY_S, new))
+        self.log.append(LogEntry(t, "info", f"version {self.version + 1} announced, switching at t = "
+                                            f"{t + SWITCH_DELAY_S:.2f} s"))
+        return True
+
+    def _adopt(self, new: Formation, t: float, texts: list[str]) -> set[str]:
+        before = {v.id: v.follow for v in self.current.vessels}
+        self.current = new
+        self.version += 1
+        changed = {v.id for v in new.vessels if before.get(v.id) != v.follow}
+        self.log.append(LogEntry(t, "info", f"version {self.version} in force: " + "; ".join(x for x in texts if x)))
+        return changed
+
+    def tick(self, t: float) -> set[str]:
+        """The vessels whose relation changes at t (repairs due and versions whose switch time came)."""
+        changed: set[str] = set()
+        due = {x for x, at in self.lost_at.items() if t >= at + self.current.repair_delay_s - 1e-9}
+        in_graph = {v.id for v in self.current.vessels}
+        if due & in_graph:
+            repaired, changes = repair(self.current, due)
+            changed |= self._adopt(repaired, t, [f"{c.vessel}: {c.text}" for c in changes])
+        while self.pending and self.pending[0][0] <= t + 1e-9:
+            _, new = self.pending.pop(0)
+            lost = set(self.lost_at)
+            target = repair(new, lost)[0] if lost & {v.id for v in new.vessels} else new
+            changed |= self._adopt(target, t, ["applied as requested"])
+        return changed
