@@ -86,7 +86,7 @@ class Launch:
         # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
         self.children = [Child("router", [*exe, "router", "--listen", f"tcp/127.0.0.1:{port}"]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
-                                            *link]),
+                                            *lockstep, *link]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link])]
         epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
         for leader in f.leaders:

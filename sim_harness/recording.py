@@ -36,6 +36,8 @@ def read_mcap(path: Path) -> tuple[Formation, dict[str, list[dict[str, Any]]], d
     try:
         with path.open("rb") as fh:
             for _schema, channel, message in make_reader(fh).iter_messages(log_time_order=True):
+                if channel.message_encoding != "json":  # the Foxglove picture (protobuf)
+                    continue
                 data = json.loads(message.data)
                 topic = channel.topic
                 if topic.endswith("/formation"):

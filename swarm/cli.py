@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze, hw, nodes
+from swarm.commands import analyze, hw, nodes, view
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     formation_commands.register(sub)
     nodes.register(sub)
     hw.register(sub)
+    view.register(sub)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         entry.load()(sub)
     return parser

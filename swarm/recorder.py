@@ -1,58 +1,58 @@
-"""`swarm record -o run.mcap`: every state, telemetry, alert and the formation of a fleet into MCAP
-(the simulation's own nav, act and clock keys are left out; the world writes its own series).
+"""`swarm record -o run.mcap`: every state, telemetry, alert, the formation and the world's clock of a
+fleet into MCAP, with the fleet's picture in Foxglove's own schemas (the simulation's nav and act
+keys are left out; the world writes its own series).
 
-Messages are stored as JSON (the decoded msgpack), one channel per key, with a JSON schema per
-message type, so that Foxglove and the `mcap` tools open them. The writer is chunked (64 KiB) and
-indexed: a recorder killed mid-run loses at most its last chunk; a clean stop (SIGINT/SIGTERM)
-writes the summary and index.
+The channels, their schemas and their log times are `swarm.bridge`'s: one channel per key with the
+message as JSON (the decoded msgpack, `codec.flat`) and a JSON schema that names and types every
+field; a scene of hulls, control points, slots and leader links; a frame transform; a geographic
+fix per node where there is a geodetic origin; a log line per alert. Log time is the run's clock
+(simulated time in lockstep), publish time the wall clock. The header's profile is "x-usv-swarm":
+every channel's metadata names its fleet and kind ("state", "telemetry", "alert", "formation",
+"clock", "scene", "tf", "log", "fix") and, for a node's own channels, its id.
+
+The writer is chunked (64 KiB) and indexed: a recorder killed mid-run loses at most its last chunk;
+a clean stop (SIGINT/SIGTERM) writes the summary and index.
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
-import math
 import threading
 import time
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import IO, Any
 
 import zenoh
 from mcap.writer import CompressionType, Writer
 
+from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.bridge import Bridge, ChannelSpec
 from swarm.session import direct
 
 RECORDER_ID = "recorder"
-SCHEMAS = {
-    "S": "swarm.VesselState", "T": "swarm.Telemetry", "A": "swarm.Alert", "F": "swarm.Formation",
-    "N": "swarm.Nav", "X": "swarm.Act", "Z": "swarm.Clock",
-}
+PROFILE = "x-usv-swarm"
 
 
-TAGS: dict[type, str] = {codec.VesselState: "S", codec.Telemetry: "T", codec.Alert: "A",
-                         codec.FormationMessage: "F", codec.Nav: "N", codec.Act: "X", codec.Clock: "Z"}
-
-
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    return value
+def library() -> str:
+    try:
+        return f"usv-swarm {version('usv-swarm')}"
+    except PackageNotFoundError:
+        return "usv-swarm"
 
 
 class Recorder:
-    def __init__(self, session: zenoh.Session, fleet: str, path: Path,
-                 chunk_bytes: int = 64 * 1024) -> None:
+    def __init__(self, session: zenoh.Session, fleet: str, path: Path, chunk_bytes: int = 64 * 1024,
+                 lockstep: bool = False, formation: Formation | None = None,
+                 origin: tuple[float, float] | None = None, scene_hz: float = 5.0) -> None:
         self.session = session
         self.fleet = fleet
         self.path = path
+        self.bridge = Bridge(fleet, lockstep, formation, origin, scene_hz)
         self._file: IO[bytes] = path.open("wb")
         self.writer = Writer(self._file, chunk_size=chunk_bytes, compression=CompressionType.NONE)
-        self.writer.start(profile="", library="usv-swarm")
+        self.writer.start(profile=PROFILE, library=library())
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
         self._lock = threading.Lock()
@@ -60,15 +60,17 @@ class Recorder:
         self.count = 0
         self.rejected = 0
 
-    def _channel(self, key: str, tag: str) -> int:
-        if key not in self._channels:
-            if tag not in self._schemas:
-                self._schemas[tag] = self.writer.register_schema(
-                    name=SCHEMAS[tag], encoding="jsonschema",
-                    data=json.dumps({"type": "object", "title": SCHEMAS[tag]}).encode())
-            self._channels[key] = self.writer.register_channel(topic=key, message_encoding="json",
-                                                               schema_id=self._schemas[tag])
-        return self._channels[key]
+    def _channel(self, spec: ChannelSpec) -> int:
+        channel = self._channels.get(spec.topic)
+        if channel is None:
+            if spec.schema_name not in self._schemas:
+                self._schemas[spec.schema_name] = self.writer.register_schema(
+                    name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema)
+            channel = self.writer.register_channel(topic=spec.topic, message_encoding=spec.encoding,
+                                                   schema_id=self._schemas[spec.schema_name],
+                                                   metadata=dict(spec.metadata))
+            self._channels[spec.topic] = channel
+        return channel
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         key = str(sample.key_expr)
@@ -77,20 +79,17 @@ class Recorder:
         except codec.WireError:
             self.rejected += 1
             return
-        tag = TAGS.get(type(msg))
-        if tag is None:  # commands and acks travel as queries, not samples
-            return
-        data = json.dumps(_clean(codec.flat(msg))).encode()
         now = time.time_ns()
         with self._lock:
             if self._file.closed:
                 return
-            self.writer.add_message(channel_id=self._channel(key, tag), log_time=now, publish_time=now,
-                                    data=data, sequence=self.count)
-            self.count += 1
+            for out in self.bridge.accept(key, msg):
+                self.writer.add_message(channel_id=self._channel(out.channel), log_time=out.log_time_ns,
+                                        publish_time=now, data=out.data, sequence=self.count)
+                self.count += 1
 
     def start(self) -> None:
-        for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet)):
+        for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet), keys.sim_clock(self.fleet)):
             self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 

@@ -23,6 +23,7 @@ from formation_config.model import Formation
 from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm import codec, keys
+from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
@@ -129,6 +130,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     rec.add_argument("-o", "--output", required=True, metavar="RUN.mcap")
     rec.add_argument("--fleet")
     rec.add_argument("--formation", metavar="FILE")
+    add_picture_arguments(rec)
     add_zenoh_arguments(rec)
     rec.set_defaults(handler=run_record)
 
@@ -307,7 +309,14 @@ def run_record(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if not out.parent.is_dir():
         raise InputError(f"cannot record to '{out}': the directory '{out.parent}' does not exist")
-    return serve(options_from_args(args), lambda s: Recorder(s, fleet, out))
+    lockstep, origin, scene_hz = picture_options(args)
+    formation = load_formation(args.formation) if args.formation else None
+
+    def make(session: zenoh.Session) -> Recorder:
+        f = formation if formation is not None or not lockstep else fetch_formation(session, fleet)[0]
+        return Recorder(session, fleet, out, lockstep=lockstep, formation=f, origin=origin, scene_hz=scene_hz)
+
+    return serve(options_from_args(args), make)
 
 
 class _Router:

@@ -1,0 +1,247 @@
+"""From a fleet's keys to Foxglove channels: the same topics, schemas and times for a recording
+(`swarm record`) and for the live view (`swarm view`).
+
+    topic                                    schema                    message encoding
+    swarm/<fleet>/vessel/<id>/state          swarm.VesselState         json (codec.flat)
+    swarm/<fleet>/vessel/<id>/telemetry      swarm.Telemetry           json
+    swarm/<fleet>/vessel/<id>/alert          swarm.Alert               json
+    swarm/<fleet>/formation                  swarm.Formation           json
+    swarm/<fleet>/sim/clock                  swarm.Clock               json
+    swarm/<fleet>/status                     swarm.Status              json (the live view only)
+    swarm/<fleet>/view/scene                 foxglove.SceneUpdate      protobuf
+    swarm/<fleet>/view/tf                    foxglove.FrameTransform   protobuf
+    swarm/<fleet>/view/log                   foxglove.Log              protobuf (one per alert)
+    swarm/<fleet>/view/fix/<id>              foxglove.LocationFix      protobuf (with a geodetic origin)
+
+The JSON schemas come from the codec's dataclasses (`swarm.schemas`), Foxglove's from the Foxglove
+SDK. Every channel's metadata names the fleet and the kind (and the id, for a node's own).
+
+Log times are on the run's clock. In lockstep that is simulated time: a state or telemetry of tick
+k is logged at k / rate (its sequence number is the tick), the world's clock at its t, an alert of a
+vessel at the newest tick of that vessel, anything else (the supervisor's alerts and status, the
+formation) at the newest tick of the fleet. In real time it is the wall clock: a message that
+carries its sender's time (state, telemetry, alert) at that time, anything else when it arrived.
+Publish times are the wall clock when the message arrived.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from foxglove.messages import FrameTransform, LocationFix, Log, SceneUpdate
+
+from formation_config.fileformat import parse_formation
+from formation_config.model import Formation
+from swarm import codec, foxglove_scene, schemas
+from swarm.scene import LAG_TICKS, Boat, FleetPicture
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelSpec:
+    """A channel as a sink declares it. `sampled`: a live view may forward only the newest message
+    of each interval (states, telemetry, the picture), not every one (alerts, logs, the formation)."""
+
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    schema: bytes
+    encoding: str
+    metadata: tuple[tuple[str, str], ...]
+    sampled: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Out:
+    channel: ChannelSpec
+    data: bytes
+    log_time_ns: int
+
+
+def clean(value: Any) -> Any:
+    """JSON has no NaN or infinity: such numbers become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean(v) for v in value]
+    return value
+
+
+def json_payload(msg: codec.Message) -> bytes:
+    """A message as recordings keep it: `codec.flat` in JSON, non-finite numbers as null."""
+    return json.dumps(clean(codec.flat(msg))).encode()
+
+
+_FOXGLOVE: dict[str, type[SceneUpdate] | type[FrameTransform] | type[Log] | type[LocationFix]] = {
+    "scene": SceneUpdate, "tf": FrameTransform, "log": Log, "fix": LocationFix}
+
+
+class Bridge:
+    """Turns decoded messages of one fleet into channel messages (`Out`) and keeps the fleet's
+    picture. With `scenes` set it adds the picture at `scene_hz` of the run's clock as messages
+    arrive (the recorder); without, the caller asks for it with `scene` (the live view)."""
+
+    def __init__(self, fleet: str, lockstep: bool, formation: Formation | None = None,
+                 origin: tuple[float, float] | None = None, scene_hz: float = 5.0, scenes: bool = True,
+                 wall_ns: Callable[[], int] = time.time_ns) -> None:
+        if lockstep and formation is None:
+            raise ValueError("lockstep needs the formation: its rate turns ticks into time")
+        self.fleet = fleet
+        self.lockstep = lockstep
+        self.origin_option = origin
+        self.scene_hz = scene_hz
+        self.scenes = scenes
+        self.wall_ns = wall_ns
+        self.picture: FleetPicture | None = None
+        self._channels: dict[str, ChannelSpec] = {}
+        self._run_now_s = 0.0
+        self._vessel_time_s: dict[str, float] = {}
+        self._next_tick: int | None = None
+        self._last_scene_s = -math.inf
+        self.rejected_formations = 0
+        self.picture_errors = 0
+        if formation is not None:
+            self.set_formation(formation)
+
+    # --- the formation and its picture ----------------------------------------------------------
+
+    def set_formation(self, formation: Formation) -> None:
+        self.picture = FleetPicture(formation, self.lockstep)
+        self.period = 1.0 / formation.rate_hz
+        self.scene_every = max(1, round(formation.rate_hz / self.scene_hz))
+
+    @property
+    def origin(self) -> tuple[float, float] | None:
+        """The geodetic origin of the NED frame: the formation's, else the one given."""
+        own = self.picture.formation.origin if self.picture is not None else None
+        return own or self.origin_option
+
+    # --- channels -------------------------------------------------------------------------------
+
+    def _spec(self, topic: str, kind: str, node_id: str | None = None) -> ChannelSpec:
+        spec = self._channels.get(topic)
+        if spec is not None:
+            return spec
+        meta = [("fleet", self.fleet), ("kind", kind)] + ([("id", node_id)] if node_id else [])
+        if kind in _FOXGLOVE:
+            schema = _FOXGLOVE[kind].get_schema()
+            spec = ChannelSpec(topic, schema.name, schema.encoding, bytes(schema.data), "protobuf", tuple(meta),
+                               kind != "log")
+        else:
+            body = schemas.STATUS_SCHEMA if kind == "status" else schemas.json_schema(_TYPES[kind])
+            spec = ChannelSpec(topic, body["title"], "jsonschema", schemas.schema_bytes(body), "json", tuple(meta),
+                               kind in ("state", "telemetry", "clock", "status"))
+        self._channels[topic] = spec
+        return spec
+
+    def view_topic(self, part: str) -> str:
+        return f"swarm/{self.fleet}/view/{part}"
+
+    # --- the run's clock ------------------------------------------------------------------------
+
+    def _time_s(self, msg: codec.Message) -> float | None:
+        """The message's own time on the run's clock, or None when it has none."""
+        if isinstance(msg, codec.Clock):
+            return msg.t if self.lockstep else None
+        if isinstance(msg, codec.VesselState | codec.Telemetry):
+            return msg.seq * self.period if self.lockstep else msg.t
+        if isinstance(msg, codec.Alert):
+            if self.lockstep:
+                return self._vessel_time_s.get(msg.id)
+            return msg.t
+        return None
+
+    def now_s(self) -> float:
+        """The run's clock now: the newest tick of the fleet (lockstep), the wall clock (real time)."""
+        return self._run_now_s if self.lockstep else self.wall_ns() / NS
+
+    # --- messages in ----------------------------------------------------------------------------
+
+    def accept(self, key: str, msg: codec.Message) -> list[Out]:
+        """The channel messages of one decoded message on `key` (nothing for commands and acks)."""
+        kind = key.rsplit("/", 1)[-1]
+        if kind not in _TYPES or not isinstance(msg, _TYPES[kind]):
+            return []
+        if isinstance(msg, codec.FormationMessage) and self.picture is None:
+            try:
+                self.set_formation(parse_formation(msg.toml, f"zenoh:{key}"))
+            except Exception:  # a formation the supervisor published but this process cannot read
+                self.rejected_formations += 1
+        own = self._time_s(msg)
+        vessel = self.picture is not None and getattr(msg, "id", None) in self.picture.vessels
+        if own is not None and self.lockstep and vessel and not isinstance(msg, codec.Alert):
+            self._vessel_time_s[msg.id] = max(own, self._vessel_time_s.get(msg.id, 0.0))  # type: ignore[union-attr]
+            self._run_now_s = max(self._run_now_s, own)
+        if isinstance(msg, codec.Clock) and self.lockstep:
+            self._run_now_s = max(self._run_now_s, msg.t)
+        t_s = own if own is not None else self.now_s()
+        t_ns = max(0, round(t_s * NS))
+        node_id = getattr(msg, "id", None)
+        outs = [Out(self._spec(key, kind, node_id), json_payload(msg), t_ns)]
+        try:
+            if self.picture is not None:
+                self.picture.add(msg)
+            if isinstance(msg, codec.Alert):
+                log = foxglove_scene.log(msg, t_ns).encode()
+                outs.append(Out(self._spec(self.view_topic("log"), "log"), log, t_ns))
+            if self.scenes and vessel and isinstance(msg, codec.VesselState):
+                outs += self._due_scenes(msg)
+        except Exception:  # the picture is an addition: the message itself is kept whatever happens to it
+            self.picture_errors += 1
+        return outs
+
+    def _due_scenes(self, msg: codec.VesselState) -> list[Out]:
+        picture = self.picture
+        assert picture is not None
+        outs: list[Out] = []
+        if not self.lockstep:
+            if msg.t >= self._last_scene_s + 1.0 / self.scene_hz:
+                self._last_scene_s = msg.t
+                outs += self.scene(None, msg.t)[1]
+            return outs
+        newest = picture.newest_tick()
+        assert newest is not None
+        if self._next_tick is None:
+            self._next_tick = msg.seq
+        tick = self._next_tick
+        while tick <= newest and (picture.has_tick(tick) or newest >= tick + LAG_TICKS):
+            outs += self.scene(tick)[1]
+            tick += self.scene_every
+        self._next_tick = tick
+        return outs
+
+    def scene(self, tick: int | None, t_s: float | None = None) -> tuple[list[Boat], list[Out]]:
+        """The picture at `tick` (lockstep) or now, and its channel messages: the scene, the frame
+        transform, and a fix per node where there is a geodetic origin."""
+        if self.picture is None:
+            return [], []
+        boats = self.picture.boats(tick)
+        if t_s is None:
+            t_s = tick * self.period if tick is not None else self.now_s()
+        t_ns = max(0, round(t_s * NS))
+        outs = [Out(self._spec(self.view_topic("scene"), "scene"), foxglove_scene.scene_update(boats, t_ns).encode(),
+                    t_ns),
+                Out(self._spec(self.view_topic("tf"), "tf"), foxglove_scene.frame_transform(t_ns).encode(), t_ns)]
+        origin = self.origin
+        if origin is not None:
+            for boat in boats:
+                fix = foxglove_scene.location_fix(boat, origin, t_ns).encode()
+                outs.append(Out(self._spec(self.view_topic(f"fix/{boat.id}"), "fix", boat.id), fix, t_ns))
+        return boats, outs
+
+    def status(self, report: dict[str, Any]) -> Out:
+        """The supervisor's status as a channel message, at the run's clock now."""
+        t_ns = max(0, round(self.now_s() * NS))
+        return Out(self._spec(f"swarm/{self.fleet}/status", "status"), json.dumps(clean(report)).encode(), t_ns)
+
+
+_TYPES: dict[str, type] = {"state": codec.VesselState, "telemetry": codec.Telemetry, "alert": codec.Alert,
+                           "formation": codec.FormationMessage, "clock": codec.Clock}
