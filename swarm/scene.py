@@ -123,10 +123,9 @@ class FleetPicture:
         return min(running)
 
     def has_tick(self, tick: int) -> bool:
-        """Lockstep: whether every vessel that is running has its state of `tick` here."""
+        """Lockstep: whether every node that is running (vessels and leaders) has its state of `tick` here."""
         newest = self.newest_tick()
-        for vid in self.vessels:
-            node = self.nodes[vid]
+        for node in self.nodes.values():
             if node.newest is None or (newest is not None and node.newest.seq < newest - LAG_TICKS):
                 continue
             if tick not in node.by_seq:

@@ -1,0 +1,138 @@
+"""A lockstep recording as Foxglove reads it: typed schemas on every channel, the fleet's picture in
+Foxglove's own schemas, alerts as logs, geographic fixes, and log times on the simulated clock."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+from sim_harness.recording import read_mcap
+from swarm import codec, schemas
+from swarm.cli import main
+from tests.foxglove_helpers import Protobuf, flat_earth, foxglove_readable, matches, message_fields
+from tests.zenoh_helpers import ROOT
+
+pytestmark = pytest.mark.slow
+DURATION_S = 8.0
+RATE_HZ = 20.0
+ORIGIN = (47.3769, 8.5417)
+FLEET = "swarm/paper-straight"
+
+
+def test_schemas_are_the_codec_dataclasses_in_foxglove_form():
+    """Every field codec.flat writes is named in the schema, with one type Foxglove can read."""
+    from vessel.model.dynamics import BodyAcceleration, HullState
+
+    hull, accel = HullState(1.0, 2.0, 0.1, 0.5, 0.0, 0.01), BodyAcceleration(0.0, 0.0, 0.0)
+    samples = [codec.VesselState("F1", 3, 1.5, hull, accel, "formation", 1, tuple(range(15))),
+               codec.Telemetry("F1", 3, 1.5, "init", "why", 10.0, 0.1, (1.0, math.nan), (1.0, 2.0), (0.0, 0.0),
+                               (1.0, 1.0), math.nan, 0, 0, {"L1": 0.05}, (0.0, 0.0, 0.0), 0.2),
+               codec.Alert("F1", 1.5, "warning", "mode", "text"), codec.FormationMessage("f", "fleet = 'f'"),
+               codec.Nav("F1", 3, 0.15, hull, accel), codec.Act("F1", 3, 10.0, 0.1), codec.Clock(3, 0.15)]
+    for msg in samples:
+        schema = schemas.json_schema(type(msg))
+        assert foxglove_readable(schema) == [], type(msg)
+        payload = json.loads(json.dumps(codec.flat(msg), allow_nan=True).replace("NaN", "null"))
+        assert set(payload) == set(schema["properties"]) == set(schema["required"]), type(msg)
+        assert all(matches(v, schema["properties"][k]) for k, v in payload.items()), type(msg)
+    assert foxglove_readable(schemas.STATUS_SCHEMA) == []
+
+
+def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
+    source = (ROOT / "formation_config" / "examples" / "paper-straight.toml").read_text(encoding="utf-8")
+    formation = tmp_path / "straight.toml"
+    formation.write_text(source.replace('rate_hz = 20.0\n', f'rate_hz = 20.0\norigin = {{ lat = {ORIGIN[0]}, '
+                                        f'lon = {ORIGIN[1]} }}\n'), encoding="utf-8")
+    out = tmp_path / "run"
+    began = time.time_ns()
+    assert main(["sim", "run", str(formation), "--engine", "processes", "--clock", "lockstep",
+                 "--duration", f"{DURATION_S:g}", "--out", str(out), "--json"]) == 0
+    ended = time.time_ns()
+    capsys.readouterr()
+    decoder = Protobuf()
+    with (out / "run.mcap").open("rb") as fh:
+        reader = make_reader(fh)
+        assert reader.get_header().profile == "x-usv-swarm"
+        summary = reader.get_summary()
+        messages = list(reader.iter_messages(log_time_order=False))
+    assert summary is not None
+    by_topic: dict[str, list[tuple[int, int, object]]] = {}
+    for schema, channel, message in messages:
+        # Every channel has a schema that names its fields, and says what it carries.
+        assert schema is not None and schema.name and channel.metadata["fleet"] == "paper-straight"
+        assert ended >= message.publish_time >= began  # publish time: the wall clock
+        if channel.message_encoding == "json":
+            assert schema.encoding == "jsonschema"
+            body = json.loads(schema.data)
+            assert foxglove_readable(body) == [], channel.topic
+            data = json.loads(message.data)
+            assert set(data) == set(body["properties"]), channel.topic
+            assert all(matches(v, body["properties"][k]) for k, v in data.items()), channel.topic
+        else:
+            assert (channel.message_encoding, schema.encoding) == ("protobuf", "protobuf")
+            assert message_fields(schema.data, schema.name), schema.name
+            data = decoder.decode(schema.name, schema.data, message.data)
+            assert data.DESCRIPTOR.full_name == schema.name
+        by_topic.setdefault(channel.topic, []).append((message.log_time, message.publish_time, data))
+    kinds = {c.topic: c.metadata["kind"] for c in summary.channels.values()}
+    assert {f"{FLEET}/view/scene", f"{FLEET}/view/tf", f"{FLEET}/view/log", f"{FLEET}/view/fix/F1",
+            f"{FLEET}/view/fix/L1", f"{FLEET}/sim/clock", f"{FLEET}/vessel/F1/state"} <= set(kinds)
+
+    # Log time is simulated time: a state of tick k at k / rate, from 0 to the end of the run.
+    ticks = round(DURATION_S * RATE_HZ)
+    f1 = {d["seq"]: (lt, d) for lt, _pt, d in by_topic[f"{FLEET}/vessel/F1/state"]}
+    assert sorted(f1) == list(range(ticks + 1))
+    assert all(lt == round(seq / RATE_HZ * 1e9) for seq, (lt, _d) in f1.items())
+    every = [lt for items in by_topic.values() for lt, _pt, _d in items]
+    assert min(every) == 0 and f1[ticks][0] == round(DURATION_S * 1e9)
+    assert max(every) <= round((DURATION_S + 1.0) * 1e9)  # virtual leaders publish up to 20 ticks ahead
+
+    # The scene: every node drawn where its state of that tick puts it; F1's slot is where its own
+    # controller measured its error from.
+    tel = {d["seq"]: d for _lt, _pt, d in by_topic[f"{FLEET}/vessel/F1/telemetry"]}
+    leaders = {lid: {d["seq"]: d for _lt, _pt, d in by_topic[f"{FLEET}/vessel/{lid}/state"]} for lid in ("L1", "L2")}
+    scenes = by_topic[f"{FLEET}/view/scene"]
+    assert len(scenes) == ticks // 4 + 1  # 5 Hz of simulated time at 20 Hz ticks
+    compared = 0
+    for lt, _pt, scene in scenes:
+        k = round(lt * RATE_HZ / 1e9)
+        entities = {e.id: e for e in scene.entities}
+        assert {"hull/F1", "point/F1", "slot/F1", "links/F1", "leader/L1", "leader/L2"} <= set(entities)
+        hull = entities["hull/F1"].cubes[0].pose
+        state = f1[k][1]
+        assert (hull.position.x, hull.position.y) == (state["x"], state["y"])
+        assert hull.orientation.z == pytest.approx(math.sin(state["theta"] / 2), abs=1e-12)
+        for lid in ("L1", "L2"):
+            arrow = entities[f"leader/{lid}"].arrows[0].pose.position
+            assert (arrow.x, arrow.y) == (leaders[lid][k]["x"], leaders[lid][k]["y"])
+        p = entities["point/F1"].spheres[0].pose.position
+        s = entities["slot/F1"].spheres[0].pose.position
+        if tel[k]["error_m"] is not None:
+            assert math.hypot(p.x - s.x, p.y - s.y) == pytest.approx(tel[k]["error_m"], abs=1e-9)
+            compared += 1
+    assert compared > len(scenes) // 2
+
+    # Geographic fixes about the formation's origin, and one log line per alert.
+    for lt, _pt, fix in by_topic[f"{FLEET}/view/fix/F1"]:
+        state = f1[round(lt * RATE_HZ / 1e9)][1]
+        lat, lon = flat_earth(state["x"], state["y"], *ORIGIN)
+        assert (fix.latitude, fix.longitude) == (pytest.approx(lat, abs=1e-8), pytest.approx(lon, abs=1e-8))
+    alerts = sorted((lt, d["id"], f"{d['code']}: {d['text']}") for topic, items in by_topic.items()
+                    if topic.endswith("/alert") for lt, _pt, d in items)
+    logs = sorted((lt, d.name, d.message) for lt, _pt, d in by_topic[f"{FLEET}/view/log"])
+    assert alerts == logs and any(name == "F1" and "mode formation" in text for _lt, name, text in logs)
+
+    # The reader of `swarm report` still finds its states and telemetry.
+    _formation, states, telemetry = read_mcap(out / "run.mcap")
+    assert len(states["F1"]) == ticks + 1 and len(telemetry["F1"]) == ticks + 1
+
+
+def test_record_refuses_a_bad_origin(tmp_path, capsys):
+    path = Path(tmp_path) / "r.mcap"
+    assert main(["record", "-o", str(path), "--fleet", "f", "--origin", "47.1"]) == 2
+    assert "--origin '47.1' is not LAT,LON" in capsys.readouterr().err and not path.exists()
