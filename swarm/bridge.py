@@ -38,9 +38,12 @@ from foxglove.messages import FrameTransform, LocationFix, Log, SceneUpdate
 from formation_config.fileformat import parse_formation
 from formation_config.model import Formation
 from swarm import codec, foxglove_scene, schemas
-from swarm.scene import LAG_TICKS, Boat, FleetPicture
+from swarm.scene import Boat, FleetPicture
 
 NS = 1_000_000_000
+# Lockstep: how many ticks a picture waits for a late state of its tick (a leader's states can reach
+# this process by another route than its followers'), before it is drawn with what is there.
+WAIT_TICKS = 40
 
 
 @dataclass(frozen=True, slots=True)
@@ -212,7 +215,7 @@ class Bridge:
         if self._next_tick is None:
             self._next_tick = msg.seq
         tick = self._next_tick
-        while tick <= newest and (picture.has_tick(tick) or newest >= tick + LAG_TICKS):
+        while tick <= newest and (picture.has_tick(tick, WAIT_TICKS) or newest >= tick + WAIT_TICKS):
             outs += self.scene(tick)[1]
             tick += self.scene_every
         self._next_tick = tick

@@ -10,8 +10,12 @@ fix per node where there is a geodetic origin; a log line per alert. Log time is
 every channel's metadata names its fleet and kind ("state", "telemetry", "alert", "formation",
 "clock", "scene", "tf", "log", "fix") and, for a node's own channels, its id.
 
+Zenoh's callback only queues what arrives (key, payload, arrival time); the recorder's own loop
+decodes and writes. A slow write (the first of a channel, a scene) then never holds up Zenoh's
+delivery, which would drop samples for this subscriber while it waits.
+
 The writer is chunked (64 KiB) and indexed: a recorder killed mid-run loses at most its last chunk;
-a clean stop (SIGINT/SIGTERM) writes the summary and index.
+a clean stop (SIGINT/SIGTERM) writes what is queued, then the summary and index.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from collections import deque
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import IO, Any
@@ -33,6 +38,7 @@ from swarm.session import direct
 
 RECORDER_ID = "recorder"
 PROFILE = "x-usv-swarm"
+QUEUE_LIMIT = 200_000  # samples waiting to be written (minutes of a large fleet); beyond, the oldest go
 
 
 def library() -> str:
@@ -55,7 +61,8 @@ class Recorder:
         self.writer.start(profile=PROFILE, library=library())
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
-        self._lock = threading.Lock()
+        self._inbox: deque[tuple[str, bytes, int]] = deque(maxlen=QUEUE_LIMIT)
+        self._arrived = threading.Event()
         self._declared: list[Any] = []
         self.count = 0
         self.rejected = 0
@@ -73,19 +80,20 @@ class Recorder:
         return channel
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        key = str(sample.key_expr)
-        try:
-            msg = codec.decode(sample.payload.to_bytes())
-        except codec.WireError:
-            self.rejected += 1
-            return
-        now = time.time_ns()
-        with self._lock:
-            if self._file.closed:
-                return
+        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        self._arrived.set()
+
+    def _write_queued(self) -> None:
+        while self._inbox:
+            key, payload, arrived = self._inbox.popleft()
+            try:
+                msg = codec.decode(payload)
+            except codec.WireError:
+                self.rejected += 1
+                continue
             for out in self.bridge.accept(key, msg):
                 self.writer.add_message(channel_id=self._channel(out.channel), log_time=out.log_time_ns,
-                                        publish_time=now, data=out.data, sequence=self.count)
+                                        publish_time=arrived, data=out.data, sequence=self.count)
                 self.count += 1
 
     def start(self) -> None:
@@ -98,6 +106,7 @@ class Recorder:
         for reply in self.session.get(keys.formation(self.fleet), timeout=1.0):
             if reply.ok is not None and not self.has_formation:
                 self._on_sample(reply.ok)
+                return
 
     @property
     def has_formation(self) -> bool:
@@ -106,14 +115,19 @@ class Recorder:
     def run(self, stop: threading.Event) -> None:
         try:
             attempts = 0
-            while not stop.wait(0.2):
-                if not self.has_formation and attempts < 100:
+            next_fetch = time.monotonic() + 0.2
+            while not stop.is_set():
+                self._arrived.wait(0.05)
+                self._arrived.clear()
+                self._write_queued()
+                if not self.has_formation and attempts < 100 and time.monotonic() >= next_fetch:
                     attempts += 1
                     self._fetch_formation()
+                    next_fetch = time.monotonic() + 0.2
         finally:
             for item in reversed(self._declared):
                 with contextlib.suppress(Exception):
                     item.undeclare()
-            with self._lock:
-                self.writer.finish()
-                self._file.close()
+            self._write_queued()
+            self.writer.finish()
+            self._file.close()

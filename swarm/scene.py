@@ -26,8 +26,8 @@ from swarm.core.leaders import seen_leader
 from vessel.model.geometry import control_point
 from vessel.model.relation import desired_point
 
-KEEP_TICKS = 64  # lockstep: states kept per node by tick (virtual leaders run 20 ticks ahead)
-LAG_TICKS = 5  # lockstep: a vessel this far behind the newest tick has stopped (it is drawn where it stopped)
+KEEP_TICKS = 128  # lockstep: states kept per node by tick (virtual leaders run 20 ticks ahead)
+LAG_TICKS = 5  # lockstep: a node this far behind the newest tick has stopped (it is drawn where it stopped)
 ALERTS_KEPT = 20
 
 
@@ -114,19 +114,22 @@ class FleetPicture:
         return max(ticks, default=None)
 
     def complete_tick(self) -> int | None:
-        """Lockstep: the newest tick whose state every running vessel has published."""
+        """Lockstep: the newest tick whose state every running node (vessel or leader) has published."""
         newest = self.newest_tick()
         if newest is None:
             return None
-        running = [n.newest.seq for v, n in self.nodes.items()
-                   if v in self.vessels and n.newest is not None and n.newest.seq >= newest - LAG_TICKS]
+        running = [n.newest.seq for n in self.nodes.values()
+                   if n.newest is not None and n.newest.seq >= newest - LAG_TICKS]
         return min(running)
 
-    def has_tick(self, tick: int) -> bool:
-        """Lockstep: whether every node that is running (vessels and leaders) has its state of `tick` here."""
+    def has_tick(self, tick: int, stopped_after: int = LAG_TICKS) -> bool:
+        """Lockstep: whether every node (vessels and leaders) has its state of `tick` here, but for
+        those more than `stopped_after` ticks behind the newest, which have stopped. A node not heard
+        from yet is waited for. (A node's states may come by another route than its followers', so
+        a node a few ticks behind here may well be running.)"""
         newest = self.newest_tick()
         for node in self.nodes.values():
-            if node.newest is None or (newest is not None and node.newest.seq < newest - LAG_TICKS):
+            if node.newest is not None and newest is not None and node.newest.seq < newest - stopped_after:
                 continue
             if tick not in node.by_seq:
                 return False

@@ -183,8 +183,8 @@ class View:
         if status is not None:
             outs.append(self.bridge.status(status))
         picture = self.bridge.picture
-        if picture is not None:
-            tick = picture.complete_tick() if self.bridge.lockstep else None
+        tick = picture.complete_tick() if picture is not None and self.bridge.lockstep else None
+        if picture is not None and (tick is not None or not self.bridge.lockstep):  # lockstep: once a tick is in
             boats, scene = self.bridge.scene(tick)
             outs += scene
             t = tick * self.bridge.period if tick is not None else self.bridge.now_s()
