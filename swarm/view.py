@@ -10,8 +10,9 @@
 
 The bridging is kept cheap: Zenoh callbacks only store payloads (telemetry: the newest per key); a
 loop at `rate_hz` decodes them, forwards the newest state and telemetry of each node (alerts and
-the formation all of them), draws the picture once and refreshes the page's JSON. The status is
-asked of the supervisor once a second on a thread of its own.
+the formation all of them; the formation again every 5 s, for clients that join later), draws the
+picture once and refreshes the page's JSON. The status is asked of the supervisor once a second on a
+thread of its own.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import contextlib
 import json
 import sys
 import threading
+import time
 from collections import deque
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from importlib import resources
@@ -34,7 +36,8 @@ from swarm.bridge import Bridge, ChannelSpec, Out
 from swarm.session import direct
 
 PAGE = resources.files("swarm").joinpath("static/view.html")
-QUEUE_LIMIT = 50_000  # samples waiting for the loop; beyond, the oldest go (counted)
+QUEUE_LIMIT = 50_000  # samples waiting for the loop; beyond, the oldest go
+FORMATION_EVERY_S = 5.0
 
 
 class _PageServer(ThreadingHTTPServer):
@@ -88,6 +91,7 @@ class View:
         self._lock = threading.Lock()
         self._declared: list[Any] = []
         self._channels: dict[str, foxglove.Channel] = {}
+        self._formation_sent = 0.0
         self.rejected = 0
         self.forwarded = 0
 
@@ -118,7 +122,7 @@ class View:
         f = self.fleet
         for key in (f"swarm/{f}/vessel/**", keys.formation(f), keys.sim_clock(f)):
             self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
-        self._publish(self.bridge.accept(keys.formation(f), codec.FormationMessage(f, self.formation_text)))
+        self._send_formation()
         http_host = f"[{self.host}]" if ":" in self.host else self.host
         print(f"foxglove: ws://{http_host}:{self.server.port}", flush=True)
         print(f"page: http://{http_host}:{self.http.server_port}/", flush=True)
@@ -146,6 +150,12 @@ class View:
         for out in newest.values():
             self._channel(out.channel).log(out.data, log_time=out.log_time_ns)
             self.forwarded += 1
+
+    def _send_formation(self) -> None:
+        """The formation, again every FORMATION_EVERY_S, so that a client that joins later has it too."""
+        message = codec.FormationMessage(self.fleet, self.formation_text)
+        self._publish(self.bridge.accept(keys.formation(self.fleet), message))
+        self._formation_sent = time.monotonic()
 
     def _poll_status(self, stop: threading.Event) -> None:
         key = keys.status(self.fleet)
@@ -190,6 +200,8 @@ class View:
             t = tick * self.bridge.period if tick is not None else self.bridge.now_s()
             self.picture_json = json.dumps(picture.snapshot(boats, t, self.status)).encode()
         self._publish(outs)
+        if time.monotonic() - self._formation_sent >= FORMATION_EVERY_S:
+            self._send_formation()
 
     def run(self, stop: threading.Event) -> None:
         poller = threading.Thread(target=self._poll_status, args=(stop,), daemon=True)
