@@ -98,7 +98,7 @@ class Launch:
         router = ["--zenoh-config", str(site.config("router"))] if site else ["--listen", f"tcp/127.0.0.1:{port}"]
         self.children = [Child("router", [*exe, "router", *router]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
-                                            *link("recorder")]),
+                                            *lockstep, *link("recorder")]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link("supervisor")])]
         epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
         for leader in f.leaders:
