@@ -62,6 +62,7 @@ class RunSettings:
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
+    repair: bool = False  # True: a lost vessel's followers repair the graph (in-process engine only, so far)
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
@@ -264,7 +265,7 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     changed: set[str] = set()
     version = live.version
     for event in events:
-        if event.kill is not None:
+        if event.kill is not None and settings.repair:
             live.lose(event.kill, t)
         if event.restart is not None:
             vid = event.restart
