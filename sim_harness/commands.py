@@ -28,9 +28,7 @@ from vessel.errors import InputError
 def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, Any]) -> None:
     print(f"{name}: {duration:g} s simulated in {wall:.2f} s ({duration / wall:.0f}x real time)")
 
-    def fmt(x: Any) -> str:
-        return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
-
+    fmt = _fmt
     for vid, m in metrics.items():
         print(f"  {vid}: rms {fmt(m['rms_error_m'])} m, max {fmt(m['max_error_m'])} m, "
               f"end {fmt(m['error_end_m'])} m, converged {fmt(m['converged_s'])} s, "
@@ -168,30 +166,42 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fmt(x: Any) -> str:
+    return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
+
+
 def run_report(args: argparse.Namespace) -> int:
     from sim_harness.metrics import run_metrics
-    from sim_harness.recording import load_run
-    from sim_harness.report import write_run
+    from sim_harness.progress import RunProgress
+    from sim_harness.report import finite, write_run
+    from sim_harness.ticks import load_run
 
-    result = load_run(Path(args.run))
-    metrics = run_metrics(result)
+    path = Path(args.run)
+    size_mb = (path.stat().st_size if path.is_file() else 0) / 1e6
+    with RunProgress(f"reading {path.name}", size_mb, enabled=not args.json) as progress:
+        got = load_run(path, lambda done, total: progress.update(done / 1e6))
+    metrics = run_metrics(got.result)
     out = Path(args.output)
-    write_run(result, {"source": args.run, "followers": metrics}, out, plots=True)
+    ticks = {vid: s["t"] for vid, s in got.result.series.items()}
+    first = next(iter(ticks.values()), None)
+    coverage = (f"{first.size} ticks, t = {first[0]:.2f}-{first[-1]:.2f} s" if first is not None and first.size
+                else "no complete tick")
+    summary = {"source": args.run, "computed_from": got.source, "clock": got.clock, "coverage": coverage,
+               "notes": got.notes, "followers": metrics}
+    write_run(got.result, summary, out, plots=True)
     if args.json:
-        print(json.dumps({"source": args.run, "followers": metrics, "out": str(out)}, indent=2))
+        print(json.dumps(finite({**summary, "out": str(out)}), indent=2))
         return 0
-    rows = []
-    for vid, m in metrics.items():
-        def f(x: Any) -> str:
-            return "-" if x is None else (f"{x:.3f}" if isinstance(x, float) else str(x))
-
-        rows.append([vid, f(m["rms_error_m"]), f(m["max_error_m"]), f(m["converged_s"]),
-                     f"{100 * m['saturated_fraction']:.1f}", f(m["heading_final_deg"]), f(m["lateral_drift_m"]),
-                     str(m["sliding_violations"]), f(m["min_separation_m"])])
+    rows = [[vid, _fmt(m["rms_error_m"]), _fmt(m["max_error_m"]), _fmt(m["error_end_m"]), _fmt(m["converged_s"]),
+             f"{100 * m['saturated_fraction']:.1f}", _fmt(m["heading_final_deg"]), _fmt(m["lateral_drift_m"]),
+             str(m["sliding_violations"]), _fmt(m["min_separation_m"])] for vid, m in metrics.items()]
     from formation_config.text import table
 
     print(f"report of {args.run} -> {out}")
-    print(table(["vessel", "rms [m]", "max [m]", "converged [s]", "saturated [%]", "heading [deg]",
+    print(f"computed from {got.source}; {coverage}")
+    for note in got.notes or ["nothing cut: every tick of the recording is complete"]:
+        print(f"  {note}")
+    print(table(["vessel", "rms [m]", "max [m]", "end [m]", "converged [s]", "saturated [%]", "heading [deg]",
                  "lateral drift [m]", "sliding alerts", "min separation [m]"], rows))
     return 0
 
@@ -241,6 +251,7 @@ def run_command(args: argparse.Namespace) -> int:
     from sim_harness.engine import run
     from sim_harness.launcher import run_processes
     from sim_harness.metrics import run_metrics
+    from sim_harness.progress import RunProgress
 
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
@@ -253,24 +264,32 @@ def run_command(args: argparse.Namespace) -> int:
         out = Path(args.out or f"runs/{scenario.name}-{args.clock}")
         start = time.perf_counter()
         hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
-        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil)
+        with RunProgress(f"{scenario.name} ({args.clock})", duration, enabled=not args.json) as progress:
+            world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil,
+                                  progress=progress.update)
         wall = time.perf_counter() - start
         summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
                    "seed": settings.seed, "duration_s": duration, "wall_s": wall,
                    "real_time_factor": duration / wall, "followers": world["followers"],
+                   "world": {k: v for k, v in world.items() if k != "followers"},
                    "out": str(out), "recording": str(out / "run.mcap")}
+        from sim_harness.report import write_run  # matplotlib only when writing figures
+        from sim_harness.ticks import world_series
+
+        write_run(world_series(out / "series.npz", scenario.formation), summary, out)  # CSV, metrics, figures
         if args.json:
             print(json.dumps(summary, indent=2))
         else:
             _print_summary(scenario.name, duration, wall, world["followers"])
-            print(f"recording {out / 'run.mcap'}; world series and metrics in {out}")
+            print(f"recording {out / 'run.mcap'}; time series, metrics.json and figures in {out}")
         return 0
     if not args.json:
         print(f"simulating {scenario.name}: {len(scenario.formation.vessels)} vessels, {duration:g} s, "
               f"{env.disturbance_n:g} N from {env.from_deg:g} deg, plant {settings.perturbation}, "
               f"seed {settings.seed} ...", file=sys.stderr)
     start = time.perf_counter()
-    result = run(scenario.formation, settings)
+    with RunProgress(scenario.name, duration, enabled=not args.json) as progress:
+        result = run(scenario.formation, settings, progress.update)
     wall = time.perf_counter() - start
     metrics = run_metrics(result)
     report: dict[str, Any] = {

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -239,8 +239,10 @@ def ctls_leaders(world: SimWorld, vid: str) -> tuple[str, ...]:
     return world.boats[vid].vessel.follow.leaders
 
 
-def run(formation: Formation, settings: RunSettings) -> RunResult:
-    """Simulate `formation` for `settings.duration_s` in this process and return the time series."""
+def run(formation: Formation, settings: RunSettings,
+        progress: Callable[[float], None] | None = None) -> RunResult:
+    """Simulate `formation` for `settings.duration_s` in this process and return the time series;
+    `progress` is told the simulated time after every tick."""
     world = SimWorld(formation, settings)
     ctls = controllers(formation, settings)
     dt = world.dt
@@ -282,6 +284,8 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
                            Command.START if k == 0 else None)
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
+        if progress is not None:
+            progress(t)
         if k == world.ticks:
             break
         world.integrate(commands)

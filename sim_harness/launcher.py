@@ -14,13 +14,15 @@ import signal
 import sys
 import threading
 import time
-from contextlib import ExitStack
+from collections.abc import Callable
+from contextlib import ExitStack, suppress
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from sim_harness.scenarios import BUILT_INS, load_scenario
+from sim_harness.world import PROGRESS
 from swarm.processes import Child, free_port, free_udp_port, terminate, wait_for_port
 from vessel.errors import InputError
 from vessel.hw.config import load_hardware
@@ -120,9 +122,37 @@ class Launch:
         return terminate(self.children, grace_s)
 
 
+class WorldLog:
+    """The world's progress from its log: the newest 'simulated T of TOTAL s' line (read on from
+    where the last look stopped)."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.offset = 0
+        self.latest: float | None = None
+        self._partial = b""
+
+    def simulated_s(self) -> float | None:
+        if self.path is None or not self.path.is_file():
+            return self.latest
+        with self.path.open("rb") as fh:
+            fh.seek(self.offset)
+            data = self._partial + fh.read()
+            self.offset = fh.tell()
+        *lines, self._partial = data.split(b"\n")
+        for line in lines:
+            words = line.decode(errors="replace").split()
+            if len(words) == 5 and words[0] == PROGRESS and words[2] == "of":
+                with suppress(ValueError):
+                    self.latest = float(words[1])
+        return self.latest
+
+
 def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], quiet: bool = False,
-                  stop: threading.Event | None = None, hil: tuple[str, ...] = ()) -> dict[str, Any]:
-    """Run the scenario as processes; returns the world's metrics (raises InputError on failure)."""
+                  stop: threading.Event | None = None, hil: tuple[str, ...] = (),
+                  progress: Callable[[float], None] | None = None) -> dict[str, Any]:
+    """Run the scenario as processes; returns the world's metrics (raises InputError on failure).
+    `progress` is told the world's simulated time as the run goes."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
@@ -150,8 +180,7 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             launch.children[-1].start(logs)
             expected = {e.kill for e in load_scenario(scenario).events if e.kill}
             world = launch.children[-1]
-            started = time.monotonic()
-            last_note = started
+            world_log = WorldLog(Path(world.log.name) if world.log is not None else None)
             reported: dict[str, str] = {}
             while not stop.wait(0.1):
                 assert world.process is not None
@@ -171,9 +200,10 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                 if infrastructure or (dead and clock == "lockstep"):
                     failure = "; ".join(reported.values())
                     break
-                if not quiet and time.monotonic() - last_note > 2.0:
-                    last_note = time.monotonic()
-                    print(f"  ... {last_note - started:.0f} s, {world.tail(1)}", file=sys.stderr)
+                if progress is not None:
+                    simulated = world_log.simulated_s()
+                    if simulated is not None:
+                        progress(simulated)
             if stop.is_set() and failure is None:
                 failure = "interrupted"
             if failure is None and reported:

@@ -1,125 +1,148 @@
-"""Reading a run back: an MCAP recording (or a run folder) as time series per follower.
+"""Reading a recording back: the messages of an MCAP file, grouped by vessel and kind.
 
-From an MCAP file, each follower's series comes from its published states (the navigation it
-measured) and its telemetry, matched by sequence number; its desired control point and error come
-from its leaders' states nearest in time. From a run folder, the world's own `series.npz` (the true
-states) is used, with the formation from the folder's recording.
+The file is read front to back as a stream of records (`mcap.stream_reader.StreamReader`), never
+through its summary or index, and never in log-time order: a recorder that was killed or a file
+cut short has no summary, and the pairing of messages (`sim_harness.ticks`) goes by the tick,
+sequence and time fields inside the messages, whatever the log times are (wall or simulated).
+Whatever follows the last whole record of a cut file is counted and reported, not raised.
+
+Channels are recognised by their topic's ending (see `swarm.keys`); channels in an encoding other
+than JSON (pictures for a viewer, say) are left alone.
 """
 
 from __future__ import annotations
 
 import json
-import math
+import struct
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from mcap.reader import make_reader
+from mcap.exceptions import InvalidMagic, McapError
+from mcap.records import Channel, DataEnd, Footer, Message
+from mcap.stream_reader import StreamReader
 
 from formation_config.fileformat import parse_formation
 from formation_config.model import Formation
-from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
-from vessel.control.modes import Mode
 from vessel.errors import InputError
-from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import control_point, leader_kinematics
-from vessel.model.relation import desired_point
+
+Decoded = dict[str, Any]
+Progress = Callable[[int, int], None]
+"""Called with (bytes read, bytes in the file) now and then while a recording is read."""
+
+KINDS = {"/state": "states", "/telemetry": "telemetry", "/truth/hull": "hulls",
+         "/truth/actuators": "actuators", "/alert": "alerts"}
 
 
-def read_mcap(path: Path) -> tuple[Formation, dict[str, list[dict[str, Any]]], dict[str, list[dict[str, Any]]]]:
-    """The formation and, per id, its states and telemetry (each a list of decoded messages)."""
+@dataclass
+class Recording:
+    """A recording's formation and messages (decoded JSON, in file order) per vessel or leader id.
+
+    `hulls` and `actuators` are the world's true hulls and actuators of each lockstep tick (present
+    only in lockstep simulations). `finished` says whether the file ends with its summary and footer
+    (a recorder that stopped cleanly); `unread_bytes` is what follows the last whole record."""
+
+    path: Path
+    formation: Formation
+    states: dict[str, list[Decoded]] = field(default_factory=dict)
+    telemetry: dict[str, list[Decoded]] = field(default_factory=dict)
+    hulls: dict[str, list[Decoded]] = field(default_factory=dict)
+    actuators: dict[str, list[Decoded]] = field(default_factory=dict)
+    alerts: dict[str, list[Decoded]] = field(default_factory=dict)
+    finished: bool = False
+    size_bytes: int = 0
+    unread_bytes: int = 0
+    stop_reason: str = ""
+    undecodable: int = 0
+
+    def notes(self) -> list[str]:
+        """What a reader should know about the file itself (empty for a whole, clean file)."""
+        out = []
+        if not self.finished:
+            what = (f"its last {self.unread_bytes} of {self.size_bytes} bytes are not a whole record"
+                    if self.unread_bytes else "it ends after a whole record")
+            out.append(f"the recording has no summary (its recorder did not finish: it was stopped hard "
+                       f"or the file was cut); {what}, and were left out")
+        if self.undecodable:
+            out.append(f"{self.undecodable} messages were not valid JSON and were left out")
+        return out
+
+
+def _kind(topic: str) -> str | None:
+    if topic.endswith("/formation"):
+        return "formation"
+    for ending, kind in KINDS.items():
+        if topic.endswith(ending):
+            return kind
+    return None
+
+
+def read_recording(path: Path, progress: Progress | None = None) -> Recording:
+    """Every state, telemetry, truth and alert message of the MCAP file at `path`, with its formation.
+
+    Raises InputError (one sentence) for a file that is missing, is not MCAP, or holds no formation."""
     if not path.is_file():
         raise InputError(f"recording '{path}' does not exist")
-    formation_text = None
-    states: dict[str, list[dict[str, Any]]] = {}
-    telemetry: dict[str, list[dict[str, Any]]] = {}
-    try:
-        with path.open("rb") as fh:
-            for _schema, channel, message in make_reader(fh).iter_messages(log_time_order=True):
-                data = json.loads(message.data)
-                topic = channel.topic
-                if topic.endswith("/formation"):
-                    formation_text = data["toml"]
-                elif topic.endswith("/state"):
-                    data["_log"] = message.log_time
-                    states.setdefault(data["id"], []).append(data)
-                elif topic.endswith("/telemetry"):
-                    telemetry.setdefault(data["id"], []).append(data)
-    except Exception as exc:
-        raise InputError(f"recording '{path}' cannot be read ({type(exc).__name__}: {exc})") from exc
+    size = path.stat().st_size
+    channels: dict[int, str | None] = {}
+    groups: dict[str, dict[str, list[Decoded]]] = {kind: {} for kind in KINDS.values()}
+    formation_text: str | None = None
+    finished = False
+    undecodable = 0
+    stop_reason = ""
+    last_whole = 0
+    with path.open("rb") as fh:
+        records = iter(StreamReader(fh, skip_magic=False, emit_chunks=False).records)
+        next_note = 1 << 20
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                break
+            except InvalidMagic:
+                if last_whole == 0:
+                    raise InputError(f"'{path}' is not an MCAP recording (it does not start with the MCAP "
+                                     "magic bytes)") from None
+                stop_reason = "the bytes after the data are not an MCAP footer"
+                break
+            except (McapError, struct.error, zlib.error, EOFError, ValueError, UnicodeDecodeError) as exc:
+                stop_reason = f"{type(exc).__name__} {exc}".strip()  # a cut file ends mid-record
+                break
+            last_whole = fh.tell()
+            if progress is not None and last_whole >= next_note:
+                progress(last_whole, size)
+                next_note = last_whole + (1 << 20)
+            if isinstance(record, Channel):
+                channels[record.id] = _kind(record.topic) if record.message_encoding == "json" else None
+            elif isinstance(record, Message):
+                kind = channels.get(record.channel_id)
+                if kind is None:
+                    continue
+                try:
+                    data = json.loads(record.data)
+                except (ValueError, UnicodeDecodeError):
+                    undecodable += 1
+                    continue
+                if kind == "formation":
+                    formation_text = formation_text or data.get("toml")
+                elif isinstance(data, dict) and isinstance(data.get("id"), str):
+                    groups[kind].setdefault(data["id"], []).append(data)
+                else:
+                    undecodable += 1
+            elif isinstance(record, DataEnd | Footer):
+                finished = True
+    if progress is not None:
+        progress(size, size)
     if formation_text is None:
         raise InputError(f"recording '{path}' holds no formation (was the supervisor running?)")
-    return parse_formation(formation_text, f"{path}:formation"), states, telemetry
+    return Recording(path, parse_formation(formation_text, f"{path}:formation"), groups["states"],
+                     groups["telemetry"], groups["hulls"], groups["actuators"], groups["alerts"],
+                     finished, size, 0 if finished else size - last_whole, stop_reason, undecodable)
 
 
-def _kin(s: dict[str, Any]) -> Any:
-    return leader_kinematics(HullState(s["x"], s["y"], s["theta"], s["u"], s["v"], s["r"]),
-                             BodyAcceleration(s["u_dot"], s["v_dot"], s["r_dot"]))
-
-
-def _num(x: Any) -> float:
-    return math.nan if x is None else float(x)
-
-
-def series_from_recording(path: Path) -> RunResult:
-    formation, states, telemetry = read_mcap(path)
-    series: dict[str, dict[str, np.ndarray]] = {}
-    for vessel in formation.vessels:
-        own = {s["seq"]: s for s in states.get(vessel.id, [])}
-        tels = [t for t in telemetry.get(vessel.id, []) if t["seq"] in own]
-        if not tels:
-            continue
-        leader_states = {lid: states.get(lid, []) for lid in vessel.follow.leaders}
-        leader_times = {lid: np.array([s["_log"] for s in v]) for lid, v in leader_states.items()}
-        seq0 = tels[0]["seq"]
-        period = 1.0 / formation.rate_hz  # one state and telemetry per tick: time from the sequence
-        rows = []
-        spec = vessel.follow_spec()
-        for tel in tels:
-            st = own[tel["seq"]]
-            px, py = control_point(HullState(st["x"], st["y"], st["theta"], 0.0, 0.0, 0.0), vessel.settings.d_m)
-            leads = []
-            for lid in vessel.follow.leaders:
-                times = leader_times[lid]
-                if times.size == 0:
-                    break
-                i = int(np.clip(np.searchsorted(times, st["_log"]), 0, times.size - 1))
-                leads.append(_kin(leader_states[lid][i]))
-            target = desired_point(spec, tuple(leads)) if len(leads) == len(vessel.follow.leaders) else None
-            pdx, pdy, err, lat = point_error(px, py, target)
-            out = tel["outputs"], tel["desired"], tel["s"], tel["k"]
-            y, yd, s, k = ([_num(v) for v in pair] for pair in out)
-            mode = Mode(tel["mode"])
-            rows.append(((tel["seq"] - seq0) * period, st["x"], st["y"], st["theta"], st["u"], st["v"], st["r"],
-                         px, py, pdx, pdy, err, lat, tel["n_rps"], tel["alpha_rad"], tel["n_rps"], tel["alpha_rad"],
-                         float(MODES.index(mode)), y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
-                         float(bool(tel["flags"] & 1) and mode in (Mode.FORMATION, Mode.DEGRADED)),
-                         float(bool(tel["flags"] & 2)), float(bool(tel["flags"] & 4)),
-                         _num(tel.get("shape_error_m"))))
-        arr = np.array(rows, dtype=float)
-        series[vessel.id] = {c: arr[:, i] for i, c in enumerate(CHANNELS)}
-    if not series:
-        raise InputError(f"recording '{path}' holds no follower with both states and telemetry")
-    return RunResult(formation, RunSettings(), series, {})
-
-
-def series_from_folder(folder: Path) -> RunResult:
-    mcap_path = folder / "run.mcap"
-    npz = folder / "series.npz"
-    if not npz.is_file():
-        return series_from_recording(mcap_path)
-    formation = read_mcap(mcap_path)[0]
-    data = np.load(npz)
-    series: dict[str, dict[str, np.ndarray]] = {}
-    for key in data.files:
-        vid, channel = key.split("/", 1)
-        series.setdefault(vid, {})[channel] = data[key]
-    return RunResult(formation, RunSettings(), series, {})
-
-
-def load_run(path: Path) -> RunResult:
-    if path.is_dir():
-        return series_from_folder(path)
-    if path.suffix == ".mcap":
-        return series_from_recording(path)
-    raise InputError(f"'{path}' is neither a run folder nor an .mcap recording")
+def read_mcap(path: Path) -> tuple[Formation, dict[str, list[Decoded]], dict[str, list[Decoded]]]:
+    """The formation and, per id, its states and telemetry (each a list of decoded messages)."""
+    rec = read_recording(path)
+    return rec.formation, rec.states, rec.telemetry

@@ -1,6 +1,8 @@
 """Writing a run: time series as CSV, metrics as JSON, and figures in the manner of the paper's
 Figs. 11-24 (trajectory with hulls, desired against actual outputs, inputs n and alpha, states of
-the CG). Matplotlib is imported here only."""
+the CG) per follower, and two of the whole fleet: every hull's track with its slot in the steady
+formation (`fleet.png`), and every follower's formation error against time (`errors.png`).
+Matplotlib is imported here only."""
 
 from __future__ import annotations
 
@@ -17,9 +19,22 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from formation_config.files import write_atomically, write_text_atomically
+from formation_config.steady import steady_tracks
 from sim_harness.engine import CHANNELS, MODES, RunResult
+from vessel.control.modes import Mode
 
 HULL = np.array([[0.4, 0.0], [0.08, 0.15], [-0.4, 0.15], [-0.4, -0.15], [0.08, -0.15]])
+
+
+def finite(value: Any) -> Any:
+    """`value` with every NaN or infinity (a metric without a value) as None, for JSON."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite(v) for v in value]
+    return value
 
 
 def write_series(result: RunResult, out: Path) -> list[Path]:
@@ -88,14 +103,18 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     path = out / f"{vid}_outputs.png"
     _save(fig, path)
     paths.append(path)
-    # Inputs (Figs. 13, 18, 21).
+    # Inputs (Figs. 13, 18, 21): the command holds over its tick (steps); the actual propeller speed
+    # lags it (motor) and the rudder follows at its rate limit.
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    axes[0].plot(t, s["n_cmd"] * 60.0, lw=0.6, label="commanded")
-    axes[0].plot(t, s["n"] * 60.0, lw=1.0, label="actual")
-    axes[0].set_ylabel("n [rpm]")
-    axes[1].plot(t, np.degrees(s["alpha_cmd"]), lw=0.6, label="commanded")
-    axes[1].plot(t, np.degrees(s["alpha"]), lw=1.0, label="actual")
-    axes[1].set_ylabel("alpha [deg]")
+    for ax, (cmd, act, scale, label) in zip(axes, (("n_cmd", "n", 60.0, "n [rpm]"),
+                                                    ("alpha_cmd", "alpha", math.degrees(1.0), "alpha [deg]")),
+                                            strict=True):
+        ax.step(t, s[cmd] * scale, where="post", lw=0.7, label="commanded")
+        if np.isfinite(s[act]).any():
+            ax.plot(t, s[act] * scale, lw=1.0, label="actual (plant)")
+        else:
+            ax.plot([], [], " ", label="actual: not in the recording")
+        ax.set_ylabel(label)
     axes[1].set_xlabel("t [s]")
     for ax in axes:
         ax.legend(fontsize=8)
@@ -120,14 +139,79 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     return paths
 
 
+def plot_fleet(result: RunResult, out: Path) -> Path:
+    """Every hull's control point (solid) against its slot in the steady formation (dotted), its CG
+    (faint) with hull outlines, and the virtual leaders' trajectories (dashed)."""
+    ids = list(result.series)
+    t = result.series[ids[0]]["t"]
+    tracks = steady_tracks(result.formation, t)
+    fig, ax = plt.subplots(figsize=(9, 8))
+    for leader in result.formation.leaders:
+        tr = leader.trajectory.sample(t)
+        ax.plot(tr.y, tr.x, "--", lw=0.8, color="0.4")
+        ax.annotate(leader.id, (float(tr.y[-1]), float(tr.x[-1])), fontsize=8, color="0.3")
+    every = max(1, int(20 * result.formation.rate_hz))
+    for k, vid in enumerate(ids):
+        s = result.series[vid]
+        color = f"C{k % 10}"
+        ax.plot(s["y"], s["x"], lw=0.6, alpha=0.5, color=color)
+        ax.plot(s["py"], s["px"], lw=1.0, color=color, label=vid)
+        slot = tracks.get(vid)
+        if slot is not None and slot.t.shape == s["t"].shape:
+            ax.plot(np.where(slot.realisable, slot.point_y, np.nan), np.where(slot.realisable, slot.point_x, np.nan),
+                    ":", lw=1.0, color=color)
+        finite = np.flatnonzero(np.isfinite(s["x"]))
+        for i in [*finite[::every], *finite[-1:]]:
+            c, sn = math.cos(s["theta"][i]), math.sin(s["theta"][i])
+            ax.fill(s["y"][i] + HULL[:, 0] * sn + HULL[:, 1] * c, s["x"][i] + HULL[:, 0] * c - HULL[:, 1] * sn,
+                    fc="none", ec=color, lw=0.7)
+        if finite.size:
+            ax.annotate(vid, (float(s["y"][finite[-1]]), float(s["x"][finite[-1]])), fontsize=8, color=color)
+    ax.plot([], [], "-", lw=0.6, alpha=0.5, color="0.3", label="CG")
+    ax.plot([], [], ":", color="0.3", label="slot of the control point (steady formation)")
+    ax.plot([], [], "--", color="0.4", label="virtual leaders")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("East y [m]")
+    ax.set_ylabel("North x [m]")
+    ax.set_title(f"{result.formation.fleet}: every control point and its slot; hulls every 20 s")
+    ax.legend(fontsize=7, ncol=2)
+    path = out / "fleet.png"
+    _save(fig, path)
+    return path
+
+
+def plot_errors(result: RunResult, out: Path) -> Path:
+    """Every follower's formation error (its relation) and shape error (its slot) against time."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for k, (vid, s) in enumerate(result.series.items()):
+        for ax, key in zip(axes, ("error", "shape"), strict=True):
+            values = np.where(s[key] > 0.0, s[key], np.nan)  # log axis
+            ax.plot(s["t"], values, lw=0.8, color=f"C{k % 10}", label=vid)
+        entered = np.isin(s["mode"], [MODES.index(Mode.FORMATION), MODES.index(Mode.DEGRADED)])
+        if entered.any():
+            axes[0].axvline(float(s["t"][np.argmax(entered)]), color=f"C{k % 10}", lw=0.5, ls=":")
+    axes[0].set_ylabel("error to the relation [m]")
+    axes[1].set_ylabel("distance to the slot [m]")
+    axes[1].set_xlabel("t [s]")
+    for ax in axes:
+        ax.set_yscale("log")
+        ax.grid(True, which="both", lw=0.3)
+        ax.legend(fontsize=7, ncol=4)
+    axes[0].set_title(f"{result.formation.fleet}: formation error of every follower (dotted: entry into formation)")
+    path = out / "errors.png"
+    _save(fig, path)
+    return path
+
+
 def write_run(result: RunResult, metrics: dict[str, Any], out: Path, plots: bool = True) -> list[Path]:
     """Everything of a run into `out` (created if needed)."""
     out.mkdir(parents=True, exist_ok=True)
     paths = write_series(result, out)
     metrics_path = out / "metrics.json"
-    write_text_atomically(metrics_path, json.dumps(metrics, indent=2) + "\n")
+    write_text_atomically(metrics_path, json.dumps(finite(metrics), indent=2) + "\n")
     paths.append(metrics_path)
-    if plots:
+    if plots and result.series:
         for vid in result.series:
             paths.extend(plot_follower(result, vid, out))
+        paths += [plot_fleet(result, out), plot_errors(result, out)]
     return paths

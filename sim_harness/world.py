@@ -7,6 +7,11 @@ computes tick k once its leaders' states for k are in and answers on sim/<id>/ac
 the timeout is named and the run stops. The arithmetic is `sim_harness.engine.SimWorld`'s, so a
 lockstep run equals the in-process engine for the same scenario and seed.
 
+In lockstep the world also publishes, once a tick is recorded, each hull's true state and
+accelerations (`Nav` on vessel/<id>/truth/hull) and its true propeller speed and rudder angle
+(`Act` on vessel/<id>/truth/actuators): the recorder keeps them beside the vessels' own messages,
+so that a report of the recording computes from the same quantities as `series.npz`.
+
 At the end the world writes `series.npz` and `metrics.json` into its output folder.
 """
 
@@ -35,9 +40,11 @@ from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
+from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
+PROGRESS = "simulated"  # the world's progress lines: 'simulated T of TOTAL s'
 
 
 class LockstepTimeout(SwarmError, TimeoutError):
@@ -53,6 +60,7 @@ class _Pending:
     truth: Truth
     snaps: dict[str, tuple[float, ...]]
     slots: dict[str, tuple[float, float]]
+    accels: dict[str, BodyAcceleration]
 
 
 class WorldProcess:
@@ -82,6 +90,7 @@ class WorldProcess:
         self.loop_wall_s = 0.0
         self.missed_ticks = 0  # realtime: ticks whose period had already passed when they were due
         self.leader_ages: list[float] = []  # realtime: the oldest leader state each vessel saw, per tick
+        self._next_progress = 0.0
 
     def start(self) -> None:
         s, f = self.session, self.fleet
@@ -89,7 +98,10 @@ class WorldProcess:
         self._nav = {vid: s.declare_publisher(keys.sim_nav(f, vid), congestion_control=block)
                      for vid in self.vessels}
         self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
-        self._declared += [*self._nav.values(), self._clock]
+        self._truth = {vid: (s.declare_publisher(keys.truth_hull(f, vid), congestion_control=block),
+                             s.declare_publisher(keys.truth_actuators(f, vid), congestion_control=block))
+                       for vid in self.vessels}
+        self._declared += [*self._nav.values(), self._clock, *(p for pair in self._truth.values() for p in pair)]
         self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", direct(self._on_act)))
         self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
@@ -174,12 +186,14 @@ class WorldProcess:
                 self._finish(pending, stop)
             refs, slots = formation_references(f, t)
             truth = world.truth(virtual_kinematics(f, t), refs)
-            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots)
+            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots,
+                               {vid: world.boats[vid].plant.acceleration() for vid in self.vessels})
             self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
                        lambda k=k, alive=alive: f"tick {k}: no command from "
                        + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
             acts = self._acts.pop(k, {})
             self.completed_ticks = k + 1
+            self._progress(t)
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(acts[vid].n_rps, acts[vid].alpha_rad)
@@ -198,6 +212,9 @@ class WorldProcess:
         tels = self._tels.pop(p.k, {})
         slots = p.slots
         for vid in self.vessels:
+            snap, (hull, actuators) = p.snaps[vid], self._truth[vid]
+            hull.put(codec.encode(codec.Nav(vid, p.k, p.t, HullState(*snap[:6]), p.accels[vid])))
+            actuators.put(codec.encode(codec.Act(vid, p.k, snap[12], snap[13])))
             if vid not in p.alive:
                 self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], slots)
                 continue
@@ -207,6 +224,14 @@ class WorldProcess:
                               bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
                               bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), p.truth,
                               p.snaps[vid], slots)
+
+    def _progress(self, t: float) -> None:
+        """A line on stdout (the launcher's log of the world, which it reads for its progress display)
+        at most twice a second, and at the last tick."""
+        now = time.monotonic()
+        if now >= self._next_progress or self.completed_ticks > self.world.ticks:
+            self._next_progress = now + 0.5
+            print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
 
     def _kill(self, vessels: list[str]) -> None:
         """A scenario's kill event: the vessel's process dies (SIGKILL), as a boat's computer would."""
@@ -266,6 +291,7 @@ class WorldProcess:
                              tel.outputs, tel.desired, tel.s, tel.k, bool(flags & codec.FLAG_SLIDING),
                              bool(flags & codec.FLAG_DET_LOW), truth, None, slots)
             self.completed_ticks = k + 1
+            self._progress(t)
             if k == world.ticks:
                 break
             world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)

@@ -4,6 +4,8 @@
     swarm/<fleet>/vessel/<id>/telemetry   controller internals
     swarm/<fleet>/vessel/<id>/alert       alerts
     swarm/<fleet>/vessel/<id>/cmd         operator commands (queryable, answered with an ack)
+    swarm/<fleet>/vessel/<id>/truth/hull       simulation, lockstep: the world's true hull of each tick (Nav)
+    swarm/<fleet>/vessel/<id>/truth/actuators  simulation, lockstep: its true propeller and rudder (Act)
     swarm/<fleet>/alive/<id>              liveliness token of every process
     swarm/<fleet>/formation               the validated formation (put and queryable)
     swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
@@ -47,6 +49,15 @@ def alert(fleet: str, node_id: str) -> str:
 
 def cmd(fleet: str, node_id: str) -> str:
     return f"{vessel_prefix(fleet, node_id)}/cmd"
+
+
+def truth_hull(fleet: str, node_id: str) -> str:
+    """Under the vessel's prefix, so that a recorder of the fleet's vessel keys keeps it."""
+    return f"{vessel_prefix(fleet, node_id)}/truth/hull"
+
+
+def truth_actuators(fleet: str, node_id: str) -> str:
+    return f"{vessel_prefix(fleet, node_id)}/truth/actuators"
 
 
 def alive(fleet: str, node_id: str) -> str:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from sim_harness.launcher import run_processes
-from sim_harness.recording import load_run
+from sim_harness.ticks import load_run
 
 pytestmark = pytest.mark.slow
 
@@ -23,7 +23,7 @@ def test_paper_straight_through_the_card_emulator_and_nmea_matches_io_world(tmp_
     w, h = world["followers"]["F1"], hil["followers"]["F1"]
     assert math.isfinite(h["rms_error_m"]) and h["converged_s"] is not None
     assert abs(h["rms_error_m"] - w["rms_error_m"]) <= TOLERANCE_M, (h, w)
-    a, b = load_run(tmp_path / "hil").series["F1"], load_run(tmp_path / "world").series["F1"]
+    a, b = load_run(tmp_path / "hil").result.series["F1"], load_run(tmp_path / "world").result.series["F1"]
     n = min(len(a["t"]), len(b["t"]))
     after = a["t"][:n] >= 11.0  # both have converged (paper-straight: about 11 s)
     gap = np.hypot(a["px"][:n] - b["px"][:n], a["py"][:n] - b["py"][:n])[after]

@@ -1,0 +1,359 @@
+"""A recording as time series per vessel: every message of a tick paired by its tick.
+
+Three cases, told apart from the recording itself:
+
+- **lockstep, with the world's truth** (a lockstep simulation): each vessel's row of tick k is built
+  from the world's true hull and actuators of tick k (`truth/hull`, `truth/actuators`), its own
+  telemetry of tick k, the true hulls of its vessel leaders of tick k with the references they
+  published in their states of tick k, and its virtual leaders' states of tick k. These are the
+  quantities the world records in `series.npz`, so the report equals the world's own metrics.
+- **lockstep, without truth** (a lockstep recording from before the world published it): the same
+  pairing by tick over the published states, which are the measured ones.
+- **real time** (the field, or `--clock realtime`): ticks are not shared, so each follower's state is
+  paired with its telemetry by sequence number (one node, one tick), and with each leader's newest
+  state measured at or before it (by the sender times in the messages, on the synchronised clock),
+  carried forward to the follower's time as the node does (`swarm.core.leaders.seen_leader`). The
+  samples are put on the formation-rate grid, counted from each vessel's first state.
+
+Lockstep is recognised by the world's truth, or by telemetry that gives every leader's age as 0 (a
+lockstep node takes its leaders' states of the very tick). Log times are never used.
+
+A tick is complete when every vessel has its row. The series run over the complete ticks up to the
+last one; what lies beyond (a cut or interrupted recording, unequal sample counts at the end of a
+real-time run) or between is left out and said in `Reading.notes`. A vessel whose messages stop for
+good more than a second before the others (a killed process) is gone from then on: its rows keep
+going as the world records a dead vessel (mode idle, no command), from the truth where there is one.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from formation_config.model import Formation
+from formation_config.references import formation_references
+from formation_config.references import kinematics as ref_kinematics
+from formation_config.steady import steady_tracks
+from formation_config.trajectories import body_state
+from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
+from sim_harness.recording import Decoded, Progress, Recording, read_recording
+from swarm.core.leaders import seen_leader
+from vessel.control.modes import Mode
+from vessel.errors import InputError
+from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
+from vessel.model.prediction import predict
+from vessel.model.reference import leader_view
+from vessel.model.relation import desired_point
+
+NAN2 = (math.nan, math.nan)
+STALE_S = 1.0  # real time: a leader state older than this at the follower's time is not used
+
+
+@dataclass(frozen=True, slots=True)
+class Reading:
+    """A run read back: its series, what they are computed from, and what was left out."""
+
+    result: RunResult
+    source: str
+    clock: str  # "lockstep" or "realtime"
+    notes: list[str] = field(default_factory=list)
+
+
+def _num(x: Any) -> float:
+    return math.nan if x is None else float(x)
+
+
+def hull_of(m: Decoded) -> tuple[HullState, BodyAcceleration]:
+    return (HullState(m["x"], m["y"], m["theta"], m["u"], m["v"], m["r"]),
+            BodyAcceleration(m["u_dot"], m["v_dot"], m["r_dot"]))
+
+
+def by_tick(messages: Iterable[Decoded], key: str = "seq") -> dict[int, Decoded]:
+    """Messages by their tick or sequence number (the first of each, as recorded)."""
+    out: dict[int, Decoded] = {}
+    for m in messages:
+        if isinstance(m.get(key), int):
+            out.setdefault(m[key], m)
+    return out
+
+
+def row(t: float, vessel_d: float, spec: Any, hull: HullState | None, actual: tuple[float, float],
+        leaders: tuple[PointKinematics | None, ...], tel: Decoded | None) -> list[float]:
+    """One row of `CHANNELS` (the shape column is filled in later), as `SimWorld.record` makes it;
+    `tel` None is a vessel without a computer (idle, no command)."""
+    if hull is None:
+        g = [math.nan] * 12
+    else:
+        px, py = control_point(hull, vessel_d)
+        target = desired_point(spec, leaders) if all(x is not None for x in leaders) else None  # type: ignore[arg-type]
+        g = [hull.x, hull.y, hull.theta, hull.u, hull.v, hull.r, px, py, *point_error(px, py, target)]
+    if tel is None:
+        mode, cmd, flags, (y, yd, s, k) = Mode.IDLE, (0.0, 0.0), 0, (NAN2,) * 4
+    else:
+        mode, cmd, flags = Mode(tel["mode"]), (tel["n_rps"], tel["alpha_rad"]), int(tel["flags"])
+        y, yd, s, k = ((_num(p[0]), _num(p[1])) for p in (tel["outputs"], tel["desired"], tel["s"], tel["k"]))
+    return [t, *g, *cmd, *actual, float(MODES.index(mode)), *y, *yd, *s, *k,
+            float(bool(flags & 1) and mode in (Mode.FORMATION, Mode.DEGRADED)), float(bool(flags & 2)),
+            float(bool(flags & 4)), math.nan]
+
+
+def _virtual(m: Decoded, age_s: float = 0.0) -> PointKinematics:
+    """A virtual leader's state is its own reference: its kinematics, as the world takes them."""
+    return predict(leader_kinematics(*hull_of(m)), age_s)
+
+
+def _spans(ticks: list[int]) -> str:
+    """'3-7, 12' for [3, 4, 5, 6, 7, 12]."""
+    out, start = [], None
+    for a, b in zip(ticks, [*ticks[1:], None], strict=True):
+        start = a if start is None else start
+        if b != a + 1:
+            out.append(f"{start}" if start == a else f"{start}-{a}")
+            start = None
+    return ", ".join(out)
+
+
+class _Lockstep:
+    """Rows by tick from the tick numbers in the messages (lockstep recordings)."""
+
+    def __init__(self, rec: Recording, truth: bool) -> None:
+        self.f: Formation = rec.formation
+        self.truth = truth
+        self.virtual = {x.id for x in self.f.leaders}
+        self.states = {i: by_tick(m) for i, m in rec.states.items()}
+        self.tels = {i: by_tick(m) for i, m in rec.telemetry.items()}
+        self.hulls = {i: by_tick(m, "tick") for i, m in rec.hulls.items()}
+        self.acts = {i: by_tick(m, "tick") for i, m in rec.actuators.items()}
+        self.period = 1.0 / self.f.rate_hz
+        self.gone: dict[str, int] = {}  # vessel -> the first tick it is gone
+        self.trajectories = {x.id: x.trajectory for x in self.f.leaders}
+        self.from_trajectory: dict[str, set[int]] = {}  # virtual leader -> ticks whose state was not recorded
+
+    def _own(self, vid: str) -> dict[int, Decoded]:
+        return self.hulls.get(vid, {}) if self.truth else self.states.get(vid, {})
+
+    def _leader(self, x: str, k: int, t: float, d_m: float, feedback: float) -> PointKinematics | None:
+        published = self.states.get(x, {}).get(k)
+        if x in self.virtual:
+            if published is None:  # not recorded (published before the recorder listened): from its
+                self.from_trajectory.setdefault(x, set()).add(k)  # trajectory, as its process computes it
+                return leader_kinematics(*body_state(self.trajectories[x], t))
+            return _virtual(published)
+        if not self.truth:
+            return None if published is None else seen_leader(*hull_of(published), published.get("ref"), 0.0,
+                                                               d_m, feedback)[0]
+        hull = self.hulls.get(x, {}).get(k)
+        if hull is None:
+            return None
+        if published is not None and published.get("ref") is not None:
+            return seen_leader(*hull_of(hull), published["ref"], 0.0, d_m, feedback)[0]
+        # No state of its own this tick (its process is gone): its place from the formation, as the world.
+        ref = formation_references(self.f, t)[0].get(x)
+        return leader_view(leader_kinematics(*hull_of(hull)), None if ref is None else ref_kinematics(ref),
+                           d_m, feedback)
+
+    def rows(self, vid: str, k: int, gone: bool) -> list[float] | None:
+        vessel = self.f.vessel(vid)
+        own = self._own(vid).get(k)
+        tel = None if gone else self.tels.get(vid, {}).get(k)
+        if (not gone and tel is None) or (own is None and (self.truth or not gone)):
+            return None
+        t = own["t"] if self.truth and own is not None else k * self.period
+        hull = None if own is None else hull_of(own)[0]
+        act = self.acts.get(vid, {}).get(k) if self.truth else None
+        if self.truth and act is None:
+            return None
+        leads = []
+        for x in vessel.follow.leaders:
+            view = self._leader(x, k, t, self.f.control_distance(x), vessel.settings.leader_feedback)
+            if view is None and not (gone or x in self.gone):
+                return None
+            leads.append(view)
+        actual = (act["n_rps"], act["alpha_rad"]) if act is not None else NAN2
+        return row(t, vessel.settings.d_m, vessel.follow_spec(), hull, actual, tuple(leads), tel)
+
+    def last_ticks(self) -> dict[str, int]:
+        """Each vessel's last tick with its telemetry and its own state (or truth)."""
+        out = {}
+        for v in self.f.vessels:
+            own, tels = self._own(v.id), self.tels.get(v.id, {})
+            both = [k for k in own if k in tels]
+            out[v.id] = max(both) if both else -1
+        return out
+
+    def build(self) -> tuple[dict[str, list[list[float]]], list[str]]:
+        ids = [v.id for v in self.f.vessels]
+        last = self.last_ticks()
+        end = max(last.values(), default=-1)
+        grace = round(self.f.rate_hz)  # a second of ticks
+        self.gone = {v: last[v] + 1 for v in ids if last[v] + grace < end}
+        notes = [f"{v} sends nothing from tick {k} (t = {k * self.period:.2f} s) on, while the others go on: "
+                 "taken as gone (its process ended), its rows as the world records a vessel without computer"
+                 for v, k in sorted(self.gone.items())]
+        top = max((max(self._own(v), default=-1) for v in ids), default=-1)
+        rows: dict[str, list[list[float]]] = {v: [] for v in ids}
+        complete: list[int] = []
+        missing: dict[int, list[str]] = {}
+        for k in range(top + 1):
+            got = {v: self.rows(v, k, v in self.gone and k >= self.gone[v]) for v in ids}
+            lacking = [v for v, r in got.items() if r is None]
+            if lacking:
+                missing[k] = lacking
+                continue
+            complete.append(k)
+            for v, r in got.items():
+                rows[v].append(r)  # type: ignore[arg-type]
+        notes += [f"{x}'s states of ticks {_spans(sorted(ks))} are not in the recording: taken from its "
+                  "trajectory in the formation (a virtual leader's state in lockstep depends on time alone)"
+                  for x, ks in sorted(self.from_trajectory.items())]
+        if not complete:
+            return rows, notes
+        last_complete = complete[-1]
+        inside = [k for k in missing if k < last_complete]
+        after = sorted(k for k in missing if k > last_complete)
+        if inside:
+            notes.append(f"{len(inside)} incomplete ticks left out: {_spans(inside)}")
+        if after:
+            who = ", ".join(missing[after[0]])
+            notes.append(f"cut: reported up to tick {last_complete} (t = {last_complete * self.period:.2f} s), the "
+                         f"last complete one; ticks {_spans(after)} are incomplete (at tick {after[0]} nothing "
+                         f"whole from {who}) and were left out")
+        return rows, notes
+
+
+class _Realtime:
+    """Rows on the formation-rate grid from sender times (real-time recordings)."""
+
+    def __init__(self, rec: Recording) -> None:
+        self.f = rec.formation
+        self.virtual = {x.id for x in self.f.leaders}
+        self.period = 1.0 / self.f.rate_hz
+        self.timeline = {i: sorted((m["t"], j, m) for j, m in enumerate(ms)) for i, ms in rec.states.items()}
+        self.times = {i: [x[0] for x in tl] for i, tl in self.timeline.items()}
+        self.samples: dict[str, list[tuple[float, Decoded, Decoded]]] = {}
+        for v in self.f.vessels:
+            states, tels = by_tick(rec.states.get(v.id, [])), by_tick(rec.telemetry.get(v.id, []))
+            self.samples[v.id] = sorted(((s["t"], s, tels[k]) for k, s in states.items() if k in tels),
+                                        key=lambda x: x[0])
+
+    def _leader(self, x: str, t: float, d_m: float, feedback: float) -> PointKinematics | None:
+        times = self.times.get(x, [])
+        i = bisect.bisect_right(times, t) - 1
+        if i < 0 or t - times[i] > STALE_S:
+            return None
+        m = self.timeline[x][i][2]
+        age = t - times[i]
+        return _virtual(m, age) if x in self.virtual else seen_leader(*hull_of(m), m.get("ref"), age, d_m, feedback)[0]
+
+    def build(self) -> tuple[dict[str, list[list[float]]], list[str]]:
+        ids = [v for v in self.samples if self.samples[v]]
+        notes = [f"{v} has no state with telemetry: left out" for v in self.samples if not self.samples[v]]
+        if not ids:
+            return {}, notes
+        t0 = min(self.samples[v][0][0] for v in ids)
+        grid: dict[str, dict[int, tuple[float, Decoded, Decoded]]] = {}
+        for v in ids:
+            first = self.samples[v][0][0]
+            offset = round((first - t0) / self.period)
+            cells: dict[int, tuple[float, Decoded, Decoded]] = {}
+            for sample in self.samples[v]:
+                cells.setdefault(offset + round((sample[0] - first) / self.period), sample)
+            grid[v] = cells
+        ends = {v: max(grid[v]) for v in ids}
+        end = max(ends.values())
+        gone = {v: ends[v] + 1 for v in ids if ends[v] + round(self.f.rate_hz) < end}
+        notes += [f"{v} sends nothing from t = {k * self.period:.2f} s on, while the others go on: taken as "
+                  "gone (its process ended)" for v, k in sorted(gone.items())]
+        alive_end = min(ends[v] for v in ids if v not in gone)
+        start = max(min(grid[v]) for v in ids)
+        rows: dict[str, list[list[float]]] = {v: [] for v in ids}
+        skipped = []
+        for k in range(start, alive_end + 1):
+            if not all(k in grid[v] or (v in gone and k >= gone[v]) for v in ids):
+                skipped.append(k)
+                continue
+            for v in ids:
+                vessel = self.f.vessel(v)
+                if v in gone and k >= gone[v]:
+                    rows[v].append(row(k * self.period, vessel.settings.d_m, vessel.follow_spec(), None, NAN2,
+                                       (None,) * len(vessel.follow.leaders), None))
+                    continue
+                t_s, state, tel = grid[v][k]
+                leads = tuple(self._leader(x, t_s, self.f.control_distance(x), vessel.settings.leader_feedback)
+                              for x in vessel.follow.leaders)
+                rows[v].append(row(k * self.period, vessel.settings.d_m, vessel.follow_spec(), hull_of(state)[0],
+                                   NAN2, leads, tel))
+        cut = {v: sum(1 for k in grid[v] if k > alive_end or k < start) for v in ids}
+        if any(cut.values()):
+            notes.append(f"cut: reported on t = {start * self.period:.2f}-{alive_end * self.period:.2f} s, where "
+                         "every vessel has its samples; left out at the ends: "
+                         + ", ".join(f"{v} {n}" for v, n in cut.items() if n))
+        if skipped:
+            notes.append(f"{len(skipped)} ticks without a sample of every vessel left out")
+        return rows, notes
+
+
+def _lockstep(rec: Recording) -> bool:
+    ages = [a for tels in rec.telemetry.values() for m in tels for a in (m.get("leader_ages_s") or {}).values()]
+    return bool(ages) and all(a == 0.0 for a in ages)
+
+
+def reading(rec: Recording) -> Reading:
+    """The recording's series per vessel (see the module docstring)."""
+    f = rec.formation
+    truth = any(rec.hulls.get(v.id) for v in f.vessels)
+    if truth or _lockstep(rec):
+        rows, notes = _Lockstep(rec, truth).build()
+        clock = "lockstep"
+        source = ("the world's true states and actuators (lockstep), paired with telemetry and leaders by tick"
+                  if truth else "the published (measured) states (lockstep), paired by tick; actual actuators "
+                  "not recorded")
+    else:
+        rows, notes = _Realtime(rec).build()
+        clock = "realtime"
+        source = ("the published (measured) states (real time), paired with each leader's state by sender time; "
+                  "actual actuators not recorded")
+    series: dict[str, dict[str, Any]] = {}
+    for vid, r in rows.items():
+        if not r:
+            continue
+        arr = np.array(r, dtype=float)
+        s = {c: arr[:, i] for i, c in enumerate(CHANNELS)}
+        track = steady_tracks(f, s["t"]).get(vid)
+        if track is not None:
+            s["shape"] = np.where(track.realisable, np.hypot(s["px"] - track.point_x, s["py"] - track.point_y),
+                                  np.nan)
+        series[vid] = s
+    return Reading(RunResult(f, RunSettings(), series, {}), source, clock, rec.notes() + notes)
+
+
+def world_series(npz: Path, formation: Formation) -> RunResult:
+    """The series a world process wrote (`series.npz`: every vessel's channels, true states)."""
+    data = np.load(npz)
+    series: dict[str, dict[str, Any]] = {}
+    for key in data.files:
+        vid, channel = key.split("/", 1)
+        series.setdefault(vid, {})[channel] = data[key]
+    return RunResult(formation, RunSettings(), series, {})
+
+
+def load_run(path: Path, progress: Progress | None = None) -> Reading:
+    """A run folder (`swarm sim run --out`: the world's `series.npz`, with the formation of its
+    recording) or an `.mcap` recording (`reading`)."""
+    if path.is_dir():
+        npz = path / "series.npz"
+        if not npz.is_file():
+            return reading(read_recording(path / "run.mcap", progress))
+        rec = read_recording(path / "run.mcap", progress)
+        return Reading(world_series(npz, rec.formation), "the world's series (series.npz: true states)",
+                       "lockstep" if rec.hulls or _lockstep(rec) else "realtime", rec.notes())
+    if path.suffix == ".mcap":
+        return reading(read_recording(path, progress))
+    raise InputError(f"'{path}' is neither a run folder nor an .mcap recording")
