@@ -15,6 +15,18 @@ echo
 echo "== report from the recording =="
 swarm report "$OUT/run.mcap" -o "$OUT/report"
 echo
+echo "== F1 from the simulation (the world's true states) and from the report of its recording =="
+"$BIN/python" - "$OUT/metrics.json" "$OUT/report/metrics.json" <<'PY'
+import json, sys
+sim, rep = (json.load(open(path, encoding="utf-8"))["followers"]["F1"] for path in sys.argv[1:3])
+print(f"{'F1':<16}{'simulation':>12}{'report':>12}{'difference':>12}")
+for key, label in (("rms_error_m", "rms [m]"), ("max_error_m", "max [m]"), ("error_end_m", "end [m]"),
+                   ("converged_s", "converged [s]"), ("lateral_drift_m", "drift [m]")):
+    a, b = sim[key], rep[key]
+    diff = "-" if a is None or b is None else f"{abs(a - b):.4f}"
+    print(f"{label:<16}{'-' if a is None else f'{a:.4f}':>12}{'-' if b is None else f'{b:.4f}':>12}{diff:>12}")
+PY
+echo
 mkdir -p "$RUNS/analysis"
 echo "== Fig. 5 and 6 with the paper's printed coefficients; the same with the model's =="
 swarm analyze zero-dynamics --coefficients paper --speed 0.5 --kappa-range 0:20 --plot "$RUNS/analysis/fig5_paper.png"

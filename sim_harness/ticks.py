@@ -238,10 +238,14 @@ class _Realtime:
         self.timeline = {i: sorted((m["t"], j, m) for j, m in enumerate(ms)) for i, ms in rec.states.items()}
         self.times = {i: [x[0] for x in tl] for i, tl in self.timeline.items()}
         self.samples: dict[str, list[tuple[float, Decoded, Decoded]]] = {}
+        self.without_state: dict[str, tuple[int, int]] = {}  # telemetry before the first state, after the last
         for v in self.f.vessels:
             states, tels = by_tick(rec.states.get(v.id, [])), by_tick(rec.telemetry.get(v.id, []))
             self.samples[v.id] = sorted(((s["t"], s, tels[k]) for k, s in states.items() if k in tels),
                                         key=lambda x: x[0])
+            if states:
+                lone = [k for k in tels if k not in states]
+                self.without_state[v.id] = (sum(k < min(states) for k in lone), sum(k > max(states) for k in lone))
 
     def _leader(self, x: str, t: float, d_m: float, feedback: float) -> PointKinematics | None:
         times = self.times.get(x, [])
@@ -297,7 +301,23 @@ class _Realtime:
                          + ", ".join(f"{v} {n}" for v, n in cut.items() if n))
         if skipped:
             notes.append(f"{len(skipped)} ticks without a sample of every vessel left out")
+        lone = {v: n for v, n in self.without_state.items() if any(n)}
+        if lone:
+            notes.append("cut: telemetry without a state (a node running without navigation: before the world's "
+                         "first tick, after its last) left out: "
+                         + ", ".join(f"{v} {a} before, {b} after" for v, (a, b) in lone.items()))
         return rows, notes
+
+
+def _world_notes(rec: Recording, end_s: float | None) -> list[str]:
+    """What the world's own alerts say of the run: planned against recorded, or not ended."""
+    alerts = rec.alerts.get("world", [])
+    start = next((a for a in alerts if a.get("code") == "sim.start"), None)
+    if start is None or any(a.get("code") == "sim.end" for a in alerts):
+        return []
+    reached = "no complete tick" if end_s is None else f"reported up to t = {end_s:.2f} s"
+    return [f"cut: the run did not end (its world set out on a {start.get('text', 'run')} and never said it "
+            f"was done: stopped or interrupted); {reached}"]
 
 
 def _lockstep(rec: Recording) -> bool:
@@ -331,7 +351,9 @@ def reading(rec: Recording) -> Reading:
             s["shape"] = np.where(track.realisable, np.hypot(s["px"] - track.point_x, s["py"] - track.point_y),
                                   np.nan)
         series[vid] = s
-    return Reading(RunResult(f, RunSettings(), series, {}), source, clock, rec.notes() + notes)
+    end_s = max((float(s["t"][-1]) for s in series.values() if s["t"].size), default=None)
+    return Reading(RunResult(f, RunSettings(), series, {}), source, clock,
+                   rec.notes() + notes + _world_notes(rec, end_s))
 
 
 def world_series(npz: Path, formation: Formation) -> RunResult:

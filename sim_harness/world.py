@@ -101,7 +101,9 @@ class WorldProcess:
         self._truth = {vid: (s.declare_publisher(keys.truth_hull(f, vid), congestion_control=block),
                              s.declare_publisher(keys.truth_actuators(f, vid), congestion_control=block))
                        for vid in self.vessels}
-        self._declared += [*self._nav.values(), self._clock, *(p for pair in self._truth.values() for p in pair)]
+        self._alerts = s.declare_publisher(keys.alert(f, WORLD_ID))
+        self._declared += [*self._nav.values(), self._clock, self._alerts,
+                           *(p for pair in self._truth.values() for p in pair)]
         self._declared.append(s.declare_subscriber(f"swarm/{f}/sim/*/act", direct(self._on_act)))
         self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
@@ -169,6 +171,7 @@ class WorldProcess:
         world = self.world
         dt = world.dt
         began = time.monotonic()
+        self._announce("sim.start")
         pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
@@ -202,6 +205,7 @@ class WorldProcess:
         if pending is not None:
             self._finish(pending, stop)
         self.loop_wall_s = time.monotonic() - began
+        self._announce("sim.end")
         self.write()
 
     def _finish(self, p: _Pending, stop: threading.Event) -> None:
@@ -224,6 +228,14 @@ class WorldProcess:
                               bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
                               bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), p.truth,
                               p.snaps[vid], slots)
+
+    def _announce(self, code: str) -> None:
+        """The run's start (with the ticks it will run) and end, as alerts of the world: a recording
+        then tells a run that ended from one that was cut."""
+        w = self.world
+        text = (f"{self.clock_mode} run of {w.ticks + 1} ticks at {self.scenario.formation.rate_hz:g} Hz "
+                f"({w.ticks * w.dt:g} s)" if code == "sim.start" else f"{self.completed_ticks} ticks done")
+        self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "info", code, text)))
 
     def _progress(self, t: float) -> None:
         """A line on stdout (the launcher's log of the world, which it reads for its progress display)
@@ -253,6 +265,7 @@ class WorldProcess:
         latest_act: dict[str, codec.Act] = {}
         latest_tel: dict[str, codec.Telemetry] = {}
         start = time.monotonic()
+        self._announce("sim.start")
         if self.epoch_wall is not None:  # tick 0 at the leaders' t = 0
             start += self.epoch_wall - time.time()
             stop.wait(max(0.0, start - time.monotonic()))
@@ -302,6 +315,7 @@ class WorldProcess:
                 if ages and k > 40:  # past start-up
                     self.leader_ages.append(max(ages))
         self.loop_wall_s = time.monotonic() - start
+        self._announce("sim.end")
         self.write()
 
     def write(self) -> None:
