@@ -77,10 +77,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sw.add_argument("--json", action="store_true", help="print the summary as JSON, no progress")
     sw.set_defaults(handler=run_sweep)
 
-    rep = sub.add_parser("report", help="figures and metrics of a recorded run")
+    rep = sub.add_parser("report", help="figures and metrics of a recorded run", description=(
+        "The CSV, metrics and figures of a run folder (from the world's series.npz) or of an MCAP recording "
+        "alone. Messages are paired by their tick (lockstep) or sender time (real time), never by log time; "
+        "a lockstep simulation's recording holds the world's true states, so its report equals the run's own "
+        "metrics. A recording cut short or interrupted is reported up to its last complete tick, with a line "
+        "saying what was left out."))
     rep.add_argument("run", help="a run folder (swarm sim run --out) or an .mcap recording")
-    rep.add_argument("-o", "--output", required=True, metavar="DIR")
-    rep.add_argument("--json", action="store_true")
+    rep.add_argument("-o", "--output", required=True, metavar="DIR", help="where the CSV, metrics.json and figures go")
+    rep.add_argument("--json", action="store_true", help="print the metrics and notes as JSON, no progress")
     rep.set_defaults(handler=run_report)
 
     w = cmds.add_parser("world", help="the world process of a many-process run (started by 'sim run')")
@@ -177,8 +182,9 @@ def run_report(args: argparse.Namespace) -> int:
     from sim_harness.ticks import load_run
 
     path = Path(args.run)
-    size_mb = (path.stat().st_size if path.is_file() else 0) / 1e6
-    with RunProgress(f"reading {path.name}", size_mb, enabled=not args.json) as progress:
+    recording = path / "run.mcap" if path.is_dir() else path
+    size_mb = (recording.stat().st_size if recording.is_file() else 0) / 1e6
+    with RunProgress(f"reading {path.name}", size_mb, enabled=not args.json, unit="MB") as progress:
         got = load_run(path, lambda done, total: progress.update(done / 1e6))
     metrics = run_metrics(got.result)
     out = Path(args.output)

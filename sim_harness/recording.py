@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import InvalidMagic, McapError
-from mcap.records import Channel, DataEnd, Footer, Message
+from mcap.exceptions import McapError
+from mcap.records import Channel, DataEnd, Footer, Header, Message
 from mcap.stream_reader import StreamReader
 
 from formation_config.fileformat import parse_formation
@@ -93,6 +93,7 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
     undecodable = 0
     stop_reason = ""
     last_whole = 0
+    header = False
     with path.open("rb") as fh:
         records = iter(StreamReader(fh, skip_magic=False, emit_chunks=False).records)
         next_note = 1 << 20
@@ -101,19 +102,16 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
                 record = next(records)
             except StopIteration:
                 break
-            except InvalidMagic:
-                if last_whole == 0:
-                    raise InputError(f"'{path}' is not an MCAP recording (it does not start with the MCAP "
-                                     "magic bytes)") from None
-                stop_reason = "the bytes after the data are not an MCAP footer"
-                break
             except (McapError, struct.error, zlib.error, EOFError, ValueError, UnicodeDecodeError) as exc:
+                if not header:
+                    raise InputError(f"'{path}' is not an MCAP recording (no MCAP header at its start)") from None
                 stop_reason = f"{type(exc).__name__} {exc}".strip()  # a cut file ends mid-record
                 break
             last_whole = fh.tell()
             if progress is not None and last_whole >= next_note:
                 progress(last_whole, size)
                 next_note = last_whole + (1 << 20)
+            header = header or isinstance(record, Header)
             if isinstance(record, Channel):
                 channels[record.id] = _kind(record.topic) if record.message_encoding == "json" else None
             elif isinstance(record, Message):

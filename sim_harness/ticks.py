@@ -7,7 +7,7 @@ Three cases, told apart from the recording itself:
   telemetry of tick k, the true hulls of its vessel leaders of tick k with the references they
   published in their states of tick k, and its virtual leaders' states of tick k. These are the
   quantities the world records in `series.npz`, so the report equals the world's own metrics.
-- **lockstep, without truth** (a lockstep recording from before the world published it): the same
+- **lockstep, without truth** (a lockstep recording without the world's truth keys): the same
   pairing by tick over the published states, which are the measured ones.
 - **real time** (the field, or `--clock realtime`): ticks are not shared, so each follower's state is
   paired with its telemetry by sequence number (one node, one tick), and with each leader's newest
@@ -28,8 +28,6 @@ going as the world records a dead vessel (mode idle, no command), from the truth
 from __future__ import annotations
 
 import bisect
-import math
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -41,19 +39,13 @@ from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import steady_tracks
 from formation_config.trajectories import body_state
-from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, point_error
+from sim_harness.engine import CHANNELS, RunResult, RunSettings
 from sim_harness.recording import Decoded, Progress, Recording, read_recording
+from sim_harness.rows import NAN2, STALE_S, by_tick, hull_of, row, spans, virtual_view
 from swarm.core.leaders import seen_leader
-from vessel.control.modes import Mode
 from vessel.errors import InputError
-from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
-from vessel.model.prediction import predict
+from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.reference import leader_view
-from vessel.model.relation import desired_point
-
-NAN2 = (math.nan, math.nan)
-STALE_S = 1.0  # real time: a leader state older than this at the follower's time is not used
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,60 +56,6 @@ class Reading:
     source: str
     clock: str  # "lockstep" or "realtime"
     notes: list[str] = field(default_factory=list)
-
-
-def _num(x: Any) -> float:
-    return math.nan if x is None else float(x)
-
-
-def hull_of(m: Decoded) -> tuple[HullState, BodyAcceleration]:
-    return (HullState(m["x"], m["y"], m["theta"], m["u"], m["v"], m["r"]),
-            BodyAcceleration(m["u_dot"], m["v_dot"], m["r_dot"]))
-
-
-def by_tick(messages: Iterable[Decoded], key: str = "seq") -> dict[int, Decoded]:
-    """Messages by their tick or sequence number (the first of each, as recorded)."""
-    out: dict[int, Decoded] = {}
-    for m in messages:
-        if isinstance(m.get(key), int):
-            out.setdefault(m[key], m)
-    return out
-
-
-def row(t: float, vessel_d: float, spec: Any, hull: HullState | None, actual: tuple[float, float],
-        leaders: tuple[PointKinematics | None, ...], tel: Decoded | None) -> list[float]:
-    """One row of `CHANNELS` (the shape column is filled in later), as `SimWorld.record` makes it;
-    `tel` None is a vessel without a computer (idle, no command)."""
-    if hull is None:
-        g = [math.nan] * 12
-    else:
-        px, py = control_point(hull, vessel_d)
-        target = desired_point(spec, leaders) if all(x is not None for x in leaders) else None  # type: ignore[arg-type]
-        g = [hull.x, hull.y, hull.theta, hull.u, hull.v, hull.r, px, py, *point_error(px, py, target)]
-    if tel is None:
-        mode, cmd, flags, (y, yd, s, k) = Mode.IDLE, (0.0, 0.0), 0, (NAN2,) * 4
-    else:
-        mode, cmd, flags = Mode(tel["mode"]), (tel["n_rps"], tel["alpha_rad"]), int(tel["flags"])
-        y, yd, s, k = ((_num(p[0]), _num(p[1])) for p in (tel["outputs"], tel["desired"], tel["s"], tel["k"]))
-    return [t, *g, *cmd, *actual, float(MODES.index(mode)), *y, *yd, *s, *k,
-            float(bool(flags & 1) and mode in (Mode.FORMATION, Mode.DEGRADED)), float(bool(flags & 2)),
-            float(bool(flags & 4)), math.nan]
-
-
-def _virtual(m: Decoded, age_s: float = 0.0) -> PointKinematics:
-    """A virtual leader's state is its own reference: its kinematics, as the world takes them."""
-    return predict(leader_kinematics(*hull_of(m)), age_s)
-
-
-def _spans(ticks: list[int]) -> str:
-    """'3-7, 12' for [3, 4, 5, 6, 7, 12]."""
-    out, start = [], None
-    for a, b in zip(ticks, [*ticks[1:], None], strict=True):
-        start = a if start is None else start
-        if b != a + 1:
-            out.append(f"{start}" if start == a else f"{start}-{a}")
-            start = None
-    return ", ".join(out)
 
 
 class _Lockstep:
@@ -145,7 +83,7 @@ class _Lockstep:
             if published is None:  # not recorded (published before the recorder listened): from its
                 self.from_trajectory.setdefault(x, set()).add(k)  # trajectory, as its process computes it
                 return leader_kinematics(*body_state(self.trajectories[x], t))
-            return _virtual(published)
+            return virtual_view(published)
         if not self.truth:
             return None if published is None else seen_leader(*hull_of(published), published.get("ref"), 0.0,
                                                                d_m, feedback)[0]
@@ -154,7 +92,7 @@ class _Lockstep:
             return None
         if published is not None and published.get("ref") is not None:
             return seen_leader(*hull_of(hull), published["ref"], 0.0, d_m, feedback)[0]
-        # No state of its own this tick (its process is gone): its place from the formation, as the world.
+        # No reference of its own this tick (its process gone): its place in the formation, as the world has it.
         ref = formation_references(self.f, t)[0].get(x)
         return leader_view(leader_kinematics(*hull_of(hull)), None if ref is None else ref_kinematics(ref),
                            d_m, feedback)
@@ -173,7 +111,7 @@ class _Lockstep:
         leads = []
         for x in vessel.follow.leaders:
             view = self._leader(x, k, t, self.f.control_distance(x), vessel.settings.leader_feedback)
-            if view is None and not (gone or x in self.gone):
+            if view is None and not (gone or (x in self.gone and k >= self.gone[x])):
                 return None
             leads.append(view)
         actual = (act["n_rps"], act["alpha_rad"]) if act is not None else NAN2
@@ -210,7 +148,7 @@ class _Lockstep:
             complete.append(k)
             for v, r in got.items():
                 rows[v].append(r)  # type: ignore[arg-type]
-        notes += [f"{x}'s states of ticks {_spans(sorted(ks))} are not in the recording: taken from its "
+        notes += [f"{x}'s states of ticks {spans(sorted(ks))} are not in the recording: taken from its "
                   "trajectory in the formation (a virtual leader's state in lockstep depends on time alone)"
                   for x, ks in sorted(self.from_trajectory.items())]
         if not complete:
@@ -219,11 +157,11 @@ class _Lockstep:
         inside = [k for k in missing if k < last_complete]
         after = sorted(k for k in missing if k > last_complete)
         if inside:
-            notes.append(f"{len(inside)} incomplete ticks left out: {_spans(inside)}")
+            notes.append(f"{len(inside)} incomplete ticks left out: {spans(inside)}")
         if after:
             who = ", ".join(missing[after[0]])
             notes.append(f"cut: reported up to tick {last_complete} (t = {last_complete * self.period:.2f} s), the "
-                         f"last complete one; ticks {_spans(after)} are incomplete (at tick {after[0]} nothing "
+                         f"last complete one; ticks {spans(after)} are incomplete (at tick {after[0]} nothing "
                          f"whole from {who}) and were left out")
         return rows, notes
 
@@ -254,7 +192,9 @@ class _Realtime:
             return None
         m = self.timeline[x][i][2]
         age = t - times[i]
-        return _virtual(m, age) if x in self.virtual else seen_leader(*hull_of(m), m.get("ref"), age, d_m, feedback)[0]
+        if x in self.virtual:
+            return virtual_view(m, age)
+        return seen_leader(*hull_of(m), m.get("ref"), age, d_m, feedback)[0]
 
     def build(self) -> tuple[dict[str, list[list[float]]], list[str]]:
         ids = [v for v in self.samples if self.samples[v]]

@@ -127,7 +127,7 @@ def test_sim_run_command_json_and_out(tmp_path, capsys):
         assert key in metrics
     names = sorted(p.name for p in out.iterdir())
     assert names == ["F1.csv", "F1_inputs.png", "F1_outputs.png", "F1_states.png",
-                     "F1_trajectory.png", "metrics.json"]
+                     "F1_trajectory.png", "errors.png", "fleet.png", "metrics.json"]
     header = (out / "F1.csv").read_text().splitlines()[0]
     assert header.startswith("t,x,y,theta")
 
