@@ -26,7 +26,8 @@ from vessel.errors import InputError
 
 
 def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, Any]) -> None:
-    print(f"{name}: {duration:g} s simulated in {wall:.2f} s ({duration / wall:.0f}x real time)")
+    speed = duration / wall
+    print(f"{name}: {duration:g} s simulated in {wall:.2f} s ({speed:.{1 if speed < 10 else 0}f}x real time)")
 
     fmt = _fmt
     for vid, m in metrics.items():
