@@ -22,8 +22,9 @@ import numpy as np
 import pytest
 
 from sim_harness.metrics import run_metrics
+from sim_harness.recording import read_recording
 from sim_harness.scenarios import load_scenario
-from sim_harness.ticks import world_series
+from sim_harness.ticks import reading, world_series
 from swarm.cli import main
 from tests.zenoh_helpers import ROOT
 
@@ -100,9 +101,9 @@ def test_the_report_of_the_recording_equals_the_world_wedge_7(tmp_path, capsys):
     assert main(["formation", "new", str(formation), "--fleet", "w7", "--shape", "wedge", "--count", "7"]) == 0
     out = _simulate(tmp_path, str(formation), 40.0, capsys)
     world = json.loads((out / "metrics.json").read_text())["followers"]
-    report = _report(out / "run.mcap", tmp_path / "report", capsys)
-    assert len(report["followers"]) == 7
-    _assert_same(world, report["followers"])
+    got = reading(read_recording(out / "run.mcap"))  # what `swarm report` computes, without its figures
+    assert got.clock == "lockstep" and len(got.result.series) == 7
+    _assert_same(world, run_metrics(got.result))
 
 
 def test_a_recording_cut_short_is_reported_up_to_its_last_complete_tick(straight, tmp_path, capsys):
@@ -154,9 +155,13 @@ def test_a_run_interrupted_by_sigint_is_reported_with_its_cut(tmp_path, capsys):
         launcher.send_signal(signal.SIGINT)
         launcher.wait(timeout=60)
     finally:
-        if launcher.poll() is None:
+        if launcher.poll() is None:  # it did not stop: end it and the children it started, by pid
+            listed = subprocess.run(["ps", "-o", "pid=", "--ppid", str(launcher.pid)], capture_output=True,
+                                    text=True).stdout.split()
             launcher.kill()
             launcher.wait(timeout=10)
+            for pid in listed:
+                subprocess.run(["kill", "-KILL", pid], capture_output=True)
     assert launcher.returncode in (2, 130)
     report = _report(out / "run.mcap", tmp_path / "report", capsys)
     assert any(note.startswith("cut: the run did not end") for note in report["notes"]), report["notes"]
