@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -288,8 +288,10 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
-def run(formation: Formation, settings: RunSettings) -> RunResult:
-    """Simulate `formation` for `settings.duration_s` in this process and return the time series."""
+def run(formation: Formation, settings: RunSettings,
+        progress: Callable[[float], None] | None = None) -> RunResult:
+    """Simulate `formation` for `settings.duration_s` in this process and return the time series;
+    `progress` is told the simulated time after every tick."""
     world = SimWorld(formation, settings)
     ctls = controllers(formation, settings)
     dt = world.dt
@@ -340,6 +342,8 @@ def run(formation: Formation, settings: RunSettings) -> RunResult:
                                        if x is not None and leader in boats))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
+        if progress is not None:
+            progress(t)
         if k == world.ticks:
             break
         world.integrate(commands)

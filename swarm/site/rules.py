@@ -9,7 +9,7 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 | supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, status|
 | recorder, view | nothing                           | every vessel key, formation   | nothing          |
 | operator   | nothing (it queries the cmd keys)     | every vessel key, formation   | nothing          |
-| world      | every vessel's nav, the clock (simulation sites only) | every act, telemetry | nothing |
+| world      | every vessel's nav, the clock, the true hulls and actuators, its alerts (simulation sites only) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
@@ -81,12 +81,16 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
                       subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f)),
                       answer=(keys.formation(f), keys.status(f)), token=token, watch=watch)
     if kind in (RECORDER, VIEW):
-        return Grants(subscribe=observer, query=(keys.formation(f), keys.status(f)), token=token, watch=watch)
+        clock = (keys.sim_clock(f),) if simulation else ()  # the run's clock, for a recording's log times
+        return Grants(subscribe=(*observer, *clock), query=(keys.formation(f), keys.status(f)), token=token,
+                      watch=watch)
     if kind == OPERATOR:
         return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.status(f)),
                       token=token, watch=watch)
     if kind == WORLD:
-        return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f)),
+        truth = tuple(k for v in formation.vessels for k in (keys.truth_hull(f, v.id), keys.truth_actuators(f, v.id)))
+        return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), *truth,
+                           keys.alert(f, node_id)),
                       subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), token=token, watch=watch)
     if kind == ROUTER:
         return Grants(relay=True)
