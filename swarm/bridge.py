@@ -7,6 +7,8 @@
     swarm/<fleet>/vessel/<id>/alert          swarm.Alert               json
     swarm/<fleet>/formation                  swarm.Formation           json
     swarm/<fleet>/sim/clock                  swarm.Clock               json
+    swarm/<fleet>/vessel/<id>/truth/hull     swarm.Nav                 json (a lockstep world's true hull)
+    swarm/<fleet>/vessel/<id>/truth/actuators swarm.Act                json (... and its true actuators)
     swarm/<fleet>/status                     swarm.Status              json (the live view only)
     swarm/<fleet>/view/scene                 foxglove.SceneUpdate      protobuf
     swarm/<fleet>/view/tf                    foxglove.FrameTransform   protobuf
@@ -156,6 +158,8 @@ class Bridge:
             return msg.t if self.lockstep else None
         if isinstance(msg, codec.VesselState | codec.Telemetry):
             return msg.seq * self.period if self.lockstep else msg.t
+        if isinstance(msg, codec.Nav | codec.Act):  # a lockstep world's truth of tick `tick`
+            return msg.tick * self.period
         if isinstance(msg, codec.Alert):
             if self.lockstep:
                 return self._vessel_time_s.get(msg.id)
@@ -247,4 +251,5 @@ class Bridge:
 
 
 _TYPES: dict[str, type] = {"state": codec.VesselState, "telemetry": codec.Telemetry, "alert": codec.Alert,
-                           "formation": codec.FormationMessage, "clock": codec.Clock}
+                           "formation": codec.FormationMessage, "clock": codec.Clock,
+                           "hull": codec.Nav, "actuators": codec.Act}  # .../truth/hull, .../truth/actuators

@@ -91,7 +91,7 @@ def test_lockstep_simulation_on_a_site_reaches_formation_mode(tmp_path, capsys):
                  "--duration", "10", "--out", str(out), "--json"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["followers"]["F1"]["formation_entry_s"] is not None
-    assert metrics["missed_ticks"] == 0
+    assert metrics["world"]["missed_ticks"] == 0
     made = load_site(site.folder)
     with pytest.raises(InputError, match="no simulation identities"):
         made_plain = make_site(tmp_path / "plain", STRAIGHT)

@@ -9,7 +9,7 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 | supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, status|
 | recorder, view | nothing                           | every vessel key, formation   | nothing          |
 | operator   | nothing (it queries the cmd keys)     | every vessel key, formation   | nothing          |
-| world      | every vessel's nav, the clock, the true hulls and actuators, its alerts (simulation sites only) | every act, telemetry | nothing |
+| world      | nav, clock, truth, alerts (simulation only) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
