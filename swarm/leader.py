@@ -1,8 +1,13 @@
 """The virtual leader process: its trajectory's state at the formation rate, on its state key.
 
 Time starts at the leader's epoch: immediately, at a given wall-clock time (so that several leaders
-share one origin), or at the `start` command when held. Body accelerations are those of motion
-tangent to the path: u' along the path, v' = 0, r' the yaw acceleration.
+share one origin), or at the `start` command when held. `stop` (or `abort`) pauses the plan where it
+is, and the next `start` resumes it from there: the leader stands where its followers stopped, so
+that they re-enter formation from where they are, as at the first start. (Restarting the plan from
+t = 0 would put every slot back at the start line, tens of metres from boats that stopped on the
+way.) Both commands take the sender's time, so that leaders stopped and started by one command
+pause at one instant of the plan and stay in step. Body accelerations are those of motion tangent
+to the path: u' along the path, v' = 0, r' the yaw acceleration.
 """
 
 from __future__ import annotations
@@ -55,6 +60,7 @@ class LeaderNode:
             self.epoch_wall = self.wall()
         self._declared: list[Any] = []
         self._seq = 0
+        self._paused_t = 0.0  # the plan's time [s] while stopped or held
 
     def start(self, lockstep: bool = False) -> None:
         """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
@@ -72,16 +78,28 @@ class LeaderNode:
         try:
             msg = codec.decode(query.payload.to_bytes() if query.payload is not None else b"", "C")
             assert isinstance(msg, codec.CommandMessage)
-            if msg.command == "start" and self.epoch_wall is None:
-                # The sender's time, so that every leader started by one command shares t = 0.
-                near = math.isfinite(msg.t) and abs(msg.t - self.wall()) < 5.0
-                self.epoch_wall = msg.t if near else self.wall()
-            elif msg.command in ("stop", "abort"):
-                self.epoch_wall = None  # hold where it is; a new start restarts the plan
-            ack = codec.Ack(self.leader_id, msg.command, True, self.mode().value, "leader")
+            self.command(msg.command, msg.t)
+            ack = codec.Ack(self.leader_id, msg.command, True, self.mode().value,
+                            f"leader at t = {self.plan_time():.2f} s of its plan")
         except Exception as exc:
             ack = codec.Ack(self.leader_id, "?", False, "idle", f"refused: {type(exc).__name__}")
         query.reply(keys.cmd(self.formation.fleet, self.leader_id), codec.encode(ack))
+
+    def command(self, command: str, sent_t: float) -> None:
+        """start: run the plan on from where it paused; stop, abort: pause it where it is. `sent_t` is
+        the sender's wall-clock time, used when near this one's (within 5 s), so that every leader
+        a command reaches pauses or resumes at one instant."""
+        now = self.wall()
+        at = sent_t if math.isfinite(sent_t) and abs(sent_t - now) < 5.0 else now
+        if command == "start" and self.epoch_wall is None:
+            self.epoch_wall = at - self._paused_t
+        elif command in ("stop", "abort") and self.epoch_wall is not None:
+            self._paused_t = max(0.0, at - self.epoch_wall)
+            self.epoch_wall = None
+
+    def plan_time(self) -> float:
+        """Where the leader is in its plan [s]: paused, or running from its epoch."""
+        return self._paused_t if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
 
     def mode(self) -> Mode:
         return Mode.FORMATION if self.epoch_wall is not None else Mode.IDLE
@@ -92,8 +110,7 @@ class LeaderNode:
                                  self.mode().value, codec.FLAG_VIRTUAL, to_numbers(leader_reference(self.leader, t)))
 
     def tick(self) -> None:
-        t = 0.0 if self.epoch_wall is None else max(0.0, self.wall() - self.epoch_wall)
-        self._pub.put(codec.encode(self.state_at(t)))
+        self._pub.put(codec.encode(self.state_at(self.plan_time())))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:

@@ -159,7 +159,10 @@ class ControlStack:
                 h_slot = sign * (ex * (sy - q1.y) - ey * (sx - q1.x)) / base
                 limit = m.side_back_fraction if self._off_side else m.side_fraction
                 self._off_side = h < limit * h_slot
-                if self._off_side:
+                if self._off_side and h < 0.0:  # across the line: say so, "near" would mislead
+                    reason = (f"{-h:.2f} m across the line of its leaders, on the mirror side "
+                              f"(its slot is {h_slot:.2f} m on the other side)")
+                elif self._off_side:
                     reason = (f"{h:.2f} m from the line of its leaders on its side (the slot {h_slot:.2f} m): "
                               "the mirror point is near")
         if self.state.mode is Mode.FORMATION and self._applied.n_rps < 1.0:
