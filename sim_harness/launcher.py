@@ -4,7 +4,9 @@ The launcher starts a router on a free loopback port, the recorder, the supervis
 leader, every vessel (`--io world`) and the world; shows progress; when the world is done it stops
 the rest and reads the world's metrics. If any process dies first it says which and how, tears the
 others down and exits non-zero. Children are ended by pid (SIGTERM, then SIGKILL after a grace
-period); none is left behind.
+period); none is left behind. SIGINT, SIGTERM and SIGHUP stop the run the same way; if the
+launcher itself is killed outright, every child notices through its lifeline
+(`swarm.processes.Lifeline`) and stops by itself, the recorder closing its MCAP.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from sim_harness.scenarios import BUILT_INS, load_scenario
-from swarm.processes import Child, free_port, free_udp_port, terminate, wait_for_port
+from swarm.processes import STOP_SIGNALS, Child, Lifeline, free_port, free_udp_port, terminate, wait_for_port
 from vessel.errors import InputError
 from vessel.hw.config import load_hardware
 
@@ -129,32 +131,42 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
     launch = Launch(scenario, out, clock, run_args, hil=hil)
     stop = stop or threading.Event()
     failure = None
+    caught: list[str] = []
     with ExitStack() as stack:
-        # SIGINT and SIGTERM only set `stop`: a KeyboardInterrupt raised at an arbitrary point (inside
-        # the Popen of a child, say) could leave that child started but unknown, and never stopped.
+        # Stop signals only set `stop`: a KeyboardInterrupt raised at an arbitrary point (inside the
+        # Popen of a child, say) could leave that child started but unknown, and never stopped.
         if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                old = signal.signal(sig, lambda signum, frame: stop.set())
-                stack.callback(signal.signal, sig, old)
+            def on_signal(signum: int, frame: Any) -> None:
+                caught.append(signal.Signals(signum).name)
+                stop.set()
+
+            for sig in STOP_SIGNALS:
+                stack.callback(signal.signal, sig, signal.signal(sig, on_signal))
+        lifeline = Lifeline()  # closed after every child is stopped (the stack unwinds after `finally`)
+        stack.callback(lifeline.close)
         port = free_port()
         launch.plan(launch.formation_path(stack), port)
         try:
-            launch.children[0].start(logs)
+            launch.children[0].start(logs, lifeline)
             if not wait_for_port(port, 15.0):
                 raise InputError(f"the router did not open port {port}")
             for child in launch.children[1:-1]:
-                child.start(logs)
+                if stop.is_set():
+                    break
+                child.start(logs, lifeline)
             vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"]]
             pids = ",".join(f"{c.name}={c.process.pid}" for c in vessels if c.process is not None)
             launch.children[-1].argv += ["--pids", pids]  # the world carries out kill events
-            launch.children[-1].start(logs)
+            if not stop.is_set():
+                launch.children[-1].start(logs, lifeline)
             expected = {e.kill for e in load_scenario(scenario).events if e.kill}
             world = launch.children[-1]
             started = time.monotonic()
             last_note = started
             reported: dict[str, str] = {}
             while not stop.wait(0.1):
-                assert world.process is not None
+                if world.process is None:
+                    break
                 if world.process.poll() is not None:
                     if world.process.returncode != 0:
                         failure = f"the world exited with code {world.process.returncode}: {world.tail()}"
@@ -175,7 +187,7 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                     last_note = time.monotonic()
                     print(f"  ... {last_note - started:.0f} s, {world.tail(1)}", file=sys.stderr)
             if stop.is_set() and failure is None:
-                failure = "interrupted"
+                failure = f"interrupted ({caught[0]})" if caught else "interrupted"
             if failure is None and reported:
                 failure = "; ".join(reported.values())
         finally:

@@ -1,6 +1,11 @@
 """`swarm fleet up F`: a router, the supervisor, every virtual leader and every vessel (with a local
-hull) as processes on this machine; the quickest way to watch a formation move. Ctrl-C (or SIGTERM)
-stops them all; if one dies the rest are torn down and the launcher says which and why.
+hull) as processes on this machine; the quickest way to watch a formation move. Ctrl-C, SIGTERM or
+SIGHUP stops them all; if one dies the rest are torn down and the launcher says which and why; if
+the launcher is killed outright, each child sees its lifeline break and stops by itself.
+
+The router listens on tcp/127.0.0.1:7447, where `swarm status` and `swarm cmd` look by default,
+when that port is free, and on a free port otherwise (`--port` chooses). The launcher prints the
+endpoint as a `SWARM_CONNECT=...` line, which those commands read from the environment.
 """
 
 from __future__ import annotations
@@ -19,7 +24,8 @@ import zenoh
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation
 from swarm import codec, keys
-from swarm.processes import Child, free_port, terminate, wait_for_port
+from swarm.processes import STOP_SIGNALS, Child, Lifeline, port_is_free, terminate, wait_for_port
+from swarm.reach import DEFAULT_PORT, choose_port, connect_line
 from swarm.session import SessionOptions
 from vessel.errors import InputError
 
@@ -55,12 +61,15 @@ class Fleet:
                 *exe, "vessel", "run", "--formation", path, "--id", vessel.id, "--auto-start",
                 "--side-force-n", repr(self.side_force_n), *link]))
 
-    def start(self) -> None:
-        self.children[0].start()
+    def start(self, lifeline: Lifeline | None = None, stop: threading.Event | None = None) -> None:
+        """Start the router, wait for its port, then the rest (not after `stop` is set)."""
+        self.children[0].start(lifeline=lifeline)
         if not wait_for_port(self.port, 10.0):
             raise InputError(f"the router did not open port {self.port} within 10 s")
         for child in self.children[1:]:
-            child.start()
+            if stop is not None and stop.is_set():
+                return
+            child.start(lifeline=lifeline)
 
     def dead(self) -> list[tuple[str, int]]:
         return [(c.name, code) for c in self.children if (code := c.exit_code()) is not None]
@@ -75,14 +84,18 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     fsub = fleet.add_subparsers(dest="fleet_command", metavar="COMMAND", required=True)
     up = fsub.add_parser("up", help="router, supervisor, leaders and vessels with local hulls")
     up.add_argument("formation")
-    up.add_argument("--port", type=int, help="router port on 127.0.0.1 (default: a free one)")
+    up.add_argument("--port", type=int,
+                    help=f"router port on 127.0.0.1 (default: {DEFAULT_PORT} when free, else a free one)")
     up.add_argument("--side-force-n", type=float, default=0.0, help="steady side force on each hull [N]")
     up.add_argument("--duration", type=float, help="stop by itself after this many seconds")
     up.set_defaults(handler=run_fleet_up)
 
 
 def run_fleet_up(args: argparse.Namespace) -> int:
-    port = args.port or free_port()
+    if args.port is not None and not port_is_free(args.port):
+        raise InputError(f"--port {args.port}: something already listens on 127.0.0.1:{args.port}")
+    port = args.port or choose_port(DEFAULT_PORT)
+    endpoint = f"tcp/127.0.0.1:{port}"
     fleet = Fleet(args.formation, port, args.side_force_n)
     fleet.plan()
     stop = threading.Event()
@@ -90,12 +103,18 @@ def run_fleet_up(args: argparse.Namespace) -> int:
     def handle(signum: int, frame: Any) -> None:
         stop.set()
 
-    previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.signal(sig, handle) for sig in STOP_SIGNALS}
+    lifeline = Lifeline()
     latest: dict[str, codec.Telemetry] = {}
     code = 0
     try:
-        fleet.start()
-        options = SessionOptions(connect=(f"tcp/127.0.0.1:{port}",))
+        print(connect_line(endpoint), flush=True)
+        if args.port is None and port != DEFAULT_PORT:
+            print(f"port {DEFAULT_PORT} is taken, so this fleet listens on {port}: in the shell of "
+                  f"'swarm status' and 'swarm cmd', run 'export {connect_line(endpoint)}' first "
+                  f"(or give them --connect {endpoint})", file=sys.stderr, flush=True)
+        fleet.start(lifeline, stop)
+        options = SessionOptions(connect=(endpoint,))
         with options.open() as session:
 
             def on_telemetry(sample: zenoh.Sample) -> None:
@@ -107,7 +126,7 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 latest[msg.id] = msg
 
             sub = session.declare_subscriber(keys.all_telemetry(fleet.formation.fleet), on_telemetry)
-            print(f"fleet '{fleet.formation.fleet}' up on tcp/127.0.0.1:{port}: "
+            print(f"fleet '{fleet.formation.fleet}' up on {endpoint}: "
                   f"{', '.join(c.name for c in fleet.children)}; Ctrl-C stops", flush=True)
             started = time.monotonic()
             while not stop.wait(2.0):
@@ -129,6 +148,7 @@ def run_fleet_up(args: argparse.Namespace) -> int:
             sub.undeclare()
     finally:
         killed = fleet.stop()
+        lifeline.close()
         for sig, old in previous.items():
             signal.signal(sig, old)
         if killed:

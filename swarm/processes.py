@@ -1,17 +1,26 @@
 """Process plumbing shared by the fleet's programs and their launchers.
 
-- `serve`: one node in this process, with its Zenoh session, until SIGINT/SIGTERM;
+- `serve`: one node in this process, with its Zenoh session, until SIGINT, SIGTERM or SIGHUP, or
+  until the launcher that started it is gone (`Lifeline`);
 - `Child` and `terminate`: processes started by a launcher (`swarm fleet up`, `swarm sim run
   --engine processes`), always spawned as new programs (never forked after Zenoh is open), each in
   its own session, and ended by pid only: SIGTERM, then SIGKILL after a grace period;
-- `free_port`, `free_udp_port`, `wait_for_port`: loopback ports for a router and for NMEA.
+- `STOP_SIGNALS`: the signals on which a launcher or a node stops cleanly;
+- `free_port`, `free_udp_port`, `wait_for_port`, `port_is_free`: loopback ports for a router and
+  for NMEA.
+
+A launcher that is killed outright (SIGKILL, a crash, the OOM killer) cannot stop its children,
+so each child watches its launcher itself. How, and why so, is told in `Lifeline`.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import signal
 import socket
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -23,6 +32,72 @@ import zenoh
 
 from swarm.session import SessionOptions
 
+# SIGHUP too: a launcher or node run from a terminal or an ssh session that goes away gets it.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+LIFELINE_ENV = "SWARM_LIFELINE_FD"
+# A child whose launcher is gone stops cleanly at once; if that has not ended it after this many
+# seconds (a close that hangs on a dead link, say), it exits hard, so that none outlives the
+# launcher by more than about this.
+ORPHAN_EXIT_S = 4.0
+
+
+class Lifeline:
+    """The read end of a pipe whose write end only the launcher holds: each child inherits the read
+    end and a thread of the child blocks reading it. The launcher never writes, so the read returns
+    only at end of file, which the kernel delivers the moment the last write end closes: when the
+    launcher exits in any way, SIGKILL included. The child then stops as on SIGTERM.
+
+    Why a pipe rather than the alternatives:
+    - prctl(PR_SET_PDEATHSIG) is Linux only, must be set in the child between fork and exec (a
+      `preexec_fn`, which is unsafe in a process with threads, as every launcher here is once zenoh
+      runs), and fires when the *thread* that started the child ends, not the process: a launcher
+      that starts children from a worker thread would kill them early;
+    - polling os.getppid() wakes every child up all the time, notices only at the next poll, and
+      misses a launcher that died before the child first looked;
+    - the pipe costs one blocked thread, notices at once, works on every POSIX system and with any
+      way of starting a program (subprocess, or multiprocessing's spawn, which itself tells a child
+      of its parent's death through a pipe the same way), and cannot miss an early death: end of file
+      stays readable.
+    It holds only if no other process holds the write end. `os.pipe` makes both ends
+    non-inheritable, and `Child.start` passes only the read end to the child (`pass_fds`, with every
+    other descriptor closed), so neither the other children nor their children get the write end.
+    """
+
+    def __init__(self) -> None:
+        self.read_fd, self._write_fd = os.pipe()
+
+    def close(self) -> None:
+        """The launcher is done with its children (all stopped): release both ends."""
+        for fd in (self.read_fd, self._write_fd):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self.read_fd = self._write_fd = -1
+
+
+def watch_lifeline(stop: threading.Event) -> bool:
+    """In a child of a launcher (`$SWARM_LIFELINE_FD` set): set `stop` when the launcher is gone,
+    and exit hard if the process is still there `ORPHAN_EXIT_S` later. Returns whether there is a
+    lifeline to watch. The variable is taken out of the environment, so that programs this one
+    starts do not read a descriptor number that means nothing to them."""
+    text = os.environ.pop(LIFELINE_ENV, "")
+    if not text.isdigit():
+        return False
+    fd = int(text)
+
+    def wait() -> None:
+        try:
+            while os.read(fd, 64):
+                pass  # nobody writes; only end of file (or an error) ends the read
+        except OSError:
+            pass
+        print(f"swarm: the launcher of process {os.getpid()} is gone: stopping", file=sys.stderr, flush=True)
+        stop.set()
+        time.sleep(ORPHAN_EXIT_S)
+        os._exit(3)
+
+    threading.Thread(target=wait, name="lifeline", daemon=True).start()
+    return True
+
 
 class Runner(Protocol):
     def start(self) -> None: ...
@@ -32,7 +107,8 @@ class Runner(Protocol):
 
 def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
           stop: threading.Event | None = None) -> int:
-    """Open a session, start the runner, run it until SIGINT/SIGTERM, always close the session."""
+    """Open a session, start the runner, run it until a stop signal (or the launcher's end, see
+    `Lifeline`), always close the session."""
     stop = stop or threading.Event()
 
     def handle(signum: int, frame: Any) -> None:
@@ -40,8 +116,9 @@ def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
 
     previous = {}
     if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in STOP_SIGNALS:
             previous[sig] = signal.signal(sig, handle)
+        watch_lifeline(stop)
     session = options.open()
     try:
         runner = make(session)
@@ -59,19 +136,26 @@ class Child:
     """One process of a launcher: its name, its command line and, once started, the process.
 
     Started without a log folder it shares the launcher's stdout and stderr; with one, both go to
-    `<log_dir>/<name>.log`."""
+    `<log_dir>/<name>.log`. Given the launcher's `Lifeline`, it stops by itself when the launcher
+    is gone."""
 
     name: str
     argv: list[str]
     process: subprocess.Popen[bytes] | None = None
     log: IO[bytes] | None = None
 
-    def start(self, log_dir: Path | None = None) -> None:
+    def start(self, log_dir: Path | None = None, lifeline: Lifeline | None = None) -> None:
         if log_dir is not None:
             self.log = (log_dir / f"{self.name}.log").open("wb")
+        env: dict[str, str] | None = None
+        keep: tuple[int, ...] = ()
+        if lifeline is not None:
+            env, keep = {**os.environ, LIFELINE_ENV: str(lifeline.read_fd)}, (lifeline.read_fd,)
+        # A session of its own: a Ctrl-C at the terminal reaches the launcher only, which stops the
+        # children in order (the router last).
         self.process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self.log,
                                         stderr=None if self.log is None else subprocess.STDOUT,
-                                        start_new_session=True)
+                                        start_new_session=True, env=env, pass_fds=keep)
 
     def exit_code(self) -> int | None:
         """The exit code once the process has ended; None before it starts and while it runs."""
@@ -115,6 +199,18 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def port_is_free(port: int) -> bool:
+    """Whether a server could listen on 127.0.0.1:`port` now (nobody listens there; a port in
+    TIME_WAIT counts as free, as it does for a listener that sets SO_REUSEADDR)."""
+    with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
 
 
 def free_udp_port() -> int:
