@@ -3,7 +3,8 @@
 
 Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands
 thrust to zero first). Defaults keep everything on this machine: peers connect to
-tcp/127.0.0.1:7447 (where `swarm router` listens), multicast scouting is off.
+tcp/127.0.0.1:7447 (where `swarm router` and, when the port is free, `swarm fleet up` listen) or to
+$SWARM_CONNECT, multicast scouting is off.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
+from swarm.reach import no_answer
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from swarm.world_link import WorldLink
@@ -111,6 +113,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     st.add_argument("--formation", metavar="FILE")
     st.add_argument("--json", action="store_true")
     st.add_argument("--timeout", type=float, default=3.0)
+    st.add_argument("--watch", action="store_true",
+                    help="a live table (mode and why, error, state age, saturation, last alert) until Ctrl-C")
+    st.add_argument("--interval", type=float, default=0.5, help="--watch: seconds between refreshes (default 0.5)")
+    st.add_argument("--count", type=int, help="--watch: stop after this many refreshes")
+    st.add_argument("--duration", type=float, help="--watch: stop after this many seconds")
     add_zenoh_arguments(st)
     st.set_defaults(handler=run_status)
 
@@ -238,6 +245,10 @@ def run_supervisor(args: argparse.Namespace) -> int:
 
 def run_status(args: argparse.Namespace) -> int:
     fleet = _fleet_of(args)
+    if args.watch:
+        from swarm.watch import run_watch
+
+        return run_watch(args, fleet)
     with options_from_args(args).open() as session:
         deadline = time.monotonic() + args.timeout
         report = None
@@ -250,10 +261,11 @@ def run_status(args: argparse.Namespace) -> int:
                         continue
             if report is None:
                 time.sleep(0.2)
-    if report is None:
-        print(f"swarm: error: no status for fleet '{fleet}' within {args.timeout:g} s: "
-              "is its supervisor running?", file=sys.stderr)
-        return 1
+        if report is None:
+            print("swarm: error: " + no_answer(f"no status for fleet '{fleet}'",
+                                               f"no supervisor of fleet '{fleet}' answered (is the name right?)",
+                                               args, session, args.timeout), file=sys.stderr)
+            return 1
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
@@ -291,10 +303,11 @@ def run_cmd(args: argparse.Namespace) -> int:
                 break
             if not acks:
                 time.sleep(0.2)
-    if not acks:
-        print(f"swarm: error: nobody answered '{args.command}' on {key} within {args.timeout:g} s",
-              file=sys.stderr)
-        return 1
+        if not acks:
+            print("swarm: error: " + no_answer(f"nobody answered '{args.command}' on {key}",
+                                               f"no node of fleet '{fleet}' answered", args, session,
+                                               args.timeout), file=sys.stderr)
+            return 1
     for ack in sorted(acks.values(), key=lambda a: a.id):
         print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
     return 0 if all(a.accepted for a in acks.values()) else 1

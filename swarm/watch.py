@@ -1,0 +1,193 @@
+"""`swarm status --watch`: the fleet as a live table in the terminal (rich's `Live` and `Table`).
+
+Each refresh (every `--interval` seconds, 0.5 by default: 2 Hz) asks the supervisor for its status,
+as `swarm status` does (presence, state age, its alerts about each node), and adds what only the
+vessels' own messages carry, taken from subscriptions that only decode and store:
+- the mode and why (telemetry's reason: "speed and heading in tune", "stop commanded", ...);
+- the control point's error [m];
+- saturation: the share of the vessel's telemetry of the last `SATURATION_WINDOW_S` seconds that
+  had the actuators saturated;
+- the last alert, the vessel's own or the supervisor's about it, whichever came last.
+Without an answer from the supervisor the table still shows the telemetry and its caption says what
+was tried. The watch ends on Ctrl-C (exit 0), or after `--count` refreshes or `--duration` seconds.
+On a terminal the table is redrawn in place; written to a file or a pipe, only the last one is.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import zenoh
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from swarm import codec, keys
+from swarm.reach import endpoints_tried
+from swarm.session import direct, options_from_args
+from vessel.errors import InputError
+
+SATURATION_WINDOW_S = 5.0
+SUPERVISOR_ID = "supervisor"  # swarm.supervisor.SUPERVISOR_ID, not imported: the supervisor is not needed here
+MODE_STYLES = {"formation": "green", "init": "yellow", "rejoin": "yellow", "degraded": "yellow",
+               "failsafe": "bold red", "idle": "dim", "manual": "cyan"}
+COLUMNS = ("id", "kind", "alive", "mode", "why", "error [m]", "state age [s]", "saturated", "last alert")
+
+
+@dataclass
+class Seen:
+    """What the watch has seen of one node (receive times on the watch's monotonic clock)."""
+
+    telemetry: codec.Telemetry | None = None
+    saturated: deque[tuple[float, bool]] = field(default_factory=deque)
+    alert: tuple[float, str] | None = None
+    supervisor_alert: str | None = None
+
+
+class FleetWatch:
+    """The subscriptions and the status query behind the table; `table()` builds one frame."""
+
+    def __init__(self, session: zenoh.Session, fleet: str, clock: Callable[[], float] = time.monotonic) -> None:
+        self.session = session
+        self.fleet = fleet
+        self.clock = clock
+        self.seen: dict[str, Seen] = {}
+        self.frames = 0
+        self._lock = threading.Lock()
+        self._declared: list[Any] = []
+
+    def start(self) -> None:
+        s, f = self.session, self.fleet
+        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
+        self._declared.append(s.declare_subscriber(keys.all_alerts(f), direct(self._on_alert)))
+
+    def close(self) -> None:
+        for item in reversed(self._declared):
+            item.undeclare()
+        self._declared.clear()
+
+    def _on_telemetry(self, sample: zenoh.Sample) -> None:
+        node_id = keys.id_from_key(str(sample.key_expr))
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "T", node_id)
+        except codec.WireError:
+            return
+        assert isinstance(msg, codec.Telemetry)
+        now = self.clock()
+        with self._lock:
+            seen = self.seen.setdefault(msg.id, Seen())
+            seen.telemetry = msg
+            seen.saturated.append((now, bool(msg.flags & codec.FLAG_SATURATED)))
+            while seen.saturated and seen.saturated[0][0] < now - SATURATION_WINDOW_S:
+                seen.saturated.popleft()
+
+    def _on_alert(self, sample: zenoh.Sample) -> None:
+        node_id = keys.id_from_key(str(sample.key_expr))
+        if node_id == SUPERVISOR_ID:
+            return  # the supervisor's alerts come per node with its status
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "A", node_id)
+        except codec.WireError:
+            return
+        assert isinstance(msg, codec.Alert)
+        with self._lock:
+            self.seen.setdefault(msg.id, Seen()).alert = (self.clock(), f"{msg.level}: {msg.code}: {msg.text}")
+
+    def query_status(self, timeout_s: float) -> dict[str, Any] | None:
+        """The supervisor's status report, or None when it does not answer within `timeout_s`."""
+        for reply in self.session.get(keys.status(self.fleet), timeout=timeout_s):
+            if reply.ok is None:
+                continue
+            try:
+                report = json.loads(reply.ok.payload.to_bytes())
+            except ValueError:
+                continue
+            if isinstance(report, dict) and isinstance(report.get("nodes"), list):
+                return report
+        return None
+
+    def rows(self, status: dict[str, Any] | None) -> list[list[str]]:
+        """One row per node: the supervisor's nodes in formation order, then any other telemetry."""
+        now = self.clock()
+        nodes = {n["id"]: n for n in (status or {}).get("nodes", [])}
+        with self._lock:
+            for node_id, node in nodes.items():
+                alerts = node.get("alerts") or []
+                seen = self.seen.setdefault(node_id, Seen())
+                if alerts and alerts[-1] != seen.supervisor_alert:
+                    # Alerts already there at the first report are older than anything heard since.
+                    at = now if self.frames > 0 else -math.inf
+                    seen.supervisor_alert = alerts[-1]
+                    if seen.alert is None or at >= seen.alert[0]:
+                        seen.alert = (at, f"supervisor: {alerts[-1]}")
+            ids = list(nodes) + sorted(x for x in self.seen if x not in nodes and self.seen[x].telemetry)
+            return [self._row(x, nodes.get(x), self.seen.get(x, Seen())) for x in ids]
+
+    @staticmethod
+    def _row(node_id: str, node: dict[str, Any] | None, seen: Seen) -> list[str]:
+        tel = seen.telemetry
+        mode = tel.mode if tel is not None else (node or {}).get("mode") or "-"
+        why = tel.reason if tel is not None and tel.reason else "-"
+        error = tel.error_m if tel is not None and math.isfinite(tel.error_m) else (node or {}).get("error_m")
+        age = (node or {}).get("state_age_s")
+        share = (sum(s for _, s in seen.saturated) / len(seen.saturated)) if seen.saturated else None
+        alive = "-" if node is None else ("yes" if node.get("alive") else "no")
+        return [node_id, (node or {}).get("kind", "vessel"), alive, mode, why,
+                "-" if error is None else f"{error:.2f}", "-" if age is None else f"{age:.2f}",
+                "-" if share is None else f"{100 * share:.0f} %", seen.alert[1] if seen.alert else "-"]
+
+    def table(self, status: dict[str, Any] | None, note: str) -> Table:
+        """One frame: the table of `rows(status)`, titled with the fleet and the time, `note` below."""
+        title = f"fleet {self.fleet}  {time.strftime('%H:%M:%S')}"
+        table = Table(title=title, caption=note, caption_justify="left")
+        for name in COLUMNS:
+            table.add_column(name, overflow="fold")
+        for row in self.rows(status):
+            style = MODE_STYLES.get(row[3], "")
+            table.add_row(*row[:3], f"[{style}]{row[3]}[/]" if style else row[3], *row[4:])
+        self.frames += 1
+        return table
+
+
+def run_watch(args: argparse.Namespace, fleet: str, console: Console | None = None) -> int:
+    """The watch loop of `swarm status --watch` (bounded by Ctrl-C, `--count` or `--duration`)."""
+    if not args.interval > 0.0:
+        raise InputError(f"--interval must be a positive number of seconds, not {args.interval:g}")
+    if args.count is not None and args.count < 1:
+        raise InputError(f"--count must be at least 1, not {args.count}")
+    if args.duration is not None and not args.duration > 0.0:
+        raise InputError(f"--duration must be a positive number of seconds, not {args.duration:g}")
+    if console is None:
+        console = Console()
+        if not console.is_terminal:  # a file or a pipe: wide enough that rows are not folded
+            console = Console(width=200)
+    pause = threading.Event()  # never set: a bounded wait between frames
+    with options_from_args(args).open() as session:
+        watch = FleetWatch(session, fleet)
+        watch.start()
+        started = time.monotonic()
+        try:
+            with Live(console=console, auto_refresh=False, transient=False) as live:
+                while True:
+                    status = watch.query_status(min(args.timeout, args.interval))
+                    note = ("supervisor answering" if status is not None else
+                            f"no answer from the supervisor of fleet '{fleet}' (tried {endpoints_tried(args)})")
+                    live.update(watch.table(status, f"{note}; Ctrl-C ends the watch"), refresh=True)
+                    if args.count is not None and watch.frames >= args.count:
+                        break
+                    if args.duration is not None and time.monotonic() - started >= args.duration:
+                        break
+                    pause.wait(max(0.0, started + watch.frames * args.interval - time.monotonic()))
+        except KeyboardInterrupt:
+            pass  # Ctrl-C is how a watch ends
+        finally:
+            watch.close()
+    return 0

@@ -1,0 +1,73 @@
+"""`swarm status --watch` against a small real fleet (a supervisor, a virtual leader and two
+vessels over zenoh on loopback): the rendered rows name every node with its mode, the refresh runs
+at the interval asked for, and the table draws what only telemetry carries (why, saturation)."""
+
+from __future__ import annotations
+
+import io
+import time
+
+from rich.console import Console
+
+from formation_config.fileformat import formation_from_mapping
+from swarm.cli import build_parser, main
+from swarm.leader import LeaderNode
+from swarm.supervisor import Supervisor
+from swarm.watch import run_watch
+from tests.test_hygiene import table_rows
+from tests.test_swarm_nodes import CHAIN, Running, node
+from tests.zenoh_helpers import hub, wait_until
+from vessel.control.modes import Mode
+
+TEXT = ""  # the supervisor publishes this text; the watch does not read it
+FORMATION = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:2]}, "two.toml")  # L1 <- F1 <- F2
+
+
+def test_watch_draws_every_node_and_its_mode(capsys):
+    with hub() as h:
+        run = Running()
+        try:
+            run.add(Supervisor(h.open(), FORMATION, TEXT))
+            run.add(LeaderNode(h.open(), FORMATION, "L1"))
+            vessels = [node(h.open(), FORMATION, vid) for vid in ("F1", "F2")]
+            for v in vessels:
+                run.add(v)
+            assert wait_until(lambda: all(v.last is not None and v.last.mode is not Mode.IDLE for v in vessels), 20.0)
+            link = ["--fleet", "chain", "--connect", h.endpoint]
+
+            # Through the command line: written to a pipe, the last frame is printed.
+            assert main(["status", "--watch", "--count", "3", "--interval", "0.5", *link]) == 0
+            frame = capsys.readouterr().out
+            rows = table_rows(frame)
+            assert {"L1", "F1", "F2"} <= set(rows), frame
+            modes = {v.vessel_id: v.last.mode.value for v in vessels if v.last is not None}
+            for vid in ("F1", "F2"):
+                assert rows[vid][3] in (modes[vid], "init", "formation"), frame  # the mode it is in (it may move on)
+                assert rows[vid][4] != "-", frame  # and why
+                assert rows[vid][7].endswith("%"), frame  # saturation share of its telemetry
+                assert rows[vid][2] == "yes", frame
+            assert rows["L1"][1] == "leader" and rows["L1"][3] == "formation", frame
+            assert "supervisor answering" in frame
+
+            # On a terminal the table is redrawn in place, once per interval.
+            out = io.StringIO()
+            console = Console(file=out, force_terminal=True, width=200)
+            args = build_parser().parse_args(["status", "--watch", "--count", "4", "--interval", "0.5", *link])
+            started = time.monotonic()
+            assert run_watch(args, "chain", console) == 0
+            elapsed = time.monotonic() - started
+            assert 1.5 <= elapsed < 6.0, elapsed  # frames at 0, 0.5, 1.0 and 1.5 s: 2 Hz
+            assert out.getvalue().count("fleet chain") >= 4  # each frame has the title
+            assert not run.errors
+        finally:
+            run.close()
+
+
+def test_watch_without_a_supervisor_says_what_it_tried(capsys):
+    with hub() as h:
+        assert main(["status", "--watch", "--count", "1", "--fleet", "nobody", "--connect", h.endpoint]) == 0
+        frame = capsys.readouterr().out
+        assert f"no answer from the supervisor of fleet 'nobody' (tried {h.endpoint} (--connect))" in \
+            " ".join(frame.split()), frame
+        assert main(["status", "--watch", "--count", "0", "--fleet", "nobody", "--connect", h.endpoint]) == 2
+        assert "--count must be at least 1" in capsys.readouterr().err
