@@ -7,6 +7,9 @@
 - the node's servo card is a `PtyCard`; each new pulse width becomes (n, alpha) by the inverse
   of eq 1-2 and goes to the world as the vessel's act.
 The node thus runs the same serial, NMEA and navigation code as on the water.
+Like every node it runs under `swarm.processes.serve`: SIGINT, SIGTERM, SIGHUP or the end of its
+launcher (its lifeline) stop it, and on the way out it sends the world a neutral act for the boat
+and closes the card's pty (the link to it goes too).
 """
 
 from __future__ import annotations
