@@ -9,7 +9,8 @@ vessels' own messages carry, taken from subscriptions that only decode and store
   had the actuators saturated;
 - the last alert, the vessel's own or the supervisor's about it, whichever came last.
 Without an answer from the supervisor the table still shows the telemetry and its caption says what
-was tried. The watch ends on Ctrl-C (exit 0), or after `--count` refreshes or `--duration` seconds.
+was tried. The watch ends on Ctrl-C, SIGTERM or SIGHUP (exit 0, the session closed), or after
+`--count` refreshes or `--duration` seconds.
 On a terminal the table is redrawn in place; written to a file or a pipe, only the last one is.
 """
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import threading
 import time
 from collections import deque
@@ -31,6 +33,7 @@ from rich.live import Live
 from rich.table import Table
 
 from swarm import codec, keys
+from swarm.processes import STOP_SIGNALS
 from swarm.reach import endpoints_tried
 from swarm.session import direct, options_from_args
 from vessel.errors import InputError
@@ -159,6 +162,8 @@ class FleetWatch:
 
 def run_watch(args: argparse.Namespace, fleet: str, console: Console | None = None) -> int:
     """The watch loop of `swarm status --watch` (bounded by Ctrl-C, `--count` or `--duration`)."""
+    if getattr(args, "json", False):
+        raise InputError("--watch draws a table; for JSON, use --json without --watch")
     if not args.interval > 0.0:
         raise InputError(f"--interval must be a positive number of seconds, not {args.interval:g}")
     if args.count is not None and args.count < 1:
@@ -169,25 +174,30 @@ def run_watch(args: argparse.Namespace, fleet: str, console: Console | None = No
         console = Console()
         if not console.is_terminal:  # a file or a pipe: wide enough that rows are not folded
             console = Console(width=200)
-    pause = threading.Event()  # never set: a bounded wait between frames
-    with options_from_args(args).open() as session:
-        watch = FleetWatch(session, fleet)
-        watch.start()
-        started = time.monotonic()
-        try:
-            with Live(console=console, auto_refresh=False, transient=False) as live:
-                while True:
-                    status = watch.query_status(min(args.timeout, args.interval))
-                    note = ("supervisor answering" if status is not None else
-                            f"no answer from the supervisor of fleet '{fleet}' (tried {endpoints_tried(args)})")
-                    live.update(watch.table(status, f"{note}; Ctrl-C ends the watch"), refresh=True)
-                    if args.count is not None and watch.frames >= args.count:
-                        break
-                    if args.duration is not None and time.monotonic() - started >= args.duration:
-                        break
-                    pause.wait(max(0.0, started + watch.frames * args.interval - time.monotonic()))
-        except KeyboardInterrupt:
-            pass  # Ctrl-C is how a watch ends
-        finally:
-            watch.close()
+    stop = threading.Event()  # set by Ctrl-C, SIGTERM or SIGHUP; between frames the loop waits on it
+    previous = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {sig: signal.signal(sig, lambda signum, frame: stop.set()) for sig in STOP_SIGNALS}
+    try:
+        with options_from_args(args).open() as session:
+            watch = FleetWatch(session, fleet)
+            watch.start()
+            started = time.monotonic()
+            try:
+                with Live(console=console, auto_refresh=False, transient=False) as live:
+                    while True:  # at least one frame, so that even an early Ctrl-C leaves a table
+                        status = watch.query_status(min(args.timeout, args.interval))
+                        note = ("supervisor answering" if status is not None else
+                                f"no answer from the supervisor of fleet '{fleet}' (tried {endpoints_tried(args)})")
+                        live.update(watch.table(status, f"{note}; Ctrl-C ends the watch"), refresh=True)
+                        if stop.is_set() or (args.count is not None and watch.frames >= args.count):
+                            break
+                        if args.duration is not None and time.monotonic() - started >= args.duration:
+                            break
+                        stop.wait(max(0.0, started + watch.frames * args.interval - time.monotonic()))
+            finally:
+                watch.close()
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
     return 0

@@ -5,18 +5,21 @@ at the interval asked for, and the table draws what only telemetry carries (why,
 from __future__ import annotations
 
 import io
+import signal
 import time
 
+import pytest
 from rich.console import Console
 
 from formation_config.fileformat import formation_from_mapping
+from swarm import keys
 from swarm.cli import build_parser, main
 from swarm.leader import LeaderNode
 from swarm.supervisor import Supervisor
 from swarm.watch import run_watch
 from tests.test_hygiene import table_rows
 from tests.test_swarm_nodes import CHAIN, Running, node
-from tests.zenoh_helpers import hub, wait_until
+from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.control.modes import Mode
 
 TEXT = ""  # the supervisor publishes this text; the watch does not read it
@@ -71,3 +74,20 @@ def test_watch_without_a_supervisor_says_what_it_tried(capsys):
             " ".join(frame.split()), frame
         assert main(["status", "--watch", "--count", "0", "--fleet", "nobody", "--connect", h.endpoint]) == 2
         assert "--count must be at least 1" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_or_sigterm_end_the_watch_cleanly(sig):
+    with hub() as h:
+        p = spawn_swarm("status", "--watch", "--fleet", "chain", "--connect", h.endpoint)
+        try:
+            probe = h.hub.declare_publisher(keys.telemetry("chain", "F1"))
+            assert wait_until(lambda: probe.matching_status.matching or p.poll() is not None, 30.0)  # it watches
+            assert p.poll() is None, p.stderr.read()
+            p.send_signal(sig)
+            out, err = p.communicate(timeout=10)
+            assert p.returncode == 0 and b"Traceback" not in err, err
+            assert b"fleet chain" in out  # the last table is printed on the way out
+            probe.undeclare()
+        finally:
+            stop_process(p)
