@@ -26,6 +26,7 @@ TEXT = ""  # the supervisor publishes this text; the watch does not read it
 FORMATION = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:2]}, "two.toml")  # L1 <- F1 <- F2
 
 
+@pytest.mark.slow
 def test_watch_draws_every_node_and_its_mode(capsys):
     with hub() as h:
         run = Running()
