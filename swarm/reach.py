@@ -5,15 +5,19 @@ connect without options) when that port is free, and on a free port otherwise; e
 prints a `SWARM_CONNECT=<endpoint>` line, which `status`, `cmd` and every other subcommand read
 from the environment when no `--connect` is given. When nothing answers, `status` and `cmd` say
 which endpoints they tried, where those came from, and whether any zenoh node was reached there.
+`cmd --all` makes sure that every leader and vessel of the formation answered (`gather_acks`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import threading
+import time
 
 import zenoh
 
+from swarm import codec, keys
 from swarm.processes import free_port, port_is_free
 from swarm.session import DEFAULT_ENDPOINT
 
@@ -59,3 +63,45 @@ def no_answer(what: str, nobody: str, args: argparse.Namespace, session: zenoh.S
         return f"{what} within {timeout_s:g} s: tried {tried} and reached no zenoh node there"
     return (f"{what} within {timeout_s:g} s: tried {tried} and reached {reached} zenoh "
             f"node{'s' if reached != 1 else ''} there, but {nobody}")
+
+
+def gather_acks(session: zenoh.Session, fleet: str, target: str, payload: bytes,
+                expected: list[str] | None, timeout_s: float) -> dict[str, codec.Ack]:
+    """Send a command and collect the acks, by node id, within `timeout_s`.
+
+    One node (`target` an id): until it answers. Every node (`target` "*"): the fleet's command
+    keys at once, then each node of `expected` that has not answered on its own key, until all have
+    (a session just opened may not yet know every queryable: one `cmd/*` query answered by only
+    some of the fleet was seen here); without `expected`, the first answers are taken. Commands are
+    idempotent (a second start or stop changes nothing), so a repeat to a slow node is harmless."""
+    asking = [keys.all_cmds(fleet) if target == "*" else keys.cmd(fleet, target)]
+    acks: dict[str, codec.Ack] = {}
+    deadline = time.monotonic() + timeout_s
+    pause = threading.Event()  # never set: a bounded wait between rounds
+    while asking and time.monotonic() < deadline:
+        for key in asking:
+            for reply in session.get(key, payload=payload, timeout=max(0.1, min(1.0, deadline - time.monotonic()))):
+                if reply.ok is None:
+                    continue
+                try:
+                    ack = codec.decode(reply.ok.payload.to_bytes(), "K")
+                except codec.WireError:
+                    continue
+                assert isinstance(ack, codec.Ack)
+                acks[ack.id] = ack
+        if target != "*" or (expected is None and acks):
+            asking = [] if acks else asking
+        elif expected is not None:
+            asking = [keys.cmd(fleet, x) for x in expected if x not in acks]
+        if asking:
+            pause.wait(min(0.2, max(0.0, deadline - time.monotonic())))
+    return acks
+
+
+def present(session: zenoh.Session, fleet: str, timeout_s: float = 1.0) -> set[str]:
+    """The ids whose liveliness tokens are up now."""
+    ids = set()
+    for reply in session.liveliness().get(keys.all_alive(fleet), timeout=timeout_s):
+        if reply.ok is not None and (node_id := keys.id_from_key(str(reply.ok.key_expr))):
+            ids.add(node_id)
+    return ids

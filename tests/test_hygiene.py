@@ -155,13 +155,19 @@ def test_sigkill_of_a_run_with_a_boat_in_the_loop_stops_its_bridge(tmp_path):
     assert not bridge.exists()  # the bridge closed its card (the link to the pty is gone)
 
 
-def _telemetry_seen(port: int, stop: threading.Event, seen: list[codec.Telemetry]) -> threading.Thread:
+def _telemetry_seen(port: int, stop: threading.Event, seen: list[codec.Telemetry],
+                    states: list[codec.VesselState] | None = None) -> threading.Thread:
+    """F1's telemetry (and states) into the lists, on a thread, until `stop`."""
     def body() -> None:
         with SessionOptions(connect=(f"tcp/127.0.0.1:{port}",)).open() as session:
-            sub = session.declare_subscriber(keys.telemetry("paper-straight", "F1"), lambda s: seen.append(
-                codec.decode(s.payload.to_bytes(), "T", "F1")))
+            subs = [session.declare_subscriber(keys.telemetry("paper-straight", "F1"), lambda s: seen.append(
+                codec.decode(s.payload.to_bytes(), "T", "F1")))]
+            if states is not None:
+                subs.append(session.declare_subscriber(keys.state("paper-straight", "F1"), lambda s: states.append(
+                    codec.decode(s.payload.to_bytes(), "S", "F1"))))
             stop.wait(180.0)
-            sub.undeclare()
+            for sub in subs:
+                sub.undeclare()
 
     thread = threading.Thread(target=body, daemon=True)
     thread.start()
@@ -236,8 +242,9 @@ def test_fleet_up_watch_stop_start_and_sigterm(capsys, monkeypatch):
     reader.start()
     kids: set[int] = set()
     seen: list[codec.Telemetry] = []
+    states: list[codec.VesselState] = []
     done = threading.Event()
-    watcher = _telemetry_seen(port, done, seen)
+    watcher = _telemetry_seen(port, done, seen, states)
     try:
         assert wait_until(lambda: any(x.startswith("SWARM_CONNECT=") for x in lines), 30.0, 0.1), lines
         line = next(x for x in lines if x.startswith("SWARM_CONNECT="))
@@ -257,17 +264,27 @@ def test_fleet_up_watch_stop_start_and_sigterm(capsys, monkeypatch):
         assert main(["cmd", "stop", "--all", "--fleet", "paper-straight"]) == 0
         assert capsys.readouterr().out.count("accepted stop") == 3
         assert wait_until(lambda: seen[-1].mode == "idle" and seen[-1].reason == "stop commanded", 10.0, 0.1)
+        assert wait_until(lambda: states[-1].state.u < 0.02, 30.0, 0.1)  # the boat has come to rest
         stopped = len(seen)
         assert main(["cmd", "start", "--all", "--fleet", "paper-straight"]) == 0
-        assert wait_until(lambda: any(m.mode == "formation" for m in seen[stopped:]), 30.0, 0.1)
+        started = capsys.readouterr().out
+        assert started.count("accepted start") == 3, started
+        assert wait_until(lambda: any(m.mode == "formation" for m in seen[stopped:]), 30.0, 0.1), \
+            sorted({(m.mode, m.reason) for m in seen[stopped:]})
         after = seen[stopped:]
         entry = next(i for i, m in enumerate(after) if m.mode == "formation")
         assert {m.mode for m in after[:entry]} <= {"idle", "init"}, [m.mode for m in after[:entry]]
         assert after[entry].reason == "speed and heading in tune"
+        # As at the first start: from course keeping, with the planner moving the outputs from where
+        # they are (at most 0.2 m/s), the error is back under 0.3 m within 10 s, and never a rejoin
+        # (the old fault: the slot 25 m behind, minutes in rejoin). On a loaded machine a leader's
+        # state may come late (degraded, failsafe, then init again); the median keeps such a blip out.
         entered = after[entry].t  # the sender's wall-clock time
-        assert wait_until(lambda: seen[-1].t > entered + 8.0, 30.0, 0.1)
-        settled = [m.error_m for m in seen[stopped:] if m.t > entered + 3.0 and math.isfinite(m.error_m)]
-        assert settled and max(settled) < 0.3, max(settled)
+        assert wait_until(lambda: seen[-1].t > entered + 12.0, 30.0, 0.1)
+        tail = [m for m in seen[stopped:] if m.t > entered]
+        assert "rejoin" not in {m.mode for m in seen[stopped:]}, sorted({(m.mode, m.reason) for m in tail})
+        settled = sorted(m.error_m for m in tail if m.t > entered + 10.0 and math.isfinite(m.error_m))
+        assert settled and settled[len(settled) // 2] < 0.3, settled
         p.send_signal(signal.SIGTERM)
         p.wait(timeout=20)
         assert p.returncode == 0

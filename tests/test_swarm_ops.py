@@ -95,8 +95,10 @@ def test_status_and_cmd_commands(capsys):
             f1.auto_start = False
             run.add(f1)
             link = ["--connect", h.endpoint]
-            assert main(["cmd", "start", "--fleet", "chain", "--all", *link]) == 0
-            assert "F1: accepted start" in capsys.readouterr().out
+            assert main(["cmd", "start", "--fleet", "chain", "--all", "--timeout", "1", *link]) == 0
+            out, err = capsys.readouterr()
+            assert "F1: accepted start" in out
+            assert "not running (no liveliness token), so not commanded: L1" in err  # L1 is not started here
             assert wait_until(lambda: f1.last is not None and f1.last.mode is not Mode.IDLE, 5.0)
             assert main(["status", "--fleet", "chain", "--json", *link]) == 0
             report = __import__("json").loads(capsys.readouterr().out)

@@ -28,7 +28,7 @@ from swarm.core.boat import LocalHull
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
-from swarm.reach import no_answer
+from swarm.reach import gather_acks, no_answer, present
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from swarm.world_link import WorldLink
@@ -286,31 +286,33 @@ def run_cmd(args: argparse.Namespace) -> int:
     target = "*" if args.all else keys.check_chunk(args.id, "id")
     key = keys.all_cmds(fleet) if args.all else keys.cmd(fleet, target)
     payload = codec.encode(codec.CommandMessage(args.command, target, time.time()))
-    acks: dict[str, codec.Ack] = {}
     with options_from_args(args).open() as session:
-        deadline = time.monotonic() + args.timeout
-        while time.monotonic() < deadline and (args.all or not acks):
-            for reply in session.get(key, payload=payload, timeout=min(1.0, args.timeout)):
-                if reply.ok is None:
-                    continue
-                try:
-                    ack = codec.decode(reply.ok.payload.to_bytes(), "K")
-                except codec.WireError:
-                    continue
-                assert isinstance(ack, codec.Ack)
-                acks[ack.id] = ack
-            if args.all and acks:
-                break
-            if not acks:
-                time.sleep(0.2)
+        expected = None
+        if args.all:  # every leader and vessel of the formation must answer
+            try:
+                f = load_formation(args.formation) if args.formation else fetch_formation(
+                    session, fleet, min(2.0, args.timeout))[0]
+                expected = [x.id for x in f.leaders] + [v.id for v in f.vessels]
+            except InputError:
+                expected = None  # no file and no supervisor: whoever answers
+        acks = gather_acks(session, fleet, target, payload, expected, args.timeout)
         if not acks:
             print("swarm: error: " + no_answer(f"nobody answered '{args.command}' on {key}",
                                                f"no node of fleet '{fleet}' answered", args, session,
                                                args.timeout), file=sys.stderr)
             return 1
+        missing = [x for x in expected or () if x not in acks]
+        alive = present(session, fleet) if missing else set()
+    absent = [x for x in missing if x not in alive]
+    silent = [x for x in missing if x in alive]
+    if absent:
+        print(f"swarm: not running (no liveliness token), so not commanded: {', '.join(absent)}", file=sys.stderr)
+    if silent:
+        print(f"swarm: error: {', '.join(silent)} did not answer '{args.command}' within {args.timeout:g} s",
+              file=sys.stderr)
     for ack in sorted(acks.values(), key=lambda a: a.id):
         print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
-    return 0 if all(a.accepted for a in acks.values()) else 1
+    return 0 if all(a.accepted for a in acks.values()) and not silent else 1
 
 
 def run_record(args: argparse.Namespace) -> int:
