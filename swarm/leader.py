@@ -128,13 +128,20 @@ class LeaderNode:
                                  (Mode.FORMATION if moving else Mode.IDLE).value, codec.FLAG_VIRTUAL, ref,
                                  self.session_epoch)
 
-    def tick(self) -> None:
+    def plan_time(self) -> float:
+        """Where the leader is on its path [s]: where it holds, or where it is moving now."""
         with self._lock:
             epoch_wall, held_t = self.epoch_wall, self.held_t
-        if epoch_wall is None:
-            self._pub.put(codec.encode(self.state_at(held_t, moving=False)))
-        else:
-            self._pub.put(codec.encode(self.state_at(self._moving_t(epoch_wall))))
+        return held_t if epoch_wall is None else self._moving_t(epoch_wall)
+
+    def current_state(self, seq: int | None = None) -> codec.VesselState:
+        """The state to publish now: moving along the path, or still where it holds."""
+        with self._lock:
+            moving = self.epoch_wall is not None
+        return self.state_at(self.plan_time(), seq, moving=moving)
+
+    def tick(self) -> None:
+        self._pub.put(codec.encode(self.current_state()))
 
     def _on_clock(self, sample: zenoh.Sample) -> None:
         try:

@@ -3,7 +3,8 @@
 
 Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands
 thrust to zero first). Defaults keep everything on this machine: peers connect to
-tcp/127.0.0.1:7447 (where `swarm router` listens), multicast scouting is off.
+tcp/127.0.0.1:7447 (where `swarm router` and, when the port is free, `swarm fleet up` listen) or to
+$SWARM_CONNECT, multicast scouting is off.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from swarm.core.commands import OPERATOR
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
+from swarm.reach import gather_acks, no_answer, present
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from swarm.world_link import WorldLink
@@ -132,6 +134,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     st.add_argument("--formation", metavar="FILE")
     st.add_argument("--json", action="store_true")
     st.add_argument("--timeout", type=float, default=3.0)
+    st.add_argument("--watch", action="store_true",
+                    help="a live table (mode and why, error, state age, saturation, last alert) until Ctrl-C")
+    st.add_argument("--interval", type=float, default=0.5, help="--watch: seconds between refreshes (default 0.5)")
+    st.add_argument("--count", type=int, help="--watch: stop after this many refreshes")
+    st.add_argument("--duration", type=float, help="--watch: stop after this many seconds")
     add_zenoh_arguments(st)
     st.set_defaults(handler=run_status)
 
@@ -260,6 +267,10 @@ def run_supervisor(args: argparse.Namespace) -> int:
 
 def run_status(args: argparse.Namespace) -> int:
     fleet = _fleet_of(args)
+    if args.watch:
+        from swarm.watch import run_watch
+
+        return run_watch(args, fleet)
     with options_from_args(args).open() as session:
         deadline = time.monotonic() + args.timeout
         report = None
@@ -272,10 +283,11 @@ def run_status(args: argparse.Namespace) -> int:
                         continue
             if report is None:
                 time.sleep(0.2)
-    if report is None:
-        print(f"swarm: error: no status for fleet '{fleet}' within {args.timeout:g} s: "
-              "is its supervisor running?", file=sys.stderr)
-        return 1
+        if report is None:
+            print("swarm: error: " + no_answer(f"no status for fleet '{fleet}'",
+                                               f"no supervisor of fleet '{fleet}' answered (is the name right?)",
+                                               args, session, args.timeout), file=sys.stderr)
+            return 1
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
@@ -296,30 +308,33 @@ def run_cmd(args: argparse.Namespace) -> int:
     target = "*" if args.all else keys.check_chunk(args.id, "id")
     key = keys.all_cmds(fleet) if args.all else keys.cmd(fleet, target)
     payload = codec.encode(codec.CommandMessage(args.command, target, time.time(), OPERATOR))
-    acks: dict[str, codec.Ack] = {}
     with options_from_args(args).open() as session:
-        deadline = time.monotonic() + args.timeout
-        while time.monotonic() < deadline and (args.all or not acks):
-            for reply in session.get(key, payload=payload, timeout=min(1.0, args.timeout)):
-                if reply.ok is None:
-                    continue
-                try:
-                    ack = codec.decode(reply.ok.payload.to_bytes(), "K")
-                except codec.WireError:
-                    continue
-                assert isinstance(ack, codec.Ack)
-                acks[ack.id] = ack
-            if args.all and acks:
-                break
-            if not acks:
-                time.sleep(0.2)
-    if not acks:
-        print(f"swarm: error: nobody answered '{args.command}' on {key} within {args.timeout:g} s",
+        expected = None
+        if args.all:  # every leader and vessel of the formation must answer
+            try:
+                f = load_formation(args.formation) if args.formation else fetch_formation(
+                    session, fleet, min(2.0, args.timeout))[0]
+                expected = [x.id for x in f.leaders] + [v.id for v in f.vessels]
+            except InputError:
+                expected = None  # no file and no supervisor: whoever answers
+        acks = gather_acks(session, fleet, target, payload, expected, args.timeout)
+        if not acks:
+            print("swarm: error: " + no_answer(f"nobody answered '{args.command}' on {key}",
+                                               f"no node of fleet '{fleet}' answered", args, session,
+                                               args.timeout), file=sys.stderr)
+            return 1
+        missing = [x for x in expected or () if x not in acks]
+        alive = present(session, fleet) if missing else set()
+    absent = [x for x in missing if x not in alive]
+    silent = [x for x in missing if x in alive]
+    if absent:
+        print(f"swarm: not running (no liveliness token), so not commanded: {', '.join(absent)}", file=sys.stderr)
+    if silent:
+        print(f"swarm: error: {', '.join(silent)} did not answer '{args.command}' within {args.timeout:g} s",
               file=sys.stderr)
-        return 1
     for ack in sorted(acks.values(), key=lambda a: a.id):
         print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
-    return 0 if all(a.accepted for a in acks.values()) else 1
+    return 0 if all(a.accepted for a in acks.values()) and not silent else 1
 
 
 def run_record(args: argparse.Namespace) -> int:
