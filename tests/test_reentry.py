@@ -55,7 +55,7 @@ class Fleet:
         """What `swarm cmd NAME --all` does: every leader and the vessel get it, with the sender's time."""
         for leader in self.leaders:
             leader.command(name)
-        ack = codec.decode(self.bus.command(codec.encode(codec.CommandMessage(name, "*", self.now))), "K")
+        ack = codec.decode(self.bus.command(codec.encode(codec.CommandMessage(name, "*", self.now, "operator"))), "K")
         assert isinstance(ack, codec.Ack) and ack.accepted
 
     def leader_positions(self) -> list[tuple[float, float]]:
