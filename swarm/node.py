@@ -21,7 +21,7 @@ from swarm import keys
 from swarm.core.boat import Hardware
 from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
-from swarm.core.leaders import LeaderSlot
+from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
 from swarm.session import direct, wait_for_tokens
 
@@ -100,9 +100,11 @@ class VesselNode(NodeCore):
 
     def __init__(self, session: zenoh.Session, formation: Formation, vessel_id: str, hardware: Hardware,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
-                 auto_start: bool = False, control: ControlOptions = ControlOptions()) -> None:
+                 auto_start: bool = False, control: ControlOptions = ControlOptions(),
+                 freshness: Freshness | None = None) -> None:
         self.zenoh_bus = ZenohBus(session, formation.fleet, vessel_id)
-        super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, stale_periods, auto_start, control)
+        super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, stale_periods, auto_start, control,
+                         freshness=freshness)
 
     @property
     def subscribed_keys(self) -> list[str]:

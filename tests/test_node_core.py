@@ -35,7 +35,7 @@ def walk() -> dict[str, object]:
     hull = LocalHull(f.vessel("F1").settings.params,
                      HullState(steady.cg[0] - c - 0.5 * s, steady.cg[1] - s + 0.5 * c, steady.heading, 0.3, 0, 0))
     bus = LoopbackBus()
-    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0])
+    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
     core.start()
     period = core.period
     silent: set[str] = set()

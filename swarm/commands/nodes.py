@@ -24,6 +24,7 @@ from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm import codec, keys
 from swarm.core.boat import LocalHull
+from swarm.core.leaders import Freshness
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
@@ -62,6 +63,12 @@ def _load_checked(path: str) -> tuple[Formation, str]:
     return formation, Path(path).read_text(encoding="utf-8")
 
 
+def _freshness(args: argparse.Namespace, formation: Formation) -> Freshness:
+    if args.stale_periods <= 0 or args.link_latency < 0:
+        raise InputError("--stale-periods must be above 0 and --link-latency at least 0")
+    return Freshness.of(1.0 / formation.rate_hz, args.stale_periods, args.link_latency, age_from=args.age_from)
+
+
 def _fleet_of(args: argparse.Namespace) -> str:
     if getattr(args, "fleet", None):
         return keys.check_chunk(args.fleet, "fleet name")
@@ -86,6 +93,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
     vrun.add_argument("--from-deg", type=float, default=270.0, help="local hull: where the force comes from")
     vrun.add_argument("--auto-start", action="store_true", help="start without waiting for 'swarm cmd start'")
+    links = vrun.add_argument_group("leader links")
+    links.add_argument("--stale-periods", type=float, default=3.0,
+                       help="a leader is stale after this many periods with no news (default 3; on a lossy "
+                       "link enough that so many losses in a row are rare: 6 for 20 %% loss)")
+    links.add_argument("--link-latency", type=float, default=0.0, metavar="S",
+                       help="the one-way latency bound of the mesh [s], added to the staleness bound (default 0)")
+    links.add_argument("--age-from", choices=("sender", "arrival"), default="sender",
+                       help="age leader states from their sender time (default) or, uncompensated, "
+                       "from their arrival")
     add_zenoh_arguments(vrun)
     vrun.set_defaults(handler=run_vessel)
 
@@ -172,7 +188,7 @@ def run_vessel(args: argparse.Namespace) -> int:
         vessel = f.vessel(args.id)
         if args.io == "world":
             link = WorldLink(session, f.fleet, args.id)
-            node = VesselNode(session, f, args.id, link, auto_start=args.auto_start)
+            node = VesselNode(session, f, args.id, link, auto_start=args.auto_start, freshness=_freshness(args, f))
             if args.clock == "lockstep":
                 return _Lockstep(node, link)
             return node
@@ -184,9 +200,9 @@ def run_vessel(args: argparse.Namespace) -> int:
             assert hw is not None
             field = FieldHardware(hw, vessel.settings.params, field_origin(f, hw))
             field.start()
-            return VesselNode(session, f, args.id, field, auto_start=args.auto_start)
+            return VesselNode(session, f, args.id, field, auto_start=args.auto_start, freshness=_freshness(args, f))
         hull = LocalHull(vessel.settings.params, start_pose(f, args.id), args.side_force_n, args.from_deg)
-        return VesselNode(session, f, args.id, hull, auto_start=args.auto_start)
+        return VesselNode(session, f, args.id, hull, auto_start=args.auto_start, freshness=_freshness(args, f))
 
     return serve(options, make)
 

@@ -3,11 +3,24 @@
 `seen_leader` is the one place where a leader's state and reference become what the follower's
 relation measures from (`vessel.model.reference.leader_view`), carried forward over the state's age;
 the node and both simulation engines call it, so that they see the same numbers.
+
+Time. A state's `t` is the time of its measurement on the sender's clock, and every node's clock is
+synchronised (one machine: the same clock; on the water: GPS- or NTP-disciplined clocks). A leader's
+age is then the receiver's clock now minus `t`: the link's delay is in it, so a state that arrived
+late is predicted over its true age, and a late state that is still the newest is used as it is.
+`ClockCheck` bounds what that rests on: the smallest apparent offset (arrival minus sender time)
+over a window is the true offset plus the link's smallest delay, so a minimum over the bound means
+the clocks are apart (or the link is that slow) and is raised as an alert.
+
+Freshness has hysteresis (`Freshness`): a leader goes stale when its age passes `stale_after_s`,
+and is fresh again only once its age has stayed within that for `fresh_hold_s`; a jittery or lossy
+link then changes the mode once per real loss, not once per late sample.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 from formation_config.references import advanced, from_numbers
@@ -35,13 +48,78 @@ def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...
     return leader_view(measured, None if node is None else ref_kinematics(node), d_m, feedback), node, measured
 
 
+@dataclass(frozen=True, slots=True)
+class Freshness:
+    """When a leader is stale and when it is fresh again [s]: stale once the age of its newest
+    state passes `stale_after_s`; fresh again once the age has stayed within it for `fresh_hold_s`.
+    `age_from` is "sender" (the state's own time: the default) or "arrival" (the arrival time, as if
+    the link had no delay: kept to show what compensation buys)."""
+
+    stale_after_s: float
+    fresh_hold_s: float
+    age_from: str = "sender"
+
+    @classmethod
+    def of(cls, period_s: float, stale_periods: float = 3.0, link_latency_s: float = 0.0,
+           fresh_hold_s: float | None = None, age_from: str = "sender") -> Freshness:
+        """Stale after `stale_periods` periods with no news beyond the link's one-way latency
+        bound `link_latency_s`; fresh again after as long (unless `fresh_hold_s` says otherwise)."""
+        bound = stale_periods * period_s + link_latency_s
+        return cls(bound, bound if fresh_hold_s is None else fresh_hold_s, age_from)
+
+
+def stale_periods_for_loss(loss: float, per_tick: float = 1e-4, least: float = 3.0) -> float:
+    """The number of periods without a state after which a leader is stale on a link that loses
+    `loss` of its samples independently: enough that so many losses in a row have a probability
+    under `per_tick` on any tick (0.2 -> 6 periods), and at least `least`."""
+    if loss <= 0.0:
+        return least
+    if loss >= 1.0:
+        raise ValueError("a link that loses every sample carries no state")
+    return max(least, float(math.ceil(math.log(per_tick) / math.log(loss))))
+
+
+@dataclass
+class ClockCheck:
+    """The apparent clock offset of a sender: arrival time minus sender time [s], its minimum over
+    the last `window_s` as the bound (the true offset plus the link's smallest delay)."""
+
+    bound_s: float = 0.5
+    window_s: float = 10.0
+    samples: deque[tuple[float, float]] = field(default_factory=deque)  # (arrival, apparent offset)
+    over: bool = False
+
+    def add(self, arrival: float, sent: float) -> None:
+        self.samples.append((arrival, arrival - sent))
+        while self.samples and self.samples[0][0] < arrival - self.window_s:
+            self.samples.popleft()
+
+    def offset_s(self) -> float:
+        """The smallest apparent offset in the window (nan with no sample)."""
+        return min((o for _, o in self.samples), default=math.nan)
+
+    def problem(self) -> str:
+        """"" while the offset is within the bound, else one sentence; updates `over`."""
+        offset = self.offset_s()
+        self.over = math.isfinite(offset) and abs(offset) > self.bound_s
+        if not self.over:
+            return ""
+        side = "behind" if offset > 0 else "ahead of"
+        return (f"clock {abs(offset):.3f} s {side} ours or the link that slow (bound {self.bound_s:.3f} s):"
+                " states are aged from their sender time")
+
+
 @dataclass
 class LeaderSlot:
-    """The newest valid state of one leader and when it arrived (monotonic seconds)."""
+    """The newest valid state of one leader and when it arrived (`received`: the node's monotonic
+    seconds; `received_wall`: the synchronised clock, on which the state's `t` is)."""
 
     id: str
     state: codec.VesselState | None = None
     received: float = -math.inf
+    received_wall: float = -math.inf
+    fresh_since: float | None = None  # monotonic: since when the age has stayed within the bound
+    clock: ClockCheck = field(default_factory=ClockCheck)
     alive: bool = True
     stale: bool = True
     changed_at: float = -math.inf
@@ -58,8 +136,18 @@ class LeaderSlot:
         s = self.by_seq.get(seq)
         return None if s is None else self._seen(s, 0.0)
 
-    def kinematics(self, now: float) -> Seen | None:
-        """The leader and its reference predicted to `now` from its last state (constant velocity
+    def age(self, now: float, now_wall: float, age_from: str = "sender") -> float:
+        """How old the newest state is [s]: the synchronised clock now minus its sender time
+        (never below 0: a sender slightly ahead is taken as now), or with `age_from` "arrival" the
+        time since it arrived; inf with no state."""
+        if self.state is None:
+            return math.inf
+        if age_from == "arrival":
+            return now - self.received
+        return max(0.0, now_wall - self.state.t)
+
+    def kinematics(self, age_s: float) -> Seen | None:
+        """The leader and its reference predicted `age_s` past its last state (constant velocity
         for the measurement, `vessel.model.prediction`; the reference along its Taylor series)."""
         s = self.state
-        return None if s is None else self._seen(s, max(0.0, now - self.received))
+        return None if s is None else self._seen(s, max(0.0, age_s))

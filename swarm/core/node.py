@@ -5,8 +5,11 @@ controller -> (n, alpha), limits applied once by the stack -> hardware -> publis
 
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
 `Hardware` (`swarm.core.boat`). Bus callbacks only decode, validate and store the newest state of a
-leader; a bad payload is counted and dropped. A leader is stale when its last state is older than
-`stale_periods` periods (default 3) or its presence has gone. Commands are answered with an ack and
+leader; a bad payload is counted and dropped. A leader's age is the synchronised clock (`wall_clock`)
+now minus its state's sender time, and it is predicted over that age; it is stale when that age
+passes `stale_periods` periods (default 3) plus the link's latency bound, or its presence has gone,
+and fresh again after a hold (`swarm.core.leaders.Freshness`). A sender whose apparent clock offset
+is over the bound raises a `clock.offset` alert (`swarm.core.leaders.ClockCheck`). Commands are answered with an ack and
 take effect on the next tick. Alerts are raised once per cause (a mode change, a leader going
 stale or coming back, a hardware problem starting or ending), not once per tick.
 
@@ -32,7 +35,7 @@ from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.bus import Bus
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import LeaderSlot, Seen
+from swarm.core.leaders import Freshness, LeaderSlot, Seen
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -76,8 +79,10 @@ class NodeCore:
 
     def __init__(self, formation: Formation, vessel_id: str, hardware: Hardware, bus: Bus,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
-                 auto_start: bool = False, control: ControlOptions = ControlOptions()) -> None:
+                 auto_start: bool = False, control: ControlOptions = ControlOptions(),
+                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None) -> None:
         self.formation = formation
+        self.wall_clock = wall_clock  # the synchronised clock that senders stamp their states with
         self.vessel_id = vessel_id
         self.hardware = hardware
         self.bus = bus
@@ -87,6 +92,8 @@ class NodeCore:
         self.counters = NodeCounters()
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
+        self.freshness = freshness or Freshness.of(self.period, stale_periods)
+        self._measured_at: float | None = None  # the synchronised time of this tick's navigation
         self.controller = control_stack(self.vessel, formation.rate_hz, control,
                                         min_separation_m=formation.checks.min_separation_m)
         self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback)
@@ -132,6 +139,8 @@ class NodeCore:
             return
         slot.state = msg
         slot.received = self.clock()
+        slot.received_wall = self.wall_clock()
+        slot.clock.add(slot.received_wall, msg.t)
         slot.by_seq[msg.seq] = msg
         if len(slot.by_seq) > BY_SEQ_KEPT:
             del slot.by_seq[min(slot.by_seq)]
@@ -163,8 +172,10 @@ class NodeCore:
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
-        bound = self.stale_periods * self.period
-        fresh = [slot.received + bound + STALE_SLACK_S for slot in self.slots.values() if not slot.stale]
+        bound = self.freshness.stale_after_s
+        now, now_wall = self.clock(), self.wall_clock()
+        fresh = [now + bound - slot.age(now, now_wall, self.freshness.age_from) + STALE_SLACK_S
+                 for slot in self.slots.values() if not slot.stale]
         return min(fresh, default=math.inf)
 
     # --- the tick -------------------------------------------------------------------------------
@@ -172,14 +183,15 @@ class NodeCore:
     def tick(self) -> TickReport:
         """One tick on the node's own clock (real time)."""
         now = self.clock()
+        self._measured_at = now_wall = self.wall_clock()
         fix = self.hardware.read()
         seen: list[Seen | None] = []
         ages: dict[str, float] = {}
         self.watch(now)
         for slot in self.slots.values():
-            age = now - slot.received
+            age = slot.age(now, now_wall, self.freshness.age_from)
             ages[slot.id] = age if math.isfinite(age) else math.nan
-            seen.append(None if slot.stale else slot.kinematics(now))
+            seen.append(None if slot.stale else slot.kinematics(age))
         return self.step(now - self._t0, fix, tuple(seen), ages)
 
     def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
@@ -232,10 +244,25 @@ class NodeCore:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
         silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
         now = self.clock() if now is None else now
-        bound = self.stale_periods * self.period
+        now_wall = self.wall_clock()
+        rule = self.freshness
         for slot in self.slots.values():
-            age = now - slot.received
-            stale = slot.state is None or age > bound or not slot.alive
+            age = slot.age(now, now_wall, rule.age_from)
+            over = age > rule.stale_after_s or not slot.alive
+            if over:
+                slot.fresh_since = None
+            elif slot.fresh_since is None:
+                slot.fresh_since = now
+            # Hysteresis: stale at once, fresh again only after the age has stayed within the bound
+            # for the hold (a lossy, jittery link flips the mode once per loss, not once per sample).
+            stale = over or (slot.stale and slot.fresh_since is not None
+                             and now - slot.fresh_since < rule.fresh_hold_s)
+            was_over = slot.clock.over
+            problem = slot.clock.problem()
+            if problem and not was_over:
+                self._alert("warning", "clock.offset", f"leader {slot.id}: {problem}")
+            elif was_over and not slot.clock.over:
+                self._alert("info", "clock.offset", f"leader {slot.id}: clock offset back within the bound")
             if stale == slot.stale:
                 continue
             slot.stale = stale
@@ -244,7 +271,7 @@ class NodeCore:
                 detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
                 self._alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
             else:
-                self._alert("info", "leader.back", f"leader {slot.id} back")
+                self._alert("info", "leader.back", f"leader {slot.id} back")  # after the hold
 
     @staticmethod
     def _flags(tel: TickReport) -> int:
@@ -259,7 +286,8 @@ class NodeCore:
 
     def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
-            self.vessel_id, self._seq + 1 if seq is None else seq, time.time(), fix.state, fix.accel,
+            self.vessel_id, self._seq + 1 if seq is None else seq,
+            time.time() if self._measured_at is None else self._measured_at, fix.state, fix.accel,
             tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference))))
 
     def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],

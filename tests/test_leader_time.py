@@ -1,0 +1,131 @@
+"""Leader states aged from their sender time, over links that delay, jitter and lose them.
+
+The node core flies the straight-line formation on the loopback bus with the test's own clock; each
+leader state is handed over when the link would deliver it (its sender time plus the link's delay).
+The true error is the follower's control point against where its relation puts it from the
+leaders' true states at the same instant (their trajectories), independent of what the node saw.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import random
+
+import pytest
+
+from formation_config.trajectories import body_state
+from swarm import codec
+from swarm.core.boat import LocalHull
+from swarm.core.bus import LoopbackBus
+from swarm.core.leaders import ClockCheck, Freshness, LeaderSlot, seen_leader, stale_periods_for_loss
+from swarm.core.node import NodeCore
+from tests.formations import base, formation
+from vessel.model.dynamics import HullState
+from vessel.model.geometry import control_point
+from vessel.model.relation import desired_point
+
+F = formation(base())
+
+
+def fly(delay_s: float, jitter_s: float = 0.0, loss: float = 0.0, seconds: float = 40.0,
+        freshness: Freshness | None = None, seed: int = 3) -> dict[str, float]:
+    """Fly until formation, then `seconds` more; the mean true and reported errors in formation and
+    the number of mode changes after the first entry into formation."""
+    rng = random.Random(seed)
+    clock = [0.0]
+    hull = LocalHull(F.vessel("F1").settings.params, HullState(2.0, 0.0, 0.0, 0.5, 0.0, 0.0))
+    bus = LoopbackBus()
+    core = NodeCore(F, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0],
+                    auto_start=True, freshness=freshness)
+    core.start()
+    period = core.period
+    queue: list[tuple[float, int, str, bytes]] = []
+    last_due = {x.id: 0.0 for x in F.leaders}
+    spec = F.vessel("F1").follow_spec()
+    feedback = F.vessel("F1").settings.leader_feedback
+    true_errors, reported, modes = [], [], []
+    entered = None
+    k = 0
+    while k < 4000:
+        t = k * period
+        clock[0] = t
+        for leader in F.leaders:  # sent now, delivered after the link's delay, in order (FIFO)
+            if rng.random() >= loss:
+                due = max(last_due[leader.id], t + delay_s + rng.uniform(-jitter_s, jitter_s))
+                last_due[leader.id] = due
+                payload = codec.encode(codec.VesselState(leader.id, k + 1, t, *body_state(leader.trajectory, t)))
+                heapq.heappush(queue, (due, k, leader.id, payload))
+        while queue and queue[0][0] <= t + 1e-9:
+            _, _, lid, payload = heapq.heappop(queue)
+            bus.deliver_state(lid, payload)
+        state = hull.read()
+        assert state is not None
+        report = core.tick()
+        views = tuple(seen_leader(*body_state(x.trajectory, t), None, 0.0, 0.0, feedback)[0] for x in F.leaders)
+        target = desired_point(spec, views)
+        px, py = control_point(state.state, F.vessel("F1").settings.d_m)
+        if report.mode.value == "formation" and entered is None:
+            entered = t
+        if entered is not None:
+            modes.append(report.mode.value)
+            if t > entered + 10.0 and report.mode.value == "formation" and target is not None:
+                tel = codec.decode(bus.telemetry[-1], "T")
+                assert isinstance(tel, codec.Telemetry)
+                true_errors.append(math.hypot(px - target[0][0], py - target[0][1]))
+                reported.append(tel.error_m)
+            if t > entered + seconds:
+                break
+        hull.advance(period)
+        k += 1
+    core.shutdown()
+    assert entered is not None, "never reached formation"
+    changes = sum(a != b for a, b in itertools.pairwise(modes))
+    return {"true": sum(true_errors) / len(true_errors), "reported": sum(reported) / len(reported),
+            "changes": changes, "minutes": seconds / 60.0}
+
+
+def test_300_ms_of_delay_reported_and_true_errors_agree_only_when_aged_from_sender_time():
+    rule = Freshness.of(1.0 / F.rate_hz, 3.0, 0.3)
+    aged = fly(0.3, freshness=rule)
+    assert abs(aged["true"] - aged["reported"]) <= 0.05, aged  # the acceptance bound
+    assert aged["true"] < 0.1, aged
+    arrival = fly(0.3, freshness=Freshness(rule.stale_after_s, rule.fresh_hold_s, "arrival"))
+    # Without compensation the follower sits 0.3 s x 0.5 m/s = 0.15 m behind while reporting ~0.
+    assert arrival["true"] - arrival["reported"] > 0.1, arrival
+
+
+def test_jitter_and_loss_change_the_mode_rarely_with_hysteresis_and_often_without():
+    periods = stale_periods_for_loss(0.2)
+    assert periods == 6.0  # 0.2**6 = 6.4e-5 < 1e-4 < 0.2**5
+    rule = Freshness.of(0.05, periods, 0.15)
+    lossy = fly(0.1, 0.05, 0.2, seconds=60.0, freshness=rule)
+    assert lossy["changes"] / lossy["minutes"] <= 2.0, lossy
+    assert lossy["true"] <= 0.15, lossy
+    naive = fly(0.1, 0.05, 0.2, seconds=60.0, freshness=Freshness(0.15, 0.0, "arrival"))
+    assert naive["changes"] > 10, naive  # three periods on arrival time flap under the same link
+
+
+def test_a_late_state_that_is_the_newest_is_predicted_over_its_true_age():
+    slot = LeaderSlot("L1")
+    leader = F.leaders[0]
+    slot.state = codec.VesselState("L1", 1, 10.0, *body_state(leader.trajectory, 10.0))
+    slot.received, slot.received_wall = 100.0, 10.4  # arrived 0.4 s after it was measured
+    age = slot.age(100.0, 10.4)
+    assert age == pytest.approx(0.4)
+    seen = slot.kinematics(age)
+    assert seen is not None
+    truth = seen_leader(*body_state(leader.trajectory, 10.4), None, 0.0, 0.0)[2]
+    assert math.hypot(seen[2].x - truth.x, seen[2].y - truth.y) < 1e-6  # a straight line at constant speed
+    assert slot.age(100.0, 10.4, "arrival") == 0.0
+
+
+def test_the_clock_check_alerts_when_the_apparent_offset_is_over_its_bound():
+    check = ClockCheck(bound_s=0.5, window_s=10.0)
+    for k in range(50):
+        check.add(1000.0 + 0.1 * k, 1000.0 + 0.1 * k - 0.02 - 0.01 * (k % 3))
+    assert check.problem() == "" and check.offset_s() == pytest.approx(0.02)
+    for k in range(200):  # the sender's clock now runs 0.8 s behind ours: the minimum moves once the window has
+        check.add(1005.0 + 0.1 * k, 1005.0 + 0.1 * k - 0.82)
+    assert "behind" in check.problem() and check.offset_s() == pytest.approx(0.82)
