@@ -1,0 +1,172 @@
+"""The link emulator against what it was asked: delay distribution, loss ratio, order, partition.
+
+The emulator runs its asyncio loop on a thread of the test; datagrams and bytes go through it on
+loopback between the test's own sockets, each stamped with its send time and sequence number.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import socket
+import struct
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import pytest
+
+from sim_harness.linkemu import Emulator, LinkSpec, parse_link
+from vessel.errors import InputError
+
+
+def free_port(kind: int) -> int:
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@contextmanager
+def running(spec: LinkSpec, kind: str, upstream: int) -> Iterator[tuple[Emulator, int, asyncio.AbstractEventLoop]]:
+    loop = asyncio.new_event_loop()
+    emulator: list[Emulator] = []
+    port = free_port(socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM)
+    ready = threading.Event()
+
+    async def start() -> None:
+        emulator.append(Emulator(spec, seed=5))
+        opener = emulator[0].udp if kind == "udp" else emulator[0].tcp
+        await opener(("127.0.0.1", port), ("127.0.0.1", upstream))
+        ready.set()
+
+    thread = threading.Thread(target=lambda: (loop.run_until_complete(start()), loop.run_forever()), daemon=True)
+    thread.start()
+    assert ready.wait(5.0)
+    try:
+        yield emulator[0], port, loop
+    finally:
+        loop.call_soon_threadsafe(loop.stop)
+        thread.join(5.0)
+        tasks = asyncio.all_tasks(loop)
+        for task in tasks:
+            task.cancel()
+        if tasks:
+            async def settle() -> None:
+                await asyncio.gather(*tasks, return_exceptions=True)
+
+            loop.run_until_complete(settle())
+        loop.close()
+
+
+def test_datagrams_are_delayed_jittered_lost_and_kept_in_order_as_asked():
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.settimeout(1.0)
+    spec = parse_link("delay=100ms,jitter=50ms,loss=20%")
+    got: list[tuple[int, float]] = []
+
+    def receive() -> None:  # on its own thread, so that each arrival is timed when it comes
+        with contextlib.suppress(TimeoutError):
+            while len(got) < 1000:  # bounded: the socket times out a second after the last datagram
+                k, t = struct.unpack("!Id", sink.recv(64))
+                got.append((k, time.monotonic() - t))
+
+    receiver = threading.Thread(target=receive)
+    receiver.start()
+    with running(spec, "udp", sink.getsockname()[1]) as (_, port, _loop):
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sent = 250
+        for k in range(sent):
+            out.sendto(struct.pack("!Id", k, time.monotonic()), ("127.0.0.1", port))
+            time.sleep(0.012)
+        receiver.join(10.0)
+        out.close()
+    sink.close()
+    seqs = [k for k, _ in got]
+    delays = [d for _, d in got]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)  # first in, first out; none doubled
+    # 20 % loss over 250 datagrams: the received share has a standard deviation of 0.025.
+    assert 0.72 <= len(got) / sent <= 0.88, len(got)
+    assert min(delays) >= 0.050 - 0.002  # never before delay - jitter
+    assert max(delays) <= 0.150 + 0.015  # first-in first-out holds none past the latest due time (+ scheduling)
+    mean = sum(delays) / len(delays)
+    # Uniform 50-150 ms has mean 100 ms; first-in first-out at 12 ms spacing lifts it by some ms.
+    assert 0.095 <= mean <= 0.125, mean
+
+
+def test_a_stream_is_delayed_whole_and_in_order_and_a_partition_holds_it_until_the_heal():
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+    with running(parse_link("delay=80ms,jitter=20ms"), "tcp", server.getsockname()[1]) as (emu, port, loop):
+        client = socket.create_connection(("127.0.0.1", port), timeout=5.0)
+        server.settimeout(5.0)
+        conn, _ = server.accept()
+        conn.settimeout(5.0)
+        started = time.monotonic()
+        payload = bytes(range(256)) * 40
+        client.sendall(payload)
+        got = b""
+        while len(got) < len(payload):
+            got += conn.recv(65536)
+        assert got == payload  # nothing lost or reordered on a stream
+        assert 0.060 - 0.002 <= time.monotonic() - started <= 0.5
+        done = threading.Event()
+        loop.call_soon_threadsafe(lambda: (emu.set_cut(True), done.set()))
+        assert done.wait(2.0)
+        client.sendall(b"held")
+        conn.settimeout(0.4)
+        with pytest.raises(TimeoutError):
+            conn.recv(16)  # cut: the bytes wait, as behind a radio that is out of reach
+        healed = time.monotonic()
+        loop.call_soon_threadsafe(emu.set_cut, False)
+        conn.settimeout(2.0)
+        assert conn.recv(16) == b"held"
+        assert time.monotonic() - healed < 0.5
+        client.close()
+        conn.close()
+    server.close()
+
+
+def test_a_cut_link_drops_every_datagram_and_a_heal_lets_them_through_again():
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    with running(parse_link("delay=5ms"), "udp", sink.getsockname()[1]) as (emu, port, loop):
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sink.settimeout(2.0)
+        out.sendto(b"before", ("127.0.0.1", port))
+        assert sink.recv(16) == b"before"
+        done = threading.Event()
+        loop.call_soon_threadsafe(lambda: (emu.set_cut(True), done.set()))
+        assert done.wait(2.0)
+        for _ in range(20):
+            out.sendto(b"during", ("127.0.0.1", port))
+        sink.settimeout(0.3)
+        with pytest.raises(TimeoutError):
+            sink.recv(16)
+        assert emu.dropped == 20
+        loop.call_soon_threadsafe(emu.set_cut, False)
+        sink.settimeout(2.0)
+        deadline = time.monotonic() + 2.0
+        while time.monotonic() < deadline:  # the heal is carried out on the emulator's thread
+            out.sendto(b"after", ("127.0.0.1", port))
+            try:
+                assert sink.recv(16) == b"after"
+                break
+            except TimeoutError:
+                continue
+        else:
+            raise AssertionError("nothing came through after the heal")
+        out.close()
+    sink.close()
+
+
+def test_link_settings_are_parsed_with_units_and_mistakes_are_one_sentence():
+    spec = parse_link("delay=0.1s, jitter=50ms, loss=20%, rate=1mbit, cut=30s+5s")
+    assert (spec.delay_s, spec.jitter_s, spec.loss, spec.rate_bps) == (0.1, 0.05, 0.2, 1e6)
+    assert spec.partitions == ((30.0, 5.0),)
+    for bad, word in (("delay=fast", "delay"), ("loss=120%", "loss"), ("jitter=80ms,delay=50ms", "jitter"),
+                      ("drop=3", "drop=3"), ("cut=30s", "cut")):
+        with pytest.raises(InputError, match=word):
+            parse_link(bad)
