@@ -265,7 +265,12 @@ class Emulator:
                 back.setblocking(False)
                 backs.append(back)
                 down = _Pipe(emulator.shaper(True), lambda data: front.sendto(data, addr), emulator)
-                up = _Pipe(emulator.shaper(True), back.send, emulator)
+
+                def send_up(data: bytes) -> None:
+                    with contextlib.suppress(BlockingIOError, ConnectionRefusedError):
+                        back.send(data)
+
+                up = _Pipe(emulator.shaper(True), send_up, emulator)
 
                 def readable() -> None:
                     with contextlib.suppress(BlockingIOError, ConnectionRefusedError):
