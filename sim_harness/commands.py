@@ -64,6 +64,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--hil", metavar="IDS", default="",
                    help="processes, realtime: run these vessels (comma-separated) through the servo-card "
                    "emulator and NMEA over UDP with --io field, the rest with --io world")
+    r.add_argument("--link", action="append", default=[], metavar="[ID:]SPEC",
+                   help="processes, realtime: put every vessel (or the vessel or leader ID) behind a link "
+                   "emulator, e.g. \"delay=100ms,jitter=50ms,loss=20%%\" or \"L1:cut=20s+5s\" "
+                   "(keys delay, jitter, loss, rate, queue, rto, cut; see sim_harness.linkemu)")
+    r.add_argument("--age-from", choices=("sender", "arrival"),
+                   help="processes: how the vessels age leader states (default sender; arrival is uncompensated)")
     r.set_defaults(handler=run_command)
 
     sw = cmds.add_parser("sweep", help="a formation's pass rate over disturbance directions, forces and seeds")
@@ -244,6 +250,8 @@ def run_command(args: argparse.Namespace) -> int:
 
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
+    if (args.link or args.age_from) and args.engine != "processes":
+        raise InputError("--link and --age-from need --engine processes")
     if args.hil and args.engine != "processes":
         raise InputError("--hil needs --engine processes --clock realtime")
     if args.engine == "processes":
@@ -253,7 +261,8 @@ def run_command(args: argparse.Namespace) -> int:
         out = Path(args.out or f"runs/{scenario.name}-{args.clock}")
         start = time.perf_counter()
         hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
-        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil)
+        world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil,
+                              links=args.link, vessel_args=["--age-from", args.age_from] if args.age_from else [])
         wall = time.perf_counter() - start
         summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
                    "seed": settings.seed, "duration_s": duration, "wall_s": wall,

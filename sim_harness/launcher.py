@@ -20,12 +20,40 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sim_harness.linkemu import LinkSpec, parse_link
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from swarm.processes import Child, free_port, free_udp_port, terminate, wait_for_port
 from vessel.errors import InputError
 from vessel.hw.config import load_hardware
 
 HIL_ORIGIN = (47.0, 8.0)  # where a formation without [origin] is put for NMEA in a hardware-in-the-loop run
+LINK_SUFFIX = "-link"  # the emulator child of node X is "X-link"
+
+
+def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dict[str, LinkSpec]:
+    """`--link SPEC` (every vessel) and `--link ID:SPEC` (one vessel or leader; it wins over the
+    general one) as a link per node."""
+    general: LinkSpec | None = None
+    own: dict[str, LinkSpec] = {}
+    for item in items:
+        head, colon, rest = item.partition(":")
+        if colon and "=" not in head:
+            if head not in vessels + leaders:
+                raise InputError(f"--link names '{head}', which is not a vessel or leader of the formation")
+            own[head] = parse_link(rest)
+        else:
+            general = parse_link(item)
+    return ({} if general is None else dict.fromkeys(vessels, general)) | own
+
+
+def link_options(spec: LinkSpec) -> list[str]:
+    """What a vessel behind `spec` is told of its link: the latency bound it adds (delay, jitter
+    and, when it loses, one retransmission), and enough periods that losses in a row are rare."""
+    from swarm.core.leaders import stale_periods_for_loss
+
+    latency = spec.delay_s + spec.jitter_s + (spec.rto_s if spec.loss > 0.0 else 0.0)
+    periods = stale_periods_for_loss(spec.loss)
+    return ["--link-latency", repr(latency), "--stale-periods", repr(periods)]
 
 
 def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
@@ -61,6 +89,9 @@ class Launch:
     run_args: list[str] = field(default_factory=list)
     children: list[Child] = field(default_factory=list)
     hil: tuple[str, ...] = ()
+    links: dict[str, LinkSpec] = field(default_factory=dict)  # node id -> its link to the router
+    vessel_args: list[str] = field(default_factory=list)  # passed to every vessel (e.g. --age-from)
+    link_ports: list[int] = field(default_factory=list)
 
     def formation_path(self, stack: ExitStack) -> Path:
         if self.scenario in BUILT_INS:
@@ -89,9 +120,26 @@ class Launch:
                                             *link]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link])]
         epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
+        if self.links and self.clock != "realtime":
+            raise InputError("--link needs --clock realtime: a link that delays and loses has no place in lockstep")
+
+        def via(node: str) -> list[str]:
+            """A node behind an emulated link connects to its emulator, in client mode, so that
+            all its traffic goes through the link (a peer would also mesh directly with others)."""
+            spec = self.links.get(node)
+            if spec is None:
+                return link
+            emu_port = free_port()
+            self.link_ports.append(emu_port)
+            self.children.insert(1, Child(node + LINK_SUFFIX, [
+                sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
+                str(len(self.link_ports)), "--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}", *epoch]))
+            extra = link_options(spec) if node in {v.id for v in f.vessels} else []
+            return ["--connect", f"tcp/127.0.0.1:{emu_port}", "--zenoh-mode", "client", *extra]
+
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
-                                                   *lockstep, *epoch, *link]))
+                                                   *lockstep, *epoch, *via(leader.id)]))
         unknown = sorted(set(self.hil) - {v.id for v in f.vessels})
         if unknown:
             raise InputError(f"--hil names '{unknown[0]}', which is not a vessel of fleet '{f.fleet}'")
@@ -111,7 +159,8 @@ class Launch:
                 wait_for.append(f"{vessel.id}-card")
                 continue
             self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
-                                                   "--io", "world", *lockstep, "--auto-start", *link]))
+                                                   "--io", "world", *lockstep, "--auto-start", *via(vessel.id),
+                                                   *self.vessel_args]))
         self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *epoch, *self.run_args,
                                              "--out", str(self.out), "--wait-for", ",".join(wait_for),
                                              *link]))
@@ -121,12 +170,16 @@ class Launch:
 
 
 def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], quiet: bool = False,
-                  stop: threading.Event | None = None, hil: tuple[str, ...] = ()) -> dict[str, Any]:
+                  stop: threading.Event | None = None, hil: tuple[str, ...] = (),
+                  links: list[str] | None = None, vessel_args: list[str] | None = None) -> dict[str, Any]:
     """Run the scenario as processes; returns the world's metrics (raises InputError on failure)."""
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
-    launch = Launch(scenario, out, clock, run_args, hil=hil)
+    launch = Launch(scenario, out, clock, run_args, hil=hil, vessel_args=list(vessel_args or []))
+    if links:
+        f = load_scenario(scenario).formation
+        launch.links = parse_links(links, [v.id for v in f.vessels], [x.id for x in f.leaders])
     stop = stop or threading.Event()
     failure = None
     with ExitStack() as stack:
@@ -142,8 +195,15 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             launch.children[0].start(logs)
             if not wait_for_port(port, 15.0):
                 raise InputError(f"the router did not open port {port}")
-            for child in launch.children[1:-1]:
+            emulators = [c for c in launch.children if c.name.endswith(LINK_SUFFIX)]
+            for child in emulators:
                 child.start(logs)
+            for emu_port in launch.link_ports:
+                if not wait_for_port(emu_port, 15.0):
+                    raise InputError(f"the link emulator did not open port {emu_port}")
+            for child in launch.children[1:-1]:
+                if child not in emulators:
+                    child.start(logs)
             vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"]]
             pids = ",".join(f"{c.name}={c.process.pid}" for c in vessels if c.process is not None)
             launch.children[-1].argv += ["--pids", pids]  # the world carries out kill events

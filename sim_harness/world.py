@@ -27,7 +27,7 @@ import numpy as np
 import zenoh
 
 from formation_config.references import formation_references
-from sim_harness.engine import CHANNELS, RunSettings, SimWorld, Truth, virtual_kinematics
+from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from swarm import codec, keys
@@ -38,6 +38,29 @@ from vessel.errors import SwarmError
 from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
+
+
+def link_metrics(series: dict[str, Any], reported: list[float] | None) -> dict[str, Any]:
+    """Mode changes a minute after the first entry into formation, and (real time) the mean error
+    the vessel reported against the true one over its formation ticks from 10 s after that entry."""
+    modes = np.asarray(series["mode"])
+    t = np.asarray(series["t"])
+    formation = modes == float(MODES.index(Mode.FORMATION))
+    if not formation.any():
+        return {"mode_changes_per_min": None, "true_error_mean_m": None, "reported_error_mean_m": None}
+    entry = int(np.argmax(formation))
+    span_min = max(1e-9, (t[-1] - t[entry]) / 60.0)
+    changes = int(np.count_nonzero(np.diff(modes[entry:]) != 0))
+    out: dict[str, Any] = {"mode_changes_per_min": changes / span_min, "true_error_mean_m": None,
+                           "reported_error_mean_m": None}
+    if reported is not None and len(reported) == len(t):
+        rep = np.asarray(reported, dtype=float)
+        err = np.asarray(series["error"], dtype=float)
+        use = formation & (t >= t[entry] + 10.0) & np.isfinite(rep) & np.isfinite(err)
+        if use.any():
+            out["true_error_mean_m"] = float(err[use].mean())
+            out["reported_error_mean_m"] = float(rep[use].mean())
+    return out
 
 
 class LockstepTimeout(SwarmError, TimeoutError):
@@ -232,6 +255,8 @@ class WorldProcess:
             start += self.epoch_wall - time.time()
             stop.wait(max(0.0, start - time.monotonic()))
         nan2 = (math.nan, math.nan)
+        # Each vessel's own error_m, a row per record (to set beside the true error).
+        self.reported: dict[str, list[float]] = {vid: [] for vid in self.vessels}
         for k in range(world.ticks + 1):
             if stop.is_set():
                 break
@@ -254,6 +279,7 @@ class WorldProcess:
             truth = world.truth(virtual_kinematics(f, t), refs)
             for vid in self.vessels:
                 tel = latest_tel.get(vid)
+                self.reported[vid].append(math.nan if tel is None or vid in world.dead else tel.error_m)
                 if vid in world.dead:
                     world.record_dead(vid, t, truth, None, slots)
                     continue
@@ -284,6 +310,8 @@ class WorldProcess:
         np.savez(self.out / "series.npz", **{f"{vid}/{c}": result.series[vid][c]  # type: ignore[arg-type]
                                               for vid in result.series for c in CHANNELS})
         metrics = run_metrics(result)
+        for vid, m in metrics.items():
+            m.update(link_metrics(result.series[vid], getattr(self, "reported", {}).get(vid)))
         ages = sorted(self.leader_ages)
         (self.out / "metrics.json").write_text(json.dumps(
             {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.rejected,
