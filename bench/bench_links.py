@@ -5,8 +5,8 @@ follower (or one leader) behind the user-space link emulator (`sim_harness.linke
 
 Cases (each a whole `swarm sim run` in real time, so a run takes its duration in wall time):
 - clean: no emulator (the reference);
-- lossy / lossy-uncompensated: every leader state to F1 through delay=100ms,jitter=50ms,loss=20%,
-  aged from the sender time (the default) and from the arrival time;
+- lossy / lossy-uncompensated: the links of L1 and L2 (so every leader state to F1) through
+  delay=100ms,jitter=50ms,loss=20%, aged from the sender time (the default) and from arrival;
 - delay300 / delay300-uncompensated: a constant 300 ms;
 - partition: L1's link cut for 5 s at 60 s; the follower's modes and alerts around the cut.
 Prints one JSON object: per case F1's rms error, mode changes a minute, mean true and reported

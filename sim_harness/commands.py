@@ -65,7 +65,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                    help="processes, realtime: run these vessels (comma-separated) through the servo-card "
                    "emulator and NMEA over UDP with --io field, the rest with --io world")
     r.add_argument("--link", action="append", default=[], metavar="[ID:]SPEC",
-                   help="processes, realtime: put every vessel (or the vessel or leader ID) behind a link "
+                   help="processes, realtime: put every virtual leader (or the leader or vessel ID) behind a link "
                    "emulator, e.g. \"delay=100ms,jitter=50ms,loss=20%%\" or \"L1:cut=20s+5s\" "
                    "(keys delay, jitter, loss, rate, queue, rto, cut; see sim_harness.linkemu)")
     r.add_argument("--age-from", choices=("sender", "arrival"),

@@ -31,8 +31,11 @@ LINK_SUFFIX = "-link"  # the emulator child of node X is "X-link"
 
 
 def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dict[str, LinkSpec]:
-    """`--link SPEC` (every vessel) and `--link ID:SPEC` (one vessel or leader; it wins over the
-    general one) as a link per node."""
+    """`--link SPEC` (every virtual leader: the links that carry leader states to the fleet) and
+    `--link ID:SPEC` (one vessel or leader; it wins over the general one) as a link per node.
+
+    A vessel behind a link has its simulated navigation and actuators behind it too (they share
+    its session), which a boat's own wiring is not: name a vessel only to cut it off."""
     general: LinkSpec | None = None
     own: dict[str, LinkSpec] = {}
     for item in items:
@@ -43,7 +46,7 @@ def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dic
             own[head] = parse_link(rest)
         else:
             general = parse_link(item)
-    return ({} if general is None else dict.fromkeys(vessels, general)) | own
+    return ({} if general is None else dict.fromkeys(leaders, general)) | own
 
 
 def link_options(spec: LinkSpec) -> list[str]:
@@ -134,8 +137,14 @@ class Launch:
             self.children.insert(1, Child(node + LINK_SUFFIX, [
                 sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
                 str(len(self.link_ports)), "--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}", *epoch]))
-            extra = link_options(spec) if node in {v.id for v in f.vessels} else []
-            return ["--connect", f"tcp/127.0.0.1:{emu_port}", "--zenoh-mode", "client", *extra]
+            return ["--connect", f"tcp/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
+
+        def told(vessel_id: str) -> list[str]:
+            """What a vessel is told of the links its leaders' states come over (the worst of them)."""
+            specs = [self.links[x] for x in (*f.vessel(vessel_id).follow.leaders, vessel_id) if x in self.links]
+            if not specs:
+                return []
+            return link_options(max(specs, key=lambda x: (x.loss, x.delay_s + x.jitter_s + x.rto_s)))
 
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
@@ -160,7 +169,7 @@ class Launch:
                 continue
             self.children.append(Child(vessel.id, [*exe, "vessel", "run", "--formation", fp, "--id", vessel.id,
                                                    "--io", "world", *lockstep, "--auto-start", *via(vessel.id),
-                                                   *self.vessel_args]))
+                                                   *told(vessel.id), *self.vessel_args]))
         self.children.append(Child("world", [*exe, "sim", "world", self.scenario, *lockstep, *epoch, *self.run_args,
                                              "--out", str(self.out), "--wait-for", ",".join(wait_for),
                                              *link]))
