@@ -12,6 +12,7 @@ import heapq
 import itertools
 import math
 import random
+from typing import Any
 
 import pytest
 
@@ -30,7 +31,8 @@ F = formation(base())
 
 
 def fly(delay_s: float, jitter_s: float = 0.0, loss: float = 0.0, seconds: float = 40.0,
-        freshness: Freshness | None = None, seed: int = 3) -> dict[str, float]:
+        freshness: Freshness | None = None, seed: int = 3,
+        cut: tuple[str, float, float] | None = None) -> dict[str, Any]:
     """Fly until formation, then `seconds` more; the mean true and reported errors in formation and
     the number of mode changes after the first entry into formation."""
     rng = random.Random(seed)
@@ -46,13 +48,16 @@ def fly(delay_s: float, jitter_s: float = 0.0, loss: float = 0.0, seconds: float
     spec = F.vessel("F1").follow_spec()
     feedback = F.vessel("F1").settings.leader_feedback
     true_errors, reported, modes = [], [], []
+    timeline: list[tuple[float, str]] = []
     entered = None
     k = 0
     while k < 4000:
         t = k * period
         clock[0] = t
         for leader in F.leaders:  # sent now, delivered after the link's delay, in order (FIFO)
-            if rng.random() >= loss:
+            partitioned = (cut is not None and entered is not None and leader.id == cut[0]
+                           and entered + cut[1] <= t < entered + cut[1] + cut[2])
+            if rng.random() >= loss and not partitioned:
                 due = max(last_due[leader.id], t + delay_s + rng.uniform(-jitter_s, jitter_s))
                 last_due[leader.id] = due
                 payload = codec.encode(codec.VesselState(leader.id, k + 1, t, *body_state(leader.trajectory, t)))
@@ -70,6 +75,8 @@ def fly(delay_s: float, jitter_s: float = 0.0, loss: float = 0.0, seconds: float
             entered = t
         if entered is not None:
             modes.append(report.mode.value)
+            if len(modes) < 2 or modes[-2] != modes[-1]:
+                timeline.append((t - entered, report.mode.value))
             if t > entered + 10.0 and report.mode.value == "formation" and target is not None:
                 tel = codec.decode(bus.telemetry[-1], "T")
                 assert isinstance(tel, codec.Telemetry)
@@ -83,7 +90,9 @@ def fly(delay_s: float, jitter_s: float = 0.0, loss: float = 0.0, seconds: float
     assert entered is not None, "never reached formation"
     changes = sum(a != b for a, b in itertools.pairwise(modes))
     return {"true": sum(true_errors) / len(true_errors), "reported": sum(reported) / len(reported),
-            "changes": changes, "minutes": seconds / 60.0}
+            "changes": changes, "minutes": seconds / 60.0, "timeline": timeline,
+            "alerts": [(a.code, a.text) for a in (codec.decode(p, "A") for p in bus.alerts)
+                       if isinstance(a, codec.Alert)]}
 
 
 def test_300_ms_of_delay_reported_and_true_errors_agree_only_when_aged_from_sender_time():
@@ -129,3 +138,14 @@ def test_the_clock_check_alerts_when_the_apparent_offset_is_over_its_bound():
     for k in range(200):  # the sender's clock now runs 0.8 s behind ours: the minimum moves once the window has
         check.add(1005.0 + 0.1 * k, 1005.0 + 0.1 * k - 0.82)
     assert "behind" in check.problem() and check.offset_s() == pytest.approx(0.82)
+
+
+def test_a_5_s_partition_of_one_leader_degrades_with_an_alert_and_is_back_within_3_s_of_the_heal():
+    rule = Freshness.of(0.05, stale_periods_for_loss(0.2), 0.15)
+    run = fly(0.1, 0.05, 0.2, seconds=25.0, freshness=rule, cut=("L1", 10.0, 5.0))
+    timeline = run["timeline"]
+    during = [m for t, m in timeline if 10.0 <= t < 15.0]
+    assert during == ["degraded"], timeline  # l-psi on L2 while L1 is cut off, nothing else
+    back = [t for t, m in timeline if m == "formation" and t >= 15.0]
+    assert back and back[0] - 15.0 <= 3.0, timeline
+    assert any(code == "leader.stale" and "L1" in text for code, text in run["alerts"]), run["alerts"]
