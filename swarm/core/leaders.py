@@ -89,14 +89,18 @@ class ClockCheck:
     samples: deque[tuple[float, float]] = field(default_factory=deque)  # (arrival, apparent offset)
     over: bool = False
 
+    smallest: float = math.nan  # over the window; written by `add` alone, so that a reader on another thread is safe
+
     def add(self, arrival: float, sent: float) -> None:
+        """Called on the receiving thread only (the node's transport callback)."""
         self.samples.append((arrival, arrival - sent))
         while self.samples and self.samples[0][0] < arrival - self.window_s:
             self.samples.popleft()
+        self.smallest = min(o for _, o in self.samples)
 
     def offset_s(self) -> float:
         """The smallest apparent offset in the window (nan with no sample)."""
-        return min((o for _, o in self.samples), default=math.nan)
+        return self.smallest
 
     def problem(self) -> str:
         """"" while the offset is within the bound, else one sentence; updates `over`."""
