@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--site", metavar="DIR",
                    help="processes: every process with its identity, mutual TLS and access rules from this site "
                    "('swarm site init --simulation')")
+    r.add_argument("--link", action="append", default=[], metavar="[ID:]SPEC",
+                   help="processes, realtime: put every virtual leader (or the leader or vessel ID) behind a link "
+                   "emulator, e.g. \"delay=100ms,jitter=50ms,loss=20%%\" or \"L1:cut=20s+5s\" "
+                   "(keys delay, jitter, loss, rate, queue, rto, cut; see sim_harness.linkemu)")
+    r.add_argument("--age-from", choices=("sender", "arrival"),
+                   help="processes: how the vessels age leader states (default sender; arrival is uncompensated)")
     r.set_defaults(handler=run_command)
 
     sw = cmds.add_parser("sweep", help="a formation's pass rate over disturbance directions, forces and seeds")
@@ -296,6 +302,8 @@ def run_command(args: argparse.Namespace) -> int:
 
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
+    if (args.link or args.age_from) and args.engine != "processes":
+        raise InputError("--link and --age-from need --engine processes")
     if args.hil and args.engine != "processes":
         raise InputError("--hil needs --engine processes --clock realtime")
     if args.site and args.engine != "processes":
@@ -309,7 +317,8 @@ def run_command(args: argparse.Namespace) -> int:
         hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
         with RunProgress(f"{scenario.name} ({args.clock})", duration, enabled=not args.json) as progress:
             world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil,
-                                  site=args.site, progress=progress.update)
+                                  site=args.site, progress=progress.update, links=args.link,
+                                  vessel_args=["--age-from", args.age_from] if args.age_from else [])
         wall = time.perf_counter() - start
         summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
                    "seed": settings.seed, "duration_s": duration, "wall_s": wall,
