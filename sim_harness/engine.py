@@ -347,6 +347,6 @@ def run(formation: Formation, settings: RunSettings,
         if k == world.ticks:
             break
         world.integrate(commands)
-    result = world.result()
+    result = replace(world.result(), formation=live.current)  # the version in force at the end
     result.log.extend(live.log)
     return result

@@ -15,7 +15,9 @@
 - shape_error_rms_m, shape_error_max_m: distance of the control point from its slot in the steady
   formation of the virtual leaders at the same time (`formation_config.steady`, evaluated vectorised
   over the whole series), over the window of rms_error_m; samples where the slot is not realisable
-  are left out.
+  are left out. A run whose formation changed (a repair, a new version: `RunResult.log`) takes the
+  engine's own per-tick shape error instead, against the version in force at each tick; wrong_side_s
+  is then judged against the relation of the last version.
 - wrong_side_s: l-l only (None for l-psi): the time after the entry into formation control during
   which the control point lies on the other side of the line from the first leader to the second
   than the relation's `side` (true leader positions: trajectories, or the leaders' own series).
@@ -103,11 +105,16 @@ def wrong_side_s(result: RunResult, vessel_id: str, entry: float | None) -> floa
     return float(np.sum(sample_periods(t)[(t >= entry) & wrong]))
 
 
-def _shape_error(s: dict[str, FloatArray], track: Track | None, window: BoolArray) -> tuple[float | None, float | None]:
-    if track is None:
-        return None, None
-    dist = np.hypot(s["px"] - track.point_x, s["py"] - track.point_y)
-    use = window & track.realisable & np.isfinite(dist)
+def _shape_error(s: dict[str, FloatArray], track: Track | None, window: BoolArray,
+                 recorded: bool = False) -> tuple[float | None, float | None]:
+    if recorded:  # the engine's own, tick by tick against the version in force at the time
+        dist = s["shape"]
+        use = window & np.isfinite(dist)
+    else:
+        if track is None:
+            return None, None
+        dist = np.hypot(s["px"] - track.point_x, s["py"] - track.point_y)
+        use = window & track.realisable & np.isfinite(dist)
     if not use.any():
         return None, None
     return float(np.sqrt(np.mean(dist[use] ** 2))), float(np.max(dist[use]))
@@ -144,7 +151,10 @@ def follower_metrics(result: RunResult, vessel_id: str, convergence_window_s: fl
             np.min(np.hypot(s["x"] - result.series[o]["x"], s["y"] - result.series[o]["y"]))
             for o in others))
     end = t >= t[-1] - 5.0
-    shape_rms, shape_max = _shape_error(s, steady_slots(result, vessel_id) if slots is None else slots, window)
+    if result.log:  # the formation changed during the run: the steady formation of one version will not do
+        shape_rms, shape_max = _shape_error(s, None, window, recorded=True)
+    else:
+        shape_rms, shape_max = _shape_error(s, steady_slots(result, vessel_id) if slots is None else slots, window)
     zero_thrust = (s["mode"] == MODES.index(Mode.FORMATION)) & (np.abs(s["n_cmd"]) < ZERO_THRUST_RPS)
     return {
         "rms_error_m": float(np.sqrt(np.mean(after**2))) if after.size else None,

@@ -31,7 +31,8 @@ class Fleet:
                         for x in f.leaders]
         self.hull = LocalHull(f.vessel("F1").settings.params, start_pose(f, "F1"))
         self.bus = LoopbackBus()
-        self.core = NodeCore(f, "F1", self.hull, self.bus, clock=lambda: self.now, auto_start=True)
+        self.core = NodeCore(f, "F1", self.hull, self.bus, clock=lambda: self.now, wall_clock=lambda: self.now,
+                             auto_start=True)
         self.core.start()
         for leader in self.leaders:
             self.bus.set_alive(leader.leader_id, True)

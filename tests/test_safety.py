@@ -94,7 +94,7 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
     bus = LoopbackBus()
     steady = steady_at(f, 0.0)["F1"]
     hull = LocalHull(f.vessel("F1").settings.params, HullState(*steady.cg, steady.heading, 0.5, 0, 0))
-    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0])
+    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
     core.start()
     forged = codec.VesselState("L1", 2**62, 1e9, *body_state(f.leaders[0].trajectory, 0.0), epoch=7)
     bus.deliver_state("L1", codec.encode(forged))

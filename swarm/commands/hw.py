@@ -17,45 +17,16 @@ from __future__ import annotations
 
 import argparse
 import math
-import signal
 import sys
-import threading
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import replace
-from importlib import resources
-from pathlib import Path
 
+from swarm.commands.hw_common import hardware as _hardware
+from swarm.commands.hw_common import origin as _origin
+from swarm.commands.hw_common import params as _params
+from swarm.commands.hw_common import until_signal as _until_signal
 from vessel.errors import InputError
-from vessel.hw.config import HardwareConfig, load_hardware
-from vessel.model.params import VesselParams, load_params, paper_boat
-
-
-def _hardware(args: argparse.Namespace) -> HardwareConfig:
-    if args.hw:
-        return load_hardware(args.hw)
-    with resources.as_file(resources.files("vessel").joinpath("data/boat.toml")) as path:
-        return load_hardware(Path(path))
-
-
-def _params(args: argparse.Namespace) -> VesselParams:
-    return load_params(args.params) if args.params else paper_boat()
-
-
-@contextmanager
-def _until_signal() -> Iterator[threading.Event]:
-    stop = threading.Event()
-
-    def handle(signum: int, frame: object) -> None:
-        stop.set()
-
-    previous = {sig: signal.signal(sig, handle) for sig in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for sig, old in previous.items():
-            signal.signal(sig, old)
+from vessel.hw.config import HardwareConfig
 
 
 def _card_config(args: argparse.Namespace) -> HardwareConfig:
@@ -130,22 +101,6 @@ def run_ssc_sweep(args: argparse.Namespace) -> int:
             card.stop()
     print("neutral: motor stopped, rudder centred", file=sys.stderr)
     return 0
-
-
-def _origin(text: str | None, hw: HardwareConfig) -> tuple[float, float, float]:
-    if text is None:
-        if hw.nav.origin is None:
-            raise InputError("give --origin LAT,LON (degrees), the origin of the local north-east frame")
-        return hw.nav.origin
-    parts = text.split(",")
-    try:
-        lat, lon = float(parts[0]), float(parts[1])
-        alt = float(parts[2]) if len(parts) > 2 else 0.0
-    except (ValueError, IndexError) as exc:
-        raise InputError(f"--origin '{text}' must be LAT,LON or LAT,LON,ALT in degrees and metres") from exc
-    if len(parts) > 3 or not (-90 <= lat <= 90 and -180 <= lon <= 180):
-        raise InputError(f"--origin '{text}' must be LAT,LON[,ALT] with -90 <= LAT <= 90 and -180 <= LON <= 180")
-    return lat, lon, alt
 
 
 def run_nav_monitor(args: argparse.Namespace) -> int:

@@ -18,7 +18,10 @@ RUDDER_RATE_DEG_S = 90.0
 
 
 def run_hw_trial(args: argparse.Namespace) -> int:
-    from swarm.commands.hw import _hardware, _origin, _params, _until_signal
+    from swarm.commands.hw_common import hardware as _hardware
+    from swarm.commands.hw_common import origin as _origin
+    from swarm.commands.hw_common import params as _params
+    from swarm.commands.hw_common import until_signal as _until_signal
     from swarm.field import FieldHardware
     from swarm.trial_runner import TrialRunner
     from vessel.analysis.trial_plan import load_plan

@@ -260,9 +260,9 @@ class NodeCore:
                 slot.fresh_since = None
             elif slot.fresh_since is None:
                 slot.fresh_since = now
-            # Hysteresis: stale at once, fresh again only after the age has stayed within the bound
-            # for the hold (a lossy, jittery link flips the mode once per loss, not once per sample).
-            stale = over or (slot.stale and slot.fresh_since is not None
+            # Hysteresis: stale at once, fresh *again* only after the age has stayed within the bound
+            # for the hold (a lossy link flips the mode once per loss); a first state is fresh at once.
+            stale = over or (slot.changed_at > -math.inf and slot.stale and slot.fresh_since is not None
                              and now - slot.fresh_since < rule.fresh_hold_s)
             was_over = slot.clock.over
             problem = slot.clock.problem()

@@ -1,0 +1,78 @@
+"""Live formations in the in-process engine (`sim_harness.live`): repair after a loss, a boat that
+comes back at the tail, and versions that are applied or refused.
+
+The repair and join rules themselves are `tests/test_repair.py`; here the fleet flies them."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from formation_config.checks import check_formation, has_errors
+from formation_config.fileformat import formation_from_mapping
+from formation_config.model import LL
+from formation_config.shapes import generate
+from sim_harness.engine import MODES, RunSettings, run
+from sim_harness.environment import Event
+from vessel.control.modes import Mode
+
+FORMATION = MODES.index(Mode.FORMATION)
+
+
+def _wedge():
+    return formation_from_mapping({"fleet": "w", "rate_hz": 20.0, **generate("wedge", 7, 3.0)}, "w.toml")
+
+
+def _closest(r, after_s: float = 0.0) -> float:
+    out = np.inf
+    for a, b in itertools.combinations(r.series, 2):
+        sa, sb = r.series[a], r.series[b]
+        use = sa["t"] >= after_s
+        out = min(out, float(np.hypot(sa["x"] - sb["x"], sa["y"] - sb["y"])[use].min()))
+    return out
+
+
+@pytest.mark.slow
+def test_a_lost_vessel_is_repaired_around_and_comes_back_at_the_tail():
+    """F2 of the wedge killed at 20 s: at 23 s (the repair delay) its followers F3 and F4 follow
+    their stand-ins, the graph passes check, and every remaining follower is under 0.10 m by 80 s;
+    no two hulls (the drifting F2 included) come nearer than the minimum separation. Restarted at
+    40 s, F2 joins behind a tail and gets there."""
+    f = _wedge()
+    r = run(f, RunSettings(duration_s=260.0, repair=True,
+                           events=(Event(20.0, kill="F2"), Event(40.0, restart="F2"))))
+    repairs = [e for e in r.log if "lost" in e.text]
+    assert repairs and repairs[0].t == pytest.approx(20.0 + f.repair_delay_s)
+    assert "F3: now" in repairs[0].text and "F4: now" in repairs[0].text
+    joins = [e for e in r.log if "joined" in e.text]
+    assert joins and joins[0].t == pytest.approx(40.0)
+    assert not has_errors(check_formation(r.formation))  # the version in force at the end
+    for vid, s in r.series.items():
+        if vid == "F2":
+            continue
+        late = s["t"] >= 80.0
+        assert np.all(s["mode"][late] == FORMATION), vid
+        assert float(np.max(s["error"][late])) < 0.10, vid
+    back = r.series["F2"]
+    assert float(back["error"][-1]) < 0.10
+    assert _closest(r) >= f.checks.min_separation_m
+
+
+def test_a_version_that_fails_its_checks_is_refused_and_nothing_changes():
+    """A version whose F1 follows L1 and L1 again (a singular l-l pair) is refused with its finding
+    at 5 s; every track equals, to the bit, the run without the request."""
+    f = _wedge()
+    f1 = f.vessel("F1")
+    assert isinstance(f1.follow, LL)
+    bad = replace(f, vessels=tuple(replace(v, follow=LL(("L1", "L1"), f1.follow.l_m, "right")) if v.id == "F1" else v
+                                   for v in f.vessels))
+    plain = run(f, RunSettings(duration_s=12.0))
+    asked = run(f, RunSettings(duration_s=12.0, events=(Event(5.0, apply=bad),)))
+    assert [e.level for e in asked.log] == ["error"] and "refused" in asked.log[0].text
+    assert "F1" in asked.log[0].text
+    for vid in plain.series:
+        for channel in ("x", "y", "theta", "n_cmd", "alpha_cmd"):
+            assert np.array_equal(plain.series[vid][channel], asked.series[vid][channel]), (vid, channel)
