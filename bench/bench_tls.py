@@ -26,25 +26,14 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
 
-from formation_config.fileformat import formation_from_mapping  # noqa: E402
+from bench_zenoh import FLEET, FORMATION, state_payload  # noqa: E402  (the same leader and follower)
+
 from swarm import codec, keys  # noqa: E402
 from swarm import site as sites  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct  # noqa: E402
-from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
-
-FLEET = "bench"
-FORMATION = formation_from_mapping({
-    "fleet": FLEET, "rate_hz": 20.0,
-    "leaders": [{"id": "L1", "trajectory": "line", "speed_mps": 0.5, "start": {"x_m": 0.0, "y_m": 0.0}}],
-    "vessels": [{"id": "F1", "follow": {"scheme": "l-psi", "leader": "L1", "l_m": 3.0, "psi_deg": 180.0}}],
-}, "bench")
-
-
-def state_payload(seq: int) -> bytes:
-    return codec.encode(codec.VesselState("L1", seq, time.time(), HullState(seq * 0.025, 0.0, 0.0, 0.5, 0.0, 0.0),
-                                          BodyAcceleration(0.0, 0.0, 0.0), "formation", codec.FLAG_VIRTUAL))
 
 
 def publisher(tcp: str, tls: str, l1_config: str, count: int, rate: float) -> None:
