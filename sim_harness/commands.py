@@ -121,7 +121,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     w.add_argument("--timeout", type=_finite, default=10.0, help="lockstep: seconds to wait for a tick")
     w.add_argument("--speed-up", type=_finite, default=1.0, help="realtime: run this many times faster")
     w.add_argument("--epoch", type=_finite, help="realtime: wall-clock time of t = 0 (the leaders')")
-    w.add_argument("--pids", default="", help="ID=PID,... of the vessel processes, for kill events")
+    w.add_argument("--pids", default="",
+                   help="ID=PID,... of the vessel processes and link emulators (ID-link): kill, cut, heal events")
     from swarm.session import add_zenoh_arguments
 
     add_zenoh_arguments(w)

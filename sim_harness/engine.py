@@ -158,6 +158,7 @@ class SimWorld:
         self.substeps = max(1, round(self.dt / settings.plant_step_s))
         self.ticks = round(settings.duration_s * formation.rate_hz)
         self.dead: set[str] = set()
+        self.cut: set[str] = set()  # nodes whose link is cut: their followers hear nothing from them
         self._pending_events = list(settings.events)
 
     def apply_events(self, t: float) -> list[Event]:
@@ -170,6 +171,10 @@ class SimWorld:
                 self.dead.add(event.kill)
             if event.restart is not None:
                 self.dead.discard(event.restart)
+            if event.cut is not None:
+                self.cut.add(event.cut)
+            if event.heal is not None:
+                self.cut.discard(event.heal)
             if event.environment:
                 self.env.set_spec(replace(self.env.spec, **dict(event.environment)))  # type: ignore[arg-type]
             due.append(event)
@@ -321,7 +326,8 @@ def run(formation: Formation, settings: RunSettings,
             # The vessel's reference from its leaders' as received (a node without one of them has
             # none); that is the chain's, already computed, to the bit.
             ref = refs.get(vid)
-            received = all(x in published and published[x][2] is not None for x in ctls_leaders(world, vid))
+            received = all(x in published and published[x][2] is not None and x not in world.cut
+                           for x in ctls_leaders(world, vid)) and vid not in world.cut
             own = to_numbers(ref) if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
@@ -333,7 +339,8 @@ def run(formation: Formation, settings: RunSettings,
             m = measured[vid]
             feedback = world.boats[vid].vessel.settings.leader_feedback
             seen = tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
-                         if x in published else None for x in ctls_leaders(world, vid))
+                         if x in published and x not in world.cut and vid not in world.cut else None
+                         for x in ctls_leaders(world, vid))
             command = Command.START if vid in starting else None
             if command is None and vid not in formation_ids(live):
                 command = Command.HOLD  # no slot in the version in force

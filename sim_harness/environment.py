@@ -24,13 +24,16 @@ from vessel.model.params import VesselParams
 class Event:
     """A timed change of a run: at `at_s` [s], a vessel's computer dies (`kill`) or comes back
     (`restart`), the environment changes (`environment`: EnvironmentSpec keys and their new
-    values), or the operator applies a new version of the formation (`apply`)."""
+    values), the operator applies a new version of the formation (`apply`), or a node's link is
+    cut or healed (`cut`, `heal`: a partition of that node from the rest of the fleet)."""
 
     at_s: float
     kill: str | None = None
     environment: tuple[tuple[str, float], ...] = ()
     restart: str | None = None
     apply: Formation | None = None
+    cut: str | None = None  # the node's link is cut: its followers hear nothing from it
+    heal: str | None = None  # ... and healed
 
 
 @dataclass(frozen=True, slots=True)

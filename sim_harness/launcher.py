@@ -139,6 +139,12 @@ class Launch:
                                             *lockstep, *link("recorder")]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link("supervisor")])]
         epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
+        linked = {x for e in scenario.events for x in (e.cut, e.heal) if x is not None}
+        if linked - set(self.links):
+            node = sorted(linked - set(self.links))[0]
+            raise InputError(f"the scenario cuts or heals the link of {node}: run it with --clock realtime and "
+                             f"--link '{node}:...' (or --link SPEC for every virtual leader), which gives {node} "
+                             "a link to cut")
         if self.links and self.clock != "realtime":
             raise InputError("--link needs --clock realtime: a link that delays and loses has no place in lockstep")
 
@@ -269,9 +275,9 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                     break
                 if child not in emulators:
                     child.start(logs, lifeline)
-            vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"]]
+            vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"] or c in emulators]
             pids = ",".join(f"{c.name}={c.process.pid}" for c in vessels if c.process is not None)
-            launch.children[-1].argv += ["--pids", pids]  # the world carries out kill events
+            launch.children[-1].argv += ["--pids", pids]  # the world carries out kill, cut and heal events
             if not stop.is_set():
                 launch.children[-1].start(logs, lifeline)
             expected = {e.kill for e in load_scenario(scenario).events if e.kill}

@@ -67,20 +67,27 @@ class ScenarioFileError(UserFileError):
 
 
 def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation) -> tuple[Event, ...]:
-    """[[events]]: each `at_s` and either `kill = "ID"` or environment keys with new values."""
+    """[[events]]: each `at_s` and one of `kill = "ID"`, `cut = "ID"`, `heal = "ID"`, or environment
+    keys with new values."""
     vessels = {v.id for v in formation.vessels}
+    nodes = vessels | {x.id for x in formation.leaders}
     out = []
     for k, table in enumerate(reader.tables(data, "events")):
         where = f"events[{k}]."
-        reader.only(table, ("at_s", "kill", *EVENT_ENVIRONMENT_KEYS), where)
+        reader.only(table, ("at_s", "kill", "cut", "heal", *EVENT_ENVIRONMENT_KEYS), where)
         at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
         changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
         kill = reader.string(table, "kill", where) if "kill" in table else None
         if kill is not None and kill not in vessels:
             raise reader.fail(f"{where}kill", f"names {kill!r}, which is not a vessel of the formation.")
-        if (kill is None) == (not changes):
-            raise reader.fail(f"events[{k}]", "needs either kill = ID or environment changes, not both or neither.")
-        out.append(Event(at, kill, changes))
+        links = {key: reader.string(table, key, where) for key in ("cut", "heal") if key in table}
+        for key, node in links.items():
+            if node not in nodes:
+                raise reader.fail(f"{where}{key}", f"names {node!r}, which is not a node of the formation.")
+        if sum((kill is not None, bool(changes), bool(links))) != 1 or len(links) > 1:
+            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, cut = ID, heal = ID or environment "
+                                              "changes.")
+        out.append(Event(at, kill, changes, cut=links.get("cut"), heal=links.get("heal")))
     return tuple(sorted(out, key=lambda e: e.at_s))
 
 

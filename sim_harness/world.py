@@ -33,6 +33,7 @@ import zenoh
 
 from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
+from sim_harness.environment import Event
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from swarm import codec, keys
@@ -198,7 +199,7 @@ class WorldProcess:
         pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
-            self._kill([e.kill for e in world.apply_events(t) if e.kill is not None])
+            self._carry_out(world.apply_events(t))
             alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
             for vid in alive:
@@ -268,13 +269,16 @@ class WorldProcess:
             self._next_progress = now + 0.5
             print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
 
-    def _kill(self, vessels: list[str]) -> None:
-        """A scenario's kill event: the vessel's process dies (SIGKILL), as a boat's computer would."""
-        for vid in vessels:
-            pid = self.pids.get(vid)
-            if pid is not None:
-                with contextlib.suppress(ProcessLookupError):
-                    os.kill(pid, signal.SIGKILL)
+    def _carry_out(self, events: list[Event]) -> None:
+        """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's
+        computer would; a cut or healed link is its emulator's (SIGUSR1 cuts, SIGUSR2 heals)."""
+        for event in events:
+            for node, pid, sig in ((event.kill, self.pids.get(event.kill or ""), signal.SIGKILL),
+                                   (event.cut, self.pids.get(f"{event.cut}-link"), signal.SIGUSR1),
+                                   (event.heal, self.pids.get(f"{event.heal}-link"), signal.SIGUSR2)):
+                if node is not None and pid is not None:
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(pid, sig)
 
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
@@ -299,7 +303,7 @@ class WorldProcess:
             if stop.is_set():
                 break
             t = k * dt
-            self._kill([e.kill for e in world.apply_events(t) if e.kill is not None])
+            self._carry_out(world.apply_events(t))
             for vid, m in world.measure().items():
                 if vid in world.dead:
                     continue

@@ -1,0 +1,78 @@
+"""Scenario events that cut and heal a node's link: read from the file, flown by both engines.
+
+In-process the cut node's followers hear nothing from it (and it nothing from its leaders); in the
+many-process run the world signals the node's link emulator (SIGUSR1 cuts, SIGUSR2 heals)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from sim_harness.engine import MODES, run
+from sim_harness.scenarios import load_scenario, scenario_settings
+from swarm.cli import main
+from tests.zenoh_helpers import ROOT
+from vessel.control.modes import Mode
+
+STRAIGHT = ROOT / "formation_config" / "examples" / "paper-straight.toml"
+DEGRADED, FORMATION = MODES.index(Mode.DEGRADED), MODES.index(Mode.FORMATION)
+
+
+def _scenario(tmp_path, events: str, duration: float = 30.0):
+    path = tmp_path / "cut.toml"
+    path.write_text(f'formation = "{STRAIGHT}"\nduration_s = {duration}\n' + events)
+    return path
+
+
+def _cut_and_heal(s, cut_s: float, heal_s: float) -> tuple[set[int], float | None]:
+    t, mode = s["t"], s["mode"]
+    during = set(np.unique(mode[(t >= cut_s + 0.5) & (t < heal_s)]).astype(int).tolist())
+    back = t[(t >= heal_s) & (mode == FORMATION)]
+    return during, (float(back[0]) - heal_s) if back.size else None
+
+
+def test_a_cut_leader_degrades_its_follower_and_the_heal_brings_it_back_in_process(tmp_path):
+    path = _scenario(tmp_path, '[[events]]\nat_s = 15.0\ncut = "L1"\n[[events]]\nat_s = 20.0\nheal = "L1"\n')
+    scenario = load_scenario(str(path))
+    assert [(e.cut, e.heal) for e in scenario.events] == [("L1", None), (None, "L1")]
+    s = run(scenario.formation, scenario_settings(scenario)).series["F1"]
+    during, back = _cut_and_heal(s, 15.0, 20.0)
+    assert during == {DEGRADED}  # l-psi on L2 while L1 is cut off
+    assert back is not None and back <= 3.0
+
+
+@pytest.mark.parametrize(("events", "words"), [
+    ('[[events]]\nat_s = 5.0\ncut = "L9"\n', "not a node"),
+    ('[[events]]\nat_s = 5.0\ncut = "L1"\nheal = "L1"\n', "exactly one"),
+    ('[[events]]\nat_s = 5.0\ncut = "L1"\nkill = "F1"\n', "exactly one"),
+])
+def test_a_bad_link_event_is_one_sentence(tmp_path, capsys, events, words):
+    assert main(["sim", "run", str(_scenario(tmp_path, events)), "--engine", "inprocess"]) == 2
+    err = capsys.readouterr().err
+    assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_processes_need_a_link_to_cut(tmp_path, capsys):
+    path = _scenario(tmp_path, '[[events]]\nat_s = 5.0\ncut = "L1"\n')
+    assert main(["sim", "run", str(path), "--engine", "processes", "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "--link" in err and "L1" in err and "Traceback" not in err, err
+
+
+@pytest.mark.slow
+def test_the_world_cuts_and_heals_a_leaders_link_emulator(tmp_path, capsys):
+    """Real time, L1 behind the link emulator: cut at 12 s, healed at 17 s. F1 degrades on L2 while
+    L1 is cut and is back in formation within 3 s of the heal."""
+    path = _scenario(tmp_path, '[[events]]\nat_s = 12.0\ncut = "L1"\n[[events]]\nat_s = 17.0\nheal = "L1"\n', 24.0)
+    out = tmp_path / "run"
+    assert main(["sim", "run", str(path), "--engine", "processes", "--clock", "realtime", "--link", "L1:delay=0ms",
+                 "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    data = np.load(out / "series.npz")
+    s = {k.split("/", 1)[1]: data[k] for k in data.files if k.startswith("F1/")}
+    during, back = _cut_and_heal(s, 12.0, 17.0)
+    assert DEGRADED in during and FORMATION not in during, during
+    assert back is not None and back <= 3.0, back
+    assert json.loads((out / "metrics.json").read_text())["followers"]["F1"]["formation_entry_s"] is not None
