@@ -11,9 +11,11 @@ which endpoints they tried, where those came from, and whether any zenoh node wa
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import threading
 import time
+from typing import Any
 
 import zenoh
 
@@ -105,3 +107,18 @@ def present(session: zenoh.Session, fleet: str, timeout_s: float = 1.0) -> set[s
         if reply.ok is not None and (node_id := keys.id_from_key(str(reply.ok.key_expr))):
             ids.add(node_id)
     return ids
+
+
+def query_status(session: zenoh.Session, fleet: str, timeout_s: float) -> dict[str, Any] | None:
+    """The supervisor's status report of `fleet` (a dict with a list of nodes), or None when no
+    supervisor answers with one within `timeout_s`."""
+    for reply in session.get(keys.status(fleet), timeout=timeout_s):
+        if reply.ok is None:
+            continue
+        try:
+            report = json.loads(reply.ok.payload.to_bytes())
+        except ValueError:
+            continue
+        if isinstance(report, dict) and isinstance(report.get("nodes"), list):
+            return report
+    return None

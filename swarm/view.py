@@ -33,6 +33,7 @@ import zenoh
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.bridge import Bridge, ChannelSpec, Out
+from swarm.reach import query_status
 from swarm.session import direct
 
 PAGE = resources.files("swarm").joinpath("static/view.html")
@@ -158,16 +159,10 @@ class View:
         self._formation_sent = time.monotonic()
 
     def _poll_status(self, stop: threading.Event) -> None:
-        key = keys.status(self.fleet)
         while not stop.is_set():
             with contextlib.suppress(zenoh.ZError):
-                for reply in self.session.get(key, timeout=1.0):
-                    if reply.ok is None:
-                        continue
-                    try:
-                        report = json.loads(reply.ok.payload.to_bytes())
-                    except ValueError:
-                        continue
+                report = query_status(self.session, self.fleet, 1.0)
+                if report is not None:
                     with self._lock:
                         self.status, self._status_new = report, True
             stop.wait(1.0)

@@ -17,7 +17,6 @@ On a terminal the table is redrawn in place; written to a file or a pipe, only t
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import signal
 import threading
@@ -34,7 +33,7 @@ from rich.table import Table
 
 from swarm import codec, keys
 from swarm.processes import STOP_SIGNALS
-from swarm.reach import endpoints_tried
+from swarm.reach import endpoints_tried, query_status
 from swarm.session import direct, options_from_args
 from vessel.errors import InputError
 
@@ -106,16 +105,7 @@ class FleetWatch:
 
     def query_status(self, timeout_s: float) -> dict[str, Any] | None:
         """The supervisor's status report, or None when it does not answer within `timeout_s`."""
-        for reply in self.session.get(keys.status(self.fleet), timeout=timeout_s):
-            if reply.ok is None:
-                continue
-            try:
-                report = json.loads(reply.ok.payload.to_bytes())
-            except ValueError:
-                continue
-            if isinstance(report, dict) and isinstance(report.get("nodes"), list):
-                return report
-        return None
+        return query_status(self.session, self.fleet, timeout_s)
 
     def rows(self, status: dict[str, Any] | None) -> list[list[str]]:
         """One row per node: the supervisor's nodes in formation order, then any other telemetry."""

@@ -31,7 +31,7 @@ from swarm.core.leaders import Freshness
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
-from swarm.reach import gather_acks, no_answer, present
+from swarm.reach import gather_acks, no_answer, present, query_status
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor
 from swarm.world_link import WorldLink
@@ -291,12 +291,7 @@ def run_status(args: argparse.Namespace) -> int:
         deadline = time.monotonic() + args.timeout
         report = None
         while report is None and time.monotonic() < deadline:
-            for reply in session.get(keys.status(fleet), timeout=1.0):
-                if reply.ok is not None:
-                    try:
-                        report = json.loads(reply.ok.payload.to_bytes())
-                    except ValueError:
-                        continue
+            report = query_status(session, fleet, 1.0)
             if report is None:
                 time.sleep(0.2)
         if report is None:
