@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_zenoh import FLEET, FORMATION, state_payload  # noqa: E402  (the same leader and follower)
+from bench_zenoh import FLEET, FORMATION, pct, state_payload  # noqa: E402  (the same leader and follower)
 
 from swarm import codec, keys  # noqa: E402
 from swarm import site as sites  # noqa: E402
@@ -63,11 +63,6 @@ def publisher(tcp: str, tls: str, l1_config: str, count: int, rate: float) -> No
     finally:
         secured.close()
         plain.close()
-
-
-def pct(values: list[float], q: float) -> float:
-    ordered = sorted(values)
-    return ordered[min(len(ordered) - 1, int(q * len(ordered)))]
 
 
 def latency(count: int, rate: float) -> dict[str, object]:

@@ -305,7 +305,7 @@ def run(formation: Formation, settings: RunSettings,
     live = LiveFormation(formation, formation)
     for k in range(world.ticks + 1):
         t = k * dt
-        starting = {vid for vid in ctls if k == 0}
+        starting = set(ctls) if k == 0 else set()
         if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
             formation = live.current
             order = [v.id for v in evaluation_order(formation)]

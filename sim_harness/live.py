@@ -100,7 +100,7 @@ class LiveFormation:
         if got is None:
             self.log.append(LogEntry(t, "warning", f"{vessel_id} is back but no free slot passes the checks: it holds"))
             return set()
-        self._adopt(got[0], t, [got[1].text and f"{vessel_id}: {got[1].text}"])
+        self._adopt(got[0], t, [f"{vessel_id}: {got[1].text}"])
         return {vessel_id}
 
     def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> bool:

@@ -87,6 +87,16 @@ def _recording_grows(path: Path, p: subprocess.Popen[bytes]) -> bool:
 
 
 @pytest.mark.slow
+
+def _sigkill_launcher_and_see_children_go(p, kids) -> None:
+    """SIGKILL the launcher only (its children are in sessions of their own) and see every child
+    it had gone within GONE_WITHIN_S."""
+    os.kill(p.pid, signal.SIGKILL)
+    killed = time.monotonic()
+    p.wait(timeout=5)
+    assert wait_until(lambda: not any(running(k) for k in kids), GONE_WITHIN_S + 1.0, 0.05)
+    assert time.monotonic() - killed <= GONE_WITHIN_S
+
 def test_sigkill_of_sim_run_leaves_no_process_of_its_run(tmp_path):
     out = tmp_path / "run"
     p = launch("sim", "run", "paper-straight", "--engine", "processes", "--out", str(out))
@@ -95,11 +105,7 @@ def test_sigkill_of_sim_run_leaves_no_process_of_its_run(tmp_path):
         assert wait_until(lambda: len(children_of(p.pid)) == 7, 60.0, 0.1)  # router, rec, sup, L1, L2, F1, world
         kids = children_of(p.pid)
         assert _recording_grows(out / "run.mcap", p), p.stderr.read().decode() if p.poll() is not None else ""
-        os.kill(p.pid, signal.SIGKILL)  # the launcher only: its children are in sessions of their own
-        killed = time.monotonic()
-        p.wait(timeout=5)
-        assert wait_until(lambda: not any(running(k) for k in kids), GONE_WITHIN_S + 1.0, 0.05)
-        assert time.monotonic() - killed <= GONE_WITHIN_S
+        _sigkill_launcher_and_see_children_go(p, kids)
     finally:
         end(p, kids)
     # They stopped cleanly: the recorder finished its file (summary and index written), and each
@@ -144,11 +150,7 @@ def test_sigkill_of_a_run_with_a_boat_in_the_loop_stops_its_bridge(tmp_path):
         kids = children_of(p.pid)
         bridge = out / "hil" / "F1.tty"  # the card emulator's pty, made by the bridge once it runs
         assert wait_until(lambda: bridge.exists() or p.poll() is not None, 60.0, 0.1) and p.poll() is None
-        os.kill(p.pid, signal.SIGKILL)
-        killed = time.monotonic()
-        p.wait(timeout=5)
-        assert wait_until(lambda: not any(running(k) for k in kids), GONE_WITHIN_S + 1.0, 0.05)
-        assert time.monotonic() - killed <= GONE_WITHIN_S
+        _sigkill_launcher_and_see_children_go(p, kids)
     finally:
         end(p, kids)
     assert "launcher of process" in (out / "logs" / "F1-card.log").read_text()
@@ -186,11 +188,7 @@ def test_sigkill_of_fleet_up_leaves_no_process():
         assert wait_until(lambda: len(children_of(p.pid)) == 5, 60.0, 0.1)  # router, supervisor, L1, L2, F1
         kids = children_of(p.pid)
         assert wait_until(lambda: len(seen) > 20, 60.0, 0.1)  # F1 is flying
-        os.kill(p.pid, signal.SIGKILL)
-        killed = time.monotonic()
-        p.wait(timeout=5)
-        assert wait_until(lambda: not any(running(k) for k in kids), GONE_WITHIN_S + 1.0, 0.05)
-        assert time.monotonic() - killed <= GONE_WITHIN_S
+        _sigkill_launcher_and_see_children_go(p, kids)
         assert wait_until(lambda: seen[-1].reason == "shut down", 2.0)  # F1 stopped cleanly: thrust zero
         assert seen[-1].n_rps == 0.0
     finally:

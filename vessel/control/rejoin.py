@@ -44,6 +44,7 @@ class Rejoin:
         self.context = context
         self.settings = settings
         self.pid = CourseKeeping(context.params, context.pid_gains)
+        self.give_way = GiveWaySettings(steerage_mps=settings.steerage_mps, max_speed_mps=settings.max_speed_mps)
 
     def enter(self, inputs: ControlInputs) -> None:
         del inputs
@@ -81,7 +82,7 @@ class Rejoin:
             speed = st.steerage_mps
         speed = max(st.steerage_mps, min(st.max_speed_mps, speed))
         heading, speed = give_way(inputs.own, heading, speed, inputs.hulls, self.context.min_separation_m,
-                                  GiveWaySettings(steerage_mps=st.steerage_mps, max_speed_mps=st.max_speed_mps))
+                                  self.give_way)
         ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
 
