@@ -155,7 +155,8 @@ def follower_node(vessel: Vessel, nodes: Mapping[str, NodeJet]) -> tuple[NodeJet
     px, py, realisable = _point(vessel, nodes)
     vx, vy = px.derivative(), py.derivative()
     moving = np.hypot(vx.value, vy.value) > 1e-9
-    heading = jets.atan2(vy, vx).padded(jets.ORDER)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a point at rest has no direction: fallback below
+        heading = jets.atan2(vy, vx).padded(jets.ORDER)
     fallback = nodes[vessel.follow.leaders[0]].heading
     heading.c[:, ~moving] = fallback.c[:, ~moving]
     sin, cos = heading.sin_cos()

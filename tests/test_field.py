@@ -231,15 +231,27 @@ def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
     nav = NavInput(NavConfig(source="nmea-serial", port=os.ttyname(slave), baud=4800), ORIGIN)
     nav.start()
     try:
+        got: list = []
+
+        def fresh_solution(k: int) -> bool:
+            # Taken the moment it is complete: on a loaded machine a later look may find it over 0.5 s old.
+            solution = nav.solution()
+            if solution is not None and abs(solution[0].x - (10.0 + 0.5 * 0.05 * k)) < 0.01:
+                got[:] = [solution]
+                return True
+            return False
+
         for k in range(40):
+            got.clear()
             os.write(master, _nav_burst(k)[:37])  # split mid-sentence: the reader must reassemble
             os.write(master, _nav_burst(k)[37:] + (b"\xff\x00garbage\r\n" if k % 5 == 0 else b""))
-            if wait_until(lambda k=k: nav.solution() is not None and nav.received >= 4 * (k + 1), 0.5) and k > 5:
+            if k == 0:
+                continue  # the first burst may be cut: it can arrive while the port opens
+            if wait_until(lambda k=k: fresh_solution(k), 5.0) and k > 5:
                 break
-        solution = nav.solution()
-        assert solution is not None, nav.problem
-        state, _ = solution
-        assert state.x == pytest.approx(10.0 + 0.5 * 0.05 * k, abs=0.01) and state.y == pytest.approx(-2.0, abs=0.01)
+        assert got, nav.problem
+        state, _ = got[0]
+        assert state.y == pytest.approx(-2.0, abs=0.01) and nav.received >= 4 * k
         assert nav.rejected >= 1
     finally:
         nav.stop()

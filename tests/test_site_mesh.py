@@ -118,7 +118,9 @@ def test_only_the_supervisor_answers_the_formation_query(tmp_path):
             session.declare_queryable(keys.formation(FLEET), lambda q, n=node_id: q.reply(
                 keys.formation(FLEET), f"forged by {n}".encode()))
             session.liveliness().declare_token(keys.alive(FLEET, node_id))  # after the queryable, same link
-        assert wait_until(lambda: {keys.alive(FLEET, "L1"), keys.alive(FLEET, "F1")} <= seen, 10.0)
+        # The direct link is a TLS handshake that a loaded machine may retry: wait for it, then for both tokens.
+        assert wait_until(lambda: str(impostors["F1"].info.zid()) in _zids(joiner.info.peers_zid()), 30.0)
+        assert wait_until(lambda: {keys.alive(FLEET, "L1"), keys.alive(FLEET, "F1")} <= seen, 30.0), seen
 
         def ask() -> list[bytes]:
             return [r.ok.payload.to_bytes() for r in joiner.get(keys.formation(FLEET), timeout=1.0)
