@@ -98,6 +98,20 @@ def repair(formation: Formation, lost: Iterable[str]) -> tuple[Formation, tuple[
     return replace(formation, vessels=tuple(kept)), tuple(changes)
 
 
+def possible_leaders(formation: Formation, vessel_id: str) -> tuple[str, ...]:
+    """Every node `repair` can make `vessel_id` follow, whatever is lost: its leaders and, up from
+    each, the chain of first leaders that stand in for them (the grants of a secured site)."""
+    out: list[str] = []
+    boats = {v.id for v in formation.vessels}
+    for node in formation.vessel(vessel_id).follow.leaders:
+        while node not in out:
+            out.append(node)
+            if node not in boats:
+                break
+            node = formation.vessel(node).follow.leaders[0]
+    return tuple(out)
+
+
 def _depths(formation: Formation) -> dict[str, int]:
     depth: dict[str, int] = {leader.id: 0 for leader in formation.leaders}
     for vessel in evaluation_order(formation):

@@ -17,13 +17,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_config.live import LiveFormation, LogEntry
 from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, to_numbers
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import NodeJet, evaluation_order, start_pose, start_poses
 from formation_config.trajectories import body_state
 from sim_harness.environment import Environment, EnvironmentSpec, Event
-from sim_harness.live import LiveFormation, LogEntry
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import seen_leader
@@ -62,7 +62,7 @@ class RunSettings:
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
-    repair: bool = False  # True: a lost vessel's followers repair the graph (in-process engine only, so far)
+    repair: bool = True  # a lost vessel's followers repair the graph (False: they fly on without it; in-process only)
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
@@ -163,7 +163,7 @@ class SimWorld:
 
     def apply_events(self, t: float) -> list[Event]:
         """Carry out the events due by t (kills, restarts, the environment); returns them all, for
-        the caller to carry out what concerns the formation (`sim_harness.live`)."""
+        the caller to carry out what concerns the formation (`formation_config.live`)."""
         due = []
         while self._pending_events and self._pending_events[0].at_s <= t + 1e-9:
             event = self._pending_events.pop(0)
@@ -264,7 +264,7 @@ def formation_ids(live: LiveFormation) -> set[str]:
 
 def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlStack], events: list[Event],
                  t: float, settings: RunSettings, starting: set[str]) -> bool:
-    """Carry out what the tick's events and the repair rule do to the formation (`sim_harness.live`):
+    """Carry out what the tick's events and the repair rule do to the formation (`formation_config.live`):
     stacks switched to their new relations, a restarted vessel given a new stack and started (added
     to `starting`). True when the formation in force changed."""
     changed: set[str] = set()

@@ -24,13 +24,15 @@ import os
 import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zenoh
 
+from formation_config.live import LiveFormation
+from formation_config.model import Formation
 from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
 from sim_harness.environment import Event
@@ -93,6 +95,9 @@ class WorldProcess:
                  speed_up: float = 1.0, epoch_wall: float | None = None,
                  pids: dict[str, int] | None = None) -> None:
         self.pids = pids or {}  # vessel processes, for kill events
+        # The formation in force, as the nodes repair it after a kill (formation_config.live): the
+        # slots that truth and shape errors are taken against, and the version log of the result.
+        self.live = LiveFormation(scenario.formation, scenario.formation)
         self.clock_mode = clock
         self.speed_up = speed_up
         self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock
@@ -199,7 +204,7 @@ class WorldProcess:
         pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
-            self._carry_out(world.apply_events(t))
+            f = self._carry_out(world.apply_events(t), t)
             alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
             for vid in alive:
@@ -269,16 +274,22 @@ class WorldProcess:
             self._next_progress = now + 0.5
             print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
 
-    def _carry_out(self, events: list[Event]) -> None:
+    def _carry_out(self, events: list[Event], t: float) -> Formation:
         """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's
-        computer would; a cut or healed link is its emulator's (SIGUSR1 cuts, SIGUSR2 heals)."""
+        computer would; a cut or healed link is its emulator's (SIGUSR1 cuts, SIGUSR2 heals). Returns
+        the formation in force at t: the nodes repair the graph themselves, by the same rule."""
         for event in events:
+            if event.kill is not None:
+                self.live.lose(event.kill, t)
             for node, pid, sig in ((event.kill, self.pids.get(event.kill or ""), signal.SIGKILL),
                                    (event.cut, self.pids.get(f"{event.cut}-link"), signal.SIGUSR1),
                                    (event.heal, self.pids.get(f"{event.heal}-link"), signal.SIGUSR2)):
                 if node is not None and pid is not None:
                     with contextlib.suppress(ProcessLookupError):
                         os.kill(pid, sig)
+        for vid in self.live.tick(t):  # the relation the records measure each desired point with
+            self.world.boats[vid].vessel = self.live.current.vessel(vid)
+        return self.live.current
 
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
@@ -303,7 +314,7 @@ class WorldProcess:
             if stop.is_set():
                 break
             t = k * dt
-            self._carry_out(world.apply_events(t))
+            f = self._carry_out(world.apply_events(t), t)
             for vid, m in world.measure().items():
                 if vid in world.dead:
                     continue
@@ -349,7 +360,8 @@ class WorldProcess:
         self.write()
 
     def write(self) -> None:
-        result = self.world.result()
+        result = replace(self.world.result(), formation=self.live.current)
+        result.log.extend(self.live.log)
         self.out.mkdir(parents=True, exist_ok=True)
         np.savez(self.out / "series.npz", **{f"{vid}/{c}": result.series[vid][c]  # type: ignore[arg-type]
                                               for vid in result.series for c in CHANNELS})

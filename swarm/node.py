@@ -1,8 +1,9 @@
 """The vessel node on Zenoh: a `NodeCore` (`swarm.core.node`) on a `ZenohBus`.
 
 The bus declares subscribers on exactly the leaders' state keys (direct callbacks on zenoh's
-thread that only hand the payload to the core), liveliness subscribers on the leaders' tokens, the
-node's command queryable, its three publishers and its own token. Alerts are put with congestion
+thread that only hand the payload to the core; `follow` changes them when the formation is
+repaired), one liveliness subscriber on the fleet's tokens (a repair needs to know which boats are
+gone), the node's command queryable, its three publishers and its own token. Alerts are put with congestion
 control BLOCK, so that they are not dropped under load.
 """
 
@@ -37,36 +38,45 @@ class ZenohBus:
         self.vessel_id = vessel_id
         self.subscribed_keys: list[str] = []
         self._declared: list[Any] = []
+        self._states: dict[str, Any] = {}  # leader id -> its state subscriber
+        self._sink: NodeSink | None = None
         self._pub_state: Any = None
         self._pub_telemetry: Any = None
         self._pub_alert: Any = None
 
     def open(self, sink: NodeSink) -> None:
         s, f, me = self.session, self.fleet, self.vessel_id
-        for leader in sink.leader_ids:
-            key = keys.state(f, leader)
-            # Direct callbacks (on zenoh's thread): they only hand over the bytes, and save a thread hop.
-            self._declared.append(s.declare_subscriber(key, direct(self._on_state_for(sink, leader))))
-            self.subscribed_keys.append(key)
-        leaders = set(sink.leader_ids)
+        self._sink = sink
+        self.follow(sink.leader_ids)
 
         def on_alive(sample: zenoh.Sample) -> None:
             node = keys.id_from_key(str(sample.key_expr))
-            if node in leaders:
+            if node is not None:
                 sink.on_alive(node, sample.kind == zenoh.SampleKind.PUT)
 
         def on_command(query: zenoh.Query) -> None:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             query.reply(keys.cmd(f, me), sink.on_command(payload))
 
-        for leader in sink.leader_ids:
-            self._declared.append(s.liveliness().declare_subscriber(keys.alive(f, leader), on_alive, history=True))
+        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = s.declare_publisher(keys.state(f, me))
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))
         self._pub_alert = s.declare_publisher(keys.alert(f, me), congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared += [self._pub_state, self._pub_telemetry, self._pub_alert]
         self._declared.append(s.liveliness().declare_token(keys.alive(f, me)))
+
+    def follow(self, leader_ids: tuple[str, ...]) -> None:
+        assert self._sink is not None, "open the bus first"
+        for leader in [x for x in self._states if x not in leader_ids]:
+            with contextlib.suppress(zenoh.ZError):
+                self._states.pop(leader).undeclare()
+        for leader in leader_ids:
+            if leader not in self._states:
+                # Direct callbacks (on zenoh's thread): they only hand over the bytes, and save a thread hop.
+                self._states[leader] = self.session.declare_subscriber(
+                    keys.state(self.fleet, leader), direct(self._on_state_for(self._sink, leader)))
+        self.subscribed_keys = [keys.state(self.fleet, x) for x in self._states]
 
     @staticmethod
     def _on_state_for(sink: NodeSink, leader: str) -> Callable[[zenoh.Sample], None]:
@@ -89,10 +99,11 @@ class ZenohBus:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)
 
     def close(self) -> None:
-        for item in reversed(self._declared):
+        for item in [*self._states.values(), *reversed(self._declared)]:
             with contextlib.suppress(Exception):  # already gone with the session
                 item.undeclare()
         self._declared.clear()
+        self._states.clear()
 
 
 class VesselNode(NodeCore):

@@ -1,4 +1,4 @@
-"""Live formations in the in-process engine (`sim_harness.live`): repair after a loss, a boat that
+"""Live formations in the in-process engine (`formation_config.live`): repair after a loss, a boat that
 comes back at the tail, and versions that are applied or refused.
 
 The repair and join rules themselves are `tests/test_repair.py`; here the fleet flies them."""

@@ -158,7 +158,9 @@ def test_ctrl_c_leaves_no_process(tmp_path):
 
 def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     """A scenario file's events: the current turns at 5 s, F1's process is killed at 10 s. Lockstep
-    processes and the in-process engine agree bit for bit; F1's l-l followers degrade."""
+    processes and the in-process engine agree bit for bit; F1's l-l followers degrade, and once the
+    repair delay (3 s) has passed every node has repaired the graph itself (no supervisor here does
+    it for them): F2 re-attaches to F1's stand-in and flies in formation again."""
     wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
     scenario = tmp_path / "events.toml"
     scenario.write_text(f'formation = "{wedge}"\nduration_s = 20.0\nseed = 2\n[environment]\ndisturbance_n = 2.0\n'
@@ -187,4 +189,9 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     from sim_harness.engine import MODES
     from vessel.control.modes import Mode
 
-    assert MODES.index(Mode.DEGRADED) in set(modes[reference.series["F2"]["t"] > 10.0])
+    t = reference.series["F2"]["t"]
+    assert MODES.index(Mode.DEGRADED) in set(modes[(t > 10.0) & (t < 13.0)])
+    assert MODES.index(Mode.DEGRADED) not in set(modes[t >= 13.0])
+    assert MODES.index(Mode.FORMATION) == modes[-1]
+    assert "F1" not in {v.id for v in reference.formation.vessels}
+    assert reference.formation.vessel("F2").follow.leaders != loaded.formation.vessel("F2").follow.leaders

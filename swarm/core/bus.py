@@ -1,9 +1,10 @@
 """The node core's seam to the network: encoded payloads out, leader states, presence and commands in.
 
 A bus carries bytes; the core encodes and decodes them (`swarm.codec`), so that every transport
-delivers exactly the same messages. When opened, a bus subscribes to the states and presence of the
-core's leaders only and routes them to `NodeSink.on_state` / `on_alive`, and answers commands on
-the core's command key with what `on_command` returns.
+delivers exactly the same messages. When opened, a bus subscribes to the states of the core's
+leaders only (`follow` changes them when the formation is repaired) and to the presence of every
+node of the fleet, routes them to `NodeSink.on_state` / `on_alive`, and answers commands on the
+core's command key with what `on_command` returns.
 
 `LoopbackBus` is the test double: everything published is kept in lists, and a test delivers
 leader states, presence and commands by calling it.
@@ -13,7 +14,11 @@ from __future__ import annotations
 
 import threading
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from swarm import codec
+    from swarm.core.boat import NavigationFix
 
 
 class NodeSink(Protocol):
@@ -28,6 +33,19 @@ class NodeSink(Protocol):
     def on_command(self, payload: bytes) -> bytes: ...
 
 
+class LockstepSource(Protocol):
+    """The tick source of a lockstep node: the world's navigation, one sample per tick
+    (`swarm.world_link.WorldLink`)."""
+
+    latest: codec.Nav | None
+
+    def notify(self, event: threading.Event) -> None:
+        """Set `event` whenever a navigation sample arrives."""
+
+    def take(self, nav: codec.Nav) -> NavigationFix:
+        """The fix of `nav`; the next command answers its tick."""
+
+
 class Bus(Protocol):
     def open(self, sink: NodeSink) -> None:
         """Subscribe to the sink's leaders and serve its commands; declare the node present."""
@@ -38,6 +56,9 @@ class Bus(Protocol):
 
     def put_alert(self, payload: bytes) -> None:
         """Alerts are delivered reliably (they are rare and must not be dropped)."""
+
+    def follow(self, leader_ids: tuple[str, ...]) -> None:
+        """Subscribe to the states of exactly `leader_ids` from now on (a live formation's repair)."""
 
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         """Block until every one of `node_ids` is present (so that the first put reaches it)."""
@@ -56,6 +77,7 @@ class LoopbackBus:
     present: set[str] = field(default_factory=set)
     sink: NodeSink | None = None
     closed: bool = False
+    followed: list[tuple[str, ...]] = field(default_factory=list)  # each `follow` call's leaders
 
     def open(self, sink: NodeSink) -> None:
         self.sink = sink
@@ -68,6 +90,9 @@ class LoopbackBus:
 
     def put_alert(self, payload: bytes) -> None:
         self.alerts.append(payload)
+
+    def follow(self, leader_ids: tuple[str, ...]) -> None:
+        self.followed.append(leader_ids)
 
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return set(node_ids) <= self.present
@@ -86,8 +111,7 @@ class LoopbackBus:
     def set_alive(self, node: str, alive: bool) -> None:
         assert self.sink is not None, "open the bus first"
         (self.present.add if alive else self.present.discard)(node)
-        if node in self.sink.leader_ids:
-            self.sink.on_alive(node, alive)
+        self.sink.on_alive(node, alive)  # the presence of every node of the fleet, as on a real bus
 
     def command(self, payload: bytes) -> bytes:
         """An operator's command; returns the encoded ack."""

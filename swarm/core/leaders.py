@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from formation_config.references import advanced, from_numbers
@@ -158,3 +159,35 @@ class LeaderSlot:
         for the measurement, `vessel.model.prediction`; the reference along its Taylor series)."""
         s = self.state
         return None if s is None else self._seen(s, max(0.0, age_s))
+
+
+def watch_slots(slots: Iterable[LeaderSlot], now: float, now_wall: float, rule: Freshness,
+                alert: Callable[[str, str, str], None]) -> None:
+    """Mark each leader stale or back at `now` (monotonic) and `now_wall` (synchronised), with
+    `alert(level, code, text)` once per change, and a clock offset over its bound once."""
+    for slot in slots:
+        age = slot.age(now, now_wall, rule.age_from)
+        over = age > rule.stale_after_s or not slot.alive
+        if over:
+            slot.fresh_since = None
+        elif slot.fresh_since is None:
+            slot.fresh_since = now
+        # Hysteresis: stale at once, fresh *again* only after the age has stayed within the bound
+        # for the hold (a lossy link flips the mode once per loss); a first state is fresh at once.
+        stale = over or (slot.changed_at > -math.inf and slot.stale and slot.fresh_since is not None
+                         and now - slot.fresh_since < rule.fresh_hold_s)
+        was_over = slot.clock.over
+        problem = slot.clock.problem()
+        if problem and not was_over:
+            alert("warning", "clock.offset", f"leader {slot.id}: {problem}")
+        elif was_over and not slot.clock.over:
+            alert("info", "clock.offset", f"leader {slot.id}: clock offset back within the bound")
+        if stale == slot.stale:
+            continue
+        slot.stale = stale
+        slot.changed_at = now
+        if stale:
+            detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
+            alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
+        else:
+            alert("info", "leader.back", f"leader {slot.id} back")  # after the hold

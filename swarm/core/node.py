@@ -28,17 +28,17 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
 from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
-from swarm.core.bus import Bus
+from swarm.core.bus import Bus, LockstepSource
 from swarm.core.commands import CommandQueue, refusal
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import Freshness, LeaderSlot, Seen
+from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
+from swarm.core.relation import LiveRelation
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
@@ -66,18 +66,6 @@ class NodeCounters:
     commands: int = 0
 
 
-class LockstepSource(Protocol):
-    """The simulation world's navigation, one sample per tick (`swarm.world_link.WorldLink`)."""
-
-    latest: codec.Nav | None
-
-    def notify(self, event: threading.Event) -> None:
-        """Set `event` whenever a navigation sample arrives."""
-
-    def take(self, nav: codec.Nav) -> NavigationFix:
-        """The fix of `nav`; the next command answers its tick."""
-
-
 class NodeCore:
     """One follower's node. `clock` is monotonic seconds (injectable for tests)."""
 
@@ -100,14 +88,14 @@ class NodeCore:
         self._measured_at: float | None = None  # the synchronised time of this tick's navigation
         self.controller = control_stack(self.vessel, formation.rate_hz, control,
                                         min_separation_m=formation.checks.min_separation_m)
-        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback,
-                                    gate=SequenceGate(self.period))
-                      for x in self.vessel.follow.leaders}
+        self._open = False
+        self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
+        self.slots: dict[str, LeaderSlot] = {}  # every leader subscribed to: the relation's, and the next repair's
+        self.leader_ids: tuple[str, ...] = ()
+        self._subscribe(self.vessel.follow.leaders)
+        self._activate()
         self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
-        self.leader_ids = tuple(self.slots)
-        boats = {v.id for v in formation.vessels}
-        self._boat_leaders = tuple(x in boats for x in self.slots)
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
@@ -115,12 +103,48 @@ class NodeCore:
         self._last_mode: Mode | None = None
         self._hw_problem = ""
         self._hw_cause = ""
-        self._open = False
         self.last: TickReport | None = None
         self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
     # --- wiring ---------------------------------------------------------------------------------
+
+    def _subscribe(self, leaders: tuple[str, ...]) -> None:
+        """Subscribe to exactly the relation's leaders and `leaders` (slots kept for those that stay)."""
+        wanted = tuple(dict.fromkeys((*self.vessel.follow.leaders, *leaders)))
+        fb = self.vessel.settings.leader_feedback
+        self.slots = {x: self.slots.get(x) or LeaderSlot(x, d_m=self.formation.control_distance(x), feedback=fb,
+                                                         gate=SequenceGate(self.period),
+                                                         alive=x not in self.relation.live.lost_at)
+                      for x in wanted}
+        if wanted != self.leader_ids:
+            self.leader_ids = wanted
+            if self._open:
+                self.bus.follow(wanted)
+
+    def _activate(self) -> None:
+        """The relation's leaders become the ones ticks wait for, measure from and give way to."""
+        self.active = tuple(self.slots[x] for x in self.vessel.follow.leaders)
+        boats = {v.id for v in self.formation.vessels}
+        self._boat_leaders = tuple(s.id in boats for s in self.active)
+
+    def follow_live(self, t: float) -> bool:
+        """Losses and repairs at t (`swarm.core.relation`): subscribe ahead to the leaders a repair
+        will give, and switch to them when it is due. True when the relation changed at t."""
+        self.relation.lose({s.id for s in self.active if not s.alive}, t)
+        ahead = self.relation.upcoming()
+        if set(ahead) - set(self.slots):
+            self._subscribe(ahead)
+        switched, said = self.relation.tick(t)
+        for entry in said:
+            self._alert(entry.level, "formation.version", f"version {self.relation.version}: {entry.text}")
+        if not switched:
+            return False
+        self.vessel = self.relation.vessel
+        self._subscribe(ahead if set(ahead) != set(self.vessel.follow.leaders) else ())
+        self._activate()
+        self.controller.switch(self.vessel.follow_spec())
+        return True
 
     def start(self) -> None:
         self.bus.open(self)
@@ -156,6 +180,7 @@ class NodeCore:
         self.arrived.set()
 
     def on_alive(self, node: str, alive: bool) -> None:
+        self.relation.heard(node, alive)
         if node in self.slots:
             self.slots[node].alive = alive
             self.arrived.set()
@@ -183,7 +208,7 @@ class NodeCore:
         bound = self.freshness.stale_after_s
         now, now_wall = self.clock(), self.wall_clock()
         fresh = [now + bound - slot.age(now, now_wall, self.freshness.age_from) + STALE_SLACK_S
-                 for slot in self.slots.values() if not slot.stale]
+                 for slot in self.active if not slot.stale]
         return min(fresh, default=math.inf)
 
     # --- the tick -------------------------------------------------------------------------------
@@ -195,15 +220,16 @@ class NodeCore:
         fix = self.hardware.read()
         seen: list[Seen | None] = []
         ages: dict[str, float] = {}
+        self.follow_live(now - self._t0)
         self.watch(now)
-        for slot in self.slots.values():
+        for slot in self.active:
             age = slot.age(now, now_wall, self.freshness.age_from)
             ages[slot.id] = age if math.isfinite(age) else math.nan
             seen.append(None if slot.stale else slot.kinematics(age))
         return self.step(now - self._t0, fix, tuple(seen), ages)
 
     def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
-        refs = {slot: (x[1] if x is not None else None) for slot, x in zip(self.slots, seen, strict=True)}
+        refs = {slot.id: (x[1] if x is not None else None) for slot, x in zip(self.active, seen, strict=True)}
         got = vessel_reference(self.vessel, refs)
         self.reference, self.reference_point = (None, None) if got is None else got
 
@@ -251,34 +277,7 @@ class NodeCore:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
         silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
         now = self.clock() if now is None else now
-        now_wall = self.wall_clock()
-        rule = self.freshness
-        for slot in self.slots.values():
-            age = slot.age(now, now_wall, rule.age_from)
-            over = age > rule.stale_after_s or not slot.alive
-            if over:
-                slot.fresh_since = None
-            elif slot.fresh_since is None:
-                slot.fresh_since = now
-            # Hysteresis: stale at once, fresh *again* only after the age has stayed within the bound
-            # for the hold (a lossy link flips the mode once per loss); a first state is fresh at once.
-            stale = over or (slot.changed_at > -math.inf and slot.stale and slot.fresh_since is not None
-                             and now - slot.fresh_since < rule.fresh_hold_s)
-            was_over = slot.clock.over
-            problem = slot.clock.problem()
-            if problem and not was_over:
-                self._alert("warning", "clock.offset", f"leader {slot.id}: {problem}")
-            elif was_over and not slot.clock.over:
-                self._alert("info", "clock.offset", f"leader {slot.id}: clock offset back within the bound")
-            if stale == slot.stale:
-                continue
-            slot.stale = stale
-            slot.changed_at = now
-            if stale:
-                detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
-                self._alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
-            else:
-                self._alert("info", "leader.back", f"leader {slot.id} back")  # after the hold
+        watch_slots(self.active, now, self.wall_clock(), self.freshness, self._alert)
 
     @staticmethod
     def _flags(tel: TickReport) -> int:
@@ -358,12 +357,11 @@ class NodeCore:
                 while not stop.is_set():
                     nav = source.latest
                     # A leader whose process is gone (presence) is not waited for: it is lost.
-                    ready = nav is not None and nav.tick >= k and all(
-                        k in s.by_seq or not s.alive for s in self.slots.values())
-                    if ready:
-                        break
+                    ready = nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
+                    if ready and nav is not None and not self.follow_live(nav.tick * self.period):
+                        break  # (a switch at this tick waits again, for the new leaders' states of it)
                     if self.clock() > deadline:
-                        missing = [s.id for s in self.slots.values() if k not in s.by_seq]
+                        missing = [s.id for s in self.active if k not in s.by_seq]
                         self._alert("error", "lockstep.timeout",
                                     f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
                                     f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
@@ -375,9 +373,8 @@ class NodeCore:
                 nav = source.latest
                 assert nav is not None
                 k = nav.tick
-                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None
-                                for s in self.slots.values())
-                ages = {s.id: 0.0 for s in self.slots.values()}
+                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None for s in self.active)
+                ages = {s.id: 0.0 for s in self.active}
                 self.step(k * self.period, source.take(nav), leaders, ages, seq=k)
                 k += 1
         finally:

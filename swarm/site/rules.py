@@ -4,7 +4,7 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
-| vessel     | its state, telemetry, alert           | its leaders' states, formation | its cmd          |
+| vessel     | its state, telemetry, alert           | its leaders' states (and their stand-ins'), formation | its cmd |
 | leader     | its state, telemetry, alert           | the formation                 | its cmd          |
 | supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, status|
 | recorder, view | nothing                           | every vessel key, formation   | nothing          |
@@ -12,6 +12,8 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 | world      | nav, clock, truth, alerts (simulation only) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
+A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
+leaders and the chain of first leaders above each), so that it can close ranks when a boat is lost;
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
 the status, for observers; the cmd keys for the operator only). In simulation sites vessels also
 put their act and take their nav and the clock, and leaders take the clock.
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from formation_config.model import Formation
+from formation_config.repair import possible_leaders
 from swarm import keys
 
 VESSEL, LEADER, SUPERVISOR, RECORDER, VIEW, OPERATOR, ROUTER, WORLD = (
@@ -65,7 +68,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     token, watch = (keys.alive(f, node_id),), (keys.all_alive(f),)
     observer = (keys.all_vessel_keys(f), keys.formation(f))
     if kind == VESSEL:
-        leaders = formation.vessel(node_id).follow.leaders
+        leaders = possible_leaders(formation, node_id)
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
         sim_in = (keys.sim_nav(f, node_id), keys.sim_clock(f)) if simulation else ()
         sim_out = (keys.sim_act(f, node_id),) if simulation else ()

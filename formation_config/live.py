@@ -1,9 +1,11 @@
-"""Live formations in the in-process engine: repair after a loss, a boat that comes back, and a new
-version applied at a time.
+"""Live formations: repair after a loss, a boat that comes back, and a new version applied at a time.
 
-The engine asks `LiveFormation.tick(t)` once per tick, after the events of the tick; it answers with
-the formation in force and the vessels whose relation changed, which the engine switches
-(`ControlStack.switch`: formation re-enters through the planner from where the boat is).
+The same pure rules serve every place a formation lives: each vessel node (`swarm.core.node`), the
+supervisor and the in-process engine keep a `LiveFormation` and ask `tick(t)` once per tick, after
+the losses they have seen; it answers with the vessels whose relation changed, which switch
+(`ControlStack.switch`: formation re-enters through the planner from where the boat is). Because
+the rules depend only on the formation and the set of lost ids, every node that saw the same loss
+gets the same graph without asking anyone.
 
 - Loss and repair: a vessel killed at t_k is lost to its followers; at t_k + the formation's
   `repair_delay_s` every node applies `formation_config.repair.repair` to the set of lost ids (the
