@@ -24,14 +24,14 @@ the new version holds where it is).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from formation_config.checks import check_formation
 from formation_config.model import LL, Formation, LPsi, Vessel
-from formation_config.repair import join, repair
+from formation_config.repair import Change, join, repair
 from formation_config.steady import steady_at
 
 SWITCH_DELAY_S = 1.0  # an accepted version switches this long after it is announced [s]
@@ -85,6 +85,8 @@ class LiveFormation:
     lost_at: dict[str, float] = field(default_factory=dict)
     pending: list[tuple[float, Formation]] = field(default_factory=list)
     version: int = 0
+    base: Formation | None = None  # the file the changes are made to (None: `original`)
+    changes: list[tuple[str, str]] = field(default_factory=list)  # ("lost", "ID ID..."), ("joined", ID)
 
     def lose(self, vessel_id: str, t: float) -> None:
         self.lost_at.setdefault(vessel_id, t)
@@ -95,15 +97,17 @@ class LiveFormation:
         in_graph = {v.id for v in self.current.vessels}
         if vessel_id in in_graph:
             return set()
-        followed = {x for w in self.current.vessels for x in w.follow.leaders}
-        tails = [v for v in self.current.vessels if v.id not in followed]
-        spacing = min((_spacing(v) for v in tails), default=_spacing(self.original.vessel(vessel_id)))
-        got = join(self.current, self.original.vessel(vessel_id), spacing)
+        got = _joined(self.current, self.original, vessel_id)
         if got is None:
             self.log.append(LogEntry(t, "warning", f"{vessel_id} is back but no free slot passes the checks: it holds"))
             return set()
-        self._adopt(got[0], t, [f"{vessel_id}: {got[1].text}"])
+        self._adopt(got[0], t, [f"{vessel_id}: {got[1].text}"], ("joined", vessel_id))
         return {vessel_id}
+
+    def schedule(self, at: float, new: Formation) -> None:
+        """A version the supervisor has checked and announced, to take over at `at`."""
+        self.pending.append((at, new))
+        self.pending.sort(key=lambda p: p[0])
 
     def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> bool:
         """A new version requested at t: checked, then switched `SWITCH_DELAY_S` later, or refused."""
@@ -121,10 +125,15 @@ class LiveFormation:
                                             f"{t + SWITCH_DELAY_S:.2f} s"))
         return True
 
-    def _adopt(self, new: Formation, t: float, texts: list[str]) -> set[str]:
+    def _adopt(self, new: Formation, t: float, texts: list[str], change: tuple[str, str] | None = None,
+               base: Formation | None = None) -> set[str]:
         before = {v.id: v.follow for v in self.current.vessels}
         self.current = new
         self.version += 1
+        if base is not None:
+            self.base, self.changes = base, []
+        if change is not None:
+            self.changes.append(change)
         changed = {v.id for v in new.vessels if before.get(v.id) != v.follow}
         self.log.append(LogEntry(t, "info", f"version {self.version} in force: " + "; ".join(x for x in texts if x)))
         return changed
@@ -136,10 +145,37 @@ class LiveFormation:
         in_graph = {v.id for v in self.current.vessels}
         if due & in_graph:
             repaired, changes = repair(self.current, due)
-            changed |= self._adopt(repaired, t, [f"{c.vessel}: {c.text}" for c in changes])
+            changed |= self._adopt(repaired, t, [f"{c.vessel}: {c.text}" for c in changes],
+                                   ("lost", " ".join(sorted(due & in_graph))))
         while self.pending and self.pending[0][0] <= t + 1e-9:
             _, new = self.pending.pop(0)
-            lost = set(self.lost_at)
-            target = repair(new, lost)[0] if lost & {v.id for v in new.vessels} else new
-            changed |= self._adopt(target, t, ["applied as requested"])
+            lost = set(self.lost_at) & {v.id for v in new.vessels}
+            target = repair(new, lost)[0] if lost else new
+            changed |= self._adopt(target, t, ["applied as requested"], ("lost", " ".join(sorted(lost))) if lost
+                                   else None, base=new)
         return changed
+
+
+def _joined(current: Formation, original: Formation, vessel_id: str) -> tuple[Formation, Change] | None:
+    """`current` with `vessel_id` (as `original` has it) at the free tail slot `join` gives, at the
+    spacing of the tails it may join."""
+    followed = {x for w in current.vessels for x in w.follow.leaders}
+    tails = [v for v in current.vessels if v.id not in followed]
+    spacing = min((_spacing(v) for v in tails), default=_spacing(original.vessel(vessel_id)))
+    return join(current, original.vessel(vessel_id), spacing)
+
+
+def replay(base: Formation, changes: Sequence[tuple[str, str]], original: Formation | None = None) -> Formation:
+    """The graph `base` becomes through `changes` (a `LiveFormation`'s, as a formation message carries
+    them): each loss repaired and each join made by the same rules, so the result is the announcer's."""
+    current = base
+    for kind, ids in changes:
+        if kind == "lost":
+            current = repair(current, ids.split())[0]
+        elif kind == "joined":
+            got = _joined(current, original or base, ids)
+            if got is not None:
+                current = got[0]
+        else:
+            raise ValueError(f"unknown formation change {kind!r}")
+    return current

@@ -1,16 +1,16 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (3).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (4).
 
-    VesselState  ["S", 3, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 4, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 3, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 4, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 3, id, t, level, code, text]
-    Formation    ["F", 3, fleet, toml_text]
-    Command      ["C", 3, command, target, t, sender]
-    Ack          ["K", 3, id, command, accepted, mode, text]
-    Nav          ["N", 3, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 3, id, tick, n_rps, alpha]
-    Clock        ["Z", 3, tick, t]
+    Alert        ["A", 4, id, t, level, code, text]
+    Formation    ["F", 4, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 4, command, target, t, sender]
+    Ack          ["K", 4, id, command, accepted, mode, text]
+    Nav          ["N", 4, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 4, id, tick, n_rps, alpha]
+    Clock        ["Z", 4, tick, t]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -25,6 +25,11 @@ process starts, `new_epoch`), so that a receiver tells a restarted sender from a
 stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`operator` for
 `swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
 refused with an error that names both versions: every node of a fleet must run one version.
+
+Version 4 added to Formation its version (0: the file the fleet was launched with), the time it
+takes over (`switch_at`, on the clock the fleet runs on; 0: now) and the changes made to the file's
+graph since (`changes`: ("lost", id) and ("joined", id), in order, which `formation_config.live`
+replays with the pure repair and join rules, so that the graph itself never goes on the wire).
 """
 
 from __future__ import annotations
@@ -41,7 +46,9 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 3
+VERSION = 4
+CHANGE_KINDS = ("lost", "joined")
+MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
@@ -116,8 +123,13 @@ class Alert:
 
 @dataclass(frozen=True, slots=True)
 class FormationMessage:
+    """A formation as the supervisor serves and announces it (see the module docstring, version 4)."""
+
     fleet: str
     toml: str
+    version: int = 0
+    switch_at: float = 0.0
+    changes: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -250,7 +262,8 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Alert):
         return _pack(["A", VERSION, msg.id, msg.t, msg.level, msg.code, msg.text])
     if isinstance(msg, FormationMessage):
-        return _pack(["F", VERSION, msg.fleet, msg.toml])
+        return _pack(["F", VERSION, msg.fleet, msg.toml, msg.version, msg.switch_at,
+                      [list(c) for c in msg.changes]])
     if isinstance(msg, CommandMessage):
         return _pack(["C", VERSION, msg.command, msg.target, msg.t, msg.sender])
     if isinstance(msg, Ack):
@@ -264,7 +277,7 @@ def encode(msg: Message) -> bytes:
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 4, "C": 6, "K": 7, "N": 14, "X": 6, "Z": 4}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 6, "Z": 4}
 
 
 def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
@@ -340,7 +353,19 @@ def _build(tag: str, f: list[Any]) -> Message:
         return Alert(_text(f[0], "id", 64), _num(f[1], "t", T), level, _text(f[3], "code", 100),
                      _text(f[4], "text"))
     if tag == "F":
-        return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD))
+        changes = f[4]
+        if not isinstance(changes, list) or len(changes) > MAX_CHANGES:
+            raise WireError(f"formation changes must be a list of at most {MAX_CHANGES}")
+        pairs = []
+        for c in changes:
+            if not isinstance(c, list) or len(c) != 2 or c[0] not in CHANGE_KINDS:
+                raise WireError(f"a formation change must be [kind, id] with kind one of {', '.join(CHANGE_KINDS)}")
+            pairs.append((str(c[0]), _text(c[1], "changed ids", 1000)))
+        version = _int(f[2], "formation version")
+        if version < 0:
+            raise WireError(f"formation version must not be negative, not {version}")
+        return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD), version,
+                                _num(f[3], "switch_at", T), tuple(pairs))
     if tag == "C":
         command = _text(f[0], "command", 16)
         if command not in COMMANDS:

@@ -89,9 +89,9 @@ VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0
 
 def test_version_2_is_refused_with_an_error_naming_both_versions():
     items = msgpack.unpackb(VALID)
-    assert items[:4] == ["S", 3, "L1", 2**63 + 7]  # the epoch follows the id
+    assert items[:4] == ["S", 4, "L1", 2**63 + 7]  # the epoch follows the id
     old = ["S", 2, *items[2:3], *items[4:]]  # a version-2 state: no epoch
-    with pytest.raises(codec.WireError, match="version 2: this node speaks version 3"):
+    with pytest.raises(codec.WireError, match="version 2: this node speaks version 4"):
         codec.decode(msgpack.packb(old), "S", "L1")
     for bad in (-1, -(2**63), 1.5, True, "1", None):  # msgpack cannot carry 2**64 or more
         items[3] = bad
@@ -149,3 +149,15 @@ def test_every_mutation_is_rejected_with_wire_error():
 def test_random_bytes_never_raise_anything_else(data):
     with contextlib.suppress(codec.WireError):
         codec.decode(data)
+
+
+def test_a_formation_carries_its_version_switch_time_and_changes():
+    msg = codec.FormationMessage("w", 'fleet = "w"\n', 3, 61.0, (("lost", "F2"), ("joined", "F2")))
+    assert codec.decode(codec.encode(msg), "F") == msg
+    items = msgpack.unpackb(codec.encode(msg))
+    for index, bad, what in ((4, -1, "version"), (6, [["gone", "F2"]], "kind"), (6, [["lost"]], "kind"),
+                             (6, "F2", "list"), (5, float("nan"), "switch_at")):
+        wrong = list(items)
+        wrong[index] = bad
+        with pytest.raises(codec.WireError, match=what):
+            codec.decode(msgpack.packb(wrong), "F")
