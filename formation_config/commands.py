@@ -87,7 +87,8 @@ def settable_keys() -> str:
     return "\n".join(lines)
 
 
-def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]
+             ) -> argparse._SubParsersAction[argparse.ArgumentParser]:
     top = sub.add_parser("formation", help="create, edit, check and draw formation files",
                          description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     cmds = top.add_subparsers(dest="formation_command", metavar="COMMAND", required=True)
@@ -162,6 +163,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     draw.add_argument("-o", "--output", required=True, metavar="OUT.png")
     draw.add_argument("--t", type=float, default=0.0, help="time of the drawn hulls [s]")
     draw.set_defaults(handler=run_draw)
+    return cmds  # `swarm formation apply` (the fleet's side: it needs the network) joins them in swarm.cli
 
 
 def _report_edit(path: str, formation: Formation, findings: list[Finding] | None = None) -> int:

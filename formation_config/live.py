@@ -115,14 +115,19 @@ class LiveFormation:
         problems = [f"{f.subject}: {f.message}" for f in errors]
         if new.fleet != self.current.fleet:
             problems.insert(0, f"it is for fleet '{new.fleet}', not '{self.current.fleet}'")
+        if new.leaders != self.current.leaders:
+            problems.append("its virtual leaders differ from the fleet's: leaders fly the trajectories they were "
+                            "launched with and cannot change in flight")
+        if new.rate_hz != self.current.rate_hz:
+            problems.append(f"its rate is {new.rate_hz:g} Hz, not the fleet's {self.current.rate_hz:g} Hz")
         if not problems:
             problems = transition_problems(points, new, t + SWITCH_DELAY_S)
         if problems:
             self.log.append(LogEntry(t, "error", f"version {self.version + 1} refused: " + "; ".join(problems)))
             return False
         self.pending.append((t + SWITCH_DELAY_S, new))
-        self.log.append(LogEntry(t, "info", f"version {self.version + 1} announced, switching at t = "
-                                            f"{t + SWITCH_DELAY_S:.2f} s"))
+        self.log.append(LogEntry(t, "info", f"version {self.version + 1} announced, switching {SWITCH_DELAY_S:g} s "
+                                            f"later (t = {t + SWITCH_DELAY_S:.2f} s)"))
         return True
 
     def _adopt(self, new: Formation, t: float, texts: list[str], change: tuple[str, str] | None = None,

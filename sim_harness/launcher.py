@@ -275,7 +275,8 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                     break
                 if child not in emulators:
                     child.start(logs, lifeline)
-            vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"] or c in emulators]
+            vessels = [c for c in launch.children if c.argv[3:5] == ["vessel", "run"] or c in emulators
+                       or c.name == "supervisor"]
             pids = ",".join(f"{c.name}={c.process.pid}" for c in vessels if c.process is not None)
             launch.children[-1].argv += ["--pids", pids]  # the world carries out kill, cut and heal events
             if not stop.is_set():

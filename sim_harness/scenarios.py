@@ -34,6 +34,8 @@ from sim_harness.plant import Perturbation
 from vessel.errors import InputError, UserFileError
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
+SUPERVISOR = "supervisor"  # the supervisor's id (swarm.supervisor): a kill event may stop it too
+
 BUILT_INS: dict[str, tuple[str, float, float]] = {
     # name: (bundled formation, disturbance [N] from the West, duration [s])
     "paper-straight": ("paper-straight.toml", 4.2, 120.0),
@@ -66,28 +68,37 @@ class ScenarioFileError(UserFileError):
     kind = "scenario file"
 
 
-def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation) -> tuple[Event, ...]:
-    """[[events]]: each `at_s` and one of `kill = "ID"`, `cut = "ID"`, `heal = "ID"`, or environment
-    keys with new values."""
+def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, base: Path) -> tuple[Event, ...]:
+    """[[events]]: each `at_s` and one of `kill = "ID"` (a vessel, or "supervisor"), `cut = "ID"`,
+    `heal = "ID"`, `apply = "FILE"` (a new version of the formation, relative to the scenario file),
+    or environment keys with new values."""
     vessels = {v.id for v in formation.vessels}
     nodes = vessels | {x.id for x in formation.leaders}
     out = []
     for k, table in enumerate(reader.tables(data, "events")):
         where = f"events[{k}]."
-        reader.only(table, ("at_s", "kill", "cut", "heal", *EVENT_ENVIRONMENT_KEYS), where)
+        reader.only(table, ("at_s", "kill", "cut", "heal", "apply", *EVENT_ENVIRONMENT_KEYS), where)
         at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
         changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
         kill = reader.string(table, "kill", where) if "kill" in table else None
-        if kill is not None and kill not in vessels:
-            raise reader.fail(f"{where}kill", f"names {kill!r}, which is not a vessel of the formation.")
+        if kill is not None and kill not in vessels | {SUPERVISOR}:
+            raise reader.fail(f"{where}kill", f"names {kill!r}, which is neither a vessel of the formation nor "
+                                              f"'{SUPERVISOR}'.")
+        applied = None
+        if "apply" in table:
+            name = Path(reader.string(table, "apply", where))
+            applied = load_formation(name if name.is_absolute() else base / name)
+            if applied.fleet != formation.fleet:
+                raise reader.fail(f"{where}apply", f"is a formation of fleet '{applied.fleet}', not "
+                                                   f"'{formation.fleet}'.")
         links = {key: reader.string(table, key, where) for key in ("cut", "heal") if key in table}
         for key, node in links.items():
             if node not in nodes:
                 raise reader.fail(f"{where}{key}", f"names {node!r}, which is not a node of the formation.")
-        if sum((kill is not None, bool(changes), bool(links))) != 1 or len(links) > 1:
-            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, cut = ID, heal = ID or environment "
-                                              "changes.")
-        out.append(Event(at, kill, changes, cut=links.get("cut"), heal=links.get("heal")))
+        if sum((kill is not None, bool(changes), bool(links), applied is not None)) != 1 or len(links) > 1:
+            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, cut = ID, heal = ID, apply = FILE or "
+                                              "environment changes.")
+        out.append(Event(at, kill, changes, apply=applied, cut=links.get("cut"), heal=links.get("heal")))
     return tuple(sorted(out, key=lambda e: e.at_s))
 
 
@@ -148,7 +159,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     formation_path = Path(reader.string(data, "formation"))
     formation = load_formation(formation_path if formation_path.is_absolute()
                                else path.parent / formation_path)
-    events = _events(reader, data, formation)
+    events = _events(reader, data, formation, path.parent)
     return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events)
 
 

@@ -22,6 +22,7 @@ import json
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -41,9 +42,11 @@ from sim_harness.scenarios import Scenario
 from swarm import codec, keys
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
+from swarm.versions import ask_apply
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import control_point
 from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
@@ -281,6 +284,8 @@ class WorldProcess:
         for event in events:
             if event.kill is not None:
                 self.live.lose(event.kill, t)
+            if event.apply is not None:
+                self._apply(event.apply, t)
             for node, pid, sig in ((event.kill, self.pids.get(event.kill or ""), signal.SIGKILL),
                                    (event.cut, self.pids.get(f"{event.cut}-link"), signal.SIGUSR1),
                                    (event.heal, self.pids.get(f"{event.heal}-link"), signal.SIGUSR2)):
@@ -290,6 +295,23 @@ class WorldProcess:
         for vid in self.live.tick(t):  # the relation the records measure each desired point with
             self.world.boats[vid].vessel = self.live.current.vessel(vid)
         return self.live.current
+
+    def _apply(self, new: Formation, t: float) -> None:
+        """An operator's new version at t: the supervisor is asked (with the run's time, so that its
+        switch time is on the run's clock) and announces it to the vessels; the world's own copy of
+        the live formation takes the same decision by the same rule, for the records' slots."""
+        w = self.world
+        points = {vid: control_point(b.plant.state, b.vessel.settings.d_m) for vid, b in w.boats.items()
+                  if vid not in w.dead}
+        accepted = self.live.apply(new, t, points)
+        try:
+            text = Path(new.source).read_text("utf-8")
+        except OSError as exc:
+            raise SwarmError(f"cannot read the applied formation '{new.source}': {exc}") from None
+        answer = ask_apply(self.session, self.fleet, text, self.timeout_s, at=t)
+        if answer is None or bool(answer.get("accepted")) != accepted:
+            print(f"world: t = {t:.2f} s: the supervisor's answer to the applied version ({answer}) is not the "
+                  f"world's ({'accepted' if accepted else 'refused'})", file=sys.stderr, flush=True)
 
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,

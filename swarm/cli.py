@@ -20,7 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any, NoReturn
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze, hw, identify, nodes, site, view
+from swarm.commands import analyze, apply, hw, identify, nodes, site, view
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     analyze.register(sub)
-    formation_commands.register(sub)
+    apply.register(formation_commands.register(sub))
     nodes.register(sub)
     hw.register(sub)
     identify.register(sub)

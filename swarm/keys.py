@@ -71,6 +71,11 @@ def formation(fleet: str) -> str:
     return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation"
 
 
+def formation_apply(fleet: str) -> str:
+    """The supervisor's queryable for a new version of the formation (the operator's request)."""
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation/apply"
+
+
 def status(fleet: str) -> str:
     return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/status"
 

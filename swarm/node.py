@@ -3,8 +3,9 @@
 The bus declares subscribers on exactly the leaders' state keys (direct callbacks on zenoh's
 thread that only hand the payload to the core; `follow` changes them when the formation is
 repaired), one liveliness subscriber on the fleet's tokens (a repair needs to know which boats are
-gone), the node's command queryable, its three publishers and its own token. Alerts are put with congestion
-control BLOCK, so that they are not dropped under load.
+gone), a subscriber on the formation's announcements, the node's command queryable, its three
+publishers and its own token. Alerts are put with congestion control BLOCK, so that they are not
+dropped under load.
 """
 
 from __future__ import annotations
@@ -59,6 +60,8 @@ class ZenohBus:
             query.reply(keys.cmd(f, me), sink.on_command(payload))
 
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
+        self._declared.append(s.declare_subscriber(keys.formation(f), direct(
+            lambda sample: sink.on_formation(sample.payload.to_bytes()))))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = s.declare_publisher(keys.state(f, me))
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))

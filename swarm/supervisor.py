@@ -3,8 +3,10 @@ status. It is never in the control loop: the formation flies without it.
 
 Alerts it raises (on swarm/<fleet>/vessel/supervisor/alert): a node's liveliness lost or back, a
 state older than `stale_periods` periods, a vessel's sliding-condition, det(b_hat)-margin or
-saturation flags (on their rising edge), and any two boats closer than the formation's minimum
-separation.
+saturation flags (on their rising edge), any two boats closer than the formation's minimum
+separation, and each new version of the formation (`formation.version`: a repair after a loss, or
+a version applied by the operator; `formation.refused` for one it refused), which `swarm.versions`
+keeps.
 
 A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
 so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
@@ -30,6 +32,7 @@ from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.sequence import SequenceGate
 from swarm.session import direct
+from swarm.versions import Versions
 
 SUPERVISOR_ID = "supervisor"
 ALERTS_KEPT = 1000  # the newest alerts kept in `published_alerts` (the bus has them all)
@@ -60,6 +63,7 @@ class Supervisor:
     formation_text: str
     stale_periods: float = 3.0
     clock: Callable[[], float] = time.monotonic
+    wall_clock: Callable[[], float] = time.time
 
     def __post_init__(self) -> None:
         f = self.formation
@@ -74,8 +78,10 @@ class Supervisor:
         self._declared: list[Any] = []
         self._close_pairs: set[tuple[str, str]] = set()
         self.published_alerts: deque[codec.Alert] = deque(maxlen=ALERTS_KEPT)
+        self._me = NodeView(SUPERVISOR_ID, "supervisor")  # where the supervisor's own alerts are kept
         self._closing = False
-        self._payload = codec.encode(codec.FormationMessage(self.fleet, self.formation_text))
+        self.versions = Versions(f, self.formation_text, self.wall_clock)
+        self._payload = codec.encode(self.versions.message())
 
     def start(self) -> None:
         s, f = self.session, self.fleet
@@ -83,6 +89,7 @@ class Supervisor:
                                               congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared.append(self._pub_alert)
         self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
+        self._declared.append(s.declare_queryable(keys.formation_apply(f), self._on_apply_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
         # Direct callbacks: they decode and store, nothing more (no Python thread per message).
         self._declared.append(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
@@ -96,6 +103,25 @@ class Supervisor:
 
     def _on_formation_query(self, query: zenoh.Query) -> None:
         query.reply(keys.formation(self.fleet), self._payload)
+
+    def _on_apply_query(self, query: zenoh.Query) -> None:
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        states = {v.id: v.state.state for v in self.nodes.values()
+                  if v.kind == "vessel" and v.alive and v.state is not None}
+        answer, announcement = self.versions.apply(payload, states)
+        if announcement is not None:
+            self._publish(announcement)
+            self._alert("info", "formation.version", self._me, answer["text"])
+        else:
+            self._alert("error", "formation.refused", self._me, "; ".join(answer["findings"]))
+        query.reply(keys.formation_apply(self.fleet), json.dumps(answer).encode("utf-8"))
+
+    def _publish(self, msg: codec.FormationMessage) -> None:
+        self._payload = codec.encode(msg)
+        if not self._closing:
+            with contextlib.suppress(zenoh.ZError):
+                self.session.put(keys.formation(self.fleet), self._payload,
+                                 congestion_control=zenoh.CongestionControl.BLOCK)
 
     def _on_status_query(self, query: zenoh.Query) -> None:
         query.reply(keys.status(self.fleet), json.dumps(self.status()).encode("utf-8"))
@@ -137,6 +163,8 @@ class Supervisor:
         if view is None:
             return
         alive = sample.kind == zenoh.SampleKind.PUT
+        if view.kind == "vessel" and view.alive and not alive:
+            self.versions.gone(view.id)
         if view.alive and not alive:
             self._alert("warning", "liveliness.lost", view, f"{view.id} is gone (liveliness)")
         elif alive and not view.alive and view.received > -math.inf:
@@ -164,6 +192,11 @@ class Supervisor:
                         self._alert("warning", code, view, f"{view.id}: {text}")
                 view.flags = tel.flags
         self._check_separation()
+        said = self.versions.tick()
+        for entry in said:
+            self._alert(entry.level, "formation.version", self._me, entry.text)
+        if said:
+            self._publish(self.versions.message())
 
     def _check_separation(self) -> None:
         minimum = self.formation.checks.min_separation_m
@@ -203,7 +236,13 @@ class Supervisor:
                 "rejected": tel.rejected if tel else None,
                 "alerts": list(view.alerts),
             })
-        return {"fleet": self.fleet, "nodes": nodes, "rejected_by_supervisor": self.rejected}
+        current = self.versions.live.current
+        for node in nodes:
+            if node["kind"] == "vessel":
+                node["leaders"] = (list(current.vessel(node["id"]).follow.leaders)
+                                   if node["id"] in {v.id for v in current.vessels} else [])
+        return {"fleet": self.fleet, "version": self.versions.live.version, "nodes": nodes,
+                "rejected_by_supervisor": self.rejected}
 
     def run(self, stop: threading.Event) -> None:
         try:

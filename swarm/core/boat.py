@@ -9,12 +9,19 @@ actuator limits applied (the control stack applies them, once); an adapter only 
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from typing import Protocol
 
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
+
+
+def problem_cause(problem: str) -> str:
+    """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
+    cause), so that an age growing each tick raises one alert, not one a tick."""
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
 
 
 @dataclass(frozen=True, slots=True)

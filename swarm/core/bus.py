@@ -3,7 +3,8 @@
 A bus carries bytes; the core encodes and decodes them (`swarm.codec`), so that every transport
 delivers exactly the same messages. When opened, a bus subscribes to the states of the core's
 leaders only (`follow` changes them when the formation is repaired) and to the presence of every
-node of the fleet, routes them to `NodeSink.on_state` / `on_alive`, and answers commands on the
+node of the fleet and to the formation's announcements, routes them to `NodeSink.on_state` /
+`on_alive` / `on_formation`, and answers commands on the
 core's command key with what `on_command` returns.
 
 `LoopbackBus` is the test double: everything published is kept in lists, and a test delivers
@@ -29,6 +30,8 @@ class NodeSink(Protocol):
     def on_state(self, leader: str, payload: bytes) -> None: ...
 
     def on_alive(self, node: str, alive: bool) -> None: ...
+
+    def on_formation(self, payload: bytes) -> None: ...
 
     def on_command(self, payload: bytes) -> bytes: ...
 
@@ -112,6 +115,11 @@ class LoopbackBus:
         assert self.sink is not None, "open the bus first"
         (self.present.add if alive else self.present.discard)(node)
         self.sink.on_alive(node, alive)  # the presence of every node of the fleet, as on a real bus
+
+    def announce(self, payload: bytes) -> None:
+        """The supervisor announces a version of the formation."""
+        assert self.sink is not None, "open the bus first"
+        self.sink.on_formation(payload)
 
     def command(self, payload: bytes) -> bytes:
         """An operator's command; returns the encoded ack."""

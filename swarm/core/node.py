@@ -4,16 +4,14 @@ read navigation -> own state -> latest leader states (aged, predicted to now) ->
 controller -> (n, alpha), limits applied once by the stack -> hardware -> publish state, telemetry.
 
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
-`Hardware` (`swarm.core.boat`). Bus callbacks only decode, validate and store the newest state of a
-leader; a bad payload is counted and dropped. A leader's age is the synchronised clock (`wall_clock`)
-now minus its state's sender time, and it is predicted over that age; it is stale when that age
-passes `stale_periods` periods (default 3) plus the link's latency bound, or its presence has gone,
-and fresh again after a hold (`swarm.core.leaders.Freshness`). A sender whose apparent clock offset
-is over the bound raises a `clock.offset` alert (`swarm.core.leaders.ClockCheck`). Which states of
-a leader are accepted is `swarm.core.sequence`'s rule (epoch and sequence). Commands are answered
-with an ack, wait in a bounded queue (`swarm.core.commands`: newest of each kind, abort first) and
-take effect one a tick. Alerts are raised once per cause (a mode change, a leader going stale or
-coming back, a hardware problem starting or ending), not once per tick.
+`Hardware` (`swarm.core.boat`). Bus callbacks only store; a bad payload is counted and dropped. A
+leader's age is the synchronised clock now minus its state's sender time, and it is predicted over
+that age; it is stale past `stale_periods` periods plus the link's latency bound, or when its
+presence has gone, and fresh again after a hold (`swarm.core.leaders`). States are accepted by
+`swarm.core.sequence`'s rule. Commands wait in a bounded queue (`swarm.core.commands`) and take
+effect one a tick. Alerts are raised once per cause, not once per tick. The node keeps its place in
+the live formation itself (`swarm.core.relation`): it repairs the graph when a leader is lost and
+switches at an announced version's time, re-entering formation through the planner.
 
 Two tick sources drive a core: `run` on its own clock (real time, the field), and `run_lockstep`
 on the ticks of a simulation world (`LockstepSource`: a tick is computed once its navigation and
@@ -23,7 +21,6 @@ every living leader's state of that tick are in).
 from __future__ import annotations
 
 import math
-import re
 import threading
 import time
 from collections.abc import Callable
@@ -33,7 +30,7 @@ from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
 from formation_config.steady import NodeJet
 from swarm import codec
-from swarm.core.boat import Hardware, NavigationFix
+from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource
 from swarm.core.commands import CommandQueue, refusal
 from swarm.core.control import ControlOptions, control_stack
@@ -51,12 +48,6 @@ STALE_SLACK_S = 0.001
 # Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
 BY_SEQ_KEPT = 64
 NAN2 = (math.nan, math.nan)
-
-
-def _cause(problem: str) -> str:
-    """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
-    cause), so that an age growing each tick raises one alert, not one a tick."""
-    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
 
 
 @dataclass
@@ -131,13 +122,18 @@ class NodeCore:
     def follow_live(self, t: float) -> bool:
         """Losses and repairs at t (`swarm.core.relation`): subscribe ahead to the leaders a repair
         will give, and switch to them when it is due. True when the relation changed at t."""
+        for text in self.relation.read_announcements():
+            self._alert("info", "formation.version", text)
         self.relation.lose({s.id for s in self.active if not s.alive}, t)
         ahead = self.relation.upcoming()
         if set(ahead) - set(self.slots):
             self._subscribe(ahead)
-        switched, said = self.relation.tick(t)
-        for entry in said:
-            self._alert(entry.level, "formation.version", f"version {self.relation.version}: {entry.text}")
+        switched, entries = self.relation.tick(t)
+        for entry in entries:
+            self._alert(entry.level, "formation.version", entry.text)
+        if entries and not self.relation.in_force:
+            self._alert("warning", "formation.version", f"{self.vessel_id} has no place in version "
+                                                        f"{self.relation.version}: holding")
         if not switched:
             return False
         self.vessel = self.relation.vessel
@@ -178,6 +174,10 @@ class NodeCore:
             del slot.by_seq[min(slot.by_seq)]
         self.counters.received += 1
         self.arrived.set()
+
+    def on_formation(self, payload: bytes) -> None:
+        """An announced version: decoded in the tick (parsing a file is not for the transport's thread)."""
+        self.relation.inbox.append(payload)
 
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
@@ -220,7 +220,7 @@ class NodeCore:
         fix = self.hardware.read()
         seen: list[Seen | None] = []
         ages: dict[str, float] = {}
-        self.follow_live(now - self._t0)
+        self.follow_live(now_wall)  # losses and switch times on the fleet's synchronised clock
         self.watch(now)
         for slot in self.active:
             age = slot.age(now, now_wall, self.freshness.age_from)
@@ -242,8 +242,10 @@ class NodeCore:
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
         command = self.commands.pop()
+        if command is None and not self.relation.in_force:
+            command = Command.HOLD  # no place in the version in force
         health = self.hardware.health()
-        cause = _cause(health.problem)
+        cause = problem_cause(health.problem)
         if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
             if health.problem:
                 self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)

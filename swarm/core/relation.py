@@ -12,16 +12,27 @@ it). A vessel is *lost* when its presence (liveliness token) has gone:
   loss matters to this node only as a stand-in: `repair` re-attaches only the followers of lost
   vessels).
 
-From the tick a loss is seen the node also subscribes to the leaders the repair will give it, so
+A new version applied by the operator reaches the node as the supervisor's announcement (checked
+there, with a switch time on the fleet's clock): the node replays it (`formation_config.live.replay`)
+and switches at that time, repairing it at once for the losses it knows. A node that has no place in
+the version in force holds (`in_force` is False) and says so.
+
+From the tick a loss or an announcement is seen the node also subscribes to the leaders the repair will give it, so
 that their states are fresh when it switches (in lockstep: their states of the switch tick are in);
 until then it subscribes to at most four leaders, two of which are gone.
 """
 
 from __future__ import annotations
 
-from formation_config.live import LiveFormation, LogEntry
+from collections import deque
+from pathlib import Path
+
+from formation_config.fileformat import parse_formation
+from formation_config.live import LiveFormation, LogEntry, replay
 from formation_config.model import Formation, Vessel
 from formation_config.repair import repair
+from swarm import codec
+from vessel.errors import SwarmError
 
 
 class LiveRelation:
@@ -31,6 +42,14 @@ class LiveRelation:
         self.live = LiveFormation(formation, formation)
         self.vessel_id = vessel_id
         self._gone: set[str] = set()  # vessels heard leaving, not yet marked lost
+        self._announced: set[int] = set()  # versions scheduled from announcements
+        self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
+        self.rejected = 0  # announcements that did not decode
+
+    @property
+    def in_force(self) -> bool:
+        """Whether this vessel has a place in the version in force."""
+        return self.vessel_id in {v.id for v in self.live.current.vessels}
 
     @property
     def vessel(self) -> Vessel:
@@ -55,15 +74,50 @@ class LiveRelation:
                 self.live.lose(node, t)
         self._gone.clear()
 
+    def read_announcements(self) -> list[str]:
+        """Read the announcements received since the last tick; what to say about them."""
+        out = []
+        while self.inbox:
+            try:
+                msg = codec.decode(self.inbox.popleft(), "F")
+            except codec.WireError:
+                self.rejected += 1
+                continue
+            assert isinstance(msg, codec.FormationMessage)
+            said = self.announce(msg)
+            if said:
+                out.append(said)
+        return out
+
+    def announce(self, msg: codec.FormationMessage) -> str | None:
+        """A version the supervisor announced: scheduled at its switch time; what to say about it
+        (None: nothing new, such as the supervisor's own copy of a repair this node made)."""
+        if (msg.fleet != self.live.current.fleet or msg.switch_at <= 0.0 or msg.version <= self.live.version
+                or msg.version in self._announced):
+            return None
+        self._announced.add(msg.version)
+        try:
+            new = replay(parse_formation(msg.toml, f"announced version {msg.version}", Path.cwd()), msg.changes,
+                         self.live.original)
+        except (SwarmError, ValueError, KeyError) as exc:
+            return f"announced version {msg.version} cannot be used: {exc}"
+        self.live.schedule(msg.switch_at, new)
+        return f"version {msg.version} announced: switching at {msg.switch_at:.2f} s"
+
     def upcoming(self) -> tuple[str, ...]:
-        """The leaders this node will have once every loss seen so far is repaired (empty: no loss)."""
+        """The leaders this node will have once every loss seen so far is repaired, and once the
+        next announced version is in force (empty: neither)."""
         boats = {v.id for v in self.live.current.vessels}
-        lost = set(self.live.lost_at) & boats
-        if not lost:
-            return ()
-        repaired, _ = repair(self.live.current, lost)
-        ids = {v.id for v in repaired.vessels}
-        return repaired.vessel(self.vessel_id).follow.leaders if self.vessel_id in ids else ()
+        lost = set(self.live.lost_at)
+        nexts = [repair(self.live.current, lost & boats)[0]] if lost & boats else []
+        if self.live.pending:
+            coming = self.live.pending[0][1]
+            nexts.append(repair(coming, lost)[0] if lost & {v.id for v in coming.vessels} else coming)
+        out: list[str] = []
+        for f in nexts:
+            if self.vessel_id in {v.id for v in f.vessels}:
+                out += f.vessel(self.vessel_id).follow.leaders
+        return tuple(dict.fromkeys(out))
 
     def tick(self, t: float) -> tuple[bool, list[LogEntry]]:
         """Apply what is due at t: whether this node's relation changed, and what the change says."""

@@ -6,10 +6,10 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 |------------|---------------------------------------|-------------------------------|------------------|
 | vessel     | its state, telemetry, alert           | its leaders' states (and their stand-ins'), formation | its cmd |
 | leader     | its state, telemetry, alert           | the formation                 | its cmd          |
-| supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, status|
+| supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, apply, status|
 | recorder, view | nothing                           | every vessel key, formation   | nothing          |
-| operator   | nothing (it queries the cmd keys)     | every vessel key, formation   | nothing          |
-| world      | nav, clock, truth, alerts (simulation only) | every act, telemetry | nothing |
+| operator   | nothing (it queries cmd and apply)    | every vessel key, formation   | nothing          |
+| world      | nav, clock, truth, alerts (simulation only; it queries apply) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
 A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
@@ -82,19 +82,21 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     if kind == SUPERVISOR:
         return Grants(put=(keys.formation(f), keys.alert(f, node_id)),
                       subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f)),
-                      answer=(keys.formation(f), keys.status(f)), token=token, watch=watch)
+                      answer=(keys.formation(f), keys.formation_apply(f), keys.status(f)), token=token, watch=watch)
     if kind in (RECORDER, VIEW):
         clock = (keys.sim_clock(f),) if simulation else ()  # the run's clock, for a recording's log times
         return Grants(subscribe=(*observer, *clock), query=(keys.formation(f), keys.status(f)), token=token,
                       watch=watch)
     if kind == OPERATOR:
-        return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.status(f)),
+        return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.formation_apply(f),
+                                                 keys.status(f)),
                       token=token, watch=watch)
     if kind == WORLD:
         truth = tuple(k for v in formation.vessels for k in (keys.truth_hull(f, v.id), keys.truth_actuators(f, v.id)))
         return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), *truth,
                            keys.alert(f, node_id)),
-                      subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), token=token, watch=watch)
+                      subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), query=(keys.formation_apply(f),),
+                      token=token, watch=watch)
     if kind == ROUTER:
         return Grants(relay=True)
     raise ValueError(f"unknown kind of identity {kind!r}")

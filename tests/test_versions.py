@@ -1,0 +1,86 @@
+"""Versions of a running formation on Zenoh, in real time: `swarm formation apply` through the
+supervisor (accepted and switched by the node at the announced time, or refused with nothing
+changed), and a chain that repairs itself when a boat's process goes away."""
+
+from __future__ import annotations
+
+import json
+
+from formation_config.fileformat import formation_from_mapping
+from formation_config.model import LPsi
+from swarm import codec, keys
+from swarm.cli import main
+from swarm.leader import LeaderNode
+from swarm.supervisor import Supervisor
+from tests.test_swarm_nodes import CHAIN, Running, node
+from tests.zenoh_helpers import hub, wait_until
+
+ONE = ('fleet = "chain"\nrate_hz = 20.0\nrepair_delay_s = 0.5\n[[leaders]]\nid = "L1"\ntrajectory = "line"\n'
+       'speed_mps = 0.5\nstart = { x_m = 0.0, y_m = 0.0, heading_deg = 0.0 }\n[[vessels]]\nid = "F1"\n'
+       'follow = { scheme = "l-psi", leader = "L1", l_m = 3.0, psi_deg = 180.0 }\n')
+
+
+def test_an_applied_version_is_announced_and_switched_or_refused(tmp_path, capsys):
+    formation = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")
+    farther = tmp_path / "farther.toml"
+    farther.write_text(ONE.replace("l_m = 3.0", "l_m = 4.0"))
+    faster = tmp_path / "faster.toml"
+    faster.write_text(ONE.replace("speed_mps = 0.5", "speed_mps = 0.6"))
+    alerts: list[codec.Alert] = []
+    with hub() as h:
+        run = Running()
+        try:
+            sup = Supervisor(h.open(), formation, ONE)
+            run.add(sup)
+            f1 = node(h.open(), formation, "F1")
+            run.add(f1)
+            h.open().declare_subscriber(keys.all_alerts("chain"), lambda s: alerts.append(
+                codec.decode(s.payload.to_bytes(), "A")))  # type: ignore[arg-type]
+            link = ["--connect", h.endpoint]
+            assert wait_until(lambda: f1.last is not None, 5.0)
+            # Refused by the supervisor (the leaders cannot change in flight): exit 1, nothing changes.
+            assert main(["formation", "apply", str(faster), "--fleet", "chain", *link]) == 1
+            assert "refused: version 1 refused" in capsys.readouterr().out
+            assert sup.versions.live.version == 0
+            # Accepted: announced for one second later, the node switches then to l = 4 m.
+            assert main(["formation", "apply", str(farther), "--fleet", "chain", "--json", *link]) == 0
+            answer = json.loads(capsys.readouterr().out)
+            assert answer["accepted"] and answer["version"] == 1
+            assert wait_until(lambda: f1.relation.version == 1, 5.0)
+            follow = f1.vessel.follow
+            assert isinstance(follow, LPsi) and follow.l_m == 4.0
+            assert f1.controller.context.spec.targets[0] == 4.0  # the controllers fly the new relation
+            assert wait_until(lambda: any(a.code == "formation.version" and a.id == "F1" for a in alerts), 5.0)
+            assert any(a.code == "formation.refused" and a.id == "supervisor" for a in alerts)
+            # A file that fails its own check is not sent at all.
+            bad = tmp_path / "bad.toml"
+            bad.write_text(ONE.replace("l_m = 3.0", "l_m = -3.0"))
+            assert main(["formation", "apply", str(bad), "--fleet", "chain", *link]) != 0
+            assert main(["formation", "apply", str(farther), "--fleet", "other", *link]) != 0
+            assert "not 'other'" in capsys.readouterr().err
+        finally:
+            run.close()
+
+
+def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
+    """L1 -> F1 -> F2 -> F3; F2's node stops (its token goes). After the formation's repair delay
+    F3 follows F1 at its old slot (l-psi, 8 m astern of F1's CG) and subscribes to F1's state only; F1 is untouched."""
+    formation = formation_from_mapping({**CHAIN, "repair_delay_s": 0.5}, "chain.toml")
+    with hub() as h:
+        run = Running()
+        try:
+            run.add(LeaderNode(h.open(), formation, "L1"))
+            f1, f2, f3 = (node(h.open(), formation, x) for x in ("F1", "F2", "F3"))
+            for n in (f1, f2, f3):
+                run.add(n)
+            assert wait_until(lambda: f3.last is not None and not f3.active[0].stale, 10.0)
+            f2.zenoh_bus.close()  # the boat's computer is gone: no states, no token
+            assert wait_until(lambda: f3.relation.version == 1, 10.0)
+            follow = f3.vessel.follow
+            # Its slot kept: 3 m behind F2's CG, which sat d = 2 m behind F2's point, 3 m behind F1's CG.
+            assert follow.leaders == ("F1",) and isinstance(follow, LPsi) and abs(follow.l_m - 8.0) < 1e-9
+            assert f3.subscribed_keys == [keys.state("chain", "F1")]
+            assert wait_until(lambda: f1.relation.version == 1, 5.0)  # F1 repaired its copy too (on its own tick)
+            assert f1.vessel.follow.leaders == ("L1",) and f1.subscribed_keys == [keys.state("chain", "L1")]
+        finally:
+            run.close()
