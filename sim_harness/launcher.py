@@ -26,6 +26,7 @@ from typing import Any
 from sim_harness.linkemu import LinkSpec, parse_link
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from sim_harness.world import PROGRESS
+from sim_harness.world_events import RESTART
 from swarm.processes import STOP_SIGNALS, Child, Lifeline, free_port, free_udp_port, terminate, wait_for_port
 from swarm.site import Site
 from swarm.site import load as load_site
@@ -201,13 +202,14 @@ class Launch:
 
 
 class WorldLog:
-    """The world's progress from its log: the newest 'simulated T of TOTAL s' line (read on from
-    where the last look stopped)."""
+    """The world's progress from its log: the newest 'simulated T of TOTAL s' line, and the vessels
+    it asks to restart ('restart ID'), read on from where the last look stopped."""
 
     def __init__(self, path: Path | None) -> None:
         self.path = path
         self.offset = 0
         self.latest: float | None = None
+        self.restarts: list[str] = []  # asked for and not yet taken
         self._partial = b""
 
     def simulated_s(self) -> float | None:
@@ -223,6 +225,8 @@ class WorldLog:
             if len(words) == 5 and words[0] == PROGRESS and words[2] == "of":
                 with suppress(ValueError):
                     self.latest = float(words[1])
+            elif len(words) == 2 and words[0] == RESTART:
+                self.restarts.append(words[1])
         return self.latest
 
 
@@ -304,10 +308,16 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
                 if infrastructure or (dead and clock == "lockstep"):
                     failure = "; ".join(reported.values())
                     break
-                if progress is not None:
-                    simulated = world_log.simulated_s()
-                    if simulated is not None:
-                        progress(simulated)
+                simulated = world_log.simulated_s()
+                if progress is not None and simulated is not None:
+                    progress(simulated)
+                for name in world_log.restarts:  # a scenario's restart: the same vessel, taking a free slot
+                    child = next(c for c in launch.children if c.name == name)
+                    if child.process is not None:
+                        child.process.wait()
+                    child.argv = [*child.argv, *(["--rejoin"] if "--rejoin" not in child.argv else [])]
+                    child.start(logs, lifeline, append=True)
+                world_log.restarts.clear()
             if stop.is_set() and failure is None:
                 failure = f"interrupted ({caught[0]})" if caught else "interrupted"
             if failure is None and reported:

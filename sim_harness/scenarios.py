@@ -69,7 +69,8 @@ class ScenarioFileError(UserFileError):
 
 
 def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, base: Path) -> tuple[Event, ...]:
-    """[[events]]: each `at_s` and one of `kill = "ID"` (a vessel, or "supervisor"), `cut = "ID"`,
+    """[[events]]: each `at_s` and one of `kill = "ID"` (a vessel, or "supervisor"), `restart = "ID"`
+    (a killed vessel's computer comes back), `cut = "ID"`,
     `heal = "ID"`, `apply = "FILE"` (a new version of the formation, relative to the scenario file),
     or environment keys with new values."""
     vessels = {v.id for v in formation.vessels}
@@ -77,13 +78,16 @@ def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, b
     out = []
     for k, table in enumerate(reader.tables(data, "events")):
         where = f"events[{k}]."
-        reader.only(table, ("at_s", "kill", "cut", "heal", "apply", *EVENT_ENVIRONMENT_KEYS), where)
+        reader.only(table, ("at_s", "kill", "restart", "cut", "heal", "apply", *EVENT_ENVIRONMENT_KEYS), where)
         at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
         changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
         kill = reader.string(table, "kill", where) if "kill" in table else None
         if kill is not None and kill not in vessels | {SUPERVISOR}:
             raise reader.fail(f"{where}kill", f"names {kill!r}, which is neither a vessel of the formation nor "
                                               f"'{SUPERVISOR}'.")
+        restart = reader.string(table, "restart", where) if "restart" in table else None
+        if restart is not None and restart not in vessels:
+            raise reader.fail(f"{where}restart", f"names {restart!r}, which is not a vessel of the formation.")
         applied = None
         if "apply" in table:
             name = Path(reader.string(table, "apply", where))
@@ -95,10 +99,12 @@ def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, b
         for key, node in links.items():
             if node not in nodes:
                 raise reader.fail(f"{where}{key}", f"names {node!r}, which is not a node of the formation.")
-        if sum((kill is not None, bool(changes), bool(links), applied is not None)) != 1 or len(links) > 1:
-            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, cut = ID, heal = ID, apply = FILE or "
-                                              "environment changes.")
-        out.append(Event(at, kill, changes, apply=applied, cut=links.get("cut"), heal=links.get("heal")))
+        if sum((kill is not None, restart is not None, bool(changes), bool(links), applied is not None)) != 1 \
+                or len(links) > 1:
+            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, restart = ID, cut = ID, heal = ID, "
+                                              "apply = FILE or environment changes.")
+        out.append(Event(at, kill, changes, restart=restart, apply=applied, cut=links.get("cut"),
+                         heal=links.get("heal")))
     return tuple(sorted(out, key=lambda e: e.at_s))
 
 

@@ -20,9 +20,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
-import signal
-import sys
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -33,20 +30,17 @@ import numpy as np
 import zenoh
 
 from formation_config.live import LiveFormation
-from formation_config.model import Formation
 from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
-from sim_harness.environment import Event
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
+from sim_harness.world_events import WorldEvents
 from swarm import codec, keys
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
-from swarm.versions import ask_apply
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import control_point
 from vessel.model.propulsion import ActuatorCommand
 
 WORLD_ID = "world"
@@ -92,7 +86,7 @@ class _Pending:
     accels: dict[str, BodyAcceleration]
 
 
-class WorldProcess:
+class WorldProcess(WorldEvents):
     def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
                  timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), clock: str = "lockstep",
                  speed_up: float = 1.0, epoch_wall: float | None = None,
@@ -183,6 +177,7 @@ class WorldProcess:
             self._event.clear()
 
     def run(self, stop: threading.Event) -> None:
+        self._stop = stop
         try:
             if self.clock_mode == "realtime":
                 self._run_realtime(stop)
@@ -276,42 +271,6 @@ class WorldProcess:
         if now >= self._next_progress or self.completed_ticks > self.world.ticks:
             self._next_progress = now + 0.5
             print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
-
-    def _carry_out(self, events: list[Event], t: float) -> Formation:
-        """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's
-        computer would; a cut or healed link is its emulator's (SIGUSR1 cuts, SIGUSR2 heals). Returns
-        the formation in force at t: the nodes repair the graph themselves, by the same rule."""
-        for event in events:
-            if event.kill is not None:
-                self.live.lose(event.kill, t)
-            if event.apply is not None:
-                self._apply(event.apply, t)
-            for node, pid, sig in ((event.kill, self.pids.get(event.kill or ""), signal.SIGKILL),
-                                   (event.cut, self.pids.get(f"{event.cut}-link"), signal.SIGUSR1),
-                                   (event.heal, self.pids.get(f"{event.heal}-link"), signal.SIGUSR2)):
-                if node is not None and pid is not None:
-                    with contextlib.suppress(ProcessLookupError):
-                        os.kill(pid, sig)
-        for vid in self.live.tick(t):  # the relation the records measure each desired point with
-            self.world.boats[vid].vessel = self.live.current.vessel(vid)
-        return self.live.current
-
-    def _apply(self, new: Formation, t: float) -> None:
-        """An operator's new version at t: the supervisor is asked (with the run's time, so that its
-        switch time is on the run's clock) and announces it to the vessels; the world's own copy of
-        the live formation takes the same decision by the same rule, for the records' slots."""
-        w = self.world
-        points = {vid: control_point(b.plant.state, b.vessel.settings.d_m) for vid, b in w.boats.items()
-                  if vid not in w.dead}
-        accepted = self.live.apply(new, t, points)
-        try:
-            text = Path(new.source).read_text("utf-8")
-        except OSError as exc:
-            raise SwarmError(f"cannot read the applied formation '{new.source}': {exc}") from None
-        answer = ask_apply(self.session, self.fleet, text, self.timeout_s, at=t)
-        if answer is None or bool(answer.get("accepted")) != accepted:
-            print(f"world: t = {t:.2f} s: the supervisor's answer to the applied version ({answer}) is not the "
-                  f"world's ({'accepted' if accepted else 'refused'})", file=sys.stderr, flush=True)
 
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,

@@ -27,6 +27,8 @@ from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
 from swarm.session import direct, wait_for_tokens
 
+PRESENT_QUERY_S = 2.0  # how long a query of the fleet's tokens waits for the answers [s]
+
 __all__ = ["LeaderSlot", "NodeCounters", "VesselNode", "ZenohBus"]
 
 
@@ -98,6 +100,10 @@ class ZenohBus:
         with contextlib.suppress(zenoh.ZError):
             self._pub_alert.put(payload)
 
+    def present_ids(self) -> set[str]:
+        replies = self.session.liveliness().get(keys.all_alive(self.fleet), timeout=PRESENT_QUERY_S)
+        return {x for x in (keys.id_from_key(str(r.ok.key_expr)) for r in replies if r.ok is not None) if x}
+
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)
 
@@ -115,10 +121,10 @@ class VesselNode(NodeCore):
     def __init__(self, session: zenoh.Session, formation: Formation, vessel_id: str, hardware: Hardware,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
                  auto_start: bool = False, control: ControlOptions = ControlOptions(),
-                 freshness: Freshness | None = None) -> None:
+                 freshness: Freshness | None = None, rejoin: bool = False) -> None:
         self.zenoh_bus = ZenohBus(session, formation.fleet, vessel_id)
         super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, stale_periods, auto_start, control,
-                         freshness=freshness)
+                         freshness=freshness, rejoin=rejoin)
 
     @property
     def subscribed_keys(self) -> list[str]:

@@ -144,9 +144,12 @@ class Child:
     process: subprocess.Popen[bytes] | None = None
     log: IO[bytes] | None = None
 
-    def start(self, log_dir: Path | None = None, lifeline: Lifeline | None = None) -> None:
+    def start(self, log_dir: Path | None = None, lifeline: Lifeline | None = None, append: bool = False) -> None:
+        """Start the process (again, for a restart: `append` keeps the log of the first one)."""
         if log_dir is not None:
-            self.log = (log_dir / f"{self.name}.log").open("wb")
+            if self.log is not None:
+                self.log.close()
+            self.log = (log_dir / f"{self.name}.log").open("ab" if append else "wb")
         env: dict[str, str] | None = None
         keep: tuple[int, ...] = ()
         if lifeline is not None:

@@ -163,8 +163,8 @@ class Supervisor:
         if view is None:
             return
         alive = sample.kind == zenoh.SampleKind.PUT
-        if view.kind == "vessel" and view.alive and not alive:
-            self.versions.gone(view.id)
+        if view.kind == "vessel" and view.alive != alive:
+            (self.versions.back if alive else self.versions.gone)(view.id)
         if view.alive and not alive:
             self._alert("warning", "liveliness.lost", view, f"{view.id} is gone (liveliness)")
         elif alive and not view.alive and view.received > -math.inf:

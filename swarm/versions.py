@@ -78,6 +78,7 @@ class Versions:
         self._texts: dict[int, str] = {}  # id of an announced formation -> its file's text
         self._lock = threading.Lock()
         self._heard: list[str] = []
+        self._back: list[str] = []
 
     def message(self, switch_at: float = 0.0) -> codec.FormationMessage:
         """The version in force, as served to a late joiner (and put when it changes)."""
@@ -87,6 +88,10 @@ class Versions:
     def gone(self, node_id: str) -> None:
         self._heard.append(node_id)
 
+    def back(self, node_id: str) -> None:
+        """A lost vessel's presence is back: it joins at the free slot the join rule gives."""
+        self._back.append(node_id)
+
     def tick(self) -> list[LogEntry]:
         """Losses heard and repairs or switches due now; what changed (the alerts to raise)."""
         with self._lock:
@@ -95,6 +100,10 @@ class Versions:
             for node in heard:
                 if node in {v.id for v in self.live.current.vessels}:
                     self.live.lose(node, t)
+            back, self._back = self._back, []
+            for node in back:
+                if node in self.live.lost_at:
+                    self.live.restart(node, t)
             seen = len(self.live.log)
             self.live.tick(t)
             if self.live.base is not None and id(self.live.base) in self._texts:

@@ -116,6 +116,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
     vrun.add_argument("--from-deg", type=float, default=270.0, help="local hull: where the force comes from")
     vrun.add_argument("--auto-start", action="store_true", help="start without waiting for 'swarm cmd start'")
+    vrun.add_argument("--rejoin", action="store_true",
+                      help="the boat's computer came back: take the free slot the join rule gives")
     links = vrun.add_argument_group("leader links")
     links.add_argument("--stale-periods", type=float, default=3.0,
                        help="a leader is stale after this many periods with no news (default 3; on a lossy "
@@ -217,7 +219,8 @@ def run_vessel(args: argparse.Namespace) -> int:
         vessel = f.vessel(args.id)
         if args.io == "world":
             link = WorldLink(session, f.fleet, args.id)
-            node = VesselNode(session, f, args.id, link, auto_start=args.auto_start, freshness=_freshness(args, f))
+            node = VesselNode(session, f, args.id, link, auto_start=args.auto_start, freshness=_freshness(args, f),
+                              rejoin=args.rejoin)
             if args.clock == "lockstep":
                 return _Lockstep(node, link)
             return node
@@ -229,9 +232,11 @@ def run_vessel(args: argparse.Namespace) -> int:
             assert hw is not None
             field = FieldHardware(hw, vessel.settings.params, field_origin(f, hw))
             field.start()
-            return VesselNode(session, f, args.id, field, auto_start=args.auto_start, freshness=_freshness(args, f))
+            return VesselNode(session, f, args.id, field, auto_start=args.auto_start, freshness=_freshness(args, f),
+                              rejoin=args.rejoin)
         hull = LocalHull(vessel.settings.params, start_pose(f, args.id), args.side_force_n, args.from_deg)
-        return VesselNode(session, f, args.id, hull, auto_start=args.auto_start, freshness=_freshness(args, f))
+        return VesselNode(session, f, args.id, hull, auto_start=args.auto_start, freshness=_freshness(args, f),
+                          rejoin=args.rejoin)
 
     return serve(options, make)
 

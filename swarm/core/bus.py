@@ -63,6 +63,9 @@ class Bus(Protocol):
     def follow(self, leader_ids: tuple[str, ...]) -> None:
         """Subscribe to the states of exactly `leader_ids` from now on (a live formation's repair)."""
 
+    def present_ids(self) -> set[str]:
+        """The ids of the fleet's nodes present now (their liveliness tokens)."""
+
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         """Block until every one of `node_ids` is present (so that the first put reaches it)."""
 
@@ -99,6 +102,9 @@ class LoopbackBus:
 
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return set(node_ids) <= self.present
+
+    def present_ids(self) -> set[str]:
+        return set(self.present)
 
     def close(self) -> None:
         self.closed = True

@@ -19,6 +19,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterable
 
+from swarm import codec
 from vessel.control.modes import Command
 
 OPERATOR = "operator"
@@ -66,3 +67,20 @@ class CommandQueue:
     def pending(self) -> tuple[Command, ...]:
         with self._lock:
             return tuple(self._pending)
+
+
+def answer_command(payload: bytes, node_id: str, queue: CommandQueue, mode: str) -> tuple[bytes, int]:
+    """A command as it arrives at node `node_id` (in mode `mode`): queued or refused; the encoded ack,
+    and 1 when it was queued. Nothing escapes: a bad payload is refused, the service stays up."""
+    try:
+        msg = codec.decode(payload, "C")
+        assert isinstance(msg, codec.CommandMessage)
+        refused = refusal(msg.target, msg.sender, node_id)
+        if refused:
+            raise codec.WireError(refused)
+        queue.push(Command(msg.command))
+        return codec.encode(codec.Ack(node_id, msg.command, True, mode, "queued for the next tick")), 1
+    except (codec.WireError, ValueError) as exc:
+        return codec.encode(codec.Ack(node_id, "?", False, "idle", f"refused: {exc}")), 0
+    except Exception as exc:  # keep the command service alive
+        return codec.encode(codec.Ack(node_id, "?", False, "idle", f"refused: {type(exc).__name__}")), 0

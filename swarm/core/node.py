@@ -32,7 +32,7 @@ from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource
-from swarm.core.commands import CommandQueue, refusal
+from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.relation import LiveRelation
@@ -63,7 +63,8 @@ class NodeCore:
     def __init__(self, formation: Formation, vessel_id: str, hardware: Hardware, bus: Bus,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
                  auto_start: bool = False, control: ControlOptions = ControlOptions(),
-                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None) -> None:
+                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None,
+                 rejoin: bool = False) -> None:
         self.formation = formation
         self.wall_clock = wall_clock  # the synchronised clock that senders stamp their states with
         self.vessel_id = vessel_id
@@ -77,6 +78,8 @@ class NodeCore:
         self.period = 1.0 / formation.rate_hz
         self.freshness = freshness or Freshness.of(self.period, stale_periods)
         self._measured_at: float | None = None  # the synchronised time of this tick's navigation
+        self.rejoin = rejoin  # a boat whose computer came back: it takes the slot the join rule gives
+        self._control = control
         self.controller = control_stack(self.vessel, formation.rate_hz, control,
                                         min_separation_m=formation.checks.min_separation_m)
         self._open = False
@@ -145,6 +148,15 @@ class NodeCore:
     def start(self) -> None:
         self.bus.open(self)
         self._open = True
+        if self.rejoin:  # every vessel absent now is lost, and so was this one: join at a free slot
+            for entry in self.relation.rejoin(self.bus.present_ids()):
+                self._alert(entry.level, "formation.version", entry.text)
+            if self.relation.in_force:
+                self.vessel = self.relation.vessel
+                self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
+                                                min_separation_m=self.formation.checks.min_separation_m)
+                self._subscribe(())
+                self._activate()
         if self.auto_start:
             self.commands.push(Command.START)
 
@@ -187,21 +199,10 @@ class NodeCore:
             self.alive_changed.set()
 
     def on_command(self, payload: bytes) -> bytes:
-        try:
-            msg = codec.decode(payload, "C")
-            assert isinstance(msg, codec.CommandMessage)
-            refused = refusal(msg.target, msg.sender, self.vessel_id)
-            if refused:
-                raise codec.WireError(refused)
-            self.commands.push(Command(msg.command))
-            self.counters.commands += 1
-            mode = self.last.mode.value if self.last else Mode.IDLE.value
-            ack = codec.Ack(self.vessel_id, msg.command, True, mode, "queued for the next tick")
-        except (codec.WireError, ValueError) as exc:
-            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {exc}")
-        except Exception as exc:  # keep the command service alive
-            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {type(exc).__name__}")
-        return codec.encode(ack)
+        mode = self.last.mode.value if self.last else Mode.IDLE.value
+        answer, taken = answer_command(payload, self.vessel_id, self.commands, mode)
+        self.counters.commands += taken
+        return answer
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
@@ -351,13 +352,14 @@ class NodeCore:
         """Tick k once the world's navigation for k and every leader's state for k are in
         (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
         source.notify(self.arrived)  # one event for navigation and leader states
-        self.bus.wait_for(self.formation.followers_of(self.vessel_id), stop)  # our state of tick 0 is not lost
+        self.bus.wait_for(self.relation.live.current.followers_of(self.vessel_id), stop)  # our first state is not lost
         k = 0
         try:
             while not stop.is_set():
                 deadline = self.clock() + timeout_s
                 while not stop.is_set():
                     nav = source.latest
+                    k = max(k, nav.tick if nav is not None else k)  # a boat that rejoins starts at the world's tick
                     # A leader whose process is gone (presence) is not waited for: it is lost.
                     ready = nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
                     if ready and nav is not None and not self.follow_live(nav.tick * self.period):

@@ -42,6 +42,7 @@ class LiveRelation:
         self.live = LiveFormation(formation, formation)
         self.vessel_id = vessel_id
         self._gone: set[str] = set()  # vessels heard leaving, not yet marked lost
+        self._back: set[str] = set()  # lost vessels heard coming back, not yet joined
         self._announced: set[int] = set()  # versions scheduled from announcements
         self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
         self.rejected = 0  # announcements that did not decode
@@ -63,8 +64,22 @@ class LiveRelation:
         """A presence change from the bus (any node of the fleet)."""
         if alive:
             self._gone.discard(node)
+            if node in self.live.lost_at:
+                self._back.add(node)
         else:
             self._gone.add(node)
+            self._back.discard(node)
+
+    def rejoin(self, present: set[str]) -> list[LogEntry]:
+        """This node's computer came back: the vessels absent now (and this one) are lost and the graph
+        repaired without them, as the fleet did; then this vessel joins at the slot the join rule gives."""
+        absent = {v.id for v in self.live.current.vessels} - present
+        seen = len(self.live.log)
+        for node in sorted(absent | {self.vessel_id}):
+            self.live.lose(node, 0.0)
+        self.live.tick(self.live.current.repair_delay_s)
+        self.live.restart(self.vessel_id, 0.0)
+        return self.live.log[seen:]
 
     def lose(self, lost: set[str], t: float) -> None:
         """Mark `lost` (this node's leaders that are gone at t) and every vessel heard gone as lost at t."""
@@ -73,6 +88,9 @@ class LiveRelation:
             if node != self.vessel_id:
                 self.live.lose(node, t)
         self._gone.clear()
+        for node in sorted(self._back):
+            self.live.restart(node, t)  # it joins at the slot the rule gives (its own node says so too)
+        self._back.clear()
 
     def read_announcements(self) -> list[str]:
         """Read the announcements received since the last tick; what to say about them."""
