@@ -25,9 +25,9 @@ from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
-from swarm.session import direct, wait_for_tokens
+from swarm.session import direct, tokens_seen, wait_for_tokens
 
-PRESENT_QUERY_S = 2.0  # how long a query of the fleet's tokens waits for the answers [s]
+PRESENT_WAIT_S = 2.0  # how long a rejoining node waits to hear each node of the fleet [s]
 
 __all__ = ["LeaderSlot", "NodeCounters", "VesselNode", "ZenohBus"]
 
@@ -100,9 +100,12 @@ class ZenohBus:
         with contextlib.suppress(zenoh.ZError):
             self._pub_alert.put(payload)
 
-    def present_ids(self) -> set[str]:
-        replies = self.session.liveliness().get(keys.all_alive(self.fleet), timeout=PRESENT_QUERY_S)
-        return {x for x in (keys.id_from_key(str(r.ok.key_expr)) for r in replies if r.ok is not None) if x}
+    def present_ids(self, expect: tuple[str, ...] = ()) -> set[str]:
+        # Each token is waited for (a session just opened hears them one by one); one that has not come
+        # within PRESENT_WAIT_S is absent.
+        seen = tokens_seen(self.session, [keys.alive(self.fleet, x) for x in expect], threading.Event(),
+                           PRESENT_WAIT_S)
+        return {x for x in (keys.id_from_key(k) for k in seen) if x}
 
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)

@@ -125,6 +125,12 @@ def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, ti
 
     A peer's subscriptions travel ahead of its token on every link, so once its token has arrived
     here its subscriptions have too: the first sample published to it afterwards is not lost."""
+    return set(token_keys) <= tokens_seen(session, token_keys, stop, timeout_s)
+
+
+def tokens_seen(session: zenoh.Session, token_keys: list[str], stop: Any, timeout_s: float) -> set[str]:
+    """The tokens of `token_keys` seen once all are, or `stop` is set, or `timeout_s` has passed
+    (a token that does not come within it is taken as absent)."""
     import threading
     import time
 
@@ -142,7 +148,7 @@ def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, ti
         while not set(token_keys) <= seen and time.monotonic() < deadline and not stop.is_set():
             event.wait(0.05)
             event.clear()
-        return set(token_keys) <= seen
+        return set(seen)
     finally:
         for sub in subs:
             sub.undeclare()

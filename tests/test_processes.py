@@ -160,12 +160,14 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     """A scenario file's events: the current turns at 5 s, F1's process is killed at 10 s. Lockstep
     processes and the in-process engine agree bit for bit; F1's l-l followers degrade, and once the
     repair delay (3 s) has passed every node has repaired the graph itself (no supervisor here does
-    it for them): F2 re-attaches to F1's stand-in and flies in formation again."""
+    it for them): F2 re-attaches to F1's stand-in and flies in formation again. At 16 s F1's process
+    is started again (the launcher, asked by the world): it joins at the free tail slot the rule
+    gives, in both engines alike."""
     wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
     scenario = tmp_path / "events.toml"
     scenario.write_text(f'formation = "{wedge}"\nduration_s = 20.0\nseed = 2\n[environment]\ndisturbance_n = 2.0\n'
                         "[[events]]\nat_s = 5.0\ncurrent_mps = 0.1\ncurrent_to_deg = 90.0\n"
-                        '[[events]]\nat_s = 10.0\nkill = "F1"\n')
+                        '[[events]]\nat_s = 10.0\nkill = "F1"\n[[events]]\nat_s = 16.0\nrestart = "F1"\n')
     out = tmp_path / "run"
     assert main(["sim", "run", str(scenario), "--engine", "processes", "--out", str(out), "--json"]) == 0
     capsys.readouterr()
@@ -178,7 +180,7 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     args.scenario, args.seed, args.duration, args.disturbance_n = str(scenario), None, None, None
     args.disturbance_from_deg, args.plant, args.no_noise = None, None, False
     loaded, settings = settings_from_args(args)
-    assert [e.kill for e in settings.events] == [None, "F1"]
+    assert [e.kill for e in settings.events] == [None, "F1", None]
     reference = run(loaded.formation, settings)
     data = np.load(out / "series.npz")
     for vid in reference.series:
@@ -193,5 +195,8 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     assert MODES.index(Mode.DEGRADED) in set(modes[(t > 10.0) & (t < 13.0)])
     assert MODES.index(Mode.DEGRADED) not in set(modes[t >= 13.0])
     assert MODES.index(Mode.FORMATION) == modes[-1]
-    assert "F1" not in {v.id for v in reference.formation.vessels}
     assert reference.formation.vessel("F2").follow.leaders != loaded.formation.vessel("F2").follow.leaders
+    joined = [e for e in reference.log if "F1: joined" in e.text]
+    assert joined and joined[0].t == 16.0
+    back = reference.series["F1"]
+    assert MODES.index(Mode.IDLE) != back["mode"][-1]  # flying again

@@ -63,8 +63,9 @@ class Bus(Protocol):
     def follow(self, leader_ids: tuple[str, ...]) -> None:
         """Subscribe to the states of exactly `leader_ids` from now on (a live formation's repair)."""
 
-    def present_ids(self) -> set[str]:
-        """The ids of the fleet's nodes present now (their liveliness tokens)."""
+    def present_ids(self, expect: tuple[str, ...] = ()) -> set[str]:
+        """Which of `expect` are present now (their liveliness tokens): each is waited for a short
+        while, so that a session just opened has heard them."""
 
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         """Block until every one of `node_ids` is present (so that the first put reaches it)."""
@@ -103,8 +104,8 @@ class LoopbackBus:
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return set(node_ids) <= self.present
 
-    def present_ids(self) -> set[str]:
-        return set(self.present)
+    def present_ids(self, expect: tuple[str, ...] = ()) -> set[str]:
+        return set(expect) & self.present
 
     def close(self) -> None:
         self.closed = True

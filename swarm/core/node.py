@@ -95,8 +95,7 @@ class NodeCore:
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
-        self._hw_problem = ""
-        self._hw_cause = ""
+        self._hw_problem = self._hw_cause = ""
         self.last: TickReport | None = None
         self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
@@ -146,17 +145,17 @@ class NodeCore:
         return True
 
     def start(self) -> None:
+        said = self.relation.rejoin(self.bus.present_ids(self.relation.others)) if self.rejoin else []  # before a token
+        if self.rejoin and self.relation.in_force:
+            self.vessel = self.relation.vessel
+            self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
+                                            min_separation_m=self.formation.checks.min_separation_m)
+            self._subscribe(())
+            self._activate()
         self.bus.open(self)
         self._open = True
-        if self.rejoin:  # every vessel absent now is lost, and so was this one: join at a free slot
-            for entry in self.relation.rejoin(self.bus.present_ids()):
-                self._alert(entry.level, "formation.version", entry.text)
-            if self.relation.in_force:
-                self.vessel = self.relation.vessel
-                self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
-                                                min_separation_m=self.formation.checks.min_separation_m)
-                self._subscribe(())
-                self._activate()
+        for entry in said:
+            self._alert(entry.level, "formation.version", entry.text)
         if self.auto_start:
             self.commands.push(Command.START)
 

@@ -70,9 +70,16 @@ class LiveRelation:
             self._gone.add(node)
             self._back.discard(node)
 
+    @property
+    def others(self) -> tuple[str, ...]:
+        """Every other node of the original formation: its virtual leaders and vessels."""
+        f = self.live.original
+        return tuple(x for x in [*(n.id for n in f.leaders), *(v.id for v in f.vessels)] if x != self.vessel_id)
+
     def rejoin(self, present: set[str]) -> list[LogEntry]:
         """This node's computer came back: the vessels absent now (and this one) are lost and the graph
-        repaired without them, as the fleet did; then this vessel joins at the slot the join rule gives."""
+        repaired without them, as the fleet did; then this vessel joins at the slot the join rule gives.
+        The node does this before it declares its token, so that its new leader's states reach it."""
         absent = {v.id for v in self.live.current.vessels} - present
         seen = len(self.live.log)
         for node in sorted(absent | {self.vessel_id}):
