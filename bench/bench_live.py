@@ -5,7 +5,9 @@
 Cases (lockstep processes, worst-corner plant, sensor noise on, 0.5 m/s, each against the in-process
 engine on the same scenario, which must equal it bit for bit):
 - kill: F2's process is killed at 60 s;
-- kill-no-supervisor: the supervisor is killed at 30 s, then F2 at 60 s (the nodes repair alone).
+- kill-no-supervisor: the supervisor is killed at 30 s, then F2 at 60 s (the nodes repair alone);
+- restart: F2 killed at 60 s and its process started again at 150 s: it joins at the free tail slot
+  the rule gives (run for at least 360 s).
 Prints one JSON object: per case the repair's time and what it changed, whether the repaired graph
 passes `swarm formation check`, the closest two hulls came over the whole run (F2's drifting hull
 included) against the minimum separation, per remaining follower the time after the kill until its
@@ -35,9 +37,11 @@ from sim_harness.engine import CHANNELS, run  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
 from sim_harness.scenarios import load_scenario, scenario_settings  # noqa: E402
 
-KILL_AT_S = 60.0
+KILL_AT_S, RESTART_AT_S = 60.0, 150.0
 CASES = {"kill": [(KILL_AT_S, 'kill = "F2"')],
-         "kill-no-supervisor": [(30.0, 'kill = "supervisor"'), (KILL_AT_S, 'kill = "F2"')]}
+         "kill-no-supervisor": [(30.0, 'kill = "supervisor"'), (KILL_AT_S, 'kill = "F2"')],
+         "restart": [(KILL_AT_S, 'kill = "F2"'), (RESTART_AT_S, 'restart = "F2"')]}
+LONGER = {"restart": 360.0}  # the shortest run a case needs
 
 
 def scenario_file(folder: Path, duration: float, events: list[tuple[float, str]]) -> Path:
@@ -77,7 +81,7 @@ def back_under(s: dict[str, np.ndarray], after: float, limit: float = 0.10) -> f
 
 
 def case(name: str, duration: float, folder: Path) -> dict[str, Any]:
-    path = scenario_file(folder, duration, CASES[name])
+    path = scenario_file(folder, max(duration, LONGER.get(name, 0.0)), CASES[name])
     loaded = load_scenario(str(path))
     began = time.monotonic()
     reference = run(loaded.formation, scenario_settings(loaded))
@@ -90,6 +94,7 @@ def case(name: str, duration: float, folder: Path) -> dict[str, Any]:
     unequal = [f"{vid}/{c}" for vid in reference.series for c in CHANNELS
                if not np.array_equal(data[f"{vid}/{c}"], reference.series[vid][c], equal_nan=True)]
     repairs = [e for e in reference.log if "lost" in e.text]
+    joins = [e for e in reference.log if "joined" in e.text]
     gap, pair = closest(reference.series)
     minimum = loaded.formation.checks.min_separation_m
     return {
@@ -100,6 +105,8 @@ def case(name: str, duration: float, folder: Path) -> dict[str, Any]:
         "closest_m": gap, "closest_pair": pair, "min_separation_m": minimum, "separation_kept": gap >= minimum,
         "back_under_0.10_m_after_kill_s": {vid: back_under(s, KILL_AT_S) for vid, s in reference.series.items()
                                            if vid != "F2"},
+        "join": joins[0].text if joins else None,
+        "rejoined_under_0.10_m_after_restart_s": back_under(reference.series["F2"], RESTART_AT_S) if joins else None,
         "lockstep_equals_inprocess": not unequal, "unequal_channels": unequal[:10],
         "wall_s": {"inprocess": inprocess_s, "lockstep": lockstep_s},
     }

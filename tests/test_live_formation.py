@@ -13,7 +13,7 @@ import pytest
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import formation_from_mapping
-from formation_config.model import LL
+from formation_config.model import LL, LPsi
 from formation_config.shapes import generate
 from sim_harness.engine import MODES, RunSettings, run
 from sim_harness.environment import Event
@@ -63,16 +63,20 @@ def test_a_lost_vessel_is_repaired_around_and_comes_back_at_the_tail():
 
 def test_a_version_that_fails_its_checks_is_refused_and_nothing_changes():
     """A version whose F1 follows L1 and L1 again (a singular l-l pair) is refused with its finding
-    at 5 s; every track equals, to the bit, the run without the request."""
+    at 5 s, and one where F1 follows F2, which follows F1 (a cycle), at 6 s; every track equals, to
+    the bit, the run without the requests."""
     f = _wedge()
     f1 = f.vessel("F1")
-    assert isinstance(f1.follow, LL)
+    assert isinstance(f1.follow, LL) and "F1" in f.vessel("F2").follow.leaders
     bad = replace(f, vessels=tuple(replace(v, follow=LL(("L1", "L1"), f1.follow.l_m, "right")) if v.id == "F1" else v
                                    for v in f.vessels))
+    cycle = replace(f, vessels=tuple(replace(v, follow=LPsi("F2", 3.0, np.pi)) if v.id == "F1" else v
+                                     for v in f.vessels))
     plain = run(f, RunSettings(duration_s=12.0))
-    asked = run(f, RunSettings(duration_s=12.0, events=(Event(5.0, apply=bad),)))
-    assert [e.level for e in asked.log] == ["error"] and "refused" in asked.log[0].text
+    asked = run(f, RunSettings(duration_s=12.0, events=(Event(5.0, apply=bad), Event(6.0, apply=cycle))))
+    assert [e.level for e in asked.log] == ["error", "error"] and all("refused" in e.text for e in asked.log)
     assert "F1" in asked.log[0].text
+    assert "cycle" in asked.log[1].text, asked.log[1].text
     for vid in plain.series:
         for channel in ("x", "y", "theta", "n_cmd", "alpha_cmd"):
             assert np.array_equal(plain.series[vid][channel], asked.series[vid][channel]), (vid, channel)
