@@ -38,6 +38,7 @@ from typing import Any
 from foxglove.messages import FrameTransform, LocationFix, Log, SceneUpdate
 
 from formation_config.fileformat import parse_formation
+from formation_config.live import replay
 from formation_config.model import Formation
 from swarm import codec, foxglove_scene, schemas
 from swarm.scene import Boat, FleetPicture
@@ -113,6 +114,7 @@ class Bridge:
         self._last_scene_s = -math.inf
         self.rejected_formations = 0
         self.picture_errors = 0
+        self.version = 0  # of the formation drawn
         if formation is not None:
             self.set_formation(formation)
 
@@ -177,9 +179,15 @@ class Bridge:
         kind = key.rsplit("/", 1)[-1]
         if kind not in _TYPES or not isinstance(msg, _TYPES[kind]):
             return []
-        if isinstance(msg, codec.FormationMessage) and self.picture is None:
+        if isinstance(msg, codec.FormationMessage) and (self.picture is None or msg.version > self.version):
             try:
-                self.set_formation(parse_formation(msg.toml, f"zenoh:{key}"))
+                announced = replay(parse_formation(msg.toml, f"zenoh:{key}"), msg.changes,
+                                   self.picture.formation if self.picture is not None else None)
+                if self.picture is None:
+                    self.set_formation(announced)
+                else:  # a new version (a repair, a join, an applied file): the links and slots it gives
+                    self.picture.adopt(announced)
+                self.version = msg.version
             except Exception:  # a formation the supervisor published but this process cannot read
                 self.rejected_formations += 1
         own = self._time_s(msg)

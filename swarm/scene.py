@@ -87,6 +87,11 @@ class FleetPicture:
         self.nodes: dict[str, _Node] = {n: _Node() for n in formation.node_ids()}
         self.alerts: deque[codec.Alert] = deque(maxlen=ALERTS_KEPT)
 
+    def adopt(self, formation: Formation) -> None:
+        """A new version of the formation: its vessels' relations from now on (a lost vessel keeps its
+        last one, and is drawn stopped)."""
+        self.vessels = {**self.vessels, **{v.id: v for v in formation.vessels}}
+
     def run_time(self, msg: codec.VesselState | codec.Telemetry) -> float:
         """The message's time on the run's clock [s]: its tick in lockstep, its sender's time else."""
         return msg.seq * self.period if self.lockstep else msg.t

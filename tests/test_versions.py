@@ -84,3 +84,21 @@ def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
             assert f1.vessel.follow.leaders == ("L1",) and f1.subscribed_keys == [keys.state("chain", "L1")]
         finally:
             run.close()
+
+
+def test_the_live_view_draws_the_links_of_each_new_version():
+    """The picture (`swarm view`, recordings) takes a repaired version from its message: the file and
+    the changes that made it, replayed by the same rule."""
+    from swarm.bridge import Bridge
+
+    text = ('fleet = "chain"\nrate_hz = 20.0\n[[leaders]]\nid = "L1"\ntrajectory = "line"\nspeed_mps = 0.5\n'
+            'start = { x_m = 0.0, y_m = 0.0, heading_deg = 0.0 }\n' + "".join(
+                f'[[vessels]]\nid = "F{k}"\nfollow = {{ scheme = "l-psi", leader = "{lead}", l_m = 3.0, '
+                'psi_deg = 180.0 }\n' for k, lead in ((1, "L1"), (2, "F1"), (3, "F2"))))
+    bridge = Bridge("chain", lockstep=False)
+    bridge.accept(keys.formation("chain"), codec.FormationMessage("chain", text))
+    assert bridge.picture is not None and bridge.picture.vessels["F3"].follow.leaders == ("F2",)
+    bridge.accept(keys.formation("chain"), codec.FormationMessage("chain", text, 1, 0.0, (("lost", "F2"),)))
+    assert bridge.version == 1 and bridge.picture.vessels["F3"].follow.leaders == ("F1",)
+    bridge.accept(keys.formation("chain"), codec.FormationMessage("chain", text, 1, 0.0, ()))  # not newer
+    assert bridge.picture.vessels["F3"].follow.leaders == ("F1",)
