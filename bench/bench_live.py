@@ -7,7 +7,7 @@ engine on the same scenario, which must equal it bit for bit):
 - kill: F2's process is killed at 60 s;
 - kill-no-supervisor: the supervisor is killed at 30 s, then F2 at 60 s (the nodes repair alone);
 - restart: F2 killed at 60 s and its process started again at 150 s: it joins at the free tail slot
-  the rule gives (run for at least 360 s).
+  the rule gives (run for at least 540 s: it starts some 36 m astern of its new slot).
 Prints one JSON object: per case the repair's time and what it changed, whether the repaired graph
 passes `swarm formation check`, the closest two hulls came over the whole run (F2's drifting hull
 included) against the minimum separation, per remaining follower the time after the kill until its
@@ -41,7 +41,7 @@ KILL_AT_S, RESTART_AT_S = 60.0, 150.0
 CASES = {"kill": [(KILL_AT_S, 'kill = "F2"')],
          "kill-no-supervisor": [(30.0, 'kill = "supervisor"'), (KILL_AT_S, 'kill = "F2"')],
          "restart": [(KILL_AT_S, 'kill = "F2"'), (RESTART_AT_S, 'restart = "F2"')]}
-LONGER = {"restart": 360.0}  # the shortest run a case needs
+LONGER = {"restart": 540.0}  # the shortest run a case needs (F2 starts 36 m astern of its new slot)
 
 
 def scenario_file(folder: Path, duration: float, events: list[tuple[float, str]]) -> Path:
