@@ -139,7 +139,9 @@ class FleetWatch:
 
     def table(self, status: dict[str, Any] | None, note: str) -> Table:
         """One frame: the table of `rows(status)`, titled with the fleet and the time, `note` below."""
-        title = f"fleet {self.fleet}  {time.strftime('%H:%M:%S')}"
+        version = (status or {}).get("version")
+        title = f"fleet {self.fleet}{'' if version is None else f', formation version {version}'}  " \
+                f"{time.strftime('%H:%M:%S')}"
         table = Table(title=title, caption=note, caption_justify="left")
         for name in COLUMNS:
             table.add_column(name, overflow="fold")

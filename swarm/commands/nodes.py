@@ -314,7 +314,8 @@ def run_status(args: argparse.Namespace) -> int:
         rows.append([node["id"], node["kind"], "yes" if node["alive"] else "no", node["mode"] or "-",
                      ",".join(node["leaders"]) or "-", "-" if age is None else f"{age:.2f}",
                      "-" if err is None else f"{err:.3f}", (node["alerts"] or ["-"])[-1]])
-    print(f"fleet {report['fleet']}")
+    version = report.get("version")
+    print(f"fleet {report['fleet']}" + (f", formation version {version}" if version is not None else ""))
     print(table(["id", "kind", "alive", "mode", "leaders", "state age [s]", "error [m]", "last alert"], rows))
     return 0
 
