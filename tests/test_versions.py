@@ -47,6 +47,7 @@ def test_an_applied_version_is_announced_and_switched_or_refused(tmp_path, capsy
             answer = json.loads(capsys.readouterr().out)
             assert answer["accepted"] and answer["version"] == 1
             assert wait_until(lambda: f1.relation.version == 1, 5.0)
+            assert wait_until(lambda: sup.status()["version"] == 1, 5.0)  # what `swarm status` shows
             follow = f1.vessel.follow
             assert isinstance(follow, LPsi) and follow.l_m == 4.0
             assert f1.controller.context.spec.targets[0] == 4.0  # the controllers fly the new relation
