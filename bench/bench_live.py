@@ -7,7 +7,9 @@ engine on the same scenario, which must equal it bit for bit):
 - kill: F2's process is killed at 60 s;
 - kill-no-supervisor: the supervisor is killed at 30 s, then F2 at 60 s (the nodes repair alone);
 - restart: F2 killed at 60 s and its process started again at 150 s: it joins at the free tail slot
-  the rule gives (run for at least 540 s: it starts some 36 m astern of its new slot).
+  the rule gives (run for at least 540 s: it starts some 36 m astern of its new slot);
+- transitions: 7 vessels in line abreast apply a column at 60 s and line abreast again at 180 s
+  (run for at least 270 s): per follower, the time after each switch until it stays under 0.10 m.
 Prints one JSON object: per case the repair's time and what it changed, whether the repaired graph
 passes `swarm formation check`, the closest two hulls came over the whole run (F2's drifting hull
 included) against the minimum separation, per remaining follower the time after the kill until its
@@ -40,12 +42,15 @@ from sim_harness.scenarios import load_scenario, scenario_settings  # noqa: E402
 KILL_AT_S, RESTART_AT_S = 60.0, 150.0
 CASES = {"kill": [(KILL_AT_S, 'kill = "F2"')],
          "kill-no-supervisor": [(30.0, 'kill = "supervisor"'), (KILL_AT_S, 'kill = "F2"')],
-         "restart": [(KILL_AT_S, 'kill = "F2"'), (RESTART_AT_S, 'restart = "F2"')]}
-LONGER = {"restart": 540.0}  # the shortest run a case needs (F2 starts 36 m astern of its new slot)
+         "restart": [(KILL_AT_S, 'kill = "F2"'), (RESTART_AT_S, 'restart = "F2"')],
+         "transitions": [(60.0, 'apply = "column.toml"'), (180.0, 'apply = "w7.toml"')]}
+SHAPES = {"transitions": "line-abreast"}  # the formation a case starts from (else the wedge)
+LONGER = {"restart": 540.0, "transitions": 270.0}  # the shortest run a case needs
 
 
-def scenario_file(folder: Path, duration: float, events: list[tuple[float, str]]) -> Path:
-    (folder / "w7.toml").write_text(_formation_text())
+def scenario_file(folder: Path, duration: float, events: list[tuple[float, str]], shape: str = "wedge") -> Path:
+    (folder / "w7.toml").write_text(_formation_text(shape))
+    (folder / "column.toml").write_text(_formation_text("column"))
     body = f'formation = "w7.toml"\nduration_s = {duration!r}\nseed = 1\n[plant]\nperturbation = "worst"\n'
     body += "".join(f"[[events]]\nat_s = {at!r}\n{line}\n" for at, line in events)
     path = folder / "scenario.toml"
@@ -53,10 +58,10 @@ def scenario_file(folder: Path, duration: float, events: list[tuple[float, str]]
     return path
 
 
-def _formation_text() -> str:
+def _formation_text(shape: str) -> str:
     import tomlkit
 
-    return tomlkit.dumps({"fleet": "w7", "rate_hz": 20.0, **generate("wedge", 7, 3.0)})
+    return tomlkit.dumps({"fleet": "w7", "rate_hz": 20.0, **generate(shape, 7, 3.0)})
 
 
 def closest(series: dict[str, dict[str, np.ndarray]]) -> tuple[float, str]:
@@ -68,20 +73,20 @@ def closest(series: dict[str, dict[str, np.ndarray]]) -> tuple[float, str]:
     return best, pair
 
 
-def back_under(s: dict[str, np.ndarray], after: float, limit: float = 0.10) -> float | None:
-    """Seconds after `after` until the error stays under `limit` to the end (None: never)."""
+def back_under(s: dict[str, np.ndarray], after: float, limit: float = 0.10, until: float = np.inf) -> float | None:
+    """Seconds after `after` until the error stays under `limit` to `until` or the end (None: never)."""
     t, e = s["t"], s["error"]
-    late = t >= after
+    late = (t >= after) & (t < until)
     bad = np.where(late & ~(e < limit))[0]
     if len(bad) == 0:
         return 0.0
-    if bad[-1] == len(t) - 1:
+    if bad[-1] == int(np.max(np.where(late)[0])):
         return None
     return float(t[bad[-1] + 1] - after)
 
 
 def case(name: str, duration: float, folder: Path) -> dict[str, Any]:
-    path = scenario_file(folder, max(duration, LONGER.get(name, 0.0)), CASES[name])
+    path = scenario_file(folder, max(duration, LONGER.get(name, 0.0)), CASES[name], SHAPES.get(name, "wedge"))
     loaded = load_scenario(str(path))
     began = time.monotonic()
     reference = run(loaded.formation, scenario_settings(loaded))
@@ -107,6 +112,11 @@ def case(name: str, duration: float, folder: Path) -> dict[str, Any]:
                                            if vid != "F2"},
         "join": joins[0].text if joins else None,
         "rejoined_under_0.10_m_after_restart_s": back_under(reference.series["F2"], RESTART_AT_S) if joins else None,
+        "switches": [{"at_s": e.t, "under_0.10_m_after_s": {
+            vid: back_under(s, e.t, until=next((x.t for x in reference.log if x.t > e.t and "in force" in x.text),
+                                               np.inf)) for vid, s in reference.series.items()}}
+            for e in reference.log if "applied as requested" in e.text],
+        "log": [f"{e.t:.2f} s {e.level}: {e.text}" for e in reference.log],
         "lockstep_equals_inprocess": not unequal, "unequal_channels": unequal[:10],
         "wall_s": {"inprocess": inprocess_s, "lockstep": lockstep_s},
     }
