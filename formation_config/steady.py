@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from formation_config import jets
+from formation_config import instant, jets
 from formation_config.jets import Jet
 from formation_config.model import LL, Formation, Leader, LPsi, Vessel
 from vessel.model.dynamics import HullState
@@ -204,19 +204,22 @@ class NodeState:
 
 
 def steady_at(formation: Formation, t: float) -> dict[str, NodeState]:
-    """The steady formation at time `t`."""
-    return {
-        node_id: NodeState(
-            id=node_id, virtual=tr.virtual,
-            cg=(float(tr.cg_x[0]), float(tr.cg_y[0])),
-            heading=float(tr.heading[0]), yaw_rate=float(tr.yaw_rate[0]),
-            point=(float(tr.point_x[0]), float(tr.point_y[0])),
-            point_velocity=(float(tr.point_x_dot[0]), float(tr.point_y_dot[0])),
-            point_acceleration=(float(tr.point_x_ddot[0]), float(tr.point_y_ddot[0])),
-            realisable=bool(tr.realisable[0]),
-        )
-        for node_id, tr in steady_tracks(formation, [t]).items()
-    }
+    """The steady formation at time `t`, on plain floats (`formation_config.instant`: the same
+    numbers as the references the nodes build, and those of `steady_tracks` to rounding)."""
+    out: dict[str, NodeState] = {}
+    nodes: dict[str, instant.Reference] = {}
+    for leader in formation.leaders:
+        s = instant.sample_at(leader.trajectory, t)
+        nodes[leader.id] = instant.leader_instant(leader, s)
+        out[leader.id] = NodeState(leader.id, True, (s.x, s.y), s.theta, s.r, (s.x, s.y), (s.x_dot, s.y_dot),
+                                   (s.x_ddot, s.y_ddot), True)
+    for vessel in evaluation_order(formation):
+        node, px, py, realisable = instant.follower_instant(vessel, nodes)
+        nodes[vessel.id] = node
+        h = node.heading
+        out[vessel.id] = NodeState(vessel.id, False, (node.cg_x[0], node.cg_y[0]), h[0], h[1], (px[0], py[0]),
+                                   (px[1], py[1]), (2.0 * px[2], 2.0 * py[2]), realisable)
+    return out
 
 
 START_OFFSET_M = (-1.0, 0.5)  # ahead (negative: behind) and to starboard of the steady place [m]

@@ -17,11 +17,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_config.instant import Reference, Sample, body_state_of, sample_at
 from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, to_numbers
 from formation_config.references import kinematics as ref_kinematics
-from formation_config.steady import NodeJet, evaluation_order, start_pose, start_poses
-from formation_config.trajectories import body_state
+from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.live import LiveFormation, LogEntry
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
@@ -113,12 +113,17 @@ def controllers(formation: Formation, settings: RunSettings) -> dict[str, Contro
             for v in formation.vessels}
 
 
-def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinematics]:
+def leader_samples(formation: Formation, t: float) -> dict[str, Sample]:
+    """Every virtual leader's trajectory sample at t: one evaluation a tick serves its state and its
+    reference."""
+    return {leader.id: sample_at(leader.trajectory, t) for leader in formation.leaders}
+
+
+def virtual_kinematics(formation: Formation, t: float,
+                       samples: Mapping[str, Sample] | None = None) -> dict[str, PointKinematics]:
     """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`)."""
-    out = {}
-    for leader in formation.leaders:
-        out[leader.id] = leader_kinematics(*body_state(leader.trajectory, t))
-    return out
+    samples = leader_samples(formation, t) if samples is None else samples
+    return {leader.id: leader_kinematics(*body_state_of(samples[leader.id])) for leader in formation.leaders}
 
 
 def point_error(px: float, py: float,
@@ -183,7 +188,7 @@ class SimWorld:
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
 
-    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, NodeJet]) -> Truth:
+    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, Reference]) -> Truth:
         """Every node's true kinematics, with its reference and d: what a follower's relation sees of
         it (`vessel.model.reference.leader_view`, with the follower's own feedback) follows."""
         out: Truth = {x: (k, k, 0.0) for x, k in virtual.items()}
@@ -309,16 +314,17 @@ def run(formation: Formation, settings: RunSettings,
         if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
             formation = live.current
             order = [v.id for v in evaluation_order(formation)]
-        virtual = virtual_kinematics(formation, t)
+        samples = leader_samples(formation, t)
+        virtual = virtual_kinematics(formation, t, samples)
         measured = world.measure()
-        refs, slots = formation_references(formation, t)
+        refs, slots = formation_references(formation, t, samples)
         truth = world.truth(virtual, refs)
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
         published: dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]] = {}
         for leader in formation.leaders:
-            published[leader.id] = (*body_state(leader.trajectory, t), to_numbers(refs[leader.id]))
+            published[leader.id] = (*body_state_of(samples[leader.id]), to_numbers(refs[leader.id]))
         for vid in order:
             if vid in world.dead:
                 continue

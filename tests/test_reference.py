@@ -105,4 +105,4 @@ def test_a_crabbing_leader_is_seen_at_its_reference():
 
 def test_numbers_are_finite_and_shaped():
     node = from_numbers(np.arange(NUMBERS, dtype=float))
-    assert node.cg_x.c.shape == (5, 1) and float(node.heading.c[0, 0]) == 10.0
+    assert len(node.cg_x) == 5 and node.heading[0] == 10.0

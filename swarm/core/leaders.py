@@ -23,9 +23,9 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
+from formation_config.instant import Reference
 from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
-from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.sequence import SequenceGate
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -33,7 +33,7 @@ from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.prediction import predict
 from vessel.model.reference import leader_view
 
-Seen = tuple[PointKinematics, NodeJet | None, PointKinematics]
+Seen = tuple[PointKinematics, Reference | None, PointKinematics]
 """A leader as the relation sees it, its reference, and its hull as measured (for giving way)."""
 
 

@@ -30,9 +30,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
+from formation_config.instant import Reference
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
-from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.bus import Bus
@@ -103,7 +103,7 @@ class NodeCore:
         self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback,
                                     gate=SequenceGate(self.period))
                       for x in self.vessel.follow.leaders}
-        self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
+        self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.leader_ids = tuple(self.slots)
         boats = {v.id for v in formation.vessels}

@@ -1,0 +1,226 @@
+"""The steady formation at one instant, on plain floats: what a node computes every tick.
+
+The same jets as `formation_config.jets` and the same construction as `formation_config.steady`
+(a virtual leader's node from its trajectory, a vessel's from its leaders' nodes), but each jet is
+a tuple of its `ORDER + 1` normalised Taylor coefficients at one instant. On one instant numpy's
+per-operation overhead is most of the cost of a jet on one-sample arrays; on floats a node costs a
+tenth of it. Operations follow the array version's recurrences term by term and in the same order,
+so the two agree to rounding: +, -, *, / and square roots are the same IEEE operations, and only
+sin, cos, atan2 and hypot come from `math` here and from numpy there (a test holds them within
+1e-12 of each other, relative to the size of each coefficient).
+
+Every node builds its reference with these functions (`formation_config.references`), and both
+simulation engines build the references they publish for virtual leaders and check against with
+them too, so that lockstep processes and the in-process engine compute the same to the bit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from formation_config.jets import ORDER
+from formation_config.model import LL, Leader, LPsi, Vessel
+from formation_config.trajectories import Trajectory
+from vessel.model.dynamics import BodyAcceleration, HullState
+
+Coeffs = tuple[float, ...]
+"""A jet at one instant: c[j] = f^(j)(t) / j! for j = 0..len - 1."""
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """A node's CG and heading at one instant as jets (`ORDER + 1` coefficients each)."""
+
+    cg_x: Coeffs
+    cg_y: Coeffs
+    heading: Coeffs
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """A trajectory at one instant (`Trajectory.sample` at [t], as floats; speed as numpy has it)."""
+
+    x: float
+    y: float
+    x_dot: float
+    y_dot: float
+    x_ddot: float
+    y_ddot: float
+    theta: float
+    r: float
+    r_dot: float
+    speed: float
+
+
+def sample_at(trajectory: Trajectory, t: float) -> Sample:
+    """The trajectory's sample at t (one evaluation serves a leader's state and its reference)."""
+    s = trajectory.sample(np.array([t]))
+    return Sample(float(s.x[0]), float(s.y[0]), float(s.x_dot[0]), float(s.y_dot[0]), float(s.x_ddot[0]),
+                  float(s.y_ddot[0]), float(s.theta[0]), float(s.r[0]), float(s.r_dot[0]), float(s.speed[0]))
+
+
+def body_state_of(s: Sample) -> tuple[HullState, BodyAcceleration]:
+    """`formation_config.trajectories.body_state` from a sample already taken (the same numbers)."""
+    along = (s.x_dot * s.x_ddot + s.y_dot * s.y_ddot) / s.speed if s.speed > 0.0 else 0.0
+    return HullState(s.x, s.y, s.theta, s.speed, 0.0, s.r), BodyAcceleration(along, 0.0, s.r_dot)
+
+
+# --- jets on tuples (the recurrences of formation_config.jets.Jet) -------------------------------
+
+def add(a: Coeffs, b: Coeffs) -> Coeffs:
+    return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+def sub(a: Coeffs, b: Coeffs) -> Coeffs:
+    return tuple(x + -y for x, y in zip(a, b, strict=True))  # a + (-b), as the array version
+
+
+def scale(a: Coeffs, k: float) -> Coeffs:
+    return tuple(x * k for x in a)
+
+
+def shift(a: Coeffs, k: float) -> Coeffs:
+    """a + k (a constant)."""
+    return (a[0] + k, *a[1:])
+
+
+def mul(a: Coeffs, b: Coeffs) -> Coeffs:
+    out = []
+    for n in range(len(a)):
+        s = 0.0 + a[0] * b[n]
+        for j in range(1, n + 1):
+            s += a[j] * b[n - j]
+        out.append(s)
+    return tuple(out)
+
+
+def div(a: Coeffs, b: Coeffs) -> Coeffs:
+    q: list[float] = []
+    b0 = b[0]
+    for n in range(len(a)):
+        s = 0.0
+        for j in range(1, n + 1):
+            s += b[j] * q[n - j]
+        q.append((a[n] - s) / b0)
+    return tuple(q)
+
+
+def sqrt(a: Coeffs) -> Coeffs:
+    s0 = math.sqrt(a[0])
+    s = [s0]
+    for n in range(1, len(a)):
+        acc = 0.0
+        for j in range(1, n):
+            acc += s[j] * s[n - j]
+        s.append((a[n] - acc) / (2.0 * s0))
+    return tuple(s)
+
+
+def sin_cos(u: Coeffs) -> tuple[Coeffs, Coeffs]:
+    s = [math.sin(u[0])]
+    c = [math.cos(u[0])]
+    for n in range(1, len(u)):
+        ss = cc = 0.0
+        for j in range(1, n + 1):
+            ss += j * u[j] * c[n - j]
+            cc += j * u[j] * s[n - j]
+        s.append(ss / n)
+        c.append(-cc / n)
+    return tuple(s), tuple(c)
+
+
+def derivative(a: Coeffs) -> Coeffs:
+    return tuple(a[j] * float(j) for j in range(1, len(a)))
+
+
+def integral(a: Coeffs, start: float) -> Coeffs:
+    return (start, *(a[j] / float(j + 1) for j in range(len(a))))
+
+
+def padded(a: Coeffs, order: int) -> Coeffs:
+    return a[: order + 1] if len(a) > order else a + (0.0,) * (order + 1 - len(a))
+
+
+def atan2(y: Coeffs, x: Coeffs) -> Coeffs:
+    """theta = atan2(y, x) as a jet of the same order (`formation_config.jets.atan2`)."""
+    k = len(x) - 2
+    xs, ys = padded(x, k), padded(y, k)
+    rate = div(sub(mul(xs, derivative(y)), mul(ys, derivative(x))), add(mul(xs, xs), mul(ys, ys)))
+    return integral(rate, math.atan2(y[0], x[0]))
+
+
+def from_derivatives(*derivatives: float, order: int = ORDER) -> Coeffs:
+    c = [d / math.factorial(j) for j, d in enumerate(derivatives[: order + 1])]
+    return tuple(c) + (0.0,) * (order + 1 - len(c))
+
+
+# --- the steady formation's nodes at one instant ------------------------------------------------
+
+def leader_instant(leader: Leader, s: Sample) -> Reference:
+    """A virtual leader's node from its trajectory's sample (`formation_config.steady.leader_node`)."""
+    along = (s.x_dot * s.x_ddot + s.y_dot * s.y_ddot) / (s.speed if s.speed > 0.0 else 1.0)
+    sin, cos = sin_cos(from_derivatives(s.theta, s.r, s.r_dot, order=ORDER - 1))
+    u = from_derivatives(s.speed, along, order=ORDER - 1)
+    x = integral(mul(u, cos), s.x)
+    y = integral(mul(u, sin), s.y)
+    x = (*x[:2], 0.5 * s.x_ddot, *x[3:])  # exact, whatever the truncation above
+    y = (*y[:2], 0.5 * s.y_ddot, *y[3:])
+    return Reference(x, y, from_derivatives(s.theta, s.r, s.r_dot))
+
+
+def _point(vessel: Vessel, nodes: Mapping[str, Reference]) -> tuple[Coeffs, Coeffs, bool]:
+    follow = vessel.follow
+    if isinstance(follow, LPsi):
+        lead = nodes[follow.leader]
+        sin, cos = sin_cos(shift(lead.heading, follow.psi_rad))
+        return add(lead.cg_x, scale(cos, follow.l_m)), add(lead.cg_y, scale(sin, follow.l_m)), True
+    assert isinstance(follow, LL)
+    first, second = nodes[follow.leaders[0]], nodes[follow.leaders[1]]
+    l13, l23 = follow.l_m[0], follow.l_m[1]
+    ex = sub(second.cg_x, first.cg_x)
+    ey = sub(second.cg_y, first.cg_y)
+    dist = sqrt(add(mul(ex, ex), mul(ey, ey)))
+    degenerate = dist[0] < 1e-12
+    if degenerate:
+        dist = (1.0, *dist[1:])
+    ux, uy = div(ex, dist), div(ey, dist)
+    along = div(shift(mul(dist, dist), l13 * l13 - l23 * l23), scale(dist, 2.0))
+    h2 = scale(shift(mul(along, along), -(l13 * l13)), -1.0)
+    realisable = h2[0] > 1e-12 and not degenerate
+    zero = (0.0,) * len(h2)
+    h = sqrt(h2) if realisable else zero
+    sign = 1.0 if follow.side == "right" else -1.0
+    # Right of the direction (ux, uy) in NED is (-uy, ux).
+    px = sub(add(first.cg_x, mul(along, ux)), scale(mul(h, uy), sign))
+    py = add(add(first.cg_y, mul(along, uy)), scale(mul(h, ux), sign))
+    return px, py, realisable
+
+
+def follower_instant(vessel: Vessel, nodes: Mapping[str, Reference]) -> tuple[Reference, Coeffs, Coeffs, bool]:
+    """A vessel's node from its leaders' nodes (`formation_config.steady.follower_node`): its
+    reference, its control point's jets (x, y) and whether its relation is realisable."""
+    px, py, realisable = _point(vessel, nodes)
+    vx, vy = derivative(px), derivative(py)
+    if math.hypot(vx[0], vy[0]) > 1e-9:
+        heading = padded(atan2(vy, vx), ORDER)
+    else:  # a point at rest has no direction
+        heading = nodes[vessel.follow.leaders[0]].heading
+    sin, cos = sin_cos(heading)
+    d = vessel.settings.d_m
+    return Reference(sub(px, scale(cos, d)), sub(py, scale(sin, d)), heading), px, py, realisable
+
+
+def numbers(ref: Reference) -> tuple[float, ...]:
+    return (*ref.cg_x, *ref.cg_y, *ref.heading)
+
+
+def from_numbers(values: Sequence[float]) -> Reference:
+    k = ORDER + 1
+    v = tuple(float(x) for x in values)
+    if len(v) != 3 * k:
+        raise ValueError(f"a reference has {3 * k} numbers, not {len(v)}")
+    return Reference(v[:k], v[k:2 * k], v[2 * k:])

@@ -1,0 +1,109 @@
+"""The steady formation on plain floats at one instant (`formation_config.instant`, what every node
+computes each tick) against the array version over a grid (`formation_config.steady`): every
+coefficient of every node's jets within 1e-12 of the array's, relative to the coefficient's size
+(at least 1). Both apply the same IEEE operations in the same order; only sin, cos, atan2 and
+hypot come from `math` on one side and numpy on the other, and may differ in the last bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formation_config import instant
+from formation_config.fileformat import formation_from_mapping
+from formation_config.instant import body_state_of, sample_at
+from formation_config.shapes import generate
+from formation_config.steady import evaluation_order, follower_node, leader_node, steady_at, steady_tracks
+from formation_config.trajectories import body_state
+from sim_harness.scenarios import built_in
+
+TIMES = np.array([0.0, 3.7, 41.25, 119.95])
+
+
+def _formation(shape: str, count: int, circle: bool):
+    doc = {"fleet": "r", "rate_hz": 20.0, **generate(shape, count, 3.0)}
+    if circle:
+        for leader in doc["leaders"]:
+            leader.update({"trajectory": "circle", "yaw_rate_deg_s": 2.0})
+            leader.pop("initial_speed_mps", None)
+            leader.pop("ramp_s", None)
+    return formation_from_mapping(doc, "r.toml")
+
+
+FORMATIONS = {
+    "paper-straight": lambda: built_in("paper-straight").formation,
+    "wedge-20": lambda: _formation("wedge", 20, False),
+    "column-7": lambda: _formation("column", 7, False),
+    "circle wedge-7": lambda: _formation("wedge", 7, True),
+    "circle diamond-7": lambda: _formation("diamond", 7, True),
+}
+
+
+def _close(scalar: tuple[float, ...], array: np.ndarray, what: str) -> None:
+    a = array.reshape(len(scalar))
+    for j, (x, y) in enumerate(zip(scalar, a, strict=True)):
+        assert abs(x - y) <= 1e-12 * max(1.0, abs(y)), f"{what}[{j}]: {x!r} against {y!r}"
+
+
+@pytest.mark.parametrize("name", list(FORMATIONS))
+def test_every_jet_at_one_instant_is_the_array_one(name):
+    f = FORMATIONS[name]()
+    for t in TIMES:
+        arrays, floats = {}, {}
+        for leader in f.leaders:
+            arrays[leader.id] = leader_node(leader, np.array([t]))[1]
+            floats[leader.id] = instant.leader_instant(leader, sample_at(leader.trajectory, t))
+        for vessel in evaluation_order(f):
+            node, px, py, ok = follower_node(vessel, arrays)
+            arrays[vessel.id] = node
+            fnode, fpx, fpy, fok = instant.follower_instant(vessel, floats)
+            floats[vessel.id] = fnode
+            assert fok == bool(ok[0])
+            _close(fpx, px.c, f"{vessel.id} px at {t}")
+            _close(fpy, py.c, f"{vessel.id} py at {t}")
+        for vid, a in arrays.items():
+            for part in ("cg_x", "cg_y", "heading"):
+                _close(getattr(floats[vid], part), getattr(a, part).c, f"{vid} {part} at {t}")
+
+
+@pytest.mark.parametrize("name", ["circle wedge-7", "wedge-20"])
+def test_steady_at_is_steady_tracks(name):
+    """Over a grid, headings are unwrapped along it: they agree modulo 2 pi."""
+    f = FORMATIONS[name]()
+    tracks = steady_tracks(f, TIMES)
+    for i, t in enumerate(TIMES):
+        for vid, s in steady_at(f, float(t)).items():
+            tr = tracks[vid]
+            got = (*s.cg, s.heading, s.yaw_rate, *s.point, *s.point_velocity, *s.point_acceleration)
+            turns = round((tr.heading[i] - s.heading) / (2.0 * math.pi))
+            want = (tr.cg_x[i], tr.cg_y[i], tr.heading[i] - turns * 2.0 * math.pi, tr.yaw_rate[i], tr.point_x[i],
+                    tr.point_y[i], tr.point_x_dot[i], tr.point_y_dot[i], tr.point_x_ddot[i], tr.point_y_ddot[i])
+            _close(got, np.array(want), f"{vid} at {t}")
+            assert s.realisable == bool(tr.realisable[i])
+
+
+def test_one_sample_serves_state_and_reference():
+    """A leader's state from the engine's one sample a tick is `body_state`'s, to the bit."""
+    for leader in FORMATIONS["circle wedge-7"]().leaders + built_in("paper-straight").formation.leaders:
+        for t in TIMES:
+            assert body_state_of(sample_at(leader.trajectory, float(t))) == body_state(leader.trajectory, float(t))
+
+
+def test_an_unrealisable_relation_has_no_point():
+    """Leaders further apart than l13 + l23: no point, as in the array version."""
+    f = _formation("wedge", 3, False)
+    v = next(v for v in evaluation_order(f) if len(v.follow.leaders) == 2)
+    floats = {x.id: instant.leader_instant(x, sample_at(x.trajectory, 5.0)) for x in f.leaders}
+    arrays = {x.id: leader_node(x, np.array([5.0]))[1] for x in f.leaders}
+    for vid in [x.id for x in evaluation_order(f)]:
+        if vid == v.id:
+            break
+        floats[vid] = instant.follower_instant(f.vessel(vid), floats)[0]
+        arrays[vid] = follower_node(f.vessel(vid), arrays)[0]
+    far = v.follow.__class__(**{**{k: getattr(v.follow, k) for k in v.follow.__dataclass_fields__},
+                                "l_m": (0.1, 0.1)})
+    bad = v.__class__(**{**{k: getattr(v, k) for k in v.__dataclass_fields__}, "follow": far})
+    assert instant.follower_instant(bad, floats)[3] is False
+    assert not bool(follower_node(bad, arrays)[3][0])
