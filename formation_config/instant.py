@@ -24,7 +24,7 @@ import numpy as np
 
 from formation_config.jets import ORDER
 from formation_config.model import LL, Leader, LPsi, Vessel
-from formation_config.trajectories import Trajectory
+from formation_config.trajectories import Circle, StraightLine, Trajectory
 from vessel.model.dynamics import BodyAcceleration, HullState
 
 Coeffs = tuple[float, ...]
@@ -56,17 +56,73 @@ class Sample:
     speed: float
 
 
+def _turning(x: float, y: float, theta: float, speed: float, accel: float, r: float, r_dot: float) -> Sample:
+    """`formation_config.trajectories._constant_turn` at one instant."""
+    c, s = math.cos(theta), math.sin(theta)
+    x_dot, y_dot = speed * c, speed * s
+    return Sample(x, y, x_dot, y_dot, accel * c - speed * r * s, accel * s + speed * r * c, theta, r, r_dot,
+                  math.hypot(x_dot, y_dot))
+
+
+def _line_at(line: StraightLine, t: float) -> Sample:
+    u0 = line.speed if line.initial_speed is None else line.initial_speed
+    du = u0 - line.speed
+    if line.ramp_s > 0.0 and du != 0.0:
+        if t < 0.0:
+            dist, speed, accel = u0 * t, u0, 0.0
+        else:
+            decay = math.exp(-max(t, 0.0) / line.ramp_s)
+            dist = line.speed * t + du * line.ramp_s * (1.0 - decay)
+            speed = line.speed + du * decay
+            accel = -du / line.ramp_s * decay
+    else:
+        dist, speed, accel = line.speed * t, line.speed, 0.0
+    c, s = math.cos(line.heading), math.sin(line.heading)
+    return _turning(line.x0 + dist * c, line.y0 + dist * s, 0.0 + line.heading, speed, accel, 0.0, 0.0)
+
+
+def _circle_at(circle: Circle, t: float) -> Sample:
+    v_in = circle.speed if circle.lead_in_speed is None else circle.lead_in_speed
+    c0, s0 = math.cos(circle.heading), math.sin(circle.heading)
+    if t >= circle.lead_in_s:
+        ex = circle.x0 + v_in * circle.lead_in_s * c0
+        ey = circle.y0 + v_in * circle.lead_in_s * s0
+        radius = circle.speed / circle.yaw_rate  # signed
+        cx, cy = ex - radius * s0, ey + radius * c0
+        theta = circle.heading + circle.yaw_rate * (t - circle.lead_in_s)
+        return _turning(cx + radius * math.sin(theta), cy - radius * math.cos(theta), theta, 0.0 + circle.speed,
+                        0.0, 0.0 + circle.yaw_rate, 0.0)
+    dist = v_in * t
+    return _turning(circle.x0 + dist * c0, circle.y0 + dist * s0, 0.0 + circle.heading, 0.0 + v_in, 0.0, 0.0, 0.0)
+
+
 def sample_at(trajectory: Trajectory, t: float) -> Sample:
-    """The trajectory's sample at t (one evaluation serves a leader's state and its reference)."""
+    """The trajectory at t (one evaluation serves a leader's state and its reference): lines and
+    circles on floats (their `sample`'s operations, `math` for numpy's functions), any other
+    trajectory through its `sample` at [t]."""
+    if isinstance(trajectory, StraightLine):
+        return _line_at(trajectory, t)
+    if isinstance(trajectory, Circle):
+        return _circle_at(trajectory, t)
     s = trajectory.sample(np.array([t]))
     return Sample(float(s.x[0]), float(s.y[0]), float(s.x_dot[0]), float(s.y_dot[0]), float(s.x_ddot[0]),
                   float(s.y_ddot[0]), float(s.theta[0]), float(s.r[0]), float(s.r_dot[0]), float(s.speed[0]))
 
 
 def body_state_of(s: Sample) -> tuple[HullState, BodyAcceleration]:
-    """`formation_config.trajectories.body_state` from a sample already taken (the same numbers)."""
+    """A leader's state and body accelerations from its sample (`body_state`)."""
     along = (s.x_dot * s.x_ddot + s.y_dot * s.y_ddot) / s.speed if s.speed > 0.0 else 0.0
     return HullState(s.x, s.y, s.theta, s.speed, 0.0, s.r), BodyAcceleration(along, 0.0, s.r_dot)
+
+
+def body_state(trajectory: Trajectory, t: float) -> tuple[HullState, BodyAcceleration]:
+    """A leader's state at t as a hull would report it: its state and body accelerations.
+
+    Motion is tangent to the path, so v = 0, u is the speed, u' the acceleration along the path,
+    v' = 0 and r' the yaw acceleration. The leader processes and both engines use this, so that
+    followers see the same numbers either way.
+    """
+    return body_state_of(sample_at(trajectory, t))
 
 
 # --- jets on tuples (the recurrences of formation_config.jets.Jet) -------------------------------
@@ -89,6 +145,18 @@ def shift(a: Coeffs, k: float) -> Coeffs:
 
 
 def mul(a: Coeffs, b: Coeffs) -> Coeffs:
+    """The Cauchy product, each sum from 0 as the array version's (written out for the orders used)."""
+    if len(a) == 5:
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b
+        return (0.0 + a0 * b0, 0.0 + a0 * b1 + a1 * b0, 0.0 + a0 * b2 + a1 * b1 + a2 * b0,
+                0.0 + a0 * b3 + a1 * b2 + a2 * b1 + a3 * b0,
+                0.0 + a0 * b4 + a1 * b3 + a2 * b2 + a3 * b1 + a4 * b0)
+    if len(a) == 4:
+        a0, a1, a2, a3 = a
+        b0, b1, b2, b3 = b
+        return (0.0 + a0 * b0, 0.0 + a0 * b1 + a1 * b0, 0.0 + a0 * b2 + a1 * b1 + a2 * b0,
+                0.0 + a0 * b3 + a1 * b2 + a2 * b1 + a3 * b0)
     out = []
     for n in range(len(a)):
         s = 0.0 + a[0] * b[n]

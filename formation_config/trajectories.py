@@ -29,7 +29,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from vessel.errors import InputError
-from vessel.model.dynamics import BodyAcceleration, HullState
 
 FloatArray = NDArray[np.float64]
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(24)
@@ -344,17 +343,3 @@ class Waypoints:
         out = _extrapolate_back(flat, self.points[0][0], self.points[0][1], self.heading0,
                                 self.speed, ahead)
         return TrajectorySample(*(getattr(out, f).reshape(t.shape) for f in TrajectorySample.__slots__))
-
-
-def body_state(trajectory: Trajectory, t: float) -> tuple[HullState, BodyAcceleration]:
-    """A leader's state at t as a hull would report it: its state and body accelerations.
-
-    Motion is tangent to the path, so v = 0, u is the speed, u' the acceleration along the path,
-    v' = 0 and r' the yaw acceleration. The leader processes and the in-process engine both use this,
-    so that followers see the same numbers either way.
-    """
-    s = trajectory.sample(np.array([t]))
-    speed = float(s.speed[0])
-    along = float(s.x_dot[0] * s.x_ddot[0] + s.y_dot[0] * s.y_ddot[0]) / speed if speed > 0.0 else 0.0
-    return (HullState(float(s.x[0]), float(s.y[0]), float(s.theta[0]), speed, 0.0, float(s.r[0])),
-            BodyAcceleration(along, 0.0, float(s.r_dot[0])))

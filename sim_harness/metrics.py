@@ -77,7 +77,7 @@ def longest_run(mask: BoolArray, periods: FloatArray) -> float:
 def _leader_xy(result: RunResult, leader_id: str, t: FloatArray) -> tuple[FloatArray, FloatArray] | None:
     for leader in result.formation.leaders:
         if leader.id == leader_id:
-            s = leader.trajectory.sample(t)  # the numbers `trajectories.body_state` gives, vectorised
+            s = leader.trajectory.sample(t)  # the numbers `instant.body_state` gives, vectorised
             return np.asarray(s.x, dtype=float), np.asarray(s.y, dtype=float)
     series = result.series.get(leader_id)
     if series is None or series["x"].shape != t.shape:

@@ -34,11 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from formation_config.instant import body_state
 from formation_config.model import Formation
 from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import steady_tracks
-from formation_config.trajectories import body_state
 from sim_harness.engine import CHANNELS, RunResult, RunSettings
 from sim_harness.recording import Decoded, Progress, Recording, read_recording
 from sim_harness.rows import NAN2, STALE_S, by_tick, hull_of, row, spans, virtual_view

@@ -21,9 +21,9 @@ from typing import Any
 
 import zenoh
 
+from formation_config.instant import body_state
 from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
-from formation_config.trajectories import body_state
 from swarm import codec, keys
 from swarm.core.commands import refusal
 from swarm.session import direct, wait_for_tokens

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from formation_config.fileformat import formation_from_mapping
+from formation_config.instant import body_state
 from formation_config.shapes import generate
-from formation_config.trajectories import body_state
 from sim_harness.engine import MODES, RunSettings, run
 from sim_harness.environment import EnvironmentSpec
 from sim_harness.metrics import run_metrics

@@ -13,10 +13,10 @@ import pytest
 
 from formation_config import instant
 from formation_config.fileformat import formation_from_mapping
-from formation_config.instant import body_state_of, sample_at
+from formation_config.instant import Sample, sample_at
 from formation_config.shapes import generate
 from formation_config.steady import evaluation_order, follower_node, leader_node, steady_at, steady_tracks
-from formation_config.trajectories import body_state
+from formation_config.trajectories import Circle, StraightLine, ZigZag
 from sim_harness.scenarios import built_in
 
 TIMES = np.array([0.0, 3.7, 41.25, 119.95])
@@ -34,6 +34,7 @@ def _formation(shape: str, count: int, circle: bool):
 
 FORMATIONS = {
     "paper-straight": lambda: built_in("paper-straight").formation,
+    "paper-circle": lambda: built_in("paper-circle").formation,
     "wedge-20": lambda: _formation("wedge", 20, False),
     "column-7": lambda: _formation("column", 7, False),
     "circle wedge-7": lambda: _formation("wedge", 7, True),
@@ -84,11 +85,23 @@ def test_steady_at_is_steady_tracks(name):
             assert s.realisable == bool(tr.realisable[i])
 
 
-def test_one_sample_serves_state_and_reference():
-    """A leader's state from the engine's one sample a tick is `body_state`'s, to the bit."""
-    for leader in FORMATIONS["circle wedge-7"]().leaders + built_in("paper-straight").formation.leaders:
-        for t in TIMES:
-            assert body_state_of(sample_at(leader.trajectory, float(t))) == body_state(leader.trajectory, float(t))
+def test_a_trajectory_on_floats_is_its_sample():
+    """Lines (ramp included, and before t = 0) and circles (lead-in included) on floats against their
+    `sample` at [t]; other trajectories go through `sample` itself."""
+    leaders = (FORMATIONS["circle wedge-7"]().leaders + built_in("paper-straight").formation.leaders
+               + built_in("paper-circle").formation.leaders)
+    trajectories = [x.trajectory for x in leaders] + [
+        StraightLine(1.0, 2.0, 0.3, 0.5, initial_speed=0.1, ramp_s=4.0),
+        Circle(0.0, 0.0, 1.0, 0.6, -0.05, lead_in_s=10.0, lead_in_speed=0.4),
+        ZigZag(0.0, 0.0, 0.2, 0.5, 0.3, 10.0, 5.0)]
+    for trajectory in trajectories:
+        for t in (-2.5, *TIMES, 9.99, 10.0, 10.01):
+            s = trajectory.sample(np.array([t]))
+            want = np.array([getattr(s, f)[0] for f in Sample.__slots__[:-1]] + [s.speed[0]])
+            got = sample_at(trajectory, float(t))
+            _close(tuple(getattr(got, f) for f in Sample.__slots__), want, f"{trajectory} at {t}")
+            if isinstance(trajectory, ZigZag):
+                assert tuple(getattr(got, f) for f in Sample.__slots__) == tuple(want)
 
 
 def test_an_unrealisable_relation_has_no_point():

@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from formation_config.trajectories import body_state
+from formation_config.instant import body_state
 from swarm import codec
 from swarm.core.boat import LocalHull
 from swarm.core.bus import LoopbackBus

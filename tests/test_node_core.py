@@ -19,8 +19,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def walk() -> dict[str, object]:
     """Run the sequence; return what a test checks (modes in order, alerts, counts, modules)."""
     sys.path.insert(0, str(ROOT))
+    from formation_config.instant import body_state
     from formation_config.steady import steady_at
-    from formation_config.trajectories import body_state
     from swarm import codec
     from swarm.core.boat import LocalHull
     from swarm.core.bus import LoopbackBus

@@ -12,8 +12,8 @@ import pytest
 
 from formation_config.checks import check_formation
 from formation_config.fileformat import formation_from_mapping
+from formation_config.instant import body_state
 from formation_config.steady import steady_at
-from formation_config.trajectories import body_state
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.core.boat import LocalHull
