@@ -128,15 +128,15 @@ def body_state(trajectory: Trajectory, t: float) -> tuple[HullState, BodyAcceler
 # --- jets on tuples (the recurrences of formation_config.jets.Jet) -------------------------------
 
 def add(a: Coeffs, b: Coeffs) -> Coeffs:
-    return tuple(x + y for x, y in zip(a, b, strict=True))
+    return tuple(map(float.__add__, a, b))
 
 
 def sub(a: Coeffs, b: Coeffs) -> Coeffs:
-    return tuple(x + -y for x, y in zip(a, b, strict=True))  # a + (-b), as the array version
+    return tuple(map(float.__add__, a, map(float.__neg__, b)))  # a + (-b), as the array version
 
 
 def scale(a: Coeffs, k: float) -> Coeffs:
-    return tuple(x * k for x in a)
+    return tuple(map(float(k).__rmul__, a))
 
 
 def shift(a: Coeffs, k: float) -> Coeffs:
@@ -202,11 +202,14 @@ def sin_cos(u: Coeffs) -> tuple[Coeffs, Coeffs]:
 
 
 def derivative(a: Coeffs) -> Coeffs:
-    return tuple(a[j] * float(j) for j in range(1, len(a)))
+    return tuple(map(float.__mul__, a[1:], _COUNT[: len(a) - 1]))
 
 
 def integral(a: Coeffs, start: float) -> Coeffs:
-    return (start, *(a[j] / float(j + 1) for j in range(len(a))))
+    return (start, *map(float.__truediv__, a, _COUNT[: len(a)]))
+
+
+_COUNT = tuple(float(j) for j in range(1, 2 * ORDER + 2))
 
 
 def padded(a: Coeffs, order: int) -> Coeffs:

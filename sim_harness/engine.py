@@ -247,10 +247,12 @@ class SimWorld:
     def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
         """Advance every hull over one control period under `commands`, on the plant step."""
         h = self.dt / self.substeps
+        forcing = []  # the environment moves on by itself: its magnitude at each step, then every hull
         for _ in range(self.substeps):
-            for vid, boat in self.boats.items():
-                boat.plant.step(h, commands[vid], self.env.force_on(boat.plant.state, boat.plant.params))
+            forcing.append(self.env.magnitude_n())
             self.env.advance(h)
+        for vid, boat in self.boats.items():
+            boat.plant.advance(h, commands[vid], forcing, self.env.direction, self.env.current)
 
     def result(self) -> RunResult:
         series = {vid: {c: np.asarray(v, dtype=float) for c, v in b.record.items()}

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -98,6 +99,66 @@ class Plant:
         tau = forces_from_inputs(self.n_rps, self.alpha_rad, p)
         self.applied = disturbance
         self.state = rk4_step(self.state, tau, p, dt, disturbance)
+
+    def advance(self, dt: float, command: ActuatorCommand, forcing: Sequence[float],
+                direction: tuple[float, float], current: tuple[float, float]) -> None:
+        """`step` once for each disturbance magnitude in `forcing` [N] (the shared environment's at
+        each plant step, `Environment.magnitude_n`), the disturbance on this hull being
+        `Environment.force_on`'s; the same operations in the same order, written out in one loop
+        (a test holds the two equal to the bit)."""
+        a, p = self.actuators, self.params
+        m11, m22, m33, d11, d22, d33 = p.m11, p.m22, p.m33, p.d11, p.d22, p.d33
+        dm = m11 - m22
+        neg_m11 = -m11
+        gain, lever = p.thrust_gain, -p.lever_arm_m
+        target_n = min(max(command.n_rps, 0.0), p.max_rps)
+        lag = 1.0 - math.exp(-dt / a.motor_lag_s)
+        limit = p.rudder_limit_rad
+        target_alpha = min(max(command.alpha_rad, -limit), limit)
+        move = a.rudder_rate_rad_s * dt
+        n, alpha = self.n_rps, self.alpha_rad
+        st = self.state
+        x, y, th, u, v, r = st.x, st.y, st.theta, st.u, st.v, st.r
+        h2, h6 = 0.5 * dt, dt / 6.0
+        dx, dy = direction
+        cx, cy = current
+        wx = wy = 0.0
+        cos, sin = math.cos, math.sin
+        for f in forcing:
+            n += (target_n - n) * lag
+            alpha += min(max(target_alpha - alpha, -move), move)
+            thrust = gain * n * abs(n)
+            sway = thrust * sin(alpha)
+            gx, gy = f * dx, f * dy
+            c, s = cos(th), sin(th)
+            wx = gx * c + gy * s + d11 * (cx * c + cy * s)
+            wy = -gx * s + gy * c + d22 * (-cx * s + cy * c)
+            fx, fy, fn = thrust * cos(alpha) + wx, sway + wy, lever * sway + 0.0
+            # k1 .. k4 of vessel.model.dynamics.rk4_step, its _rhs written out
+            k1 = (u * c - v * s, u * s + v * c, r, (m22 * v * r - d11 * u + fx) / m11,
+                  (neg_m11 * u * r - d22 * v + fy) / m22, (dm * u * v - d33 * r + fn) / m33)
+            u2, v2, r2, t2 = u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5], th + h2 * k1[2]
+            c, s = cos(t2), sin(t2)
+            k2 = (u2 * c - v2 * s, u2 * s + v2 * c, r2, (m22 * v2 * r2 - d11 * u2 + fx) / m11,
+                  (neg_m11 * u2 * r2 - d22 * v2 + fy) / m22, (dm * u2 * v2 - d33 * r2 + fn) / m33)
+            u3, v3, r3, t3 = u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5], th + h2 * k2[2]
+            c, s = cos(t3), sin(t3)
+            k3 = (u3 * c - v3 * s, u3 * s + v3 * c, r3, (m22 * v3 * r3 - d11 * u3 + fx) / m11,
+                  (neg_m11 * u3 * r3 - d22 * v3 + fy) / m22, (dm * u3 * v3 - d33 * r3 + fn) / m33)
+            u4, v4, r4, t4 = u + dt * k3[3], v + dt * k3[4], r + dt * k3[5], th + dt * k3[2]
+            c, s = cos(t4), sin(t4)
+            k4 = (u4 * c - v4 * s, u4 * s + v4 * c, r4, (m22 * v4 * r4 - d11 * u4 + fx) / m11,
+                  (neg_m11 * u4 * r4 - d22 * v4 + fy) / m22, (dm * u4 * v4 - d33 * r4 + fn) / m33)
+            x = x + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            y = y + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            th = th + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            u = u + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+            v = v + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+            r = r + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        if forcing:
+            self.n_rps, self.alpha_rad = n, alpha
+            self.applied = BodyForces(wx, wy, 0.0)
+            self.state = HullState(x, y, th, u, v, r)
 
     def acceleration(self) -> BodyAcceleration:
         """True body accelerations at the current state under the current forces."""
