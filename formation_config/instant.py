@@ -189,8 +189,20 @@ def sqrt(a: Coeffs) -> Coeffs:
 
 
 def sin_cos(u: Coeffs) -> tuple[Coeffs, Coeffs]:
-    s = [math.sin(u[0])]
-    c = [math.cos(u[0])]
+    """sin u and cos u from (sin u)' = u' cos u, (cos u)' = -u' sin u, each sum from 0 (as the array's)."""
+    s0, c0 = math.sin(u[0]), math.cos(u[0])
+    if len(u) in (4, 5):
+        w1, w2, w3 = u[1], 2 * u[2], 3 * u[3]
+        s1, c1 = (0.0 + w1 * c0) / 1, -(0.0 + w1 * s0) / 1
+        s2, c2 = (0.0 + w1 * c1 + w2 * c0) / 2, -(0.0 + w1 * s1 + w2 * s0) / 2
+        s3, c3 = (0.0 + w1 * c2 + w2 * c1 + w3 * c0) / 3, -(0.0 + w1 * s2 + w2 * s1 + w3 * s0) / 3
+        if len(u) == 4:
+            return (s0, s1, s2, s3), (c0, c1, c2, c3)
+        w4 = 4 * u[4]
+        s4 = (0.0 + w1 * c3 + w2 * c2 + w3 * c1 + w4 * c0) / 4
+        c4 = -(0.0 + w1 * s3 + w2 * s2 + w3 * s1 + w4 * s0) / 4
+        return (s0, s1, s2, s3, s4), (c0, c1, c2, c3, c4)
+    s, c = [s0], [c0]
     for n in range(1, len(u)):
         ss = cc = 0.0
         for j in range(1, n + 1):

@@ -57,7 +57,7 @@ class Environment:
         self.t = 0.0
         self.gust = 0.0
         count = max(1, len(spec.wave_periods_s))
-        self.wave_phase = rng.uniform(0.0, 2.0 * math.pi, size=count)
+        self.wave_phase = tuple(float(x) for x in rng.uniform(0.0, 2.0 * math.pi, size=count))  # floats: cheaper
         self.set_spec(spec)
 
     def set_spec(self, spec: EnvironmentSpec) -> None:

@@ -14,6 +14,7 @@ import pytest
 from formation_config import instant
 from formation_config.fileformat import formation_from_mapping
 from formation_config.instant import Sample, sample_at
+from formation_config.jets import Jet
 from formation_config.shapes import generate
 from formation_config.steady import evaluation_order, follower_node, leader_node, steady_at, steady_tracks
 from formation_config.trajectories import Circle, StraightLine, ZigZag
@@ -120,3 +121,18 @@ def test_an_unrealisable_relation_has_no_point():
     bad = v.__class__(**{**{k: getattr(v, k) for k in v.__dataclass_fields__}, "follow": far})
     assert instant.follower_instant(bad, floats)[3] is False
     assert not bool(follower_node(bad, arrays)[3][0])
+
+
+def test_written_out_products_are_the_recurrences():
+    """The Cauchy product written out for orders 3 and 4 is the array jet's to the bit (the same
+    IEEE operations in the same order); sin and cos to rounding (math against numpy)."""
+    rng = np.random.default_rng(5)
+    for k in (3, 4, 5, 6):
+        for _ in range(50):
+            a, b = rng.normal(size=k) * 10.0 ** rng.integers(-3, 3, size=k), rng.normal(size=k)
+            want = (Jet(a[:, None]) * Jet(b[:, None])).c[:, 0]
+            assert instant.mul(tuple(a), tuple(b)) == tuple(want)
+            sin, cos = Jet(a[:, None]).sin_cos()
+            got = instant.sin_cos(tuple(a))
+            _close(got[0], sin.c, "sin")
+            _close(got[1], cos.c, "cos")
