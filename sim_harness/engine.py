@@ -85,7 +85,7 @@ class Boat:
     plant: Plant
     sensor_rng: np.random.Generator
     noise: SensorNoise
-    record: dict[str, list[float]] = field(default_factory=lambda: {c: [] for c in CHANNELS})
+    rows: list[tuple[float, ...]] = field(default_factory=list)  # one a tick, values in `CHANNELS` order
 
 
 @dataclass(frozen=True, slots=True)
@@ -227,9 +227,7 @@ class SimWorld:
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
                   float(det_low), shape)
-        rec = self.boats[vid].record
-        for name, value in zip(CHANNELS, values, strict=True):
-            rec[name].append(value)
+        self.boats[vid].rows.append(values)
 
     def record_telemetry(self, vid: str, t: float, tel: TickReport, truth: Truth,
                          slots: dict[str, tuple[float, float]] | None = None) -> None:
@@ -255,8 +253,10 @@ class SimWorld:
             boat.plant.advance(h, commands[vid], forcing, self.env.direction, self.env.current)
 
     def result(self) -> RunResult:
-        series = {vid: {c: np.asarray(v, dtype=float) for c, v in b.record.items()}
-                  for vid, b in self.boats.items()}
+        series = {}
+        for vid, b in self.boats.items():
+            table = np.asarray(b.rows, dtype=float).reshape(len(b.rows), len(CHANNELS))
+            series[vid] = {c: table[:, i].copy() for i, c in enumerate(CHANNELS)}
         return RunResult(self.formation, self.settings, series,
                          {vid: b.plant.params for vid, b in self.boats.items()})
 

@@ -86,6 +86,7 @@ class Plant:
         self.n_rps = 0.0
         self.alpha_rad = 0.0
         self.applied = BodyForces()
+        self._acc: tuple[HullState, BodyAcceleration] | None = None  # acceleration() of this state
 
     def step(self, dt: float, command: ActuatorCommand, disturbance: BodyForces) -> None:
         a = self.actuators
@@ -99,6 +100,7 @@ class Plant:
         tau = forces_from_inputs(self.n_rps, self.alpha_rad, p)
         self.applied = disturbance
         self.state = rk4_step(self.state, tau, p, dt, disturbance)
+        self._acc = None
 
     def advance(self, dt: float, command: ActuatorCommand, forcing: Sequence[float],
                 direction: tuple[float, float], current: tuple[float, float]) -> None:
@@ -159,11 +161,17 @@ class Plant:
             self.n_rps, self.alpha_rad = n, alpha
             self.applied = BodyForces(wx, wy, 0.0)
             self.state = HullState(x, y, th, u, v, r)
+            self._acc = None
 
     def acceleration(self) -> BodyAcceleration:
-        """True body accelerations at the current state under the current forces."""
+        """True body accelerations at the current state under the current forces (computed once
+        a state: the measurement and the world's truth both ask)."""
+        if self._acc is not None and self._acc[0] is self.state:
+            return self._acc[1]
         tau = forces_from_inputs(self.n_rps, self.alpha_rad, self.params)
-        return body_acceleration(self.state, tau, self.params, self.applied)
+        acc = body_acceleration(self.state, tau, self.params, self.applied)
+        self._acc = (self.state, acc)
+        return acc
 
     def measure(self, rng: np.random.Generator, noise: SensorNoise) -> Measurement:
         s = self.state
