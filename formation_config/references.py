@@ -79,15 +79,17 @@ def vessel_reference(vessel: Vessel, leaders: Mapping[str, Reference | None]
     return node, (px[0], py[0])
 
 
-def formation_references(formation: Formation, t: float, samples: Mapping[str, Sample] | None = None
+def formation_references(formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
+                         order: Sequence[Vessel] | None = None
                          ) -> tuple[dict[str, Reference], dict[str, tuple[float, float]]]:
     """Every node's reference at t, built leader to follower exactly as the vessels build theirs
     (the wire carries the floats unchanged), and every vessel's reference control point.
-    `samples`: the virtual leaders' trajectory samples at t, where the caller has them."""
+    `samples`: the virtual leaders' trajectory samples at t, and `order` the formation's
+    `evaluation_order`, where the caller has them."""
     refs: dict[str, Reference | None] = {
         x.id: leader_reference(x, t, None if samples is None else samples[x.id]) for x in formation.leaders}
     points: dict[str, tuple[float, float]] = {}
-    for vessel in evaluation_order(formation):
+    for vessel in evaluation_order(formation) if order is None else order:
         got = vessel_reference(vessel, refs)
         if got is None:
             refs[vessel.id] = None

@@ -307,7 +307,8 @@ def run(formation: Formation, settings: RunSettings,
     world = SimWorld(formation, settings)
     ctls = controllers(formation, settings)
     dt = world.dt
-    order = [v.id for v in evaluation_order(formation)]
+    evaluated = evaluation_order(formation)
+    order = [v.id for v in evaluated]
     boats = {v.id for v in formation.vessels}
     live = LiveFormation(formation, formation)
     for k in range(world.ticks + 1):
@@ -315,11 +316,12 @@ def run(formation: Formation, settings: RunSettings,
         starting = set(ctls) if k == 0 else set()
         if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
             formation = live.current
-            order = [v.id for v in evaluation_order(formation)]
+            evaluated = evaluation_order(formation)
+            order = [v.id for v in evaluated]
         samples = leader_samples(formation, t)
         virtual = virtual_kinematics(formation, t, samples)
         measured = world.measure()
-        refs, slots = formation_references(formation, t, samples)
+        refs, slots = formation_references(formation, t, samples, evaluated)
         truth = world.truth(virtual, refs)
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer

@@ -47,17 +47,9 @@ def leader_kinematics(state: HullState, accel: BodyAcceleration) -> PointKinemat
     s = math.sin(state.theta)
     ax = accel.u_dot - state.v * state.r
     ay = accel.v_dot + state.u * state.r
-    return PointKinematics(
-        x=state.x,
-        y=state.y,
-        x_dot=state.u * c - state.v * s,
-        y_dot=state.u * s + state.v * c,
-        x_ddot=ax * c - ay * s,
-        y_ddot=ax * s + ay * c,
-        theta=state.theta,
-        theta_dot=state.r,
-        theta_ddot=accel.r_dot,
-    )
+    u, v = state.u, state.v
+    return PointKinematics(state.x, state.y, u * c - v * s, u * s + v * c, ax * c - ay * s, ax * s + ay * c,
+                           state.theta, state.r, accel.r_dot)
 
 
 def control_point(state: HullState, d: float) -> tuple[float, float]:
