@@ -26,7 +26,7 @@ from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.live import LiveFormation, LogEntry
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import seen_leader
+from swarm.core.leaders import Seen, seen_leader
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -300,6 +300,19 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
+Published = dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]]
+
+
+def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
+          feedback: float) -> Seen:
+    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`, once per tick for
+    every follower that sees it the same way)."""
+    got = views.get((x, feedback))
+    if got is None:
+        got = views[x, feedback] = seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
+    return got
+
+
 def run(formation: Formation, settings: RunSettings,
         progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series;
@@ -326,7 +339,7 @@ def run(formation: Formation, settings: RunSettings,
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
-        published: dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]] = {}
+        published: Published = {}
         for leader in formation.leaders:
             published[leader.id] = (*body_state_of(samples[leader.id]), to_numbers(refs[leader.id]))
         for vid in order:
@@ -341,6 +354,8 @@ def run(formation: Formation, settings: RunSettings,
             own = to_numbers(ref) if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
+        in_force = formation_ids(live)
+        views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick
         for vid, ctl in ctls.items():
             if vid in world.dead:
                 commands[vid] = ActuatorCommand(0.0, 0.0)
@@ -348,11 +363,12 @@ def run(formation: Formation, settings: RunSettings,
                 continue
             m = measured[vid]
             feedback = world.boats[vid].vessel.settings.leader_feedback
-            seen = tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
-                         if x in published and x not in world.cut and vid not in world.cut else None
+            heard = vid not in world.cut
+            seen = tuple(_seen(views, published, formation, x, feedback)
+                         if heard and x in published and x not in world.cut else None
                          for x in ctls_leaders(world, vid))
             command = Command.START if vid in starting else None
-            if command is None and vid not in formation_ids(live):
+            if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
             tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
                            hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)

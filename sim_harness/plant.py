@@ -178,7 +178,7 @@ class Plant:
         acc = self.acceleration()
         if not noise.enabled:
             return Measurement(s, acc)
-        e = rng.standard_normal(9)
+        e = rng.standard_normal(9).tolist()  # floats: the same numbers, cheaper arithmetic
         return Measurement(
             HullState(s.x + noise.position_m * e[0], s.y + noise.position_m * e[1],
                       s.theta + noise.heading_rad * e[2], s.u + noise.u_mps * e[3],
