@@ -32,7 +32,7 @@ CASES = {"paper_straight_120s": 120.0, "wedge_20_120s": 120.0}
 TARGETS = {"paper_straight_120s": 500.0, "wedge_20_120s": 50.0}
 
 
-def _formation(case: str):  # type: ignore[no-untyped-def]
+def _formation(case: str):
     from formation_config.fileformat import formation_from_mapping
     from formation_config.shapes import generate
     from sim_harness.scenarios import built_in
@@ -87,11 +87,11 @@ def _extract(rev: str, into: Path) -> None:
 
 
 def _summary(runs: list[dict[str, object]], simulated: float) -> dict[str, object]:
-    wall = statistics.median(float(r["wall_s"]) for r in runs)  # type: ignore[arg-type]
-    return {"wall_s": wall, "cpu_s": statistics.median(float(r["cpu_s"]) for r in runs),  # type: ignore[arg-type]
+    wall = statistics.median(float(r["wall_s"]) for r in runs)
+    return {"wall_s": wall, "cpu_s": statistics.median(float(r["cpu_s"]) for r in runs),
             "real_time_factor": simulated / wall,
-            "best_real_time_factor": simulated / min(float(r["wall_s"]) for r in runs),  # type: ignore[arg-type]
-            "references_us_per_tick": statistics.median(float(r["references_us"]) for r in runs),  # type: ignore[arg-type]
+            "best_real_time_factor": simulated / min(float(r["wall_s"]) for r in runs),
+            "references_us_per_tick": statistics.median(float(r["references_us"]) for r in runs),
             "rms_m": runs[0]["rms_m"]}
 
 
@@ -118,10 +118,10 @@ def main() -> None:
         if base is not None:
             old = _summary(results[case]["baseline"], simulated)
             entry["baseline"] = old
-            entry["speed_up_wall"] = float(old["wall_s"]) / float(cur["wall_s"])  # type: ignore[arg-type]
-            entry["speed_up_cpu"] = float(old["cpu_s"]) / float(cur["cpu_s"])  # type: ignore[arg-type]
-            entry["references_speed_up"] = (float(old["references_us_per_tick"])  # type: ignore[arg-type]
-                                            / float(cur["references_us_per_tick"]))  # type: ignore[arg-type]
+            entry["speed_up_wall"] = float(old["wall_s"]) / float(cur["wall_s"])
+            entry["speed_up_cpu"] = float(old["cpu_s"]) / float(cur["cpu_s"])
+            entry["references_speed_up"] = (float(old["references_us_per_tick"])
+                                            / float(cur["references_us_per_tick"]))
         engine[case] = entry
     report = {
         "benchmark": "inprocess-engine",
@@ -130,7 +130,7 @@ def main() -> None:
                     "cpus": os.cpu_count(), "system": platform.system()},
         "baseline": args.baseline, "repeat": args.repeat, "targets_real_time_factor": TARGETS,
         "engine": engine,
-        "met": {c: float(engine[c]["current"]["real_time_factor"]) >= TARGETS[c]  # type: ignore[index]
+        "met": {c: float(engine[c]["current"]["real_time_factor"]) >= TARGETS[c]
                 for c in CASES},
     }
     print(json.dumps(report, indent=2))

@@ -45,7 +45,7 @@ def main() -> None:
     profile.enable()
     run(formation, RunSettings(duration_s=args.duration, environment=straight.environment))
     profile.disable()
-    stats = pstats.Stats(profile).stats  # type: ignore[attr-defined]
+    stats = pstats.Stats(profile).stats
     total = max(ct for (_, _, name), (_, _, _, ct, _) in stats.items() if name == "run")
     shares = {}
     for part, (file, func) in PARTS.items():
