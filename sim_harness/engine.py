@@ -17,16 +17,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_config.instant import Reference, Sample, body_state_of, sample_at
 from formation_config.live import LiveFormation, LogEntry
 from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, to_numbers
 from formation_config.references import kinematics as ref_kinematics
-from formation_config.steady import NodeJet, evaluation_order, start_pose, start_poses
-from formation_config.trajectories import body_state
+from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import seen_leader
+from swarm.core.leaders import Seen, seen_leader
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -85,7 +85,7 @@ class Boat:
     plant: Plant
     sensor_rng: np.random.Generator
     noise: SensorNoise
-    record: dict[str, list[float]] = field(default_factory=lambda: {c: [] for c in CHANNELS})
+    rows: list[tuple[float, ...]] = field(default_factory=list)  # one a tick, values in `CHANNELS` order
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,12 +113,17 @@ def controllers(formation: Formation, settings: RunSettings) -> dict[str, Contro
             for v in formation.vessels}
 
 
-def virtual_kinematics(formation: Formation, t: float) -> dict[str, PointKinematics]:
+def leader_samples(formation: Formation, t: float) -> dict[str, Sample]:
+    """Every virtual leader's trajectory sample at t: one evaluation a tick serves its state and its
+    reference."""
+    return {leader.id: sample_at(leader.trajectory, t) for leader in formation.leaders}
+
+
+def virtual_kinematics(formation: Formation, t: float,
+                       samples: Mapping[str, Sample] | None = None) -> dict[str, PointKinematics]:
     """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`)."""
-    out = {}
-    for leader in formation.leaders:
-        out[leader.id] = leader_kinematics(*body_state(leader.trajectory, t))
-    return out
+    samples = leader_samples(formation, t) if samples is None else samples
+    return {leader.id: leader_kinematics(*body_state_of(samples[leader.id])) for leader in formation.leaders}
 
 
 def point_error(px: float, py: float,
@@ -183,7 +188,7 @@ class SimWorld:
     def measure(self) -> dict[str, Measurement]:
         return {vid: b.plant.measure(b.sensor_rng, b.noise) for vid, b in self.boats.items()}
 
-    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, NodeJet]) -> Truth:
+    def truth(self, virtual: dict[str, PointKinematics], refs: Mapping[str, Reference]) -> Truth:
         """Every node's true kinematics, with its reference and d: what a follower's relation sees of
         it (`vessel.model.reference.leader_view`, with the follower's own feedback) follows."""
         out: Truth = {x: (k, k, 0.0) for x, k in virtual.items()}
@@ -222,9 +227,7 @@ class SimWorld:
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
                   float(det_low), shape)
-        rec = self.boats[vid].record
-        for name, value in zip(CHANNELS, values, strict=True):
-            rec[name].append(value)
+        self.boats[vid].rows.append(values)
 
     def record_telemetry(self, vid: str, t: float, tel: TickReport, truth: Truth,
                          slots: dict[str, tuple[float, float]] | None = None) -> None:
@@ -242,14 +245,18 @@ class SimWorld:
     def integrate(self, commands: dict[str, ActuatorCommand]) -> None:
         """Advance every hull over one control period under `commands`, on the plant step."""
         h = self.dt / self.substeps
+        forcing = []  # the environment moves on by itself: its magnitude at each step, then every hull
         for _ in range(self.substeps):
-            for vid, boat in self.boats.items():
-                boat.plant.step(h, commands[vid], self.env.force_on(boat.plant.state, boat.plant.params))
+            forcing.append(self.env.magnitude_n())
             self.env.advance(h)
+        for vid, boat in self.boats.items():
+            boat.plant.advance(h, commands[vid], forcing, self.env.direction, self.env.current)
 
     def result(self) -> RunResult:
-        series = {vid: {c: np.asarray(v, dtype=float) for c, v in b.record.items()}
-                  for vid, b in self.boats.items()}
+        series = {}
+        for vid, b in self.boats.items():
+            table = np.asarray(b.rows, dtype=float).reshape(len(b.rows), len(CHANNELS))
+            series[vid] = {c: table[:, i].copy() for i, c in enumerate(CHANNELS)}
         return RunResult(self.formation, self.settings, series,
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
@@ -293,6 +300,19 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
+Published = dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]]
+
+
+def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
+          feedback: float) -> Seen:
+    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`, once per tick for
+    every follower that sees it the same way)."""
+    got = views.get((x, feedback))
+    if got is None:
+        got = views[x, feedback] = seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
+    return got
+
+
 def run(formation: Formation, settings: RunSettings,
         progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series;
@@ -300,7 +320,8 @@ def run(formation: Formation, settings: RunSettings,
     world = SimWorld(formation, settings)
     ctls = controllers(formation, settings)
     dt = world.dt
-    order = [v.id for v in evaluation_order(formation)]
+    evaluated = evaluation_order(formation)
+    order = [v.id for v in evaluated]
     boats = {v.id for v in formation.vessels}
     live = LiveFormation(formation, formation)
     for k in range(world.ticks + 1):
@@ -308,17 +329,19 @@ def run(formation: Formation, settings: RunSettings,
         starting = set(ctls) if k == 0 else set()
         if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
             formation = live.current
-            order = [v.id for v in evaluation_order(formation)]
-        virtual = virtual_kinematics(formation, t)
+            evaluated = evaluation_order(formation)
+            order = [v.id for v in evaluated]
+        samples = leader_samples(formation, t)
+        virtual = virtual_kinematics(formation, t, samples)
         measured = world.measure()
-        refs, slots = formation_references(formation, t)
+        refs, slots = formation_references(formation, t, samples, evaluated)
         truth = world.truth(virtual, refs)
         # What each node publishes this tick, as its followers see it: virtual leaders their
         # trajectories, vessels their measured states with their references. A dead computer
         # publishes nothing; its card goes neutral.
-        published: dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]] = {}
+        published: Published = {}
         for leader in formation.leaders:
-            published[leader.id] = (*body_state(leader.trajectory, t), to_numbers(refs[leader.id]))
+            published[leader.id] = (*body_state_of(samples[leader.id]), to_numbers(refs[leader.id]))
         for vid in order:
             if vid in world.dead:
                 continue
@@ -331,6 +354,8 @@ def run(formation: Formation, settings: RunSettings,
             own = to_numbers(ref) if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
+        in_force = formation_ids(live)
+        views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick
         for vid, ctl in ctls.items():
             if vid in world.dead:
                 commands[vid] = ActuatorCommand(0.0, 0.0)
@@ -338,11 +363,12 @@ def run(formation: Formation, settings: RunSettings,
                 continue
             m = measured[vid]
             feedback = world.boats[vid].vessel.settings.leader_feedback
-            seen = tuple(seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
-                         if x in published and x not in world.cut and vid not in world.cut else None
+            heard = vid not in world.cut
+            seen = tuple(_seen(views, published, formation, x, feedback)
+                         if heard and x in published and x not in world.cut else None
                          for x in ctls_leaders(world, vid))
             command = Command.START if vid in starting else None
-            if command is None and vid not in formation_ids(live):
+            if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
             tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
                            hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)

@@ -26,9 +26,9 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from formation_config.instant import Reference
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
-from formation_config.steady import NodeJet
 from swarm import codec
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource
@@ -88,7 +88,7 @@ class NodeCore:
         self.leader_ids: tuple[str, ...] = ()
         self._subscribe(self.vessel.follow.leaders)
         self._activate()
-        self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
+        self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         self._seq = 0
