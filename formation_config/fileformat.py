@@ -19,6 +19,7 @@ from formation_config.errors import FormationFileError
 from formation_config.model import (
     LL,
     REPAIR_DELAY_S,
+    TELEMETRY_HZ,
     CheckSettings,
     Follow,
     Formation,
@@ -34,7 +35,7 @@ from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
-TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s")
+TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz")
 TOP_TABLES = ("origin", "defaults", "checks")
 TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
 ORIGIN_KEYS = ("lat", "lon")
@@ -210,6 +211,12 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
     repair_delay = REPAIR_DELAY_S
     with reader.gather():
         repair_delay = reader.number(data, "repair_delay_s", "", REPAIR_DELAY_S, greater_than=0.0, at_most=600.0)
+    telemetry = TELEMETRY_HZ
+    with reader.gather():
+        telemetry = reader.number(data, "telemetry_hz", "", TELEMETRY_HZ, greater_than=0.0)
+        if rate > 0.0 and telemetry > rate:
+            raise reader.fail("telemetry_hz", f"must be at most rate_hz ({rate:g} Hz): telemetry goes out on "
+                              f"some of the ticks, not {telemetry:g} times a second.")
     with reader.gather():
         origin = _origin(reader, data)
     cache: dict[str, tuple[VesselParams, str]] = {}
@@ -244,7 +251,8 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                         else _settings(reader, table, base, where, base_dir, cache))
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
-    return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay)
+    return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay,
+                     telemetry)
 
 
 def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:

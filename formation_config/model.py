@@ -100,6 +100,7 @@ class CheckSettings:
 
 
 REPAIR_DELAY_S = 3.0  # default of the file's `repair_delay_s` [s]
+TELEMETRY_HZ = 5.0  # default of the file's `telemetry_hz` [Hz]
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +113,12 @@ class Formation:
     checks: CheckSettings = field(default_factory=CheckSettings)
     source: str = "<memory>"
     repair_delay_s: float = REPAIR_DELAY_S  # a leader lost this long: its followers repair the graph
+    telemetry_hz: float = TELEMETRY_HZ  # telemetry rate, at most rate_hz (state goes at rate_hz)
+
+    @property
+    def telemetry_every(self) -> int:
+        """Telemetry goes out on every this many ticks (the nearest whole divisor of the rate)."""
+        return max(1, round(self.rate_hz / self.telemetry_hz))
 
     def node_ids(self) -> list[str]:
         return [n.id for n in self.leaders] + [v.id for v in self.vessels]

@@ -33,15 +33,16 @@ Progress = Callable[[int, int], None]
 """Called with (bytes read, bytes in the file) now and then while a recording is read."""
 
 KINDS = {"/state": "states", "/telemetry": "telemetry", "/truth/hull": "hulls",
-         "/truth/actuators": "actuators", "/alert": "alerts"}
+         "/truth/actuators": "actuators", "/truth/record": "records", "/alert": "alerts"}
 
 
 @dataclass
 class Recording:
     """A recording's formation and messages (decoded JSON, in file order) per vessel or leader id.
 
-    `hulls` and `actuators` are the world's true hulls and actuators of each lockstep tick (present
-    only in lockstep simulations). `finished` says whether the file ends with its summary and footer
+    `hulls` and `actuators` are the world's true hulls and actuators of each lockstep tick, `records`
+    the act it recorded of each vessel's tick (its command, mode, outputs, reference: present only in
+    lockstep simulations). `finished` says whether the file ends with its summary and footer
     (a recorder that stopped cleanly); `unread_bytes` is what follows the last whole record."""
 
     path: Path
@@ -51,6 +52,7 @@ class Recording:
     hulls: dict[str, list[Decoded]] = field(default_factory=dict)
     actuators: dict[str, list[Decoded]] = field(default_factory=dict)
     alerts: dict[str, list[Decoded]] = field(default_factory=dict)
+    records: dict[str, list[Decoded]] = field(default_factory=dict)
     finished: bool = False
     size_bytes: int = 0
     unread_bytes: int = 0
@@ -136,7 +138,7 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
     if formation_text is None:
         raise InputError(f"recording '{path}' holds no formation (was the supervisor running?)")
     return Recording(path, parse_formation(formation_text, f"{path}:formation"), groups["states"],
-                     groups["telemetry"], groups["hulls"], groups["actuators"], groups["alerts"],
+                     groups["telemetry"], groups["hulls"], groups["actuators"], groups["alerts"], groups["records"],
                      finished, size, 0 if finished else size - last_whole, stop_reason, undecodable)
 
 

@@ -3,14 +3,19 @@
 Three cases, told apart from the recording itself:
 
 - **lockstep, with the world's truth** (a lockstep simulation): each vessel's row of tick k is built
-  from the world's true hull and actuators of tick k (`truth/hull`, `truth/actuators`), its own
-  telemetry of tick k, the true hulls of its vessel leaders of tick k with the references they
-  published in their states of tick k, and its virtual leaders' states of tick k. These are the
-  quantities the world records in `series.npz`, so the report equals the world's own metrics.
+  from the world's true hull and actuators of tick k (`truth/hull`, `truth/actuators`), the act the
+  world recorded of its tick k (`truth/record`: command, mode, outputs, s, k, flags, its reference;
+  its telemetry of tick k where a recording has no records), the true hulls of its vessel leaders of
+  tick k with the references in their acts of tick k (else in their states), and its virtual
+  leaders' states of tick k (else their trajectories). These are the quantities the world records in
+  `series.npz`, so the report equals the world's own metrics; telemetry, which goes out at the
+  formation's lower `telemetry_hz`, and the states, which observers may sample, are not needed.
 - **lockstep, without truth** (a lockstep recording without the world's truth keys): the same
   pairing by tick over the published states, which are the measured ones.
 - **real time** (the field, or `--clock realtime`): ticks are not shared, so each follower's state is
-  paired with its telemetry by sequence number (one node, one tick), and with each leader's newest
+  paired with its telemetry by sequence number (one node, one tick; telemetry goes out on every n-th
+  tick, `Formation.telemetry_every`, so a state between takes its mode and flags from itself and its
+  command and controller outputs from the newest telemetry of the n ticks before), and with each leader's newest
   state measured at or before it (by the sender times in the messages, on the synchronised clock),
   carried forward to the follower's time as the node does (`swarm.core.leaders.seen_leader`). The
   samples are put on the formation-rate grid, counted from each vessel's first state.
@@ -67,6 +72,9 @@ class _Lockstep:
         self.virtual = {x.id for x in self.f.leaders}
         self.states = {i: by_tick(m) for i, m in rec.states.items()}
         self.tels = {i: by_tick(m) for i, m in rec.telemetry.items()}
+        self.records = {i: by_tick(m, "tick") for i, m in rec.records.items()}
+        if truth and self.records:  # the world's records of each tick stand for the telemetry
+            self.tels = self.records
         self.hulls = {i: by_tick(m, "tick") for i, m in rec.hulls.items()}
         self.acts = {i: by_tick(m, "tick") for i, m in rec.actuators.items()}
         self.period = 1.0 / self.f.rate_hz
@@ -90,8 +98,9 @@ class _Lockstep:
         hull = self.hulls.get(x, {}).get(k)
         if hull is None:
             return None
-        if published is not None and published.get("ref") is not None:
-            return seen_leader(*hull_of(hull), published["ref"], 0.0, d_m, feedback)[0]
+        own = self.records.get(x, {}).get(k) or published  # the reference it published at tick k
+        if own is not None and own.get("ref") is not None:
+            return seen_leader(*hull_of(hull), own["ref"], 0.0, d_m, feedback)[0]
         # No reference of its own this tick (its process gone): its place in the formation, as the world has it.
         ref = formation_references(self.f, t)[0].get(x)
         return leader_view(leader_kinematics(*hull_of(hull)), None if ref is None else ref_kinematics(ref),
@@ -118,7 +127,7 @@ class _Lockstep:
         return row(t, vessel.settings.d_m, vessel.follow_spec(), hull, actual, tuple(leads), tel)
 
     def last_ticks(self) -> dict[str, int]:
-        """Each vessel's last tick with its telemetry and its own state (or truth)."""
+        """Each vessel's last tick with its telemetry (or record) and its own state (or truth)."""
         out = {}
         for v in self.f.vessels:
             own, tels = self._own(v.id), self.tels.get(v.id, {})
@@ -177,10 +186,11 @@ class _Realtime:
         self.times = {i: [x[0] for x in tl] for i, tl in self.timeline.items()}
         self.samples: dict[str, list[tuple[float, Decoded, Decoded]]] = {}
         self.without_state: dict[str, tuple[int, int]] = {}  # telemetry before the first state, after the last
+        every = self.f.telemetry_every
         for v in self.f.vessels:
             states, tels = by_tick(rec.states.get(v.id, [])), by_tick(rec.telemetry.get(v.id, []))
-            self.samples[v.id] = sorted(((s["t"], s, tels[k]) for k, s in states.items() if k in tels),
-                                        key=lambda x: x[0])
+            paired = ((s, _held(tels, k, every, s)) for k, s in states.items())
+            self.samples[v.id] = sorted(((s["t"], s, tel) for s, tel in paired if tel is not None), key=lambda x: x[0])
             if states:
                 lone = [k for k in tels if k not in states]
                 self.without_state[v.id] = (sum(k < min(states) for k in lone), sum(k > max(states) for k in lone))
@@ -241,12 +251,29 @@ class _Realtime:
                          + ", ".join(f"{v} {n}" for v, n in cut.items() if n))
         if skipped:
             notes.append(f"{len(skipped)} ticks without a sample of every vessel left out")
+        held = sum(1 for v in ids for cell in grid[v].values() if cell[2].get("held"))
+        if held:
+            notes.append(f"telemetry at {self.f.telemetry_hz:g} Hz: {held} rows between its samples take mode and "
+                         "flags from their state, command and controller outputs from the newest telemetry before")
         lone = {v: n for v, n in self.without_state.items() if any(n)}
         if lone:
             notes.append("cut: telemetry without a state (a node running without navigation: before the world's "
                          "first tick, after its last) left out: "
                          + ", ".join(f"{v} {a} before, {b} after" for v, (a, b) in lone.items()))
         return rows, notes
+
+
+def _held(tels: dict[int, Decoded], k: int, every: int, state: Decoded) -> Decoded | None:
+    """The telemetry of tick k, or the newest of the `every` - 1 ticks before it with the state's own
+    mode and flags (telemetry goes out on every `every`-th tick and at a change of mode)."""
+    if k in tels:
+        return tels[k]
+    for j in range(k - 1, k - every, -1):
+        if j in tels:
+            tel = tels[j]
+            return {**tel, "mode": state.get("mode", tel["mode"]), "flags": state.get("flags", tel["flags"]),
+                    "held": True}
+    return None
 
 
 def _world_notes(rec: Recording, end_s: float | None) -> list[str]:

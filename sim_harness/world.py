@@ -7,10 +7,16 @@ computes tick k once its leaders' states for k are in and answers on sim/<id>/ac
 the timeout is named and the run stops. The arithmetic is `sim_harness.engine.SimWorld`'s, so a
 lockstep run equals the in-process engine for the same scenario and seed.
 
-In lockstep the world also publishes, once a tick is recorded, each hull's true state and
-accelerations (`Nav` on vessel/<id>/truth/hull) and its true propeller speed and rudder angle
-(`Act` on vessel/<id>/truth/actuators): the recorder keeps them beside the vessels' own messages,
-so that a report of the recording computes from the same quantities as `series.npz`.
+A vessel's act carries what the world records of its tick (mode, outputs, s, k, flags: codec
+version 4), so the world takes no telemetry in lockstep (telemetry goes out at the formation's
+lower `telemetry_hz`); in real time it takes the vessels' telemetry for their leader ages, and for
+the records of a boat whose acts carry none (a hardware-in-the-loop card).
+
+In lockstep the world also publishes, once a tick is recorded, one `WorldTruth` on vessel/world/truth:
+every hull's true state and accelerations, every vessel's true propeller speed and rudder angle, and
+the act it recorded of each living vessel. The recorder keeps them per vessel beside the vessels' own
+messages (truth/hull, truth/actuators, truth/record), so that a report of the recording computes
+from the same quantities as `series.npz`.
 
 At the end the world writes `series.npz` and `metrics.json` into its output folder.
 """
@@ -77,7 +83,7 @@ class LockstepTimeout(SwarmError, TimeoutError):
 
 @dataclass(frozen=True, slots=True)
 class _Pending:
-    """A lockstep tick whose acts are in and whose records wait for the vessels' telemetry."""
+    """A lockstep tick whose acts are in and whose records wait (done while the vessels compute the next)."""
     k: int
     t: float
     alive: list[str]
@@ -85,6 +91,12 @@ class _Pending:
     snaps: dict[str, tuple[float, ...]]
     slots: dict[str, tuple[float, float]]
     accels: dict[str, BodyAcceleration]
+    acts: dict[str, codec.Act]
+
+
+def has_record(act: codec.Act) -> bool:
+    """Whether the act carries its node's record of the tick (a vessel node's does; a card bridge's not)."""
+    return bool(act.flags & codec.FLAG_RECORD)
 
 
 class WorldProcess:
@@ -108,12 +120,13 @@ class WorldProcess:
         self._tels: dict[int, dict[str, codec.Telemetry]] = {}
         self._alive: set[str] = set()
         self._event = threading.Event()
+        self._need: tuple[int, int] = (-1, 0)  # (tick, acts): the world's loop waits for that many acts of that tick
         self._declared: list[Any] = []
         self.rejected = 0
         self.completed_ticks = 0
         self.loop_wall_s = 0.0
         self.missed_ticks = 0  # realtime: ticks whose period had already passed when they were due
-        self.leader_ages: list[float] = []  # realtime: the oldest leader state each vessel saw, per tick
+        self.leader_ages: list[float] = []  # realtime: the oldest leader state a vessel saw, per telemetry
         self._next_progress = 0.0
 
     def start(self) -> None:
@@ -122,14 +135,12 @@ class WorldProcess:
         self._nav = {vid: s.declare_publisher(keys.sim_nav(f, vid), congestion_control=block)
                      for vid in self.vessels}
         self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
-        self._truth = {vid: (s.declare_publisher(keys.truth_hull(f, vid), congestion_control=block),
-                             s.declare_publisher(keys.truth_actuators(f, vid), congestion_control=block))
-                       for vid in self.vessels}
+        self._truth = s.declare_publisher(keys.world_truth(f), congestion_control=block)
         self._alerts = s.declare_publisher(keys.alert(f, WORLD_ID))
-        self._declared += [*self._nav.values(), self._clock, self._alerts,
-                           *(p for pair in self._truth.values() for p in pair)]
+        self._declared += [*self._nav.values(), self._clock, self._alerts, self._truth]
         self._declared.append(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
-        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
+        if self.clock_mode == "realtime":  # leader ages, and the records of a boat whose acts carry none
+            self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
         self._declared.append(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
@@ -142,8 +153,11 @@ class WorldProcess:
             self.rejected += 1
             return
         assert isinstance(msg, codec.Act)
-        self._acts.setdefault(msg.tick, {})[msg.id] = msg
-        self._event.set()
+        got = self._acts.setdefault(msg.tick, {})
+        got[msg.id] = msg
+        tick, count = self._need
+        if msg.tick == tick and len(got) >= count:  # wake the loop once, when its tick is complete
+            self._event.set()
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         try:
@@ -171,7 +185,7 @@ class WorldProcess:
                 raise LockstepTimeout("stopped")
             if time.monotonic() > deadline:
                 raise LockstepTimeout(what())
-            self._event.wait(0.002)
+            self._event.wait(0.05)
             self._event.clear()
 
     def run(self, stop: threading.Event) -> None:
@@ -213,12 +227,13 @@ class WorldProcess:
                 self._finish(pending, stop)
             refs, slots = formation_references(f, t)
             truth = world.truth(virtual_kinematics(f, t), refs)
-            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots,
-                               {vid: world.boats[vid].plant.acceleration() for vid in self.vessels})
+            self._need = (k, len(alive))
             self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
                        lambda k=k, alive=alive: f"tick {k}: no command from "
                        + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
             acts = self._acts.pop(k, {})
+            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots,
+                               {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}, acts)
             self.completed_ticks = k + 1
             self._progress(t)
             if k == world.ticks:
@@ -233,25 +248,25 @@ class WorldProcess:
         self.write()
 
     def _finish(self, p: _Pending, stop: threading.Event) -> None:
-        """Record tick p.k once every living vessel's telemetry of that tick is in."""
-        self._wait(lambda: all(v in self._tels.get(p.k, {}) for v in p.alive),
-                   lambda: f"tick {p.k}: no telemetry from "
-                   + ", ".join(v for v in p.alive if v not in self._tels.get(p.k, {})), stop, self.timeout_s)
-        tels = self._tels.pop(p.k, {})
-        slots = p.slots
+        """Record tick p.k from the vessels' acts, and publish its truth."""
+        hulls, actuators, records = [], [], []
         for vid in self.vessels:
-            snap, (hull, actuators) = p.snaps[vid], self._truth[vid]
-            hull.put(codec.encode(codec.Nav(vid, p.k, p.t, HullState(*snap[:6]), p.accels[vid])))
-            actuators.put(codec.encode(codec.Act(vid, p.k, snap[12], snap[13])))
+            snap = p.snaps[vid]
+            hulls.append(codec.Nav(vid, p.k, p.t, HullState(*snap[:6]), p.accels[vid]))
+            actuators.append(codec.Act(vid, p.k, snap[12], snap[13]))
             if vid not in p.alive:
-                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], slots)
+                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], p.slots)
                 continue
-            tel = tels[vid]
-            flags = tel.flags
-            self.world.record(vid, p.t, Mode(tel.mode), tel.n_rps, tel.alpha_rad,
-                              bool(flags & codec.FLAG_SATURATED), tel.outputs, tel.desired, tel.s, tel.k,
-                              bool(flags & codec.FLAG_SLIDING), bool(flags & codec.FLAG_DET_LOW), p.truth,
-                              p.snaps[vid], slots)
+            records.append(p.acts[vid])
+            self._record(vid, p.t, p.acts[vid], p.truth, snap, p.slots)
+        self._truth.put(codec.encode(codec.WorldTruth(p.k, p.t, tuple(hulls), tuple(actuators), tuple(records))))
+
+    def _record(self, vid: str, t: float, rec: codec.Act | codec.Telemetry, truth: Truth,
+                snap: tuple[float, ...] | None, slots: dict[str, tuple[float, float]]) -> None:
+        flags = rec.flags
+        self.world.record(vid, t, Mode(rec.mode), rec.n_rps, rec.alpha_rad, bool(flags & codec.FLAG_SATURATED),
+                          rec.outputs, rec.desired, rec.s, rec.k, bool(flags & codec.FLAG_SLIDING),
+                          bool(flags & codec.FLAG_DET_LOW), truth, snap, slots)
 
     def _announce(self, code: str) -> None:
         """The run's start (with the ticks it will run) and end, as alerts of the world: a recording
@@ -316,23 +331,27 @@ class WorldProcess:
             for tick in sorted(self._acts):
                 latest_act.update(self._acts.pop(tick))
             for tick in sorted(self._tels):
-                latest_tel.update(self._tels.pop(tick))
+                for tel in self._tels.pop(tick).values():
+                    latest_tel[tel.id] = tel
+                    ages = [a for a in tel.leader_ages_s.values() if math.isfinite(a)]
+                    if ages and k > 40:  # past start-up
+                        self.leader_ages.append(max(ages))
             refs, slots = formation_references(f, t)
             truth = world.truth(virtual_kinematics(f, t), refs)
             for vid in self.vessels:
-                tel = latest_tel.get(vid)
-                self.reported[vid].append(math.nan if tel is None or vid in world.dead else tel.error_m)
+                act = latest_act.get(vid)
+                # The act's record of its tick where it has one; else (a card bridge's) the newest telemetry.
+                rec: codec.Act | codec.Telemetry | None = (act if act is not None and has_record(act)
+                                                           else latest_tel.get(vid))
+                self.reported[vid].append(math.nan if rec is None or vid in world.dead else rec.error_m)
                 if vid in world.dead:
                     world.record_dead(vid, t, truth, None, slots)
                     continue
-                if tel is None:
+                if rec is None:
                     world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth,
                                  None, slots)
                     continue
-                flags = tel.flags
-                world.record(vid, t, Mode(tel.mode), tel.n_rps, tel.alpha_rad, bool(flags & codec.FLAG_SATURATED),
-                             tel.outputs, tel.desired, tel.s, tel.k, bool(flags & codec.FLAG_SLIDING),
-                             bool(flags & codec.FLAG_DET_LOW), truth, None, slots)
+                self._record(vid, t, rec, truth, None, slots)
             self.completed_ticks = k + 1
             self._progress(t)
             if k == world.ticks:
@@ -340,10 +359,6 @@ class WorldProcess:
             world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)
                              if vid in latest_act and vid not in world.dead else ActuatorCommand(0.0, 0.0)
                              for vid in self.vessels})
-            for tel in latest_tel.values():
-                ages = [a for a in tel.leader_ages_s.values() if math.isfinite(a)]
-                if ages and k > 40:  # past start-up
-                    self.leader_ages.append(max(ages))
         self.loop_wall_s = time.monotonic() - start
         self._announce("sim.end")
         self.write()

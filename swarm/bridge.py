@@ -9,6 +9,8 @@
     swarm/<fleet>/sim/clock                  swarm.Clock               json
     swarm/<fleet>/vessel/<id>/truth/hull     swarm.Nav                 json (a lockstep world's true hull)
     swarm/<fleet>/vessel/<id>/truth/actuators swarm.Act                json (... and its true actuators)
+    swarm/<fleet>/vessel/<id>/truth/record   swarm.Act                json (... and the act it recorded of the vessel)
+      (the three from the world's one WorldTruth of each tick on swarm/<fleet>/vessel/world/truth)
     swarm/<fleet>/status                     swarm.Status              json (the live view only)
     swarm/<fleet>/view/scene                 foxglove.SceneUpdate      protobuf
     swarm/<fleet>/view/tf                    foxglove.FrameTransform   protobuf
@@ -71,6 +73,8 @@ class Out:
 
 def clean(value: Any) -> Any:
     """JSON has no NaN or infinity: such numbers become null."""
+    if type(value) is float:
+        return value if value - value == 0.0 else None  # NaN and infinities
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
@@ -175,6 +179,9 @@ class Bridge:
     def accept(self, key: str, msg: codec.Message) -> list[Out]:
         """The channel messages of one decoded message on `key` (nothing for commands and acks)."""
         kind = key.rsplit("/", 1)[-1]
+        if kind == "truth" and isinstance(msg, codec.WorldTruth):  # one channel per vessel and part, as kept
+            return [out for part, items in (("hull", msg.hulls), ("actuators", msg.actuators), ("record", msg.records))
+                    for item in items for out in self.accept(f"swarm/{self.fleet}/vessel/{item.id}/truth/{part}", item)]
         if kind not in _TYPES or not isinstance(msg, _TYPES[kind]):
             return []
         if isinstance(msg, codec.FormationMessage) and self.picture is None:
@@ -252,4 +259,5 @@ class Bridge:
 
 _TYPES: dict[str, type] = {"state": codec.VesselState, "telemetry": codec.Telemetry, "alert": codec.Alert,
                            "formation": codec.FormationMessage, "clock": codec.Clock,
-                           "hull": codec.Nav, "actuators": codec.Act}  # .../truth/hull, .../truth/actuators
+                           "hull": codec.Nav, "actuators": codec.Act,  # .../truth/hull, .../truth/actuators
+                           "record": codec.Act}  # .../truth/record

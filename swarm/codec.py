@@ -1,4 +1,4 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (3).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (4).
 
     VesselState  ["S", 3, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
@@ -9,8 +9,12 @@
     Command      ["C", 3, command, target, t, sender]
     Ack          ["K", 3, id, command, accepted, mode, text]
     Nav          ["N", 3, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 3, id, tick, n_rps, alpha]
-    Clock        ["Z", 3, tick, t]
+    Act          ["X", 4, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+                  ref[15] | nil]
+    Clock        ["Z", 4, tick, t]
+    WorldTruth   ["W", 4, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+                  [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
+                  k[2], error_m, ref | nil], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -25,13 +29,20 @@ process starts, `new_epoch`), so that a receiver tells a restarted sender from a
 stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`operator` for
 `swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
 refused with an error that names both versions: every node of a fleet must run one version.
+
+Version 4 (telemetry may go out at a lower rate than state, `Formation.telemetry_hz`) added to Act
+what the world records of a vessel's tick (mode, flags, controller outputs, desired outputs, s, k,
+the error it measured, the reference it published), so that the world needs no telemetry; and
+WorldTruth, the world's true hulls and actuators of one lockstep tick in one message, with the act
+it recorded of each living vessel (commanded propeller and rudder and the record), in place of two
+messages per vessel.
 """
 
 from __future__ import annotations
 
 import math
 import secrets
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import msgpack
@@ -41,7 +52,7 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 3
+VERSION = 4
 EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
@@ -57,6 +68,7 @@ FLAG_SATURATED = 1
 FLAG_SLIDING = 2
 FLAG_DET_LOW = 4
 FLAG_VIRTUAL = 8
+FLAG_RECORD = 16  # an Act that carries its node's record of the tick
 LEVELS = ("info", "warning", "error")
 
 
@@ -168,21 +180,69 @@ def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
             BodyAcceleration(_num(f[6], "u_dot", A), _num(f[7], "v_dot", A), _num(f[8], "r_dot", A * 10)))
 
 
+_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _names(kind: type) -> tuple[str, ...]:
+    names = _FIELD_NAMES.get(kind)
+    if names is None:
+        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind))
+    return names
+
+
 def flat(msg: Message) -> dict[str, Any]:
-    """A message as one flat mapping of its fields (hull numbers by name), as recordings keep it."""
-    out = asdict(msg)
-    for part in ("state", "accel"):
-        if isinstance(out.get(part), dict):
-            out.update(out.pop(part))
+    """A message as one flat mapping of its fields (hull numbers by name), as recordings keep it
+    (what `dataclasses.asdict` gives with the state and accelerations spread out, without its deep
+    copies: every field is a number, string, tuple of numbers or map of numbers)."""
+    out: dict[str, Any] = {}
+    parts = []
+    for name in _names(type(msg)):
+        value = getattr(msg, name)
+        if name in ("state", "accel") and isinstance(value, HullState | BodyAcceleration):
+            parts.append(value)  # spread out after the other fields, as asdict's mapping was
+        elif isinstance(value, dict):
+            out[name] = dict(value)
+        else:
+            out[name] = value
+    for part in parts:
+        for inner in _names(type(part)):
+            out[inner] = getattr(part, inner)
     return out
+
+
+NAN_PAIR = (math.nan, math.nan)
 
 
 @dataclass(frozen=True, slots=True)
 class Act:
+    """A vessel's command of tick `tick`, with what the world records of that tick (the fields of
+    its telemetry that describe the control step, and the reference of its state)."""
+
     id: str
     tick: int
     n_rps: float
     alpha_rad: float
+    mode: str = Mode.IDLE.value
+    flags: int = 0
+    outputs: tuple[float, float] = NAN_PAIR
+    desired: tuple[float, float] = NAN_PAIR
+    s: tuple[float, float] = NAN_PAIR
+    k: tuple[float, float] = NAN_PAIR
+    error_m: float = math.nan
+    ref: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class WorldTruth:
+    """A lockstep world's tick `tick` at time t: every hull's true state (`Nav`), every vessel's true
+    propeller speed and rudder angle (`Act` of those two alone), and the act it recorded of each
+    living vessel (`records`: the commanded propeller and rudder with the record of the tick)."""
+
+    tick: int
+    t: float
+    hulls: tuple[Nav, ...]
+    actuators: tuple[Act, ...]
+    records: tuple[Act, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -191,7 +251,8 @@ class Clock:
     t: float
 
 
-Message = VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
+Message = (VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
+           | WorldTruth)
 MODES = {m.value for m in Mode}
 COMMANDS = {c.value for c in CommandName}
 
@@ -207,6 +268,8 @@ def _pack(items: list[Any]) -> bytes:
 
 
 def _num(x: Any, name: str, limit: float = math.inf) -> float:
+    if type(x) is float and x - x == 0.0 and -limit <= x <= limit:  # the common case: a finite float in range
+        return x
     if isinstance(x, bool) or not isinstance(x, int | float):
         raise WireError(f"{name} is not a number")
     value = float(x)
@@ -258,13 +321,24 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Nav):
         return _pack(["N", VERSION, msg.id, msg.tick, msg.t, *_hull_items(msg.state, msg.accel)])
     if isinstance(msg, Act):
-        return _pack(["X", VERSION, msg.id, msg.tick, msg.n_rps, msg.alpha_rad])
+        return _pack(["X", VERSION, msg.id, msg.tick, *_act_items(msg)])
     if isinstance(msg, Clock):
         return _pack(["Z", VERSION, msg.tick, msg.t])
+    if isinstance(msg, WorldTruth):
+        return _pack(["W", VERSION, msg.tick, msg.t, [[h.id, *_hull_items(h.state, h.accel)] for h in msg.hulls],
+                      [[a.id, a.n_rps, a.alpha_rad] for a in msg.actuators],
+                      [[a.id, *_act_items(a)] for a in msg.records]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 4, "C": 6, "K": 7, "N": 14, "X": 6, "Z": 4}
+def _act_items(a: Act) -> list[Any]:
+    """An act's fields after its id and tick, in their wire order."""
+    return [a.n_rps, a.alpha_rad, a.mode, a.flags, list(a.outputs), list(a.desired), list(a.s), list(a.k), a.error_m,
+            None if a.ref is None else list(a.ref)]
+
+
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 4, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7}
+MAX_TRUTH_HULLS = 1024
 
 
 def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
@@ -354,5 +428,35 @@ def _build(tag: str, f: list[Any]) -> Message:
     if tag == "N":
         return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t", T), *_hull_of(f[3:12]))
     if tag == "X":
-        return Act(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "n", 1e4), _num(f[3], "alpha", 10.0))
+        return _act(f[0], _int(f[1], "tick"), f[2:])
+    if tag == "W":
+        return _truth(_int(f[0], "tick"), _num(f[1], "t", T), f[2], f[3], f[4])
     return Clock(_int(f[0], "tick"), _num(f[1], "t", T))
+
+
+def _act(vid: Any, tick: int, f: list[Any]) -> Act:
+    P = POSITION_LIMIT_M
+    return Act(_text(vid, "id", 64), tick, _num(f[0], "n", 1e4), _num(f[1], "alpha", 10.0), _mode(f[2]),
+               _int(f[3], "flags"), _pair(f[4], "outputs", P, True), _pair(f[5], "desired", P, True),
+               _pair(f[6], "s", P, True), _pair(f[7], "k", P, True), _maybe(f[8], "error", P, True), _ref(f[9]))
+
+
+def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> WorldTruth:
+    if not all(isinstance(x, list) and len(x) <= MAX_TRUTH_HULLS for x in (hulls, actuators, records)):
+        raise WireError(f"hulls, actuators and records are not lists of at most {MAX_TRUTH_HULLS}")
+    navs = []
+    for h in hulls:
+        if not isinstance(h, list) or len(h) != 10:
+            raise WireError("a true hull is not an id and nine numbers")
+        navs.append(Nav(_text(h[0], "id", 64), tick, t, *_hull_of(h[1:])))
+    acts = []
+    for a in actuators:
+        if not isinstance(a, list) or len(a) != 3:
+            raise WireError("true actuators are not an id and two numbers")
+        acts.append(Act(_text(a[0], "id", 64), tick, _num(a[1], "n", 1e4), _num(a[2], "alpha", 10.0)))
+    out = []
+    for a in records:
+        if not isinstance(a, list) or len(a) != 11:
+            raise WireError("a recorded act is not an id and ten fields")
+        out.append(_act(a[0], tick, a[1:]))
+    return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))

@@ -4,8 +4,10 @@
     swarm/<fleet>/vessel/<id>/telemetry   controller internals
     swarm/<fleet>/vessel/<id>/alert       alerts
     swarm/<fleet>/vessel/<id>/cmd         operator commands (queryable, answered with an ack)
-    swarm/<fleet>/vessel/<id>/truth/hull       simulation, lockstep: the world's true hull of each tick (Nav)
-    swarm/<fleet>/vessel/<id>/truth/actuators  simulation, lockstep: its true propeller and rudder (Act)
+    swarm/<fleet>/vessel/world/truth      simulation, lockstep: the world's true hulls and actuators of
+                                          each tick, every vessel in one message (WorldTruth); a
+                                          recording keeps them per vessel, on .../<id>/truth/hull (Nav)
+                                          and .../<id>/truth/actuators (Act)
     swarm/<fleet>/alive/<id>              liveliness token of every process
     swarm/<fleet>/formation               the validated formation (put and queryable)
     swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
@@ -54,8 +56,13 @@ def cmd(fleet: str, node_id: str) -> str:
     return f"{vessel_prefix(fleet, node_id)}/cmd"
 
 
+def world_truth(fleet: str) -> str:
+    """Under the vessel keys, so that a recorder of the fleet's vessel keys keeps it."""
+    return f"{vessel_prefix(fleet, 'world')}/truth"
+
+
 def truth_hull(fleet: str, node_id: str) -> str:
-    """Under the vessel's prefix, so that a recorder of the fleet's vessel keys keeps it."""
+    """A recording's channel of one vessel's true hull (split from `world_truth`)."""
     return f"{vessel_prefix(fleet, node_id)}/truth/hull"
 
 

@@ -38,7 +38,8 @@ DESCRIPTIONS = {
     "leader_ages_s": "age of each leader's newest state [s], by id",
     "w_hat": "disturbance estimate: surge [N], sway [N], yaw [N m]",
     "ref": "the sender's reference: three Taylor jets of order 4 (null until it has one)",
-    "flags": "bits: 1 saturated, 2 sliding condition violated, 4 det(b_hat) low, 8 virtual leader",
+    "flags": "bits: 1 saturated, 2 sliding condition violated, 4 det(b_hat) low, 8 virtual leader, 16 an act "
+             "with its record of the tick",
     "tick": "the simulation's tick", "toml": "the formation file as the supervisor validated it",
 }
 OWN_DESCRIPTIONS: dict[tuple[type, str], str] = {(codec.Clock, "t"): "simulated time of the tick [s]"}

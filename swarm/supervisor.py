@@ -6,6 +6,10 @@ state older than `stale_periods` periods, a vessel's sliding-condition, det(b_ha
 saturation flags (on their rising edge), and any two boats closer than the formation's minimum
 separation.
 
+The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
+rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
+state is stale after `stale_periods` sampling periods.
+
 A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
 so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
 separation alert) once its real states are in. The alerts kept in memory (`published_alerts`, the
@@ -38,6 +42,14 @@ FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition viol
                (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
 
 
+def sampling(formation: Formation, hz: float | None = None) -> dict[str, Any]:
+    """The zenoh settings of an observer that takes at most `hz` states a second of each node (default
+    the formation's telemetry rate): one ingress downsampling rule per node's state key."""
+    rate = formation.telemetry_hz if hz is None else hz
+    rules = [{"key_expr": keys.state(formation.fleet, x), "freq": rate} for x in formation.node_ids()]
+    return {"downsampling": [{"flows": ["ingress"], "messages": ["put"], "rules": rules}]}
+
+
 @dataclass
 class NodeView:
     id: str
@@ -65,6 +77,7 @@ class Supervisor:
         f = self.formation
         self.fleet = f.fleet
         self.period = 1.0 / f.rate_hz
+        self.sample_period = f.telemetry_every * self.period  # states come at most this often (`sampling`)
         self.nodes: dict[str, NodeView] = {n.id: NodeView(n.id, "leader") for n in f.leaders}
         for v in f.vessels:
             self.nodes[v.id] = NodeView(v.id, "vessel", v.follow.leaders)
@@ -147,7 +160,7 @@ class Supervisor:
 
     def tick(self) -> None:
         now = self.clock()
-        bound = self.stale_periods * self.period
+        bound = self.stale_periods * self.sample_period
         for view in self.nodes.values():
             stale = view.state is not None and now - view.received > bound
             if stale and not view.stale:

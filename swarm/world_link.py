@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import zenoh
@@ -20,7 +21,8 @@ class WorldLink:
 
     In real time `read` returns the newest navigation; in lockstep the node takes the navigation of
     each tick with `take`. Either way the next act carries the tick of the navigation last handed
-    out, so that the world applies it to the right tick."""
+    out, so that the world applies it to the right tick. The node hands over the record of its tick
+    first (`note`): the act carries it, and the world records the tick from it."""
 
     def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str,
                  on_nav: Callable[[codec.Nav], None] | None = None) -> None:
@@ -31,6 +33,7 @@ class WorldLink:
         self.arrived = threading.Event()
         self._notify: list[threading.Event] = [self.arrived]
         self._tick = 0
+        self._record: codec.Act | None = None
         self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
         self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
                                               congestion_control=zenoh.CongestionControl.BLOCK)
@@ -61,12 +64,21 @@ class WorldLink:
         nav = self.latest
         return None if nav is None else self.take(nav)
 
+    def note(self, record: codec.Act) -> None:
+        """What the world records of the tick whose command comes next (its mode, outputs, ...)."""
+        self._record = record
+
     def command(self, command: ActuatorCommand) -> None:
         self.send(command, self._tick)
 
     def send(self, command: ActuatorCommand, tick: int) -> None:
-        """Put `command` as the act of `tick`."""
-        self._pub.put(codec.encode(codec.Act(self.vessel_id, tick, command.n_rps, command.alpha_rad)))
+        """Put `command` as the act of `tick` (with the record noted for it, if any)."""
+        record, self._record = self._record, None
+        if record is None:
+            act = codec.Act(self.vessel_id, tick, command.n_rps, command.alpha_rad)
+        else:
+            act = replace(record, tick=tick, n_rps=command.n_rps, alpha_rad=command.alpha_rad)
+        self._pub.put(codec.encode(act))
 
     def advance(self, dt: float) -> None:
         pass

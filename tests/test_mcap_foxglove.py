@@ -135,7 +135,8 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
 
     # The reader of `swarm report` still finds its states and telemetry.
     _formation, states, telemetry = read_mcap(out / "run.mcap")
-    assert len(states["F1"]) == ticks + 1 - first and len(telemetry["F1"]) >= ticks + 1 - first
+    # Telemetry at the formation's telemetry_hz (default 5 Hz: every 4th tick) and at each change of mode.
+    assert len(states["F1"]) == ticks + 1 - first and len(telemetry["F1"]) >= (ticks + 1 - first) // 4
 
 
 def test_record_refuses_a_bad_origin(tmp_path, capsys):

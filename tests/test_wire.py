@@ -75,12 +75,31 @@ def test_a_reference_must_be_nil_or_all_its_numbers():
     st.builds(codec.Ack, IDS, st.sampled_from(sorted(codec.COMMANDS)), st.booleans(), MODES,
               st.text(max_size=50)),
     st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
-    st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6)),
+    st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6), MODES,
+              st.integers(0, 31), *[st.tuples(FINITE, FINITE)] * 4, st.floats(0, 100), refs),
     st.builds(codec.Clock, st.integers(0, 10**6), FINITE),
     st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, hulls, accels),
 ))
 def test_other_messages_round_trip(msg):
     assert codec.decode(codec.encode(msg)) == msg
+
+
+def test_world_truth_round_trip_and_a_plain_act_keeps_its_nans():
+    hull, accel = HullState(1, 2, 0.1, 0.5, 0.0, 0.01), BodyAcceleration(0.1, 0.0, 0.0)
+    record = codec.Act("F2", 7, 30.0, 0.1, "formation", 17, (1.0, 2.0), (1.5, 2.5), (0.1, 0.2), (3.0, 4.0), 0.05,
+                       tuple(float(i) for i in range(codec.REF_NUMBERS)))
+    truth = codec.WorldTruth(7, 0.35, (codec.Nav("F1", 7, 0.35, hull, accel), codec.Nav("F2", 7, 0.35, hull, accel)),
+                             (codec.Act("F1", 7, 0.0, 0.0), codec.Act("F2", 7, 29.5, 0.09)), (record,))
+    assert codec.decode(codec.encode(truth), "W") == truth
+    plain = codec.decode(codec.encode(codec.Act("F1", 3, 1.0, 0.0)), "X", "F1")
+    assert isinstance(plain, codec.Act) and plain.mode == "idle" and plain.ref is None
+    assert math.isnan(plain.error_m) and all(math.isnan(x) for x in (*plain.outputs, *plain.s))
+    items = msgpack.unpackb(codec.encode(truth))
+    for i, bad in ((4, [["F1", 1.0]]), (5, [["F1", 1.0, "x"]]), (6, [["F2", 1.0]]), (6, "x")):
+        broken = list(items)
+        broken[i] = bad
+        with pytest.raises(codec.WireError):
+            codec.decode(msgpack.packb(broken), "W")
 
 
 VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0.0, 0.0), BodyAcceleration(0, 0, 0),
@@ -89,9 +108,9 @@ VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0
 
 def test_version_2_is_refused_with_an_error_naming_both_versions():
     items = msgpack.unpackb(VALID)
-    assert items[:4] == ["S", 3, "L1", 2**63 + 7]  # the epoch follows the id
+    assert items[:4] == ["S", 4, "L1", 2**63 + 7]  # the epoch follows the id
     old = ["S", 2, *items[2:3], *items[4:]]  # a version-2 state: no epoch
-    with pytest.raises(codec.WireError, match="version 2: this node speaks version 3"):
+    with pytest.raises(codec.WireError, match="version 2: this node speaks version 4"):
         codec.decode(msgpack.packb(old), "S", "L1")
     for bad in (-1, -(2**63), 1.5, True, "1", None):  # msgpack cannot carry 2**64 or more
         items[3] = bad
@@ -111,7 +130,7 @@ def mutations(rng: random.Random) -> bytes:
     """An invalid payload for L1's state key, of one of many kinds."""
     import msgpack
 
-    fields = ["S", 3, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8, None]
+    fields = ["S", 4, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8, None]
     kind = rng.randrange(11)
     if kind == 0:
         return bytes(rng.randrange(256) for _ in range(rng.randrange(0, 80)))

@@ -14,6 +14,7 @@ import json
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import zenoh
@@ -33,7 +34,7 @@ from swarm.node import VesselNode
 from swarm.processes import Runner, serve
 from swarm.reach import gather_acks, no_answer, present, query_status
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
-from swarm.supervisor import Supervisor
+from swarm.supervisor import Supervisor, sampling
 from swarm.world_link import WorldLink
 from vessel.errors import InputError
 
@@ -278,7 +279,9 @@ def run_supervisor(args: argparse.Namespace) -> int:
     text = Path(args.formation).read_text(encoding="utf-8")
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
-    return serve(options_from_args(args), lambda s: Supervisor(s, formation, text))
+    options = options_from_args(args)
+    options = replace(options, extra={**sampling(formation), **options.extra})  # the states sampled, not all
+    return serve(options, lambda s: Supervisor(s, formation, text))
 
 
 def run_status(args: argparse.Namespace) -> int:

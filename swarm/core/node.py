@@ -117,6 +117,10 @@ class NodeCore:
         self._hw_cause = ""
         self._open = False
         self.last: TickReport | None = None
+        self.telemetry_every = formation.telemetry_every  # telemetry on every this many ticks (and mode changes)
+        self._has_followers = bool(formation.followers_of(vessel_id))
+        # A boat that records each tick from its act (the simulation world) takes the tick's record first.
+        self._note: Callable[[codec.Act], None] | None = getattr(hardware, "note", None)
         self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
@@ -234,16 +238,28 @@ class NodeCore:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok,
                                        hulls=hulls)
-        if fix is not None:  # followers first (in lockstep they wait for it), then the hull
-            self._publish_state(fix, tel, seq)
+        self._seq = number = self._seq + 1 if seq is None else seq
+        error, shape = self._errors(fix, tel)
+        ref = None if self.reference is None else to_numbers(self.reference)
+        if self._note is not None:  # the simulation world records the tick from its act
+            tr = tel.tracking
+            self._note(codec.Act(self.vessel_id, number, tel.command.n_rps, tel.command.alpha_rad, tel.mode.value,
+                                 self._flags(tel) | codec.FLAG_RECORD, tr.y if tr else NAN2, tr.y_d if tr else NAN2,
+                                 tr.s if tr else NAN2, tr.k if tr else NAN2, error, ref))
+        if fix is not None and self._has_followers:  # followers first (in lockstep they wait for it)
+            self._publish_state(fix, tel, number, ref)
         self.hardware.command(tel.command)
-        if tel.mode != self._last_mode:
+        if fix is not None and not self._has_followers:  # nobody waits for it: the act goes first
+            self._publish_state(fix, tel, number, ref)
+        changed = tel.mode != self._last_mode
+        if changed:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
                         f"mode {tel.mode.value}: {tel.reason}")
             self._last_mode = tel.mode
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
-        self._publish_telemetry(fix, tel, ages, seq)
+        if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
+            self._publish_telemetry(tel, ages, number, error, shape)
         self.last = tel
         return tel
 
@@ -291,16 +307,13 @@ class NodeCore:
             flags |= codec.FLAG_DET_LOW
         return flags
 
-    def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
+    def _publish_state(self, fix: NavigationFix, tel: TickReport, number: int, ref: tuple[float, ...] | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
-            self.vessel_id, self._seq + 1 if seq is None else seq,
-            time.time() if self._measured_at is None else self._measured_at, fix.state, fix.accel,
-            tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference),
-            self.epoch)))
+            self.vessel_id, number, time.time() if self._measured_at is None else self._measured_at, fix.state,
+            fix.accel, tel.mode.value, self._flags(tel), ref, self.epoch)))
 
-    def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
-                           seq: int | None = None) -> None:
-        self._seq = self._seq + 1 if seq is None else seq
+    def _errors(self, fix: NavigationFix | None, tel: TickReport) -> tuple[float, float]:
+        """The control point's distance to the desired point and to the reference's point."""
         error = shape = math.nan
         if fix is not None:
             px, py = control_point(fix.state, self.vessel.settings.d_m)
@@ -308,10 +321,14 @@ class NodeCore:
                 error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
             if self.reference_point is not None:
                 shape = math.hypot(px - self.reference_point[0], py - self.reference_point[1])
+        return error, shape
+
+    def _publish_telemetry(self, tel: TickReport, ages: dict[str, float], number: int, error: float,
+                           shape: float) -> None:
         tr = tel.tracking
         w = tel.disturbance
         self.bus.put_telemetry(codec.encode(codec.Telemetry(
-            self.vessel_id, self._seq, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
+            self.vessel_id, number, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
             tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
             tr.k if tr else NAN2, error, self._flags(tel), self.counters.rejected, ages,
             (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)))

@@ -88,8 +88,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.status(f)),
                       token=token, watch=watch)
     if kind == WORLD:
-        truth = tuple(k for v in formation.vessels for k in (keys.truth_hull(f, v.id), keys.truth_actuators(f, v.id)))
-        return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), *truth,
+        return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), keys.world_truth(f),
                            keys.alert(f, node_id)),
                       subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), token=token, watch=watch)
     if kind == ROUTER:
