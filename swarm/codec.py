@@ -42,11 +42,23 @@ from __future__ import annotations
 
 import math
 import secrets
-from dataclasses import dataclass, field, fields
 from typing import Any
 
 import msgpack
 
+from swarm.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
+from swarm.messages import Ack as Ack
+from swarm.messages import Act as Act
+from swarm.messages import Alert as Alert
+from swarm.messages import Clock as Clock
+from swarm.messages import CommandMessage as CommandMessage
+from swarm.messages import FormationMessage as FormationMessage
+from swarm.messages import Message as Message
+from swarm.messages import Nav as Nav
+from swarm.messages import Telemetry as Telemetry
+from swarm.messages import VesselState as VesselState
+from swarm.messages import WorldTruth as WorldTruth
+from swarm.messages import flat as flat
 from vessel.control.modes import Command as CommandName
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
@@ -76,97 +88,6 @@ class WireError(SwarmError, ValueError):
     """A payload that is not a valid message of the expected kind."""
 
 
-@dataclass(frozen=True, slots=True)
-class VesselState:
-    """A vessel's or virtual leader's state: `state` (position [m, NED], heading [rad], body rates
-    [m/s, rad/s]) and body accelerations `accel` [m/s^2, rad/s^2]; t is the sender's clock [s];
-    `epoch` the sender's session number (`new_epoch`), seq its count of states within that epoch."""
-
-    id: str
-    seq: int
-    t: float
-    state: HullState
-    accel: BodyAcceleration
-    mode: str = Mode.IDLE.value
-    flags: int = 0
-    ref: tuple[float, ...] | None = None  # the sender's reference (see the module docstring)
-    epoch: int = 0
-
-    def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return self.state, self.accel
-
-
-@dataclass(frozen=True, slots=True)
-class Telemetry:
-    id: str
-    seq: int
-    t: float
-    mode: str
-    reason: str
-    n_rps: float
-    alpha_rad: float
-    outputs: tuple[float, float]
-    desired: tuple[float, float]
-    s: tuple[float, float]
-    k: tuple[float, float]
-    error_m: float
-    flags: int
-    rejected: int
-    leader_ages_s: dict[str, float] = field(default_factory=dict)
-    w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    shape_error_m: float = math.nan
-
-
-@dataclass(frozen=True, slots=True)
-class Alert:
-    id: str
-    t: float
-    level: str
-    code: str
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class FormationMessage:
-    fleet: str
-    toml: str
-
-
-@dataclass(frozen=True, slots=True)
-class CommandMessage:
-    """`target` is one id or "*" (every node); `sender` the id the sender gives itself (see
-    `swarm.core.commands`: with no site nothing authenticates it)."""
-
-    command: str
-    target: str
-    t: float
-    sender: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Ack:
-    id: str
-    command: str
-    accepted: bool
-    mode: str
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class Nav:
-    """The simulated navigation of tick `tick` at time t [s]: state and body accelerations as in
-    `VesselState`."""
-
-    id: str
-    tick: int
-    t: float
-    state: HullState
-    accel: BodyAcceleration
-
-    def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return self.state, self.accel
-
-
 def _hull_items(state: HullState, accel: BodyAcceleration) -> list[float]:
     """The nine numbers of a hull on the wire, in their order (x, y, theta, u, v, r, u', v', r')."""
     return [state.x, state.y, state.theta, state.u, state.v, state.r, accel.u_dot, accel.v_dot, accel.r_dot]
@@ -180,79 +101,6 @@ def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
             BodyAcceleration(_num(f[6], "u_dot", A), _num(f[7], "v_dot", A), _num(f[8], "r_dot", A * 10)))
 
 
-_FIELD_NAMES: dict[type, tuple[str, ...]] = {}
-
-
-def _names(kind: type) -> tuple[str, ...]:
-    names = _FIELD_NAMES.get(kind)
-    if names is None:
-        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind))
-    return names
-
-
-def flat(msg: Message) -> dict[str, Any]:
-    """A message as one flat mapping of its fields (hull numbers by name), as recordings keep it
-    (what `dataclasses.asdict` gives with the state and accelerations spread out, without its deep
-    copies: every field is a number, string, tuple of numbers or map of numbers)."""
-    out: dict[str, Any] = {}
-    parts = []
-    for name in _names(type(msg)):
-        value = getattr(msg, name)
-        if name in ("state", "accel") and isinstance(value, HullState | BodyAcceleration):
-            parts.append(value)  # spread out after the other fields, as asdict's mapping was
-        elif isinstance(value, dict):
-            out[name] = dict(value)
-        else:
-            out[name] = value
-    for part in parts:
-        for inner in _names(type(part)):
-            out[inner] = getattr(part, inner)
-    return out
-
-
-NAN_PAIR = (math.nan, math.nan)
-
-
-@dataclass(frozen=True, slots=True)
-class Act:
-    """A vessel's command of tick `tick`, with what the world records of that tick (the fields of
-    its telemetry that describe the control step, and the reference of its state)."""
-
-    id: str
-    tick: int
-    n_rps: float
-    alpha_rad: float
-    mode: str = Mode.IDLE.value
-    flags: int = 0
-    outputs: tuple[float, float] = NAN_PAIR
-    desired: tuple[float, float] = NAN_PAIR
-    s: tuple[float, float] = NAN_PAIR
-    k: tuple[float, float] = NAN_PAIR
-    error_m: float = math.nan
-    ref: tuple[float, ...] | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class WorldTruth:
-    """A lockstep world's tick `tick` at time t: every hull's true state (`Nav`), every vessel's true
-    propeller speed and rudder angle (`Act` of those two alone), and the act it recorded of each
-    living vessel (`records`: the commanded propeller and rudder with the record of the tick)."""
-
-    tick: int
-    t: float
-    hulls: tuple[Nav, ...]
-    actuators: tuple[Act, ...]
-    records: tuple[Act, ...] = ()
-
-
-@dataclass(frozen=True, slots=True)
-class Clock:
-    tick: int
-    t: float
-
-
-Message = (VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
-           | WorldTruth)
 MODES = {m.value for m in Mode}
 COMMANDS = {c.value for c in CommandName}
 

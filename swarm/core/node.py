@@ -39,18 +39,17 @@ from swarm.core.bus import Bus
 from swarm.core.commands import CommandQueue, refusal
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen
+from swarm.core.report import NAN2, act_record, errors, flags_of, telemetry
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import control_point
 from vessel.model.propulsion import ActuatorCommand
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001
 # Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
 BY_SEQ_KEPT = 64
-NAN2 = (math.nan, math.nan)
 
 
 def _cause(problem: str) -> str:
@@ -239,13 +238,10 @@ class NodeCore:
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok,
                                        hulls=hulls)
         self._seq = number = self._seq + 1 if seq is None else seq
-        error, shape = self._errors(fix, tel)
+        error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
         ref = None if self.reference is None else to_numbers(self.reference)
         if self._note is not None:  # the simulation world records the tick from its act
-            tr = tel.tracking
-            self._note(codec.Act(self.vessel_id, number, tel.command.n_rps, tel.command.alpha_rad, tel.mode.value,
-                                 self._flags(tel) | codec.FLAG_RECORD, tr.y if tr else NAN2, tr.y_d if tr else NAN2,
-                                 tr.s if tr else NAN2, tr.k if tr else NAN2, error, ref))
+            self._note(act_record(self.vessel_id, number, tel, error, ref))
         if fix is not None and self._has_followers:  # followers first (in lockstep they wait for it)
             self._publish_state(fix, tel, number, ref)
         self.hardware.command(tel.command)
@@ -259,7 +255,8 @@ class NodeCore:
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
         if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
-            self._publish_telemetry(tel, ages, number, error, shape)
+            self.bus.put_telemetry(codec.encode(telemetry(self.vessel_id, number, tel, ages, error, shape,
+                                                          self.counters.rejected)))
         self.last = tel
         return tel
 
@@ -296,42 +293,10 @@ class NodeCore:
             else:
                 self._alert("info", "leader.back", f"leader {slot.id} back")  # after the hold
 
-    @staticmethod
-    def _flags(tel: TickReport) -> int:
-        flags = 0
-        if tel.command.saturated:
-            flags |= codec.FLAG_SATURATED
-        if tel.sliding_violation:
-            flags |= codec.FLAG_SLIDING
-        if tel.det_margin_low:
-            flags |= codec.FLAG_DET_LOW
-        return flags
-
     def _publish_state(self, fix: NavigationFix, tel: TickReport, number: int, ref: tuple[float, ...] | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
             self.vessel_id, number, time.time() if self._measured_at is None else self._measured_at, fix.state,
-            fix.accel, tel.mode.value, self._flags(tel), ref, self.epoch)))
-
-    def _errors(self, fix: NavigationFix | None, tel: TickReport) -> tuple[float, float]:
-        """The control point's distance to the desired point and to the reference's point."""
-        error = shape = math.nan
-        if fix is not None:
-            px, py = control_point(fix.state, self.vessel.settings.d_m)
-            if tel.desired_point is not None:
-                error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
-            if self.reference_point is not None:
-                shape = math.hypot(px - self.reference_point[0], py - self.reference_point[1])
-        return error, shape
-
-    def _publish_telemetry(self, tel: TickReport, ages: dict[str, float], number: int, error: float,
-                           shape: float) -> None:
-        tr = tel.tracking
-        w = tel.disturbance
-        self.bus.put_telemetry(codec.encode(codec.Telemetry(
-            self.vessel_id, number, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
-            tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
-            tr.k if tr else NAN2, error, self._flags(tel), self.counters.rejected, ages,
-            (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)))
+            fix.accel, tel.mode.value, flags_of(tel), ref, self.epoch)))
 
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:

@@ -1,0 +1,57 @@
+"""What a node says of one tick: the flags of its messages, its errors, its telemetry and the act
+record the simulation world keeps (`swarm.codec` version 4)."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from swarm import codec
+from swarm.core.boat import NavigationFix
+from vessel.control.stack import TickReport
+from vessel.model.geometry import control_point
+
+NAN2 = (math.nan, math.nan)
+
+
+def flags_of(tel: TickReport) -> int:
+    flags = 0
+    if tel.command.saturated:
+        flags |= codec.FLAG_SATURATED
+    if tel.sliding_violation:
+        flags |= codec.FLAG_SLIDING
+    if tel.det_margin_low:
+        flags |= codec.FLAG_DET_LOW
+    return flags
+
+
+def errors(fix: NavigationFix | None, tel: TickReport, d_m: float,
+           reference_point: tuple[float, float] | None) -> tuple[float, float]:
+    """The control point's distance to the desired point and to the reference's point (NaN without)."""
+    error = shape = math.nan
+    if fix is not None:
+        px, py = control_point(fix.state, d_m)
+        if tel.desired_point is not None:
+            error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
+        if reference_point is not None:
+            shape = math.hypot(px - reference_point[0], py - reference_point[1])
+    return error, shape
+
+
+def act_record(vessel_id: str, number: int, tel: TickReport, error: float, ref: tuple[float, ...] | None) -> codec.Act:
+    """The tick as the world records it, in the act that carries its command."""
+    tr = tel.tracking
+    return codec.Act(vessel_id, number, tel.command.n_rps, tel.command.alpha_rad, tel.mode.value,
+                     flags_of(tel) | codec.FLAG_RECORD, tr.y if tr else NAN2, tr.y_d if tr else NAN2,
+                     tr.s if tr else NAN2, tr.k if tr else NAN2, error, ref)
+
+
+def telemetry(vessel_id: str, number: int, tel: TickReport, ages: dict[str, float], error: float, shape: float,
+              rejected: int) -> codec.Telemetry:
+    tr = tel.tracking
+    w = tel.disturbance
+    return codec.Telemetry(
+        vessel_id, number, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
+        tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
+        tr.k if tr else NAN2, error, flags_of(tel), rejected, ages,
+        (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)
