@@ -11,7 +11,8 @@ every channel's metadata names its fleet and kind ("state", "telemetry", "alert"
 "clock", "scene", "tf", "log", "fix") and, for a node's own channels, its id.
 
 Zenoh's callback only queues what arrives (key, payload, arrival time); the recorder's own loop
-decodes and writes. A slow write (the first of a channel, a scene) then never holds up Zenoh's
+decodes and writes, every 50 ms (or sooner when much has come), so that it wakes a few times a
+second, not once a sample. A slow write (the first of a channel, a scene) then never holds up Zenoh's
 delivery, which would drop samples for this subscriber while it waits.
 
 The writer is chunked (64 KiB) and indexed: a recorder killed mid-run loses at most its last chunk;
@@ -39,6 +40,8 @@ from swarm.session import direct
 RECORDER_ID = "recorder"
 PROFILE = "x-usv-swarm"
 QUEUE_LIMIT = 200_000  # samples waiting to be written (minutes of a large fleet); beyond, the oldest go
+WRITE_EVERY_S = 0.05  # the loop writes what has come in this often (a lockstep run delivers thousands a second)
+WAKE_AT = 2000  # ... or as soon as this many wait
 
 
 def library() -> str:
@@ -81,7 +84,8 @@ class Recorder:
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
-        self._arrived.set()
+        if len(self._inbox) >= WAKE_AT:  # else the loop takes what came every WRITE_EVERY_S: few wake-ups
+            self._arrived.set()
 
     def _write_queued(self) -> None:
         while self._inbox:
@@ -117,7 +121,7 @@ class Recorder:
             attempts = 0
             next_fetch = time.monotonic() + 0.2
             while not stop.is_set():
-                self._arrived.wait(0.05)
+                self._arrived.wait(WRITE_EVERY_S)
                 self._arrived.clear()
                 self._write_queued()
                 if not self.has_formation and attempts < 100 and time.monotonic() >= next_fetch:

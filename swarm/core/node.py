@@ -77,6 +77,20 @@ class LockstepSource(Protocol):
         """The fix of `nav`; the next command answers its tick."""
 
 
+class Wake(threading.Event):
+    """An event that a setter sets only once `awaiting()` holds (None: always), so that a thread
+    waiting for a whole tick wakes once, not at every state of a leader running ahead."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.awaiting: Callable[[], bool] | None = None
+
+    def set(self) -> None:
+        check = self.awaiting
+        if check is None or check():
+            super().set()
+
+
 class NodeCore:
     """One follower's node. `clock` is monotonic seconds (injectable for tests)."""
 
@@ -120,7 +134,7 @@ class NodeCore:
         self._has_followers = bool(formation.followers_of(vessel_id))
         # A boat that records each tick from its act (the simulation world) takes the tick's record first.
         self._note: Callable[[codec.Act], None] | None = getattr(hardware, "note", None)
-        self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
+        self.arrived = Wake()  # set whenever a leader state comes in (lockstep: once its tick can go)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
     # --- wiring ---------------------------------------------------------------------------------
@@ -337,12 +351,10 @@ class NodeCore:
         try:
             while not stop.is_set():
                 deadline = self.clock() + timeout_s
+                self.arrived.awaiting = (lambda k=k: self._ready(source, k))  # wake only when tick k can go
                 while not stop.is_set():
                     nav = source.latest
-                    # A leader whose process is gone (presence) is not waited for: it is lost.
-                    ready = nav is not None and nav.tick >= k and all(
-                        k in s.by_seq or not s.alive for s in self.slots.values())
-                    if ready:
+                    if self._ready(source, k):
                         break
                     if self.clock() > deadline:
                         missing = [s.id for s in self.slots.values() if k not in s.by_seq]
@@ -364,6 +376,12 @@ class NodeCore:
                 k += 1
         finally:
             self.shutdown()
+
+    def _ready(self, source: LockstepSource, k: int) -> bool:
+        """Whether tick k can be computed: its navigation is in, and every leader's state of it (a
+        leader whose process is gone, by presence, is not waited for: it is lost)."""
+        nav = source.latest
+        return nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.slots.values())
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""
