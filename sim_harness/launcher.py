@@ -34,6 +34,7 @@ from vessel.hw.config import load_hardware
 
 HIL_ORIGIN = (47.0, 8.0)  # where a formation without [origin] is put for NMEA in a hardware-in-the-loop run
 LINK_SUFFIX = "-link"  # the emulator child of node X is "X-link"
+START_S_PER_PROCESS = 0.6  # real time: the epoch lies this much per process ahead of the launch (at least 8 s)
 
 
 def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dict[str, LinkSpec]:
@@ -138,7 +139,10 @@ class Launch:
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp, *link("supervisor")])]
-        epoch = ["--epoch", repr(time.time() + 8.0)] if self.clock == "realtime" else []
+        # Real time starts at a common epoch far enough ahead that every process is up by then (on
+        # two cores a process takes about half a second of the machine to start).
+        lead_s = max(8.0, START_S_PER_PROCESS * (len(f.vessels) + len(f.leaders) + 4))
+        epoch = ["--epoch", repr(time.time() + lead_s)] if self.clock == "realtime" else []
         linked = {x for e in scenario.events for x in (e.cut, e.heal) if x is not None}
         if linked - set(self.links):
             node = sorted(linked - set(self.links))[0]

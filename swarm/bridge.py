@@ -86,7 +86,11 @@ def clean(value: Any) -> Any:
 
 def json_payload(msg: codec.Message) -> bytes:
     """A message as recordings keep it: `codec.flat` in JSON, non-finite numbers as null."""
-    return json.dumps(clean(codec.flat(msg))).encode()
+    fields = codec.flat(msg)
+    try:  # most messages hold no NaN: one pass in C (the same text as through `clean`)
+        return json.dumps(fields, allow_nan=False).encode()
+    except ValueError:
+        return json.dumps(clean(fields)).encode()
 
 
 _FOXGLOVE: dict[str, type[SceneUpdate] | type[FrameTransform] | type[Log] | type[LocationFix]] = {

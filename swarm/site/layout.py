@@ -24,12 +24,15 @@ import shutil
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from formation_config.model import Formation
 from swarm import keys
-from swarm.site import pki, rules
+from swarm.site import rules
 from vessel.errors import InputError
+
+if TYPE_CHECKING:  # the certificates' library is loaded by `write` alone (about 14 MB a process)
+    from swarm.site import pki
 
 DEFAULT_BASE_PORT = 7447
 DEFAULT_HOST = "127.0.0.1"
@@ -186,6 +189,8 @@ def write(site: Site, formation: Formation, out: Path, days: int = 365) -> Site:
     if not out.parent.is_dir():
         raise InputError(f"cannot write the site to '{out}': the folder '{out.parent}' does not exist")
     acl = rules.access_control(formation, {n.id: n.kind for n in site.nodes.values()}, site.simulation)
+    from swarm.site import pki
+
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         authority = pki.make_authority(site.name, days)
