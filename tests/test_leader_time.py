@@ -149,3 +149,20 @@ def test_a_5_s_partition_of_one_leader_degrades_with_an_alert_and_is_back_within
     back = [t for t, m in timeline if m == "formation" and t >= 15.0]
     assert back and back[0] - 15.0 <= 3.0, timeline
     assert any(code == "leader.stale" and "L1" in text for code, text in run["alerts"]), run["alerts"]
+
+
+def test_the_clock_check_keeps_the_window_minimum_at_any_rate():
+    """The sliding minimum (kept in O(1) a sample) equals the minimum over the window's samples."""
+    from collections import deque
+
+    rng = random.Random(7)
+    check, window, t = ClockCheck(window_s=2.0), deque(), 0.0
+    for _ in range(5000):
+        t += rng.uniform(0.0, 0.05)
+        sent = t - rng.uniform(-0.3, 0.8)
+        check.add(t, sent)
+        window.append((t, t - sent))
+        while window[0][0] < t - 2.0:
+            window.popleft()
+        assert check.offset_s() == min(o for _, o in window)
+    assert len(check.samples) < len(window)

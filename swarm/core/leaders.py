@@ -87,17 +87,24 @@ class ClockCheck:
 
     bound_s: float = 0.5
     window_s: float = 10.0
-    samples: deque[tuple[float, float]] = field(default_factory=deque)  # (arrival, apparent offset)
+    # (arrival, apparent offset) of the samples in the window that a later one has not undercut:
+    # offsets rise from the front, which is the window's minimum (O(1) a sample, however many
+    # states a second come: a lockstep run delivers thousands).
+    samples: deque[tuple[float, float]] = field(default_factory=deque)
     over: bool = False
 
     smallest: float = math.nan  # over the window; written by `add` alone, so that a reader on another thread is safe
 
     def add(self, arrival: float, sent: float) -> None:
         """Called on the receiving thread only (the node's transport callback)."""
-        self.samples.append((arrival, arrival - sent))
-        while self.samples and self.samples[0][0] < arrival - self.window_s:
-            self.samples.popleft()
-        self.smallest = min(o for _, o in self.samples)
+        offset = arrival - sent
+        samples = self.samples
+        while samples and samples[-1][1] >= offset:  # never the minimum again while this one is in
+            samples.pop()
+        samples.append((arrival, offset))
+        while samples[0][0] < arrival - self.window_s:
+            samples.popleft()
+        self.smallest = samples[0][1]
 
     def offset_s(self) -> float:
         """The smallest apparent offset in the window (nan with no sample)."""
