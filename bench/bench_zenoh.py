@@ -92,7 +92,7 @@ def latency(count: int, rate: float) -> dict[str, object]:
     with SessionOptions(listen=(endpoint,), connect=()).open() as session:
         node = VesselNode(session, FORMATION, "F1", LocalHull(FORMATION.vessel("F1").settings.params,
                                                               start_pose(FORMATION, "F1")))
-        decode_and_store = node._on_state_for("L1")  # the node's own subscriber callback
+        decode_and_store = node.zenoh_bus._on_state_for(node, "L1")  # the node's own subscriber callback
         slot = node.slots["L1"]
 
         def on_bare(sample) -> None:
@@ -133,7 +133,7 @@ def node_tick(repeat: int) -> dict[str, float]:
                                                               start_pose(FORMATION, "F1")), auto_start=True,
                           clock=lambda: ticks[0] * 0.05)  # simulated time: a tick per 50 ms
         node.start()
-        on_state = node._on_state_for("L1")
+        on_state = node.zenoh_bus._on_state_for(node, "L1")
 
         class Sample:
             def __init__(self, data: bytes) -> None:

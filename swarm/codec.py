@@ -96,6 +96,12 @@ def _hull_items(state: HullState, accel: BodyAcceleration) -> list[float]:
 def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
     """The nine numbers back, each checked against its plausible range."""
     P, V, R, A = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT
+    x, y, th, u, v, r, ud, vd, rd = f
+    # The common case in one expression: nine floats, each in range (NaN fails every comparison).
+    if (type(x) is type(y) is type(th) is type(u) is type(v) is type(r) is type(ud) is type(vd) is type(rd) is float
+            and -P <= x <= P and -P <= y <= P and -1e4 <= th <= 1e4 and -V <= u <= V and -V <= v <= V
+            and -R <= r <= R and -A <= ud <= A and -A <= vd <= A and -10 * A <= rd <= 10 * A):
+        return HullState(x, y, th, u, v, r), BodyAcceleration(ud, vd, rd)
     return (HullState(_num(f[0], "x", P), _num(f[1], "y", P), _num(f[2], "theta", 1e4), _num(f[3], "u", V),
                       _num(f[4], "v", V), _num(f[5], "r", R)),
             BodyAcceleration(_num(f[6], "u_dot", A), _num(f[7], "v_dot", A), _num(f[8], "r_dot", A * 10)))
@@ -223,6 +229,8 @@ def _ref(x: Any) -> tuple[float, ...] | None:
         return None
     if not isinstance(x, list) or len(x) != REF_NUMBERS:
         raise WireError(f"ref is not nil or {REF_NUMBERS} numbers")
+    if all(type(v) is float and -REF_LIMIT <= v <= REF_LIMIT for v in x):
+        return tuple(x)
     return tuple(_num(v, "ref", REF_LIMIT) for v in x)
 
 
