@@ -1,13 +1,14 @@
 """Benchmark of the many-process simulation; prints JSON.
 
-Targets (issue 6): lockstep real-time factor, paper-straight >= 50x and the 7-vessel wedge >= 10x;
+Targets (issue 17): lockstep real-time factor, paper-straight >= 50x and the 7-vessel wedge >= 10x;
 real time at 20 Hz, the largest fleet of vessel processes with <= 1 % missed ticks and p99 leader-
-state age <= 100 ms (target >= 30 vessels); resident memory per vessel process <= 80 MB.
+state age <= 100 ms in every run (target 40 vessels, 5 runs of 5); resident memory per vessel
+process <= 60 MB.
 Baselines in the same run: the in-process engine on the same scenario, and the CPU time a bare
 zenoh-python subscriber spends per delivered sample (the floor under every message of a tick);
 the lockstep runs also report the most CPU cores the whole fleet used at once.
 The real-time factor is taken over the world's tick loop (start-up excluded) and over the whole
-launch. Run: python bench/bench_processes.py [--sizes 5,10,20]
+launch. Run: python bench/bench_processes.py [--sizes 5,10,20] [--runs 5] [--skip-lockstep]
 """
 
 from __future__ import annotations
@@ -204,6 +205,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="5,10,20")
     parser.add_argument("--realtime-s", type=float, default=30.0)
+    parser.add_argument("--runs", type=int, default=1, help="real-time runs of each size")
+    parser.add_argument("--skip-lockstep", action="store_true")
     parser.add_argument("--subscriber", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--seconds", type=float, default=5.0, help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -218,14 +221,21 @@ def main() -> None:
             "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
             "machine": {"python": platform.python_version(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "system": platform.system()},
-            "targets": {"lockstep_paper_straight_rtf": 50, "lockstep_wedge_7_rtf": 10, "realtime_vessels": 30,
-                        "missed_fraction": 0.01, "leader_age_p99_ms": 100, "vessel_rss_mb": 80},
+            "targets": {"lockstep_paper_straight_rtf": 50, "lockstep_wedge_7_rtf": 10, "realtime_vessels": 40,
+                        "missed_fraction": 0.01, "leader_age_p99_ms": 100, "vessel_rss_mb": 60},
             "baseline_delivery": {"zenoh_default_runtime": delivery_cpu(None),
                                   "lean_runtime": delivery_cpu(LEAN_RUNTIME)},
-            "lockstep": {"paper_straight": lockstep("paper-straight", 120.0, tmp),
-                         "wedge_7": lockstep(wedge, 60.0, tmp)},
-            "realtime": [realtime(int(n), args.realtime_s, tmp) for n in args.sizes.split(",")],
         }
+        if not args.skip_lockstep:
+            report["lockstep"] = {"paper_straight": lockstep("paper-straight", 120.0, tmp),
+                                  "wedge_7": lockstep(wedge, 60.0, tmp)}
+        runs = []
+        for n in args.sizes.split(","):
+            for r in range(args.runs):
+                folder = tmp / f"rt-{n}-{r}"
+                folder.mkdir()
+                runs.append(realtime(int(n), args.realtime_s, folder))
+        report["realtime"] = runs
     print(json.dumps(report, indent=2))
 
 
