@@ -160,6 +160,8 @@ def test_draw_writes_png(tmp_path, capsys):
         (HAND_WRITTEN.replace('trajectory = "line"', 'trajectory = "lne"', 1), "did you mean 'line'"),
         (HAND_WRITTEN.replace("d_m = 2.0", "d_m = true"), "must be a number"),
         (HAND_WRITTEN.replace('scheme = "l-l"', 'scheme = "ll"'), "'l-psi' or 'l-l'"),
+        (HAND_WRITTEN.replace("rate_hz = 20.0", "rate_hz = 20.0\ntelemetry_hz = 25.0"), "must be at most rate_hz"),
+        (HAND_WRITTEN.replace("rate_hz = 20.0", "rate_hz = 20.0\ntelemetry_hz = 0"), "must be greater than 0"),
     ],
 )
 def test_bad_files_give_one_sentence_and_exit_2(tmp_path, capsys, text, phrase):

@@ -7,6 +7,7 @@ other does too. The clock is the test's own, so the walk is exact and takes no w
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import subprocess
@@ -92,6 +93,10 @@ def walk() -> dict[str, object]:
         "modes": modes, "ack_ok": ack.accepted, "formation_at_s": formation_at,
         "alerts": [(a.code, a.text) for a in alerts],
         "states": len(bus.states), "telemetry_modes": sorted({t.mode for t in telemetry}),
+        "telemetry_every": core.telemetry_every,
+        "telemetry_seqs": [t.seq for t in telemetry[:-1]],  # the last is the shut-down's
+        "mode_change_seqs": [telemetry[0].seq] + [t.seq for prev, t in itertools.pairwise(telemetry[:-1])
+                                                  if t.mode != prev.mode],
         "last_error_m": [t.error_m for t in telemetry if t.mode == "formation"][-1],
         "zero_in_failsafe": commands_zero_in_failsafe, "closed": bus.closed,
         "zenoh_loaded": "zenoh" in sys.modules,
@@ -117,3 +122,8 @@ def test_the_core_walks_every_mode_through_the_loopback_bus_without_zenoh():
     assert r["alerts"][-1][0] == "shutdown"
     assert set(r["telemetry_modes"]) >= {"idle", "init", "formation", "degraded", "failsafe"}
     assert r["states"] > 400
+    # Telemetry at the formation's telemetry_hz (default 5 Hz at 20 Hz: every 4th tick) and at each
+    # change of mode, while a state goes out every tick.
+    every, seqs = r["telemetry_every"], r["telemetry_seqs"]
+    assert every == 4 and all(k % every == 0 or k in r["mode_change_seqs"] for k in seqs)
+    assert r["states"] // every <= len(seqs) <= r["states"] // every + len(r["modes"]) + 1
