@@ -8,7 +8,8 @@ Baselines in the same run: the in-process engine on the same scenario, and the C
 zenoh-python subscriber spends per delivered sample (the floor under every message of a tick);
 the lockstep runs also report the most CPU cores the whole fleet used at once.
 The real-time factor is taken over the world's tick loop (start-up excluded) and over the whole
-launch. Run: python bench/bench_processes.py [--sizes 5,10,20] [--runs 5] [--skip-lockstep]
+launch; the lockstep runs give each process's CPU a tick. Run:
+python bench/bench_processes.py [--sizes 5,10,20 | --sizes ''] [--runs 5] [--skip-lockstep]
 """
 
 from __future__ import annotations
@@ -59,10 +60,33 @@ class CpuSampler:
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
 
+        self.names: dict[int, str] = {}  # pid -> role ("vessel:F1", "record", "sim", ...)
+
     def _run(self) -> None:
         while not self.stop.wait(0.5):
-            self.samples.append((time.monotonic(), {pid: cpu_s(pid) for pid, args in children()
-                                                    if " -m swarm " in args}))
+            kids = [(pid, args) for pid, args in children() if " -m swarm " in args]
+            for pid, args in kids:
+                words = args.split()
+                role = words[words.index("swarm") + 1]
+                self.names[pid] = role + (":" + words[words.index("--id") + 1] if "--id" in words else "")
+            self.samples.append((time.monotonic(), {pid: cpu_s(pid) for pid, _ in kids}))
+
+    def per_tick_ms(self, ticks: int, loop_wall_s: float) -> dict[str, float]:
+        """CPU milliseconds a tick of each process (and "total"), over the middle 70 % of the world's
+        loop (the world is the last to end; start-up and shut-down left out)."""
+        world = [p for p, n in self.names.items() if n == "sim"]
+        seen = [(t, d) for t, d in self.samples if world and world[0] in d]
+        if len(seen) < 3 or loop_wall_s <= 0.0:
+            return {}
+        end = seen[-1][0]
+        a = min(seen, key=lambda x: abs(x[0] - (end - 0.8 * loop_wall_s)))
+        b = min(seen, key=lambda x: abs(x[0] - (end - 0.1 * loop_wall_s)))
+        n = ticks * (b[0] - a[0]) / loop_wall_s
+        if n <= 0:
+            return {}
+        out = {self.names.get(p, str(p)): 1e3 * (b[1][p] - a[1][p]) / n for p in b[1] if p in a[1]}
+        out = dict(sorted(out.items(), key=lambda x: -x[1]))
+        return {"total": sum(out.values()), **out}
 
     def __enter__(self) -> CpuSampler:
         self.thread.start()
@@ -91,7 +115,8 @@ def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
     inproc = time.perf_counter() - t0
     return {"duration_s": duration, "launch_wall_s": wall, "loop_wall_s": world["loop_wall_s"],
             "rtf_loop": duration / world["loop_wall_s"], "rtf_launch": duration / wall,
-            "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores()}
+            "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores(),
+            "cpu_ms_per_tick": cpu.per_tick_ms(int(world["ticks"]), float(world["loop_wall_s"]))}
 
 
 def delivery_cpu(runtime: str | None, seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, float]:
@@ -230,7 +255,7 @@ def main() -> None:
             report["lockstep"] = {"paper_straight": lockstep("paper-straight", 120.0, tmp),
                                   "wedge_7": lockstep(wedge, 60.0, tmp)}
         runs = []
-        for n in args.sizes.split(","):
+        for n in filter(None, args.sizes.split(",")):
             for r in range(args.runs):
                 folder = tmp / f"rt-{n}-{r}"
                 folder.mkdir()

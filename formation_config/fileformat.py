@@ -211,9 +211,9 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
     repair_delay = REPAIR_DELAY_S
     with reader.gather():
         repair_delay = reader.number(data, "repair_delay_s", "", REPAIR_DELAY_S, greater_than=0.0, at_most=600.0)
-    telemetry = TELEMETRY_HZ
+    telemetry = min(TELEMETRY_HZ, rate) if rate > 0.0 else TELEMETRY_HZ  # the default: 5 Hz, or every tick
     with reader.gather():
-        telemetry = reader.number(data, "telemetry_hz", "", TELEMETRY_HZ, greater_than=0.0)
+        telemetry = reader.number(data, "telemetry_hz", "", telemetry, greater_than=0.0)
         if rate > 0.0 and telemetry > rate:
             raise reader.fail("telemetry_hz", f"must be at most rate_hz ({rate:g} Hz): telemetry goes out on "
                               f"some of the ticks, not {telemetry:g} times a second.")
