@@ -8,7 +8,7 @@ the timeout is named and the run stops. The arithmetic is `sim_harness.engine.Si
 lockstep run equals the in-process engine for the same scenario and seed.
 
 A vessel's act carries what the world records of its tick (mode, outputs, s, k, flags: codec
-version 4), so the world takes no telemetry in lockstep (telemetry goes out at the formation's
+version 5), so the world takes no telemetry in lockstep (telemetry goes out at the formation's
 lower `telemetry_hz`); in real time it takes the vessels' telemetry for their leader ages, and for
 the records of a boat whose acts carry none (a hardware-in-the-loop card).
 
@@ -26,22 +26,21 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
-import signal
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import zenoh
 
+from formation_config.live import LiveFormation
 from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
-from sim_harness.environment import Event
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
+from sim_harness.world_events import WorldEvents
 from swarm import codec, keys
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
@@ -99,12 +98,15 @@ def has_record(act: codec.Act) -> bool:
     return bool(act.flags & codec.FLAG_RECORD)
 
 
-class WorldProcess:
+class WorldProcess(WorldEvents):
     def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
                  timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), clock: str = "lockstep",
                  speed_up: float = 1.0, epoch_wall: float | None = None,
                  pids: dict[str, int] | None = None) -> None:
         self.pids = pids or {}  # vessel processes, for kill events
+        # The formation in force, as the nodes repair it after a kill (formation_config.live): the
+        # slots that truth and shape errors are taken against, and the version log of the result.
+        self.live = LiveFormation(scenario.formation, scenario.formation)
         self.clock_mode = clock
         self.speed_up = speed_up
         self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock
@@ -189,6 +191,7 @@ class WorldProcess:
             self._event.clear()
 
     def run(self, stop: threading.Event) -> None:
+        self._stop = stop
         try:
             if self.clock_mode == "realtime":
                 self._run_realtime(stop)
@@ -213,7 +216,7 @@ class WorldProcess:
         pending: _Pending | None = None
         for k in range(world.ticks + 1):
             t = k * dt
-            self._carry_out(world.apply_events(t))
+            f = self._carry_out(world.apply_events(t), t)
             alive = [v for v in self.vessels if v not in world.dead]
             measured = world.measure()
             for vid in alive:
@@ -284,17 +287,6 @@ class WorldProcess:
             self._next_progress = now + 0.5
             print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
 
-    def _carry_out(self, events: list[Event]) -> None:
-        """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's
-        computer would; a cut or healed link is its emulator's (SIGUSR1 cuts, SIGUSR2 heals)."""
-        for event in events:
-            for node, pid, sig in ((event.kill, self.pids.get(event.kill or ""), signal.SIGKILL),
-                                   (event.cut, self.pids.get(f"{event.cut}-link"), signal.SIGUSR1),
-                                   (event.heal, self.pids.get(f"{event.heal}-link"), signal.SIGUSR2)):
-                if node is not None and pid is not None:
-                    with contextlib.suppress(ProcessLookupError):
-                        os.kill(pid, sig)
-
     def _run_realtime(self, stop: threading.Event) -> None:
         """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
         integrate with the newest command of each vessel (neutral if it has sent none)."""
@@ -318,7 +310,7 @@ class WorldProcess:
             if stop.is_set():
                 break
             t = k * dt
-            self._carry_out(world.apply_events(t))
+            f = self._carry_out(world.apply_events(t), t)
             for vid, m in world.measure().items():
                 if vid in world.dead:
                     continue
@@ -364,7 +356,8 @@ class WorldProcess:
         self.write()
 
     def write(self) -> None:
-        result = self.world.result()
+        result = replace(self.world.result(), formation=self.live.current)
+        result.log.extend(self.live.log)
         self.out.mkdir(parents=True, exist_ok=True)
         np.savez(self.out / "series.npz", **{f"{vid}/{c}": result.series[vid][c]  # type: ignore[arg-type]
                                               for vid in result.series for c in CHANNELS})

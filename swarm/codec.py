@@ -1,18 +1,18 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (4).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (5).
 
-    VesselState  ["S", 3, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 5, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 3, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 5, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 3, id, t, level, code, text]
-    Formation    ["F", 3, fleet, toml_text]
-    Command      ["C", 3, command, target, t, sender]
-    Ack          ["K", 3, id, command, accepted, mode, text]
-    Nav          ["N", 3, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 4, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+    Alert        ["A", 5, id, t, level, code, text]
+    Formation    ["F", 5, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 5, command, target, t, sender]
+    Ack          ["K", 5, id, command, accepted, mode, text]
+    Nav          ["N", 5, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 5, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
                   ref[15] | nil]
-    Clock        ["Z", 4, tick, t]
-    WorldTruth   ["W", 4, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+    Clock        ["Z", 5, tick, t]
+    WorldTruth   ["W", 5, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil], ...]]
 
@@ -30,7 +30,12 @@ stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`
 `swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
 refused with an error that names both versions: every node of a fleet must run one version.
 
-Version 4 (telemetry may go out at a lower rate than state, `Formation.telemetry_hz`) added to Act
+Version 4 added to Formation its version (0: the file the fleet was launched with), the time it
+takes over (`switch_at`, on the clock the fleet runs on; 0: now) and the changes made to the file's
+graph since (`changes`: ("lost", id) and ("joined", id), in order, which `formation_config.live`
+replays with the pure repair and join rules, so that the graph itself never goes on the wire).
+
+Version 5 (telemetry may go out at a lower rate than state, `Formation.telemetry_hz`) added to Act
 what the world records of a vessel's tick (mode, flags, controller outputs, desired outputs, s, k,
 the error it measured, the reference it published), so that the world needs no telemetry; and
 WorldTruth, the world's true hulls and actuators of one lockstep tick in one message, with the act
@@ -64,7 +69,9 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 4
+VERSION = 5
+CHANGE_KINDS = ("lost", "joined")
+MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
@@ -167,7 +174,8 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Alert):
         return _pack(["A", VERSION, msg.id, msg.t, msg.level, msg.code, msg.text])
     if isinstance(msg, FormationMessage):
-        return _pack(["F", VERSION, msg.fleet, msg.toml])
+        return _pack(["F", VERSION, msg.fleet, msg.toml, msg.version, msg.switch_at,
+                      [list(c) for c in msg.changes]])
     if isinstance(msg, CommandMessage):
         return _pack(["C", VERSION, msg.command, msg.target, msg.t, msg.sender])
     if isinstance(msg, Ack):
@@ -191,7 +199,7 @@ def _act_items(a: Act) -> list[Any]:
             None if a.ref is None else list(a.ref)]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 4, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -270,7 +278,19 @@ def _build(tag: str, f: list[Any]) -> Message:
         return Alert(_text(f[0], "id", 64), _num(f[1], "t", T), level, _text(f[3], "code", 100),
                      _text(f[4], "text"))
     if tag == "F":
-        return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD))
+        changes = f[4]
+        if not isinstance(changes, list) or len(changes) > MAX_CHANGES:
+            raise WireError(f"formation changes must be a list of at most {MAX_CHANGES}")
+        pairs = []
+        for c in changes:
+            if not isinstance(c, list) or len(c) != 2 or c[0] not in CHANGE_KINDS:
+                raise WireError(f"a formation change must be [kind, id] with kind one of {', '.join(CHANGE_KINDS)}")
+            pairs.append((str(c[0]), _text(c[1], "changed ids", 1000)))
+        version = _int(f[2], "formation version")
+        if version < 0:
+            raise WireError(f"formation version must not be negative, not {version}")
+        return FormationMessage(_text(f[0], "fleet", 64), _text(f[1], "formation", MAX_PAYLOAD), version,
+                                _num(f[3], "switch_at", T), tuple(pairs))
     if tag == "C":
         command = _text(f[0], "command", 16)
         if command not in COMMANDS:

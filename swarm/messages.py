@@ -63,8 +63,13 @@ class Alert:
 
 @dataclass(frozen=True, slots=True)
 class FormationMessage:
+    """A formation as the supervisor serves and announces it (see swarm.codec's docstring, version 4)."""
+
     fleet: str
     toml: str
+    version: int = 0
+    switch_at: float = 0.0
+    changes: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,9 +1,11 @@
 """The vessel node on Zenoh: a `NodeCore` (`swarm.core.node`) on a `ZenohBus`.
 
 The bus declares subscribers on exactly the leaders' state keys (direct callbacks on zenoh's
-thread that only hand the payload to the core), liveliness subscribers on the leaders' tokens, the
-node's command queryable, its three publishers and its own token. Alerts are put with congestion
-control BLOCK, so that they are not dropped under load.
+thread that only hand the payload to the core; `follow` changes them when the formation is
+repaired), one liveliness subscriber on the fleet's tokens (a repair needs to know which boats are
+gone), a subscriber on the formation's announcements, the node's command queryable, its three
+publishers and its own token. Alerts are put with congestion control BLOCK, so that they are not
+dropped under load.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
-from swarm.session import direct, wait_for_tokens
+from swarm.session import direct, tokens_seen, wait_for_tokens
+
+PRESENT_WAIT_S = 2.0  # how long a rejoining node waits to hear each node of the fleet [s]
 
 __all__ = ["LeaderSlot", "NodeCounters", "VesselNode", "ZenohBus"]
 
@@ -37,36 +41,47 @@ class ZenohBus:
         self.vessel_id = vessel_id
         self.subscribed_keys: list[str] = []
         self._declared: list[Any] = []
+        self._states: dict[str, Any] = {}  # leader id -> its state subscriber
+        self._sink: NodeSink | None = None
         self._pub_state: Any = None
         self._pub_telemetry: Any = None
         self._pub_alert: Any = None
 
     def open(self, sink: NodeSink) -> None:
         s, f, me = self.session, self.fleet, self.vessel_id
-        for leader in sink.leader_ids:
-            key = keys.state(f, leader)
-            # Direct callbacks (on zenoh's thread): they only hand over the bytes, and save a thread hop.
-            self._declared.append(s.declare_subscriber(key, direct(self._on_state_for(sink, leader))))
-            self.subscribed_keys.append(key)
-        leaders = set(sink.leader_ids)
+        self._sink = sink
+        self.follow(sink.leader_ids)
 
         def on_alive(sample: zenoh.Sample) -> None:
             node = keys.id_from_key(str(sample.key_expr))
-            if node in leaders:
+            if node is not None:
                 sink.on_alive(node, sample.kind == zenoh.SampleKind.PUT)
 
         def on_command(query: zenoh.Query) -> None:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             query.reply(keys.cmd(f, me), sink.on_command(payload))
 
-        for leader in sink.leader_ids:
-            self._declared.append(s.liveliness().declare_subscriber(keys.alive(f, leader), on_alive, history=True))
+        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
+        self._declared.append(s.declare_subscriber(keys.formation(f), direct(
+            lambda sample: sink.on_formation(sample.payload.to_bytes()))))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = s.declare_publisher(keys.state(f, me))
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))
         self._pub_alert = s.declare_publisher(keys.alert(f, me), congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared += [self._pub_state, self._pub_telemetry, self._pub_alert]
         self._declared.append(s.liveliness().declare_token(keys.alive(f, me)))
+
+    def follow(self, leader_ids: tuple[str, ...]) -> None:
+        assert self._sink is not None, "open the bus first"
+        for leader in [x for x in self._states if x not in leader_ids]:
+            with contextlib.suppress(zenoh.ZError):
+                self._states.pop(leader).undeclare()
+        for leader in leader_ids:
+            if leader not in self._states:
+                # Direct callbacks (on zenoh's thread): they only hand over the bytes, and save a thread hop.
+                self._states[leader] = self.session.declare_subscriber(
+                    keys.state(self.fleet, leader), direct(self._on_state_for(self._sink, leader)))
+        self.subscribed_keys = [keys.state(self.fleet, x) for x in self._states]
 
     @staticmethod
     def _on_state_for(sink: NodeSink, leader: str) -> Callable[[zenoh.Sample], None]:
@@ -85,14 +100,22 @@ class ZenohBus:
         with contextlib.suppress(zenoh.ZError):
             self._pub_alert.put(payload)
 
+    def present_ids(self, expect: tuple[str, ...] = ()) -> set[str]:
+        # Each token is waited for (a session just opened hears them one by one); one that has not come
+        # within PRESENT_WAIT_S is absent.
+        seen = tokens_seen(self.session, [keys.alive(self.fleet, x) for x in expect], threading.Event(),
+                           PRESENT_WAIT_S)
+        return {x for x in (keys.id_from_key(k) for k in seen) if x}
+
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)
 
     def close(self) -> None:
-        for item in reversed(self._declared):
+        for item in [*self._states.values(), *reversed(self._declared)]:
             with contextlib.suppress(Exception):  # already gone with the session
                 item.undeclare()
         self._declared.clear()
+        self._states.clear()
 
 
 class VesselNode(NodeCore):
@@ -101,10 +124,10 @@ class VesselNode(NodeCore):
     def __init__(self, session: zenoh.Session, formation: Formation, vessel_id: str, hardware: Hardware,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
                  auto_start: bool = False, control: ControlOptions = ControlOptions(),
-                 freshness: Freshness | None = None) -> None:
+                 freshness: Freshness | None = None, rejoin: bool = False) -> None:
         self.zenoh_bus = ZenohBus(session, formation.fleet, vessel_id)
         super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, stale_periods, auto_start, control,
-                         freshness=freshness)
+                         freshness=freshness, rejoin=rejoin)
 
     @property
     def subscribed_keys(self) -> list[str]:

@@ -4,16 +4,14 @@ read navigation -> own state -> latest leader states (aged, predicted to now) ->
 controller -> (n, alpha), limits applied once by the stack -> hardware -> publish state, telemetry.
 
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
-`Hardware` (`swarm.core.boat`). Bus callbacks only decode, validate and store the newest state of a
-leader; a bad payload is counted and dropped. A leader's age is the synchronised clock (`wall_clock`)
-now minus its state's sender time, and it is predicted over that age; it is stale when that age
-passes `stale_periods` periods (default 3) plus the link's latency bound, or its presence has gone,
-and fresh again after a hold (`swarm.core.leaders.Freshness`). A sender whose apparent clock offset
-is over the bound raises a `clock.offset` alert (`swarm.core.leaders.ClockCheck`). Which states of
-a leader are accepted is `swarm.core.sequence`'s rule (epoch and sequence). Commands are answered
-with an ack, wait in a bounded queue (`swarm.core.commands`: newest of each kind, abort first) and
-take effect one a tick. Alerts are raised once per cause (a mode change, a leader going stale or
-coming back, a hardware problem starting or ending), not once per tick.
+`Hardware` (`swarm.core.boat`). Bus callbacks only store; a bad payload is counted and dropped. A
+leader's age is the synchronised clock now minus its state's sender time, and it is predicted over
+that age; it is stale past `stale_periods` periods plus the link's latency bound, or when its
+presence has gone, and fresh again after a hold (`swarm.core.leaders`). States are accepted by
+`swarm.core.sequence`'s rule. Commands wait in a bounded queue (`swarm.core.commands`) and take
+effect one a tick. Alerts are raised once per cause, not once per tick. The node keeps its place in
+the live formation itself (`swarm.core.relation`): it repairs the graph when a leader is lost and
+switches at an announced version's time, re-entering formation through the planner.
 
 Two tick sources drive a core: `run` on its own clock (real time, the field), and `run_lockstep`
 on the ticks of a simulation world (`LockstepSource`: a tick is computed once its navigation and
@@ -23,22 +21,21 @@ every living leader's state of that tick are in).
 from __future__ import annotations
 
 import math
-import re
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
 from formation_config.steady import NodeJet
 from swarm import codec
-from swarm.core.boat import Hardware, NavigationFix
-from swarm.core.bus import Bus
-from swarm.core.commands import CommandQueue, refusal
+from swarm.core.boat import Hardware, NavigationFix, problem_cause
+from swarm.core.bus import Bus, LockstepSource
+from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import Freshness, LeaderSlot, Seen
+from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
+from swarm.core.relation import LiveRelation
 from swarm.core.report import NAN2, act_record, errors, flags_of, telemetry
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
@@ -52,29 +49,11 @@ STALE_SLACK_S = 0.001
 BY_SEQ_KEPT = 64
 
 
-def _cause(problem: str) -> str:
-    """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
-    cause), so that an age growing each tick raises one alert, not one a tick."""
-    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
-
-
 @dataclass
 class NodeCounters:
     received: int = 0
     rejected: int = 0
     commands: int = 0
-
-
-class LockstepSource(Protocol):
-    """The simulation world's navigation, one sample per tick (`swarm.world_link.WorldLink`)."""
-
-    latest: codec.Nav | None
-
-    def notify(self, event: threading.Event) -> None:
-        """Set `event` whenever a navigation sample arrives."""
-
-    def take(self, nav: codec.Nav) -> NavigationFix:
-        """The fix of `nav`; the next command answers its tick."""
 
 
 class Wake(threading.Event):
@@ -97,7 +76,8 @@ class NodeCore:
     def __init__(self, formation: Formation, vessel_id: str, hardware: Hardware, bus: Bus,
                  clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
                  auto_start: bool = False, control: ControlOptions = ControlOptions(),
-                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None) -> None:
+                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None,
+                 rejoin: bool = False) -> None:
         self.formation = formation
         self.wall_clock = wall_clock  # the synchronised clock that senders stamp their states with
         self.vessel_id = vessel_id
@@ -111,24 +91,24 @@ class NodeCore:
         self.period = 1.0 / formation.rate_hz
         self.freshness = freshness or Freshness.of(self.period, stale_periods)
         self._measured_at: float | None = None  # the synchronised time of this tick's navigation
+        self.rejoin = rejoin  # a boat whose computer came back: it takes the slot the join rule gives
+        self._control = control
         self.controller = control_stack(self.vessel, formation.rate_hz, control,
                                         min_separation_m=formation.checks.min_separation_m)
-        self.slots = {x: LeaderSlot(x, d_m=formation.control_distance(x), feedback=self.vessel.settings.leader_feedback,
-                                    gate=SequenceGate(self.period))
-                      for x in self.vessel.follow.leaders}
+        self._open = False
+        self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
+        self.slots: dict[str, LeaderSlot] = {}  # every leader subscribed to: the relation's, and the next repair's
+        self.leader_ids: tuple[str, ...] = ()
+        self._subscribe(self.vessel.follow.leaders)
+        self._activate()
         self.reference: NodeJet | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
-        self.leader_ids = tuple(self.slots)
-        boats = {v.id for v in formation.vessels}
-        self._boat_leaders = tuple(x in boats for x in self.slots)
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
-        self._hw_problem = ""
-        self._hw_cause = ""
-        self._open = False
+        self._hw_problem = self._hw_cause = ""
         self.last: TickReport | None = None
         self.telemetry_every = formation.telemetry_every  # telemetry on every this many ticks (and mode changes)
         self._has_followers = bool(formation.followers_of(vessel_id))
@@ -139,9 +119,60 @@ class NodeCore:
 
     # --- wiring ---------------------------------------------------------------------------------
 
+    def _subscribe(self, leaders: tuple[str, ...]) -> None:
+        """Subscribe to exactly the relation's leaders and `leaders` (slots kept for those that stay)."""
+        wanted = tuple(dict.fromkeys((*self.vessel.follow.leaders, *leaders)))
+        fb = self.vessel.settings.leader_feedback
+        self.slots = {x: self.slots.get(x) or LeaderSlot(x, d_m=self.formation.control_distance(x), feedback=fb,
+                                                         gate=SequenceGate(self.period),
+                                                         alive=x not in self.relation.live.lost_at)
+                      for x in wanted}
+        if wanted != self.leader_ids:
+            self.leader_ids = wanted
+            if self._open:
+                self.bus.follow(wanted)
+
+    def _activate(self) -> None:
+        """The relation's leaders become the ones ticks wait for, measure from and give way to."""
+        self.active = tuple(self.slots[x] for x in self.vessel.follow.leaders)
+        boats = {v.id for v in self.formation.vessels}
+        self._boat_leaders = tuple(s.id in boats for s in self.active)
+
+    def follow_live(self, t: float) -> bool:
+        """Losses and repairs at t (`swarm.core.relation`): subscribe ahead to the leaders a repair
+        will give, and switch to them when it is due. True when the relation changed at t."""
+        for text in self.relation.read_announcements():
+            self._alert("info", "formation.version", text)
+        self.relation.lose({s.id for s in self.active if not s.alive}, t)
+        ahead = self.relation.upcoming()
+        if set(ahead) - set(self.slots):
+            self._subscribe(ahead)
+        switched, entries = self.relation.tick(t)
+        for entry in entries:
+            self._alert(entry.level, "formation.version", entry.text)
+        if entries and not self.relation.in_force:
+            self._alert("warning", "formation.version", f"{self.vessel_id} has no place in version "
+                                                        f"{self.relation.version}: holding")
+        if not switched:
+            return False
+        self.vessel = self.relation.vessel
+        self._subscribe(ahead if set(ahead) != set(self.vessel.follow.leaders) else ())
+        self._activate()
+        self.controller.switch(self.vessel.follow_spec())
+        return True
+
     def start(self) -> None:
+        said = self.relation.rejoin(self.bus.present_ids(self.relation.others)) if self.rejoin else []  # before a token
+        if self.rejoin and self.relation.in_force:
+            self.vessel = self.relation.vessel
+            self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
+                                            min_separation_m=self.formation.checks.min_separation_m)
+            self._subscribe(())
+            self._activate()
         self.bus.open(self)
         self._open = True
+        for entry in said:
+            self._alert(entry.level, "formation.version", entry.text)
         if self.auto_start:
             self.commands.push(Command.START)
 
@@ -172,35 +203,29 @@ class NodeCore:
         self.counters.received += 1
         self.arrived.set()
 
+    def on_formation(self, payload: bytes) -> None:
+        """An announced version: decoded in the tick (parsing a file is not for the transport's thread)."""
+        self.relation.inbox.append(payload)
+
     def on_alive(self, node: str, alive: bool) -> None:
+        self.relation.heard(node, alive)
         if node in self.slots:
             self.slots[node].alive = alive
             self.arrived.set()
             self.alive_changed.set()
 
     def on_command(self, payload: bytes) -> bytes:
-        try:
-            msg = codec.decode(payload, "C")
-            assert isinstance(msg, codec.CommandMessage)
-            refused = refusal(msg.target, msg.sender, self.vessel_id)
-            if refused:
-                raise codec.WireError(refused)
-            self.commands.push(Command(msg.command))
-            self.counters.commands += 1
-            mode = self.last.mode.value if self.last else Mode.IDLE.value
-            ack = codec.Ack(self.vessel_id, msg.command, True, mode, "queued for the next tick")
-        except (codec.WireError, ValueError) as exc:
-            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {exc}")
-        except Exception as exc:  # keep the command service alive
-            ack = codec.Ack(self.vessel_id, "?", False, "idle", f"refused: {type(exc).__name__}")
-        return codec.encode(ack)
+        mode = self.last.mode.value if self.last else Mode.IDLE.value
+        answer, taken = answer_command(payload, self.vessel_id, self.commands, mode)
+        self.counters.commands += taken
+        return answer
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
         bound = self.freshness.stale_after_s
         now, now_wall = self.clock(), self.wall_clock()
         fresh = [now + bound - slot.age(now, now_wall, self.freshness.age_from) + STALE_SLACK_S
-                 for slot in self.slots.values() if not slot.stale]
+                 for slot in self.active if not slot.stale]
         return min(fresh, default=math.inf)
 
     # --- the tick -------------------------------------------------------------------------------
@@ -212,15 +237,16 @@ class NodeCore:
         fix = self.hardware.read()
         seen: list[Seen | None] = []
         ages: dict[str, float] = {}
+        self.follow_live(now_wall)  # losses and switch times on the fleet's synchronised clock
         self.watch(now)
-        for slot in self.slots.values():
+        for slot in self.active:
             age = slot.age(now, now_wall, self.freshness.age_from)
             ages[slot.id] = age if math.isfinite(age) else math.nan
             seen.append(None if slot.stale else slot.kinematics(age))
         return self.step(now - self._t0, fix, tuple(seen), ages)
 
     def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
-        refs = {slot: (x[1] if x is not None else None) for slot, x in zip(self.slots, seen, strict=True)}
+        refs = {slot.id: (x[1] if x is not None else None) for slot, x in zip(self.active, seen, strict=True)}
         got = vessel_reference(self.vessel, refs)
         self.reference, self.reference_point = (None, None) if got is None else got
 
@@ -233,8 +259,10 @@ class NodeCore:
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
         command = self.commands.pop()
+        if command is None and not self.relation.in_force:
+            command = Command.HOLD  # no place in the version in force
         health = self.hardware.health()
-        cause = _cause(health.problem)
+        cause = problem_cause(health.problem)
         if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
             if health.problem:
                 self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)
@@ -278,34 +306,7 @@ class NodeCore:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
         silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
         now = self.clock() if now is None else now
-        now_wall = self.wall_clock()
-        rule = self.freshness
-        for slot in self.slots.values():
-            age = slot.age(now, now_wall, rule.age_from)
-            over = age > rule.stale_after_s or not slot.alive
-            if over:
-                slot.fresh_since = None
-            elif slot.fresh_since is None:
-                slot.fresh_since = now
-            # Hysteresis: stale at once, fresh *again* only after the age has stayed within the bound
-            # for the hold (a lossy link flips the mode once per loss); a first state is fresh at once.
-            stale = over or (slot.changed_at > -math.inf and slot.stale and slot.fresh_since is not None
-                             and now - slot.fresh_since < rule.fresh_hold_s)
-            was_over = slot.clock.over
-            problem = slot.clock.problem()
-            if problem and not was_over:
-                self._alert("warning", "clock.offset", f"leader {slot.id}: {problem}")
-            elif was_over and not slot.clock.over:
-                self._alert("info", "clock.offset", f"leader {slot.id}: clock offset back within the bound")
-            if stale == slot.stale:
-                continue
-            slot.stale = stale
-            slot.changed_at = now
-            if stale:
-                detail = f": last state {age:.3f} s ago" if math.isfinite(age) else ""
-                self._alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
-            else:
-                self._alert("info", "leader.back", f"leader {slot.id} back")  # after the hold
+        watch_slots(self.active, now, self.wall_clock(), self.freshness, self._alert)
 
     def _publish_state(self, fix: NavigationFix, tel: TickReport, number: int, ref: tuple[float, ...] | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
@@ -346,18 +347,19 @@ class NodeCore:
         """Tick k once the world's navigation for k and every leader's state for k are in
         (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
         source.notify(self.arrived)  # one event for navigation and leader states
-        self.bus.wait_for(self.formation.followers_of(self.vessel_id), stop)  # our state of tick 0 is not lost
+        self.bus.wait_for(self.relation.live.current.followers_of(self.vessel_id), stop)  # our first state is not lost
         k = 0
         try:
             while not stop.is_set():
                 deadline = self.clock() + timeout_s
-                self.arrived.awaiting = (lambda k=k: self._ready(source, k))  # wake only when tick k can go
                 while not stop.is_set():
                     nav = source.latest
-                    if self._ready(source, k):
-                        break
+                    k = max(k, nav.tick if nav is not None else k)  # a boat that rejoins starts at the world's tick
+                    self.arrived.awaiting = (lambda k=k: self._ready(source.latest, k))  # wake once tick k can go
+                    if self._ready(nav, k) and nav is not None and not self.follow_live(nav.tick * self.period):
+                        break  # (a switch at this tick waits again, for the new leaders' states of it)
                     if self.clock() > deadline:
-                        missing = [s.id for s in self.slots.values() if k not in s.by_seq]
+                        missing = [s.id for s in self.active if k not in s.by_seq]
                         self._alert("error", "lockstep.timeout",
                                     f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
                                     f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
@@ -369,19 +371,17 @@ class NodeCore:
                 nav = source.latest
                 assert nav is not None
                 k = nav.tick
-                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None
-                                for s in self.slots.values())
-                ages = {s.id: 0.0 for s in self.slots.values()}
+                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None for s in self.active)
+                ages = {s.id: 0.0 for s in self.active}
                 self.step(k * self.period, source.take(nav), leaders, ages, seq=k)
                 k += 1
         finally:
             self.shutdown()
 
-    def _ready(self, source: LockstepSource, k: int) -> bool:
+    def _ready(self, nav: codec.Nav | None, k: int) -> bool:
         """Whether tick k can be computed: its navigation is in, and every leader's state of it (a
         leader whose process is gone, by presence, is not waited for: it is lost)."""
-        nav = source.latest
-        return nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.slots.values())
+        return nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""

@@ -1,5 +1,5 @@
 """What a node says of one tick: the flags of its messages, its errors, its telemetry and the act
-record the simulation world keeps (`swarm.codec` version 4)."""
+record the simulation world keeps (`swarm.codec` version 5)."""
 
 from __future__ import annotations
 

@@ -4,14 +4,16 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
-| vessel     | its state, telemetry, alert           | its leaders' states, formation | its cmd          |
+| vessel     | its state, telemetry, alert           | its leaders' states (and their stand-ins'), formation | its cmd |
 | leader     | its state, telemetry, alert           | the formation                 | its cmd          |
-| supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, status|
+| supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, apply, status|
 | recorder, view | nothing                           | every vessel key, formation   | nothing          |
-| operator   | nothing (it queries the cmd keys)     | every vessel key, formation   | nothing          |
-| world      | nav, clock, truth, alerts (simulation only) | every act, telemetry | nothing |
+| operator   | nothing (it queries cmd and apply)    | every vessel key, formation   | nothing          |
+| world      | nav, clock, truth, alerts (simulation only; it queries apply) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
+A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
+leaders and the chain of first leaders above each), so that it can close ranks when a boat is lost;
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
 the status, for observers; the cmd keys for the operator only). In simulation sites vessels also
 put their act and take their nav and the clock, and leaders take the clock.
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from formation_config.model import Formation
+from formation_config.repair import possible_leaders
 from swarm import keys
 
 VESSEL, LEADER, SUPERVISOR, RECORDER, VIEW, OPERATOR, ROUTER, WORLD = (
@@ -65,7 +68,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     token, watch = (keys.alive(f, node_id),), (keys.all_alive(f),)
     observer = (keys.all_vessel_keys(f), keys.formation(f))
     if kind == VESSEL:
-        leaders = formation.vessel(node_id).follow.leaders
+        leaders = possible_leaders(formation, node_id)
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
         sim_in = (keys.sim_nav(f, node_id), keys.sim_clock(f)) if simulation else ()
         sim_out = (keys.sim_act(f, node_id),) if simulation else ()
@@ -79,18 +82,20 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     if kind == SUPERVISOR:
         return Grants(put=(keys.formation(f), keys.alert(f, node_id)),
                       subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f)),
-                      answer=(keys.formation(f), keys.status(f)), token=token, watch=watch)
+                      answer=(keys.formation(f), keys.formation_apply(f), keys.status(f)), token=token, watch=watch)
     if kind in (RECORDER, VIEW):
         clock = (keys.sim_clock(f),) if simulation else ()  # the run's clock, for a recording's log times
         return Grants(subscribe=(*observer, *clock), query=(keys.formation(f), keys.status(f)), token=token,
                       watch=watch)
     if kind == OPERATOR:
-        return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.status(f)),
+        return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.formation_apply(f),
+                                                 keys.status(f)),
                       token=token, watch=watch)
     if kind == WORLD:
         return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), keys.world_truth(f),
                            keys.alert(f, node_id)),
-                      subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), token=token, watch=watch)
+                      subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), query=(keys.formation_apply(f),),
+                      token=token, watch=watch)
     if kind == ROUTER:
         return Grants(relay=True)
     raise ValueError(f"unknown kind of identity {kind!r}")
