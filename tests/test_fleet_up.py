@@ -44,7 +44,7 @@ def test_fleet_up_holds_the_straight_line_and_tears_down():
             assert wait_until(lambda: samples[-1].t > entry + 35.0, 60.0, 0.2)
             sub.undeclare()
         window = [s.error_m for s in samples if s.t > entry + 20.0 and math.isfinite(s.error_m)]
-        assert len(window) > 200
+        assert len(window) > 50  # 15 s of telemetry at the default 5 Hz (75)
         rms = math.sqrt(sum(e * e for e in window) / len(window))
         assert rms <= 0.15, rms
         assert all(s.mode == "formation" for s in samples if s.t > entry + 20.0)

@@ -76,8 +76,8 @@ def test_a_100_mib_put_neither_swells_the_follower_nor_moves_it_out_of_formation
                 marks = len(telemetry)
                 for _ in range(3):
                     publisher.put(b"\x93" * HUGE_B)
-                # Past the puts: another second of F1's telemetry (20 samples) while RSS is sampled.
-                assert wait_until(lambda: len(telemetry) >= marks + 20, 10.0)
+                # Past the puts: another second of F1's telemetry (5 samples at 5 Hz) while RSS is sampled.
+                assert wait_until(lambda: len(telemetry) >= marks + 5, 10.0)
                 publisher.undeclare()
             stop.set()
             sampler.join(timeout=5)
