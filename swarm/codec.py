@@ -1,16 +1,20 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (4).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (5).
 
-    VesselState  ["S", 4, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 5, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 4, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 5, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 4, id, t, level, code, text]
-    Formation    ["F", 4, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
-    Command      ["C", 4, command, target, t, sender]
-    Ack          ["K", 4, id, command, accepted, mode, text]
-    Nav          ["N", 4, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 4, id, tick, n_rps, alpha]
-    Clock        ["Z", 4, tick, t]
+    Alert        ["A", 5, id, t, level, code, text]
+    Formation    ["F", 5, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 5, command, target, t, sender]
+    Ack          ["K", 5, id, command, accepted, mode, text]
+    Nav          ["N", 5, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 5, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+                  ref[15] | nil]
+    Clock        ["Z", 5, tick, t]
+    WorldTruth   ["W", 5, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+                  [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
+                  k[2], error_m, ref | nil], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -30,23 +34,42 @@ Version 4 added to Formation its version (0: the file the fleet was launched wit
 takes over (`switch_at`, on the clock the fleet runs on; 0: now) and the changes made to the file's
 graph since (`changes`: ("lost", id) and ("joined", id), in order, which `formation_config.live`
 replays with the pure repair and join rules, so that the graph itself never goes on the wire).
+
+Version 5 (telemetry may go out at a lower rate than state, `Formation.telemetry_hz`) added to Act
+what the world records of a vessel's tick (mode, flags, controller outputs, desired outputs, s, k,
+the error it measured, the reference it published), so that the world needs no telemetry; and
+WorldTruth, the world's true hulls and actuators of one lockstep tick in one message, with the act
+it recorded of each living vessel (commanded propeller and rudder and the record), in place of two
+messages per vessel.
 """
 
 from __future__ import annotations
 
 import math
 import secrets
-from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import msgpack
 
+from swarm.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
+from swarm.messages import Ack as Ack
+from swarm.messages import Act as Act
+from swarm.messages import Alert as Alert
+from swarm.messages import Clock as Clock
+from swarm.messages import CommandMessage as CommandMessage
+from swarm.messages import FormationMessage as FormationMessage
+from swarm.messages import Message as Message
+from swarm.messages import Nav as Nav
+from swarm.messages import Telemetry as Telemetry
+from swarm.messages import VesselState as VesselState
+from swarm.messages import WorldTruth as WorldTruth
+from swarm.messages import flat as flat
 from vessel.control.modes import Command as CommandName
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 4
+VERSION = 5
 CHANGE_KINDS = ("lost", "joined")
 MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
@@ -64,107 +87,12 @@ FLAG_SATURATED = 1
 FLAG_SLIDING = 2
 FLAG_DET_LOW = 4
 FLAG_VIRTUAL = 8
+FLAG_RECORD = 16  # an Act that carries its node's record of the tick
 LEVELS = ("info", "warning", "error")
 
 
 class WireError(SwarmError, ValueError):
     """A payload that is not a valid message of the expected kind."""
-
-
-@dataclass(frozen=True, slots=True)
-class VesselState:
-    """A vessel's or virtual leader's state: `state` (position [m, NED], heading [rad], body rates
-    [m/s, rad/s]) and body accelerations `accel` [m/s^2, rad/s^2]; t is the sender's clock [s];
-    `epoch` the sender's session number (`new_epoch`), seq its count of states within that epoch."""
-
-    id: str
-    seq: int
-    t: float
-    state: HullState
-    accel: BodyAcceleration
-    mode: str = Mode.IDLE.value
-    flags: int = 0
-    ref: tuple[float, ...] | None = None  # the sender's reference (see the module docstring)
-    epoch: int = 0
-
-    def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return self.state, self.accel
-
-
-@dataclass(frozen=True, slots=True)
-class Telemetry:
-    id: str
-    seq: int
-    t: float
-    mode: str
-    reason: str
-    n_rps: float
-    alpha_rad: float
-    outputs: tuple[float, float]
-    desired: tuple[float, float]
-    s: tuple[float, float]
-    k: tuple[float, float]
-    error_m: float
-    flags: int
-    rejected: int
-    leader_ages_s: dict[str, float] = field(default_factory=dict)
-    w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    shape_error_m: float = math.nan
-
-
-@dataclass(frozen=True, slots=True)
-class Alert:
-    id: str
-    t: float
-    level: str
-    code: str
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class FormationMessage:
-    """A formation as the supervisor serves and announces it (see the module docstring, version 4)."""
-
-    fleet: str
-    toml: str
-    version: int = 0
-    switch_at: float = 0.0
-    changes: tuple[tuple[str, str], ...] = ()
-
-
-@dataclass(frozen=True, slots=True)
-class CommandMessage:
-    """`target` is one id or "*" (every node); `sender` the id the sender gives itself (see
-    `swarm.core.commands`: with no site nothing authenticates it)."""
-
-    command: str
-    target: str
-    t: float
-    sender: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Ack:
-    id: str
-    command: str
-    accepted: bool
-    mode: str
-    text: str
-
-
-@dataclass(frozen=True, slots=True)
-class Nav:
-    """The simulated navigation of tick `tick` at time t [s]: state and body accelerations as in
-    `VesselState`."""
-
-    id: str
-    tick: int
-    t: float
-    state: HullState
-    accel: BodyAcceleration
-
-    def hull(self) -> tuple[HullState, BodyAcceleration]:
-        return self.state, self.accel
 
 
 def _hull_items(state: HullState, accel: BodyAcceleration) -> list[float]:
@@ -175,35 +103,17 @@ def _hull_items(state: HullState, accel: BodyAcceleration) -> list[float]:
 def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
     """The nine numbers back, each checked against its plausible range."""
     P, V, R, A = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT
+    x, y, th, u, v, r, ud, vd, rd = f
+    # The common case in one expression: nine floats, each in range (NaN fails every comparison).
+    if (type(x) is type(y) is type(th) is type(u) is type(v) is type(r) is type(ud) is type(vd) is type(rd) is float
+            and -P <= x <= P and -P <= y <= P and -1e4 <= th <= 1e4 and -V <= u <= V and -V <= v <= V
+            and -R <= r <= R and -A <= ud <= A and -A <= vd <= A and -10 * A <= rd <= 10 * A):
+        return HullState(x, y, th, u, v, r), BodyAcceleration(ud, vd, rd)
     return (HullState(_num(f[0], "x", P), _num(f[1], "y", P), _num(f[2], "theta", 1e4), _num(f[3], "u", V),
                       _num(f[4], "v", V), _num(f[5], "r", R)),
             BodyAcceleration(_num(f[6], "u_dot", A), _num(f[7], "v_dot", A), _num(f[8], "r_dot", A * 10)))
 
 
-def flat(msg: Message) -> dict[str, Any]:
-    """A message as one flat mapping of its fields (hull numbers by name), as recordings keep it."""
-    out = asdict(msg)
-    for part in ("state", "accel"):
-        if isinstance(out.get(part), dict):
-            out.update(out.pop(part))
-    return out
-
-
-@dataclass(frozen=True, slots=True)
-class Act:
-    id: str
-    tick: int
-    n_rps: float
-    alpha_rad: float
-
-
-@dataclass(frozen=True, slots=True)
-class Clock:
-    tick: int
-    t: float
-
-
-Message = VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
 MODES = {m.value for m in Mode}
 COMMANDS = {c.value for c in CommandName}
 
@@ -219,6 +129,8 @@ def _pack(items: list[Any]) -> bytes:
 
 
 def _num(x: Any, name: str, limit: float = math.inf) -> float:
+    if type(x) is float and x - x == 0.0 and -limit <= x <= limit:  # the common case: a finite float in range
+        return x
     if isinstance(x, bool) or not isinstance(x, int | float):
         raise WireError(f"{name} is not a number")
     value = float(x)
@@ -271,13 +183,24 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Nav):
         return _pack(["N", VERSION, msg.id, msg.tick, msg.t, *_hull_items(msg.state, msg.accel)])
     if isinstance(msg, Act):
-        return _pack(["X", VERSION, msg.id, msg.tick, msg.n_rps, msg.alpha_rad])
+        return _pack(["X", VERSION, msg.id, msg.tick, *_act_items(msg)])
     if isinstance(msg, Clock):
         return _pack(["Z", VERSION, msg.tick, msg.t])
+    if isinstance(msg, WorldTruth):
+        return _pack(["W", VERSION, msg.tick, msg.t, [[h.id, *_hull_items(h.state, h.accel)] for h in msg.hulls],
+                      [[a.id, a.n_rps, a.alpha_rad] for a in msg.actuators],
+                      [[a.id, *_act_items(a)] for a in msg.records]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 6, "Z": 4}
+def _act_items(a: Act) -> list[Any]:
+    """An act's fields after its id and tick, in their wire order."""
+    return [a.n_rps, a.alpha_rad, a.mode, a.flags, list(a.outputs), list(a.desired), list(a.s), list(a.k), a.error_m,
+            None if a.ref is None else list(a.ref)]
+
+
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7}
+MAX_TRUTH_HULLS = 1024
 
 
 def decode(payload: bytes, expect: str | None = None, key_id: str | None = None) -> Message:
@@ -314,6 +237,8 @@ def _ref(x: Any) -> tuple[float, ...] | None:
         return None
     if not isinstance(x, list) or len(x) != REF_NUMBERS:
         raise WireError(f"ref is not nil or {REF_NUMBERS} numbers")
+    if all(type(v) is float and -REF_LIMIT <= v <= REF_LIMIT for v in x):
+        return tuple(x)
     return tuple(_num(v, "ref", REF_LIMIT) for v in x)
 
 
@@ -379,5 +304,35 @@ def _build(tag: str, f: list[Any]) -> Message:
     if tag == "N":
         return Nav(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "t", T), *_hull_of(f[3:12]))
     if tag == "X":
-        return Act(_text(f[0], "id", 64), _int(f[1], "tick"), _num(f[2], "n", 1e4), _num(f[3], "alpha", 10.0))
+        return _act(f[0], _int(f[1], "tick"), f[2:])
+    if tag == "W":
+        return _truth(_int(f[0], "tick"), _num(f[1], "t", T), f[2], f[3], f[4])
     return Clock(_int(f[0], "tick"), _num(f[1], "t", T))
+
+
+def _act(vid: Any, tick: int, f: list[Any]) -> Act:
+    P = POSITION_LIMIT_M
+    return Act(_text(vid, "id", 64), tick, _num(f[0], "n", 1e4), _num(f[1], "alpha", 10.0), _mode(f[2]),
+               _int(f[3], "flags"), _pair(f[4], "outputs", P, True), _pair(f[5], "desired", P, True),
+               _pair(f[6], "s", P, True), _pair(f[7], "k", P, True), _maybe(f[8], "error", P, True), _ref(f[9]))
+
+
+def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> WorldTruth:
+    if not all(isinstance(x, list) and len(x) <= MAX_TRUTH_HULLS for x in (hulls, actuators, records)):
+        raise WireError(f"hulls, actuators and records are not lists of at most {MAX_TRUTH_HULLS}")
+    navs = []
+    for h in hulls:
+        if not isinstance(h, list) or len(h) != 10:
+            raise WireError("a true hull is not an id and nine numbers")
+        navs.append(Nav(_text(h[0], "id", 64), tick, t, *_hull_of(h[1:])))
+    acts = []
+    for a in actuators:
+        if not isinstance(a, list) or len(a) != 3:
+            raise WireError("true actuators are not an id and two numbers")
+        acts.append(Act(_text(a[0], "id", 64), tick, _num(a[1], "n", 1e4), _num(a[2], "alpha", 10.0)))
+    out = []
+    for a in records:
+        if not isinstance(a, list) or len(a) != 11:
+            raise WireError("a recorded act is not an id and ten fields")
+        out.append(_act(a[0], tick, a[1:]))
+    return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))

@@ -8,6 +8,10 @@ separation, and each new version of the formation (`formation.version`: a repair
 a version applied by the operator; `formation.refused` for one it refused), which `swarm.versions`
 keeps.
 
+The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
+rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
+state is stale after `stale_periods` sampling periods.
+
 A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
 so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
 separation alert) once its real states are in. The alerts kept in memory (`published_alerts`, the
@@ -41,6 +45,14 @@ FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition viol
                (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
 
 
+def sampling(formation: Formation, hz: float | None = None) -> dict[str, Any]:
+    """The zenoh settings of an observer that takes at most `hz` states a second of each node (default
+    the formation's telemetry rate): one ingress downsampling rule per node's state key."""
+    rate = formation.telemetry_hz if hz is None else hz
+    rules = [{"key_expr": keys.state(formation.fleet, x), "freq": rate} for x in formation.node_ids()]
+    return {"downsampling": [{"flows": ["ingress"], "messages": ["put"], "rules": rules}]}
+
+
 @dataclass
 class NodeView:
     id: str
@@ -69,6 +81,7 @@ class Supervisor:
         f = self.formation
         self.fleet = f.fleet
         self.period = 1.0 / f.rate_hz
+        self.sample_period = f.telemetry_every * self.period  # states come at most this often (`sampling`)
         self.nodes: dict[str, NodeView] = {n.id: NodeView(n.id, "leader") for n in f.leaders}
         for v in f.vessels:
             self.nodes[v.id] = NodeView(v.id, "vessel", v.follow.leaders)
@@ -175,7 +188,7 @@ class Supervisor:
 
     def tick(self) -> None:
         now = self.clock()
-        bound = self.stale_periods * self.period
+        bound = self.stale_periods * self.sample_period
         for view in self.nodes.values():
             stale = view.state is not None and now - view.received > bound
             if stale and not view.stale:

@@ -36,18 +36,17 @@ from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.relation import LiveRelation
+from swarm.core.report import NAN2, act_record, errors, flags_of, telemetry
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
-from vessel.model.geometry import control_point
 from vessel.model.propulsion import ActuatorCommand
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001
 # Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
 BY_SEQ_KEPT = 64
-NAN2 = (math.nan, math.nan)
 
 
 @dataclass
@@ -55,6 +54,20 @@ class NodeCounters:
     received: int = 0
     rejected: int = 0
     commands: int = 0
+
+
+class Wake(threading.Event):
+    """An event that a setter sets only once `awaiting()` holds (None: always), so that a thread
+    waiting for a whole tick wakes once, not at every state of a leader running ahead."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.awaiting: Callable[[], bool] | None = None
+
+    def set(self) -> None:
+        check = self.awaiting
+        if check is None or check():
+            super().set()
 
 
 class NodeCore:
@@ -97,7 +110,11 @@ class NodeCore:
         self._last_mode: Mode | None = None
         self._hw_problem = self._hw_cause = ""
         self.last: TickReport | None = None
-        self.arrived = threading.Event()  # set whenever a leader state comes in (lockstep waits on it)
+        self.telemetry_every = formation.telemetry_every  # telemetry on every this many ticks (and mode changes)
+        self._has_followers = bool(formation.followers_of(vessel_id))
+        # A boat that records each tick from its act (the simulation world) takes the tick's record first.
+        self._note: Callable[[codec.Act], None] | None = getattr(hardware, "note", None)
+        self.arrived = Wake()  # set whenever a leader state comes in (lockstep: once its tick can go)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
     # --- wiring ---------------------------------------------------------------------------------
@@ -262,16 +279,26 @@ class NodeCore:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok,
                                        hulls=hulls)
-        if fix is not None:  # followers first (in lockstep they wait for it), then the hull
-            self._publish_state(fix, tel, seq)
+        self._seq = number = self._seq + 1 if seq is None else seq
+        error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
+        ref = None if self.reference is None else to_numbers(self.reference)
+        if self._note is not None:  # the simulation world records the tick from its act
+            self._note(act_record(self.vessel_id, number, tel, error, ref))
+        if fix is not None and self._has_followers:  # followers first (in lockstep they wait for it)
+            self._publish_state(fix, tel, number, ref)
         self.hardware.command(tel.command)
-        if tel.mode != self._last_mode:
+        if fix is not None and not self._has_followers:  # nobody waits for it: the act goes first
+            self._publish_state(fix, tel, number, ref)
+        changed = tel.mode != self._last_mode
+        if changed:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
                         f"mode {tel.mode.value}: {tel.reason}")
             self._last_mode = tel.mode
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
-        self._publish_telemetry(fix, tel, ages, seq)
+        if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
+            self.bus.put_telemetry(codec.encode(telemetry(self.vessel_id, number, tel, ages, error, shape,
+                                                          self.counters.rejected)))
         self.last = tel
         return tel
 
@@ -281,41 +308,10 @@ class NodeCore:
         now = self.clock() if now is None else now
         watch_slots(self.active, now, self.wall_clock(), self.freshness, self._alert)
 
-    @staticmethod
-    def _flags(tel: TickReport) -> int:
-        flags = 0
-        if tel.command.saturated:
-            flags |= codec.FLAG_SATURATED
-        if tel.sliding_violation:
-            flags |= codec.FLAG_SLIDING
-        if tel.det_margin_low:
-            flags |= codec.FLAG_DET_LOW
-        return flags
-
-    def _publish_state(self, fix: NavigationFix, tel: TickReport, seq: int | None) -> None:
+    def _publish_state(self, fix: NavigationFix, tel: TickReport, number: int, ref: tuple[float, ...] | None) -> None:
         self.bus.put_state(codec.encode(codec.VesselState(
-            self.vessel_id, self._seq + 1 if seq is None else seq,
-            time.time() if self._measured_at is None else self._measured_at, fix.state, fix.accel,
-            tel.mode.value, self._flags(tel), None if self.reference is None else to_numbers(self.reference),
-            self.epoch)))
-
-    def _publish_telemetry(self, fix: NavigationFix | None, tel: TickReport, ages: dict[str, float],
-                           seq: int | None = None) -> None:
-        self._seq = self._seq + 1 if seq is None else seq
-        error = shape = math.nan
-        if fix is not None:
-            px, py = control_point(fix.state, self.vessel.settings.d_m)
-            if tel.desired_point is not None:
-                error = math.hypot(px - tel.desired_point[0], py - tel.desired_point[1])
-            if self.reference_point is not None:
-                shape = math.hypot(px - self.reference_point[0], py - self.reference_point[1])
-        tr = tel.tracking
-        w = tel.disturbance
-        self.bus.put_telemetry(codec.encode(codec.Telemetry(
-            self.vessel_id, self._seq, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
-            tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
-            tr.k if tr else NAN2, error, self._flags(tel), self.counters.rejected, ages,
-            (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)))
+            self.vessel_id, number, time.time() if self._measured_at is None else self._measured_at, fix.state,
+            fix.accel, tel.mode.value, flags_of(tel), ref, self.epoch)))
 
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:
@@ -359,9 +355,8 @@ class NodeCore:
                 while not stop.is_set():
                     nav = source.latest
                     k = max(k, nav.tick if nav is not None else k)  # a boat that rejoins starts at the world's tick
-                    # A leader whose process is gone (presence) is not waited for: it is lost.
-                    ready = nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
-                    if ready and nav is not None and not self.follow_live(nav.tick * self.period):
+                    self.arrived.awaiting = (lambda k=k: self._ready(source.latest, k))  # wake once tick k can go
+                    if self._ready(nav, k) and nav is not None and not self.follow_live(nav.tick * self.period):
                         break  # (a switch at this tick waits again, for the new leaders' states of it)
                     if self.clock() > deadline:
                         missing = [s.id for s in self.active if k not in s.by_seq]
@@ -382,6 +377,11 @@ class NodeCore:
                 k += 1
         finally:
             self.shutdown()
+
+    def _ready(self, nav: codec.Nav | None, k: int) -> bool:
+        """Whether tick k can be computed: its navigation is in, and every leader's state of it (a
+        leader whose process is gone, by presence, is not waited for: it is lost)."""
+        return nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""
