@@ -17,6 +17,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
+from vessel.control.paths import TransitionSettings
 from vessel.control.pid import CourseReference, PidGains
 from vessel.control.smc import SlidingModeSettings
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
@@ -51,7 +52,8 @@ class MonitorSettings:
 class ControlContext:
     """What a controller factory may draw on: the nominal boat, the relation, the control point
     distance d [m] (its one home is the vessel's settings), the controllers' settings and the
-    formation's minimum separation (its home is the formation's checks)."""
+    formation's minimum separation (its home is the formation's checks); `transition`, the path to a
+    new slot when the relation changes (`vessel.control.paths`)."""
 
     params: VesselParams
     spec: FollowSpec
@@ -60,6 +62,7 @@ class ControlContext:
     pid_gains: PidGains = field(default_factory=PidGains)
     monitor: MonitorSettings = field(default_factory=MonitorSettings)
     min_separation_m: float | None = None  # the formation's least CG distance [m]; None: none kept
+    transition: TransitionSettings = field(default_factory=TransitionSettings)
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,12 +113,14 @@ class ControlOutput:
 
     sliding_violation: the sliding condition (eq 42) has failed for longer than allowed.
     det_margin_low: det(b_hat) is close to zero (the leaders nearly collinear with p).
+    finished: a manoeuvre with an end (the transition to a new slot) has come to it.
     """
 
     command: ActuatorCommand
     tracking: OutputTracking | None = None
     sliding_violation: bool = False
     det_margin_low: bool = False
+    finished: bool = False
 
 
 class Controller(Protocol):

@@ -8,6 +8,9 @@
                where two distances fix only a mirror pair; or no thrust: the slot is behind, and
                the boat has no reverse): a manoeuvre that keeps steerage way back to a point
                behind the slot, then formation again through the planner
+    transition a new relation switched in while in formation (a new version of the formation):
+               a straight path to the new slot, every boat over the same time where it can
+               (`vessel.control.transition`), then formation from the slot
     failsafe   no usable leader, invalid navigation or singular geometry: thrust off, rudder centred
     manual     the card is switched to the radio: command nothing, track, re-seed on return
 
@@ -31,7 +34,8 @@ class Mode(StrEnum):
     DEGRADED = "degraded"
     FAILSAFE = "failsafe"
     MANUAL = "manual"
-    REJOIN = "rejoin"  # last, so that the numbers of the others in recorded series stay as they were
+    REJOIN = "rejoin"  # after the paper's, so that the numbers of the others in recorded series stay as they were
+    TRANSITION = "transition"
 
 
 class Command(StrEnum):
@@ -59,6 +63,8 @@ class ModeInputs:
     actuators_ok: bool = True  # the servo card answers (field adapters)
     rejoin: str = ""  # why formation cannot hold the slot now ("" when it can)
     rejoined: bool = False  # the rejoin manoeuvre has reached its point
+    switched: str = ""  # a new relation is in force from this tick (`ControlStack.switch`): the way to its slot
+    transition_done: bool = False  # the transition's path has reached the new slot
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,6 +73,7 @@ class ModeConfig:
     formation_enabled: bool = True  # False: course keeping only (the paper's first 30 s)
     degraded_allowed: bool = True  # l-l followers may fall back to l-psi on one leader
     rejoin_allowed: bool = True  # formation that cannot hold its slot goes to rejoin (else it stays)
+    transition_enabled: bool = True  # a new relation in formation flies a transition (else formation re-enters)
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,7 +108,7 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
             state = _to(state, Mode.INIT, t, "start commanded")
     elif cmd is Command.HOLD and state.running:
         state = replace(state, held=True)
-        if state.mode in (Mode.FORMATION, Mode.DEGRADED, Mode.REJOIN):
+        if state.mode in (Mode.FORMATION, Mode.DEGRADED, Mode.REJOIN, Mode.TRANSITION):
             state = _to(state, Mode.INIT, t, "hold commanded")
 
     if inputs.manual_switch:
@@ -137,11 +144,17 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         if inputs.rejoined and not inputs.rejoin and inputs.geometry_ok:
             return _to(state, Mode.FORMATION, t, "rejoined: formation from where it is")
         return state
-    if mode is Mode.FORMATION and inputs.rejoin and config.rejoin_allowed:
+    if mode is Mode.FORMATION and inputs.switched and config.transition_enabled and all_fresh:
+        return _to(state, Mode.TRANSITION, t, inputs.switched)
+    if mode is Mode.TRANSITION and all_fresh and not inputs.rejoin and inputs.geometry_ok:
+        if inputs.transition_done:
+            return _to(state, Mode.FORMATION, t, "at the new slot: formation from where it is")
+        return state
+    if mode in (Mode.FORMATION, Mode.TRANSITION) and inputs.rejoin and config.rejoin_allowed:
         return _to(state, Mode.REJOIN, t, inputs.rejoin)
     if not inputs.geometry_ok:
         return _to(state, Mode.FAILSAFE, t, "singular geometry")
-    if mode is Mode.FORMATION and not all_fresh:
+    if mode in (Mode.FORMATION, Mode.TRANSITION) and not all_fresh:
         if config.degraded_allowed and len(fresh) == 2:
             return _to(state, Mode.DEGRADED, t, "one leader lost: l-psi on the other")
         return _to(state, Mode.FAILSAFE, t, "leader lost")

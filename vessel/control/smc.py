@@ -31,6 +31,9 @@ from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, inputs_from_controller_input
 from vessel.model.relation import Scheme
 
+Desired = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+"""(y_d, y_d', y_d''), each for both outputs."""
+
 GAIN_CAP = 50.0  # m/s^2: used only where the eq 45 bound is infinite
 
 
@@ -123,14 +126,17 @@ class SlidingModeController:
         self._ticks = 0
 
     def step(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...],
-             disturbance_estimate: BodyForces = NO_FORCE) -> SlidingModeOutput:
+             disturbance_estimate: BodyForces = NO_FORCE, desired: Desired | None = None) -> SlidingModeOutput:
         """One control step. `disturbance_estimate` is w_hat as a body force (zero in the paper,
-        Sect. 6.2; `vessel.control.observer` estimates it)."""
-        if self.plan is None:
-            self.enter(t, follower, leaders)
-        assert self.plan is not None
+        Sect. 6.2; `vessel.control.observer` estimates it). `desired`: the planned outputs and their
+        first two derivatives from elsewhere (`vessel.control.transition`) instead of the planner's."""
+        if desired is None:
+            if self.plan is None:
+                self.enter(t, follower, leaders)
+            assert self.plan is not None
+            desired = self.plan.sample(t)
         m = self.model(follower, leaders, disturbance_estimate)
-        (yd1, yd2), (ydd1, ydd2), (yddd1, yddd2) = self.plan.sample(t)
+        (yd1, yd2), (ydd1, ydd2), (yddd1, yddd2) = desired
         lam = self.settings.lambda_per_s
         e1 = m.y[0] - yd1
         e2 = m.y[1] - yd2

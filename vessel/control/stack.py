@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
 from vessel.control.observer import DisturbanceObserver
+from vessel.control.paths import transition_time
 from vessel.control.pid import CourseReference
 from vessel.control.table import PAPER, ControlTable
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
@@ -88,7 +89,8 @@ class ControlStack:
             self.mode_config,
             formation_enabled=self.mode_config.formation_enabled and self.table.has(Mode.FORMATION, scheme),
             degraded_allowed=self.mode_config.degraded_allowed and self.table.has(Mode.DEGRADED, scheme),
-            rejoin_allowed=self.mode_config.rejoin_allowed and self.table.has(Mode.REJOIN, scheme))
+            rejoin_allowed=self.mode_config.rejoin_allowed and self.table.has(Mode.REJOIN, scheme),
+            transition_enabled=self.mode_config.transition_enabled and self.table.has(Mode.TRANSITION, scheme))
 
     def _reset_relation(self) -> None:
         self._controllers: dict[Mode, Controller] = {}
@@ -97,13 +99,16 @@ class ControlStack:
         self._no_thrust_since: float | None = None
         self._off_side = False
         self._reenter = False
+        self._finished = False  # the last output of the mode's controller said its manoeuvre is over
 
-    def switch(self, spec: FollowSpec) -> None:
+    def switch(self, spec: FollowSpec, duration_s: float | None = None) -> None:
         """Follow `spec` from the next tick on (a new version of the formation, or a repair): the
         relation's controllers are built anew and the mode's controller is entered again on the next
-        tick, so that formation re-seeds its planner from where the boat is and no output steps. The
-        mode machine, the observer and the last command carry on."""
-        self.context = replace(self.context, spec=spec)
+        tick; a follower in formation flies the transition to its new slot (`vessel.control.transition`),
+        over `duration_s` where the whole fleet was given one (else as `vessel.control.paths` says),
+        so that no output steps. The mode machine, the observer and the last command carry on."""
+        self.context = replace(self.context, spec=spec,
+                               transition=replace(self.context.transition, duration_s=duration_s))
         self._configure()
         self._reset_relation()
         self._reenter = True
@@ -132,12 +137,17 @@ class ControlStack:
         target = desired_point(self.context.spec, known) if complete else None  # type: ignore[arg-type]
         reference = self._reference(target, usable)
         converged = self._in_tune(t, own, reference)
-        geometry_ok = self._geometry_ok(own, usable) if all(fresh) else True
         before = self.state.mode
-        rejoin, rejoined = self._slot_checks(t, own, known if complete else (), target)  # type: ignore[arg-type]
+        # A transition flies one distance and a bearing to a planned point: the l-l relation's side
+        # and singular line are not its concern until formation takes over at the slot.
+        relation_checks = not (before is Mode.TRANSITION or (self._reenter and before is Mode.FORMATION))
+        geometry_ok = self._geometry_ok(own, usable, relation_checks) if all(fresh) else True
+        rejoin, rejoined = self._slot_checks(t, own, known if complete else (), target,  # type: ignore[arg-type]
+                                             relation_checks)
+        switched = self._switched(own, target) if self._reenter else ""
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
-                                                       rejoin, rejoined),
+                                                       rejoin, rejoined, switched, self._finished),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
@@ -148,14 +158,25 @@ class ControlStack:
             self._reenter = False
         out = _limited(ctl.step(inputs), self.context)
         self._applied = out.command
+        self._finished = out.finished
         return TickReport(t, mode, self.state.reason, out.command, reference,
                           target[0] if target is not None else None, out,
                           self.observer.estimate if self.observer is not None else None)
 
     # --- the hand-over checks -------------------------------------------------------------------
 
+    def _switched(self, own: HullState,
+                  target: tuple[tuple[float, float], tuple[float, float]] | None) -> str:
+        """Why the relation changed, as the transition's reason: how far the new slot is and how
+        long the way there takes."""
+        if target is None:
+            return "a new relation, with no slot where its leaders are now"
+        distance, duration = transition_time(control_point(own, self.context.d_m), target, self.context.transition)
+        return f"a new relation: {distance:.2f} m to its slot, over {duration:.0f} s"
+
     def _slot_checks(self, t: float, own: HullState, leaders: tuple[PointKinematics, ...],
-                     target: tuple[tuple[float, float], tuple[float, float]] | None) -> tuple[str, bool]:
+                     target: tuple[tuple[float, float], tuple[float, float]] | None,
+                     side: bool = True) -> tuple[str, bool]:
         """Why formation cannot hold the slot now ("" when it can), and whether a rejoin is over.
 
         l-l: the control point's distance from the line of its leaders, on the file's side, against
@@ -167,7 +188,7 @@ class ControlStack:
         spec = self.context.spec
         px, py = control_point(own, self.context.d_m)
         reason = ""
-        if spec.scheme == "l-l" and len(leaders) == 2 and target is not None:
+        if side and spec.scheme == "l-l" and len(leaders) == 2 and target is not None:
             q1, q2 = leaders
             ex, ey = q2.x - q1.x, q2.y - q1.y
             base = math.hypot(ex, ey)
@@ -184,7 +205,7 @@ class ControlStack:
                 elif self._off_side:
                     reason = (f"{h:.2f} m from the line of its leaders on its side (the slot {h_slot:.2f} m): "
                               "the mirror point is near")
-        if self.state.mode is Mode.FORMATION and self._applied.n_rps < 1.0:
+        if self.state.mode in (Mode.FORMATION, Mode.TRANSITION) and self._applied.n_rps < 1.0:
             if self._no_thrust_since is None:
                 self._no_thrust_since = t
             if not reason and t - self._no_thrust_since >= m.no_thrust_s:
@@ -228,13 +249,14 @@ class ControlStack:
             self._tuned_since = t
         return t - self._tuned_since >= m.tune_hold_s
 
-    def _geometry_ok(self, own: HullState, leaders: tuple[PointKinematics, ...]) -> bool:
-        """The control point is off every leader, and for l-l the leaders are not nearly
-        collinear with it (det(b_hat) away from 0, half the monitor's margin)."""
+    def _geometry_ok(self, own: HullState, leaders: tuple[PointKinematics, ...], relation: bool = True) -> bool:
+        """The control point is off every leader, and for l-l (`relation`: its model is the one
+        flown) the leaders are not nearly collinear with it (det(b_hat) away from 0, half the
+        monitor's margin)."""
         px, py = control_point(own, self.context.d_m)
         if any(math.hypot(px - q.x, py - q.y) < 1e-3 for q in leaders):
             return False
-        if self.context.spec.scheme == "l-l" and len(leaders) == 2:
+        if relation and self.context.spec.scheme == "l-l" and len(leaders) == 2:
             a1 = math.atan2(py - leaders[0].y, px - leaders[0].x)
             a2 = math.atan2(py - leaders[1].y, px - leaders[1].x)
             return abs(math.sin(a2 - a1)) >= 0.5 * self.context.monitor.det_margin

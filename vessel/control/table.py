@@ -19,6 +19,7 @@ from vessel.control.base import ControllerFactory, Neutral
 from vessel.control.followers import CourseKeeper, OneLeaderFallback, SlidingModeFollower
 from vessel.control.modes import Mode
 from vessel.control.rejoin import Rejoin
+from vessel.control.transition import Transition
 from vessel.model.relation import Scheme
 
 Key = tuple[Mode, Scheme]
@@ -54,11 +55,15 @@ PAPER = ControlTable(MappingProxyType({
     (Mode.DEGRADED, "l-l"): OneLeaderFallback,
     (Mode.REJOIN, "l-l"): Rejoin,
     (Mode.REJOIN, "l-psi"): Rejoin,
+    (Mode.TRANSITION, "l-l"): Transition,
+    (Mode.TRANSITION, "l-psi"): Transition,
 }))
-"""The paper's stack: course keeping at start-up, then the sliding-mode law on the relation, and the
-rejoin manoeuvre where that law cannot hold the slot."""
+"""The paper's stack: course keeping at start-up, then the sliding-mode law on the relation, the
+rejoin manoeuvre where that law cannot hold the slot, and the transition to a new slot when the
+relation changes in formation."""
 
-COURSE_KEEPING_ONLY = PAPER.without(Mode.FORMATION).without(Mode.DEGRADED).without(Mode.REJOIN)
+COURSE_KEEPING_ONLY = (PAPER.without(Mode.FORMATION).without(Mode.DEGRADED).without(Mode.REJOIN)
+                       .without(Mode.TRANSITION))
 """Course keeping throughout (the paper's first phase on its own, for comparison)."""
 
 TABLES: Mapping[str, ControlTable] = MappingProxyType({"smc": PAPER, "pid": COURSE_KEEPING_ONLY})
