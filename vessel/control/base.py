@@ -75,6 +75,8 @@ class ControlInputs:
     desired point (course keeping's reference), None without leaders. target: the desired point and
     its velocity [m, m/s] (where the relation puts the control point now), None where there is none.
     hulls: the measured CG kinematics of the fresh leaders that are boats (giving way keeps clear of them).
+    at_slot: the mode is entered at the slot, from a manoeuvre that brought the boat there (the
+    transition): formation holds the targets from the first tick, with no plan to fly.
     """
 
     t: float
@@ -87,6 +89,7 @@ class ControlInputs:
     reference: CourseReference | None = None
     target: tuple[tuple[float, float], tuple[float, float]] | None = None
     hulls: tuple[PointKinematics, ...] = ()
+    at_slot: bool = False
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:

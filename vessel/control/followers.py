@@ -91,7 +91,7 @@ class SlidingModeFollower:
         self.det_margin = context.monitor.det_margin
 
     def enter(self, inputs: ControlInputs) -> None:
-        self.law.enter(inputs.t, inputs.own, inputs.leaders)
+        self.law.enter(inputs.t, inputs.own, inputs.leaders, inputs.at_slot)
         self.monitor.reset()
 
     def step(self, inputs: ControlInputs) -> ControlOutput:

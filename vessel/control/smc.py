@@ -113,15 +113,18 @@ class SlidingModeController:
             return ll_model(follower, leaders[0], leaders[1], self.params, d, disturbance)
         return lpsi_model(follower, leaders[0], self.params, d, disturbance)
 
-    def enter(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...]) -> None:
-        """Start formation control at t: the planned outputs begin where the outputs are (eq 26-28)."""
+    def enter(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...],
+              at_slot: bool = False) -> None:
+        """Start formation control at t: the planned outputs begin where the outputs are (eq 26-28);
+        `at_slot`, they are the targets from the start (the boat was brought there, and a plan of a
+        few centimetres at the rate xi would last a fraction of a second: a jolt, not a plan)."""
         m = self.model(follower, leaders)
         targets = self.targets
         if self.scheme == "l-psi":  # move psi the short way round
             targets = (targets[0], m.y[1] + _wrap(targets[1] - m.y[1]))
         scales = self.channel_scales(max(m.y[0], targets[0]))
         rate = self.settings.planner_rate_mps
-        self.plan = seed(t, m.y, targets, (rate * scales[0], rate * scales[1]))
+        self.plan = seed(t, targets if at_slot else m.y, targets, (rate * scales[0], rate * scales[1]))
         self._gains = None
         self._ticks = 0
 

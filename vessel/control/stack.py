@@ -151,7 +151,8 @@ class ControlStack:
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls)
+                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls,
+                               before is Mode.TRANSITION and mode is Mode.FORMATION)
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)
