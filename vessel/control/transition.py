@@ -27,8 +27,8 @@ the relation's scheme: one distance and one bearing have no mirror point and no 
 planned outputs are those of P in the leader's frame, r = R(-theta_1)(P - q_1): y_d = (|r|, atan2 r),
 their rates from r' = -sigma' o and r'' = -sigma'' o; how the slot itself moves in that frame (the
 leaders' deviations from their references, a few centimetres a second) is left to the law as a
-disturbance. At the end of the ramp the stack hands over to formation on the relation's own model,
-entered through the planner from where the boat is: at the slot, so that plan is short.
+disturbance. At the end of the ramp formation takes over on the relation's own model, holding its
+targets from the first tick (`ControlInputs.at_slot`: the boat is at the slot).
 """
 
 from __future__ import annotations
