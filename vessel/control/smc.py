@@ -31,6 +31,9 @@ from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, inputs_from_controller_input
 from vessel.model.relation import Scheme
 
+Desired = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+"""(y_d, y_d', y_d''), each for both outputs."""
+
 GAIN_CAP = 50.0  # m/s^2: used only where the eq 45 bound is infinite
 
 
@@ -110,27 +113,33 @@ class SlidingModeController:
             return ll_model(follower, leaders[0], leaders[1], self.params, d, disturbance)
         return lpsi_model(follower, leaders[0], self.params, d, disturbance)
 
-    def enter(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...]) -> None:
-        """Start formation control at t: the planned outputs begin where the outputs are (eq 26-28)."""
+    def enter(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...],
+              at_slot: bool = False) -> None:
+        """Start formation control at t: the planned outputs begin where the outputs are (eq 26-28);
+        `at_slot`, they are the targets from the start (the boat was brought there, and a plan of a
+        few centimetres at the rate xi would last a fraction of a second: a jolt, not a plan)."""
         m = self.model(follower, leaders)
         targets = self.targets
         if self.scheme == "l-psi":  # move psi the short way round
             targets = (targets[0], m.y[1] + _wrap(targets[1] - m.y[1]))
         scales = self.channel_scales(max(m.y[0], targets[0]))
         rate = self.settings.planner_rate_mps
-        self.plan = seed(t, m.y, targets, (rate * scales[0], rate * scales[1]))
+        self.plan = seed(t, targets if at_slot else m.y, targets, (rate * scales[0], rate * scales[1]))
         self._gains = None
         self._ticks = 0
 
     def step(self, t: float, follower: HullState, leaders: tuple[PointKinematics, ...],
-             disturbance_estimate: BodyForces = NO_FORCE) -> SlidingModeOutput:
+             disturbance_estimate: BodyForces = NO_FORCE, desired: Desired | None = None) -> SlidingModeOutput:
         """One control step. `disturbance_estimate` is w_hat as a body force (zero in the paper,
-        Sect. 6.2; `vessel.control.observer` estimates it)."""
-        if self.plan is None:
-            self.enter(t, follower, leaders)
-        assert self.plan is not None
+        Sect. 6.2; `vessel.control.observer` estimates it). `desired`: the planned outputs and their
+        first two derivatives from elsewhere (`vessel.control.transition`) instead of the planner's."""
+        if desired is None:
+            if self.plan is None:
+                self.enter(t, follower, leaders)
+            assert self.plan is not None
+            desired = self.plan.sample(t)
         m = self.model(follower, leaders, disturbance_estimate)
-        (yd1, yd2), (ydd1, ydd2), (yddd1, yddd2) = self.plan.sample(t)
+        (yd1, yd2), (ydd1, ydd2), (yddd1, yddd2) = desired
         lam = self.settings.lambda_per_s
         e1 = m.y[0] - yd1
         e2 = m.y[1] - yd2
