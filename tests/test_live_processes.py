@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from formation_config.model import LPsi
-from sim_harness.engine import CHANNELS, run
+from sim_harness.engine import CHANNELS, MODES, run
 from sim_harness.scenarios import load_scenario, scenario_settings
 from swarm.cli import main
+from vessel.control.modes import Mode
 
 pytestmark = pytest.mark.slow
 
@@ -59,9 +60,11 @@ def test_an_applied_version_switches_every_node_at_its_time_and_a_bad_one_is_ref
     for vid in ("F6", "F7"):
         s = reference.series[vid]
         k = int(np.argmin(np.abs(s["t"] - 5.0)))
-        # The slot moved at the switch time exactly (the shape error is against the version in force),
-        # and the boat is on its way to it: its own error falls from the switch on.
+        # The slot moved at the switch time exactly, and the boat flies its transition towards it
+        # (a straight path over at least 60 s that starts slowly, docs/model.md; tests/test_transition.py
+        # follows one to the end): its error already falls.
         assert np.hypot(s["pdx"][k] - s["pdx"][k - 1], s["pdy"][k] - s["pdy"][k - 1]) > 0.5, vid
-        assert float(s["error"][-1]) < 0.6 * float(np.max(s["error"][k:k + 20])), vid
+        assert MODES[int(s["mode"][k - 1])] is Mode.FORMATION and MODES[int(s["mode"][k + 1])] is Mode.TRANSITION, vid
+        assert float(s["error"][-1]) < float(np.max(s["error"][k:k + 20])), vid
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["followers"]) >= {"F6", "F7"}
