@@ -1,7 +1,7 @@
 """Line abreast to column and back while the fleet runs (issue 15); prints JSON.
 
 Seven vessels at 3 m, worst-corner plant, noise on, 0.5 m/s, in the in-process engine: the column
-applied at t = 60 s and line abreast again at 180 s (each switching 1 s later). For each switch and
+applied at t = 60 s and line abreast again at 180 s (each switching SWITCH_DELAY_S later). For each switch and
 follower: the time after the switch from which the error stays under 0.10 m (the acceptance: within
 90 s), the same for the shape error, the least speed and thrust on the way and the modes flown; the
 closest pair of hulls (CG distance, against the minimum separation) and the closest pair the

@@ -34,7 +34,10 @@ from formation_config.model import LL, Formation, LPsi, Vessel
 from formation_config.repair import Change, join, repair
 from formation_config.steady import steady_at
 
-SWITCH_DELAY_S = 1.0  # an accepted version switches this long after it is announced [s]
+# An accepted version switches this long after it is announced [s]: time for every node to read the
+# announcement and subscribe to its new leaders, and in lockstep more than the 1 s that virtual leaders
+# publish ahead of the clock (a state published before its follower subscribed would never arrive).
+SWITCH_DELAY_S = 2.0
 
 
 @dataclass(frozen=True, slots=True)

@@ -37,16 +37,15 @@ def _files(tmp_path):
 
 def test_an_applied_version_switches_every_node_at_its_time_and_a_bad_one_is_refused(tmp_path, capsys):
     """At 3 s a version with a singular l-l pair is refused (nothing changes); at 4 s a version that
-    moves F6 and F7 further astern is accepted by the supervisor, announced for 5 s, and both nodes
-    switch then, through the planner. Lockstep processes equal the in-process engine to the bit, and
-    F6 and F7 reach their new slots."""
+    moves F6 and F7 further astern is accepted by the supervisor, announced for 6 s, and both nodes
+    switch then, into their transitions. Lockstep processes equal the in-process engine to the bit."""
     scenario = _files(tmp_path)
     loaded = load_scenario(str(scenario))
     assert [e.apply is not None for e in loaded.events] == [True, True]
     reference = run(loaded.formation, scenario_settings(loaded))
     assert [e.level for e in reference.log] == ["error", "info", "info"], reference.log
     assert "refused" in reference.log[0].text and "F1" in reference.log[0].text
-    assert reference.log[2].t == pytest.approx(5.0)
+    assert reference.log[2].t == pytest.approx(6.0)
     f6 = reference.formation.vessel("F6").follow
     assert isinstance(f6, LPsi) and f6.psi_rad == pytest.approx(np.radians(-135.0))
     out = tmp_path / "out"
@@ -59,7 +58,7 @@ def test_an_applied_version_switches_every_node_at_its_time_and_a_bad_one_is_ref
                 vid, channel)
     for vid in ("F6", "F7"):
         s = reference.series[vid]
-        k = int(np.argmin(np.abs(s["t"] - 5.0)))
+        k = int(np.argmin(np.abs(s["t"] - 6.0)))
         # The slot moved at the switch time exactly, and the boat flies its transition towards it
         # (a straight path over at least 60 s that starts slowly, docs/model.md; tests/test_transition.py
         # follows one to the end): its error already falls.

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from formation_config.fileformat import formation_from_mapping
+from formation_config.live import SWITCH_DELAY_S
 from formation_config.shapes import generate
 from formation_config.steady import steady_at
 from sim_harness.engine import MODES, RunSettings, run
@@ -96,20 +97,21 @@ def test_a_column_opens_to_line_abreast_on_straight_paths_where_the_planner_fell
     geometry). With the transition both followers fly straight (seen from the formation) to their
     slots with the propeller turning, and are under 0.10 m when it ends."""
     column, line = _fleet("column"), _fleet("line-abreast")
-    old = run(column, RunSettings(duration_s=14.0, controller=PAPER.without(Mode.TRANSITION),
+    old = run(column, RunSettings(duration_s=13.0 + SWITCH_DELAY_S, controller=PAPER.without(Mode.TRANSITION),
                                   events=(Event(8.0, apply=line),)))
-    assert MODES.index(Mode.FAILSAFE) in old.series["F3"]["mode"][old.series["F3"]["t"] > 9.0]
+    switch = 8.0 + SWITCH_DELAY_S
+    assert MODES.index(Mode.FAILSAFE) in old.series["F3"]["mode"][old.series["F3"]["t"] > switch]
     table = PAPER.with_entry(Mode.TRANSITION, "l-l", _quick).with_entry(Mode.TRANSITION, "l-psi", _quick)
-    r = run(column, RunSettings(duration_s=42.0, controller=table, events=(Event(8.0, apply=line),)))
+    r = run(column, RunSettings(duration_s=34.0 + switch, controller=table, events=(Event(8.0, apply=line),)))
     for vid in ("F2", "F3"):
         s = r.series[vid]
-        after = s["t"] >= 9.0
+        after = s["t"] >= switch
         modes = s["mode"][after]
         flown = [MODES[int(m)] for k, m in enumerate(modes) if k == 0 or m != modes[k - 1]]
         assert flown == [Mode.TRANSITION, Mode.FORMATION], vid
         i_end = int(np.flatnonzero(after)[0] + np.flatnonzero(modes == MODES.index(Mode.FORMATION))[0])
         assert float(np.max(s["error"][i_end:])) < 0.10, vid
-        moving = after & (s["t"] > 9.2) & (s["t"] < s["t"][i_end])  # the first ticks re-seed the law
+        moving = after & (s["t"] > switch + 0.2) & (s["t"] < s["t"][i_end])  # the first ticks re-seed the law
         assert float(np.min(s["n_cmd"][moving])) > 5.0, vid
         # Seen from the formation the control point moves on the segment to its slot.
         offsets = []

@@ -42,7 +42,7 @@ def test_an_applied_version_is_announced_and_switched_or_refused(tmp_path, capsy
             assert main(["formation", "apply", str(faster), "--fleet", "chain", *link]) == 1
             assert "refused: version 1 refused" in capsys.readouterr().out
             assert sup.versions.live.version == 0
-            # Accepted: announced for one second later, the node switches then to l = 4 m.
+            # Accepted: announced for two seconds later, the node switches then to l = 4 m.
             assert main(["formation", "apply", str(farther), "--fleet", "chain", "--json", *link]) == 0
             answer = json.loads(capsys.readouterr().out)
             assert answer["accepted"] and answer["version"] == 1
