@@ -107,8 +107,11 @@ def test_only_the_operator_can_command(tmp_path):
 def test_only_the_supervisor_answers_the_formation_query(tmp_path):
     site = make_site(tmp_path / "site")
     with sessions() as s:
-        s.open(site.config("router"))
+        router = s.open(site.config("router"))
         joiner = s.open(site.config("F2"))
+        # Every link is a TLS handshake that a loaded machine may retry (with a back-off): the tokens
+        # below travel on them, so each is waited for first.
+        assert wait_until(lambda: str(router.info.zid()) in _zids(joiner.info.routers_zid()), 60.0)
         impostors = {"L1": s.open(site.config("L1"), mode="client", listen=()),  # through the router only
                      "F1": s.open(site.config("F1"), listen=(), connect=(site.nodes["F2"].endpoint,))}  # direct
         seen: set[str] = set()
@@ -118,7 +121,6 @@ def test_only_the_supervisor_answers_the_formation_query(tmp_path):
             session.declare_queryable(keys.formation(FLEET), lambda q, n=node_id: q.reply(
                 keys.formation(FLEET), f"forged by {n}".encode()))
             session.liveliness().declare_token(keys.alive(FLEET, node_id))  # after the queryable, same link
-        # The direct link is a TLS handshake that a loaded machine may retry: wait for it, then for both tokens.
         assert wait_until(lambda: str(impostors["F1"].info.zid()) in _zids(joiner.info.peers_zid()), 30.0)
         assert wait_until(lambda: {keys.alive(FLEET, "L1"), keys.alive(FLEET, "F1")} <= seen, 30.0), seen
 
