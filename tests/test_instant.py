@@ -12,25 +12,14 @@ import numpy as np
 import pytest
 
 from formation_config import instant
-from formation_config.fileformat import formation_from_mapping
 from formation_config.instant import Sample, sample_at
 from formation_config.jets import Jet
-from formation_config.shapes import generate
 from formation_config.steady import evaluation_order, follower_node, leader_node, steady_at, steady_tracks
 from formation_config.trajectories import Circle, StraightLine, ZigZag
 from sim_harness.scenarios import built_in
+from tests.test_reference import _formation
 
 TIMES = np.array([0.0, 3.7, 41.25, 119.95])
-
-
-def _formation(shape: str, count: int, circle: bool):
-    doc = {"fleet": "r", "rate_hz": 20.0, **generate(shape, count, 3.0)}
-    if circle:
-        for leader in doc["leaders"]:
-            leader.update({"trajectory": "circle", "yaw_rate_deg_s": 2.0})
-            leader.pop("initial_speed_mps", None)
-            leader.pop("ramp_s", None)
-    return formation_from_mapping(doc, "r.toml")
 
 
 FORMATIONS = {
