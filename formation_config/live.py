@@ -148,6 +148,8 @@ class LiveFormation:
 
     def tick(self, t: float) -> set[str]:
         """The vessels whose relation changes at t (repairs due and versions whose switch time came)."""
+        if not self.lost_at and not self.pending:
+            return set()  # nothing lost, nothing announced: every tick of a quiet fleet
         changed: set[str] = set()
         due = {x for x, at in self.lost_at.items() if t >= at + self.current.repair_delay_s - 1e-9}
         in_graph = {v.id for v in self.current.vessels}

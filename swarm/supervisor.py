@@ -36,9 +36,8 @@ from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.sequence import SequenceGate
 from swarm.session import direct
-from swarm.versions import Versions
+from swarm.versions import SUPERVISOR_ID, Versions
 
-SUPERVISOR_ID = "supervisor"
 ALERTS_KEPT = 1000  # the newest alerts kept in `published_alerts` (the bus has them all)
 FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
                (codec.FLAG_DET_LOW, "det-margin", "det(b_hat) margin low"),

@@ -36,6 +36,7 @@ from vessel.errors import SwarmError
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point
 
+SUPERVISOR_ID = "supervisor"  # the supervisor's id: its token, its alerts
 MAX_REQUEST = 512 * 1024  # bytes of an apply request
 
 
@@ -49,7 +50,7 @@ def ask_apply(session: zenoh.Session, fleet: str, text: str, timeout_s: float,
     """Ask the supervisor to apply `text`; its answer (None: no answer within `timeout_s`). The
     query waits for the supervisor's token first: its queryable travels ahead of it, so that the one
     request (it is not repeated: applying is not idempotent) is not lost on a session just opened."""
-    if not wait_for_tokens(session, [keys.alive(fleet, "supervisor")], threading.Event(), timeout_s):
+    if not wait_for_tokens(session, [keys.alive(fleet, SUPERVISOR_ID)], threading.Event(), timeout_s):
         return None
     for reply in session.get(keys.formation_apply(fleet), payload=apply_request(text, at), timeout=timeout_s):
         if reply.ok is not None:

@@ -90,6 +90,8 @@ class LiveRelation:
 
     def lose(self, lost: set[str], t: float) -> None:
         """Mark `lost` (this node's leaders that are gone at t) and every vessel heard gone as lost at t."""
+        if not (lost or self._gone or self._back):
+            return
         boats = {v.id for v in self.live.current.vessels}
         for node in (lost | self._gone) & boats:
             if node != self.vessel_id:
@@ -132,6 +134,8 @@ class LiveRelation:
     def upcoming(self) -> tuple[str, ...]:
         """The leaders this node will have once every loss seen so far is repaired, and once the
         next announced version is in force (empty: neither)."""
+        if not self.live.lost_at and not self.live.pending:
+            return ()
         boats = {v.id for v in self.live.current.vessels}
         lost = set(self.live.lost_at)
         nexts = [repair(self.live.current, lost & boats)[0]] if lost & boats else []
