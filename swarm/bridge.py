@@ -235,8 +235,8 @@ class Bridge:
             return outs
         newest = picture.newest_tick()
         assert newest is not None
-        if self._next_tick is None:
-            self._next_tick = msg.seq
+        if self._next_tick is None:  # on the telemetry's ticks: a multiple of the sampling interval
+            self._next_tick = -(-msg.seq // self.scene_every) * self.scene_every
         tick = self._next_tick
         while tick <= newest and (picture.has_tick(tick, WAIT_TICKS) or newest >= tick + WAIT_TICKS):
             outs += self.scene(tick)[1]

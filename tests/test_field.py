@@ -241,17 +241,21 @@ def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
                 return True
             return False
 
+        seen: list[int] = []  # the bursts whose solution was read
         for k in range(40):
             got.clear()
             os.write(master, _nav_burst(k)[:37])  # split mid-sentence: the reader must reassemble
             os.write(master, _nav_burst(k)[37:] + (b"\xff\x00garbage\r\n" if k % 5 == 0 else b""))
             if k == 0:
-                continue  # the first burst may be cut: it can arrive while the port opens
-            if wait_until(lambda k=k: fresh_solution(k), 5.0) and k > 5:
-                break
+                continue  # the first bursts may be cut or dropped: they can arrive while the port opens
+            if wait_until(lambda k=k: fresh_solution(k), 5.0):
+                seen.append(k)
+                if len(seen) > 5:
+                    break
         assert got, nav.problem
         state, _ = got[0]
-        assert state.y == pytest.approx(-2.0, abs=0.01) and nav.received >= 4 * k
+        # Every sentence from the first burst read onwards was taken (4 a burst, the position last).
+        assert state.y == pytest.approx(-2.0, abs=0.01) and nav.received >= 4 * (k - seen[0] + 1)
         assert nav.rejected >= 1
     finally:
         nav.stop()

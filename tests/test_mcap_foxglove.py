@@ -100,10 +100,15 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
     tel = {d["seq"]: d for _lt, _pt, d in by_topic[f"{FLEET}/vessel/F1/telemetry"]}
     leaders = {lid: {d["seq"]: d for _lt, _pt, d in by_topic[f"{FLEET}/vessel/{lid}/state"]} for lid in ("L1", "L2")}
     scenes = by_topic[f"{FLEET}/view/scene"]
-    assert len(scenes) == (ticks - first) // 4 + 1  # 5 Hz of simulated time at 20 Hz ticks
+    # 5 Hz of simulated time at 20 Hz ticks, on the telemetry's ticks (multiples of 4) to the end.
+    scene_ticks = [round(lt * RATE_HZ / 1e9) for lt, _pt, _scene in scenes]
+    assert scene_ticks[0] % 4 == 0 and scene_ticks == list(range(scene_ticks[0], ticks + 1, 4))
+    assert scene_ticks[0] <= first + 3
     compared = 0
     for lt, _pt, scene in scenes:
         k = round(lt * RATE_HZ / 1e9)
+        if k not in f1:
+            continue  # before F1's first recorded state (see above)
         entities = {e.id: e for e in scene.entities}
         assert {"hull/F1", "point/F1"} <= set(entities)
         hull = entities["hull/F1"].cubes[0].pose
@@ -118,7 +123,7 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
         assert {"slot/F1", "links/F1"} <= set(entities)
         p = entities["point/F1"].spheres[0].pose.position
         s = entities["slot/F1"].spheres[0].pose.position
-        if tel[k]["error_m"] is not None:
+        if k in tel and tel[k]["error_m"] is not None:  # telemetry of that tick can be lost like a state
             assert math.hypot(p.x - s.x, p.y - s.y) == pytest.approx(tel[k]["error_m"], abs=1e-9)
             compared += 1
     assert compared > len(scenes) // 2
