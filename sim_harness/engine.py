@@ -62,6 +62,7 @@ class RunSettings:
     observer: bool = True  # False: w_hat = 0, the paper's law exactly
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
+    smoothing: bool = True  # False: controllers read the measured rates unfiltered (vessel.control.smoothing)
     repair: bool = True  # a lost vessel's followers repair the graph (False: they fly on without it; in-process only)
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
@@ -103,7 +104,7 @@ def control_options(settings: RunSettings) -> ControlOptions:
     """The run's use of the controllers (the many-process run gives its nodes the same)."""
     table = TABLES[settings.controller] if isinstance(settings.controller, str) else settings.controller
     return ControlOptions(table, settings.planner_rate_mps, settings.layer_sampling,
-                          settings.observer, settings.init_timeout_s, settings.give_way)
+                          settings.observer, settings.init_timeout_s, settings.give_way, settings.smoothing)
 
 
 def controllers(formation: Formation, settings: RunSettings) -> dict[str, ControlStack]:

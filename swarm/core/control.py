@@ -9,6 +9,7 @@ from formation_config.model import Vessel
 from vessel.control.base import ControlContext
 from vessel.control.modes import ModeConfig
 from vessel.control.smc import SlidingModeSettings
+from vessel.control.smoothing import TIME_CONSTANT_S
 from vessel.control.stack import ControlStack
 from vessel.control.table import PAPER, ControlTable
 
@@ -17,8 +18,9 @@ from vessel.control.table import PAPER, ControlTable
 class ControlOptions:
     """How a run uses the controllers beyond the file: the controller table, the planner's rate
     xi [m/s], the boundary-layer widening for the sampling rate (0: phi as given), the observer
-    (off: w_hat = 0, the paper's law), init's time-out [s] and giving way to leaders (off: course
-    keeping and rejoin steer as if alone, `vessel.control.giveway`)."""
+    (off: w_hat = 0, the paper's law), init's time-out [s], giving way to leaders (off: course
+    keeping and rejoin steer as if alone, `vessel.control.giveway`) and the filter of the boat's own
+    rates (off: the measured rates as they are, `vessel.control.smoothing`)."""
 
     table: ControlTable = PAPER
     planner_rate_mps: float = 0.2
@@ -26,6 +28,7 @@ class ControlOptions:
     observer: bool = True
     init_timeout_s: float = 30.0
     give_way: bool = True
+    smoothing: bool = True
 
 
 def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = ControlOptions(), *,
@@ -38,4 +41,5 @@ def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = Cont
     context = ControlContext(s.params, vessel.follow_spec(), s.d_m, smc,
                              min_separation_m=min_separation_m if options.give_way else None)
     return ControlStack(context, options.table, ModeConfig(options.init_timeout_s),
-                        observer_time_constant_s=2.0 if options.observer else None)
+                        observer_time_constant_s=2.0 if options.observer else None,
+                        smoothing_time_constant_s=TIME_CONSTANT_S if options.smoothing else None)

@@ -1,6 +1,7 @@
 """One vessel's control stack: the mode machine, and a dispatcher over the controller table.
 
-Each tick the stack estimates the disturbance (observer), works out the desired point of the
+Each tick the stack filters its own measured rates (`vessel.control.smoothing`), estimates the
+disturbance (observer), works out the desired point of the
 relation and course keeping's reference, checks the geometry the sliding-mode law needs, moves the
 mode machine, and runs the controller the table gives for the mode and scheme (`enter` on a change
 of mode, `step` every tick). It applies the actuator limits once, here, whatever the controller.
@@ -17,6 +18,7 @@ from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeStat
 from vessel.control.observer import DisturbanceObserver
 from vessel.control.paths import transition_time
 from vessel.control.pid import CourseReference
+from vessel.control.smoothing import TIME_CONSTANT_S, RateSmoother
 from vessel.control.table import PAPER, ControlTable
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
 from vessel.model.geometry import PointKinematics, control_point
@@ -74,12 +76,15 @@ class ControlStack:
     table: ControlTable = PAPER
     mode_config: ModeConfig = field(default_factory=ModeConfig)
     observer_time_constant_s: float | None = 2.0  # None: w_hat = 0, as the paper
+    smoothing_time_constant_s: float | None = TIME_CONSTANT_S  # None: the measured rates as they are
     state: ModeState = field(default_factory=ModeState)
 
     def __post_init__(self) -> None:
         self._configure()
         self.observer = (DisturbanceObserver(self.context.params, self.observer_time_constant_s)
                          if self.observer_time_constant_s else None)
+        self.smoother = (RateSmoother(self.smoothing_time_constant_s) if self.smoothing_time_constant_s
+                         else None)
         self._applied = ActuatorCommand(0.0, 0.0)
         self._reset_relation()
 
@@ -126,6 +131,8 @@ class ControlStack:
              hulls: tuple[PointKinematics, ...] = ()) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
         None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats."""
+        if self.smoother is not None:
+            own = self.smoother.update(dt, own, own_accel)
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
                  else NO_FORCE)
         fresh = tuple(q is not None for q in leaders)
