@@ -27,6 +27,8 @@ from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_leader
+from swarm.core.traffic import TrafficBook, TrafficRule
+from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -63,6 +65,7 @@ class RunSettings:
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
     smoothing: bool = True  # False: controllers read the measured rates unfiltered (vessel.control.smoothing)
+    traffic: bool = True  # False: no supervisor's traffic advisories (swarm.core.traffic)
     repair: bool = True  # a lost vessel's followers repair the graph (False: they fly on without it; in-process only)
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
@@ -325,6 +328,7 @@ def run(formation: Formation, settings: RunSettings,
     order = [v.id for v in evaluated]
     boats = {v.id for v in formation.vessels}
     live = LiveFormation(formation, formation)
+    rule, books = TrafficRule(formation), {vid: TrafficBook() for vid in ctls}  # the supervisor's traffic rule
     for k in range(world.ticks + 1):
         t = k * dt
         starting = set(ctls) if k == 0 else set()
@@ -332,6 +336,7 @@ def run(formation: Formation, settings: RunSettings,
             formation = live.current
             evaluated = evaluation_order(formation)
             order = [v.id for v in evaluated]
+            rule.set_formation(formation)
         samples = leader_samples(formation, t)
         virtual = virtual_kinematics(formation, t, samples)
         measured = world.measure()
@@ -373,9 +378,13 @@ def run(formation: Formation, settings: RunSettings,
                 command = Command.HOLD  # no slot in the version in force
             tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
                            hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)
-                                       if x is not None and leader in boats))
+                                       if x is not None and leader in boats),
+                           traffic=books.setdefault(vid, TrafficBook()).current(t))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
+        if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
+            for advisory in rule.advise({x: (t, p[0]) for x, p in published.items() if x not in world.cut}):
+                books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
         if progress is not None:
             progress(t)
         if k == world.ticks:

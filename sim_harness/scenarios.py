@@ -31,10 +31,9 @@ from formation_config.model import Formation
 from sim_harness.engine import RunSettings
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
+from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.errors import InputError, UserFileError
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
-
-SUPERVISOR = "supervisor"  # the supervisor's id (swarm.supervisor): a kill event may stop it too
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
     # name: (bundled formation, disturbance [N] from the West, duration [s])

@@ -1,20 +1,21 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (5).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (6).
 
-    VesselState  ["S", 5, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 6, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 5, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 6, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 5, id, t, level, code, text]
-    Formation    ["F", 5, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
-    Command      ["C", 5, command, target, t, sender]
-    Ack          ["K", 5, id, command, accepted, mode, text]
-    Nav          ["N", 5, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 5, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+    Alert        ["A", 6, id, t, level, code, text]
+    Formation    ["F", 6, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 6, command, target, t, sender]
+    Ack          ["K", 6, id, command, accepted, mode, text]
+    Nav          ["N", 6, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 6, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
                   ref[15] | nil]
-    Clock        ["Z", 5, tick, t]
-    WorldTruth   ["W", 5, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+    Clock        ["Z", 6, tick, t]
+    WorldTruth   ["W", 6, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil], ...]]
+    Traffic      ["Y", 6, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -41,6 +42,10 @@ the error it measured, the reference it published), so that the world needs no t
 WorldTruth, the world's true hulls and actuators of one lockstep tick in one message, with the act
 it recorded of each living vessel (commanded propeller and rudder and the record), in place of two
 messages per vessel.
+
+Version 6 added Traffic, the supervisor's advisories (`swarm.core.traffic`): which vessel gives way
+to which boat, with the stand-on boat's state, its time and sequence number, and the predicted
+closest approach.
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ from typing import Any
 
 import msgpack
 
+from swarm.core.traffic import Advisory
 from swarm.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
 from swarm.messages import Ack as Ack
 from swarm.messages import Act as Act
@@ -61,6 +67,7 @@ from swarm.messages import FormationMessage as FormationMessage
 from swarm.messages import Message as Message
 from swarm.messages import Nav as Nav
 from swarm.messages import Telemetry as Telemetry
+from swarm.messages import Traffic as Traffic
 from swarm.messages import VesselState as VesselState
 from swarm.messages import WorldTruth as WorldTruth
 from swarm.messages import flat as flat
@@ -69,7 +76,7 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 5
+VERSION = 6
 CHANGE_KINDS = ("lost", "joined")
 MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
@@ -190,6 +197,10 @@ def encode(msg: Message) -> bytes:
         return _pack(["W", VERSION, msg.tick, msg.t, [[h.id, *_hull_items(h.state, h.accel)] for h in msg.hulls],
                       [[a.id, a.n_rps, a.alpha_rad] for a in msg.actuators],
                       [[a.id, *_act_items(a)] for a in msg.records]])
+    if isinstance(msg, Traffic):
+        return _pack(["Y", VERSION, msg.t, [[a.give_way, a.stand_on, a.t, a.seq, a.state.x, a.state.y, a.state.theta,
+                                             a.state.u, a.state.v, a.state.r, a.cpa_m, a.cpa_in_s]
+                                            for a in msg.advisories]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
@@ -199,7 +210,7 @@ def _act_items(a: Act) -> list[Any]:
             None if a.ref is None else list(a.ref)]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7, "Y": 4}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -307,6 +318,8 @@ def _build(tag: str, f: list[Any]) -> Message:
         return _act(f[0], _int(f[1], "tick"), f[2:])
     if tag == "W":
         return _truth(_int(f[0], "tick"), _num(f[1], "t", T), f[2], f[3], f[4])
+    if tag == "Y":
+        return _traffic(_num(f[0], "t", T), f[1])
     return Clock(_int(f[0], "tick"), _num(f[1], "t", T))
 
 
@@ -336,3 +349,19 @@ def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> Wor
             raise WireError("a recorded act is not an id and ten fields")
         out.append(_act(a[0], tick, a[1:]))
     return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))
+
+
+def _traffic(t: float, items: Any) -> Traffic:
+    if not isinstance(items, list) or len(items) > MAX_TRUTH_HULLS:
+        raise WireError(f"traffic advisories are not a list of at most {MAX_TRUTH_HULLS}")
+    P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
+    out = []
+    for a in items:
+        if not isinstance(a, list) or len(a) != 12:
+            raise WireError("a traffic advisory is not two ids, a time, a sequence number and eight numbers")
+        state = HullState(_num(a[4], "x", P), _num(a[5], "y", P), _num(a[6], "theta", 1e4), _num(a[7], "u", V),
+                          _num(a[8], "v", V), _num(a[9], "r", RATE_LIMIT_RADPS))
+        out.append(Advisory(_text(a[0], "give-way id", 64), _text(a[1], "stand-on id", 64),
+                            _num(a[2], "t", TIME_LIMIT_S), state, _num(a[10], "cpa", P), _num(a[11], "cpa time", 1e6),
+                            _int(a[3], "seq")))
+    return Traffic(t, tuple(out))

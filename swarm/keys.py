@@ -11,6 +11,7 @@
     swarm/<fleet>/alive/<id>              liveliness token of every process
     swarm/<fleet>/formation               the validated formation (put and queryable)
     swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
+    swarm/<fleet>/traffic                 the supervisor's traffic advisories (swarm.core.traffic)
     swarm/<fleet>/sim/clock               lockstep ticks
     swarm/<fleet>/sim/<id>/nav            simulated navigation, world -> vessel
     swarm/<fleet>/sim/<id>/act            simulated servo card, vessel -> world
@@ -26,6 +27,7 @@ from formation_config.structure import RESERVED_IDS as RESERVED_IDS
 from vessel.errors import InputError
 
 ROOT = "swarm"
+SUPERVISOR_ID = "supervisor"  # the supervisor's id: its token, its alerts, a kill event's name for it
 _CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
 
@@ -81,6 +83,10 @@ def formation(fleet: str) -> str:
 def formation_apply(fleet: str) -> str:
     """The supervisor's queryable for a new version of the formation (the operator's request)."""
     return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation/apply"
+
+
+def traffic(fleet: str) -> str:
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/traffic"
 
 
 def status(fleet: str) -> str:

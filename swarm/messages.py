@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from swarm.core.traffic import Advisory
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 
@@ -178,5 +179,13 @@ class Clock:
     t: float
 
 
+@dataclass(frozen=True, slots=True)
+class Traffic:
+    """The supervisor's traffic advisories of one sampling (`swarm.core.traffic`) at its time t."""
+
+    t: float
+    advisories: tuple[Advisory, ...]
+
+
 Message = (VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
-           | WorldTruth)
+           | WorldTruth | Traffic)

@@ -64,6 +64,8 @@ class ZenohBus:
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
         self._declared.append(s.declare_subscriber(keys.formation(f), direct(
             lambda sample: sink.on_formation(sample.payload.to_bytes()))))
+        self._declared.append(s.declare_subscriber(keys.traffic(f), direct(
+            lambda sample: sink.on_traffic(sample.payload.to_bytes()))))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = s.declare_publisher(keys.state(f, me))
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))

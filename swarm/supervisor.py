@@ -1,12 +1,17 @@
 """The supervisor: checks and publishes the formation, watches the fleet, raises alerts, answers
-status. It is never in the control loop: the formation flies without it.
+status. The formation flies without it.
 
 Alerts it raises (on swarm/<fleet>/vessel/supervisor/alert): a node's liveliness lost or back, a
 state older than `stale_periods` periods, a vessel's sliding-condition, det(b_hat)-margin or
 saturation flags (on their rising edge), any two boats closer than the formation's minimum
-separation, and each new version of the formation (`formation.version`: a repair after a loss, or
-a version applied by the operator; `formation.refused` for one it refused), which `swarm.versions`
-keeps.
+separation, each pair the traffic rule names (`traffic`: one vessel gives way to another boat, see
+`swarm.core.traffic`; the advisories go out on swarm/<fleet>/traffic), and each new version of
+the formation (`formation.version`: a repair after a loss, or a version applied by the operator;
+`formation.refused` for one it refused), which `swarm.versions` keeps.
+
+It is not in the control loop, but it is the one process that sees every boat: each sampling period
+it applies the traffic rule to the fresh states and publishes who gives way to whom. Without it the
+fleet flies on, and boats keep clear of their own leaders only.
 
 The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
 rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
@@ -35,8 +40,10 @@ import zenoh
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.sequence import SequenceGate
+from swarm.core.traffic import TrafficRule
+from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
-from swarm.versions import SUPERVISOR_ID, Versions
+from swarm.versions import Versions
 
 ALERTS_KEPT = 1000  # the newest alerts kept in `published_alerts` (the bus has them all)
 FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
@@ -94,12 +101,18 @@ class Supervisor:
         self._closing = False
         self.versions = Versions(f, self.formation_text, self.wall_clock)
         self._payload = codec.encode(self.versions.message())
+        self.traffic = TrafficRule(f)  # who gives way to whom (swarm.core.traffic), every sampling period
+        self._traffic_version = self.versions.live.version
+        self._traffic_pairs: set[tuple[str, str]] = set()
+        self._ticks = 0
 
     def start(self) -> None:
         s, f = self.session, self.fleet
         self._pub_alert = s.declare_publisher(keys.alert(f, SUPERVISOR_ID),
                                               congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared.append(self._pub_alert)
+        self._pub_traffic = s.declare_publisher(keys.traffic(f), congestion_control=zenoh.CongestionControl.BLOCK)
+        self._declared.append(self._pub_traffic)
         self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
         self._declared.append(s.declare_queryable(keys.formation_apply(f), self._on_apply_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
@@ -204,6 +217,9 @@ class Supervisor:
                         self._alert("warning", code, view, f"{view.id}: {text}")
                 view.flags = tel.flags
         self._check_separation()
+        if self._ticks % self.formation.telemetry_every == 0:
+            self._advise()
+        self._ticks += 1
         said = self.versions.tick()
         for entry in said:
             self._alert(entry.level, "formation.version", self._me, entry.text)
@@ -225,6 +241,27 @@ class Supervisor:
                         self._alert("warning", "separation", a,
                                     f"{pair[0]} and {pair[1]} are {dist:.2f} m apart (minimum {minimum:g} m)")
         self._close_pairs = close
+
+    def _advise(self) -> None:
+        """The traffic rule on the fresh states: the advisories published (when there are any),
+        and an alert for each pair that comes into conflict."""
+        live = self.versions.live
+        if live.version != self._traffic_version:
+            self.traffic.set_formation(live.current)
+            self._traffic_version = live.version
+        fresh = {v.id: v.state for v in self.nodes.values() if v.state is not None and not v.stale and v.alive}
+        advisories = self.traffic.advise({x: (m.t, m.state) for x, m in fresh.items()},
+                                         {x: m.seq for x, m in fresh.items()})
+        pairs = {(a.give_way, a.stand_on) for a in advisories}
+        for a in advisories:
+            if (a.give_way, a.stand_on) not in self._traffic_pairs:
+                self._alert("warning", "traffic", self.nodes[a.give_way],
+                            f"{a.give_way} gives way to {a.stand_on}: closest approach {a.cpa_m:.2f} m "
+                            f"in {a.cpa_in_s:.1f} s (minimum {self.traffic.separation_m:g} m)")
+        self._traffic_pairs = pairs
+        if advisories and not self._closing and hasattr(self, "_pub_traffic"):
+            with contextlib.suppress(zenoh.ZError):
+                self._pub_traffic.put(codec.encode(codec.Traffic(self.wall_clock(), tuple(advisories))))
 
     def _alert(self, level: str, code: str, view: NodeView, text: str) -> None:
         alert = codec.Alert(SUPERVISOR_ID, time.time(), level, code, text)

@@ -31,12 +31,12 @@ from formation_config.fileformat import parse_formation
 from formation_config.live import SWITCH_DELAY_S, LiveFormation, LogEntry
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.keys import SUPERVISOR_ID
 from swarm.session import wait_for_tokens
 from vessel.errors import SwarmError
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point
 
-SUPERVISOR_ID = "supervisor"  # the supervisor's id: its token, its alerts
 MAX_REQUEST = 512 * 1024  # bytes of an apply request
 
 

@@ -32,13 +32,13 @@ from rich.live import Live
 from rich.table import Table
 
 from swarm import codec, keys
+from swarm.keys import SUPERVISOR_ID
 from swarm.processes import STOP_SIGNALS
 from swarm.reach import endpoints_tried, query_status
 from swarm.session import direct, options_from_args
 from vessel.errors import InputError
 
 SATURATION_WINDOW_S = 5.0
-SUPERVISOR_ID = "supervisor"  # swarm.supervisor.SUPERVISOR_ID, not imported: the supervisor is not needed here
 MODE_STYLES = {"formation": "green", "init": "yellow", "rejoin": "yellow", "degraded": "yellow",
                "failsafe": "bold red", "idle": "dim", "manual": "cyan"}
 COLUMNS = ("id", "kind", "alive", "mode", "why", "error [m]", "state age [s]", "saturated", "last alert")

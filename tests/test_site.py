@@ -62,7 +62,9 @@ def test_rules_follow_the_graph():
     fleet = f.fleet
     f2 = rules.grants(f, "F2", rules.VESSEL)
     assert f2.put == (keys.state(fleet, "F2"), keys.telemetry(fleet, "F2"), keys.alert(fleet, "F2"))
-    assert f2.subscribe == (keys.state(fleet, "L1"), keys.state(fleet, "F1"), keys.formation(fleet))
+    assert f2.subscribe == (keys.state(fleet, "L1"), keys.state(fleet, "F1"), keys.formation(fleet),
+                            keys.traffic(fleet))  # its leaders' states only; the supervisor's formation and advisories
+    assert keys.traffic(fleet) in rules.grants(f, "supervisor", rules.SUPERVISOR).put
     assert f2.answer == (keys.cmd(fleet, "F2"),) and f2.token == (keys.alive(fleet, "F2"),)
     acl = rules.access_control(f, {"F2": rules.VESSEL, "operator": rules.OPERATOR, "view": rules.VIEW})
     ingress = {(r["id"].split("/")[0], m): r["key_exprs"] for r in acl["rules"] if r["flows"] == ["ingress"]

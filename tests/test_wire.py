@@ -108,9 +108,9 @@ VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0
 
 def test_version_2_is_refused_with_an_error_naming_both_versions():
     items = msgpack.unpackb(VALID)
-    assert items[:4] == ["S", 5, "L1", 2**63 + 7]  # the epoch follows the id
+    assert items[:4] == ["S", codec.VERSION, "L1", 2**63 + 7]  # the epoch follows the id
     old = ["S", 2, *items[2:3], *items[4:]]  # a version-2 state: no epoch
-    with pytest.raises(codec.WireError, match="version 2: this node speaks version 5"):
+    with pytest.raises(codec.WireError, match="version 2: this node speaks version 6"):
         codec.decode(msgpack.packb(old), "S", "L1")
     for bad in (-1, -(2**63), 1.5, True, "1", None):  # msgpack cannot carry 2**64 or more
         items[3] = bad
@@ -130,7 +130,7 @@ def mutations(rng: random.Random) -> bytes:
     """An invalid payload for L1's state key, of one of many kinds."""
     import msgpack
 
-    fields = ["S", 5, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8, None]
+    fields = ["S", codec.VERSION, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8, None]
     kind = rng.randrange(11)
     if kind == 0:
         return bytes(rng.randrange(256) for _ in range(rng.randrange(0, 80)))

@@ -33,6 +33,8 @@ class NodeSink(Protocol):
 
     def on_formation(self, payload: bytes) -> None: ...
 
+    def on_traffic(self, payload: bytes) -> None: ...
+
     def on_command(self, payload: bytes) -> bytes: ...
 
 
@@ -127,6 +129,11 @@ class LoopbackBus:
         """The supervisor announces a version of the formation."""
         assert self.sink is not None, "open the bus first"
         self.sink.on_formation(payload)
+
+    def advise(self, payload: bytes) -> None:
+        """The supervisor's traffic advisories (`swarm.core.traffic`)."""
+        assert self.sink is not None, "open the bus first"
+        self.sink.on_traffic(payload)
 
     def command(self, payload: bytes) -> bytes:
         """An operator's command; returns the encoded ack."""

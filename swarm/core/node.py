@@ -30,13 +30,14 @@ from formation_config.instant import Reference
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
 from swarm import codec
+from swarm.core.advice import TrafficInbox
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.relation import LiveRelation
-from swarm.core.report import NAN2, act_record, errors, flags_of, telemetry
+from swarm.core.report import act_record, errors, flags_of, shutdown_telemetry, telemetry
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
@@ -104,6 +105,7 @@ class NodeCore:
         self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
+        self.traffic = TrafficInbox(vessel_id, self.period)  # the supervisor's advisories (swarm.core.traffic)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
@@ -207,6 +209,9 @@ class NodeCore:
         """An announced version: decoded in the tick (parsing a file is not for the transport's thread)."""
         self.relation.inbox.append(payload)
 
+    def on_traffic(self, payload: bytes) -> None:
+        self.traffic.on_payload(payload)
+
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
         if node in self.slots:
@@ -256,6 +261,8 @@ class NodeCore:
         """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq).
         `seen` holds each leader as its relation sees it and its reference (None where stale)."""
         self._update_reference(seen)
+        lockstep = self._measured_at is None  # real time stamps each tick's navigation with the fleet's clock
+        fleet_now = t if self._measured_at is None else self._measured_at
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
         command = self.commands.pop()
@@ -277,8 +284,8 @@ class NodeCore:
                                        actuators_ok=health.actuators_ok)
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
-                                       manual_switch=health.manual, actuators_ok=health.actuators_ok,
-                                       hulls=hulls)
+                                       manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
+                                       traffic=self.traffic.take(fleet_now, lockstep))
         self._seq = number = self._seq + 1 if seq is None else seq
         error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
         ref = None if self.reference is None else to_numbers(self.reference)
@@ -390,9 +397,8 @@ class NodeCore:
             self.hardware.close()
             self._alert("info", "shutdown", "node stopping: thrust zero, rudder centred")
             if self._open:
-                self.bus.put_telemetry(codec.encode(codec.Telemetry(
-                    self.vessel_id, self._seq + 1, time.time(), Mode.IDLE.value, "shut down", 0.0, 0.0,
-                    NAN2, NAN2, NAN2, NAN2, math.nan, 0, self.counters.rejected, {}, (0.0, 0.0, 0.0))))
+                self.bus.put_telemetry(codec.encode(shutdown_telemetry(self.vessel_id, self._seq + 1,
+                                                                       self.counters.rejected)))
         finally:
             if self._open:
                 self.bus.close()

@@ -8,6 +8,7 @@ import time
 
 from swarm import codec
 from swarm.core.boat import NavigationFix
+from vessel.control.modes import Mode
 from vessel.control.stack import TickReport
 from vessel.model.geometry import control_point
 
@@ -55,3 +56,9 @@ def telemetry(vessel_id: str, number: int, tel: TickReport, ages: dict[str, floa
         tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
         tr.k if tr else NAN2, error, flags_of(tel), rejected, ages,
         (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)
+
+
+def shutdown_telemetry(vessel_id: str, number: int, rejected: int) -> codec.Telemetry:
+    """The last telemetry of a node that stops: idle, nothing commanded."""
+    return codec.Telemetry(vessel_id, number, time.time(), Mode.IDLE.value, "shut down", 0.0, 0.0,
+                           NAN2, NAN2, NAN2, NAN2, math.nan, 0, rejected, {}, (0.0, 0.0, 0.0))

@@ -4,11 +4,11 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
-| vessel     | its state, telemetry, alert           | its leaders' states (and their stand-ins'), formation | its cmd |
+| vessel     | its state, telemetry, alert           | leaders' (and stand-ins') states, formation, traffic | its cmd |
 | leader     | its state, telemetry, alert           | the formation                 | its cmd          |
-| supervisor | the formation, its own alert          | all states, telemetry, alerts | formation, apply, status|
-| recorder, view | nothing                           | every vessel key, formation   | nothing          |
-| operator   | nothing (it queries cmd and apply)    | every vessel key, formation   | nothing          |
+| supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status|
+| recorder, view | nothing                           | every vessel key, formation, traffic | nothing   |
+| operator   | nothing (it queries cmd and apply)    | every vessel key, formation, traffic | nothing   |
 | world      | nav, clock, truth, alerts (simulation only; it queries apply) | every act, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
@@ -16,7 +16,9 @@ A vessel may take the states of every node a repair can make it follow (`possibl
 leaders and the chain of first leaders above each), so that it can close ranks when a boat is lost;
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
 the status, for observers; the cmd keys for the operator only). In simulation sites vessels also
-put their act and take their nav and the clock, and leaders take the clock.
+put their act and take their nav and the clock, and leaders take the clock. The traffic key
+carries the supervisor's advisories (`swarm.core.traffic`): the one message from the supervisor,
+besides the formation, that a vessel acts on.
 
 The same block goes into every node's config, and zenoh applies it on each link by the common name
 of the certificate at the other end: ingress rules say what that end may send here (puts, replies,
@@ -66,21 +68,22 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     """The grants of `node_id` (of `kind`) in `formation`."""
     f = formation.fleet
     token, watch = (keys.alive(f, node_id),), (keys.all_alive(f),)
-    observer = (keys.all_vessel_keys(f), keys.formation(f))
+    observer = (keys.all_vessel_keys(f), keys.formation(f), keys.traffic(f))
     if kind == VESSEL:
         leaders = possible_leaders(formation, node_id)
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
         sim_in = (keys.sim_nav(f, node_id), keys.sim_clock(f)) if simulation else ()
         sim_out = (keys.sim_act(f, node_id),) if simulation else ()
         return Grants(put=own + sim_out,
-                      subscribe=(*(keys.state(f, leader) for leader in leaders), keys.formation(f), *sim_in),
+                      subscribe=(*(keys.state(f, leader) for leader in leaders), keys.formation(f),
+                                 keys.traffic(f), *sim_in),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == LEADER:
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
         return Grants(put=own, subscribe=(keys.formation(f), *((keys.sim_clock(f),) if simulation else ())),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == SUPERVISOR:
-        return Grants(put=(keys.formation(f), keys.alert(f, node_id)),
+        return Grants(put=(keys.formation(f), keys.alert(f, node_id), keys.traffic(f)),
                       subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f)),
                       answer=(keys.formation(f), keys.formation_apply(f), keys.status(f)), token=token, watch=watch)
     if kind in (RECORDER, VIEW):

@@ -14,6 +14,12 @@
     failsafe   no usable leader, invalid navigation or singular geometry: thrust off, rudder centred
     manual     the card is switched to the radio: command nothing, track, re-seed on return
 
+A vessel the supervisor names to give way (`swarm.core.traffic`: a boat is on a course to pass
+too close) leaves formation, transition or degraded for rejoin, whose way to a point astern of the
+slot keeps clear of that boat as of its leaders (init where rejoin is not allowed or a leader is
+stale); init hands over to rejoin rather than formation, and rejoin does not hand over to
+formation, while the advisory holds.
+
 Commands: start (leave idle or a latched abort), hold (course keeping only, no formation until the
 next start), stop (back to idle), abort (failsafe, latched until start). Init hands over to
 formation once speed and heading are in tune (`converged`) or after `init_timeout_s`, and only with
@@ -65,6 +71,7 @@ class ModeInputs:
     rejoined: bool = False  # the rejoin manoeuvre has reached its point
     switched: str = ""  # a new relation is in force from this tick (`ControlStack.switch`): the way to its slot
     transition_done: bool = False  # the transition's path has reached the new slot
+    give_way: str = ""  # the supervisor names a boat this vessel must keep clear of ("" when none)
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,11 +136,17 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
     mode = state.mode
     if mode is Mode.FAILSAFE:
         return _to(state, Mode.INIT, t, "leaders and navigation back")
+    if inputs.give_way and mode in (Mode.FORMATION, Mode.TRANSITION, Mode.DEGRADED):
+        if config.rejoin_allowed and all_fresh:
+            return _to(state, Mode.REJOIN, t, inputs.give_way)
+        return _to(state, Mode.INIT, t, inputs.give_way)
     if mode is Mode.INIT:
         ready = inputs.converged or t - state.since_s >= config.init_timeout_s
         if config.formation_enabled and not state.held and ready and all_fresh:
-            if inputs.rejoin and config.rejoin_allowed:
-                return _to(state, Mode.REJOIN, t, inputs.rejoin)
+            if (inputs.rejoin or inputs.give_way) and config.rejoin_allowed:
+                return _to(state, Mode.REJOIN, t, inputs.rejoin or inputs.give_way)
+            if inputs.give_way:
+                return state
             if inputs.geometry_ok:
                 return _to(state, Mode.FORMATION, t,
                            "speed and heading in tune" if inputs.converged else "init timeout")
@@ -141,7 +154,7 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
     if mode is Mode.REJOIN:
         if not all_fresh:
             return _to(state, Mode.FAILSAFE, t, "leader lost")
-        if inputs.rejoined and not inputs.rejoin and inputs.geometry_ok:
+        if inputs.rejoined and not inputs.rejoin and inputs.geometry_ok and not inputs.give_way:
             return _to(state, Mode.FORMATION, t, "rejoined: formation from where it is")
         return state
     if mode is Mode.FORMATION and inputs.switched and config.transition_enabled and all_fresh:

@@ -57,6 +57,10 @@ class TickReport:
         return self.output.det_margin_low
 
 
+def _give_way_reason(traffic: tuple[tuple[str, PointKinematics], ...]) -> str:
+    return f"giving way to {', '.join(sorted({x for x, _ in traffic}))} (supervisor)" if traffic else ""
+
+
 def _limited(out: ControlOutput, context: ControlContext) -> ControlOutput:
     """The output with (n, alpha) inside the actuator limits, the saturation flags kept."""
     cmd = out.command
@@ -128,9 +132,11 @@ class ControlStack:
     def tick(self, t: float, dt: float, own: HullState, own_accel: BodyAcceleration,
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
              navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True,
-             hulls: tuple[PointKinematics, ...] = ()) -> TickReport:
+             hulls: tuple[PointKinematics, ...] = (),
+             traffic: tuple[tuple[str, PointKinematics], ...] = ()) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
-        None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats."""
+        None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats;
+        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id."""
         if self.smoother is not None:
             own = self.smoother.update(dt, own, own_accel)
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
@@ -154,11 +160,13 @@ class ControlStack:
         switched = self._switched(own, target) if self._reenter else ""
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
-                                                       rejoin, rejoined, switched, self._finished),
+                                                       rejoin, rejoined, switched, self._finished,
+                                                       _give_way_reason(traffic)),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls,
+                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target,
+                               (*hulls, *(q for _, q in traffic)),
                                before is Mode.TRANSITION and mode is Mode.FORMATION)
         ctl = self.controller(mode)
         if mode != before or self._reenter:

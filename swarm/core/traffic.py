@@ -1,0 +1,154 @@
+"""Traffic: the supervisor's rule for boats that do not see each other.
+
+A vessel sees its leaders only, and keeps clear of them by itself (`vessel.control.giveway`, in
+course keeping and rejoin). Two boats that are not linked in the graph (neither leads the other)
+can still meet: entering formation from a scattered start, recovering a side, rejoining. The
+supervisor sees every state, so it predicts each such pair's closest point of approach (CPA) at
+constant velocity over `horizon_s` and, where it is under the formation's minimum separation, names
+one of them to give way:
+
+- a virtual leader never gives way; between two vessels, the deeper one in the graph (the one
+  more hops from the virtual leaders: its slot depends on the other's, rarely the other way round),
+  and between two of the same depth the later one in the formation's file;
+- the advisory names the stand-on boat with its state, and holds while the pair's CPA stays under
+  the separation plus `release_margin_m` (hysteresis, so that it does not flicker at the bound);
+- the give-way vessel leaves formation for course keeping with the stand-on boat among the hulls
+  it gives way to (`vessel.control.modes`: `give_way`), and enters formation again through the
+  planner when the advisory lapses (`hold_s` after the last one naming it).
+
+The rule is pure: the supervisor process and the in-process engine apply it to the states they
+sample (every `telemetry_every` ticks), and a vessel node and the engine's stacks act on it the same
+way. In the many-process run the supervisor samples states as they arrive, so a run in which an
+advisory is given can differ from the in-process engine by the tick on which it arrives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from formation_config.model import Formation
+from formation_config.steady import evaluation_order
+from vessel.model.dynamics import HullState
+from vessel.model.geometry import PointKinematics
+
+HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
+RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
+HOLD_S = 1.0  # a vessel acts on an advisory this long after the state it was made from [s]
+
+
+@dataclass(frozen=True, slots=True)
+class Advisory:
+    """`give_way` keeps clear of `stand_on`, whose CG state at time `t` (the time the state was
+    stamped with) was `state`; the pair's predicted closest approach is `cpa_m` metres, `cpa_in_s`
+    seconds after t."""
+
+    give_way: str
+    stand_on: str
+    t: float
+    state: HullState
+    cpa_m: float
+    cpa_in_s: float
+    seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
+
+    def kinematics(self, now: float) -> PointKinematics:
+        """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
+        s = self.state
+        c, n = math.cos(s.theta), math.sin(s.theta)
+        vx, vy = s.u * c - s.v * n, s.u * n + s.v * c
+        age = max(0.0, now - self.t)
+        return PointKinematics(s.x + vx * age, s.y + vy * age, vx, vy, 0.0, 0.0, s.theta, s.r)
+
+
+def velocity(state: HullState) -> tuple[float, float]:
+    c, n = math.cos(state.theta), math.sin(state.theta)
+    return state.u * c - state.v * n, state.u * n + state.v * c
+
+
+def closest_approach(a: HullState, b: HullState, horizon_s: float) -> tuple[float, float]:
+    """The least CG distance [m] of two hulls at constant velocity over [0, horizon_s], and when [s]."""
+    (ax, ay), (bx, by) = velocity(a), velocity(b)
+    rx, ry = b.x - a.x, b.y - a.y
+    wx, wy = bx - ax, by - ay
+    w2 = wx * wx + wy * wy
+    t = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, -(rx * wx + ry * wy) / w2))
+    return math.hypot(rx + wx * t, ry + wy * t), t
+
+
+def _ranks(formation: Formation) -> dict[str, tuple[int, int]]:
+    """(depth, place in the file) of every node; virtual leaders at depth 0."""
+    rank = {leader.id: (0, k) for k, leader in enumerate(formation.leaders)}
+    order = {v.id: k for k, v in enumerate(formation.vessels)}
+    for vessel in evaluation_order(formation):
+        rank[vessel.id] = (1 + max(rank[x][0] for x in vessel.follow.leaders), order[vessel.id])
+    return rank
+
+
+class TrafficRule:
+    """The rule with its memory of the pairs in conflict (for the hysteresis) for one formation."""
+
+    def __init__(self, formation: Formation, horizon_s: float = HORIZON_S,
+                 release_margin_m: float = RELEASE_MARGIN_M) -> None:
+        self.horizon_s = horizon_s
+        self.release_margin_m = release_margin_m
+        self._pairs: set[tuple[str, str]] = set()
+        self.set_formation(formation)
+
+    def set_formation(self, formation: Formation) -> None:
+        self.formation = formation
+        self.separation_m = formation.checks.min_separation_m
+        self._rank = _ranks(formation)
+        self._vessels = {v.id for v in formation.vessels}
+
+    def advise(self, states: dict[str, tuple[float, HullState]],
+               seqs: dict[str, int] | None = None) -> list[Advisory]:
+        """The advisories for the states sampled now: node id -> (time of the state, CG state), and
+        each state's sequence number where known. Nodes not in the formation in force are left out."""
+        ids = sorted(i for i in states if i in self._rank)
+        out: list[Advisory] = []
+        pairs: set[tuple[str, str]] = set()
+        for k, a in enumerate(ids):
+            for b in ids[k + 1:]:
+                if a not in self._vessels and b not in self._vessels:
+                    continue
+                (ta, sa), (tb, sb) = states[a], states[b]
+                cpa, when = closest_approach(sa, sb, self.horizon_s)
+                pair = (a, b)
+                bound = self.separation_m + (self.release_margin_m if pair in self._pairs else 0.0)
+                if cpa >= bound:
+                    continue
+                pairs.add(pair)
+                give, stand = self._give_way(a, b)
+                t, state = (ta, sa) if stand == a else (tb, sb)
+                out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
+        self._pairs = pairs
+        return out
+
+    def _give_way(self, a: str, b: str) -> tuple[str, str]:
+        """(give-way, stand-on) of the pair: see the module docstring."""
+        if a not in self._vessels:
+            return b, a
+        if b not in self._vessels:
+            return a, b
+        return (a, b) if self._rank[a] > self._rank[b] else (b, a)
+
+
+class TrafficBook:
+    """The advisories one vessel holds: the newest naming each stand-on boat, until `hold_s` after
+    the state it was made from."""
+
+    def __init__(self, hold_s: float = HOLD_S) -> None:
+        self.hold_s = hold_s
+        self._held: dict[str, Advisory] = {}
+
+    def offer(self, advisory: Advisory) -> None:
+        old = self._held.get(advisory.stand_on)
+        if old is None or advisory.t >= old.t:
+            self._held[advisory.stand_on] = advisory
+
+    def current(self, now: float) -> tuple[tuple[str, PointKinematics], ...]:
+        """The boats to give way to at `now`, by id, each carried on to `now`."""
+        if not self._held:
+            return ()
+        self._held = {x: a for x, a in self._held.items() if now - a.t <= self.hold_s}
+        return tuple((x, self._held[x].kinematics(now)) for x in sorted(self._held))
