@@ -145,11 +145,11 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         if config.formation_enabled and not state.held and ready and all_fresh:
             if (inputs.rejoin or inputs.give_way) and config.rejoin_allowed:
                 return _to(state, Mode.REJOIN, t, inputs.rejoin or inputs.give_way)
-            if inputs.give_way:
-                return state
-            if inputs.geometry_ok:
+            if inputs.geometry_ok and not inputs.give_way:
                 return _to(state, Mode.FORMATION, t,
                            "speed and heading in tune" if inputs.converged else "init timeout")
+        if inputs.give_way and state.reason != inputs.give_way:
+            return replace(state, reason=inputs.give_way)  # course keeping gives way meanwhile
         return state
     if mode is Mode.REJOIN:
         if not all_fresh:

@@ -1,0 +1,149 @@
+"""Boats that do not see each other (`swarm.core.traffic`): the rule against cases solved by hand, the
+mode machine's answer to an advisory, a scattered start in-process with and without the rule, and the
+supervisor's advisory reaching a vessel node over Zenoh."""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import pytest
+
+from formation_config.fileformat import formation_from_mapping
+from formation_config.shapes import generate
+from formation_config.steady import start_pose
+from sim_harness.engine import RunSettings, run
+from swarm import codec, keys
+from swarm.core.traffic import Advisory, TrafficBook, TrafficRule, closest_approach
+from swarm.leader import LeaderNode
+from swarm.supervisor import Supervisor
+from tests.test_swarm_nodes import Running, node
+from tests.zenoh_helpers import hub
+from vessel.control.modes import Mode, ModeInputs, ModeState, next_state
+from vessel.model.dynamics import HullState
+
+WEDGE = formation_from_mapping({"fleet": "w", "rate_hz": 20.0, **generate("wedge", 7, 3.0)}, "w.toml")
+# Two followers of one leader at the same depth: the later in the file gives way.
+PAIR = formation_from_mapping({
+    "fleet": "pair", "rate_hz": 20.0,
+    "leaders": [{"id": "L1", "trajectory": "line", "speed_mps": 0.5, "start": {"x_m": 0.0, "y_m": 0.0}}],
+    "vessels": [{"id": "F1", "follow": {"scheme": "l-psi", "leader": "L1", "l_m": 4.0, "psi_deg": 135.0}},
+                {"id": "F2", "follow": {"scheme": "l-psi", "leader": "L1", "l_m": 4.0, "psi_deg": -135.0}}]},
+    "pair.toml")
+
+
+def _hull(x: float, y: float, heading_deg: float, u: float) -> HullState:
+    return HullState(x, y, math.radians(heading_deg), u, 0.0, 0.0)
+
+
+def test_the_closest_approach_of_two_crossing_hulls_matches_a_case_solved_by_hand():
+    """A at the origin heading North at 0.5 m/s, B 4 m East and 4 m North heading West at 0.5 m/s:
+    relative position (4, 4), relative velocity (-0.5, -0.5) in (north, east)... B - A is (4, 4) - t (0.5, 0.5)
+    seen from A: they meet at t = 8 s. Over a 5 s horizon the least distance is at 5 s: |(1.5, 1.5)|."""
+    a, b = _hull(0.0, 0.0, 0.0, 0.5), _hull(4.0, 4.0, -90.0, 0.5)
+    assert closest_approach(a, b, 10.0) == pytest.approx((0.0, 8.0), abs=1e-9)
+    assert closest_approach(a, b, 5.0) == pytest.approx((math.hypot(1.5, 1.5), 5.0), abs=1e-9)
+    assert closest_approach(a, _hull(0.0, 3.0, 0.0, 0.5), 5.0) == pytest.approx((3.0, 0.0))  # abreast, parallel
+
+
+def test_who_gives_way_and_the_hysteresis():
+    rule = TrafficRule(WEDGE)  # F1 depth 1 (L1, L2); F2 depth 2 (L1, F1); F3 depth 3 (L2, F2)
+    t = 10.0
+    # F1 and F3 closing head on, 3 m apart at 0.5 m/s each: the deeper one, F3, gives way.
+    states = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(3.0, 0.0, 180.0, 0.5)),
+              "L1": (t, _hull(0.0, 30.0, 0.0, 0.5))}
+    (a,) = rule.advise(states, {"F1": 200, "F3": 200, "L1": 200})
+    assert (a.give_way, a.stand_on, a.seq) == ("F3", "F1", 200) and a.cpa_m == pytest.approx(0.0, abs=1e-9)
+    assert a.cpa_in_s == pytest.approx(3.0)
+    # A virtual leader never gives way.
+    (b,) = rule.advise({"L1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F4": (t, _hull(1.0, 0.0, 0.0, 0.5))})
+    assert (b.give_way, b.stand_on) == ("F4", "L1")
+    # Hysteresis: a pair named once stays named up to the separation plus the release margin (1.6 + 1.0 m).
+    rule = TrafficRule(WEDGE)
+    apart = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 2.0, 0.0, 0.5))}  # parallel, 2 m
+    assert rule.advise(apart) == []
+    close = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 1.5, 0.0, 0.5))}
+    assert len(rule.advise(close)) == 1 and len(rule.advise(apart)) == 1
+    assert rule.advise({"F1": apart["F1"], "F3": (t, _hull(0.0, 2.7, 0.0, 0.5))}) == []
+    # Two of the same depth: the later in the file.
+    (c,) = TrafficRule(PAIR).advise({"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F2": (t, _hull(0.0, 1.0, 0.0, 0.5))})
+    assert (c.give_way, c.stand_on) == ("F2", "F1")
+
+
+def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
+    book = TrafficBook(hold_s=1.0)
+    book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))
+    ((who, q),) = book.current(10.6)
+    assert who == "F1" and (q.x, q.y) == pytest.approx((0.0, 0.3)) and (q.x_dot, q.y_dot) == pytest.approx((0.0, 0.5))
+    assert book.current(11.01) == ()
+
+
+def test_the_mode_machine_leaves_formation_for_rejoin_while_an_advisory_holds():
+    why = "giving way to F1 (supervisor)"
+    running = ModeState(Mode.FORMATION, 0.0, running=True, reason="")
+    state = next_state(running, ModeInputs(5.0, True, (True,), give_way=why))
+    assert (state.mode, state.reason) == (Mode.REJOIN, why)
+    state = next_state(state, ModeInputs(6.0, True, (True,), rejoined=True, give_way=why))
+    assert state.mode is Mode.REJOIN  # at its point astern of the slot, but still in the way
+    assert next_state(state, ModeInputs(7.0, True, (True,), rejoined=True)).mode is Mode.FORMATION
+    init = ModeState(Mode.INIT, 0.0, running=True)
+    assert next_state(init, ModeInputs(1.0, True, (True,), converged=True, give_way=why)).mode is Mode.REJOIN
+    stale = next_state(running, ModeInputs(5.0, True, (True, False), give_way=why))
+    assert stale.mode is Mode.INIT  # a leader stale: course keeping keeps clear instead
+
+
+def _closest(result) -> float:
+    ids = list(result.series)
+    return min(float(np.min(np.hypot(result.series[a]["x"] - result.series[b]["x"],
+                                     result.series[a]["y"] - result.series[b]["y"])))
+               for k, a in enumerate(ids) for b in ids[k + 1:])
+
+
+def test_a_scattered_start_keeps_every_pair_apart_only_with_the_rule():
+    """The 7-vessel wedge started up to 6 m off its slots (every pair at least 3 m apart): without the
+    supervisor's rule F2 runs into F4 on the way in (under 0.1 m); with it no pair of hulls comes
+    closer than the minimum separation (1.6 m)."""
+    offsets = (("F1", -1.2, 2.6), ("F2", -2.6, -5.0), ("F3", 5.6, 0.8), ("F4", 1.7, 0.9), ("F5", -0.3, -4.5),
+               ("F6", -2.2, 2.8), ("F7", 4.9, 4.7))
+    alone = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets, traffic=False))
+    ruled = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets))
+    assert _closest(alone) < 0.5
+    assert _closest(ruled) >= WEDGE.checks.min_separation_m
+
+
+def test_the_supervisor_names_a_vessel_node_that_then_gives_way_over_zenoh():
+    """A real supervisor, leader and F2 node; F1's state is forged on a head-on course 2 m ahead of F2.
+    The supervisor publishes the advisory and alerts; F2's node leaves course keeping for rejoin, giving way."""
+    got: list[codec.Traffic] = []
+    alerts: list[codec.Alert] = []
+    heard = threading.Event()
+    with hub() as h:
+        run_ = Running()
+        try:
+            watcher = h.open()
+            watcher.declare_subscriber(keys.traffic("pair"), lambda s: (got.append(codec.decode(s.payload.to_bytes())),
+                                                                         heard.set()))
+            watcher.declare_subscriber(keys.alert("pair", keys.SUPERVISOR_ID),
+                                       lambda s: alerts.append(codec.decode(s.payload.to_bytes())))
+            sup = Supervisor(h.open(), PAIR, "")
+            for vid in ("F1", "F2", "L1"):
+                sup.nodes[vid].alive = True
+            run_.add(sup)
+            run_.add(LeaderNode(h.open(), PAIR, "L1"))
+            f2 = node(h.open(), PAIR, "F2")
+            run_.add(f2)
+            pose = start_pose(PAIR, "F2")
+            fake = h.open().declare_publisher(keys.state("pair", "F1"))
+            for seq in range(1, 400):
+                forged = HullState(pose.x + 2.0 * math.cos(pose.theta), pose.y + 2.0 * math.sin(pose.theta),
+                                   pose.theta + math.pi, 0.5, 0.0, 0.0)
+                fake.put(codec.encode(codec.VesselState("F1", seq, __import__("time").time(), forged,
+                                                        codec.BodyAcceleration(0.0, 0.0, 0.0), "formation")))
+                if heard.wait(0.05) and f2.last is not None and "giving way" in f2.last.reason:
+                    break
+            assert got and any(a.give_way == "F2" and a.stand_on == "F1" for a in got[0].advisories)
+            assert any(a.code == "traffic" and "F2 gives way to F1" in a.text for a in alerts)
+            assert f2.last is not None and f2.last.reason == "giving way to F1 (supervisor)"
+        finally:
+            run_.close()
