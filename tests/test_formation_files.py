@@ -208,9 +208,9 @@ def test_rudder_limit_of_the_file_is_the_boats_servo_range():
     doc = base()
     plain = formation(doc)
     assert plain.vessel("F1").settings.params.rudder_limit_rad == pytest.approx(math.radians(30.0))
-    doc["vessels"][0]["rudder_limit_deg"] = 8.0
+    doc["vessels"][0]["rudder_limit_deg"] = 5.0
     narrow = formation(doc)
-    assert narrow.vessel("F1").settings.params.rudder_limit_rad == pytest.approx(math.radians(8.0))
+    assert narrow.vessel("F1").settings.params.rudder_limit_rad == pytest.approx(math.radians(5.0))
     s = run(narrow, RunSettings(duration_s=20.0, initial_offset_m=(-1.0, 3.0))).series["F1"]
-    assert np.max(np.abs(s["alpha_cmd"])) <= math.radians(8.0) + 1e-12
-    assert np.max(np.abs(s["alpha_cmd"])) == pytest.approx(math.radians(8.0))  # it did need the limit
+    assert np.max(np.abs(s["alpha_cmd"])) <= math.radians(5.0) + 1e-12
+    assert np.max(np.abs(s["alpha_cmd"])) == pytest.approx(math.radians(5.0))  # it did need the limit
