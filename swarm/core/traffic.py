@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 from formation_config.model import Formation
 from formation_config.steady import evaluation_order
+from vessel.control.giveway import approach
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import PointKinematics
 
@@ -54,13 +55,13 @@ class Advisory:
     def kinematics(self, now: float) -> PointKinematics:
         """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
         s = self.state
-        c, n = math.cos(s.theta), math.sin(s.theta)
-        vx, vy = s.u * c - s.v * n, s.u * n + s.v * c
+        vx, vy = velocity(s)
         age = max(0.0, now - self.t)
         return PointKinematics(s.x + vx * age, s.y + vy * age, vx, vy, 0.0, 0.0, s.theta, s.r)
 
 
 def velocity(state: HullState) -> tuple[float, float]:
+    """The CG's velocity over ground [m/s, NED] from the body rates."""
     c, n = math.cos(state.theta), math.sin(state.theta)
     return state.u * c - state.v * n, state.u * n + state.v * c
 
@@ -68,11 +69,7 @@ def velocity(state: HullState) -> tuple[float, float]:
 def closest_approach(a: HullState, b: HullState, horizon_s: float) -> tuple[float, float]:
     """The least CG distance [m] of two hulls at constant velocity over [0, horizon_s], and when [s]."""
     (ax, ay), (bx, by) = velocity(a), velocity(b)
-    rx, ry = b.x - a.x, b.y - a.y
-    wx, wy = bx - ax, by - ay
-    w2 = wx * wx + wy * wy
-    t = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, -(rx * wx + ry * wy) / w2))
-    return math.hypot(rx + wx * t, ry + wy * t), t
+    return approach(b.x - a.x, b.y - a.y, bx - ax, by - ay, horizon_s)
 
 
 def _ranks(formation: Formation) -> dict[str, tuple[int, int]]:

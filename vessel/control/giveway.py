@@ -35,15 +35,19 @@ class GiveWaySettings:
     max_speed_mps: float = 0.9
 
 
+def approach(rx: float, ry: float, wx: float, wy: float, horizon_s: float) -> tuple[float, float]:
+    """The least distance [m] of a relative position (rx, ry) moving at (wx, wy) from the origin
+    over [0, horizon_s], and when [s]."""
+    w2 = wx * wx + wy * wy
+    t = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, -(rx * wx + ry * wy) / w2))
+    return math.hypot(rx + wx * t, ry + wy * t), t
+
+
 def closest_approach(own_x: float, own_y: float, vx: float, vy: float, other: PointKinematics,
                      horizon_s: float) -> float:
     """The least distance [m] between a point at (own_x, own_y) moving at (vx, vy) and `other`
     moving at its own velocity, over [0, horizon_s]."""
-    rx, ry = other.x - own_x, other.y - own_y
-    wx, wy = other.x_dot - vx, other.y_dot - vy
-    w2 = wx * wx + wy * wy
-    t = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, -(rx * wx + ry * wy) / w2))
-    return math.hypot(rx + wx * t, ry + wy * t)
+    return approach(other.x - own_x, other.y - own_y, other.x_dot - vx, other.y_dot - vy, horizon_s)[0]
 
 
 def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequence[PointKinematics],
