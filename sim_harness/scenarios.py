@@ -41,7 +41,7 @@ BUILT_INS: dict[str, tuple[str, float, float]] = {
     "paper-circle": ("paper-circle.toml", 9.0, 80.0),  # the lead-in and one full circle
     "paper-zigzag": ("paper-zigzag.toml", 0.8, 120.0),
 }
-SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant", "events")
+SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant", "events", "starts")
 PLANT_KEYS = ("perturbation", "noise")
 
 
@@ -55,6 +55,7 @@ class Scenario:
     perturbation: Perturbation = "worst"
     noise: bool = True
     events: tuple[Event, ...] = ()
+    starts: tuple[tuple[str, float, float], ...] = ()  # (id, ahead, right) [m]: a vessel started off its place
 
 
 EVENT_ENVIRONMENT_KEYS = ("disturbance_n", "from_deg", "current_mps", "current_to_deg", "gust_fraction",
@@ -105,6 +106,24 @@ def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, b
         out.append(Event(at, kill, changes, restart=restart, apply=applied, cut=links.get("cut"),
                          heal=links.get("heal")))
     return tuple(sorted(out, key=lambda e: e.at_s))
+
+
+def _starts(reader: TomlReader, data: Mapping[str, Any], formation: Formation) -> tuple[tuple[str, float, float], ...]:
+    """[[starts]]: `id` (a vessel) started `ahead_m` ahead of and `right_m` to the right of its place in
+    the steady formation at t = 0, instead of the default 1 m behind and 0.5 m to the right."""
+    vessels = {v.id for v in formation.vessels}
+    out: dict[str, tuple[str, float, float]] = {}
+    for k, table in enumerate(reader.tables(data, "starts")):
+        where = f"starts[{k}]."
+        reader.only(table, ("id", "ahead_m", "right_m"), where)
+        vid = reader.string(table, "id", where)
+        if vid not in vessels:
+            raise reader.fail(f"{where}id", f"names {vid!r}, which is not a vessel of the formation.")
+        if vid in out:
+            raise reader.fail(f"{where}id", f"names {vid!r} a second time.")
+        out[vid] = (vid, reader.number(table, "ahead_m", where, 0.0, at_least=-1000.0, below=1000.0),
+                    reader.number(table, "right_m", where, 0.0, at_least=-1000.0, below=1000.0))
+    return tuple(out.values())
 
 
 def bundled_formation(file_name: str) -> Formation:
@@ -165,7 +184,8 @@ def load_scenario(name_or_path: str) -> Scenario:
     formation = load_formation(formation_path if formation_path.is_absolute()
                                else path.parent / formation_path)
     events = _events(reader, data, formation, path.parent)
-    return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events)
+    return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events,
+                    _starts(reader, data, formation))
 
 
 def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: float | None = None,
@@ -188,4 +208,4 @@ def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: 
         duration_s=duration, seed=scenario.seed if seed is None else seed,
         controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
         noise=scenario.noise and not no_noise, environment=env,
-        observer=not no_observer, events=scenario.events)
+        observer=not no_observer, events=scenario.events, start_offsets_m=scenario.starts)

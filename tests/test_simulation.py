@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +14,7 @@ from formation_config.fileformat import load_formation
 from sim_harness.engine import MODES, RunSettings, run
 from sim_harness.environment import EnvironmentSpec
 from sim_harness.metrics import run_metrics
-from sim_harness.scenarios import built_in, load_scenario
+from sim_harness.scenarios import built_in, load_scenario, scenario_settings
 from swarm.cli import main
 from vessel.control.modes import Mode
 
@@ -148,6 +149,30 @@ def test_scenario_file_and_bad_input(tmp_path, capsys):
     assert main(["sim", "run", "no-such-scenario"]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert main(["sim", "run", "paper-straight", "--duration", "-5"]) == 2
+
+
+def test_a_scenario_starts_vessels_where_it_says(tmp_path, capsys):
+    """[[starts]]: a vessel's own offset from its steady place at t = 0 (ahead and to the right, as
+    `RunSettings.start_offsets_m`), checked like every key."""
+    from formation_config.steady import start_pose
+
+    scenario = tmp_path / "s.toml"
+    head = f'formation = "{EXAMPLES / "paper-straight.toml"}"\nduration_s = 1\n'
+    scenario.write_text(head + '[[starts]]\nid = "F1"\nahead_m = 2.0\nright_m = -3.0\n')
+    loaded = load_scenario(str(scenario))
+    assert loaded.starts == (("F1", 2.0, -3.0),)
+    settings = scenario_settings(loaded)
+    x0 = run(loaded.formation, replace(settings, duration_s=0.0)).series["F1"]
+    steady = start_pose(loaded.formation, "F1", (0.0, 0.0))  # its steady place, on the steady heading
+    ahead = (x0["x"][0] - steady.x) * math.cos(steady.theta) + (x0["y"][0] - steady.y) * math.sin(steady.theta)
+    right = -(x0["x"][0] - steady.x) * math.sin(steady.theta) + (x0["y"][0] - steady.y) * math.cos(steady.theta)
+    assert (ahead, right) == (pytest.approx(2.0), pytest.approx(-3.0))
+    for body, words in (('[[starts]]\nid = "F9"\n', "starts[0].id"), ('[[starts]]\nid = "F1"\nup_m = 1\n', "up_m"),
+                        ('[[starts]]\nid = "F1"\n[[starts]]\nid = "F1"\n', "a second time")):
+        scenario.write_text(head + body)
+        assert main(["sim", "run", str(scenario)]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
 def test_command_lists_match_their_modules():
