@@ -21,10 +21,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from formation_config.fileformat import formation_from_mapping  # noqa: E402
-from formation_config.shapes import generate  # noqa: E402
-from sim_harness.engine import RunResult, RunSettings, run  # noqa: E402
-from sim_harness.metrics import run_metrics  # noqa: E402
+from formation_config.fileformat import formation_from_mapping
+from formation_config.shapes import generate
+from sim_harness.engine import RunResult, RunSettings, run
+from sim_harness.metrics import run_metrics
 
 
 def closest(result: RunResult) -> tuple[float, tuple[str, str], float]:

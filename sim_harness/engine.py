@@ -383,7 +383,8 @@ def run(formation: Formation, settings: RunSettings,
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
         if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
-            for advisory in rule.advise({x: (t, p[0]) for x, p in published.items() if x not in world.cut}):
+            sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}
+            for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls}):
                 books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
         if progress is not None:
             progress(t)

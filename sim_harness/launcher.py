@@ -139,7 +139,9 @@ class Launch:
         self.children = [Child("router", [*exe, "router", *router]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
-                         Child("supervisor", [*exe, "supervisor", "--formation", fp, *link("supervisor")])]
+                         Child("supervisor", [*exe, "supervisor", "--formation", fp,
+                                              *(["--no-traffic"] if self.clock == "lockstep" else []),
+                                              *link("supervisor")])]
         # Real time starts at a common epoch far enough ahead that every process is up by then (on
         # two cores a process takes about half a second of the machine to start).
         lead_s = max(8.0, START_S_PER_PROCESS * (len(f.vessels) + len(f.leaders) + 4))

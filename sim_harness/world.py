@@ -40,7 +40,7 @@ from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
-from sim_harness.world_events import WorldEvents
+from sim_harness.world_events import WORLD_ID, WorldEvents
 from swarm import codec, keys
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
@@ -49,7 +49,6 @@ from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.propulsion import ActuatorCommand
 
-WORLD_ID = "world"
 PROGRESS = "simulated"  # the world's progress lines: 'simulated T of TOTAL s'
 
 
@@ -139,7 +138,8 @@ class WorldProcess(WorldEvents):
         self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
         self._truth = s.declare_publisher(keys.world_truth(f), congestion_control=block)
         self._alerts = s.declare_publisher(keys.alert(f, WORLD_ID))
-        self._declared += [*self._nav.values(), self._clock, self._alerts, self._truth]
+        self._traffic_pub = s.declare_publisher(keys.traffic(f), congestion_control=block)
+        self._declared += [*self._nav.values(), self._clock, self._alerts, self._truth, self._traffic_pub]
         self._declared.append(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
         if self.clock_mode == "realtime":  # leader ages, and the records of a boat whose acts carry none
             self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
@@ -235,6 +235,8 @@ class WorldProcess(WorldEvents):
                        lambda k=k, alive=alive: f"tick {k}: no command from "
                        + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
             acts = self._acts.pop(k, {})
+            if k % f.telemetry_every == 0:  # the supervisor's traffic rule, at its sampling ticks
+                self._advise(k, t, f, measured, acts)
             pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots,
                                {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}, acts)
             self.completed_ticks = k + 1

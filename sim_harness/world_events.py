@@ -7,6 +7,13 @@
 - cut, heal: the node's link emulator gets SIGUSR1 or SIGUSR2;
 - apply: the supervisor is asked with the run's time, and announces the version to the vessels.
 
+In lockstep the world also gives the traffic advisories (`swarm.core.traffic`) in the supervisor's
+place, tick by tick as the in-process engine does, so that the two engines still agree bit for bit:
+on every sampling tick, once the tick's acts are in, the rule on the states the vessels published
+(the world's navigation of that tick) and the modes their acts carry; a `Traffic` message of that
+tick goes out whether it names anyone or not (each lockstep node waits for it before the next tick),
+empty once the supervisor is killed.
+
 The world keeps its own copy of the live formation (the nodes repair and switch by the same rules),
 only to take each record's slot and desired point from the version in force.
 """
@@ -18,20 +25,27 @@ import os
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
 import zenoh
 
+from formation_config.instant import body_state_of
 from formation_config.live import LiveFormation
 from formation_config.model import Formation
-from sim_harness.engine import SimWorld
+from sim_harness.engine import SimWorld, leader_samples
 from sim_harness.environment import Event
+from sim_harness.plant import Measurement
+from swarm import codec
+from swarm.core.traffic import Advisory, TrafficRule, describe
+from swarm.keys import SUPERVISOR_ID
 from swarm.versions import ask_apply
 from vessel.errors import SwarmError
 from vessel.model.geometry import control_point
 
 RESTART = "restart"  # the world's request to its launcher: 'restart ID'
+WORLD_ID = "world"
 
 
 class WorldEvents:
@@ -45,9 +59,37 @@ class WorldEvents:
     timeout_s: float
     _alive: set[str]
     _stop: threading.Event
+    _alerts: Any
+    _traffic_pub: Any
+    _traffic: TrafficRule | None
+    _traffic_pairs: set[tuple[str, str]]
 
     def _wait(self, done: Any, what: Any, stop: threading.Event, timeout_s: float) -> None:
         raise NotImplementedError
+
+    def _advise(self, k: int, t: float, formation: Formation, measured: dict[str, Measurement],
+                acts: dict[str, codec.Act]) -> None:
+        """Tick k's traffic advisories, published on the traffic key, with an alert per new pair."""
+        w = self.world
+        rule = getattr(self, "_traffic", None) or TrafficRule(formation)
+        if rule.formation is not formation:
+            rule.set_formation(formation)
+        self._traffic = rule
+        advisories: list[Advisory] = []
+        if SUPERVISOR_ID not in w.dead:
+            samples = leader_samples(formation, t)
+            heard = {x.id: (t, body_state_of(samples[x.id])[0]) for x in formation.leaders}
+            heard.update({vid: (t, measured[vid].state) for vid in acts if vid not in w.dead})
+            heard = {x: v for x, v in heard.items() if x not in w.cut}
+            advisories = rule.advise(heard, dict.fromkeys(heard, k),
+                                              {x: acts[x].mode for x in heard if x in acts})
+        pairs = {(a.give_way, a.stand_on) for a in advisories}
+        for a in advisories:
+            if (a.give_way, a.stand_on) not in getattr(self, "_traffic_pairs", set()):
+                self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
+                                                          describe(a, rule.separation_m))))
+        self._traffic_pairs = pairs
+        self._traffic_pub.put(codec.encode(codec.Traffic(k, t, tuple(advisories))))
 
     def _carry_out(self, events: list[Event], t: float) -> Formation:
         """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's

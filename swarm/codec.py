@@ -15,7 +15,7 @@
     WorldTruth   ["W", 6, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil], ...]]
-    Traffic      ["Y", 6, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
+    Traffic      ["Y", 6, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -43,9 +43,9 @@ WorldTruth, the world's true hulls and actuators of one lockstep tick in one mes
 it recorded of each living vessel (commanded propeller and rudder and the record), in place of two
 messages per vessel.
 
-Version 6 added Traffic, the supervisor's advisories (`swarm.core.traffic`): which vessel gives way
-to which boat, with the stand-on boat's state, its time and sequence number, and the predicted
-closest approach.
+Version 6 added Traffic, the traffic advisories (`swarm.core.traffic`): which vessel gives way to
+which boat, with the stand-on boat's state, its time and sequence number, and the predicted closest
+approach; the supervisor's carry no tick (nil), a lockstep world's the tick they were made at.
 """
 
 from __future__ import annotations
@@ -198,9 +198,9 @@ def encode(msg: Message) -> bytes:
                       [[a.id, a.n_rps, a.alpha_rad] for a in msg.actuators],
                       [[a.id, *_act_items(a)] for a in msg.records]])
     if isinstance(msg, Traffic):
-        return _pack(["Y", VERSION, msg.t, [[a.give_way, a.stand_on, a.t, a.seq, a.state.x, a.state.y, a.state.theta,
-                                             a.state.u, a.state.v, a.state.r, a.cpa_m, a.cpa_in_s]
-                                            for a in msg.advisories]])
+        return _pack(["Y", VERSION, msg.tick, msg.t,
+                      [[a.give_way, a.stand_on, a.t, a.seq, a.state.x, a.state.y, a.state.theta, a.state.u,
+                        a.state.v, a.state.r, a.cpa_m, a.cpa_in_s] for a in msg.advisories]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
@@ -210,7 +210,7 @@ def _act_items(a: Act) -> list[Any]:
             None if a.ref is None else list(a.ref)]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7, "Y": 4}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7, "Y": 5}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -319,7 +319,7 @@ def _build(tag: str, f: list[Any]) -> Message:
     if tag == "W":
         return _truth(_int(f[0], "tick"), _num(f[1], "t", T), f[2], f[3], f[4])
     if tag == "Y":
-        return _traffic(_num(f[0], "t", T), f[1])
+        return _traffic(None if f[0] is None else _int(f[0], "tick"), _num(f[1], "t", T), f[2])
     return Clock(_int(f[0], "tick"), _num(f[1], "t", T))
 
 
@@ -351,7 +351,7 @@ def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> Wor
     return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))
 
 
-def _traffic(t: float, items: Any) -> Traffic:
+def _traffic(tick: int | None, t: float, items: Any) -> Traffic:
     if not isinstance(items, list) or len(items) > MAX_TRUTH_HULLS:
         raise WireError(f"traffic advisories are not a list of at most {MAX_TRUTH_HULLS}")
     P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
@@ -364,4 +364,4 @@ def _traffic(t: float, items: Any) -> Traffic:
         out.append(Advisory(_text(a[0], "give-way id", 64), _text(a[1], "stand-on id", 64),
                             _num(a[2], "t", TIME_LIMIT_S), state, _num(a[10], "cpa", P), _num(a[11], "cpa time", 1e6),
                             _int(a[3], "seq")))
-    return Traffic(t, tuple(out))
+    return Traffic(tick, t, tuple(out))

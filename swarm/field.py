@@ -42,7 +42,8 @@ class FieldHardware:
 
     def read(self) -> NavigationFix | None:
         solution = self.nav.solution()
-        return None if solution is None else NavigationFix(*solution)
+        # An INS measures its accelerations; NMEA's are differenced from the velocities.
+        return None if solution is None else NavigationFix(*solution, accel_measured=self.hw.nav.source == "ins-udp")
 
     def command(self, command: ActuatorCommand) -> None:
         self.card.command(command.n_rps, command.alpha_rad)  # limited by the control stack

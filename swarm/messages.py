@@ -181,8 +181,10 @@ class Clock:
 
 @dataclass(frozen=True, slots=True)
 class Traffic:
-    """The supervisor's traffic advisories of one sampling (`swarm.core.traffic`) at its time t."""
+    """Traffic advisories of one sampling (`swarm.core.traffic`) at time t: the supervisor's (no tick),
+    or in a lockstep simulation the world's of tick `tick`, sent every sampling tick, empty or not."""
 
+    tick: int | None
     t: float
     advisories: tuple[Advisory, ...]
 

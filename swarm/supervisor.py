@@ -40,7 +40,7 @@ import zenoh
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.sequence import SequenceGate
-from swarm.core.traffic import TrafficRule
+from swarm.core.traffic import TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
 from swarm.versions import Versions
@@ -82,6 +82,7 @@ class Supervisor:
     stale_periods: float = 3.0
     clock: Callable[[], float] = time.monotonic
     wall_clock: Callable[[], float] = time.time
+    traffic_advice: bool = True  # False: a lockstep world gives the advisories, tick by tick (sim_harness.world)
 
     def __post_init__(self) -> None:
         f = self.formation
@@ -217,7 +218,7 @@ class Supervisor:
                         self._alert("warning", code, view, f"{view.id}: {text}")
                 view.flags = tel.flags
         self._check_separation()
-        if self._ticks % self.formation.telemetry_every == 0:
+        if self.traffic_advice and self._ticks % self.formation.telemetry_every == 0:
             self._advise()
         self._ticks += 1
         said = self.versions.tick()
@@ -251,17 +252,15 @@ class Supervisor:
             self._traffic_version = live.version
         fresh = {v.id: v.state for v in self.nodes.values() if v.state is not None and not v.stale and v.alive}
         advisories = self.traffic.advise({x: (m.t, m.state) for x, m in fresh.items()},
-                                         {x: m.seq for x, m in fresh.items()})
+                                         {x: m.seq for x, m in fresh.items()}, {x: m.mode for x, m in fresh.items()})
         pairs = {(a.give_way, a.stand_on) for a in advisories}
         for a in advisories:
             if (a.give_way, a.stand_on) not in self._traffic_pairs:
-                self._alert("warning", "traffic", self.nodes[a.give_way],
-                            f"{a.give_way} gives way to {a.stand_on}: closest approach {a.cpa_m:.2f} m "
-                            f"in {a.cpa_in_s:.1f} s (minimum {self.traffic.separation_m:g} m)")
+                self._alert("warning", "traffic", self.nodes[a.give_way], describe(a, self.traffic.separation_m))
         self._traffic_pairs = pairs
         if advisories and not self._closing and hasattr(self, "_pub_traffic"):
             with contextlib.suppress(zenoh.ZError):
-                self._pub_traffic.put(codec.encode(codec.Traffic(self.wall_clock(), tuple(advisories))))
+                self._pub_traffic.put(codec.encode(codec.Traffic(None, self.wall_clock(), tuple(advisories))))
 
     def _alert(self, level: str, code: str, view: NodeView, text: str) -> None:
         alert = codec.Alert(SUPERVISOR_ID, time.time(), level, code, text)

@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from formation_config.checks import check_formation
 from formation_config.shapes import SHAPES, generate
+from formation_config.structure import RESERVED_IDS
 from tests.formations import base, formation, rename
 
 
@@ -29,7 +30,8 @@ def _documents():
 
 
 DOCUMENTS = _documents()
-NAMES = st.text(alphabet=string.ascii_letters + string.digits + "_-", min_size=1, max_size=8)
+NAMES = st.text(alphabet=string.ascii_letters + string.digits + "_-", min_size=1, max_size=8).filter(
+    lambda name: name not in RESERVED_IDS)  # the fleet's own processes: refused as ids, rightly
 
 
 def _key(finding, back):

@@ -98,7 +98,7 @@ def test_a_column_opens_to_line_abreast_on_straight_paths_where_the_planner_fell
     slots with the propeller turning, and are under 0.10 m when it ends."""
     column, line = _fleet("column"), _fleet("line-abreast")
     old = run(column, RunSettings(duration_s=13.0 + SWITCH_DELAY_S, controller=PAPER.without(Mode.TRANSITION),
-                                  events=(Event(8.0, apply=line),)))
+                                  events=(Event(8.0, apply=line),), traffic=False))  # (the rule: rejoin first)
     switch = 8.0 + SWITCH_DELAY_S
     assert MODES.index(Mode.FAILSAFE) in old.series["F3"]["mode"][old.series["F3"]["t"] > switch]
     table = PAPER.with_entry(Mode.TRANSITION, "l-l", _quick).with_entry(Mode.TRANSITION, "l-psi", _quick)

@@ -145,6 +145,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     sup = sub.add_parser("supervisor", help="check and publish the formation, watch the fleet")
     sup.add_argument("--formation", required=True, metavar="FILE")
+    sup.add_argument("--no-traffic", action="store_true",
+                     help="give no traffic advisories (a lockstep simulation's world gives them, tick by tick)")
     add_zenoh_arguments(sup)
     sup.set_defaults(handler=run_supervisor)
 
@@ -286,7 +288,7 @@ def run_supervisor(args: argparse.Namespace) -> int:
           f"{len(formation.leaders)} leaders", file=sys.stderr)
     options = options_from_args(args)
     options = replace(options, extra={**sampling(formation), **options.extra})  # the states sampled, not all
-    return serve(options, lambda s: Supervisor(s, formation, text))
+    return serve(options, lambda s: Supervisor(s, formation, text, traffic_advice=not args.no_traffic))
 
 
 def run_status(args: argparse.Namespace) -> int:

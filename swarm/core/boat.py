@@ -26,10 +26,14 @@ def problem_cause(problem: str) -> str:
 
 @dataclass(frozen=True, slots=True)
 class NavigationFix:
-    """A navigation sample: state (global NED, body rates) and body accelerations."""
+    """A navigation sample: state (global NED, body rates) and body accelerations; `accel_measured`,
+    whether the accelerations are measured on their own (an inertial unit, a simulated navigation)
+    rather than differenced from the velocities (NMEA): only then does the control stack filter the
+    rates with them (`vessel.control.smoothing`)."""
 
     state: HullState
     accel: BodyAcceleration
+    accel_measured: bool = True
 
 
 @dataclass(frozen=True, slots=True)

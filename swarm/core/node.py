@@ -36,6 +36,7 @@ from swarm.core.bus import Bus, LockstepSource
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
+from swarm.core.lockstep import run_lockstep
 from swarm.core.relation import LiveRelation
 from swarm.core.report import act_record, errors, flags_of, shutdown_telemetry, telemetry
 from swarm.core.sequence import SequenceGate
@@ -105,7 +106,8 @@ class NodeCore:
         self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
-        self.traffic = TrafficInbox(vessel_id, self.period)  # the supervisor's advisories (swarm.core.traffic)
+        self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every,
+                                    lambda: self.arrived.set())  # the supervisor's advisories (swarm.core.traffic)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
@@ -261,8 +263,7 @@ class NodeCore:
         """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq).
         `seen` holds each leader as its relation sees it and its reference (None where stale)."""
         self._update_reference(seen)
-        lockstep = self._measured_at is None  # real time stamps each tick's navigation with the fleet's clock
-        fleet_now = t if self._measured_at is None else self._measured_at
+        fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
         command = self.commands.pop()
@@ -285,7 +286,7 @@ class NodeCore:
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
-                                       traffic=self.traffic.take(fleet_now, lockstep))
+                                       traffic=self.traffic.take(fleet_now), filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
         error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
         ref = None if self.reference is None else to_numbers(self.reference)
@@ -352,43 +353,15 @@ class NodeCore:
 
     def run_lockstep(self, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
         """Tick k once the world's navigation for k and every leader's state for k are in
-        (DESIGN.md, lockstep). Gives up after `timeout_s` without progress; then shuts down."""
-        source.notify(self.arrived)  # one event for navigation and leader states
-        self.bus.wait_for(self.relation.live.current.followers_of(self.vessel_id), stop)  # our first state is not lost
-        k = 0
-        try:
-            while not stop.is_set():
-                deadline = self.clock() + timeout_s
-                while not stop.is_set():
-                    nav = source.latest
-                    k = max(k, nav.tick if nav is not None else k)  # a boat that rejoins starts at the world's tick
-                    self.arrived.awaiting = (lambda k=k: self._ready(source.latest, k))  # wake once tick k can go
-                    if self._ready(nav, k) and nav is not None and not self.follow_live(nav.tick * self.period):
-                        break  # (a switch at this tick waits again, for the new leaders' states of it)
-                    if self.clock() > deadline:
-                        missing = [s.id for s in self.active if k not in s.by_seq]
-                        self._alert("error", "lockstep.timeout",
-                                    f"tick {k}: no {'navigation' if nav is None or nav.tick < k else ''} "
-                                    f"{'states of ' + ', '.join(missing) if missing else ''}".strip())
-                        return
-                    self.arrived.wait(0.05)
-                    self.arrived.clear()
-                if stop.is_set():
-                    break
-                nav = source.latest
-                assert nav is not None
-                k = nav.tick
-                leaders = tuple(s.exact_at(k) if s.alive or k in s.by_seq else None for s in self.active)
-                ages = {s.id: 0.0 for s in self.active}
-                self.step(k * self.period, source.take(nav), leaders, ages, seq=k)
-                k += 1
-        finally:
-            self.shutdown()
+        (DESIGN.md, lockstep; `swarm.core.lockstep`). Gives up after `timeout_s` without progress."""
+        run_lockstep(self, stop, source, timeout_s)
 
-    def _ready(self, nav: codec.Nav | None, k: int) -> bool:
+    def ready_for(self, nav: codec.Nav | None, k: int) -> bool:
         """Whether tick k can be computed: its navigation is in, and every leader's state of it (a
-        leader whose process is gone, by presence, is not waited for: it is lost)."""
-        return nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
+        leader whose process is gone, by presence, is not waited for: it is lost), and in lockstep the
+        traffic advisories of the sampling tick before it."""
+        return (nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
+                and self.traffic.ready(k))
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""

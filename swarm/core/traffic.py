@@ -10,6 +10,9 @@ one of them to give way:
 - a virtual leader never gives way; between two vessels, the deeper one in the graph (the one
   more hops from the virtual leaders: its slot depends on the other's, rarely the other way round),
   and between two of the same depth the later one in the formation's file;
+- a pair of which one flies a transition and the other a transition or formation is left out: the
+  transition's paths were checked for the separation before the version was announced, and a
+  constant-velocity prediction would carry a boat past the end of its path;
 - the advisory names the stand-on boat with its state, and holds while the pair's CPA stays under
   the separation plus `release_margin_m` (hysteresis, so that it does not flicker at the bound);
 - the give-way vessel leaves formation for course keeping with the stand-on boat among the hulls
@@ -36,6 +39,11 @@ from vessel.model.geometry import PointKinematics
 HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
 RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
 HOLD_S = 1.0  # a vessel acts on an advisory this long after the state it was made from [s]
+# A boat in transition flies a straight path to its new slot, checked against every other boat's path
+# and slot before the version was announced (`formation_config.live`); at constant velocity it
+# would be carried past its slot. Pairs of such boats, or of one and a boat in formation, are left
+# to the plan.
+PLANNED = {"transition", "formation"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,16 +105,21 @@ class TrafficRule:
         self._rank = _ranks(formation)
         self._vessels = {v.id for v in formation.vessels}
 
-    def advise(self, states: dict[str, tuple[float, HullState]],
-               seqs: dict[str, int] | None = None) -> list[Advisory]:
+    def advise(self, states: dict[str, tuple[float, HullState]], seqs: dict[str, int] | None = None,
+               modes: dict[str, str] | None = None) -> list[Advisory]:
         """The advisories for the states sampled now: node id -> (time of the state, CG state), and
-        each state's sequence number where known. Nodes not in the formation in force are left out."""
+        each state's sequence number and mode where known. Nodes not in the formation in force are
+        left out, and so are pairs flying a transition's planned paths (`PLANNED`)."""
         ids = sorted(i for i in states if i in self._rank)
+        modes = modes or {}
         out: list[Advisory] = []
         pairs: set[tuple[str, str]] = set()
         for k, a in enumerate(ids):
             for b in ids[k + 1:]:
                 if a not in self._vessels and b not in self._vessels:
+                    continue
+                pair_modes = {modes.get(a), modes.get(b)}
+                if "transition" in pair_modes and pair_modes <= PLANNED:
                     continue
                 (ta, sa), (tb, sb) = states[a], states[b]
                 cpa, when = closest_approach(sa, sb, self.horizon_s)
@@ -128,6 +141,13 @@ class TrafficRule:
         if b not in self._vessels:
             return a, b
         return (a, b) if self._rank[a] > self._rank[b] else (b, a)
+
+
+def describe(advisory: Advisory, separation_m: float) -> str:
+    """The alert's words for a pair named for the first time."""
+    a = advisory
+    return (f"{a.give_way} gives way to {a.stand_on}: closest approach {a.cpa_m:.2f} m in {a.cpa_in_s:.1f} s "
+            f"(minimum {separation_m:g} m)")
 
 
 class TrafficBook:

@@ -133,12 +133,17 @@ class ControlStack:
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
              navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True,
              hulls: tuple[PointKinematics, ...] = (),
-             traffic: tuple[tuple[str, PointKinematics], ...] = ()) -> TickReport:
+             traffic: tuple[tuple[str, PointKinematics], ...] = (), filter_rates: bool = True) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
         None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats;
-        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id."""
+        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id;
+        `filter_rates`, whether the accelerations are measured on their own, so that the rates may be
+        filtered with them (differenced from the velocities they add lag and no information)."""
         if self.smoother is not None:
-            own = self.smoother.update(dt, own, own_accel)
+            if filter_rates:
+                own = self.smoother.update(dt, own, own_accel)
+            else:
+                self.smoother.reset()
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
                  else NO_FORCE)
         fresh = tuple(q is not None for q in leaders)
