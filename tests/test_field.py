@@ -125,6 +125,11 @@ def test_field_node_drives_the_card_from_nmea(boat):
     assert state.x == pytest.approx(-3.0 + 0.5 * (boat.k - 1) * 0.05, abs=0.01)
     assert state.u == pytest.approx(0.5, abs=1e-3) and abs(state.v) < 1e-3
     assert wait_until(lambda: boat.emulator.pulses.get(0, 1528.0) < 1527.0, 1.0)  # eq 1: faster is shorter
+    # NMEA gives no accelerations of its own (they are differenced from the velocities), so the rates
+    # are used as measured: the filter of vessel.control.smoothing would only add lag to them.
+    fix = boat.field.read()
+    assert fix is not None and not fix.accel_measured
+    assert boat.node.controller.smoother is not None and boat.node.controller.smoother._last is None
 
 
 def test_unplugged_card_is_failsafe_and_replugged_card_is_neutral_first(boat):
