@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -114,16 +115,21 @@ def test_a_scattered_start_keeps_every_pair_apart_only_with_the_rule():
 
 def test_the_supervisor_names_a_vessel_node_that_then_gives_way_over_zenoh():
     """A real supervisor, leader and F2 node; F1's state is forged on a head-on course 2 m ahead of F2.
-    The supervisor publishes the advisory and alerts; F2's node leaves course keeping for rejoin, giving way."""
+    The supervisor publishes the advisory and alerts, and F2's node says it gives way."""
     got: list[codec.Traffic] = []
     alerts: list[codec.Alert] = []
-    heard = threading.Event()
+    gave_way = threading.Event()
+
+    def on_telemetry(sample) -> None:
+        if "giving way" in codec.decode(sample.payload.to_bytes()).reason:
+            gave_way.set()
+
     with hub() as h:
         run_ = Running()
         try:
             watcher = h.open()
-            watcher.declare_subscriber(keys.traffic("pair"), lambda s: (got.append(codec.decode(s.payload.to_bytes())),
-                                                                         heard.set()))
+            watcher.declare_subscriber(keys.traffic("pair"), lambda s: got.append(codec.decode(s.payload.to_bytes())))
+            watcher.declare_subscriber(keys.telemetry("pair", "F2"), on_telemetry)
             watcher.declare_subscriber(keys.alert("pair", keys.SUPERVISOR_ID),
                                        lambda s: alerts.append(codec.decode(s.payload.to_bytes())))
             sup = Supervisor(h.open(), PAIR, "")
@@ -138,12 +144,15 @@ def test_the_supervisor_names_a_vessel_node_that_then_gives_way_over_zenoh():
             for seq in range(1, 400):
                 forged = HullState(pose.x + 2.0 * math.cos(pose.theta), pose.y + 2.0 * math.sin(pose.theta),
                                    pose.theta + math.pi, 0.5, 0.0, 0.0)
-                fake.put(codec.encode(codec.VesselState("F1", seq, __import__("time").time(), forged,
+                fake.put(codec.encode(codec.VesselState("F1", seq, time.time(), forged,
                                                         codec.BodyAcceleration(0.0, 0.0, 0.0), "formation")))
-                if heard.wait(0.05) and f2.last is not None and "giving way" in f2.last.reason:
+                # States at 20 Hz until F2 says it gives way (at most 20 s), and its node still does (its
+                # first ticks may pass through failsafe while L1's first states come in).
+                if gave_way.wait(0.05) and f2.last is not None and f2.last.reason == "giving way to F1 (supervisor)":
                     break
             assert got and any(a.give_way == "F2" and a.stand_on == "F1" for a in got[0].advisories)
             assert any(a.code == "traffic" and "F2 gives way to F1" in a.text for a in alerts)
             assert f2.last is not None and f2.last.reason == "giving way to F1 (supervisor)"
+            assert f2.last.mode in (Mode.INIT, Mode.REJOIN)  # course keeping or rejoin: both keep clear of F1
         finally:
             run_.close()
