@@ -16,9 +16,14 @@ each rate is taken from a complementary filter:
 The first term carries the rate forward by the measured acceleration (the trapezoid rule), the second
 pulls it to the measured rate. For true signals the two agree, so the filter has no lag: its error is
 the trapezoid rule's, O(T^3) per step. White rate noise of sigma is cut to
-sigma sqrt((1 - a) / (1 + a)) (a = 0.8, tau = 0.2 s at 20 Hz: a third), while the acceleration noise
-enters integrated over about tau, a T sigma' / sqrt(1 - a^2) (under 0.001 m/s for Table 2). A bias b in
-a measured acceleration leaves a bias of about tau b in the rate.
+sigma sqrt((1 - a) / (1 + a)) (a = 2/3, tau = 0.1 s at 20 Hz: 0.45 of it), while the acceleration
+noise enters integrated over about tau, a T sigma' / sqrt(1 - a^2) (under 0.001 m/s for Table 2). A
+bias b in a measured acceleration leaves a bias of about tau b in the rate.
+
+The time constant is a balance: what the filter leaves of the noise is slower than what it takes
+away, and the slow part passes into the tracking error. On the 7-vessel wedge, tau = 0.2 s cut the
+saturated ticks under a following force from 5 % to 0.15 % but raised the worst calm-water rms
+from 0.011 to 0.015 m; 0.1 s gives 0.5 % and 0.012 m, 0.05 s 1 % and 0.012 m.
 
 Positions and heading are left as measured: their noise enters s through Lambda = 0.2 and the
 control point's lever d only. A gap in the samples (dt outside (0, `max_gap_s`]) starts the filter
@@ -31,7 +36,7 @@ from dataclasses import dataclass
 
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-TIME_CONSTANT_S = 0.2  # tau: a = 0.8 at 20 Hz
+TIME_CONSTANT_S = 0.1  # tau: a = 2/3 at 20 Hz (see the module docstring)
 
 
 @dataclass
