@@ -5,16 +5,14 @@ state for k and, on the tick after a sampling tick, the world's traffic advisori
 from __future__ import annotations
 
 import threading
-from typing import TYPE_CHECKING
+from typing import Any
 
 from swarm.core.bus import LockstepSource
 
-if TYPE_CHECKING:
-    from swarm.core.node import NodeCore
 
-
-def run_lockstep(node: NodeCore, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
-    """Tick `node` in lockstep with the world (see the module docstring)."""
+def run_lockstep(node: Any, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
+    """Tick `node` (a `swarm.core.node.NodeCore`, which calls this) in lockstep with the world (see the
+    module docstring)."""
     source.notify(node.arrived)  # one event for navigation and leader states
     node.traffic.lockstep = True
     node.bus.wait_for(node.relation.live.current.followers_of(node.vessel_id), stop)  # our first state is not lost

@@ -9,7 +9,7 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 | supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status|
 | recorder, view | nothing                           | every vessel key, formation, traffic | nothing   |
 | operator   | nothing (it queries cmd and apply)    | every vessel key, formation, traffic | nothing   |
-| world      | nav, clock, truth, alerts (simulation only; it queries apply) | every act, telemetry | nothing |
+| world      | nav, clock, truth, alerts, traffic (simulation only; it queries apply) | acts, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
 A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
@@ -96,7 +96,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
                       token=token, watch=watch)
     if kind == WORLD:
         return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), keys.world_truth(f),
-                           keys.alert(f, node_id)),
+                           keys.alert(f, node_id), keys.traffic(f)),  # a lockstep world gives the advisories
                       subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), query=(keys.formation_apply(f),),
                       token=token, watch=watch)
     if kind == ROUTER:
