@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState
 from vessel.model.params import VesselParams
-from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
+from vessel.model.propulsion import ActuatorCommand
 
 
 def instantaneous_disturbance(state: HullState, accel: BodyAcceleration, tau: BodyForces,
@@ -44,6 +44,8 @@ class DisturbanceObserver:
     limit_nm: float | None = None
     estimate: BodyForces = BodyForces()
     _primed: bool = False
+    _gain_of: tuple[float, float] = (math.nan, math.nan)  # (dt, time constant) of the last gain computed
+    _gain: float = 0.0
 
     def __post_init__(self) -> None:
         if self.limit_nm is None:
@@ -55,22 +57,30 @@ class DisturbanceObserver:
 
     def update(self, dt: float, state: HullState, accel: BodyAcceleration,
                applied: ActuatorCommand) -> BodyForces:
-        """One step with the measured state and accelerations and the inputs in force meanwhile."""
-        raw = instantaneous_disturbance(state, accel, forces_from_inputs(applied.n_rps, applied.alpha_rad,
-                                                                         self.params), self.params)
+        """One step with the measured state and accelerations and the inputs in force meanwhile:
+        `instantaneous_disturbance` under `forces_from_inputs` of `applied`, written out here with
+        the same operations in the same order (a test holds the two equal to the bit)."""
+        p = self.params
+        n = applied.n_rps
+        thrust = p.thrust_gain * n * abs(n)  # forces_from_inputs
+        sway = thrust * math.sin(applied.alpha_rad)
+        yaw = -p.lever_arm_m * sway
+        u, v, r = state.u, state.v, state.r
+        raw_surge = p.m11 * accel.u_dot - (p.m22 * v * r - p.d11 * u) - thrust * math.cos(applied.alpha_rad)
+        raw_sway = p.m22 * accel.v_dot - (-p.m11 * u * r - p.d22 * v) - sway
+        raw_yaw = p.m33 * accel.r_dot - ((p.m11 - p.m22) * u * v - p.d33 * r) - yaw
         lim_n = self.limit_n
-        lim_nm = self.limit_nm if self.limit_nm is not None else lim_n * self.params.lever_arm_m
-
-        def clip(x: float, lim: float = lim_n) -> float:
-            return min(max(x, -lim), lim)
-
+        lim_nm = self.limit_nm if self.limit_nm is not None else lim_n * p.lever_arm_m
         if not self._primed:
             a = 1.0
             self._primed = True
+        elif (dt, self.time_constant_s) == self._gain_of:
+            a = self._gain
         else:
             a = 1.0 - math.exp(-dt / self.time_constant_s)
+            self._gain_of, self._gain = (dt, self.time_constant_s), a
         e = self.estimate
-        self.estimate = BodyForces(clip(e.surge_n + a * (raw.surge_n - e.surge_n)),
-                                   clip(e.sway_n + a * (raw.sway_n - e.sway_n)),
-                                   clip(e.yaw_nm + a * (raw.yaw_nm - e.yaw_nm), lim_nm))
+        self.estimate = BodyForces(min(max(e.surge_n + a * (raw_surge - e.surge_n), -lim_n), lim_n),
+                                   min(max(e.sway_n + a * (raw_sway - e.sway_n), -lim_n), lim_n),
+                                   min(max(e.yaw_nm + a * (raw_yaw - e.yaw_nm), -lim_nm), lim_nm))
         return self.estimate

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cache
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
@@ -60,12 +61,30 @@ class TickReport:
 def _limited(out: ControlOutput, context: ControlContext) -> ControlOutput:
     """The output with (n, alpha) inside the actuator limits, the saturation flags kept."""
     cmd = out.command
-    lim = limit_inputs(cmd.n_rps, cmd.alpha_rad, context.params)
+    params = context.params
+    limit = params.rudder_limit_rad
+    if 0.0 <= cmd.n_rps <= params.max_rps and -limit <= cmd.alpha_rad <= limit:
+        return out  # inside the limits already: `limit_inputs` would give it back as it is
+    lim = limit_inputs(cmd.n_rps, cmd.alpha_rad, params)
     if lim.n_rps == cmd.n_rps and lim.alpha_rad == cmd.alpha_rad:
         return out
     merged = ActuatorCommand(lim.n_rps, lim.alpha_rad, cmd.speed_saturated or lim.speed_saturated,
                              cmd.angle_saturated or lim.angle_saturated)
     return replace(out, command=merged)
+
+
+def _has_none(items: tuple[PointKinematics | None, ...]) -> bool:
+    """Whether any item is None (by identity: `None in items` would call each item's `__eq__`; a
+    loop, not `any` over a generator, since this runs on every tick)."""
+    for q in items:  # noqa: SIM110
+        if q is None:
+            return True
+    return False
+
+
+@cache
+def _all_fresh(count: int) -> tuple[bool, ...]:
+    return (True,) * count
 
 
 @dataclass
@@ -135,30 +154,37 @@ class ControlStack:
             own = self.smoother.update(dt, own, own_accel)
         w_hat = (self.observer.update(dt, own, own_accel, self._applied) if self.observer is not None
                  else NO_FORCE)
-        fresh = tuple(q is not None for q in leaders)
-        known = tuple(q if q is not None else old for q, old in
-                      zip(leaders, self._last_leaders or leaders, strict=True))
+        last = self._last_leaders
+        if not _has_none(leaders) and (not last or len(last) == len(leaders)):
+            # Every leader fresh (the common tick): known and usable are the leaders themselves.
+            fresh = _all_fresh(len(leaders))
+            known = usable = leaders
+            complete = True
+        else:
+            fresh = tuple(q is not None for q in leaders)
+            known = tuple(q if q is not None else old for q, old in zip(leaders, last or leaders, strict=True))
+            usable = tuple(q for q in leaders if q is not None)
+            complete = not _has_none(known)
         self._last_leaders = known
-        usable = tuple(q for q in leaders if q is not None)
-        complete = all(q is not None for q in known)
         target = desired_point(self.context.spec, known) if complete else None  # type: ignore[arg-type]
         reference = self._reference(target, usable)
         converged = self._in_tune(t, own, reference)
+        point = control_point(own, self.context.d_m)
         before = self.state.mode
         # A transition flies one distance and a bearing to a planned point: the l-l relation's side
         # and singular line are not its concern until formation takes over at the slot.
         relation_checks = not (before is Mode.TRANSITION or (self._reenter and before is Mode.FORMATION))
-        geometry_ok = self._geometry_ok(own, usable, relation_checks) if all(fresh) else True
-        rejoin, rejoined = self._slot_checks(t, own, known if complete else (), target,  # type: ignore[arg-type]
+        geometry_ok = self._geometry_ok(point, usable, relation_checks) if False not in fresh else True
+        rejoin, rejoined = self._slot_checks(t, point, known if complete else (), target,  # type: ignore[arg-type]
                                              relation_checks)
-        switched = self._switched(own, target) if self._reenter else ""
+        switched = self._switched(point, target) if self._reenter else ""
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else tuple(True for _ in usable), w_hat, reference, target, hulls,
+                               fresh if complete else _all_fresh(len(usable)), w_hat, reference, target, hulls,
                                before is Mode.TRANSITION and mode is Mode.FORMATION)
         ctl = self.controller(mode)
         if mode != before or self._reenter:
@@ -173,16 +199,16 @@ class ControlStack:
 
     # --- the hand-over checks -------------------------------------------------------------------
 
-    def _switched(self, own: HullState,
+    def _switched(self, point: tuple[float, float],
                   target: tuple[tuple[float, float], tuple[float, float]] | None) -> str:
         """Why the relation changed, as the transition's reason: how far the new slot is and how
         long the way there takes."""
         if target is None:
             return "a new relation, with no slot where its leaders are now"
-        distance, duration = transition_time(control_point(own, self.context.d_m), target, self.context.transition)
+        distance, duration = transition_time(point, target, self.context.transition)
         return f"a new relation: {distance:.2f} m to its slot, over {duration:.0f} s"
 
-    def _slot_checks(self, t: float, own: HullState, leaders: tuple[PointKinematics, ...],
+    def _slot_checks(self, t: float, point: tuple[float, float], leaders: tuple[PointKinematics, ...],
                      target: tuple[tuple[float, float], tuple[float, float]] | None,
                      side: bool = True) -> tuple[str, bool]:
         """Why formation cannot hold the slot now ("" when it can), and whether a rejoin is over.
@@ -191,10 +217,10 @@ class ControlStack:
         the slot's; under `side_fraction` of it the mirror point is near, and formation gives way to
         rejoin until it is out past `side_back_fraction` again. Any scheme: the propeller stopped in
         formation for `no_thrust_s` (the law asks for a force astern: the slot is behind). A rejoin
-        is over when p is behind the slot by `rejoin_box_m[1]`-`[0]` m and within `[2]` m abeam."""
+        is over when p (`point`) is behind the slot by `rejoin_box_m[1]`-`[0]` m and within `[2]` m abeam."""
         m = self.context.monitor
         spec = self.context.spec
-        px, py = control_point(own, self.context.d_m)
+        px, py = point
         reason = ""
         if side and spec.scheme == "l-l" and len(leaders) == 2 and target is not None:
             q1, q2 = leaders
@@ -257,13 +283,15 @@ class ControlStack:
             self._tuned_since = t
         return t - self._tuned_since >= m.tune_hold_s
 
-    def _geometry_ok(self, own: HullState, leaders: tuple[PointKinematics, ...], relation: bool = True) -> bool:
-        """The control point is off every leader, and for l-l (`relation`: its model is the one
-        flown) the leaders are not nearly collinear with it (det(b_hat) away from 0, half the
+    def _geometry_ok(self, point: tuple[float, float], leaders: tuple[PointKinematics, ...],
+                     relation: bool = True) -> bool:
+        """The control point (`point`) is off every leader, and for l-l (`relation`: its model is the
+        one flown) the leaders are not nearly collinear with it (det(b_hat) away from 0, half the
         monitor's margin)."""
-        px, py = control_point(own, self.context.d_m)
-        if any(math.hypot(px - q.x, py - q.y) < 1e-3 for q in leaders):
-            return False
+        px, py = point
+        for q in leaders:
+            if math.hypot(px - q.x, py - q.y) < 1e-3:
+                return False
         if relation and self.context.spec.scheme == "l-l" and len(leaders) == 2:
             a1 = math.atan2(py - leaders[0].y, px - leaders[0].x)
             a2 = math.atan2(py - leaders[1].y, px - leaders[1].x)

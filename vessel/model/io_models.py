@@ -67,21 +67,11 @@ class OutputModel:
                 self.f[1] + self.w[1] + b21 * u1 + b22 * u2)
 
 
-@dataclass(frozen=True, slots=True)
-class _Follower:
-    """Quantities of the follower shared by every row."""
-
-    px: float
-    py: float
-    px_dot: float
-    py_dot: float
-    ax_drift: float  # body-frame CG acceleration with no input and no disturbance
-    ay_drift: float
-    r_dot_drift: float
-    ax_w: float  # body-frame CG acceleration from the disturbance alone
-    ay_w: float
-    r_dot_w: float
-    shaped_sway: float  # (m33 - d L m22) / (m22 m33)
+_Follower = tuple[float, float, float, float, float, float, float, float, float, float, float]
+"""Quantities of the follower shared by every row, in this order: the control point (px, py) and its
+velocity (px', py'); the body-frame CG acceleration with no input and no disturbance (ax, ay, r');
+the body-frame CG acceleration from the disturbance alone (ax_w, ay_w, r'_w); the shaped sway
+(m33 - d L m22) / (m22 m33). A plain tuple: it is built on every control tick."""
 
 
 def _follower(state: HullState, p: VesselParams, d: float, dist: BodyForces) -> _Follower:
@@ -91,34 +81,26 @@ def _follower(state: HullState, p: VesselParams, d: float, dist: BodyForces) -> 
     u_dot = (p.m22 * v * r - p.d11 * u) / p.m11
     v_dot = (-p.m11 * u * r - p.d22 * v) / p.m22
     r_dot = ((p.m11 - p.m22) * u * v - p.d33 * r) / p.m33
-    return _Follower(
-        px=state.x + d * c,
-        py=state.y + d * s,
-        px_dot=u * c - v * s - d * r * s,
-        py_dot=u * s + v * c + d * r * c,
-        ax_drift=u_dot - v * r,
-        ay_drift=v_dot + u * r,
-        r_dot_drift=r_dot,
-        ax_w=dist.surge_n / p.m11,
-        ay_w=dist.sway_n / p.m22,
-        r_dot_w=dist.yaw_nm / p.m33,
-        shaped_sway=(p.m33 - d * p.lever_arm_m * p.m22) / (p.m22 * p.m33),
-    )
+    return (state.x + d * c, state.y + d * s, u * c - v * s - d * r * s, u * s + v * c + d * r * c,
+            u_dot - v * r, v_dot + u * r, r_dot,
+            dist.surge_n / p.m11, dist.sway_n / p.m22, dist.yaw_nm / p.m33,
+            (p.m33 - d * p.lever_arm_m * p.m22) / (p.m22 * p.m33))
 
 
 def _distance_row(
     fol: _Follower, state: HullState, leader: PointKinematics, p: VesselParams, d: float
 ) -> tuple[float, float, float, float, float, float, float, float, float]:
     """Row of one leader: (l, l', f, w, b1, b2, alpha, alpha', gamma)."""
-    dx = fol.px - leader.x
-    dy = fol.py - leader.y
+    px, py, px_dot, py_dot, ax_drift, ay_drift, r_dot_drift, ax_w, ay_w, r_dot_w, shaped_sway = fol
+    dx = px - leader.x
+    dy = py - leader.y
     dist = math.hypot(dx, dy)
     if dist < 1e-9:
         raise GeometryError("the control point coincides with a leader's CG: l = 0 is singular")
     ca = dx / dist
     sa = dy / dist
-    rel_x_dot = fol.px_dot - leader.x_dot
-    rel_y_dot = fol.py_dot - leader.y_dot
+    rel_x_dot = px_dot - leader.x_dot
+    rel_y_dot = py_dot - leader.y_dot
     l_dot = ca * rel_x_dot + sa * rel_y_dot
     alpha_dot = (-sa * rel_x_dot + ca * rel_y_dot) / dist
     alpha = math.atan2(dy, dx)
@@ -126,12 +108,12 @@ def _distance_row(
     cg = math.cos(gamma)
     sg = math.sin(gamma)
     r = state.r
-    f = (cg * fol.ax_drift + sg * fol.ay_drift + d * sg * fol.r_dot_drift
+    f = (cg * ax_drift + sg * ay_drift + d * sg * r_dot_drift
          - (leader.x_ddot * ca + leader.y_ddot * sa)
          - d * r * r * cg + dist * alpha_dot * alpha_dot)
-    w = cg * fol.ax_w + sg * fol.ay_w + d * sg * fol.r_dot_w
+    w = cg * ax_w + sg * ay_w + d * sg * r_dot_w
     k_t = p.thrust_coefficient
-    return (dist, l_dot, f, w, k_t * cg / p.m11, k_t * sg * fol.shaped_sway,
+    return (dist, l_dot, f, w, k_t * cg / p.m11, k_t * sg * shaped_sway,
             alpha, alpha_dot, gamma)
 
 
@@ -165,13 +147,14 @@ def lpsi_model(follower: HullState, leader: PointKinematics, params: VesselParam
     sa = math.sin(alpha)
     r = follower.r
     inv = 1.0 / dist
-    f_psi = inv * (-sg * fol.ax_drift + cg * fol.ay_drift + d * cg * fol.r_dot_drift
+    _, _, _, _, ax_drift, ay_drift, r_dot_drift, ax_w, ay_w, r_dot_w, shaped_sway = fol
+    f_psi = inv * (-sg * ax_drift + cg * ay_drift + d * cg * r_dot_drift
                    + leader.x_ddot * sa - leader.y_ddot * ca
                    + d * r * r * sg - 2.0 * l_dot * alpha_dot) - leader.theta_ddot
-    w_psi = inv * (-sg * fol.ax_w + cg * fol.ay_w + d * cg * fol.r_dot_w)
+    w_psi = inv * (-sg * ax_w + cg * ay_w + d * cg * r_dot_w)
     k_t = params.thrust_coefficient
     b21 = -inv * k_t * sg / params.m11
-    b22 = inv * k_t * cg * fol.shaped_sway
+    b22 = inv * k_t * cg * shaped_sway
     psi = math.remainder(alpha - leader.theta, math.tau)
     return OutputModel(
         y=(dist, psi),
