@@ -94,11 +94,24 @@ def gain_bound(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_
     return GainBound((float(k1[i_1]), float(k2[i_2])), (i_1, i_2), True)
 
 
+@cache
+def _corner_terms(params: VesselParams, max_disturbance: tuple[float, float, float]) -> tuple[FloatArray, ...]:
+    """What `corner_gains` needs of the corners that depends on the parameters and the disturbance
+    bound alone: (m11 - m22) per corner, and w_v max / m22 and w_r max / m33 per corner."""
+    c = corners(params)
+    _, wv, wr = (abs(x) for x in max_disturbance)
+    return c.m11 - c.m22, wv / c.m22, wr / c.m33
+
+
 def corner_gains(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_minus_f_hat: tuple[float, float],
                  max_disturbance: tuple[float, float, float], eta: tuple[float, float]
                  ) -> tuple[FloatArray, FloatArray] | None:
-    """The eq 45 bound at each corner (None where b_hat is singular; inf where a corner's D is)."""
+    """The eq 45 bound at each corner (None where b_hat is singular; inf where a corner's D is).
+
+    The two outputs' rows are computed together as (2, corners) arrays where their formulas are the
+    same; each element sees the same operations in the same order as one output at a time would."""
     c = corners(params)
+    m11_minus_m22, wv_m22, wr_m33 = _corner_terms(params, max_disturbance)
     u, v, r = state.u, state.v, state.r
     lever = params.lever_arm_m
     p = params
@@ -108,18 +121,16 @@ def corner_gains(params: VesselParams, state: HullState, rows: FloatArray, sr_do
                         ((p.m11 - p.m22) * u * v - p.d33 * r) / p.m33])
     acc = np.stack([(c.m22 * v * r - c.d11 * u) / c.m11 - v * r,
                     (-c.m11 * u * r - c.d22 * v) / c.m22 + u * r,
-                    ((c.m11 - c.m22) * u * v - c.d33 * r) / c.m33])  # (3, corners)
+                    (m11_minus_m22 * u * v - c.d33 * r) / c.m33])  # (3, corners)
     df = np.abs(rows @ (acc - nominal[:, None]))  # (2, corners)
     # Disturbance bound |T R^-1 m^-1| |w_max|.
-    wu, wv, wr = (abs(x) for x in max_disturbance)
-    dw = (np.abs(rows[:, 0:1]) * (wu / c.m11) + np.abs(rows[:, 1:2]) * (wv / c.m22)
-          + np.abs(rows[:, 2:3]) * (wr / c.m33))
-    # b at each corner and nominally: row . [K_t/m11, K_t/m22 - L K_t/m33 in the 2nd column].
+    wu = abs(max_disturbance[0])
+    dw = np.abs(rows[:, 0:1]) * (wu / c.m11) + np.abs(rows[:, 1:2]) * wv_m22 + np.abs(rows[:, 2:3]) * wr_m33
+    # b at each corner, the rows of both outputs at once: row . [K_t/m11, K_t/m22 - L K_t/m33 in the
+    # 2nd column]; and nominally.
     kc = c.thrust_coefficient
-    b11 = rows[0, 0] * kc / c.m11
-    b21 = rows[1, 0] * kc / c.m11
-    b12 = kc * (rows[0, 1] / c.m22 - rows[0, 2] * lever / c.m33)  # sway force and its moment -L Y
-    b22 = kc * (rows[1, 1] / c.m22 - rows[1, 2] * lever / c.m33)
+    b_1 = rows[:, 0:1] * kc / c.m11  # (b11, b21)
+    b_2 = kc * (rows[:, 1:2] / c.m22 - rows[:, 2:3] * lever / c.m33)  # (b12, b22): sway force and its moment -L Y
     k_t = p.thrust_coefficient
     h11 = rows[0, 0] * k_t / p.m11
     h21 = rows[1, 0] * k_t / p.m11
@@ -129,21 +140,23 @@ def corner_gains(params: VesselParams, state: HullState, rows: FloatArray, sr_do
     if det_hat == 0.0:
         return None
     i11, i12, i21, i22 = h22 / det_hat, -h12 / det_hat, -h21 / det_hat, h11 / det_hat
-    # D = b b_hat^-1 per corner.
-    d11 = b11 * i11 + b12 * i21
-    d12 = b11 * i12 + b12 * i22
-    d21 = b21 * i11 + b22 * i21
-    d22 = b21 * i12 + b22 * i22
+    # D = b b_hat^-1 per corner: (d11, d21) and (d12, d22).
+    d_1 = b_1 * i11 + b_2 * i21
+    d_2 = b_1 * i12 + b_2 * i22
+    d11, d21 = d_1
+    d12, d22 = d_2
     det_d = d11 * d22 - d12 * d21
-    safe = np.where(np.abs(det_d) > 1e-12, det_d, 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        inv = np.where(safe != 0.0, 1.0 / np.where(safe != 0.0, safe, 1.0), np.inf)
-    e11, e12, e21, e22 = (np.abs(x * inv) for x in (d22, -d12, -d21, d11))
+    usable = np.abs(det_d) > 1e-12  # else D is singular there: an infinite gain
+    inv = np.where(usable, 1.0 / np.where(usable, det_d, 1.0), np.inf)
+    # |D^-1| = |(d22, -d12; -d21, d11)| / |det D|: the signs go with the absolute value.
+    e12, e11 = np.abs(d_2 * inv)
+    e22, e21 = np.abs(d_1 * inv)
     q1, q2 = sr_dot_minus_f_hat
     m1 = np.abs((1.0 - d11) * q1 - d12 * q2)
     m2 = np.abs(-d21 * q1 + (1.0 - d22) * q2)
-    t1 = df[0] + dw[0] + m1 + eta[0]
-    t2 = df[1] + dw[1] + m2 + eta[1]
+    t_both = df + dw
+    t1 = t_both[0] + m1 + eta[0]
+    t2 = t_both[1] + m2 + eta[1]
     return e11 * t1 + e12 * t2, e21 * t1 + e22 * t2
 
 
