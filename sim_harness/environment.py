@@ -19,6 +19,8 @@ from formation_config.model import Formation
 from vessel.model.dynamics import BodyForces, HullState
 from vessel.model.params import VesselParams
 
+_BATCH = 256  # gust noise drawn this many at a time (256 plant steps: 2.56 s at 100 Hz)
+
 
 @dataclass(frozen=True, slots=True)
 class Event:
@@ -56,6 +58,10 @@ class Environment:
         self.rng = rng
         self.t = 0.0
         self.gust = 0.0
+        self._normals: list[float] = []  # drawn ahead from `rng`, the next one at `_next`
+        self._next = 0
+        self._gust_key: tuple[float, ...] = ()
+        self._gust_terms = (0.0, 0.0)
         count = max(1, len(spec.wave_periods_s))
         self.wave_phase = tuple(float(x) for x in rng.uniform(0.0, 2.0 * math.pi, size=count))  # floats: cheaper
         self.set_spec(spec)
@@ -75,20 +81,36 @@ class Environment:
         """Move the gust process and the clock on by dt (exact discretisation of the process)."""
         s = self.spec
         if s.gust_fraction > 0.0 and s.disturbance_n > 0.0:
-            a = math.exp(-dt / s.gust_time_s)
-            sigma = s.gust_fraction * s.disturbance_n
-            self.gust = a * self.gust + sigma * math.sqrt(1.0 - a * a) * float(self.rng.standard_normal())
+            key = (dt, s.gust_time_s, s.gust_fraction, s.disturbance_n)
+            if key != self._gust_key:  # the process's two coefficients for this step, once
+                a = math.exp(-dt / s.gust_time_s)
+                sigma = s.gust_fraction * s.disturbance_n
+                self._gust_key, self._gust_terms = key, (a, sigma * math.sqrt(1.0 - a * a))
+            a, scale = self._gust_terms
+            self.gust = a * self.gust + scale * self._normal()
         self.t += dt
         self._magnitude = self._compute_magnitude()
+
+    def _normal(self) -> float:
+        """The stream's next standard normal, drawn `_BATCH` at a time: the same numbers, in the same
+        order, as one draw at a time (a test holds the two equal)."""
+        if self._next == len(self._normals):
+            self._normals, self._next = self.rng.standard_normal(_BATCH).tolist(), 0
+        x: float = self._normals[self._next]
+        self._next += 1
+        return x
 
     def magnitude_n(self) -> float:
         """The disturbance force now [N] (the same for every boat)."""
         return self._magnitude
 
     def _compute_magnitude(self) -> float:
-        waves = sum(self.wave_amplitude * math.sin(2.0 * math.pi * self.t / period + phase)
-                    for period, phase in zip(self.spec.wave_periods_s, self.wave_phase, strict=False))
-        return self.spec.disturbance_n + self.gust + waves
+        s = self.spec
+        angle = 2.0 * math.pi * self.t
+        amplitude = self.wave_amplitude
+        waves = sum([amplitude * math.sin(angle / period + phase)
+                     for period, phase in zip(s.wave_periods_s, self.wave_phase, strict=False)])
+        return s.disturbance_n + self.gust + waves
 
     def force_on(self, state: HullState, params: VesselParams) -> BodyForces:
         """Body-frame disturbance on a hull (eq 3's w_l)."""
