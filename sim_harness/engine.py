@@ -20,13 +20,13 @@ from numpy.typing import NDArray
 from formation_config.instant import Reference, Sample, body_state_of, sample_at
 from formation_config.live import LiveFormation, LogEntry
 from formation_config.model import Formation, Vessel
-from formation_config.references import formation_references, to_numbers
+from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import Seen, seen_leader
+from swarm.core.leaders import Seen, seen_reference
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -39,6 +39,7 @@ from vessel.model.relation import desired_point
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)
+_MODE_NUMBERS = {mode: float(i) for i, mode in enumerate(MODES)}  # the mode channel's values
 CHANNELS = ("t", "x", "y", "theta", "u", "v", "r", "px", "py", "pdx", "pdy", "error", "lateral",
             "n_cmd", "alpha_cmd", "n", "alpha", "mode", "y1", "y2", "yd1", "yd2", "s1", "s2", "k1", "k2",
             "saturated", "violation", "det_low", "shape")
@@ -166,6 +167,8 @@ class SimWorld:
         self.dead: set[str] = set()
         self.cut: set[str] = set()  # nodes whose link is cut: their followers hear nothing from them
         self._pending_events = list(settings.events)
+        self._views_of: Truth | None = None  # the truth the leader views in `_views` are of
+        self._views: dict[tuple[str, float], PointKinematics] = {}
 
     def apply_events(self, t: float) -> list[Event]:
         """Carry out the events due by t (kills, restarts, the environment); returns them all, for
@@ -205,10 +208,17 @@ class SimWorld:
         process can finish the record later, off its critical path."""
         boat = self.boats[vid]
         st = boat.plant.state
-        px, py = control_point(st, boat.vessel.settings.d_m)
-        feedback = boat.vessel.settings.leader_feedback
-        target = desired_point(boat.vessel.follow_spec(),
-                               tuple(leader_view(*truth[x], feedback) for x in boat.vessel.follow.leaders))
+        vessel = boat.vessel
+        px, py = control_point(st, vessel.settings.d_m)
+        feedback = vessel.settings.leader_feedback
+        if self._views_of is not truth:  # each leader's view, once a tick for every feedback
+            self._views_of, self._views = truth, {}
+        views, seen = self._views, []
+        for x in vessel.follow.leaders:
+            if (x, feedback) not in views:
+                views[x, feedback] = leader_view(*truth[x], feedback)
+            seen.append(views[x, feedback])
+        target = desired_point(vessel.follow_spec(), tuple(seen))
         pdx, pdy, err, lat = point_error(px, py, target)
         return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
                 boat.plant.n_rps, boat.plant.alpha_rad)
@@ -224,7 +234,7 @@ class SimWorld:
         g = self.snapshot(vid, truth) if snap is None else snap
         slot = slots.get(vid) if slots is not None else None
         shape = math.hypot(g[6] - slot[0], g[7] - slot[1]) if slot is not None else math.nan
-        values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], float(MODES.index(mode)),
+        values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], _MODE_NUMBERS[mode],
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
                   float(det_low), shape)
@@ -301,7 +311,9 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
-Published = dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]]
+Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]
+"""What each node publishes this tick: its state and accelerations, and its reference (the numbers
+it sends, as the `Reference` they are read back as)."""
 
 
 def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
@@ -310,7 +322,7 @@ def _seen(views: dict[tuple[str, float], Seen], published: Published, formation:
     every follower that sees it the same way)."""
     got = views.get((x, feedback))
     if got is None:
-        got = views[x, feedback] = seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
+        got = views[x, feedback] = seen_reference(*published[x], 0.0, formation.control_distance(x), feedback)
     return got
 
 
@@ -342,7 +354,7 @@ def run(formation: Formation, settings: RunSettings,
         # publishes nothing; its card goes neutral.
         published: Published = {}
         for leader in formation.leaders:
-            published[leader.id] = (*body_state_of(samples[leader.id]), to_numbers(refs[leader.id]))
+            published[leader.id] = (*body_state_of(samples[leader.id]), refs[leader.id])
         for vid in order:
             if vid in world.dead:
                 continue
@@ -352,7 +364,7 @@ def run(formation: Formation, settings: RunSettings,
             ref = refs.get(vid)
             received = all(x in published and published[x][2] is not None and x not in world.cut
                            for x in ctls_leaders(world, vid)) and vid not in world.cut
-            own = to_numbers(ref) if ref is not None and received and settings.references else None
+            own = ref if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
         in_force = formation_ids(live)

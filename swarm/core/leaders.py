@@ -45,8 +45,15 @@ def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...
     (`vessel.model.prediction`), the reference along its Taylor series. Both engines and the node
     call this, so that they see the same numbers. The third element is the measured hull, carried
     the same way: where the boat is and how it moves, which giving way needs."""
+    return seen_reference(state, accel, None if ref is None else from_numbers(ref), age_s, d_m, feedback)
+
+
+def seen_reference(state: HullState, accel: BodyAcceleration, ref: Reference | None, age_s: float,
+                   d_m: float, feedback: float = 1.0) -> Seen:
+    """`seen_leader` with the reference as a `Reference` already (the numbers it was sent as, read
+    back): the in-process engine has it so and skips the round trip through the numbers."""
     measured = predict(leader_kinematics(state, accel), age_s)
-    node = None if ref is None else advanced(from_numbers(ref), age_s)
+    node = None if ref is None else advanced(ref, age_s)
     return leader_view(measured, None if node is None else ref_kinematics(node), d_m, feedback), node, measured
 
 

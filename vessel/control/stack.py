@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 from functools import cache
+from typing import cast
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
@@ -158,7 +159,8 @@ class ControlStack:
         if not _has_none(leaders) and (not last or len(last) == len(leaders)):
             # Every leader fresh (the common tick): known and usable are the leaders themselves.
             fresh = _all_fresh(len(leaders))
-            known = usable = leaders
+            known = leaders
+            usable = cast("tuple[PointKinematics, ...]", leaders)
             complete = True
         else:
             fresh = tuple(q is not None for q in leaders)
