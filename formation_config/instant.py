@@ -26,11 +26,13 @@ from formation_config.jets import ORDER
 from formation_config.model import LL, Leader, LPsi, Vessel
 from formation_config.trajectories import Circle, StraightLine, Trajectory
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.values import quick_init
 
 Coeffs = tuple[float, ...]
 """A jet at one instant: c[j] = f^(j)(t) / j! for j = 0..len - 1."""
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Reference:
     """A node's CG and heading at one instant as jets (`ORDER + 1` coefficients each)."""
@@ -40,6 +42,7 @@ class Reference:
     heading: Coeffs
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Sample:
     """A trajectory at one instant (`Trajectory.sample` at [t], as floats; speed as numpy has it)."""

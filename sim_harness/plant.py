@@ -21,6 +21,7 @@ from vessel.control.gains import corner_params, worst_corner
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
+from vessel.values import quick_init
 
 Perturbation = Literal["worst", "random", "nominal"]
 
@@ -67,6 +68,7 @@ class SensorNoise:
                            v_dot_mps2=n.v_dot_mps2, r_dot_radps2=n.r_dot_radps2, enabled=enabled)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Measurement:
     """What the navigation unit reports: the state and the body accelerations."""

@@ -25,6 +25,7 @@ from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.relation import FollowSpec
+from vessel.values import quick_init
 
 NEUTRAL = ActuatorCommand(0.0, 0.0)
 NAN2 = (math.nan, math.nan)
@@ -65,6 +66,7 @@ class ControlContext:
     transition: TransitionSettings = field(default_factory=TransitionSettings)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class ControlInputs:
     """One control period as a controller sees it.
@@ -97,6 +99,7 @@ class ControlInputs:
         return tuple(q for q, ok in zip(self.leaders, self.fresh, strict=True) if ok)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class OutputTracking:
     """A controller that tracks two outputs says how: the outputs y, their planned values y_d,
@@ -110,6 +113,7 @@ class OutputTracking:
     k: tuple[float, float] = NAN2
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class ControlOutput:
     """A controller's answer for one period: the actuator request and its own telemetry.

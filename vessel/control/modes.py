@@ -26,6 +26,8 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from enum import StrEnum
 
+from vessel.values import quick_init
+
 
 class Mode(StrEnum):
     IDLE = "idle"
@@ -45,6 +47,7 @@ class Command(StrEnum):
     ABORT = "abort"
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class ModeInputs:
     """What the machine looks at on one tick.
@@ -76,6 +79,7 @@ class ModeConfig:
     transition_enabled: bool = True  # a new relation in formation flies a transition (else formation re-enters)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class ModeState:
     mode: Mode = Mode.IDLE

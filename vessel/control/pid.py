@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from vessel.model.dynamics import HullState
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
+from vessel.values import quick_init
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +40,7 @@ class PidGains:
     ki_alpha: float = 0.4
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class CourseReference:
     """Desired speed [m/s], its rate [m/s^2], heading [rad], yaw rate [rad/s] and its rate."""

@@ -30,6 +30,7 @@ from vessel.model.io_models import OutputModel, ll_model, lpsi_model
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, inputs_from_controller_input
 from vessel.model.relation import Scheme
+from vessel.values import quick_init
 
 Desired = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 """(y_d, y_d', y_d''), each for both outputs."""
@@ -56,6 +57,7 @@ class SlidingModeSettings:
     layer_factor: float = 1.0
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class SlidingModeOutput:
     """One step: the actuator command and what the monitors need."""

@@ -26,8 +26,10 @@ from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullSt
 from vessel.model.geometry import PointKinematics, control_point
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
 from vessel.model.relation import FollowSpec, desired_point
+from vessel.values import quick_init
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class TickReport:
     """What one tick of the stack did, for monitoring, logs and metrics.

@@ -20,8 +20,10 @@ import math
 from dataclasses import dataclass
 
 from vessel.model.params import VesselParams
+from vessel.values import quick_init
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class HullState:
     """State of one hull.
@@ -40,6 +42,7 @@ class HullState:
     r: float
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class BodyForces:
     """Forces and moment on the hull, body frame: surge X [N], sway Y [N], yaw N [N m].
@@ -52,6 +55,7 @@ class BodyForces:
     yaw_nm: float = 0.0
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class BodyAcceleration:
     """Time derivatives of the body rates: u' [m/s^2], v' [m/s^2], r' [rad/s^2]."""

@@ -15,10 +15,12 @@ import math
 from dataclasses import dataclass
 
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.values import quick_init
 
 DEFAULT_CONTROL_POINT_M = 2.0  # d [m]: the paper's control point ahead of the CG (Sect. 4, Table 4)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class PointKinematics:
     """A leader's CG in the global frame.

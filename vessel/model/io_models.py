@@ -38,10 +38,12 @@ from vessel.errors import GeometryError
 from vessel.model.dynamics import NO_FORCE, BodyForces, HullState
 from vessel.model.geometry import PointKinematics
 from vessel.model.params import VesselParams
+from vessel.values import quick_init
 
 Pair = tuple[float, float]
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class OutputModel:
     """One evaluation of an input-output model.

@@ -18,8 +18,10 @@ from dataclasses import dataclass
 
 from vessel.model.dynamics import BodyForces
 from vessel.model.params import VesselParams
+from vessel.values import quick_init
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class ActuatorCommand:
     """Physical inputs: propeller speed n [rev/s] and propeller angle alpha [rad].
