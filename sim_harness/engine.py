@@ -272,10 +272,6 @@ class SimWorld:
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
 
-def ctls_leaders(world: SimWorld, vid: str) -> tuple[str, ...]:
-    return world.boats[vid].vessel.follow.leaders
-
-
 def formation_ids(live: LiveFormation) -> set[str]:
     return {v.id for v in live.current.vessels}
 
@@ -363,7 +359,7 @@ def run(formation: Formation, settings: RunSettings,
             # none); that is the chain's, already computed, to the bit.
             ref = refs.get(vid)
             received = all(x in published and published[x][2] is not None and x not in world.cut
-                           for x in ctls_leaders(world, vid)) and vid not in world.cut
+                           for x in world.boats[vid].vessel.follow.leaders) and vid not in world.cut
             own = ref if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
@@ -375,17 +371,22 @@ def run(formation: Formation, settings: RunSettings,
                 world.record_dead(vid, t, truth, None, slots)
                 continue
             m = measured[vid]
-            feedback = world.boats[vid].vessel.settings.leader_feedback
+            vessel = world.boats[vid].vessel
             heard = vid not in world.cut
-            seen = tuple(_seen(views, published, formation, x, feedback)
-                         if heard and x in published and x not in world.cut else None
-                         for x in ctls_leaders(world, vid))
+            kinematics: list[PointKinematics | None] = []  # each leader as seen, None where unheard
+            hulls = []  # the measured hulls of the leaders heard that are boats, in the same order
+            for x in vessel.follow.leaders:
+                if heard and x in published and x not in world.cut:
+                    seen = _seen(views, published, formation, x, vessel.settings.leader_feedback)
+                    kinematics.append(seen[0])
+                    if x in boats:
+                        hulls.append(seen[2])
+                else:
+                    kinematics.append(None)
             command = Command.START if vid in starting else None
             if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
-                           hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)
-                                       if x is not None and leader in boats))
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple(kinematics), command, hulls=tuple(hulls))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
         if progress is not None:
