@@ -142,37 +142,39 @@ class SlidingModeController:
             desired = self.plan.sample(t)
         m = self.model(follower, leaders, disturbance_estimate)
         (yd1, yd2), (ydd1, ydd2), (yddd1, yddd2) = desired
-        lam = self.settings.lambda_per_s
-        e1 = m.y[0] - yd1
-        e2 = m.y[1] - yd2
+        settings = self.settings
+        lam = settings.lambda_per_s
+        y1, y2 = m.y
+        e1 = y1 - yd1
+        e2 = y2 - yd2
         if self.scheme == "l-psi":
-            e2 = _wrap(e2)
-        ed1 = m.y_dot[0] - ydd1
-        ed2 = m.y_dot[1] - ydd2
+            e2 = math.remainder(e2, math.tau)  # _wrap
+        y1_dot, y2_dot = m.y_dot
+        ed1 = y1_dot - ydd1
+        ed2 = y2_dot - ydd2
         s1 = ed1 + lam * e1
         s2 = ed2 + lam * e2
         sr1 = yddd1 - lam * ed1
         sr2 = yddd2 - lam * ed2
         q1 = sr1 - m.f[0] - m.w[0]
         q2 = sr2 - m.f[1] - m.w[1]
-        scales = self.channel_scales(m.y[0])
-        phi = (self.settings.phi_mps * scales[0], self.settings.phi_mps * scales[1])
-        eta = (self.settings.eta_mps2 * scales[0], self.settings.eta_mps2 * scales[1])
-        if self._gains is None or self._ticks % max(1, self.settings.gain_period_ticks) == 0:
+        scale1, scale2 = self.channel_scales(y1)
+        phi = (settings.phi_mps * scale1, settings.phi_mps * scale2)
+        eta = (settings.eta_mps2 * scale1, settings.eta_mps2 * scale2)
+        if self._gains is None or self._ticks % max(1, settings.gain_period_ticks) == 0:
             gamma = (m.bearing[0] - follower.theta, m.bearing[1] - follower.theta)
-            rows = output_rows(gamma, self.d_m,
-                               None if self.scheme == "l-l" else (m.y[0], m.y[0]))
-            bound = gain_bound(self.params, follower, rows, (q1, q2), self.settings.max_disturbance_n, eta)
+            rows = output_rows(gamma, self.d_m, None if self.scheme == "l-l" else (y1, y1))
+            bound = gain_bound(self.params, follower, rows, (q1, q2), settings.max_disturbance_n, eta)
             if bound.finite or self._gains is None:
                 # Where some corner's D is singular the bound is infinite: keep the last finite gains
                 # (or, at the very first tick, a large finite one) rather than command infinities.
                 self._gains = bound if bound.finite else GainBound((GAIN_CAP, GAIN_CAP), (0, 0), False)
         self._ticks += 1
         k1, k2 = self._gains.k
-        if self.settings.sample_time_s > 0.0:
+        if settings.sample_time_s > 0.0:
             # In discrete time the layer must be at least as wide as one sample of the gain moves s,
             # or the law chatters between the actuator limits (see the module docstring).
-            beta = self.settings.sample_time_s * self.settings.layer_factor
+            beta = settings.sample_time_s * settings.layer_factor
             phi = (max(phi[0], beta * k1), max(phi[1], beta * k2))
         r1 = q1 - k1 * sat(s1, phi[0])
         r2 = q2 - k2 * sat(s2, phi[1])
