@@ -138,27 +138,36 @@ class Plant:
             wx = gx * c + gy * s + d11 * (cx * c + cy * s)
             wy = -gx * s + gy * c + d22 * (-cx * s + cy * c)
             fx, fy, fn = thrust * cos(alpha) + wx, sway + wy, lever * sway + 0.0
-            # k1 .. k4 of vessel.model.dynamics.rk4_step, its _rhs written out
-            k1 = (u * c - v * s, u * s + v * c, r, (m22 * v * r - d11 * u + fx) / m11,
-                  (neg_m11 * u * r - d22 * v + fy) / m22, (dm * u * v - d33 * r + fn) / m33)
-            u2, v2, r2, t2 = u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5], th + h2 * k1[2]
+            # k1 .. k4 of vessel.model.dynamics.rk4_step, its _rhs written out (each k's six
+            # components as x', y', theta', u', v', r'; theta' is the stage's r)
+            k1x, k1y = u * c - v * s, u * s + v * c
+            k1u = (m22 * v * r - d11 * u + fx) / m11
+            k1v = (neg_m11 * u * r - d22 * v + fy) / m22
+            k1r = (dm * u * v - d33 * r + fn) / m33
+            u2, v2, r2, t2 = u + h2 * k1u, v + h2 * k1v, r + h2 * k1r, th + h2 * r
             c, s = cos(t2), sin(t2)
-            k2 = (u2 * c - v2 * s, u2 * s + v2 * c, r2, (m22 * v2 * r2 - d11 * u2 + fx) / m11,
-                  (neg_m11 * u2 * r2 - d22 * v2 + fy) / m22, (dm * u2 * v2 - d33 * r2 + fn) / m33)
-            u3, v3, r3, t3 = u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5], th + h2 * k2[2]
+            k2x, k2y = u2 * c - v2 * s, u2 * s + v2 * c
+            k2u = (m22 * v2 * r2 - d11 * u2 + fx) / m11
+            k2v = (neg_m11 * u2 * r2 - d22 * v2 + fy) / m22
+            k2r = (dm * u2 * v2 - d33 * r2 + fn) / m33
+            u3, v3, r3, t3 = u + h2 * k2u, v + h2 * k2v, r + h2 * k2r, th + h2 * r2
             c, s = cos(t3), sin(t3)
-            k3 = (u3 * c - v3 * s, u3 * s + v3 * c, r3, (m22 * v3 * r3 - d11 * u3 + fx) / m11,
-                  (neg_m11 * u3 * r3 - d22 * v3 + fy) / m22, (dm * u3 * v3 - d33 * r3 + fn) / m33)
-            u4, v4, r4, t4 = u + dt * k3[3], v + dt * k3[4], r + dt * k3[5], th + dt * k3[2]
+            k3x, k3y = u3 * c - v3 * s, u3 * s + v3 * c
+            k3u = (m22 * v3 * r3 - d11 * u3 + fx) / m11
+            k3v = (neg_m11 * u3 * r3 - d22 * v3 + fy) / m22
+            k3r = (dm * u3 * v3 - d33 * r3 + fn) / m33
+            u4, v4, r4, t4 = u + dt * k3u, v + dt * k3v, r + dt * k3r, th + dt * r3
             c, s = cos(t4), sin(t4)
-            k4 = (u4 * c - v4 * s, u4 * s + v4 * c, r4, (m22 * v4 * r4 - d11 * u4 + fx) / m11,
-                  (neg_m11 * u4 * r4 - d22 * v4 + fy) / m22, (dm * u4 * v4 - d33 * r4 + fn) / m33)
-            x = x + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y = y + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            th = th + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            u = u + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-            v = v + h6 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-            r = r + h6 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+            k4x, k4y = u4 * c - v4 * s, u4 * s + v4 * c
+            k4u = (m22 * v4 * r4 - d11 * u4 + fx) / m11
+            k4v = (neg_m11 * u4 * r4 - d22 * v4 + fy) / m22
+            k4r = (dm * u4 * v4 - d33 * r4 + fn) / m33
+            x = x + h6 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+            y = y + h6 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+            th = th + h6 * (r + 2.0 * r2 + 2.0 * r3 + r4)
+            u = u + h6 * (k1u + 2.0 * k2u + 2.0 * k3u + k4u)
+            v = v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+            r = r + h6 * (k1r + 2.0 * k2r + 2.0 * k3r + k4r)
         if forcing:
             self.n_rps, self.alpha_rad = n, alpha
             self.applied = BodyForces(wx, wy, 0.0)
