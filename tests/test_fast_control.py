@@ -16,6 +16,7 @@ import random
 import numpy as np
 import pytest
 
+from formation_config import instant
 from formation_config.references import formation_references, to_numbers
 from sim_harness.environment import Environment, EnvironmentSpec
 from sim_harness.scenarios import built_in
@@ -172,3 +173,23 @@ def test_a_quick_init_value_behaves_as_its_dataclass():
             _Quick(*bad_args, **bad_kwargs)
     with pytest.raises(TypeError, match="frozen dataclasses with slots"):
         quick_init(dataclasses.dataclass(type("Mutable", (), {"__annotations__": {"a": int}})))
+
+
+def test_the_order_4_bearing_jet_is_the_general_one():
+    """`instant.atan2` on five coefficients, written out, against the general path of products,
+    difference, quotient and integral (signed zeros and tiny values included)."""
+    rng = random.Random(11)
+
+    def general(y, x):
+        xs, ys = instant.padded(x, 3), instant.padded(y, 3)
+        rate = instant.div(instant.sub(instant.mul(xs, instant.derivative(y)), instant.mul(ys, instant.derivative(x))),
+                           instant.add(instant.mul(xs, xs), instant.mul(ys, ys)))
+        return instant.integral(rate, math.atan2(y[0], x[0]))
+
+    def coefficient():
+        return rng.choice((rng.gauss(0, 1), rng.gauss(0, 1e-3), rng.gauss(0, 50), 0.0, -0.0))
+
+    for _ in range(3000):
+        x = (rng.gauss(0, 5), *(coefficient() for _ in range(4)))
+        y = tuple(coefficient() for _ in range(5))
+        assert repr(instant.atan2(y, x)) == repr(general(y, x))
