@@ -233,35 +233,33 @@ def padded(a: Coeffs, order: int) -> Coeffs:
 
 def atan2(y: Coeffs, x: Coeffs) -> Coeffs:
     """theta = atan2(y, x) as a jet of the same order (`formation_config.jets.atan2`)."""
-    if len(x) == 5 and len(y) == 5:
-        return _atan2_order_4(y, x)
+    if len(x) == 4 and len(y) == 4:
+        return _atan2_order_3(y, x)
     k = len(x) - 2
     xs, ys = padded(x, k), padded(y, k)
     rate = div(sub(mul(xs, derivative(y)), mul(ys, derivative(x))), add(mul(xs, xs), mul(ys, ys)))
     return integral(rate, math.atan2(y[0], x[0]))
 
 
-def _atan2_order_4(y: Coeffs, x: Coeffs) -> Coeffs:
-    """`atan2` of two jets of five coefficients, each step written out with the operations of the
-    general path in its order (`mul`, `sub` as a - b, `add`, `div`, `integral`): the same bits."""
-    x0, x1, x2, x3, x4 = x
-    y0, y1, y2, y3, y4 = y
-    dx0, dx1, dx2, dx3 = x1 * 1.0, x2 * 2.0, x3 * 3.0, x4 * 4.0  # derivative
-    dy0, dy1, dy2, dy3 = y1 * 1.0, y2 * 2.0, y3 * 3.0, y4 * 4.0
-    # numerator mul(xs, y') - mul(ys, x'), denominator mul(xs, xs) + mul(ys, ys), xs and ys to order 3
+def _atan2_order_3(y: Coeffs, x: Coeffs) -> Coeffs:
+    """`atan2` of two jets of four coefficients (a control point's velocity: every vessel's
+    reference heading, each tick), each step written out with the operations of the general path
+    in its order (`mul`, `sub` as a - b, `add`, `div`, `integral`): the same bits."""
+    x0, x1, x2, x3 = x
+    y0, y1, y2, y3 = y
+    dx0, dx1, dx2 = x1 * 1.0, x2 * 2.0, x3 * 3.0  # derivative
+    dy0, dy1, dy2 = y1 * 1.0, y2 * 2.0, y3 * 3.0
+    # numerator mul(xs, y') - mul(ys, x'), denominator mul(xs, xs) + mul(ys, ys), xs and ys to order 2
     n0 = (0.0 + x0 * dy0) - (0.0 + y0 * dx0)
     n1 = (0.0 + x0 * dy1 + x1 * dy0) - (0.0 + y0 * dx1 + y1 * dx0)
     n2 = (0.0 + x0 * dy2 + x1 * dy1 + x2 * dy0) - (0.0 + y0 * dx2 + y1 * dx1 + y2 * dx0)
-    n3 = (0.0 + x0 * dy3 + x1 * dy2 + x2 * dy1 + x3 * dy0) - (0.0 + y0 * dx3 + y1 * dx2 + y2 * dx1 + y3 * dx0)
     m0 = (0.0 + x0 * x0) + (0.0 + y0 * y0)
     m1 = (0.0 + x0 * x1 + x1 * x0) + (0.0 + y0 * y1 + y1 * y0)
     m2 = (0.0 + x0 * x2 + x1 * x1 + x2 * x0) + (0.0 + y0 * y2 + y1 * y1 + y2 * y0)
-    m3 = (0.0 + x0 * x3 + x1 * x2 + x2 * x1 + x3 * x0) + (0.0 + y0 * y3 + y1 * y2 + y2 * y1 + y3 * y0)
     q0 = (n0 - 0.0) / m0  # div
     q1 = (n1 - (0.0 + m1 * q0)) / m0
     q2 = (n2 - (0.0 + m1 * q1 + m2 * q0)) / m0
-    q3 = (n3 - (0.0 + m1 * q2 + m2 * q1 + m3 * q0)) / m0
-    return (math.atan2(y0, x0), q0 / 1.0, q1 / 2.0, q2 / 3.0, q3 / 4.0)  # integral
+    return (math.atan2(y0, x0), q0 / 1.0, q1 / 2.0, q2 / 3.0)  # integral
 
 
 def from_derivatives(*derivatives: float, order: int = ORDER) -> Coeffs:

@@ -175,13 +175,13 @@ def test_a_quick_init_value_behaves_as_its_dataclass():
         quick_init(dataclasses.dataclass(type("Mutable", (), {"__annotations__": {"a": int}})))
 
 
-def test_the_order_4_bearing_jet_is_the_general_one():
-    """`instant.atan2` on five coefficients, written out, against the general path of products,
+def test_the_order_3_bearing_jet_is_the_general_one():
+    """`instant.atan2` on four coefficients, written out, against the general path of products,
     difference, quotient and integral (signed zeros and tiny values included)."""
     rng = random.Random(11)
 
     def general(y, x):
-        xs, ys = instant.padded(x, 3), instant.padded(y, 3)
+        xs, ys = instant.padded(x, 2), instant.padded(y, 2)
         rate = instant.div(instant.sub(instant.mul(xs, instant.derivative(y)), instant.mul(ys, instant.derivative(x))),
                            instant.add(instant.mul(xs, xs), instant.mul(ys, ys)))
         return instant.integral(rate, math.atan2(y[0], x[0]))
@@ -190,6 +190,6 @@ def test_the_order_4_bearing_jet_is_the_general_one():
         return rng.choice((rng.gauss(0, 1), rng.gauss(0, 1e-3), rng.gauss(0, 50), 0.0, -0.0))
 
     for _ in range(3000):
-        x = (rng.gauss(0, 5), *(coefficient() for _ in range(4)))
-        y = tuple(coefficient() for _ in range(5))
+        x = (rng.gauss(0, 5), *(coefficient() for _ in range(3)))
+        y = tuple(coefficient() for _ in range(4))
         assert repr(instant.atan2(y, x)) == repr(general(y, x))
