@@ -130,16 +130,31 @@ def body_state(trajectory: Trajectory, t: float) -> tuple[HullState, BodyAcceler
 
 # --- jets on tuples (the recurrences of formation_config.jets.Jet) -------------------------------
 
+# Jets of five coefficients (every reference's order) are written out: the same operation on each
+# coefficient as the general `map`, a - b being a + (-b) to the bit.
+
 def add(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) == 5:
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b
+        return (a0 + b0, a1 + b1, a2 + b2, a3 + b3, a4 + b4)
     return tuple(map(float.__add__, a, b))
 
 
 def sub(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) == 5:
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b
+        return (a0 - b0, a1 - b1, a2 - b2, a3 - b3, a4 - b4)
     return tuple(map(float.__add__, a, map(float.__neg__, b)))  # a + (-b), as the array version
 
 
 def scale(a: Coeffs, k: float) -> Coeffs:
-    return tuple(map(float(k).__rmul__, a))
+    k = float(k)
+    if len(a) == 5:
+        a0, a1, a2, a3, a4 = a
+        return (a0 * k, a1 * k, a2 * k, a3 * k, a4 * k)
+    return tuple(map(k.__rmul__, a))
 
 
 def shift(a: Coeffs, k: float) -> Coeffs:
@@ -170,6 +185,14 @@ def mul(a: Coeffs, b: Coeffs) -> Coeffs:
 
 
 def div(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) >= 5:  # the loop below written out, each sum from 0 in its order
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b[:5]
+        q0 = (a0 - 0.0) / b0
+        q1 = (a1 - (0.0 + b1 * q0)) / b0
+        q2 = (a2 - (0.0 + b1 * q1 + b2 * q0)) / b0
+        q3 = (a3 - (0.0 + b1 * q2 + b2 * q1 + b3 * q0)) / b0
+        return q0, q1, q2, q3, (a4 - (0.0 + b1 * q3 + b2 * q2 + b3 * q1 + b4 * q0)) / b0
     q: list[float] = []
     b0 = b[0]
     for n in range(len(a)):
@@ -181,6 +204,13 @@ def div(a: Coeffs, b: Coeffs) -> Coeffs:
 
 
 def sqrt(a: Coeffs) -> Coeffs:
+    if len(a) == 5:  # the loop below written out, each sum from 0 in its order
+        a0, a1, a2, a3, a4 = a
+        s0 = math.sqrt(a0)
+        s1 = (a1 - 0.0) / (2.0 * s0)
+        s2 = (a2 - (0.0 + s1 * s1)) / (2.0 * s0)
+        s3 = (a3 - (0.0 + s1 * s2 + s2 * s1)) / (2.0 * s0)
+        return s0, s1, s2, s3, (a4 - (0.0 + s1 * s3 + s2 * s2 + s3 * s1)) / (2.0 * s0)
     s0 = math.sqrt(a[0])
     s = [s0]
     for n in range(1, len(a)):
@@ -217,6 +247,9 @@ def sin_cos(u: Coeffs) -> tuple[Coeffs, Coeffs]:
 
 
 def derivative(a: Coeffs) -> Coeffs:
+    if len(a) == 5:
+        _, a1, a2, a3, a4 = a
+        return (a1 * 1.0, a2 * 2.0, a3 * 3.0, a4 * 4.0)
     return tuple(map(float.__mul__, a[1:], _COUNT[: len(a) - 1]))
 
 

@@ -193,3 +193,41 @@ def test_the_order_3_bearing_jet_is_the_general_one():
         x = (rng.gauss(0, 5), *(coefficient() for _ in range(3)))
         y = tuple(coefficient() for _ in range(4))
         assert repr(instant.atan2(y, x)) == repr(general(y, x))
+
+
+def test_jets_of_five_written_out_are_the_general_loops():
+    """add, sub, scale, derivative, div and sqrt of `formation_config.instant` on five coefficients
+    against their general forms (as they were before the written-out paths)."""
+    rng = random.Random(12)
+
+    def coefficient():
+        return rng.choice((rng.gauss(0, 1), rng.gauss(0, 1e-3), rng.gauss(0, 1e6), 0.0, -0.0))
+
+    def div(a, b):
+        q = []
+        for n in range(len(a)):
+            s = 0.0
+            for j in range(1, n + 1):
+                s += b[j] * q[n - j]
+            q.append((a[n] - s) / b[0])
+        return tuple(q)
+
+    def sqrt(a):
+        s = [math.sqrt(a[0])]
+        for n in range(1, len(a)):
+            acc = 0.0
+            for j in range(1, n):
+                acc += s[j] * s[n - j]
+            s.append((a[n] - acc) / (2.0 * s[0]))
+        return tuple(s)
+
+    for _ in range(3000):
+        a, b, k = tuple(coefficient() for _ in range(5)), (rng.uniform(0.1, 9.0), *(coefficient() for _ in range(4))), \
+            coefficient()
+        pairs = ((instant.add(a, b), tuple(x + y for x, y in zip(a, b, strict=True))),
+                 (instant.sub(a, b), tuple(x + -y for x, y in zip(a, b, strict=True))),
+                 (instant.scale(a, k), tuple(x * k for x in a)),
+                 (instant.derivative(a), tuple(x * j for x, j in zip(a[1:], (1.0, 2.0, 3.0, 4.0), strict=True))),
+                 (instant.div(a, b), div(a, b)), (instant.sqrt(b), sqrt(b)))
+        for fast, general in pairs:
+            assert repr(fast) == repr(general)
