@@ -70,10 +70,13 @@ def vessel_reference(vessel: Vessel, leaders: Mapping[str, Reference | None]
                      ) -> tuple[Reference, tuple[float, float]] | None:
     """A vessel's reference and its reference control point, from its leaders' references (None
     where one is missing or the relation has no point there)."""
-    refs = {x: leaders.get(x) for x in vessel.follow.leaders}
-    if any(r is None for r in refs.values()):
-        return None
-    node, px, py, realisable = follower_instant(vessel, refs)  # type: ignore[arg-type]
+    refs: dict[str, Reference] = {}
+    for x in vessel.follow.leaders:
+        ref = leaders.get(x)
+        if ref is None:
+            return None
+        refs[x] = ref
+    node, px, py, realisable = follower_instant(vessel, refs)
     if not realisable:
         return None
     return node, (px[0], py[0])

@@ -13,11 +13,13 @@ from dataclasses import dataclass
 from typing import Literal
 
 from vessel.model.geometry import PointKinematics
+from vessel.values import quick_init
 
 Scheme = Literal["l-l", "l-psi"]
 Side = Literal["left", "right"]
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class FollowSpec:
     """The follow relation as the controllers need it: scheme, targets (l13, l23) [m] or
