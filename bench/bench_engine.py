@@ -100,6 +100,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--baseline", default="6328732", help="a git revision, or none")
     args = parser.parse_args()
+    load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="bench-engine-") as tmp:
         base = None
         if args.baseline != "none":
@@ -128,6 +129,8 @@ def main() -> None:
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "machine": {"python": platform.python_version(), "processor": platform.machine(),
                     "cpus": os.cpu_count(), "system": platform.system()},
+        "load_average_1_5_15_min": {"before": [round(x, 2) for x in load_before],
+                                    "after": [round(x, 2) for x in os.getloadavg()]},
         "baseline": args.baseline, "repeat": args.repeat, "targets_real_time_factor": TARGETS,
         "engine": engine,
         "met": {c: float(engine[c]["current"]["real_time_factor"]) >= TARGETS[c]
