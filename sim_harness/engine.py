@@ -24,7 +24,7 @@ from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.environment import Environment, EnvironmentSpec, Event
-from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
+from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_reference
 from vessel.control.modes import Command, Mode
@@ -85,7 +85,7 @@ class Boat:
 
     vessel: Vessel
     plant: Plant
-    sensor_rng: np.random.Generator
+    sensor_rng: NormalStream  # the navigation noise's stream
     noise: SensorNoise
     rows: list[tuple[float, ...]] = field(default_factory=list)  # one a tick, values in `CHANNELS` order
 
@@ -158,7 +158,7 @@ class SimWorld:
             true = settings.hull or plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1),
                                                  s.d_m)
             self.boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators),
-                                         stream(settings.seed, vessel.id, 2),
+                                         NormalStream(stream(settings.seed, vessel.id, 2)),
                                          SensorNoise.table_2(s.params, settings.noise))
         self.env = Environment(settings.environment, stream(settings.seed, "environment", 0))
         self.dt = 1.0 / formation.rate_hz

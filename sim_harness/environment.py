@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from formation_config.model import Formation
+from sim_harness.plant import NormalStream
 from vessel.model.dynamics import BodyForces, HullState
 from vessel.model.params import VesselParams
 
@@ -58,8 +59,7 @@ class Environment:
         self.rng = rng
         self.t = 0.0
         self.gust = 0.0
-        self._normals: list[float] = []  # drawn ahead from `rng`, the next one at `_next`
-        self._next = 0
+        self._normals = NormalStream(rng, _BATCH)  # the gust's noise, drawn ahead (the same stream)
         self._gust_key: tuple[float, ...] = ()
         self._gust_terms = (0.0, 0.0)
         count = max(1, len(spec.wave_periods_s))
@@ -87,18 +87,9 @@ class Environment:
                 sigma = s.gust_fraction * s.disturbance_n
                 self._gust_key, self._gust_terms = key, (a, sigma * math.sqrt(1.0 - a * a))
             a, scale = self._gust_terms
-            self.gust = a * self.gust + scale * self._normal()
+            self.gust = a * self.gust + scale * self._normals.next()
         self.t += dt
         self._magnitude = self._compute_magnitude()
-
-    def _normal(self) -> float:
-        """The stream's next standard normal, drawn `_BATCH` at a time: the same numbers, in the same
-        order, as one draw at a time (a test holds the two equal)."""
-        if self._next == len(self._normals):
-            self._normals, self._next = self.rng.standard_normal(_BATCH).tolist(), 0
-        x: float = self._normals[self._next]
-        self._next += 1
-        return x
 
     def magnitude_n(self) -> float:
         """The disturbance force now [N] (the same for every boat)."""

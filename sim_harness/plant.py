@@ -77,6 +77,33 @@ class Measurement:
     accel: BodyAcceleration
 
 
+class NormalStream:
+    """A generator's standard normals drawn ahead, `batch` at a time: `take(n)` gives the same
+    numbers in the same order as `rng.standard_normal(n)` would, one call of numpy per batch
+    instead of per measurement (a test holds the two equal)."""
+
+    def __init__(self, rng: np.random.Generator, batch: int = 9 * 64) -> None:
+        self.rng, self.batch = rng, batch
+        self._normals: list[float] = []
+        self._next = 0
+
+    def take(self, n: int) -> list[float]:
+        if self._next + n > len(self._normals):
+            self._normals = self._normals[self._next:] + self.rng.standard_normal(max(n, self.batch)).tolist()
+            self._next = 0
+        out = self._normals[self._next:self._next + n]
+        self._next += n
+        return out
+
+    def next(self) -> float:
+        """The stream's next number (`take(1)`, without the list)."""
+        if self._next == len(self._normals):
+            self._normals, self._next = self.rng.standard_normal(self.batch).tolist(), 0
+        x = self._normals[self._next]
+        self._next += 1
+        return x
+
+
 class Plant:
     """One hull with actuators; `step` integrates it over one plant step with RK4."""
 
@@ -184,12 +211,13 @@ class Plant:
         self._acc = (self.state, acc)
         return acc
 
-    def measure(self, rng: np.random.Generator, noise: SensorNoise) -> Measurement:
+    def measure(self, rng: np.random.Generator | NormalStream, noise: SensorNoise) -> Measurement:
         s = self.state
         acc = self.acceleration()
         if not noise.enabled:
             return Measurement(s, acc)
-        e = rng.standard_normal(9).tolist()  # floats: the same numbers, cheaper arithmetic
+        # floats: the same numbers, cheaper arithmetic
+        e = rng.take(9) if isinstance(rng, NormalStream) else rng.standard_normal(9).tolist()
         return Measurement(
             HullState(s.x + noise.position_m * e[0], s.y + noise.position_m * e[1],
                       s.theta + noise.heading_rad * e[2], s.u + noise.u_mps * e[3],

@@ -19,6 +19,7 @@ import pytest
 from formation_config import instant
 from formation_config.references import formation_references, to_numbers
 from sim_harness.environment import Environment, EnvironmentSpec
+from sim_harness.plant import NormalStream
 from sim_harness.scenarios import built_in
 from swarm.core.leaders import seen_leader, seen_reference
 from vessel.control.base import ControlContext, ControlOutput
@@ -132,6 +133,14 @@ def test_gust_noise_drawn_in_batches_is_the_stream_drawn_one_at_a_time():
         gust = a * gust + sigma * math.sqrt(1.0 - a * a) * float(rng.standard_normal())
         env.advance(dt)
         assert env.gust == gust
+
+
+def test_navigation_noise_drawn_in_batches_is_the_stream_drawn_a_measurement_at_a_time():
+    ahead, one_by_one = NormalStream(np.random.default_rng([4, 5, 2]), batch=20), np.random.default_rng([4, 5, 2])
+    for k in range(200):  # 9 a measurement against batches of 20: every way a batch can end
+        n = 9 if k % 7 else 1
+        got = ahead.take(n) if n > 1 else [ahead.next()]
+        assert got == one_by_one.standard_normal(n).tolist()
 
 
 def test_a_reference_seen_as_it_is_is_the_reference_seen_through_its_numbers():
