@@ -296,8 +296,14 @@ def _atan2_order_3(y: Coeffs, x: Coeffs) -> Coeffs:
 
 
 def from_derivatives(*derivatives: float, order: int = ORDER) -> Coeffs:
-    c = [d / math.factorial(j) for j, d in enumerate(derivatives[: order + 1])]
+    if order < len(_FACTORIALS):
+        c = [d / f for d, f in zip(derivatives[: order + 1], _FACTORIALS, strict=False)]
+    else:
+        c = [d / math.factorial(j) for j, d in enumerate(derivatives[: order + 1])]
     return tuple(c) + (0.0,) * (order + 1 - len(c))
+
+
+_FACTORIALS = tuple(math.factorial(j) for j in range(2 * ORDER + 2))  # j! as the ints math gives
 
 
 # --- the steady formation's nodes at one instant ------------------------------------------------
