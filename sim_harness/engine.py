@@ -27,6 +27,8 @@ from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_reference
+from swarm.core.traffic import TrafficBook, TrafficRule
+from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
@@ -64,6 +66,7 @@ class RunSettings:
     references: bool = True  # False: followers see vessel leaders as measured (no references published)
     give_way: bool = True  # False: course keeping and rejoin do not keep clear of leaders
     smoothing: bool = True  # False: controllers read the measured rates unfiltered (vessel.control.smoothing)
+    traffic: bool = True  # False: no supervisor's traffic advisories (swarm.core.traffic)
     repair: bool = True  # a lost vessel's followers repair the graph (False: they fly on without it; in-process only)
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
@@ -206,11 +209,9 @@ class SimWorld:
         """The state-dependent part of a record for `vid` now: the CG state, the control point, its
         desired point and error, and the actuators. Taken before the hulls move, so that the world
         process can finish the record later, off its critical path."""
-        boat = self.boats[vid]
-        st = boat.plant.state
-        vessel = boat.vessel
+        boat, st = self.boats[vid], self.boats[vid].plant.state
+        vessel, feedback = boat.vessel, boat.vessel.settings.leader_feedback
         px, py = control_point(st, vessel.settings.d_m)
-        feedback = vessel.settings.leader_feedback
         if self._views_of is not truth:  # each leader's view, once a tick for every feedback
             self._views_of, self._views = truth, {}
         views, seen = self._views, []
@@ -307,15 +308,13 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
-Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]
-"""What each node publishes this tick: its state and accelerations, and its reference (the numbers
-it sends, as the `Reference` they are read back as)."""
+Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]  # a node's state, its reference
 
 
 def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
           feedback: float) -> Seen:
-    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`, once per tick for
-    every follower that sees it the same way)."""
+    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`'s view, once per tick
+    for every follower that sees it the same way)."""
     got = views.get((x, feedback))
     if got is None:
         got = views[x, feedback] = seen_reference(*published[x], 0.0, formation.control_distance(x), feedback)
@@ -333,6 +332,7 @@ def run(formation: Formation, settings: RunSettings,
     order = [v.id for v in evaluated]
     boats = {v.id for v in formation.vessels}
     live = LiveFormation(formation, formation)
+    rule, books = TrafficRule(formation), {vid: TrafficBook() for vid in ctls}  # the supervisor's traffic rule
     for k in range(world.ticks + 1):
         t = k * dt
         starting = set(ctls) if k == 0 else set()
@@ -340,6 +340,7 @@ def run(formation: Formation, settings: RunSettings,
             formation = live.current
             evaluated = evaluation_order(formation)
             order = [v.id for v in evaluated]
+            rule.set_formation(formation)
         samples = leader_samples(formation, t)
         virtual = virtual_kinematics(formation, t, samples)
         measured = world.measure()
@@ -373,22 +374,21 @@ def run(formation: Formation, settings: RunSettings,
             m = measured[vid]
             vessel = world.boats[vid].vessel
             heard = vid not in world.cut
-            kinematics: list[PointKinematics | None] = []  # each leader as seen, None where unheard
-            hulls = []  # the measured hulls of the leaders heard that are boats, in the same order
-            for x in vessel.follow.leaders:
-                if heard and x in published and x not in world.cut:
-                    seen = _seen(views, published, formation, x, vessel.settings.leader_feedback)
-                    kinematics.append(seen[0])
-                    if x in boats:
-                        hulls.append(seen[2])
-                else:
-                    kinematics.append(None)
+            seen = [_seen(views, published, formation, x, vessel.settings.leader_feedback)
+                    if heard and x in published and x not in world.cut else None for x in vessel.follow.leaders]
             command = Command.START if vid in starting else None
             if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(kinematics), command, hulls=tuple(hulls))
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple([None if x is None else x[0] for x in seen]), command,
+                           hulls=tuple([x[2] for x, leader in zip(seen, vessel.follow.leaders, strict=True)
+                                        if x is not None and leader in boats]),
+                           traffic=books.setdefault(vid, TrafficBook()).current(t))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
+        if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
+            sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}
+            for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls}):
+                books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
         if progress is not None:
             progress(t)
         if k == world.ticks:
