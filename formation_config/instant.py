@@ -26,11 +26,13 @@ from formation_config.jets import ORDER
 from formation_config.model import LL, Leader, LPsi, Vessel
 from formation_config.trajectories import Circle, StraightLine, Trajectory
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.values import quick_init
 
 Coeffs = tuple[float, ...]
 """A jet at one instant: c[j] = f^(j)(t) / j! for j = 0..len - 1."""
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Reference:
     """A node's CG and heading at one instant as jets (`ORDER + 1` coefficients each)."""
@@ -40,6 +42,7 @@ class Reference:
     heading: Coeffs
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Sample:
     """A trajectory at one instant (`Trajectory.sample` at [t], as floats; speed as numpy has it)."""
@@ -127,16 +130,31 @@ def body_state(trajectory: Trajectory, t: float) -> tuple[HullState, BodyAcceler
 
 # --- jets on tuples (the recurrences of formation_config.jets.Jet) -------------------------------
 
+# Jets of five coefficients (every reference's order) are written out: the same operation on each
+# coefficient as the general `map`, a - b being a + (-b) to the bit.
+
 def add(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) == 5:
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b
+        return (a0 + b0, a1 + b1, a2 + b2, a3 + b3, a4 + b4)
     return tuple(map(float.__add__, a, b))
 
 
 def sub(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) == 5:
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b
+        return (a0 - b0, a1 - b1, a2 - b2, a3 - b3, a4 - b4)
     return tuple(map(float.__add__, a, map(float.__neg__, b)))  # a + (-b), as the array version
 
 
 def scale(a: Coeffs, k: float) -> Coeffs:
-    return tuple(map(float(k).__rmul__, a))
+    k = float(k)
+    if len(a) == 5:
+        a0, a1, a2, a3, a4 = a
+        return (a0 * k, a1 * k, a2 * k, a3 * k, a4 * k)
+    return tuple(map(k.__rmul__, a))
 
 
 def shift(a: Coeffs, k: float) -> Coeffs:
@@ -167,6 +185,14 @@ def mul(a: Coeffs, b: Coeffs) -> Coeffs:
 
 
 def div(a: Coeffs, b: Coeffs) -> Coeffs:
+    if len(a) == 5 and len(b) >= 5:  # the loop below written out, each sum from 0 in its order
+        a0, a1, a2, a3, a4 = a
+        b0, b1, b2, b3, b4 = b[:5]
+        q0 = (a0 - 0.0) / b0
+        q1 = (a1 - (0.0 + b1 * q0)) / b0
+        q2 = (a2 - (0.0 + b1 * q1 + b2 * q0)) / b0
+        q3 = (a3 - (0.0 + b1 * q2 + b2 * q1 + b3 * q0)) / b0
+        return q0, q1, q2, q3, (a4 - (0.0 + b1 * q3 + b2 * q2 + b3 * q1 + b4 * q0)) / b0
     q: list[float] = []
     b0 = b[0]
     for n in range(len(a)):
@@ -178,6 +204,13 @@ def div(a: Coeffs, b: Coeffs) -> Coeffs:
 
 
 def sqrt(a: Coeffs) -> Coeffs:
+    if len(a) == 5:  # the loop below written out, each sum from 0 in its order
+        a0, a1, a2, a3, a4 = a
+        s0 = math.sqrt(a0)
+        s1 = (a1 - 0.0) / (2.0 * s0)
+        s2 = (a2 - (0.0 + s1 * s1)) / (2.0 * s0)
+        s3 = (a3 - (0.0 + s1 * s2 + s2 * s1)) / (2.0 * s0)
+        return s0, s1, s2, s3, (a4 - (0.0 + s1 * s3 + s2 * s2 + s3 * s1)) / (2.0 * s0)
     s0 = math.sqrt(a[0])
     s = [s0]
     for n in range(1, len(a)):
@@ -214,6 +247,9 @@ def sin_cos(u: Coeffs) -> tuple[Coeffs, Coeffs]:
 
 
 def derivative(a: Coeffs) -> Coeffs:
+    if len(a) == 5:
+        _, a1, a2, a3, a4 = a
+        return (a1 * 1.0, a2 * 2.0, a3 * 3.0, a4 * 4.0)
     return tuple(map(float.__mul__, a[1:], _COUNT[: len(a) - 1]))
 
 
@@ -230,15 +266,44 @@ def padded(a: Coeffs, order: int) -> Coeffs:
 
 def atan2(y: Coeffs, x: Coeffs) -> Coeffs:
     """theta = atan2(y, x) as a jet of the same order (`formation_config.jets.atan2`)."""
+    if len(x) == 4 and len(y) == 4:
+        return _atan2_order_3(y, x)
     k = len(x) - 2
     xs, ys = padded(x, k), padded(y, k)
     rate = div(sub(mul(xs, derivative(y)), mul(ys, derivative(x))), add(mul(xs, xs), mul(ys, ys)))
     return integral(rate, math.atan2(y[0], x[0]))
 
 
+def _atan2_order_3(y: Coeffs, x: Coeffs) -> Coeffs:
+    """`atan2` of two jets of four coefficients (a control point's velocity: every vessel's
+    reference heading, each tick), each step written out with the operations of the general path
+    in its order (`mul`, `sub` as a - b, `add`, `div`, `integral`): the same bits."""
+    x0, x1, x2, x3 = x
+    y0, y1, y2, y3 = y
+    dx0, dx1, dx2 = x1 * 1.0, x2 * 2.0, x3 * 3.0  # derivative
+    dy0, dy1, dy2 = y1 * 1.0, y2 * 2.0, y3 * 3.0
+    # numerator mul(xs, y') - mul(ys, x'), denominator mul(xs, xs) + mul(ys, ys), xs and ys to order 2
+    n0 = (0.0 + x0 * dy0) - (0.0 + y0 * dx0)
+    n1 = (0.0 + x0 * dy1 + x1 * dy0) - (0.0 + y0 * dx1 + y1 * dx0)
+    n2 = (0.0 + x0 * dy2 + x1 * dy1 + x2 * dy0) - (0.0 + y0 * dx2 + y1 * dx1 + y2 * dx0)
+    m0 = (0.0 + x0 * x0) + (0.0 + y0 * y0)
+    m1 = (0.0 + x0 * x1 + x1 * x0) + (0.0 + y0 * y1 + y1 * y0)
+    m2 = (0.0 + x0 * x2 + x1 * x1 + x2 * x0) + (0.0 + y0 * y2 + y1 * y1 + y2 * y0)
+    q0 = (n0 - 0.0) / m0  # div
+    q1 = (n1 - (0.0 + m1 * q0)) / m0
+    q2 = (n2 - (0.0 + m1 * q1 + m2 * q0)) / m0
+    return (math.atan2(y0, x0), q0 / 1.0, q1 / 2.0, q2 / 3.0)  # integral
+
+
 def from_derivatives(*derivatives: float, order: int = ORDER) -> Coeffs:
-    c = [d / math.factorial(j) for j, d in enumerate(derivatives[: order + 1])]
+    if order < len(_FACTORIALS):
+        c = [d / f for d, f in zip(derivatives[: order + 1], _FACTORIALS, strict=False)]
+    else:
+        c = [d / math.factorial(j) for j, d in enumerate(derivatives[: order + 1])]
     return tuple(c) + (0.0,) * (order + 1 - len(c))
+
+
+_FACTORIALS = tuple(math.factorial(j) for j in range(2 * ORDER + 2))  # j! as the ints math gives
 
 
 # --- the steady formation's nodes at one instant ------------------------------------------------

@@ -20,13 +20,13 @@ from numpy.typing import NDArray
 from formation_config.instant import Reference, Sample, body_state_of, sample_at
 from formation_config.live import LiveFormation, LogEntry
 from formation_config.model import Formation, Vessel
-from formation_config.references import formation_references, to_numbers
+from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.environment import Environment, EnvironmentSpec, Event
-from sim_harness.plant import ActuatorModel, Measurement, Perturbation, Plant, SensorNoise, plant_params
+from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import Seen, seen_leader
+from swarm.core.leaders import Seen, seen_reference
 from swarm.core.traffic import TrafficBook, TrafficRule
 from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
@@ -41,6 +41,7 @@ from vessel.model.relation import desired_point
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)
+_MODE_NUMBERS = {mode: float(i) for i, mode in enumerate(MODES)}  # the mode channel's values
 CHANNELS = ("t", "x", "y", "theta", "u", "v", "r", "px", "py", "pdx", "pdy", "error", "lateral",
             "n_cmd", "alpha_cmd", "n", "alpha", "mode", "y1", "y2", "yd1", "yd2", "s1", "s2", "k1", "k2",
             "saturated", "violation", "det_low", "shape")
@@ -87,7 +88,7 @@ class Boat:
 
     vessel: Vessel
     plant: Plant
-    sensor_rng: np.random.Generator
+    sensor_rng: NormalStream  # the navigation noise's stream
     noise: SensorNoise
     rows: list[tuple[float, ...]] = field(default_factory=list)  # one a tick, values in `CHANNELS` order
 
@@ -160,7 +161,7 @@ class SimWorld:
             true = settings.hull or plant_params(s.params, settings.perturbation, stream(settings.seed, vessel.id, 1),
                                                  s.d_m)
             self.boats[vessel.id] = Boat(vessel, Plant(true, starts[vessel.id], settings.actuators),
-                                         stream(settings.seed, vessel.id, 2),
+                                         NormalStream(stream(settings.seed, vessel.id, 2)),
                                          SensorNoise.table_2(s.params, settings.noise))
         self.env = Environment(settings.environment, stream(settings.seed, "environment", 0))
         self.dt = 1.0 / formation.rate_hz
@@ -169,6 +170,8 @@ class SimWorld:
         self.dead: set[str] = set()
         self.cut: set[str] = set()  # nodes whose link is cut: their followers hear nothing from them
         self._pending_events = list(settings.events)
+        self._views_of: Truth | None = None  # the truth the leader views in `_views` are of
+        self._views: dict[tuple[str, float], PointKinematics] = {}
 
     def apply_events(self, t: float) -> list[Event]:
         """Carry out the events due by t (kills, restarts, the environment); returns them all, for
@@ -206,12 +209,17 @@ class SimWorld:
         """The state-dependent part of a record for `vid` now: the CG state, the control point, its
         desired point and error, and the actuators. Taken before the hulls move, so that the world
         process can finish the record later, off its critical path."""
-        boat = self.boats[vid]
-        st = boat.plant.state
-        px, py = control_point(st, boat.vessel.settings.d_m)
-        feedback = boat.vessel.settings.leader_feedback
-        target = desired_point(boat.vessel.follow_spec(),
-                               tuple(leader_view(*truth[x], feedback) for x in boat.vessel.follow.leaders))
+        boat, st = self.boats[vid], self.boats[vid].plant.state
+        vessel, feedback = boat.vessel, boat.vessel.settings.leader_feedback
+        px, py = control_point(st, vessel.settings.d_m)
+        if self._views_of is not truth:  # each leader's view, once a tick for every feedback
+            self._views_of, self._views = truth, {}
+        views, seen = self._views, []
+        for x in vessel.follow.leaders:
+            if (x, feedback) not in views:
+                views[x, feedback] = leader_view(*truth[x], feedback)
+            seen.append(views[x, feedback])
+        target = desired_point(vessel.follow_spec(), tuple(seen))
         pdx, pdy, err, lat = point_error(px, py, target)
         return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
                 boat.plant.n_rps, boat.plant.alpha_rad)
@@ -227,7 +235,7 @@ class SimWorld:
         g = self.snapshot(vid, truth) if snap is None else snap
         slot = slots.get(vid) if slots is not None else None
         shape = math.hypot(g[6] - slot[0], g[7] - slot[1]) if slot is not None else math.nan
-        values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], float(MODES.index(mode)),
+        values = (t, *g[:12], n_cmd, alpha_cmd, *g[12:], _MODE_NUMBERS[mode],
                   y[0], y[1], yd[0], yd[1], s[0], s[1], k[0], k[1],
                   float(saturated and mode in (Mode.FORMATION, Mode.DEGRADED)), float(violation),
                   float(det_low), shape)
@@ -265,10 +273,6 @@ class SimWorld:
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
 
-def ctls_leaders(world: SimWorld, vid: str) -> tuple[str, ...]:
-    return world.boats[vid].vessel.follow.leaders
-
-
 def formation_ids(live: LiveFormation) -> set[str]:
     return {v.id for v in live.current.vessels}
 
@@ -304,16 +308,16 @@ def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlSt
     return live.version != version
 
 
-Published = dict[str, tuple[HullState, BodyAcceleration, tuple[float, ...] | None]]
+Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]  # a node's state, its reference
 
 
 def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
           feedback: float) -> Seen:
-    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`, once per tick for
-    every follower that sees it the same way)."""
+    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`'s view, once per tick
+    for every follower that sees it the same way)."""
     got = views.get((x, feedback))
     if got is None:
-        got = views[x, feedback] = seen_leader(*published[x], 0.0, formation.control_distance(x), feedback)
+        got = views[x, feedback] = seen_reference(*published[x], 0.0, formation.control_distance(x), feedback)
     return got
 
 
@@ -347,7 +351,7 @@ def run(formation: Formation, settings: RunSettings,
         # publishes nothing; its card goes neutral.
         published: Published = {}
         for leader in formation.leaders:
-            published[leader.id] = (*body_state_of(samples[leader.id]), to_numbers(refs[leader.id]))
+            published[leader.id] = (*body_state_of(samples[leader.id]), refs[leader.id])
         for vid in order:
             if vid in world.dead:
                 continue
@@ -356,8 +360,8 @@ def run(formation: Formation, settings: RunSettings,
             # none); that is the chain's, already computed, to the bit.
             ref = refs.get(vid)
             received = all(x in published and published[x][2] is not None and x not in world.cut
-                           for x in ctls_leaders(world, vid)) and vid not in world.cut
-            own = to_numbers(ref) if ref is not None and received and settings.references else None
+                           for x in world.boats[vid].vessel.follow.leaders) and vid not in world.cut
+            own = ref if ref is not None and received and settings.references else None
             published[vid] = (m.state, m.accel, own)
         commands = {}
         in_force = formation_ids(live)
@@ -368,17 +372,16 @@ def run(formation: Formation, settings: RunSettings,
                 world.record_dead(vid, t, truth, None, slots)
                 continue
             m = measured[vid]
-            feedback = world.boats[vid].vessel.settings.leader_feedback
+            vessel = world.boats[vid].vessel
             heard = vid not in world.cut
-            seen = tuple(_seen(views, published, formation, x, feedback)
-                         if heard and x in published and x not in world.cut else None
-                         for x in ctls_leaders(world, vid))
+            seen = [_seen(views, published, formation, x, vessel.settings.leader_feedback)
+                    if heard and x in published and x not in world.cut else None for x in vessel.follow.leaders]
             command = Command.START if vid in starting else None
             if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
-            tel = ctl.tick(t, dt, m.state, m.accel, tuple(None if x is None else x[0] for x in seen), command,
-                           hulls=tuple(x[2] for x, leader in zip(seen, ctls_leaders(world, vid), strict=True)
-                                       if x is not None and leader in boats),
+            tel = ctl.tick(t, dt, m.state, m.accel, tuple([None if x is None else x[0] for x in seen]), command,
+                           hulls=tuple([x[2] for x, leader in zip(seen, vessel.follow.leaders, strict=True)
+                                        if x is not None and leader in boats]),
                            traffic=books.setdefault(vid, TrafficBook()).current(t))
             commands[vid] = tel.command
             world.record_telemetry(vid, t, tel, truth, slots)
