@@ -252,7 +252,8 @@ class Supervisor:
             self._traffic_version = live.version
         fresh = {v.id: v.state for v in self.nodes.values() if v.state is not None and not v.stale and v.alive}
         advisories = self.traffic.advise({x: (m.t, m.state) for x, m in fresh.items()},
-                                         {x: m.seq for x, m in fresh.items()}, {x: m.mode for x, m in fresh.items()})
+                                         {x: m.seq for x, m in fresh.items()},
+                                         {x: m.mode for x, m in fresh.items() if self.nodes[x].kind == "vessel"})
         pairs = {(a.give_way, a.stand_on) for a in advisories}
         for a in advisories:
             if (a.give_way, a.stand_on) not in self._traffic_pairs:

@@ -108,7 +108,7 @@ class TrafficRule:
     def advise(self, states: dict[str, tuple[float, HullState]], seqs: dict[str, int] | None = None,
                modes: dict[str, str] | None = None) -> list[Advisory]:
         """The advisories for the states sampled now: node id -> (time of the state, CG state), and
-        each state's sequence number and mode where known. Nodes not in the formation in force are
+        each state's sequence number and, for vessels, mode where known. Nodes not in the formation in force are
         left out, and so are pairs flying a transition's planned paths (`PLANNED`)."""
         ids = sorted(i for i in states if i in self._rank)
         modes = modes or {}
