@@ -61,6 +61,7 @@ class CpuSampler:
         self.thread = threading.Thread(target=self._run, daemon=True)
 
         self.names: dict[int, str] = {}  # pid -> role ("vessel:F1", "record", "sim", ...)
+        self.vessel_rss: dict[int, float] = {}  # pid -> the most resident memory seen [MB]
 
     def _run(self) -> None:
         while not self.stop.wait(0.5):
@@ -70,6 +71,9 @@ class CpuSampler:
                 role = words[words.index("swarm") + 1]
                 self.names[pid] = role + (":" + words[words.index("--id") + 1] if "--id" in words else "")
             self.samples.append((time.monotonic(), {pid: cpu_s(pid) for pid, _ in kids}))
+            for pid, name in self.names.items():
+                if name.startswith("vessel:"):
+                    self.vessel_rss[pid] = max(self.vessel_rss.get(pid, 0.0), rss_mb(pid))
 
     def per_tick_ms(self, ticks: int, loop_wall_s: float) -> dict[str, float]:
         """CPU milliseconds a tick of each process (and "total"), over the middle 70 % of the world's
@@ -116,7 +120,8 @@ def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
     return {"duration_s": duration, "launch_wall_s": wall, "loop_wall_s": world["loop_wall_s"],
             "rtf_loop": duration / world["loop_wall_s"], "rtf_launch": duration / wall,
             "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores(),
-            "cpu_ms_per_tick": cpu.per_tick_ms(int(world["ticks"]), float(world["loop_wall_s"]))}
+            "cpu_ms_per_tick": cpu.per_tick_ms(int(world["ticks"]), float(world["loop_wall_s"])),
+            "vessel_rss_mb_peak": sorted(cpu.vessel_rss.values())[-1] if cpu.vessel_rss else None}
 
 
 def delivery_cpu(runtime: str | None, seconds: float = 5.0, rate_hz: float = 1000.0) -> dict[str, float]:

@@ -38,14 +38,24 @@ MAX_MESSAGE_BYTES = 2 * MAX_PAYLOAD
 # 0.16 ms (docs/performance.md). The variable is read when zenoh first starts its runtime.
 LEAN_RUNTIME = ("(rx: (handover: app), acc: (handover: app), tx: (handover: app), net: (handover: app), "
                 "app: (worker_threads: 1))")
+# A node's link buffers, unless a config file sets them: zenoh's batches and read buffers are 64 KiB
+# for every link, and a peer keeps one link to every other peer of the fleet. Swarm messages are a
+# few hundred bytes (a larger one is fragmented, as before), so 8 KiB batches hold a tick's traffic
+# to one peer. Shared memory is off: it only carried messages over 3 KiB between processes of one
+# host. Measured with eclipse-zenoh 1.10.2, 31 meshed peers at 20 Hz: resident memory per process
+# 59.4 to 54.3 MB (docs/performance.md).
+LINK_BUFFER_BYTES = 8192
+LEAN_LINKS = {"transport/link/tx/batch_size": LINK_BUFFER_BYTES,
+              "transport/link/rx/buffer_size": LINK_BUFFER_BYTES,
+              "transport/shared_memory/enabled": False}
 
 
 @dataclass(frozen=True, slots=True)
 class SessionOptions:
     """How to open a session. A field left at None is not set: without a config file it takes the
     default of this machine (peer, DEFAULT_LISTEN, DEFAULT_ENDPOINT, no multicast, 50 ms scouting
-    delay, no timestamps); with a config file the file's own value is kept. Only what is set here
-    (on the command line) overrides the file."""
+    delay, no timestamps, the link buffers of LEAN_LINKS); with a config file the file's own value
+    is kept. Only what is set here (on the command line) overrides the file."""
 
     mode: str | None = None
     listen: tuple[str, ...] | None = None
@@ -70,7 +80,7 @@ class SessionOptions:
             defaults = {"mode": "peer", "listen/endpoints": list(DEFAULT_LISTEN),
                         "connect/endpoints": [DEFAULT_ENDPOINT], "scouting/multicast/enabled": False,
                         "scouting/delay": 50, "timestamping/enabled": False}
-            chosen = {k: defaults[k] if v is None else v for k, v in chosen.items()}
+            chosen = {k: defaults[k] if v is None else v for k, v in chosen.items()} | LEAN_LINKS
         # The transport's bound on a reassembled message is part of the wire contract (the codec's
         # own limit is checked only after reassembly), so it is set over a config file as well.
         chosen["transport/link/rx/max_message_size"] = MAX_MESSAGE_BYTES
