@@ -51,7 +51,7 @@ approach; the supervisor's carry no tick (nil), a lockstep world's the tick they
 from __future__ import annotations
 
 import math
-import secrets
+import os
 from typing import Any
 
 import msgpack
@@ -128,7 +128,9 @@ COMMANDS = {c.value for c in CommandName}
 def new_epoch() -> int:
     """A sender's epoch: a random 53-bit number, drawn once when its process starts (53 bits, so that
     it survives JSON readers that hold every number as a double, such as a browser's)."""
-    return secrets.randbits(53)
+    # What secrets.randbits(53) does, without importing it: `secrets` loads hashlib and with it the
+    # system's OpenSSL, 3.6 MB in every process for one number.
+    return int.from_bytes(os.urandom(7), "big") >> 3
 
 
 def _pack(items: list[Any]) -> bytes:
