@@ -41,12 +41,17 @@ LEAN_RUNTIME = ("(rx: (handover: app), acc: (handover: app), tx: (handover: app)
 # A node's link buffers, unless a config file sets them: zenoh's batches and read buffers are 64 KiB
 # for every link, and a peer keeps one link to every other peer of the fleet. Swarm messages are a
 # few hundred bytes (a larger one is fragmented, as before), so 8 KiB batches hold a tick's traffic
-# to one peer. Shared memory is off: it only carried messages over 3 KiB between processes of one
+# to one peer. Each priority's send queue keeps the bytes it had (2 batches of 64 KiB: 16 of 8 KiB,
+# allocated only when a burst needs them), so that no more samples are dropped under congestion
+# than before. Shared memory is off: it only carried messages over 3 KiB between processes of one
 # host. Measured with eclipse-zenoh 1.10.2, 31 meshed peers at 20 Hz: resident memory per process
-# 59.4 to 54.3 MB (docs/performance.md).
+# 58.4 to 53.8 MB (docs/performance.md).
 LINK_BUFFER_BYTES = 8192
+_PRIORITIES = ("control", "real_time", "interactive_high", "interactive_low", "data_high", "data", "data_low",
+               "background")
 LEAN_LINKS = {"transport/link/tx/batch_size": LINK_BUFFER_BYTES,
               "transport/link/rx/buffer_size": LINK_BUFFER_BYTES,
+              "transport/link/tx/queue/size": {p: 2 * 65536 // LINK_BUFFER_BYTES for p in _PRIORITIES},
               "transport/shared_memory/enabled": False}
 
 
