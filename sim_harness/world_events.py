@@ -61,8 +61,7 @@ class WorldEvents:
     _stop: threading.Event
     _alerts: Any
     _traffic_pub: Any
-    _traffic: TrafficRule | None
-    _traffic_pairs: set[tuple[str, str]]
+    _traffic: TrafficRule  # the supervisor's rule, applied here in lockstep
 
     def _wait(self, done: Any, what: Any, stop: threading.Event, timeout_s: float) -> None:
         raise NotImplementedError
@@ -70,25 +69,19 @@ class WorldEvents:
     def _advise(self, k: int, t: float, formation: Formation, measured: dict[str, Measurement],
                 acts: dict[str, codec.Act]) -> None:
         """Tick k's traffic advisories, published on the traffic key, with an alert per new pair."""
-        w = self.world
-        rule = getattr(self, "_traffic", None) or TrafficRule(formation)
+        w, rule = self.world, self._traffic
         if rule.formation is not formation:
             rule.set_formation(formation)
-        self._traffic = rule
         advisories: list[Advisory] = []
         if SUPERVISOR_ID not in w.dead:
             samples = leader_samples(formation, t)
             heard = {x.id: (t, body_state_of(samples[x.id])[0]) for x in formation.leaders}
             heard.update({vid: (t, measured[vid].state) for vid in acts if vid not in w.dead})
             heard = {x: v for x, v in heard.items() if x not in w.cut}
-            advisories = rule.advise(heard, dict.fromkeys(heard, k),
-                                              {x: acts[x].mode for x in heard if x in acts})
-        pairs = {(a.give_way, a.stand_on) for a in advisories}
-        for a in advisories:
-            if (a.give_way, a.stand_on) not in getattr(self, "_traffic_pairs", set()):
+            advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts})
+            for a in rule.first_named:
                 self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
                                                           describe(a, rule.separation_m))))
-        self._traffic_pairs = pairs
         self._traffic_pub.put(codec.encode(codec.Traffic(k, t, tuple(advisories))))
 
     def _carry_out(self, events: list[Event], t: float) -> Formation:

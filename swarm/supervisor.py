@@ -104,7 +104,7 @@ class Supervisor:
         self._payload = codec.encode(self.versions.message())
         self.traffic = TrafficRule(f)  # who gives way to whom (swarm.core.traffic), every sampling period
         self._traffic_version = self.versions.live.version
-        self._traffic_pairs: set[tuple[str, str]] = set()
+        self._pub_traffic: Any = None  # declared by `start`
         self._ticks = 0
 
     def start(self) -> None:
@@ -254,12 +254,9 @@ class Supervisor:
         advisories = self.traffic.advise({x: (m.t, m.state) for x, m in fresh.items()},
                                          {x: m.seq for x, m in fresh.items()},
                                          {x: m.mode for x, m in fresh.items() if self.nodes[x].kind == "vessel"})
-        pairs = {(a.give_way, a.stand_on) for a in advisories}
-        for a in advisories:
-            if (a.give_way, a.stand_on) not in self._traffic_pairs:
-                self._alert("warning", "traffic", self.nodes[a.give_way], describe(a, self.traffic.separation_m))
-        self._traffic_pairs = pairs
-        if advisories and not self._closing and hasattr(self, "_pub_traffic"):
+        for a in self.traffic.first_named:
+            self._alert("warning", "traffic", self.nodes[a.give_way], describe(a, self.traffic.separation_m))
+        if advisories and not self._closing and self._pub_traffic is not None:
             with contextlib.suppress(zenoh.ZError):
                 self._pub_traffic.put(codec.encode(codec.Traffic(None, self.wall_clock(), tuple(advisories))))
 

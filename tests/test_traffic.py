@@ -65,7 +65,8 @@ def test_who_gives_way_and_the_hysteresis():
     apart = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 2.0, 0.0, 0.5))}  # parallel, 2 m
     assert rule.advise(apart) == []
     close = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 1.5, 0.0, 0.5))}
-    assert len(rule.advise(close)) == 1 and len(rule.advise(apart)) == 1
+    assert len(rule.advise(close)) == 1 and len(rule.first_named) == 1  # named: one alert
+    assert len(rule.advise(apart)) == 1 and rule.first_named == []  # still named: no second alert
     assert rule.advise({"F1": apart["F1"], "F3": (t, _hull(0.0, 2.7, 0.0, 0.5))}) == []
     # Two of the same depth: the later in the file.
     (c,) = TrafficRule(PAIR).advise({"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F2": (t, _hull(0.0, 1.0, 0.0, 0.5))})
@@ -78,6 +79,27 @@ def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     ((who, q),) = book.current(10.6)
     assert who == "F1" and (q.x, q.y) == pytest.approx((0.0, 0.3)) and (q.x_dot, q.y_dot) == pytest.approx((0.0, 0.5))
     assert book.current(11.01) == ()
+
+
+def test_traffic_on_the_wire_is_checked_and_a_bad_one_is_counted_not_acted_on():
+    import msgpack
+
+    from swarm.core.advice import TrafficInbox
+
+    good = codec.Traffic(40, 2.0, (Advisory("F3", "F1", 2.0, _hull(1.0, 2.0, 0.0, 0.5), 0.8, 3.0, 40),))
+    assert codec.decode(codec.encode(good), "Y") == good
+    items = msgpack.unpackb(codec.encode(good))
+    bad = [b"garbage", msgpack.packb([*items[:4], "x"]), msgpack.packb([*items[:4], [[*items[4][0][:11]]]]),
+           msgpack.packb([*items[:4], [["F3", "F1", 2.0, 40, float("nan"), *items[4][0][5:]]]]),
+           msgpack.packb([*items[:2], -1, *items[3:]])]
+    inbox = TrafficInbox("F3", 0.05, 4)
+    for payload in bad:
+        with pytest.raises(codec.WireError):
+            codec.decode(payload, "Y")
+        inbox.on_payload(payload)
+    assert inbox.rejected == len(bad) and inbox.take(2.0) == ()
+    inbox.on_payload(codec.encode(good))
+    assert [x for x, _ in inbox.take(2.0)] == ["F1"]
 
 
 def test_the_mode_machine_leaves_formation_for_rejoin_while_an_advisory_holds():

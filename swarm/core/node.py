@@ -306,7 +306,7 @@ class NodeCore:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
         if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
             self.bus.put_telemetry(codec.encode(telemetry(self.vessel_id, number, tel, ages, error, shape,
-                                                          self.counters.rejected)))
+                                                          self.counters.rejected + self.traffic.rejected)))
         self.last = tel
         return tel
 
@@ -371,7 +371,7 @@ class NodeCore:
             self._alert("info", "shutdown", "node stopping: thrust zero, rudder centred")
             if self._open:
                 self.bus.put_telemetry(codec.encode(shutdown_telemetry(self.vessel_id, self._seq + 1,
-                                                                       self.counters.rejected)))
+                                                                       self.counters.rejected + self.traffic.rejected)))
         finally:
             if self._open:
                 self.bus.close()

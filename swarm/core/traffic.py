@@ -97,6 +97,7 @@ class TrafficRule:
         self.horizon_s = horizon_s
         self.release_margin_m = release_margin_m
         self._pairs: set[tuple[str, str]] = set()
+        self.first_named: list[Advisory] = []  # of the last `advise`: the pairs not named the time before
         self.set_formation(formation)
 
     def set_formation(self, formation: Formation) -> None:
@@ -131,6 +132,7 @@ class TrafficRule:
                 give, stand = self._give_way(a, b)
                 t, state = (ta, sa) if stand == a else (tb, sb)
                 out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
+        self.first_named = [x for x in out if tuple(sorted((x.give_way, x.stand_on))) not in self._pairs]
         self._pairs = pairs
         return out
 
