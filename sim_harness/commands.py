@@ -56,6 +56,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--disturbance-n", type=_finite, help="steady disturbance force [N]")
     r.add_argument("--disturbance-from-deg", type=_finite, help="where it comes from [deg], 270 = West")
     r.add_argument("--plant", choices=("worst", "random", "nominal"), help="hull parameters (Table 2)")
+    r.add_argument("--params", metavar="FILE",
+                   help="every vessel's parameter file (model, gains; e.g. from 'swarm identify'), in place of the "
+                   "formation's params")
+    r.add_argument("--hull", metavar="FILE",
+                   help="the true hull every vessel flies (a parameter file), in place of --plant's draw")
     r.add_argument("--no-noise", action="store_true", help="perfect navigation")
     r.add_argument("--no-observer", action="store_true",
                    help="w_hat = 0, the paper's law without the disturbance observer")
@@ -295,6 +300,22 @@ def run_hil_bridge(args: argparse.Namespace) -> int:
     return run_bridge(args)
 
 
+def _with_boat(args: argparse.Namespace, scenario: Any, settings: Any) -> tuple[Any, Any]:
+    """--params: every vessel on that file; --hull: every plant that true hull (`RunSettings.hull`)."""
+    from dataclasses import replace
+
+    from sim_harness.scenarios import with_params
+    from vessel.model.params import load_params
+
+    if args.params:
+        scenario = with_params(scenario, load_params(args.params), args.params)
+    if args.hull and args.plant:
+        raise InputError("give --plant or --hull, not both: --hull is the true hull itself")
+    if args.hull:
+        settings = replace(settings, hull=load_params(args.hull), perturbation="nominal")
+    return scenario, settings
+
+
 def run_command(args: argparse.Namespace) -> int:
     from sim_harness.engine import run
     from sim_harness.launcher import run_processes
@@ -303,6 +324,11 @@ def run_command(args: argparse.Namespace) -> int:
 
     scenario, settings = settings_from_args(args)
     env, duration = settings.environment, settings.duration_s
+    if (args.params or args.hull) and args.engine != "processes":
+        scenario, settings = _with_boat(args, scenario, settings)
+    elif args.params or args.hull:
+        raise InputError("--params and --hull are for the in-process engine; for --engine processes name the "
+                         "parameter file in the formation (its params key)")
     if (args.link or args.age_from) and args.engine != "processes":
         raise InputError("--link and --age-from need --engine processes")
     if args.hil and args.engine != "processes":
@@ -338,7 +364,8 @@ def run_command(args: argparse.Namespace) -> int:
         return 0
     if not args.json:
         print(f"simulating {scenario.name}: {len(scenario.formation.vessels)} vessels, {duration:g} s, "
-              f"{env.disturbance_n:g} N from {env.from_deg:g} deg, plant {settings.perturbation}, "
+              f"{env.disturbance_n:g} N from {env.from_deg:g} deg, "
+              f"plant {f'hull {args.hull}' if args.hull else settings.perturbation}, "
               f"seed {settings.seed} ...", file=sys.stderr)
     start = time.perf_counter()
     with RunProgress(scenario.name, duration, enabled=not args.json) as progress:
@@ -348,7 +375,7 @@ def run_command(args: argparse.Namespace) -> int:
     report: dict[str, Any] = {
         "scenario": scenario.name, "engine": args.engine, "controller": args.controller,
         "seed": settings.seed, "duration_s": duration, "disturbance_n": env.disturbance_n,
-        "disturbance_from_deg": env.from_deg, "plant": settings.perturbation,
+        "disturbance_from_deg": env.from_deg, "plant": f"hull {args.hull}" if args.hull else settings.perturbation,
         "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
         "followers": metrics,
     }

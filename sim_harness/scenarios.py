@@ -33,6 +33,7 @@ from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
 from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.errors import InputError, UserFileError
+from vessel.model.params import VesselParams
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
@@ -209,3 +210,11 @@ def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: 
         controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
         noise=scenario.noise and not no_noise, environment=env,
         observer=not no_observer, events=scenario.events, start_offsets_m=scenario.starts)
+
+
+def with_params(scenario: Scenario, params: VesselParams, source: str) -> Scenario:
+    """`scenario` with every vessel on the parameter file `params` (`swarm sim run --params`): its
+    controllers' model and gains, and the hull that --plant perturbs unless a true hull is given."""
+    vessels = tuple(replace(v, settings=replace(v.settings, params=params, params_source=source))
+                    for v in scenario.formation.vessels)
+    return replace(scenario, formation=replace(scenario.formation, vessels=vessels))

@@ -3,7 +3,12 @@
 The hull is `sim_harness.plant.Plant` (actuator lag and rudder rate limit included), in calm water
 (identification trials are run where disturbances are least, Sect. 3.2). The navigation is the
 plant's own measurement with Table 2 noise (`SensorNoise.table_2`) and measured accelerations, as
-an INS gives them. The plant is stepped `substeps` times per trial tick with the command held.
+an INS gives them. The plant is stepped `substeps` times per trial tick with the command held:
+20 (2.5 ms at 20 Hz), finer than a formation run's plant step, because the plant holds the force
+of its actuators' state at the end of a step over the step, which moves the velocities a step
+ahead of the thrust that the actuator model rebuilds; at 10 ms that moved the parameters
+identified from the velocities' derivative by 1.8 % (the navigation's accelerations, taken at the
+same instant as the thrust, see none of it), at 2.5 ms by 0.5 %.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from vessel.model.propulsion import ActuatorCommand
 
 
 def run_trial(plan: TrialPlan, plan_text: str, hull: VesselParams, out: Path, *, seed: int = 1,
-              noise: bool = True, actuators: ActuatorModel = ActuatorModel(), substeps: int = 5,
+              noise: bool = True, actuators: ActuatorModel = ActuatorModel(), substeps: int = 20,
               recorded_params: VesselParams | None = None, sensor: SensorNoise | None = None) -> int:
     """Run `plan` on `hull` and write the recording to `out`; returns the number of ticks.
 
@@ -46,6 +51,7 @@ def run_trial(plan: TrialPlan, plan_text: str, hull: VesselParams, out: Path, *,
             command = ActuatorCommand(n, alpha)
             for _ in range(substeps):
                 plant.step(dt / substeps, command, NO_FORCE)
+        log.event(ticks * dt, "info", f"trial completed: all {len(plan.legs)} legs flown")  # as on the water
     finally:
         log.close()
     return ticks

@@ -1,19 +1,24 @@
 """`swarm hw trial` on the field adapters: the servo card on a pty emulator, NMEA over loopback UDP.
 
 The runner sends the plan's commands (read back from the card's pulses), neutral between legs, and
-ends with neutral and a readable recording when the plan is flown, when the card stops answering
-and when the navigation is lost."""
+ends with neutral and a readable recording when the plan is flown, when the card stops answering,
+when the navigation is lost, when the manual switch hands the boat to the radio and when the
+operator stops it; a field recording has the layout of a simulated one."""
 
 from __future__ import annotations
 
+import json
 import math
 import socket
+import threading
 
 import pytest
 
 from sim_harness.card_emulator import PtyCard
 from sim_harness.hil import nmea_burst
+from sim_harness.trial import run_trial
 from swarm import codec
+from swarm.core.boat import HardwareHealth, LocalHull
 from swarm.field import FieldHardware
 from swarm.processes import free_udp_port
 from swarm.trial_log import read_trial
@@ -100,6 +105,22 @@ def test_a_trial_sends_the_plan_holds_neutral_between_legs_and_records_it(rig):
     assert len(rec.record.t) == rig.runner.ticks
     assert max(rec.record.n_cmd_rps) == pytest.approx(3000.0 / 60.0)
     assert any("trial completed" in e for e in rec.events)
+    sim = rig.out.with_name("sim.mcap")  # the same plan simulated: the same channels, schemas and fields
+    run_trial(rig.plan, PLAN_TEXT, rig.params, sim)
+    assert _layout(sim) == _layout(rig.out)
+
+
+def _layout(path) -> dict[str, tuple[str, str, frozenset[str]]]:
+    """Per topic: its schema's name and encoding and the fields of its messages."""
+    from mcap.reader import make_reader
+
+    out: dict[str, tuple[str, str, frozenset[str]]] = {}
+    with path.open("rb") as fh:
+        for schema, channel, message in make_reader(fh).iter_messages():
+            keys = frozenset(json.loads(message.data))
+            name, encoding, seen = out.get(channel.topic, (schema.name, schema.encoding, keys))
+            out[channel.topic] = (name, encoding, seen | keys)
+    return out
 
 
 def test_a_card_that_stops_answering_ends_the_trial_in_neutral(rig):
@@ -129,3 +150,42 @@ def test_lost_navigation_is_neutral_at_once_and_a_fault_after_the_timeout(rig):
             break
     assert outcomes[-1] is not None and outcomes[-1].ended == "fault" and "navigation" in outcomes[-1].reason
     assert wait_until(lambda: rig.card.command() == (0.0, 0.0), 1.0)
+
+
+class SwitchedHull(LocalHull):
+    """A local hull whose manual switch the test throws; it keeps every command it is sent."""
+
+    def __init__(self) -> None:
+        super().__init__(paper_boat(), HullState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+        self.manual = False
+        self.sent: list[tuple[float, float]] = []
+
+    def command(self, command) -> None:
+        self.sent.append((command.n_rps, command.alpha_rad))
+        super().command(command)
+
+    def health(self) -> HardwareHealth:
+        return HardwareHealth(True, self.manual, "")
+
+
+@pytest.mark.parametrize("end", ["manual", "operator"])
+def test_the_manual_switch_and_the_operator_end_the_trial_in_neutral(tmp_path, end):
+    hull = SwitchedHull()
+    plan = parse_plan(PLAN_TEXT, "short.toml")
+    runner = TrialRunner(plan, PLAN_TEXT, hull, hull.params, tmp_path / "t.mcap")
+    for _ in range(15):  # into the leg: the propeller turning
+        assert runner.tick() is None
+        hull.advance(runner.dt)
+    assert hull.sent[-1][0] > 0.0
+    if end == "manual":
+        hull.manual = True
+        outcome = runner.tick()
+    else:
+        stop = threading.Event()
+        stop.set()  # Ctrl-C or SIGTERM, as `swarm hw trial` hands them to the runner
+        outcome = runner.run(stop)
+    assert outcome is not None and outcome.ended == ("fault" if end == "manual" else "stopped")
+    assert hull.sent[-1] == (0.0, 0.0) and runner.tick() is outcome and hull.sent[-1] == (0.0, 0.0)
+    rec = read_trial(tmp_path / "t.mcap")  # closed, readable as it stands
+    assert rec.record.n_cmd_rps[-1] == (0.0 if end == "manual" else 25.0)  # a stop between ticks: no fix with its neutral
+    assert any(("radio" if end == "manual" else "stopped by the operator") in e for e in rec.events)

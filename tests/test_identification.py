@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -116,10 +115,11 @@ def test_bad_plans_and_bad_recordings_get_one_sentence_each(tmp_path, capsys):
                       "still")
     saturated = recording('neutral_s = 1\n[[leg]]\nkind = "ramp"\nrudder_deg = 30\nrpm = 5000\nramp_s = 2\n'
                           'hold_s = 3\n', "saturated")
-    not_trial = tmp_path / "other.mcap"
-    not_trial.write_bytes(b"not an mcap file")
-    for path, words in ((still, "shows no motion"), (saturated, "holds the rudder at its limit"),
-                        (not_trial, "cannot be read as MCAP")):
+    not_mcap = tmp_path / "other.mcap"
+    not_mcap.write_bytes(b"not an mcap file")
+    cases = [(still, "shows no motion"), (saturated, "holds the rudder at its limit"),
+             (not_mcap, "cannot be read as MCAP"), *_recordings_missing_channels(tmp_path)]
+    for path, words in cases:
         capsys.readouterr()
         assert main(["identify", str(path), "--mass", "7.8", "-o", str(tmp_path / "out.toml")]) == 2
         err = capsys.readouterr().err.strip()
@@ -127,23 +127,55 @@ def test_bad_plans_and_bad_recordings_get_one_sentence_each(tmp_path, capsys):
     assert not (tmp_path / "out.toml").exists()
 
 
+def _recordings_missing_channels(tmp_path: Path) -> list[tuple[Path, str]]:
+    """An MCAP of another kind, a trial without its navigation channel, one whose yaw rate is missing."""
+    from mcap.writer import Writer
+
+    from swarm.trial_log import TrialLog
+
+    other = tmp_path / "run.mcap"
+    with other.open("wb") as fh:
+        writer = Writer(fh)
+        writer.start()
+        schema = writer.register_schema(name="s", encoding="jsonschema", data=b"{}")
+        channel = writer.register_channel(topic="telemetry/F1", message_encoding="json", schema_id=schema)
+        writer.add_message(channel_id=channel, log_time=0, publish_time=0, data=b"{}")
+        writer.finish()
+    out = [(other, "has no trial/boat, trial/nav, trial/act channel")]
+    for name, yaw_rate in (("no-nav", None), ("no-r", math.nan)):
+        log = TrialLog(tmp_path / f"{name}.mcap", BASE, "", name, motor_lag_s=0.15, rudder_rate_rad_s=1.5,
+                       accelerations="measured", source="simulation")
+        for k in range(40):
+            if yaw_rate is not None:
+                log.nav(0.05 * k, (0.01 * k, 0.0, 0.0, 0.2, 0.0, yaw_rate, 0.0, 0.0, 0.0))
+            log.act(0.05 * k, 50.0, 0.1, 0)
+        log.close()
+        out.append((tmp_path / f"{name}.mcap", "has no trial/nav channel" if yaw_rate is None
+                    else "lacks navigation channel(s) r"))
+    return out
+
+
 def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_path, capsys):
-    from formation_config.fileformat import load_formation
-    from sim_harness.engine import RunSettings, run
-    from sim_harness.metrics import run_metrics
+    # A hull drawn inside Table 2's box: the controllers on its true parameters (with Table 2's
+    # uncertainty, as every figure so far) and on those identified from its simulated trials, both
+    # flying that true hull: `swarm sim run paper-straight --params FILE --hull TRUE`. The file is
+    # also named by a formation's params key and passes `swarm formation check`.
+    from vessel.model.params_text import format_params
 
     hull = _hulls()[1]
     report = _identify(tmp_path, _trial(tmp_path, "zigzag", hull, 2), capsys)
     true_file = tmp_path / "true.toml"
-    from vessel.model.params_text import format_params
-
-    true_file.write_text(format_params(replace(hull, uncertainty=load_params(report["out"]).uncertainty)))
+    true_file.write_text(format_params(hull))
     example = Path(str(resources.files("formation_config").joinpath("examples/paper-straight.toml"))).read_text()
     rms = {}
     for label, params in (("true", true_file), ("identified", Path(report["out"]))):
         path = tmp_path / f"straight-{label}.toml"
         path.write_text(example.replace('params = "paper"', f'params = "{params}"', 1))
         assert main(["formation", "check", str(path)]) == 0
-        result = run(load_formation(path), RunSettings(duration_s=40.0, hull=hull))
-        rms[label] = max(m["rms_error_m"] for m in run_metrics(result).values())
+        capsys.readouterr()
+        assert main(["sim", "run", "paper-straight", "--params", str(params), "--hull", str(true_file),
+                     "--duration", "40", "--json"]) == 0
+        run = json.loads(capsys.readouterr().out)
+        assert run["plant"] == f"hull {true_file}"
+        rms[label] = max(m["rms_error_m"] for m in run["followers"].values())
     assert abs(rms["identified"] - rms["true"]) < 0.005, rms

@@ -21,6 +21,7 @@ def _report(cal: Any, out: Path) -> dict[str, Any]:
     idd = cal.identified
     return {
         "out": str(out), "samples": idd.samples, "accelerations": cal.accelerations, "condition": idd.condition,
+        "noise_std": cal.noise_std,
         "parameters": {n: {"value": x, "eq15_bound": b15, "std": sd, "bound": b, "relative_bound": rel,
                            "capped": n in cal.capped}
                        for n, x, b15, sd, b, rel in zip(NAMES, idd.estimate, idd.eq15_bound, idd.std, idd.bound,

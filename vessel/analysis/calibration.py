@@ -4,7 +4,9 @@
 identifies X = [m22, m33, d11, d22, d33, K_t] with m11 = mass_kg (vessel.analysis.identification),
 and validates by leaving each leg out in turn: the parameters identified without it drive the model
 over it (vessel.analysis.validation). The geometry, limits and measurement bounds come from `base`
-(the parameter file the trials were run with); the measurement bounds are the Delta of eq 15.
+(the parameter file the trials were run with); the measurement bounds are the Delta of eq 15. The
+noise that the least squares is bias-compensated for is measured on the records themselves
+(`vessel.analysis.trial_signals.noise_std`), not taken from the bounds.
 
 The uncertainty written for the gains is the total bound (eq 15 plus three standard deviations) as a
 fraction of the value, capped at 0.99: the gains take the box's lower corner, which must stay
@@ -29,7 +31,13 @@ from vessel.analysis.identification import (
     identify,
     segments,
 )
-from vessel.analysis.trial_signals import TrialRecord, samples_of, smoothed_noise_variance, window_samples
+from vessel.analysis.trial_signals import (
+    TrialRecord,
+    noise_std,
+    samples_of,
+    smoothed_noise_variance,
+    window_samples,
+)
 from vessel.analysis.validation import LegFit, leg_fit
 from vessel.errors import InputError
 from vessel.model.params import MeasurementNoise, ParameterUncertainty, VesselParams
@@ -46,6 +54,7 @@ class Calibration:
     capped: tuple[str, ...]
     validation: tuple[tuple[int, LegFit], ...]  # (record index, fit of one held-out leg)
     accelerations: str  # "navigation" or "smoothing differentiator"
+    noise_std: dict[str, float]  # the navigation's noise measured on the recordings, per channel (SI)
 
 
 def check_record(rec: TrialRecord, name: str, rudder_limit_rad: float) -> None:
@@ -93,7 +102,8 @@ def calibrate(records: Sequence[tuple[str, TrialRecord]], base: VesselParams, ma
     window = max(window_samples(rec.dt, window_s) for _, rec in records)
     deltas = _deltas(base.noise)
     derived = not (use_navigation_accelerations and all(r.accelerations is not None for _, r in records))
-    variance = smoothed_noise_variance(records[0][1].dt, window_s, deltas, derived) if compensate else None
+    noise = _pooled_noise_std([rec for _, rec in records], window_s)
+    variance = smoothed_noise_variance(records[0][1].dt, window_s, noise, derived) if compensate else None
     try:
         result = identify(_stack(parts), mass_kg, base.lever_arm_m, deltas, window, variance)
     except np.linalg.LinAlgError as exc:
@@ -114,7 +124,15 @@ def calibrate(records: Sequence[tuple[str, TrialRecord]], base: VesselParams, ma
                      uncertainty=ParameterUncertainty(*fractions))
     validation = tuple(_leave_one_out(records, parts, base, mass_kg, window, variance))
     return Calibration(params, result, tuple(warnings), tuple(capped), validation,
-                       "smoothing differentiator" if derived else "navigation")
+                       "smoothing differentiator" if derived else "navigation", noise)
+
+
+def _pooled_noise_std(records: Sequence[TrialRecord], window_s: float) -> dict[str, float]:
+    """Each channel's noise measured on every record (`noise_std`), variances pooled by sample count."""
+    stds = [(rec.t.size, noise_std(rec, window_s)) for rec in records]
+    names = set.intersection(*(set(s) for _, s in stds))
+    total = sum(n for n, _ in stds)
+    return {c: math.sqrt(sum(n * s[c] ** 2 for n, s in stds) / total) for c in CHANNELS if c in names}
 
 
 def _leave_one_out(records: Sequence[tuple[str, TrialRecord]], parts: Sequence[Samples], base: VesselParams,

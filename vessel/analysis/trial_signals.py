@@ -10,6 +10,13 @@
 - Accelerations come from the navigation when it measures them (an INS; the simulation), smoothed
   with the same filter so that every term of eq 12 sees the same smoothing, or else from the
   derivative of the Savitzky-Golay fit.
+- The noise that the bias compensation of the least squares removes is measured on the recording
+  itself (`noise_std`): what the smoothing takes out of each raw channel is the noise, less the
+  little of a transient that a cubic over the window misses, so its robust spread (a median of
+  absolute deviations, which a few rudder steps do not move) scaled by the filter's gain is the
+  noise's standard deviation. The parameter file's measurement bounds are eq 15's Delta, not the
+  noise: a navigation quieter than its bounds would be over-compensated, and a noise-free one (a
+  simulation without noise) biased by several per cent.
 - The recording holds the commanded (n, alpha); the propellers lag the command. The applied inputs
   are rebuilt with the actuator model the trial names (first-order motor lag, rudder rate limit),
   the command of tick k acting from t_k on: n and alpha at t_k result from the commands before k.
@@ -98,10 +105,29 @@ def samples_of(rec: TrialRecord, thrust_gain_per_kt: float, max_rps: float, limi
                    smooth(thrust * np.cos(alpha)), smooth(thrust * np.sin(alpha)))
 
 
+def noise_std(rec: TrialRecord, window_s: float) -> dict[str, float]:
+    """Standard deviation of the white noise on each raw channel, measured on the record: for the
+    Savitzky-Golay projection S (centre weight c0, sum of squared weights also c0), x - S x of white
+    noise of variance s^2 has variance s^2 (1 - c0); a smooth signal leaves almost nothing in it.
+    Accelerations only where the navigation measures them."""
+    window = window_samples(rec.dt, window_s)
+    c0 = float(savgol_coeffs(window, 3)[window // 2])
+    channels = {"u": rec.u, "v": rec.v, "r": rec.r}
+    if rec.accelerations is not None:
+        channels.update(zip(("u_dot", "v_dot", "r_dot"), rec.accelerations, strict=True))
+    out = {}
+    for name, x in channels.items():
+        rest = x - savgol_filter(x, window, 3, mode="interp")
+        mad = float(np.median(np.abs(rest - np.median(rest))))
+        out[name] = 1.4826 * mad / math.sqrt(1.0 - c0)
+    return out
+
+
 def smoothed_noise_variance(dt: float, window_s: float, std: dict[str, float], derived_accelerations: bool
                             ) -> dict[str, float]:
     """Variance of white noise of standard deviation `std[channel]` after the smoothing above; with
-    `derived_accelerations`, the accelerations carry the velocity noise through the derivative fit."""
+    `derived_accelerations`, the accelerations carry the velocity noise through the derivative fit
+    (for a centred window the fit's value and slope are uncorrelated, so the channels stay independent)."""
     window = window_samples(dt, window_s)
     gain = float(np.sum(savgol_coeffs(window, 3) ** 2))
     slope = float(np.sum(savgol_coeffs(window, 3, deriv=1, delta=dt) ** 2))
