@@ -187,5 +187,6 @@ def test_the_manual_switch_and_the_operator_end_the_trial_in_neutral(tmp_path, e
     assert outcome is not None and outcome.ended == ("fault" if end == "manual" else "stopped")
     assert hull.sent[-1] == (0.0, 0.0) and runner.tick() is outcome and hull.sent[-1] == (0.0, 0.0)
     rec = read_trial(tmp_path / "t.mcap")  # closed, readable as it stands
-    assert rec.record.n_cmd_rps[-1] == (0.0 if end == "manual" else 25.0)  # a stop between ticks: no fix with its neutral
+    # a stop comes between ticks: its neutral has no fix of its own, so the last paired command is the leg's
+    assert rec.record.n_cmd_rps[-1] == (0.0 if end == "manual" else 25.0)
     assert any(("radio" if end == "manual" else "stopped by the operator") in e for e in rec.events)

@@ -30,23 +30,32 @@ def _hulls() -> list:
     return [BASE] + [plant_params(BASE, "random", np.random.default_rng(seed)) for seed in (11, 12)]
 
 
-def _trial(tmp_path: Path, plan: str, hull, seed: int) -> Path:
-    from formation_config.fileformat import load_formation  # noqa: F401  (the package imports cleanly)
+@pytest.fixture(scope="module")
+def trial(tmp_path_factory):
+    """A simulated trial of a plan on hull `index` of `_hulls()` with noise seed `seed` (None: no
+    noise), recorded once for the tests of this file that share it."""
+    folder = tmp_path_factory.mktemp("trials")
+    hulls = _hulls()
 
-    out = tmp_path / f"{plan}-{seed}.mcap"
-    run_trial(load_plan(_plan_path(plan)), _plan_path(plan).read_text(), hull, out, seed=seed, recorded_params=BASE)
-    return out
+    def get(plan: str, index: int, seed: int | None) -> Path:
+        out = folder / f"{plan}-{index}-{seed}.mcap"
+        if not out.exists():
+            run_trial(load_plan(_plan_path(plan)), _plan_path(plan).read_text(), hulls[index], out,
+                      seed=seed or 1, noise=seed is not None, recorded_params=BASE)
+        return out
+
+    return get
 
 
-def _identify(tmp_path: Path, recording: Path, capsys: pytest.CaptureFixture[str]) -> dict:
-    out = tmp_path / f"{recording.stem}-params.toml"
-    assert main(["identify", str(recording), "--mass", "7.8", "-o", str(out), "--json"]) == 0
+def _identify(tmp_path: Path, recording: Path, capsys: pytest.CaptureFixture[str], *more: str) -> dict:
+    out = tmp_path / f"{recording.stem}{''.join(more)}-params.toml"
+    assert main(["identify", str(recording), "--mass", "7.8", "-o", str(out), "--json", *more]) == 0
     return json.loads(capsys.readouterr().out)
 
 
-def test_identify_recovers_three_hulls_from_the_zigzag_plan_and_bounds_hold(tmp_path, capsys):
+def test_identify_recovers_three_hulls_from_the_zigzag_plan_and_bounds_hold(tmp_path, capsys, trial):
     for seed, hull in enumerate(_hulls(), start=1):
-        report = _identify(tmp_path, _trial(tmp_path, "zigzag", hull, seed), capsys)
+        report = _identify(tmp_path, trial("zigzag", seed - 1, seed), capsys)
         for name in NAMES:
             p = report["parameters"][name]
             true = getattr(hull, name)
@@ -57,11 +66,29 @@ def test_identify_recovers_three_hulls_from_the_zigzag_plan_and_bounds_hold(tmp_
         assert written.m11 == 7.8 and written.uncertainty.m33 == pytest.approx(
             report["parameters"]["m33"]["relative_bound"])
         assert all(v["fit_track_pct"] > 80.0 for v in report["validation"])
+        for channel, bound in zip(("u", "v", "r"), (0.01, 0.01, math.radians(0.5)), strict=True):
+            assert report["noise_std"][channel] == pytest.approx(bound, rel=0.15)  # measured: Table 2's noise
 
 
-def test_the_paper_plan_alone_leaves_m33_uncertain_and_says_so(tmp_path, capsys):
-    paper = _identify(tmp_path, _trial(tmp_path, "paper", BASE, 1), capsys)
-    zigzag = _identify(tmp_path, _trial(tmp_path, "zigzag", BASE, 1), capsys)
+def test_noise_is_measured_on_the_recording_and_the_derivative_of_the_velocities_serves(tmp_path, capsys, trial):
+    # Without noise nothing is compensated away: the navigation's accelerations give the hull exactly.
+    # A navigation without accelerations (NMEA) leaves them to the smoothing differentiator.
+    quiet = trial("zigzag", 0, None)
+    report = _identify(tmp_path, quiet, capsys)
+    assert max(report["noise_std"].values()) < 1e-4
+    for name in NAMES:
+        assert report["parameters"][name]["value"] == pytest.approx(getattr(BASE, name), rel=0.002), name
+    for recording, tolerance in ((quiet, 0.015), (trial("zigzag", 0, 1), 0.05)):
+        smooth = _identify(tmp_path, recording, capsys, "--accelerations", "smooth")
+        assert smooth["accelerations"] == "smoothing differentiator"
+        for name in NAMES:
+            p, true = smooth["parameters"][name], getattr(BASE, name)
+            assert abs(p["value"] / true - 1.0) < tolerance and abs(p["value"] - true) <= p["bound"], (name, p)
+
+
+def test_the_paper_plan_alone_leaves_m33_uncertain_and_says_so(tmp_path, capsys, trial):
+    paper = _identify(tmp_path, trial("paper", 0, 1), capsys)
+    zigzag = _identify(tmp_path, trial("zigzag", 0, 1), capsys)
     m33_paper = paper["parameters"]["m33"]["relative_bound"]
     assert m33_paper > 0.2 and m33_paper > 2.5 * zigzag["parameters"]["m33"]["relative_bound"]
     assert any(w.startswith("m33 is poorly excited") and "zig-zag" in w for w in paper["warnings"])
@@ -155,7 +182,7 @@ def _recordings_missing_channels(tmp_path: Path) -> list[tuple[Path, str]]:
     return out
 
 
-def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_path, capsys):
+def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_path, capsys, trial):
     # A hull drawn inside Table 2's box: the controllers on its true parameters (with Table 2's
     # uncertainty, as every figure so far) and on those identified from its simulated trials, both
     # flying that true hull: `swarm sim run paper-straight --params FILE --hull TRUE`. The file is
@@ -163,7 +190,7 @@ def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_p
     from vessel.model.params_text import format_params
 
     hull = _hulls()[1]
-    report = _identify(tmp_path, _trial(tmp_path, "zigzag", hull, 2), capsys)
+    report = _identify(tmp_path, trial("zigzag", 1, 2), capsys)
     true_file = tmp_path / "true.toml"
     true_file.write_text(format_params(hull))
     example = Path(str(resources.files("formation_config").joinpath("examples/paper-straight.toml"))).read_text()
@@ -179,3 +206,7 @@ def test_the_identified_file_flies_the_formation_as_the_true_parameters_do(tmp_p
         assert run["plant"] == f"hull {true_file}"
         rms[label] = max(m["rms_error_m"] for m in run["followers"].values())
     assert abs(rms["identified"] - rms["true"]) < 0.005, rms
+    for more, words in ((["--engine", "processes"], "for the in-process engine"), (["--plant", "worst"], "not both")):
+        assert main(["sim", "run", "paper-straight", "--params", str(true_file), "--hull", str(true_file), *more]) == 2
+        err = capsys.readouterr().err
+        assert words in err and len(err.strip().splitlines()) == 1, err

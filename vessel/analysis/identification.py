@@ -38,10 +38,10 @@ CHANNELS = ("u", "v", "r", "u_dot", "v_dot", "r_dot")
 REMEDY = {
     "m22": "rudder steps at speed (a zig-zag), whose sway accelerations and Munk moment carry m22",
     "m33": "a zig-zag of rudder steps, whose sharp changes of yaw rate carry the yaw inertia m33",
-    "d11": "straight ramp legs held at two or more engine speeds",
+    "d11": "engine steps (ramps of half a second) on a straight course, where the speed lags the thrust",
     "d22": "turns at larger fixed rudder angles, for a steady sway speed",
     "d33": "turns at several fixed rudder angles, for steady yaw rates of both signs",
-    "thrust_coefficient": "ramp legs to two or more engine speeds",
+    "thrust_coefficient": "engine steps to two or more speeds, which tell the thrust from the surge damping",
 }
 
 
