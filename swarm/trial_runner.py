@@ -11,13 +11,15 @@ It holds neutral between legs (the plan says so) and on any fault, and a fault e
 - the navigation gives no usable fix for longer than `nav_timeout_s`.
 
 A fault, a stop (Ctrl-C, SIGTERM) and the end of the plan all send neutral, write an event saying
-why, and close the recording so that it can be read as it stands. Accelerations are recorded as
+why, and close the recording so that it can be read as it stands; so does an error of an adapter
+or of the recording while the runner ticks (the trial ends as a fault naming it). Accelerations are recorded as
 "derived" (the navigation input's filtered difference, which identification does not use: it takes
 its own smoothing derivative of the velocities) unless the source measures them (an INS).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -99,6 +101,19 @@ class TrialRunner:
         self.k += 1
         return None
 
+    def _failed(self, exc: Exception) -> TrialOutcome:
+        reason = f"{type(exc).__name__}: {exc}"
+        try:
+            self.hardware.command(NEUTRAL)
+        finally:
+            # the recording keeps what it has if it can still be written; the fault that stopped
+            # the trial is the one to report, not a second one of a broken recording
+            with contextlib.suppress(Exception):
+                self.log.event(self.k * self.dt, "error", f"trial fault: {reason}")
+                self.log.close()
+        self.outcome = TrialOutcome("fault", reason, self.k)
+        return self.outcome
+
     def stop(self, reason: str = "stopped by the operator") -> TrialOutcome:
         return self.outcome or self._end(self.k * self.dt, "stopped", reason)
 
@@ -106,7 +121,10 @@ class TrialRunner:
         """Tick on `clock` at the plan's rate until the plan is flown, a fault, or `stop`."""
         start = clock()
         while True:
-            outcome = self.tick()
+            try:
+                outcome = self.tick()
+            except Exception as exc:  # an adapter or the recording itself failed: neutral, and say why
+                return self._failed(exc)
             if outcome is not None:
                 return outcome
             wait = start + self.k * self.dt - clock()

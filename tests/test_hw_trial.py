@@ -158,7 +158,13 @@ class SwitchedHull(LocalHull):
     def __init__(self) -> None:
         super().__init__(paper_boat(), HullState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
         self.manual = False
+        self.broken = False
         self.sent: list[tuple[float, float]] = []
+
+    def read(self):
+        if self.broken:
+            raise OSError("navigation input closed")
+        return super().read()
 
     def command(self, command) -> None:
         self.sent.append((command.n_rps, command.alpha_rad))
@@ -168,8 +174,8 @@ class SwitchedHull(LocalHull):
         return HardwareHealth(True, self.manual, "")
 
 
-@pytest.mark.parametrize("end", ["manual", "operator"])
-def test_the_manual_switch_and_the_operator_end_the_trial_in_neutral(tmp_path, end):
+@pytest.mark.parametrize("end", ["manual", "operator", "error"])
+def test_the_manual_switch_the_operator_and_an_error_end_the_trial_in_neutral(tmp_path, end):
     hull = SwitchedHull()
     plan = parse_plan(PLAN_TEXT, "short.toml")
     runner = TrialRunner(plan, PLAN_TEXT, hull, hull.params, tmp_path / "t.mcap")
@@ -181,12 +187,15 @@ def test_the_manual_switch_and_the_operator_end_the_trial_in_neutral(tmp_path, e
         hull.manual = True
         outcome = runner.tick()
     else:
+        hull.broken = end == "error"
         stop = threading.Event()
         stop.set()  # Ctrl-C or SIGTERM, as `swarm hw trial` hands them to the runner
         outcome = runner.run(stop)
-    assert outcome is not None and outcome.ended == ("fault" if end == "manual" else "stopped")
+    assert outcome is not None and outcome.ended == ("stopped" if end == "operator" else "fault")
     assert hull.sent[-1] == (0.0, 0.0) and runner.tick() is outcome and hull.sent[-1] == (0.0, 0.0)
     rec = read_trial(tmp_path / "t.mcap")  # closed, readable as it stands
-    # a stop comes between ticks: its neutral has no fix of its own, so the last paired command is the leg's
-    assert rec.record.n_cmd_rps[-1] == (0.0 if end == "manual" else 25.0)
-    assert any(("radio" if end == "manual" else "stopped by the operator") in e for e in rec.events)
+    # a stop comes between ticks and an error before the tick's fix is written: their neutral has no fix
+    # of its own, so the last paired command is the leg's (25 rev/s at 0.75 s, 20 at 0.7 s)
+    assert rec.record.n_cmd_rps[-1] == {"manual": 0.0, "operator": 25.0, "error": 20.0}[end]
+    words = {"manual": "radio", "operator": "stopped by the operator", "error": "OSError: navigation input closed"}
+    assert any(words[end] in e for e in rec.events)

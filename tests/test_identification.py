@@ -14,7 +14,7 @@ import pytest
 from sim_harness.plant import plant_params
 from sim_harness.trial import run_trial
 from swarm.cli import main
-from vessel.analysis.identification import NAMES, finite_difference_bounds
+from vessel.analysis.identification import NAMES, finite_difference_bounds, least_squares
 from vessel.analysis.trial_plan import command_at, load_plan, parse_plan
 from vessel.model.params import load_params, paper_boat
 
@@ -108,6 +108,12 @@ def test_eq15_against_a_case_solved_by_hand():
     assert bound[0] == pytest.approx(4.7 / 4.42 - 1.0, rel=1e-12)
     only_acc = finite_difference_bounds(estimate, channels, {"u_dot": 0.1})
     assert only_acc[0] == pytest.approx(0.06, rel=1e-12)
+
+    def solved(ch):  # the same case through the least squares of eq 13-14 (one column -u, y = m u')
+        return least_squares(-ch["u"][:, None], ch["u_dot"])
+
+    assert finite_difference_bounds(solved, channels, {"u": 0.1, "u_dot": 0.1})[0] == pytest.approx(
+        4.7 / 4.42 - 1.0, rel=1e-12)
 
 
 def test_plans_give_the_papers_engine_profile_and_neutral_between_legs():
