@@ -196,6 +196,6 @@ def test_the_manual_switch_the_operator_and_an_error_end_the_trial_in_neutral(tm
     rec = read_trial(tmp_path / "t.mcap")  # closed, readable as it stands
     # a stop comes between ticks and an error before the tick's fix is written: their neutral has no fix
     # of its own, so the last paired command is the leg's (25 rev/s at 0.75 s, 20 at 0.7 s)
-    assert rec.record.n_cmd_rps[-1] == {"manual": 0.0, "operator": 25.0, "error": 20.0}[end]
+    assert rec.record.n_cmd_rps[-1] == pytest.approx({"manual": 0.0, "operator": 25.0, "error": 20.0}[end])
     words = {"manual": "radio", "operator": "stopped by the operator", "error": "OSError: navigation input closed"}
     assert any(words[end] in e for e in rec.events)
