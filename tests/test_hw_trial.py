@@ -13,11 +13,13 @@ import socket
 import threading
 
 import pytest
+from mcap.reader import make_reader
 
 from sim_harness.card_emulator import PtyCard
 from sim_harness.hil import nmea_burst
 from sim_harness.trial import run_trial
 from swarm import codec
+from swarm.cli import main
 from swarm.core.boat import HardwareHealth, LocalHull
 from swarm.field import FieldHardware
 from swarm.processes import free_udp_port
@@ -112,8 +114,6 @@ def test_a_trial_sends_the_plan_holds_neutral_between_legs_and_records_it(rig):
 
 def _layout(path) -> dict[str, tuple[str, str, frozenset[str]]]:
     """Per topic: its schema's name and encoding and the fields of its messages."""
-    from mcap.reader import make_reader
-
     out: dict[str, tuple[str, str, frozenset[str]]] = {}
     with path.open("rb") as fh:
         for schema, channel, message in make_reader(fh).iter_messages():
@@ -199,3 +199,19 @@ def test_the_manual_switch_the_operator_and_an_error_end_the_trial_in_neutral(tm
     assert rec.record.n_cmd_rps[-1] == pytest.approx({"manual": 0.0, "operator": 25.0, "error": 20.0}[end])
     words = {"manual": "radio", "operator": "stopped by the operator", "error": "OSError: navigation input closed"}
     assert any(words[end] in e for e in rec.events)
+
+
+def test_swarm_hw_trial_without_its_card_ends_at_once_with_neutral_and_a_readable_recording(tmp_path, capsys):
+    plan, hw, out = tmp_path / "short.toml", tmp_path / "boat.toml", tmp_path / "trial.mcap"
+    plan.write_text(PLAN_TEXT)
+    hw.write_text(f'name = "b"\n[card]\nport = "{tmp_path / "no-card"}"\n[nav]\nudp = "127.0.0.1:{free_udp_port()}"\n'
+                  f'origin = {{ lat = 47.0, lon = 8.0, alt = 0.0 }}\n')
+    assert main(["hw", "trial", str(plan), "--hw", str(hw), "-o", str(out)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("trial fault after 0.0 s: servo card") and len(err.splitlines()) == 1, err
+    events = []
+    with out.open("rb") as fh:
+        for _s, channel, message in make_reader(fh).iter_messages():
+            if channel.topic == "trial/event":
+                events.append(json.loads(message.data)["text"])
+    assert len(events) == 1 and events[0].startswith("trial fault: servo card")
