@@ -104,6 +104,7 @@ def test_a_trial_sends_the_plan_holds_neutral_between_legs_and_records_it(rig):
     assert wait_until(lambda: rig.card.command() == (0.0, 0.0), 1.0)
     rec = read_trial(rig.out)
     assert rec.source == "field" and rec.accelerations in ("none", "derived")
+    assert rec.record.accelerations is None  # NMEA gives none: identification differentiates the velocities
     assert len(rec.record.t) == rig.runner.ticks
     assert max(rec.record.n_cmd_rps) == pytest.approx(3000.0 / 60.0)
     assert any("trial completed" in e for e in rec.events)
