@@ -10,8 +10,10 @@ from typing import Any
 from swarm.core.traffic import Advisory
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.values import quick_init
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class VesselState:
     """A vessel's or virtual leader's state: `state` (position [m, NED], heading [rad], body rates
@@ -32,6 +34,7 @@ class VesselState:
         return self.state, self.accel
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Telemetry:
     id: str
@@ -53,6 +56,7 @@ class Telemetry:
     shape_error_m: float = math.nan
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Alert:
     id: str
@@ -62,6 +66,7 @@ class Alert:
     text: str
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class FormationMessage:
     """A formation as the supervisor serves and announces it (see swarm.codec's docstring, version 4)."""
@@ -73,6 +78,7 @@ class FormationMessage:
     changes: tuple[tuple[str, str], ...] = ()
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class CommandMessage:
     """`target` is one id or "*" (every node); `sender` the id the sender gives itself (see
@@ -84,6 +90,7 @@ class CommandMessage:
     sender: str = ""
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Ack:
     id: str
@@ -93,6 +100,7 @@ class Ack:
     text: str
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Nav:
     """The simulated navigation of tick `tick` at time t [s]: state and body accelerations as in
@@ -141,6 +149,7 @@ def flat(msg: Message) -> dict[str, Any]:
 NAN_PAIR = (math.nan, math.nan)
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Act:
     """A vessel's command of tick `tick`, with what the world records of that tick (the fields of
@@ -160,6 +169,7 @@ class Act:
     ref: tuple[float, ...] | None = None
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class WorldTruth:
     """A lockstep world's tick `tick` at time t: every hull's true state (`Nav`), every vessel's true
@@ -173,12 +183,14 @@ class WorldTruth:
     records: tuple[Act, ...] = ()
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Clock:
     tick: int
     t: float
 
 
+@quick_init
 @dataclass(frozen=True, slots=True)
 class Traffic:
     """Traffic advisories of one sampling (`swarm.core.traffic`) at time t: the supervisor's (no tick),

@@ -7,7 +7,7 @@ about a fifth of a follower's control path. `quick_init` gives a frozen, slotted
 `__init__` that sets each slot through the slot's own descriptor instead, with the same
 signature, defaults and `__post_init__`. Nothing else changes: the class stays frozen (assignment
 still raises `FrozenInstanceError`), `dataclasses.replace`, equality, hashing, repr and pickling
-are the dataclass's own. `tests/test_values.py` holds every decorated class to its dataclass
+are the dataclass's own. `tests/test_fast_control.py` holds a decorated class to its dataclass
 `__init__`.
 """
 

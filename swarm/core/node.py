@@ -201,9 +201,10 @@ class NodeCore:
         slot.received = now
         slot.received_wall = self.wall_clock()
         slot.clock.add(slot.received_wall, msg.t)
-        slot.by_seq[msg.seq] = msg
-        if len(slot.by_seq) > BY_SEQ_KEPT:
-            del slot.by_seq[min(slot.by_seq)]
+        by_seq = slot.by_seq
+        by_seq[msg.seq] = msg
+        if len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
+            del by_seq[next(iter(by_seq))]
         self.counters.received += 1
         self.arrived.set()
 
