@@ -238,7 +238,7 @@ def decode(payload: bytes, expect: str | None = None, key_id: str | None = None)
                         "(run one version of swarm on every node of the fleet)")
     if len(items) != _LENGTHS[tag]:
         raise WireError(f"{tag} message has {len(items)} fields, not {_LENGTHS[tag]}")
-    msg = _build(tag, items[2:])
+    msg = (tag == "S" and _quick_state(items)) or _build(tag, items[2:])
     msg_id = getattr(msg, "id", None)
     if key_id is not None and msg_id is not None and msg_id != key_id:
         raise WireError(f"id {msg_id!r} does not match the key's {key_id!r}")
@@ -255,8 +255,30 @@ def _ref(x: Any) -> tuple[float, ...] | None:
     return tuple(_num(v, "ref", REF_LIMIT) for v in x)
 
 
+def _quick_state(items: list[Any]) -> VesselState | None:
+    """A state message (tag, version and length checked) in one pass when every field is of its
+    plain type and in range, the common case; None otherwise, and `_build` then names the fault.
+    It accepts exactly what `_build` accepts of such fields (`tests/test_wire.py`)."""
+    P, V, R, A, T = POSITION_LIMIT_M, SPEED_LIMIT_MPS, RATE_LIMIT_RADPS, ACCEL_LIMIT, TIME_LIMIT_S
+    _, _, ident, epoch, seq, t, x, y, th, u, v, r, ud, vd, rd, mode, flags, ref = items
+    if not (type(ident) is str and len(ident) <= 64 and type(epoch) is int and 0 <= epoch <= EPOCH_LIMIT
+            and type(seq) is int and 0 <= seq <= 2**62 and type(flags) is int and 0 <= flags <= 2**62
+            and type(mode) is str and mode in MODES and type(t) is float and -T <= t <= T
+            and type(x) is type(y) is type(th) is type(u) is type(v) is type(r) is type(ud) is type(vd) is type(rd)
+            is float and -P <= x <= P and -P <= y <= P and -1e4 <= th <= 1e4 and -V <= u <= V and -V <= v <= V
+            and -R <= r <= R and -A <= ud <= A and -A <= vd <= A and -10 * A <= rd <= 10 * A):
+        return None
+    if ref is not None:
+        if not (type(ref) is list and len(ref) == REF_NUMBERS
+                and all(type(z) is float and -REF_LIMIT <= z <= REF_LIMIT for z in ref)):
+            return None
+        ref = tuple(ref)
+    return VesselState(ident, seq, t, HullState(x, y, th, u, v, r), BodyAcceleration(ud, vd, rd), mode, flags, ref,
+                       epoch)
+
+
 def _mode(x: Any) -> str:
-    if x not in MODES:
+    if not isinstance(x, str) or x not in MODES:
         raise WireError(f"unknown mode {x!r}")
     return str(x)
 

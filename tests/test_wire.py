@@ -180,3 +180,32 @@ def test_a_formation_carries_its_version_switch_time_and_changes():
         wrong[index] = bad
         with pytest.raises(codec.WireError, match=what):
             codec.decode(msgpack.packb(wrong), "F")
+
+
+ODD_VALUES = [0, 1, -1, 2**62, 2**62 + 1, 2**64, 1.5, -0.0, 1e30, -1e30, math.nan, math.inf, True, False, None, "x",
+              "formation", "L1" * 40, [], [1.0] * codec.REF_NUMBERS, 7.0]
+
+
+def test_the_quick_state_path_takes_what_the_general_one_takes_and_no_more():
+    """`codec._quick_state` (the common state in one pass) against `_build` (field by field): for a
+    field set to each odd value in turn, the quick path gives the same message or steps aside."""
+    base = ["S", codec.VERSION, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8,
+            [0.5] * codec.REF_NUMBERS]
+    cases = [base, [*base[:-1], None]]
+    rng = random.Random(3)
+    for i in range(2, len(base)):
+        cases += [[*base[:i], odd, *base[i + 1:]] for odd in ODD_VALUES]
+    cases += [[*base[:-1], [rng.choice(ODD_VALUES[5:13]) for _ in range(codec.REF_NUMBERS)]] for _ in range(30)]
+    quick_taken = 0
+    for items in cases:
+        try:
+            general = codec._build("S", items[2:])
+        except codec.WireError:
+            general = None
+        quick = codec._quick_state(items)
+        if quick is not None:
+            quick_taken += 1
+            assert quick == general, items
+            assert [type(getattr(quick, f)) for f in ("id", "seq", "t", "ref")] == \
+                [type(getattr(general, f)) for f in ("id", "seq", "t", "ref")]
+    assert quick_taken >= 30  # the valid cases do go the quick way
