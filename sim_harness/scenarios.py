@@ -33,7 +33,7 @@ from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
 from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.errors import InputError, UserFileError
-from vessel.userfile import TomlReader, parse_user_toml, read_user_file
+from vessel.userfile import NO_TABLE, TomlReader, parse_user_toml, read_user_file
 
 BUILT_INS: dict[str, tuple[str, float, float]] = {
     # name: (bundled formation, disturbance [N] from the West, duration [s])
@@ -77,34 +77,38 @@ def _events(reader: TomlReader, data: Mapping[str, Any], formation: Formation, b
     nodes = vessels | {x.id for x in formation.leaders}
     out = []
     for k, table in enumerate(reader.tables(data, "events")):
-        where = f"events[{k}]."
-        reader.only(table, ("at_s", "kill", "restart", "cut", "heal", "apply", *EVENT_ENVIRONMENT_KEYS), where)
-        at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
-        changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
-        kill = reader.string(table, "kill", where) if "kill" in table else None
-        if kill is not None and kill not in vessels | {SUPERVISOR}:
-            raise reader.fail(f"{where}kill", f"names {kill!r}, which is neither a vessel of the formation nor "
-                                              f"'{SUPERVISOR}'.")
-        restart = reader.string(table, "restart", where) if "restart" in table else None
-        if restart is not None and restart not in vessels:
-            raise reader.fail(f"{where}restart", f"names {restart!r}, which is not a vessel of the formation.")
-        applied = None
-        if "apply" in table:
-            name = Path(reader.string(table, "apply", where))
-            applied = load_formation(name if name.is_absolute() else base / name)
-            if applied.fleet != formation.fleet:
-                raise reader.fail(f"{where}apply", f"is a formation of fleet '{applied.fleet}', not "
-                                                   f"'{formation.fleet}'.")
-        links = {key: reader.string(table, key, where) for key in ("cut", "heal") if key in table}
-        for key, node in links.items():
-            if node not in nodes:
-                raise reader.fail(f"{where}{key}", f"names {node!r}, which is not a node of the formation.")
-        if sum((kill is not None, restart is not None, bool(changes), bool(links), applied is not None)) != 1 \
-                or len(links) > 1:
-            raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, restart = ID, cut = ID, heal = ID, "
-                                              "apply = FILE or environment changes.")
-        out.append(Event(at, kill, changes, restart=restart, apply=applied, cut=links.get("cut"),
-                         heal=links.get("heal")))
+        with reader.gather():  # each on its own: every bad one is named
+            where = f"events[{k}]."
+            allowed = ("at_s", "kill", "restart", "cut", "heal", "apply", *EVENT_ENVIRONMENT_KEYS)
+            reader.only(table, allowed, where)
+            if any(key not in allowed for key in table):
+                continue  # named as unknown; what the event meant cannot be told
+            at = reader.number(table, "at_s", where, at_least=0.0, below=1_000_000)
+            changes = tuple((key, reader.number(table, key, where)) for key in table if key in EVENT_ENVIRONMENT_KEYS)
+            kill = reader.string(table, "kill", where) if "kill" in table else None
+            if kill is not None and kill not in vessels | {SUPERVISOR}:
+                raise reader.fail(f"{where}kill", f"names {kill!r}, which is neither a vessel of the formation nor "
+                                                  f"'{SUPERVISOR}'.")
+            restart = reader.string(table, "restart", where) if "restart" in table else None
+            if restart is not None and restart not in vessels:
+                raise reader.fail(f"{where}restart", f"names {restart!r}, which is not a vessel of the formation.")
+            applied = None
+            if "apply" in table:
+                name = Path(reader.string(table, "apply", where))
+                applied = load_formation(name if name.is_absolute() else base / name)
+                if applied.fleet != formation.fleet:
+                    raise reader.fail(f"{where}apply", f"is a formation of fleet '{applied.fleet}', not "
+                                                       f"'{formation.fleet}'.")
+            links = {key: reader.string(table, key, where) for key in ("cut", "heal") if key in table}
+            for key, node in links.items():
+                if node not in nodes:
+                    raise reader.fail(f"{where}{key}", f"names {node!r}, which is not a node of the formation.")
+            if sum((kill is not None, restart is not None, bool(changes), bool(links), applied is not None)) != 1 \
+                    or len(links) > 1:
+                raise reader.fail(f"events[{k}]", "needs exactly one of kill = ID, restart = ID, cut = ID, heal = ID, "
+                                                  "apply = FILE or environment changes.")
+            out.append(Event(at, kill, changes, restart=restart, apply=applied, cut=links.get("cut"),
+                             heal=links.get("heal")))
     return tuple(sorted(out, key=lambda e: e.at_s))
 
 
@@ -114,15 +118,16 @@ def _starts(reader: TomlReader, data: Mapping[str, Any], formation: Formation) -
     vessels = {v.id for v in formation.vessels}
     out: dict[str, tuple[str, float, float]] = {}
     for k, table in enumerate(reader.tables(data, "starts")):
-        where = f"starts[{k}]."
-        reader.only(table, ("id", "ahead_m", "right_m"), where)
-        vid = reader.string(table, "id", where)
-        if vid not in vessels:
-            raise reader.fail(f"{where}id", f"names {vid!r}, which is not a vessel of the formation.")
-        if vid in out:
-            raise reader.fail(f"{where}id", f"names {vid!r} a second time.")
-        out[vid] = (vid, reader.number(table, "ahead_m", where, 0.0, at_least=-1000.0, below=1000.0),
-                    reader.number(table, "right_m", where, 0.0, at_least=-1000.0, below=1000.0))
+        with reader.gather():  # each on its own: every bad one is named
+            where = f"starts[{k}]."
+            reader.only(table, ("id", "ahead_m", "right_m"), where)
+            vid = reader.string(table, "id", where)
+            if vid not in vessels:
+                raise reader.fail(f"{where}id", f"names {vid!r}, which is not a vessel of the formation.")
+            if vid in out:
+                raise reader.fail(f"{where}id", f"names {vid!r} a second time.")
+            out[vid] = (vid, reader.number(table, "ahead_m", where, 0.0, at_least=-1000.0, below=1000.0),
+                        reader.number(table, "right_m", where, 0.0, at_least=-1000.0, below=1000.0))
     return tuple(out.values())
 
 
@@ -164,28 +169,42 @@ def load_scenario(name_or_path: str) -> Scenario:
         if key in TOP_KEYS:
             raise reader.fail(key, f"is not a scenario key; use {', '.join(SCENARIO_KEYS)} "
                               "(is this a formation file with a stray 'formation' key?).")
-    reader.only(data, SCENARIO_KEYS)
-    env_table = reader.table(data, "environment", "", sorted(f.name for f in fields(EnvironmentSpec)))
+    # Every problem of the file at once: each part is read on its own (the events and starts, which
+    # name the formation's vessels, once the formation is read).
+    with reader.gather():
+        reader.only(data, SCENARIO_KEYS)
     env = EnvironmentSpec()
-    for key in env_table:
-        value: Any
-        if key == "wave_periods_s":
-            value = tuple(reader.numbers(env_table, key, "environment."))
-        else:
-            reader.number(env_table, key, "environment.")
-            value = env_table[key]  # as written: an integer stays one in the run summary
-        env = replace(env, **{key: value})
-    plant = reader.table(data, "plant", "", PLANT_KEYS)
-    perturbation = reader.string(plant, "perturbation", "plant.", "worst", choices=("worst", "random", "nominal"))
-    noise = reader.boolean(plant, "noise", "plant.", True)
-    duration = reader.number(data, "duration_s", "", 120.0, greater_than=0.0)
-    seed = reader.integer(data, "seed", "", 1)
-    formation_path = Path(reader.string(data, "formation"))
-    formation = load_formation(formation_path if formation_path.is_absolute()
-                               else path.parent / formation_path)
-    events = _events(reader, data, formation, path.parent)
+    with reader.gather():
+        known = sorted(f.name for f in fields(EnvironmentSpec))
+        env_table = reader.table(data, "environment", "", known)
+        for key in (k for k in env_table if k in known):  # the others are reported as unknown
+            with reader.gather():
+                value: Any
+                if key == "wave_periods_s":
+                    value = tuple(reader.numbers(env_table, key, "environment."))
+                else:
+                    reader.number(env_table, key, "environment.")
+                    value = env_table[key]  # as written: an integer stays one in the run summary
+                env = replace(env, **{key: value})
+    plant = reader.gathered(lambda: reader.table(data, "plant", "", PLANT_KEYS), NO_TABLE)
+    perturbation = reader.gathered(lambda: reader.string(plant, "perturbation", "plant.", "worst",
+                                                         choices=("worst", "random", "nominal")), "worst")
+    noise = reader.gathered(lambda: reader.boolean(plant, "noise", "plant.", True), True)
+    duration = reader.gathered(lambda: reader.number(data, "duration_s", "", 120.0, greater_than=0.0), 120.0)
+    seed = reader.gathered(lambda: reader.integer(data, "seed", "", 1), 1)
+    formation: Formation | None = None
+    with reader.gather():
+        formation_path = Path(reader.string(data, "formation"))
+        formation = load_formation(formation_path if formation_path.is_absolute()
+                                   else path.parent / formation_path)
+    if formation is None:
+        reader.finish()  # the formation's own error, with those of this file
+    assert formation is not None
+    events: tuple[Event, ...] = reader.gathered(lambda: _events(reader, data, formation, path.parent), ())
+    starts: tuple[tuple[str, float, float], ...] = reader.gathered(lambda: _starts(reader, data, formation), ())
+    reader.finish()
     return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events,
-                    _starts(reader, data, formation))
+                    starts)
 
 
 def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: float | None = None,

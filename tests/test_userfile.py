@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -15,6 +16,8 @@ from vessel.model.params import load_params
 from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 SOURCE = "lake/boat.toml"
+EXAMPLE = Path(__file__).resolve().parents[1] / "formation_config" / "examples" / "paper-straight.toml"
+PAPER_BOAT = (Path(__file__).resolve().parents[1] / "vessel" / "data" / "paper_boat.toml").read_text()
 
 
 def _problem(call, key):
@@ -132,12 +135,12 @@ def test_missing_file_unreadable_file_and_invalid_toml(tmp_path):
 @pytest.mark.parametrize(
     ("load", "error", "text", "key", "problem"),
     [
-        (load_params, ParameterFileError, "[mass]\nm11_kg = 7.8\n", "mass.m22_kg", "is missing."),
+        (load_params, ParameterFileError, PAPER_BOAT.replace("m22_kg = 8.4\n", ""), "mass.m22_kg", "is missing."),
         (load_hardware, HardwareFileError, "[card]\nbaud = 9600.5\n", "card.baud",
          "must be a whole number, not 9600.5."),
         (load_formation, FormationFileError, 'fleet = "x"\nrate_hz = 20.0\nrate = 1\n', "rate",
          "is not a known key; did you mean 'rate_hz'?"),
-        (load_scenario, ScenarioFileError, 'formation = "f.toml"\n[plant]\nnoise = 1\n', "plant.noise",
+        (load_scenario, ScenarioFileError, f'formation = "{EXAMPLE}"\n[plant]\nnoise = 1\n', "plant.noise",
          "must be true or false, not 1."),
     ],
 )
@@ -149,3 +152,40 @@ def test_every_file_format_raises_its_kind_of_the_one_error(tmp_path, load, erro
     assert isinstance(info.value, UserFileError)
     assert (info.value.path, info.value.key, info.value.problem) == (str(path), key, problem)
     assert str(info.value) == f"key '{key}' in {error.kind} '{path}' {problem}"
+
+
+@pytest.mark.parametrize(
+    ("load", "error", "text", "problems"),
+    [
+        (load_params, ParameterFileError,
+         PAPER_BOAT.replace("m11_kg", "m11_kgg").replace("d11_kg_per_s = 20.7", 'd11_kg_per_s = "x"')
+         .replace("max_rpm", "max_rppm"),
+         ["key 'mass.m11_kgg' is not a known key; did you mean 'm11_kg'?",
+          "key 'damping.d11_kg_per_s' must be a number, not 'x'.",
+          "key 'propulsion.max_rppm' is not a known key; did you mean 'max_rpm'?"]),
+        (load_hardware, HardwareFileError,
+         '[card]\nkeepalive_hzz = 20\nbaud = 9600.5\n[card.rudder]\ncentre_us = 9000\n[nav]\nmax_ages = 1\n',
+         ["key 'card.keepalive_hzz' is not a known key; did you mean 'keepalive_hz'?",
+          "key 'card.rudder.centre_us' is 9000 but must be at most 2500.",
+          "key 'card.baud' must be a whole number, not 9600.5.",
+          "key 'nav.max_ages' is not a known key; did you mean 'max_age_s'?"]),
+        (load_scenario, ScenarioFileError,
+         'formation = "f.toml"\nduraton_s = 10\nseed = "x"\n[environment]\nfrom_deg = "w"\n[plant]\nnoise = 1\n',
+         ["key 'duraton_s' is not a known key; did you mean 'duration_s'?",
+          "key 'environment.from_deg' must be a number, not 'w'.",
+          "key 'plant.noise' must be true or false, not 1.",
+          "key 'seed' must be a whole number, not 'x'.",
+          "formation file '{dir}/f.toml' does not exist."]),
+    ],
+    ids=["params", "hardware", "scenario"],
+)
+def test_every_file_format_names_all_its_problems_at_once(tmp_path, load, error, text, problems):
+    """Problems in several tables of one file, of several kinds (an unknown key, a wrong type, a
+    value out of range, a file it names): one error, a line for each, every line with its key."""
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(error) as info:
+        load(str(path))
+    lines = str(info.value).splitlines()
+    assert lines[0] == f"{error.kind} '{path}' has {len(problems)} problems:"
+    assert lines[1:] == [f"  {p.format(dir=tmp_path)}" for p in problems]

@@ -21,9 +21,10 @@ import difflib
 import enum
 import math
 import tomllib
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Final
+from types import MappingProxyType
+from typing import Any, Final, TypeVar
 
 from vessel.errors import UserFileError
 
@@ -33,6 +34,8 @@ class _Missing(enum.Enum):
 
 
 MISSING: Final = _Missing.MISSING  # the `default` of a key that must be present
+T = TypeVar("T")
+NO_TABLE: Final[Mapping[str, Any]] = MappingProxyType({})  # the fallback of a table that could not be read
 
 
 def read_user_file(path: Path, error: type[UserFileError] = UserFileError) -> str:
@@ -98,6 +101,13 @@ class TomlReader:
         finally:
             self._gathering -= 1
 
+    def gathered(self, read: Callable[[], T], fallback: T) -> T:
+        """`read()`, or `fallback` with the file error it raised recorded (see `gather`): one key
+        read on its own, so that a file with several bad values names every one."""
+        with self.gather():
+            return read()
+        return fallback
+
     def finish(self) -> None:
         """Raise what was gathered: the one error as it is, or one error listing them all."""
         # "'speed_mps' is missing" says nothing that "'sped_mps' ...; did you mean 'speed_mps'?" did not
@@ -106,7 +116,7 @@ class TomlReader:
         if len(problems) == 1:
             raise problems[0]
         if problems:
-            lines = "".join(f"\n  {self._line(p)}" for p in problems)
+            lines = "".join("\n  " + self._line(p).replace("\n", "\n  ") for p in problems)  # nested: indented
             raise self.fail(None, f"has {len(problems)} problems:{lines}")
 
     def _line(self, problem: UserFileError) -> str:

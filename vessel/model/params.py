@@ -117,13 +117,20 @@ _OWN_BOUNDS: Mapping[str, Mapping[str, float]] = {"rudder_limit_deg": {"greater_
 def params_from_mapping(data: Mapping[str, Any], source: str) -> VesselParams:
     """Build `VesselParams` from a parsed TOML document; `source` names it in error messages."""
     reader = TomlReader(source, ParameterFileError)
-    reader.only(data, ("name", *_SECTIONS))
+    with reader.gather():  # every problem of the file at once: each key is read on its own
+        reader.only(data, ("name", *_SECTIONS))
     values: dict[str, dict[str, float]] = {}
     for section, (fields, bounds) in _SECTIONS.items():
-        table = reader.table(data, section, "", list(fields))
-        values[section] = {field: reader.number(table, key, f"{section}.", **_OWN_BOUNDS.get(key, bounds))
-                           * _TO_SI.get(key, 1.0) for key, field in fields.items()}
-    name = reader.string(data, "name", "", Path(source).stem)
+        table: Mapping[str, Any] = {}
+        with reader.gather():
+            table = reader.table(data, section, "", list(fields))
+        values[section] = {}
+        for key, field in fields.items():
+            with reader.gather():
+                values[section][field] = reader.number(table, key, f"{section}.", **_OWN_BOUNDS.get(key, bounds)) \
+                    * _TO_SI.get(key, 1.0)
+    name = reader.gathered(lambda: reader.string(data, "name", "", Path(source).stem), "")
+    reader.finish()
     return VesselParams(name=name, **values["mass"], **values["damping"], **values["propulsion"],
                         uncertainty=ParameterUncertainty(**values["uncertainty"]),
                         noise=MeasurementNoise(**values["measurement_noise"]))
