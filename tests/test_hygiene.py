@@ -1,12 +1,13 @@
 """Process hygiene of the launchers (`swarm sim run --engine processes`, `swarm fleet up`, the HIL
-bridge among the children of a run): SIGTERM and SIGHUP stop every child; SIGKILL of the launcher
-alone (not of its process group) leaves no process of its run 5 s later, the recorder's MCAP
-finished. Children are found by pid before the signal, from /proc; nothing is killed by name.
+bridge among the children of a run): SIGTERM and SIGHUP stop every child (SIGINT:
+tests/test_processes.py and tests/test_fleet_up.py); SIGKILL of the launcher alone (not of its
+process group) leaves no process of its run 5 s later, the recorder's MCAP finished. Children are found by pid before the signal, from /proc; nothing is killed by name.
 Also: how `status` and `cmd` find a fleet, and what `status` says when they do not.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import re
@@ -24,7 +25,7 @@ from mcap.reader import make_reader
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.processes import free_port
-from swarm.reach import choose_port
+from swarm.reach import DEFAULT_PORT, choose_port
 from swarm.session import SessionOptions
 from tests.zenoh_helpers import ROOT, hub, wait_until
 
@@ -86,8 +87,6 @@ def _recording_grows(path: Path, p: subprocess.Popen[bytes]) -> bool:
         and p.poll() is None
 
 
-@pytest.mark.slow
-
 def _sigkill_launcher_and_see_children_go(p, kids) -> None:
     """SIGKILL the launcher only (its children are in sessions of their own) and see every child
     it had gone within GONE_WITHIN_S."""
@@ -97,6 +96,8 @@ def _sigkill_launcher_and_see_children_go(p, kids) -> None:
     assert wait_until(lambda: not any(running(k) for k in kids), GONE_WITHIN_S + 1.0, 0.05)
     assert time.monotonic() - killed <= GONE_WITHIN_S
 
+
+@pytest.mark.slow
 def test_sigkill_of_sim_run_leaves_no_process_of_its_run(tmp_path):
     out = tmp_path / "run"
     p = launch("sim", "run", "paper-straight", "--engine", "processes", "--out", str(out))
@@ -118,14 +119,20 @@ def test_sigkill_of_sim_run_leaves_no_process_of_its_run(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP], ids=["SIGTERM", "SIGHUP"])
-def test_sim_run_stops_every_child_on_sigterm_and_sighup(tmp_path, sig):
+@pytest.mark.parametrize(("sig", "hil"), [(signal.SIGTERM, False), (signal.SIGHUP, True)],
+                         ids=["SIGTERM-lockstep", "SIGHUP-hil"])
+def test_sim_run_stops_every_child_on_sigterm_and_sighup(tmp_path, sig, hil):
+    """A lockstep run on SIGTERM; a real-time run with F1's card bridge (the HIL bridge) on SIGHUP
+    (SIGINT: tests/test_processes.py). The launcher exits 2 saying why, every child gone."""
     out = tmp_path / "run"
-    p = launch("sim", "run", "paper-straight", "--engine", "processes", "--out", str(out))
+    more = ["--clock", "realtime", "--hil", "F1"] if hil else []
+    p = launch("sim", "run", "paper-straight", "--engine", "processes", *more, "--out", str(out))
     kids: set[int] = set()
     try:
-        assert wait_until(lambda: len(children_of(p.pid)) == 7, 60.0, 0.1)
+        assert wait_until(lambda: len(children_of(p.pid)) == 7 + hil, 60.0, 0.1)  # the bridge: F1-card
         kids = children_of(p.pid)
+        if hil:  # the bridge has opened the card emulator's pty, and F1 flies through it
+            assert wait_until(lambda: p.poll() is not None or (out / "hil" / "F1.tty").exists(), 60.0, 0.1)
         assert _recording_grows(out / "run.mcap", p)
         p.send_signal(sig)
         p.wait(timeout=20)
@@ -136,6 +143,7 @@ def test_sim_run_stops_every_child_on_sigterm_and_sighup(tmp_path, sig):
         end(p, kids)
     with (out / "run.mcap").open("rb") as fh:
         assert make_reader(fh).get_summary() is not None
+    assert not (out / "hil" / "F1.tty").exists()  # the bridge closed its card
 
 
 @pytest.mark.slow
@@ -208,6 +216,45 @@ def test_fleet_up_takes_the_default_port_only_when_it_is_free(capsys):
         err = capsys.readouterr().err
         assert f"--port {port}: something already listens on 127.0.0.1:{port}" in err and "Traceback" not in err
     assert choose_port(port) == port  # free again
+
+
+@pytest.mark.slow
+def test_fleet_up_elsewhere_when_the_default_port_is_taken_and_sighup_stops_it(capsys, monkeypatch):
+    """Port 7447 taken (held here, or by someone else: either way): `fleet up` without --port
+    listens on another, says so, prints the SWARM_CONNECT line, and `status` finds the fleet
+    through it. SIGHUP (the terminal or ssh session gone) stops every child."""
+    holder = socket.socket()
+    try:
+        holder.bind(("127.0.0.1", DEFAULT_PORT))
+        holder.listen()
+    except OSError:
+        pass  # taken already
+    p = launch("fleet", "up", str(EXAMPLE))
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(x.decode() for x in p.stdout), daemon=True)  # type: ignore[union-attr]
+    reader.start()
+    kids: set[int] = set()
+    try:
+        assert wait_until(lambda: any(x.startswith("SWARM_CONNECT=") for x in lines), 30.0, 0.1), lines
+        endpoint = next(x for x in lines if x.startswith("SWARM_CONNECT=")).strip().split("=", 1)[1]
+        assert endpoint.startswith("tcp/127.0.0.1:") and endpoint != f"tcp/127.0.0.1:{DEFAULT_PORT}"
+        assert wait_until(lambda: len(children_of(p.pid)) == 5, 60.0, 0.1)
+        kids = children_of(p.pid)
+        monkeypatch.setenv("SWARM_CONNECT", endpoint)
+        assert main(["status", "--fleet", "paper-straight", "--timeout", "20", "--json"]) == 0
+        assert {n["id"] for n in json.loads(capsys.readouterr().out)["nodes"]} == {"L1", "L2", "F1"}
+        p.send_signal(signal.SIGHUP)
+        p.wait(timeout=20)
+        err = p.stderr.read().decode()  # type: ignore[union-attr]
+        assert p.returncode == 0, err
+        assert f"port {DEFAULT_PORT} is taken, so this fleet listens on {endpoint.rsplit(':', 1)[1]}: " \
+               f"in the shell of 'swarm status' and 'swarm cmd', run 'export SWARM_CONNECT={endpoint}' first" in err
+        assert not any(running(k) for k in kids)
+        reader.join(timeout=5)
+        assert "fleet down" in "".join(lines)
+    finally:
+        holder.close()
+        end(p, kids)
 
 
 def test_status_says_what_it_tried(capsys, monkeypatch):
