@@ -1,12 +1,14 @@
 """Process hygiene of the launchers (`swarm sim run --engine processes`, `swarm fleet up`, the HIL
 bridge among the children of a run): SIGTERM and SIGHUP stop every child (SIGINT:
 tests/test_processes.py and tests/test_fleet_up.py); SIGKILL of the launcher alone (not of its
-process group) leaves no process of its run 5 s later, the recorder's MCAP finished. Children are found by pid before the signal, from /proc; nothing is killed by name.
-Also: how `status` and `cmd` find a fleet, and what `status` says when they do not.
+process group) leaves no process of its run 5 s later, the recorder's MCAP finished. Children are
+found by pid before the signal, from /proc; nothing is killed by name. Also: how `status` and `cmd`
+find a fleet, and what `status` says when they do not.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -25,7 +27,7 @@ from mcap.reader import make_reader
 from swarm import codec, keys
 from swarm.cli import main
 from swarm.processes import free_port
-from swarm.reach import DEFAULT_PORT, choose_port
+from swarm.reach import DEFAULT_PORT, choose_port, endpoints_tried
 from swarm.session import SessionOptions
 from tests.zenoh_helpers import ROOT, hub, wait_until
 
@@ -260,6 +262,9 @@ def test_fleet_up_elsewhere_when_the_default_port_is_taken_and_sighup_stops_it(c
 def test_status_says_what_it_tried(capsys, monkeypatch):
     nobody = f"tcp/127.0.0.1:{free_port()}"
     monkeypatch.delenv("SWARM_CONNECT", raising=False)
+    assert endpoints_tried(argparse.Namespace(connect=None, zenoh_config=None)) == (
+        f"tcp/127.0.0.1:{DEFAULT_PORT} (the default: no --connect and no $SWARM_CONNECT; 'swarm fleet up' "
+        "prints the line to set)")  # where a fleet up on this machine listens, when the port was free
     assert main(["status", "--fleet", "paper-straight", "--timeout", "0.5", "--connect", nobody]) == 1
     err = capsys.readouterr().err
     assert f"tried {nobody} (--connect) and reached no zenoh node there" in err, err
