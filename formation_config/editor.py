@@ -180,7 +180,7 @@ def remove(doc: TOMLDocument, node_id: str, path: str | Path, reassign: bool = F
     """
     found = _find(doc, node_id)
     if found is None:
-        raise InputError(f"there is no leader or vessel '{node_id}' in this formation")
+        raise InputError(f"formation file '{path}' has no leader or vessel '{node_id}'")
     key, index, _table = found
     formation = validate_document(doc, path)
     followers = formation.followers_of(node_id)
@@ -264,8 +264,17 @@ def set_values(doc: TOMLDocument, assignments: list[str], path: str | Path) -> t
         before = _error_keys(check_formation(validate_document(doc, path)))
     except FormationFileError:
         before = set()  # the edit may be what makes the file readable again
+    refused = []  # every assignment that cannot be made, all at once
     for assignment in assignments:
-        set_value(doc, assignment)
+        try:
+            set_value(doc, assignment)
+        except InputError as exc:
+            refused.append((assignment, str(exc)))
+    if len(refused) == 1:
+        raise InputError(f"cannot set {refused[0][0]} in '{path}': {refused[0][1]}; the file is unchanged")
+    if refused:
+        raise InputError(f"cannot set {len(refused)} of the assignments in '{path}' (the file is unchanged):"
+                         + "".join(f"\n  {a}: {problem}" for a, problem in refused))
     formation = validate_document(doc, path)
     findings = check_formation(formation)
     new = [f for f in findings if f.severity == "error" and (f.code, f.subject) not in before]

@@ -109,6 +109,22 @@ def test_set_names_only_the_assignment_at_fault(wedge, capsys):
     assert "cannot set F5.d_m=-2 in" in err and "F2.phi_mps" not in err
 
 
+def test_set_and_remove_name_the_file_and_every_assignment_they_cannot_make(wedge, capsys):
+    before = wedge.read_bytes()
+    assert main(["formation", "set", str(wedge), "F9.d_m=2", "F1.d_m", "F1.id=F8", "F2.d_m=2.5"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"swarm: error: cannot set 3 of the assignments in '{wedge}' (the file is unchanged):",
+        "  F9.d_m=2: there is no leader or vessel 'F9' in this formation",
+        "  F1.d_m: 'F1.d_m' is not of the form ID.key=value",
+        "  F1.id=F8: ids cannot be changed with set; remove and add the node instead"]
+    assert main(["formation", "set", str(wedge), "F9.d_m=2"]) == 2
+    assert capsys.readouterr().err == (f"swarm: error: cannot set F9.d_m=2 in '{wedge}': there is no leader or "
+                                       "vessel 'F9' in this formation; the file is unchanged\n")
+    assert main(["formation", "remove", str(wedge), "F9"]) == 2
+    assert capsys.readouterr().err == f"swarm: error: formation file '{wedge}' has no leader or vessel 'F9'\n"
+    assert wedge.read_bytes() == before
+
+
 # --- every problem of a file at once ---------------------------------------------------------------
 
 MISSPELT = """\
