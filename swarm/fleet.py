@@ -114,6 +114,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run_fleet_up(args: argparse.Namespace) -> int:
     if args.site and args.port:
         raise InputError("--port is for a fleet without --site: a site's router listens where the site says")
+    if args.port is not None and not 1 <= args.port <= 65535:
+        raise InputError(f"--port {args.port} is not a port (1 to 65535)")
+    if args.duration is not None and not 0.0 < args.duration < math.inf:
+        raise InputError(f"--duration must be a positive number of seconds, not {args.duration:g}")
+    if not math.isfinite(args.side_force_n):
+        raise InputError(f"--side-force-n must be a finite number, not {args.side_force_n:g}")
     if args.port is not None and not port_is_free(args.port):
         raise InputError(f"--port {args.port}: something already listens on 127.0.0.1:{args.port}")
     port = args.port or (0 if args.site else choose_port(DEFAULT_PORT))

@@ -68,6 +68,11 @@ def test_heading_offset_json(capsys):
          "--rpm must be a number, not 'abc'"),
         (["analyze", "zero-dynamics", "--plot", "/nonexistent-dir/x.png"], "does not exist"),
         (["analyze", "singularity", "--params", "/nonexistent.toml"], "does not exist"),
+        (["fleet", "up", "paper-straight.toml", "--port", "99999"], "--port 99999 is not a port (1 to 65535)"),
+        (["fleet", "up", "paper-straight.toml", "--duration", "-3"],
+         "--duration must be a positive number of seconds, not -3"),
+        (["fleet", "up", "paper-straight.toml", "--side-force-n", "nan"],
+         "--side-force-n must be a finite number, not nan"),
     ],
 )
 def test_bad_input_is_one_sentence_and_exit_2(capsys, argv, phrase):
