@@ -47,7 +47,8 @@ def test_fleet_up_holds_the_straight_line_and_tears_down():
         assert len(window) > 50  # 15 s of telemetry at the default 5 Hz (75)
         rms = math.sqrt(sum(e * e for e in window) / len(window))
         assert rms <= 0.15, rms
-        assert all(s.mode == "formation" for s in samples if s.t > entry + 20.0)
+        assert all(s.mode == "formation" for s in samples if s.t > entry + 20.0), \
+            sorted({(s.mode, s.reason) for s in samples if s.t > entry + 20.0})  # what left formation, and why
     finally:
         launcher.send_signal(signal.SIGINT)
         launcher.wait(timeout=20)
