@@ -93,6 +93,10 @@ def test_the_paper_plan_alone_leaves_m33_uncertain_and_says_so(tmp_path, capsys,
     assert m33_paper > 0.2 and m33_paper > 2.5 * zigzag["parameters"]["m33"]["relative_bound"]
     assert any(w.startswith("m33 is poorly excited") and "zig-zag" in w for w in paper["warnings"])
     assert not any(w.startswith("m33") for w in zigzag["warnings"])
+    # From the velocities' derivative alone (NMEA navigation), as the paper's +-96 %: m33 capped.
+    derived = _identify(tmp_path, trial("paper", 0, 1), capsys, "--accelerations", "smooth")
+    assert derived["parameters"]["m33"]["relative_bound"] > 0.96 and derived["parameters"]["m33"]["capped"]
+    assert any(w.startswith("m33 is poorly excited") for w in derived["warnings"])
 
 
 def test_eq15_against_a_case_solved_by_hand():
