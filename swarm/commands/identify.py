@@ -66,11 +66,16 @@ def run_identify(args: argparse.Namespace) -> int:
     for w in report["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     for v in report["validation"]:
-        print(f"  held-out leg {v['leg']} of recording {v['recording']}: fit u {v['fit_u_pct']:.0f} %, "
-              f"v {v['fit_v_pct']:.0f} %, r {v['fit_r_pct']:.0f} %, track {v['fit_track_pct']:.0f} % "
+        print(f"  held-out leg {v['leg']} of recording {v['recording']}: fit u {_pct(v['fit_u_pct'])} %, "
+              f"v {_pct(v['fit_v_pct'])} %, r {_pct(v['fit_r_pct'])} %, track {_pct(v['fit_track_pct'])} % "
               f"(rms {v['track_error_m']:.3f} m)")
     print(f"wrote {args.output}")
     return 0
+
+
+def _pct(fit: float) -> str:
+    """A fit in whole per cent ("-" where the measured signal is constant); no "-0"."""
+    return "-" if math.isnan(fit) else str(round(fit))
 
 
 def _positive(text: str) -> float:
