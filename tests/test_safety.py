@@ -7,6 +7,7 @@ Times are the tests' own (a list the clock reads), so every step is exact and ta
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -110,6 +111,39 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
             followed_at = k
     assert followed_at is not None and followed_at <= 3
     assert core.slots["L1"].state.seq == 9 and not core.slots["L1"].stale
+    core.shutdown()
+
+
+def test_states_on_a_leaders_key_that_are_not_of_its_stream_raise_an_alert_and_a_restart_does_not():
+    f = formation(base())
+    clock = [0.0]
+    bus = LoopbackBus()
+    steady = steady_at(f, 0.0)["F1"]
+    hull = LocalHull(f.vessel("F1").settings.params, HullState(*steady.cg, steady.heading, 0.5, 0, 0))
+    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
+    core.start()
+    epochs = {leader.id: 1 for leader in f.leaders}
+
+    def foreign_alerts() -> list[str]:
+        return [a.text for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "leader.foreign"]
+
+    for k in range(1, 24 * 20):  # 24 s at 20 Hz
+        clock[0] = k * PERIOD
+        if k == 40:
+            epochs["L1"] = 2  # L1 restarts at 2 s: a new epoch, its sequence from here on
+        for leader in f.leaders:
+            real = codec.VesselState(leader.id, k, clock[0], *body_state(leader.trajectory, clock[0]),
+                                     epoch=epochs[leader.id])
+            bus.deliver_state(leader.id, codec.encode(real))
+            if leader.id == "L1" and 100 <= k < 400:  # 5-20 s: its epoch copied, one ahead, 3 m aside
+                forged = replace(real, seq=k + 1, state=replace(real.state, y=real.state.y + 3.0))
+                bus.deliver_state("L1", codec.encode(forged))
+        core.tick()
+        if k == 99:
+            assert foreign_alerts() == []  # the restart alone: no alert
+    told = foreign_alerts()
+    assert len(told) == 2 and all("leader L1" in x for x in told), told  # at 5 s and 15 s, then quiet
+    assert core.slots["L2"].gate.foreign == 0
     core.shutdown()
 
 

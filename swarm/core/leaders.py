@@ -34,6 +34,10 @@ from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.prediction import predict
 from vessel.model.reference import leader_view
 
+FOREIGN_WINDOW_S = 1.0  # foreign states of one leader are counted over windows this long [s]
+FOREIGN_ALERT_AFTER = 5  # foreign states in a window that raise an alert (a restart makes 2)
+FOREIGN_ALERT_EVERY_S = 10.0  # at most one such alert a leader this often [s]
+
 Seen = tuple[PointKinematics, Reference | None, PointKinematics]
 """A leader as the relation sees it, its reference, and its hull as measured (for giving way)."""
 
@@ -149,6 +153,8 @@ class LeaderSlot:
     d_m: float = 0.0  # the leader's control-point distance (0 for a virtual leader)
     feedback: float = 1.0  # the follower's share of the leader's deviation it answers
     gate: SequenceGate = field(default_factory=lambda: SequenceGate(0.1))
+    foreign_mark: tuple[int, float] = (0, -math.inf)  # the gate's foreign count at the window's start, and when
+    foreign_told_at: float = -math.inf  # monotonic: the last `leader.foreign` alert
 
     def _seen(self, s: codec.VesselState, age_s: float) -> Seen:
         return seen_leader(s.state, s.accel, s.ref, age_s, self.d_m, self.feedback)
@@ -178,8 +184,10 @@ class LeaderSlot:
 def watch_slots(slots: Iterable[LeaderSlot], now: float, now_wall: float, rule: Freshness,
                 alert: Callable[[str, str, str], None]) -> None:
     """Mark each leader stale or back at `now` (monotonic) and `now_wall` (synchronised), with
-    `alert(level, code, text)` once per change, and a clock offset over its bound once."""
+    `alert(level, code, text)` once per change, a clock offset over its bound once, and states on
+    its key that are not of its stream (`leader.foreign`, at most every FOREIGN_ALERT_EVERY_S)."""
     for slot in slots:
+        _watch_foreign(slot, now, alert)
         age = slot.age(now, now_wall, rule.age_from)
         over = age > rule.stale_after_s or not slot.alive
         if over:
@@ -205,3 +213,19 @@ def watch_slots(slots: Iterable[LeaderSlot], now: float, now_wall: float, rule: 
             alert("warning", "leader.stale", f"leader {slot.id} stale{detail}")
         else:
             alert("info", "leader.back", f"leader {slot.id} back")  # after the hold
+
+
+def _watch_foreign(slot: LeaderSlot, now: float, alert: Callable[[str, str, str], None]) -> None:
+    """An alert when a window saw FOREIGN_ALERT_AFTER refused states not of the leader's stream."""
+    count, since = slot.foreign_mark
+    if since == -math.inf:  # the first look: the window starts now
+        slot.foreign_mark = (slot.gate.foreign, now)
+        return
+    if now - since < FOREIGN_WINDOW_S:
+        return
+    seen = slot.gate.foreign - count
+    slot.foreign_mark = (slot.gate.foreign, now)
+    if seen >= FOREIGN_ALERT_AFTER and now - slot.foreign_told_at >= FOREIGN_ALERT_EVERY_S:
+        slot.foreign_told_at = now
+        alert("warning", "leader.foreign", f"leader {slot.id}: {seen} states in {now - since:.1f} s on its key that "
+              "are not of its stream (another sender, or a replay) were refused")

@@ -29,9 +29,16 @@ The rule:
    running beside a live anchored one is never adopted: it is refused for as long as the anchor
    keeps moving.
 
+Refused states that are not merely late ones of the followed stream (another epoch, the same or a
+later sequence number that does not follow) are counted as `foreign`: a restart makes
+ADOPT_AFTER - 1 of them, a second sender on the key makes them all the time, and the node raises
+an alert on that (`swarm.core.leaders.watch_slots`).
+
 Without authenticated links (a site's certificates and access rules), anyone who can publish on a
-state key can still feed a consistent stream of its own once the real sender falls silent; this
-rule only makes sure that a stray, replayed or single forged state cannot lock the real one out.
+state key can still feed a stream of its own: once the real sender falls silent, or beside it by
+copying its epoch and numbering its states one ahead (then both streams get through, alternately,
+and the alert says so). This rule only makes sure that a stray, replayed or single forged state
+cannot lock the real one out; only a site keeps other senders off the key.
 """
 
 from __future__ import annotations
@@ -88,6 +95,7 @@ class SequenceGate:
     anchor_at: float = 0.0
     adopted: bool = False
     refused: int = 0
+    foreign: int = 0  # refused states that are not late ones of the followed stream
     tracks: list[_Track] = field(default_factory=list)
 
     def offer(self, state: Sequenced, now: float) -> bool:
@@ -96,6 +104,8 @@ class SequenceGate:
             self._accept(state, now)
             return True
         self.refused += 1
+        if state.epoch != self.anchor.epoch or state.seq >= self.anchor.seq:
+            self.foreign += 1
         track = next((x for x in self.tracks if follows(state, now, x.newest, x.newest_at, self.period_s)), None)
         if track is None:
             if len(self.tracks) >= CANDIDATES:
