@@ -96,8 +96,10 @@ def test_only_the_operator_can_command(tmp_path):
         assert ask(operator, keys.all_cmds(FLEET), "operator wildcard") == [b"ack"]
         intruders = {"supervisor": s.open(site.config("supervisor"), listen=()),
                      "view": s.open(site.config("view")),
-                     "L1 direct": s.open(site.config("L1"), listen=(), connect=(site.nodes["F1"].endpoint,))}
-        assert wait_until(lambda: str(f1.info.zid()) in _zids(intruders["L1 direct"].info.peers_zid()), 10.0)
+                     "L1 direct": s.open(site.config("L1"), listen=(), connect=(site.nodes["F1"].endpoint,)),
+                     "F2 direct": s.open(site.config("F2"), listen=(), connect=(site.nodes["F1"].endpoint,))}
+        for direct in ("L1 direct", "F2 direct"):  # a leader's and a vessel's identity, peer to peer
+            assert wait_until(lambda d=direct: str(f1.info.zid()) in _zids(intruders[d].info.peers_zid()), 10.0)
         for who, session in intruders.items():
             assert ask(session, keys.cmd(FLEET, "F1"), who) == [], who
             assert ask(session, keys.all_cmds(FLEET), who) == [], who
