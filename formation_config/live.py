@@ -78,6 +78,22 @@ def _spacing(vessel: Vessel) -> float:
     return min(follow.l_m)
 
 
+def version_problems(new: Formation, current: Formation) -> list[str]:
+    """Why `new` cannot follow `current` as a version of its formation: every error `check_formation`
+    finds, another fleet, other virtual leaders or another rate (empty: none). The supervisor asks
+    this of a version it is asked to apply, and every vessel of one it is announced (without a
+    site, anyone on the network can announce)."""
+    problems = [f"{f.subject}: {f.message}" for f in check_formation(new) if f.severity == "error"]
+    if new.fleet != current.fleet:
+        problems.insert(0, f"it is for fleet '{new.fleet}', not '{current.fleet}'")
+    if new.leaders != current.leaders:
+        problems.append("its virtual leaders differ from the fleet's: leaders fly the trajectories they were "
+                        "launched with and cannot change in flight")
+    if new.rate_hz != current.rate_hz:
+        problems.append(f"its rate is {new.rate_hz:g} Hz, not the fleet's {current.rate_hz:g} Hz")
+    return problems
+
+
 @dataclass
 class LiveFormation:
     """The formation in force during a run, and why it changed (see the module docstring)."""
@@ -114,15 +130,7 @@ class LiveFormation:
 
     def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> bool:
         """A new version requested at t: checked, then switched `SWITCH_DELAY_S` later, or refused."""
-        errors = [f for f in check_formation(new) if f.severity == "error"]
-        problems = [f"{f.subject}: {f.message}" for f in errors]
-        if new.fleet != self.current.fleet:
-            problems.insert(0, f"it is for fleet '{new.fleet}', not '{self.current.fleet}'")
-        if new.leaders != self.current.leaders:
-            problems.append("its virtual leaders differ from the fleet's: leaders fly the trajectories they were "
-                            "launched with and cannot change in flight")
-        if new.rate_hz != self.current.rate_hz:
-            problems.append(f"its rate is {new.rate_hz:g} Hz, not the fleet's {self.current.rate_hz:g} Hz")
+        problems = version_problems(new, self.current)
         if not problems:
             problems = transition_problems(points, new, t + SWITCH_DELAY_S)
         if problems:

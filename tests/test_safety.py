@@ -147,6 +147,25 @@ def test_states_on_a_leaders_key_that_are_not_of_its_stream_raise_an_alert_and_a
     core.shutdown()
 
 
+def test_an_announced_version_is_checked_as_a_formation_file_is():
+    from formation_config.fileformat import parse_formation
+    from tests.test_safety_zenoh import ONE, SINGULAR
+
+    f = parse_formation(ONE, "one.toml")
+    bus = LoopbackBus()
+    core = NodeCore(f, "F1", LocalHull(f.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), bus,
+                    clock=lambda: 0.0, wall_clock=lambda: 0.0)
+    core.start()
+    bus.announce(codec.encode(codec.FormationMessage("chain", SINGULAR, 1, 5.0)))  # from anyone, without a site
+    bus.announce(codec.encode(codec.FormationMessage("chain", ONE.replace("l_m = 3.0", "l_m = 4.0"), 2, 5.0)))
+    core.tick()
+    said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
+    assert said[0][0] == "warning" and "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
+    assert said[1] == ("info", "version 2 announced: switching at 5.00 s")
+    assert [x[1].vessel("F1").follow.l_m for x in core.relation.live.pending] == [4.0]  # only the good one
+    core.shutdown()
+
+
 # --- commands -----------------------------------------------------------------------------------
 
 

@@ -145,8 +145,8 @@ class NodeCore:
     def follow_live(self, t: float) -> bool:
         """Losses and repairs at t (`swarm.core.relation`): subscribe ahead to the leaders a repair
         will give, and switch to them when it is due. True when the relation changed at t."""
-        for text in self.relation.read_announcements():
-            self._alert("info", "formation.version", text)
+        for level, text in self.relation.read_announcements():
+            self._alert(level, "formation.version", text)
         self.relation.lose({s.id for s in self.active if not s.alive}, t)
         ahead = self.relation.upcoming()
         if set(ahead) - set(self.slots):

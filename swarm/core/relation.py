@@ -13,9 +13,11 @@ it). A vessel is *lost* when its presence (liveliness token) has gone:
   vessels).
 
 A new version applied by the operator reaches the node as the supervisor's announcement (checked
-there, with a switch time on the fleet's clock): the node replays it (`formation_config.live.replay`)
-and switches at that time, repairing it at once for the losses it knows. A node that has no place in
-the version in force holds (`in_force` is False) and says so.
+there, with a switch time on the fleet's clock). The node checks it again as a `--formation` file is
+(`formation_config.live.version_problems`: without a site, any peer can put on the formation key) and
+refuses it with an alert, or replays it (`formation_config.live.replay`) and switches at that time,
+repairing it at once for the losses it knows. A node that has no place in the version in force
+holds (`in_force` is False) and says so.
 
 From the tick a loss or an announcement is seen the node also subscribes to the leaders the repair will give it, so
 that their states are fresh when it switches (in lockstep: their states of the switch tick are in);
@@ -28,7 +30,7 @@ from collections import deque
 from pathlib import Path
 
 from formation_config.fileformat import parse_formation
-from formation_config.live import LiveFormation, LogEntry, replay
+from formation_config.live import LiveFormation, LogEntry, replay, version_problems
 from formation_config.model import Formation, Vessel
 from formation_config.repair import repair
 from swarm import codec
@@ -101,8 +103,8 @@ class LiveRelation:
             self.live.restart(node, t)  # it joins at the slot the rule gives (its own node says so too)
         self._back.clear()
 
-    def read_announcements(self) -> list[str]:
-        """Read the announcements received since the last tick; what to say about them."""
+    def read_announcements(self) -> list[tuple[str, str]]:
+        """Read the announcements received since the last tick; what to say about them (level, text)."""
         out = []
         while self.inbox:
             try:
@@ -116,20 +118,23 @@ class LiveRelation:
                 out.append(said)
         return out
 
-    def announce(self, msg: codec.FormationMessage) -> str | None:
-        """A version the supervisor announced: scheduled at its switch time; what to say about it
-        (None: nothing new, such as the supervisor's own copy of a repair this node made)."""
+    def announce(self, msg: codec.FormationMessage) -> tuple[str, str] | None:
+        """A version the supervisor announced: scheduled at its switch time; what to say about it,
+        (level, text) (None: nothing new, such as the supervisor's own copy of a repair this node made)."""
         if (msg.fleet != self.live.current.fleet or msg.switch_at <= 0.0 or msg.version <= self.live.version
                 or msg.version in self._announced):
             return None
         self._announced.add(msg.version)
         try:
-            new = replay(parse_formation(msg.toml, f"announced version {msg.version}", Path.cwd()), msg.changes,
-                         self.live.original)
+            base = parse_formation(msg.toml, f"announced version {msg.version}", Path.cwd())
+            problems = version_problems(base, self.live.current)  # checked as --formation is: see above
+            if problems:
+                return "warning", f"announced version {msg.version} refused: " + "; ".join(problems)
+            new = replay(base, msg.changes, self.live.original)
         except (SwarmError, ValueError, KeyError) as exc:
-            return f"announced version {msg.version} cannot be used: {exc}"
+            return "warning", f"announced version {msg.version} cannot be used: {exc}"
         self.live.schedule(msg.switch_at, new)
-        return f"version {msg.version} announced: switching at {msg.switch_at:.2f} s"
+        return "info", f"version {msg.version} announced: switching at {msg.switch_at:.2f} s"
 
     def upcoming(self) -> tuple[str, ...]:
         """The leaders this node will have once every loss seen so far is repaired, and once the
