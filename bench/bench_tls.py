@@ -5,7 +5,8 @@ A site is made for a two-node formation (L1 leads F1) in a temporary folder. Thi
 sessions that listen: F1 with its site config (mutual TLS, the site's rules, deny by default) and a
 plain peer on TCP. A publisher process opens the matching two: L1 with its site config, connected
 straight to F1's TLS endpoint, and a plain peer connected to the TCP one. It sends, interleaved at
-`--rate` Hz, an encoded VesselState stamped with the wall time on each. Latency = receive wall time -
+`--rate` Hz, the VesselState a virtual leader puts (its hull, accelerations and smooth reference
+along its path, wire version 6) stamped with the wall time, on each. Latency = receive wall time -
 sender time, after decoding (one clock, one machine). The two meshes share no link.
 Run: python bench/bench_tls.py [--count N] [--rate HZ]
 """
@@ -28,12 +29,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from bench_zenoh import FLEET, FORMATION, pct, state_payload  # noqa: E402  (the same leader and follower)
+from bench_zenoh import FLEET, FORMATION, pct  # noqa: E402  (the same leader and follower)
 
+from formation_config.instant import body_state  # noqa: E402
+from formation_config.references import leader_reference, to_numbers  # noqa: E402
 from swarm import codec, keys  # noqa: E402
 from swarm import site as sites  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct  # noqa: E402
+
+
+def state_payload(seq: int) -> bytes:
+    """L1's state at tick `seq`, as `swarm.leader.LeaderNode` encodes it, stamped with the wall time."""
+    leader = FORMATION.leaders[0]
+    t = seq / FORMATION.rate_hz
+    hull, accel = body_state(leader.trajectory, t)
+    return codec.encode(codec.VesselState("L1", seq, time.time(), hull, accel, "formation", codec.FLAG_VIRTUAL,
+                                          to_numbers(leader_reference(leader, t)), 1))
 
 
 def publisher(tcp: str, tls: str, l1_config: str, count: int, rate: float) -> None:
