@@ -108,6 +108,8 @@ class SessionOptions:
                 conf.insert_json5(key, json.dumps(value))
             except Exception as exc:
                 raise InputError(f"zenoh option {key} = {value!r} is refused: {exc}") from exc
+        if self.config_file:
+            _refuse_a_plaintext_default(conf, self.config_file)
         return conf
 
     def open(self) -> zenoh.Session:
@@ -127,6 +129,20 @@ class SessionOptions:
 
         return (f"mode {chosen.get('mode', 'as in ' + source)}, listen {shown('listen/endpoints')}, "
                 f"connect {shown('connect/endpoints')}")
+
+
+def _refuse_a_plaintext_default(conf: zenoh.Config, path: str) -> None:
+    """A config file that sets up TLS but leaves `listen/endpoints` to zenoh would also get zenoh's
+    default listener, plaintext TCP on every interface (`tcp/[::]:0` for a peer): refused."""
+    def value(key: str) -> Any:
+        return json.loads(conf.get_json(key))
+
+    tls = any(value(f"transport/link/tls/root_ca_certificate{x}") for x in ("", "_base64"))
+    listen, mode = value("listen/endpoints"), value("mode") or "peer"
+    if tls and isinstance(listen, dict) and listen.get(mode) and not value("transport/link/protocols"):
+        raise InputError(f"zenoh config file '{path}' sets up TLS but no listen/endpoints, so zenoh would also listen "
+                         f"in plaintext on {', '.join(listen[mode])}: set listen/endpoints (such as "
+                         "[\"tls/HOST:PORT\"], or [] for none)")
 
 
 def direct(callback: Any) -> Any:

@@ -126,3 +126,19 @@ def test_the_command_line_sets_only_what_it_names_over_a_config_file(tmp_path):
     assert (options.mode, options.listen, options.connect, options.multicast_scouting) == (None, None, None, None)
     options = options_from_args(parser.parse_args(["--zenoh-config", "x", "--listen", "tls/127.0.0.1:1"]))
     assert options.listen == ("tls/127.0.0.1:1",) and options.connect is None
+
+
+def test_a_tls_config_file_that_leaves_the_listener_to_zenoh_is_refused(tmp_path):
+    import pytest
+
+    from vessel.errors import InputError
+
+    tls = {"root_ca_certificate": "ca.pem", "enable_mtls": True}
+    config = tmp_path / "own.json5"
+    config.write_text(json.dumps({"mode": "peer", "transport": {"link": {"tls": tls}}}))
+    with pytest.raises(InputError, match=r"would also listen in plaintext on tcp/\[::\]:0"):
+        SessionOptions(config_file=str(config)).config()  # zenoh's default listener: plaintext TCP, every interface
+    SessionOptions(config_file=str(config), listen=("tls/127.0.0.1:1",)).config()  # the command line sets it
+    for fixed in ({"listen": {"endpoints": []}}, {"mode": "client"}, {"listen": {"endpoints": ["tls/127.0.0.1:1"]}}):
+        config.write_text(json.dumps({"mode": "peer", "transport": {"link": {"tls": tls}}} | fixed))
+        SessionOptions(config_file=str(config)).config()
