@@ -29,16 +29,18 @@ The rule:
    running beside a live anchored one is never adopted: it is refused for as long as the anchor
    keeps moving.
 
-Refused states that are not merely late ones of the followed stream (another epoch, the same or a
-later sequence number that does not follow) are counted as `foreign`: a restart makes
-ADOPT_AFTER - 1 of them, a second sender on the key makes them all the time, and the node raises
-an alert on that (`swarm.core.leaders.watch_slots`).
+Refused states that are not merely late ones of the followed stream (a late state is older in
+both sequence and sender time; these are of another epoch, or not older in one of the two) are
+counted as `foreign`: a restart makes ADOPT_AFTER - 1 of them, a second sender on the key makes
+them all the time, and the node raises an alert on that (`swarm.core.leaders.watch_slots`).
 
 Without authenticated links (a site's certificates and access rules), anyone who can publish on a
 state key can still feed a stream of its own: once the real sender falls silent, or beside it by
-copying its epoch and numbering its states one ahead (then both streams get through, alternately,
-and the alert says so). This rule only makes sure that a stray, replayed or single forged state
-cannot lock the real one out; only a site keeps other senders off the key.
+copying its epoch and numbering its states ahead of the real ones (then the forger's states get
+through, and the real ones are refused; the alert says so unless the forger also stamps its
+states ahead in time, so that the real ones look merely late). This rule only makes sure that a
+stray, replayed or single forged state cannot lock the real one out; only a site keeps other
+senders off the key.
 """
 
 from __future__ import annotations
@@ -104,8 +106,8 @@ class SequenceGate:
             self._accept(state, now)
             return True
         self.refused += 1
-        if state.epoch != self.anchor.epoch or state.seq >= self.anchor.seq:
-            self.foreign += 1
+        if state.epoch != self.anchor.epoch or state.seq >= self.anchor.seq or state.t > self.anchor.t:
+            self.foreign += 1  # a late state of the same sender is older in both sequence and time
         track = next((x for x in self.tracks if follows(state, now, x.newest, x.newest_at, self.period_s)), None)
         if track is None:
             if len(self.tracks) >= CANDIDATES:
