@@ -32,12 +32,24 @@ from formation_config.live import SWITCH_DELAY_S, LiveFormation, LogEntry
 from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.keys import SUPERVISOR_ID
-from swarm.session import wait_for_tokens
+from swarm.session import MAX_MESSAGE_BYTES, wait_for_tokens
 from vessel.errors import SwarmError
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point
 
-MAX_REQUEST = 512 * 1024  # bytes of an apply request
+MAX_REQUEST = MAX_MESSAGE_BYTES  # bytes of an apply request: a larger one is dropped by zenoh as it arrives
+# The bytes of a version's formation file: its announcement must fit the codec's MAX_PAYLOAD (every
+# vessel refuses a larger one), with room for the changes that later repairs add to it.
+MAX_FORMATION_BYTES = codec.MAX_PAYLOAD - 8 * 1024
+
+
+def too_large(text: str) -> str | None:
+    """Why a formation file is too large to be a version of a running fleet; None when it is not."""
+    size = len(text.encode("utf-8"))
+    if size <= MAX_FORMATION_BYTES:
+        return None
+    return (f"the formation file is {size} bytes, and a version announced to the fleet carries at most "
+            f"{MAX_FORMATION_BYTES} (every vessel would refuse it): shorten its comments")
 
 
 def apply_request(text: str, at: float | None = None) -> bytes:
@@ -50,6 +62,9 @@ def ask_apply(session: zenoh.Session, fleet: str, text: str, timeout_s: float,
     """Ask the supervisor to apply `text`; its answer (None: no answer within `timeout_s`). The
     query waits for the supervisor's token first: its queryable travels ahead of it, so that the one
     request (it is not repeated: applying is not idempotent) is not lost on a session just opened."""
+    problem = too_large(text)
+    if problem:  # refused here as the supervisor would: a request over MAX_REQUEST would not even arrive
+        return {"accepted": False, "findings": [problem]}
     if not wait_for_tokens(session, [keys.alive(fleet, SUPERVISOR_ID)], threading.Event(), timeout_s):
         return None
     for reply in session.get(keys.formation_apply(fleet), payload=apply_request(text, at), timeout=timeout_s):
@@ -123,6 +138,8 @@ class Versions:
                 raise ValueError("wants {'toml': text, 'at': seconds or absent}")
         except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
             return {"accepted": False, "findings": [f"the request is not an apply request: {exc}"]}, None
+        if too_large(text):
+            return {"accepted": False, "findings": [str(too_large(text))]}, None
         try:
             new = parse_formation(text, "the applied formation", Path.cwd())
         except SwarmError as exc:

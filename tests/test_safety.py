@@ -166,6 +166,25 @@ def test_an_announced_version_is_checked_as_a_formation_file_is():
     core.shutdown()
 
 
+def test_a_version_too_large_for_its_announcement_is_refused_before_anything_changes():
+    import time
+
+    from formation_config.fileformat import parse_formation
+    from swarm.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
+    from tests.test_safety_zenoh import ONE
+
+    versions = Versions(parse_formation(ONE, "one.toml"), ONE, time.time)
+    farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
+    padded = farther + "#" * (MAX_FORMATION_BYTES - len(farther)) + "\n"  # one byte over
+    answer, announcement = versions.apply(apply_request(padded), {})
+    assert not answer["accepted"] and announcement is None and "bytes" in answer["findings"][0]
+    assert not versions.live.pending and versions.live.version == 0
+    assert ask_apply(None, "chain", padded, 1.0) == answer  # type: ignore[arg-type]  # not sent at all
+    answer, announcement = versions.apply(apply_request(padded[:-2] + "\n"), {})  # at the bound: announced
+    assert answer["accepted"] and announcement is not None
+    assert codec.decode(codec.encode(announcement), "F") == announcement  # every vessel can read it
+
+
 # --- commands -----------------------------------------------------------------------------------
 
 

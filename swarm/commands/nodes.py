@@ -35,6 +35,7 @@ from swarm.processes import Runner, serve
 from swarm.reach import gather_acks, no_answer, present, query_status
 from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
 from swarm.supervisor import Supervisor, sampling
+from swarm.versions import too_large
 from swarm.world_link import WorldLink
 from vessel.errors import InputError
 
@@ -284,6 +285,9 @@ def run_supervisor(args: argparse.Namespace) -> int:
               f"{sum(f.severity == 'error' for f in findings)} errors (see above)", file=sys.stderr)
         return 1
     text = Path(args.formation).read_text(encoding="utf-8")
+    too_big = too_large(text)  # the formation it serves must fit one message
+    if too_big:
+        raise InputError(f"the supervisor refuses '{args.formation}': {too_big}")
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
     options = options_from_args(args)
