@@ -285,9 +285,8 @@ def run_supervisor(args: argparse.Namespace) -> int:
               f"{sum(f.severity == 'error' for f in findings)} errors (see above)", file=sys.stderr)
         return 1
     text = Path(args.formation).read_text(encoding="utf-8")
-    too_big = too_large(text)  # the formation it serves must fit one message
-    if too_big:
-        raise InputError(f"the supervisor refuses '{args.formation}': {too_big}")
+    if too_large(text):  # the formation it serves must fit one message
+        raise InputError(f"the supervisor refuses '{args.formation}': {too_large(text)}")
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
     options = options_from_args(args)
