@@ -7,6 +7,7 @@ Times are the tests' own (a list the clock reads), so every step is exact and ta
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
@@ -111,6 +112,77 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
     assert followed_at is not None and followed_at <= 3
     assert core.slots["L1"].state.seq == 9 and not core.slots["L1"].stale
     core.shutdown()
+
+
+def test_states_on_a_leaders_key_that_are_not_of_its_stream_raise_an_alert_and_a_restart_does_not():
+    f = formation(base())
+    clock = [0.0]
+    bus = LoopbackBus()
+    steady = steady_at(f, 0.0)["F1"]
+    hull = LocalHull(f.vessel("F1").settings.params, HullState(*steady.cg, steady.heading, 0.5, 0, 0))
+    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
+    core.start()
+    epochs = {leader.id: 1 for leader in f.leaders}
+
+    def foreign_alerts() -> list[str]:
+        return [a.text for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "leader.foreign"]
+
+    for k in range(1, 24 * 20):  # 24 s at 20 Hz
+        clock[0] = k * PERIOD
+        if k == 40:
+            epochs["L1"] = 2  # L1 restarts at 2 s: a new epoch, its sequence from here on
+        for leader in f.leaders:
+            real = codec.VesselState(leader.id, k, clock[0], *body_state(leader.trajectory, clock[0]),
+                                     epoch=epochs[leader.id])
+            bus.deliver_state(leader.id, codec.encode(real))
+            if leader.id == "L1" and 100 <= k < 400:  # 5-20 s: its epoch copied, one ahead, 3 m aside
+                forged = replace(real, seq=k + 1, state=replace(real.state, y=real.state.y + 3.0))
+                bus.deliver_state("L1", codec.encode(forged))
+        core.tick()
+        if k == 99:
+            assert foreign_alerts() == []  # the restart alone: no alert
+    told = foreign_alerts()
+    assert len(told) == 2 and all("leader L1" in x for x in told), told  # at 5 s and 15 s, then quiet
+    assert core.slots["L2"].gate.foreign == 0
+    core.shutdown()
+
+
+def test_an_announced_version_is_checked_as_a_formation_file_is():
+    from formation_config.fileformat import parse_formation
+    from tests.test_safety_zenoh import ONE, SINGULAR
+
+    f = parse_formation(ONE, "one.toml")
+    bus = LoopbackBus()
+    core = NodeCore(f, "F1", LocalHull(f.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), bus,
+                    clock=lambda: 0.0, wall_clock=lambda: 0.0)
+    core.start()
+    bus.announce(codec.encode(codec.FormationMessage("chain", SINGULAR, 1, 5.0)))  # from anyone, without a site
+    bus.announce(codec.encode(codec.FormationMessage("chain", ONE.replace("l_m = 3.0", "l_m = 4.0"), 2, 5.0)))
+    core.tick()
+    said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
+    assert said[0][0] == "warning" and "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
+    assert said[1] == ("info", "version 2 announced: switching at 5.00 s")
+    assert [x[1].vessel("F1").follow.l_m for x in core.relation.live.pending] == [4.0]  # only the good one
+    core.shutdown()
+
+
+def test_a_version_too_large_for_its_announcement_is_refused_before_anything_changes():
+    import time
+
+    from formation_config.fileformat import parse_formation
+    from swarm.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
+    from tests.test_safety_zenoh import ONE
+
+    versions = Versions(parse_formation(ONE, "one.toml"), ONE, time.time)
+    farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
+    padded = farther + "#" * (MAX_FORMATION_BYTES - len(farther)) + "\n"  # one byte over
+    answer, announcement = versions.apply(apply_request(padded), {})
+    assert not answer["accepted"] and announcement is None and "bytes" in answer["findings"][0]
+    assert not versions.live.pending and versions.live.version == 0
+    assert ask_apply(None, "chain", padded, 1.0) == answer  # type: ignore[arg-type]  # not sent at all
+    answer, announcement = versions.apply(apply_request(padded[:-2] + "\n"), {})  # at the bound: announced
+    assert answer["accepted"] and announcement is not None
+    assert codec.decode(codec.encode(announcement), "F") == announcement  # every vessel can read it
 
 
 # --- commands -----------------------------------------------------------------------------------
