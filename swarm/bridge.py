@@ -43,12 +43,17 @@ from formation_config.fileformat import parse_formation
 from formation_config.live import replay
 from formation_config.model import Formation
 from swarm import codec, foxglove_scene, schemas
-from swarm.scene import Boat, FleetPicture
+from swarm.scene import KEEP_TICKS, Boat, FleetPicture
 
 NS = 1_000_000_000
-# Lockstep: how many ticks a picture waits for a late state of its tick (a leader's states can reach
-# this process by another route than its followers'), before it is drawn with what is there.
-WAIT_TICKS = 40
+# Lockstep: a picture of tick k waits for every node's state of k (a leader's states can reach this
+# process by another route than its followers', and late: a stall of 0.2 s of wall time at start-up
+# is tens of ticks, hundreds in a fast run). A node behind k counts as stopped once nothing of it
+# has arrived for STALL_S of wall time; and no picture waits for more than WAIT_TICKS ticks of the
+# newest vessel's, so that its states are still held (`scene.KEEP_TICKS`, with the virtual leaders'
+# 20 ticks ahead): then it is drawn with what is there.
+STALL_S = 1.0
+WAIT_TICKS = KEEP_TICKS - 32
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +125,7 @@ class Bridge:
         self._vessel_time_s: dict[str, float] = {}
         self._next_tick: int | None = None
         self._last_scene_s = -math.inf
+        self._heard_ns: dict[str, int] = {}  # lockstep: when each node's newest state arrived (wall)
         self.rejected_formations = 0
         self.picture_errors = 0
         self.version = 0  # of the formation drawn
@@ -182,8 +188,9 @@ class Bridge:
 
     # --- messages in ----------------------------------------------------------------------------
 
-    def accept(self, key: str, msg: codec.Message) -> list[Out]:
-        """The channel messages of one decoded message on `key` (nothing for commands and acks)."""
+    def accept(self, key: str, msg: codec.Message, arrived_ns: int | None = None) -> list[Out]:
+        """The channel messages of one decoded message on `key` (nothing for commands and acks);
+        `arrived_ns`: when it arrived (wall clock; default now)."""
         kind = key.rsplit("/", 1)[-1]
         if kind == "truth" and isinstance(msg, codec.WorldTruth):  # one channel per vessel and part, as kept
             return [out for part, items in (("hull", msg.hulls), ("actuators", msg.actuators), ("record", msg.records))
@@ -218,6 +225,8 @@ class Bridge:
             if isinstance(msg, codec.Alert):
                 log = foxglove_scene.log(msg, t_ns).encode()
                 outs.append(Out(self._spec(self.view_topic("log"), "log"), log, t_ns))
+            if self.scenes and self.lockstep and isinstance(msg, codec.VesselState):
+                self._heard_ns[msg.id] = self.wall_ns() if arrived_ns is None else arrived_ns
             if self.scenes and vessel and isinstance(msg, codec.VesselState):
                 outs += self._due_scenes(msg)
         except Exception:  # the picture is an addition: the message itself is kept whatever happens to it
@@ -237,9 +246,29 @@ class Bridge:
         assert newest is not None
         if self._next_tick is None:  # on the telemetry's ticks: a multiple of the sampling interval
             self._next_tick = -(-msg.seq // self.scene_every) * self.scene_every
+        now = self._heard_ns[msg.id]
+        stopped = {n for n, heard in self._heard_ns.items() if now - heard >= STALL_S * NS}
         tick = self._next_tick
-        while tick <= newest and (picture.has_tick(tick, WAIT_TICKS) or newest >= tick + WAIT_TICKS):
+        while tick <= newest and (picture.has_tick(tick, stopped) or newest >= tick + WAIT_TICKS):
             outs += self.scene(tick)[1]
+            tick += self.scene_every
+        self._next_tick = tick
+        return outs
+
+    def flush(self) -> list[Out]:
+        """The pictures still waiting for a late state, drawn with what is there (the end of a
+        recording), up to the newest vessel's tick."""
+        picture = self.picture
+        if not (self.scenes and self.lockstep) or picture is None or self._next_tick is None:
+            return []
+        newest = picture.newest_tick()
+        outs: list[Out] = []
+        tick = self._next_tick
+        while newest is not None and tick <= newest:
+            try:
+                outs += self.scene(tick)[1]
+            except Exception:  # as in `accept`: the picture is an addition
+                self.picture_errors += 1
             tick += self.scene_every
         self._next_tick = tick
         return outs

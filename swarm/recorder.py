@@ -34,7 +34,7 @@ from mcap.writer import CompressionType, Writer
 
 from formation_config.model import Formation
 from swarm import codec, keys
-from swarm.bridge import Bridge, ChannelSpec
+from swarm.bridge import Bridge, ChannelSpec, Out
 from swarm.session import direct
 
 RECORDER_ID = "recorder"
@@ -95,10 +95,13 @@ class Recorder:
             except codec.WireError:
                 self.rejected += 1
                 continue
-            for out in self.bridge.accept(key, msg):
-                self.writer.add_message(channel_id=self._channel(out.channel), log_time=out.log_time_ns,
-                                        publish_time=arrived, data=out.data, sequence=self.count)
-                self.count += 1
+            self._write(self.bridge.accept(key, msg, arrived), arrived)
+
+    def _write(self, outs: list[Out], arrived: int) -> None:
+        for out in outs:
+            self.writer.add_message(channel_id=self._channel(out.channel), log_time=out.log_time_ns,
+                                    publish_time=arrived, data=out.data, sequence=self.count)
+            self.count += 1
 
     def start(self) -> None:
         for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet), keys.sim_clock(self.fleet)):
@@ -133,5 +136,6 @@ class Recorder:
                 with contextlib.suppress(Exception):
                     item.undeclare()
             self._write_queued()
+            self._write(self.bridge.flush(), time.time_ns())
             self.writer.finish()
             self._file.close()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -26,7 +27,7 @@ from swarm.core.leaders import seen_leader
 from vessel.model.geometry import control_point
 from vessel.model.relation import desired_point
 
-KEEP_TICKS = 128  # lockstep: states kept per node by tick (virtual leaders run 20 ticks ahead)
+KEEP_TICKS = 256  # lockstep: states kept per node by tick (virtual leaders run 20 ticks ahead)
 LAG_TICKS = 5  # lockstep: a node this far behind the newest tick has stopped (it is drawn where it stopped)
 ALERTS_KEPT = 20
 
@@ -127,16 +128,18 @@ class FleetPicture:
                    if n.newest is not None and n.newest.seq >= newest - LAG_TICKS]
         return min(running)
 
-    def has_tick(self, tick: int, stopped_after: int = LAG_TICKS) -> bool:
+    def has_tick(self, tick: int, stopped: Collection[str] = ()) -> bool:
         """Lockstep: whether every node (vessels and leaders) has its state of `tick` here, but for
-        those more than `stopped_after` ticks behind the newest, which have stopped. A node not heard
-        from yet is waited for. (A node's states may come by another route than its followers', so
-        a node a few ticks behind here may well be running.)"""
-        newest = self.newest_tick()
-        for node in self.nodes.values():
-            if node.newest is not None and newest is not None and node.newest.seq < newest - stopped_after:
+        those named in `stopped` (the caller's judgement: silent for long) that are behind it, and
+        those already past it without it (that state was lost on the way: it will not come). A node
+        not heard from yet, or behind and not stopped, is waited for: its states may come by another
+        route than its followers', and late."""
+        for node_id, node in self.nodes.items():
+            if tick in node.by_seq:
                 continue
-            if tick not in node.by_seq:
+            if node.newest is None:
+                return False
+            if node.newest.seq < tick and node_id not in stopped:
                 return False
         return True
 

@@ -12,12 +12,12 @@ import pytest
 from mcap.reader import make_reader
 
 from sim_harness.recording import read_mcap
+from sim_harness.scenarios import load_scenario
 from swarm import codec, schemas
 from swarm.cli import main
 from tests.foxglove_helpers import Protobuf, flat_earth, foxglove_readable, matches, message_fields
 from tests.zenoh_helpers import ROOT
 
-pytestmark = pytest.mark.slow
 DURATION_S = 8.0
 RATE_HZ = 20.0
 ORIGIN = (47.3769, 8.5417)
@@ -43,6 +43,7 @@ def test_schemas_are_the_codec_dataclasses_in_foxglove_form():
     assert foxglove_readable(schemas.STATUS_SCHEMA) == []
 
 
+@pytest.mark.slow
 def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
     source = (ROOT / "formation_config" / "examples" / "paper-straight.toml").read_text(encoding="utf-8")
     formation = tmp_path / "straight.toml"
@@ -142,6 +143,56 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
     _formation, states, telemetry = read_mcap(out / "run.mcap")
     # Telemetry at the formation's telemetry_hz (default 5 Hz: every 4th tick) and at each change of mode.
     assert len(states["F1"]) == ticks + 1 - first and len(telemetry["F1"]) >= (ticks + 1 - first) // 4
+
+
+def test_a_picture_waits_for_a_leader_whose_states_come_late():
+    """Lockstep: L2's states after its first stop arriving for 0.15 s of wall time, while F1 runs on
+    140 ticks (a fast run: 1 ms a tick). Each scene still draws L2 at its own tick, as it draws F1;
+    a leader silent for longer than the stall limit is drawn where it stopped."""
+    from swarm.bridge import STALL_S, Bridge
+    from vessel.model.dynamics import BodyAcceleration, HullState
+
+    formation = load_scenario("paper-straight").formation
+    bridge = Bridge(FLEET.split("/")[1], lockstep=True, formation=formation, scene_hz=5.0)
+    still = BodyAcceleration(0.0, 0.0, 0.0)
+
+    def state(vid: str, k: int, y: float) -> tuple[str, codec.VesselState]:
+        hull = HullState(3.5 + 0.025 * k if vid != "F1" else 0.025 * k, y, 0.0, 0.5, 0.0, 0.0)
+        return f"{FLEET}/vessel/{vid}/state", codec.VesselState(vid, k, k / RATE_HZ, hull, still, "formation")
+
+    arrivals: list[tuple[int, tuple[str, codec.VesselState]]] = []
+    ms = 1_000_000
+    for k in range(0, 141):
+        arrivals.append((k * ms, state("F1", k, 0.0)))
+        arrivals.append((k * ms, state("L1", k + 20, -0.75)))
+        late = 150 * ms if k >= 1 else 0  # L2's ticks 21-160 come in one burst at 150 ms
+        arrivals.append((late, state("L2", k + 20, 0.75)))
+    arrivals.append((151 * ms, state("F1", 141, 0.0)))
+    arrivals += [(0, state(lid, k, y)) for lid, y in (("L1", -0.75), ("L2", 0.75)) for k in range(20)]
+    scenes = []
+    for arrived, (key, msg) in sorted(arrivals, key=lambda item: item[0]):
+        scenes += [o for o in bridge.accept(key, msg, arrived) if o.channel.topic.endswith("/scene")]
+    decoder = Protobuf()
+    spec = scenes[0].channel
+    drawn = {round(o.log_time_ns * RATE_HZ / 1e9): {e.id: e for e in decoder.decode(
+        spec.schema_name, spec.schema, o.data).entities} for o in scenes}
+    assert sorted(drawn) == list(range(0, 141, 4))
+    for k, entities in drawn.items():
+        for lid in ("L1", "L2"):
+            assert entities[f"leader/{lid}"].arrows[0].pose.position.x == 3.5 + 0.025 * k, (lid, k)
+        assert entities["hull/F1"].cubes[0].pose.position.x == 0.025 * k and "slot/F1" in entities
+    # L2 goes silent after tick 160; F1 runs on past the stall limit: the pictures go on without it.
+    last = 160
+    after = []
+    for k in range(142, 400):
+        key, msg = state("F1", k, 0.0)
+        after += [o for o in bridge.accept(key, msg, round((0.2 + STALL_S) * 1e9) + k * ms)
+                  if o.channel.topic.endswith("/scene")]
+        bridge.accept(*state("L1", k + 20, -0.75), round((0.2 + STALL_S) * 1e9) + k * ms)
+    ticks = [round(o.log_time_ns * RATE_HZ / 1e9) for o in after]
+    assert ticks[0] == 144 and ticks[-1] >= 396 - 4
+    final = {e.id: e for e in decoder.decode(spec.schema_name, spec.schema, after[-1].data).entities}
+    assert final["leader/L2"].arrows[0].pose.position.x == 3.5 + 0.025 * last
 
 
 def test_record_refuses_a_bad_origin(tmp_path, capsys):
