@@ -1,11 +1,12 @@
 """`swarm sim run SCENARIO --engine processes`: the whole fleet as processes over Zenoh.
 
-The launcher starts a router on a free loopback port, the recorder, the supervisor, every virtual
-leader, every vessel (`--io world`) and the world; shows progress; when the world is done it stops
-the rest and reads the world's metrics. If any process dies first it says which and how, tears the
-others down and exits non-zero. Children are ended by pid (SIGTERM, then SIGKILL after a grace
-period); none is left behind. SIGINT, SIGTERM and SIGHUP stop the run the same way; if the
-launcher itself is killed outright, every child notices through its lifeline
+The launcher starts a router on a free loopback port (printed on stderr as a `SWARM_CONNECT=...`
+line, for `swarm view`, `swarm status` and `swarm cmd` to attach to the run), the recorder, the
+supervisor, every virtual leader, every vessel (`--io world`) and the world; shows progress; when
+the world is done it stops the rest and reads the world's metrics. If any process dies first it
+says which and how, tears the others down and exits non-zero. Children are ended by pid (SIGTERM,
+then SIGKILL after a grace period); none is left behind. SIGINT, SIGTERM and SIGHUP stop the run
+the same way; if the launcher itself is killed outright, every child notices through its lifeline
 (`swarm.processes.Lifeline`) and stops by itself, the recorder closing its MCAP.
 """
 
@@ -28,6 +29,7 @@ from sim_harness.scenarios import BUILT_INS, load_scenario
 from sim_harness.world import PROGRESS
 from sim_harness.world_events import RESTART
 from swarm.processes import STOP_SIGNALS, Child, Lifeline, free_port, free_udp_port, terminate, wait_for_port
+from swarm.reach import connect_line
 from swarm.site import Site
 from swarm.site import load as load_site
 from vessel.errors import InputError
@@ -274,6 +276,8 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             launch.children[0].start(logs, lifeline)
             if not wait_for_port(port, 15.0, host):
                 raise InputError(f"the router did not open port {host}:{port}")
+            if not quiet and launch.site is None:  # for `swarm view`, `status --watch` and `cmd` to attach
+                print(connect_line(f"tcp/{host}:{port}"), file=sys.stderr, flush=True)
             emulators = [c for c in launch.children if c.name.endswith(LINK_SUFFIX)]
             for child in emulators:
                 child.start(logs, lifeline)

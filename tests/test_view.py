@@ -83,15 +83,15 @@ class LiveRun:
         self.page_url = _wait_line(lines, r"^page: (http://\S+)$", 10.0).group(1)
 
     def _router_port(self) -> int:
+        """From the launcher's `SWARM_CONNECT=tcp/127.0.0.1:PORT` line, as a user would attach."""
         found: list[int] = []
 
         def look() -> bool:
-            out = subprocess.run(["ps", "-ww", "-o", "args=", "--ppid", str(self.launcher.pid)],
-                                 capture_output=True, text=True).stdout
-            found.extend(int(m) for m in re.findall(r"swarm router --listen tcp/127\.0\.0\.1:(\d+)", out))
+            text = (self.out.parent / "launcher.log").read_text(errors="replace")
+            found.extend(int(m) for m in re.findall(r"^SWARM_CONNECT=tcp/127\.0\.0\.1:(\d+)$", text, re.M))
             return bool(found) or self.launcher.poll() is not None
 
-        assert wait_until(look, 30.0, 0.1) and found, "the launcher started no router"
+        assert wait_until(look, 30.0, 0.1) and found, "the launcher printed no SWARM_CONNECT line"
         return found[0]
 
     def stop(self) -> dict[tuple[str, int], dict[str, Any]]:
