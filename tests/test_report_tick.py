@@ -90,12 +90,19 @@ def test_the_report_of_the_recording_equals_the_world_paper_straight(straight, t
         assert (tmp_path / "report" / name).read_bytes()[:4] == b"\x89PNG"
 
 
-def test_the_processes_engine_writes_the_csv_and_figures(straight):
+def test_the_processes_engine_writes_the_csv_and_figures(straight, tmp_path, capsys):
+    """The same files as the in-process engine's run of the same scenario, and the same CSV to the byte."""
     for name in ("F1.csv", "F1_trajectory.png", "F1_outputs.png", "F1_inputs.png", "F1_states.png",
                  "fleet.png", "errors.png"):
         assert (straight / name).is_file(), name
     metrics = json.loads((straight / "metrics.json").read_text())
     assert metrics["engine"] == "processes" and metrics["world"]["ticks"] == 801
+    alone = tmp_path / "in-process"
+    assert main(["sim", "run", "paper-straight", "--duration", "40", "--out", str(alone), "--json"]) == 0
+    capsys.readouterr()
+    files = sorted(p.name for p in alone.iterdir())
+    assert set(files) <= {p.name for p in straight.iterdir()}, files
+    assert (alone / "F1.csv").read_bytes() == (straight / "F1.csv").read_bytes()
 
 
 def test_the_report_of_the_recording_equals_the_world_wedge_7(tmp_path, capsys):
