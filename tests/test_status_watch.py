@@ -49,6 +49,8 @@ def test_watch_draws_every_node_and_its_mode(capsys):
                 assert rows[vid][3] in (modes[vid], "init", "formation"), frame  # the mode it is in (it may move on)
                 assert rows[vid][4] != "-", frame  # and why
                 assert rows[vid][7].endswith("%"), frame  # saturation share of its telemetry
+                assert float(rows[vid][5]) >= 0.0 and 0.0 <= float(rows[vid][6]) < 5.0, frame  # error, state age
+                assert rows[vid][8] != "-", frame  # the last alert about it (its own or the supervisor's)
                 assert rows[vid][2] == "yes", frame
             assert rows["L1"][1] == "leader" and rows["L1"][3] == "formation", frame
             assert "supervisor answering" in frame
