@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import io
 import signal
+import threading
 import time
 
 import pytest
 from rich.console import Console
 
 from formation_config.fileformat import formation_from_mapping
-from swarm import keys
+from swarm import codec, keys
 from swarm.cli import build_parser, main
 from swarm.leader import LeaderNode
 from swarm.supervisor import Supervisor
@@ -39,8 +40,24 @@ def test_watch_draws_every_node_and_its_mode(capsys):
             assert wait_until(lambda: all(v.last is not None and v.last.mode is not Mode.IDLE for v in vessels), 20.0)
             link = ["--fleet", "chain", "--connect", h.endpoint]
 
-            # Through the command line: written to a pipe, the last frame is printed.
-            assert main(["status", "--watch", "--count", "3", "--interval", "0.5", *link]) == 0
+            # Through the command line: written to a pipe, the last frame is printed. F2 raises an
+            # alert (again every 0.1 s, so that the watch has subscribed to one of them).
+            alerting = threading.Event()
+            publisher = h.hub.declare_publisher(keys.alert("chain", "F2"))
+            alert = codec.encode(codec.Alert("F2", 0.0, "warning", "test.alert", "a test alert"))
+
+            def raise_alerts() -> None:
+                while not alerting.wait(0.1):
+                    publisher.put(alert)
+
+            raiser = threading.Thread(target=raise_alerts, daemon=True)
+            raiser.start()
+            try:
+                assert main(["status", "--watch", "--count", "3", "--interval", "0.5", *link]) == 0
+            finally:
+                alerting.set()
+                raiser.join(timeout=5)
+                publisher.undeclare()
             frame = capsys.readouterr().out
             rows = table_rows(frame)
             assert {"L1", "F1", "F2"} <= set(rows), frame
@@ -50,9 +67,9 @@ def test_watch_draws_every_node_and_its_mode(capsys):
                 assert rows[vid][4] != "-", frame  # and why
                 assert rows[vid][7].endswith("%"), frame  # saturation share of its telemetry
                 assert float(rows[vid][5]) >= 0.0 and 0.0 <= float(rows[vid][6]) < 5.0, frame  # error, state age
-                assert rows[vid][8] != "-", frame  # the last alert about it (its own or the supervisor's)
                 assert rows[vid][2] == "yes", frame
             assert rows["L1"][1] == "leader" and rows["L1"][3] == "formation", frame
+            assert rows["F2"][8] == "warning: test.alert: a test alert", frame  # its last alert
             assert "supervisor answering" in frame
 
             # On a terminal the table is redrawn in place, once per interval.
