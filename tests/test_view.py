@@ -16,7 +16,7 @@ import sys
 import threading
 import time
 import urllib.request
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -24,7 +24,8 @@ import pytest
 import websockets
 from mcap.reader import make_reader
 
-from swarm import schemas
+from swarm import codec, keys, schemas
+from swarm.session import SessionOptions
 from tests.foxglove_helpers import Protobuf, foxglove_readable
 from tests.zenoh_helpers import ROOT, wait_until
 
@@ -72,6 +73,7 @@ class LiveRun:
             stderr=subprocess.STDOUT)
         self.view: subprocess.Popen[bytes] | None = None
         port = self._router_port()
+        self.endpoint = f"tcp/127.0.0.1:{port}"
         self.view = subprocess.Popen(
             [sys.executable, "-m", "swarm", "view", "--fleet", FLEET, "--clock", "lockstep", "--port", "0",
              "--http-port", "0", "--connect", f"tcp/127.0.0.1:{port}"], cwd=ROOT, stdin=subprocess.DEVNULL,
@@ -242,16 +244,24 @@ READ_PAGE = """(() => {
   const boats = drawn.map(g => {
     const m = g.transform.baseVal.consolidate().matrix;
     return {id: g.dataset.id, x: +g.dataset.x, y: +g.dataset.y, seq: +g.dataset.seq, updates: +g.dataset.updates,
-            moved: +g.dataset.movedM, sx: m.e, sy: m.f, hull: box(g.querySelector(".hull").getBoundingClientRect())};
+            moved: +g.dataset.movedM, mode: g.dataset.mode, sx: m.e, sy: m.f,
+            hull: box(g.querySelector(".hull").getBoundingClientRect())};
   });
   return JSON.stringify({boats, svg: box(document.getElementById("chart").getBoundingClientRect()),
                          slots: document.querySelectorAll("circle.slot").length,
-                         links: document.querySelectorAll("line.link").length});
+                         links: document.querySelectorAll("line.link").length,
+                         rows: Array.from(document.querySelectorAll("#nodes tr")).map(
+                           tr => Array.from(tr.cells).map(c => c.textContent)),
+                         alerts: Array.from(document.querySelectorAll("#alerts li")).map(li => li.textContent)});
 })()"""
 
 
-async def _read_page(page_ws: str, timeout_s: float) -> list[dict[str, Any]]:
-    """What the page says it drew, read every 0.3 s until every boat has moved a metre (bounded)."""
+ALERT = "F1: test.alert: raised by the page test"
+
+
+async def _read_page(page_ws: str, timeout_s: float, between: Callable[[], None]) -> list[dict[str, Any]]:
+    """What the page says it drew, read every 0.3 s (calling `between` each time) until every boat
+    has moved a metre and the alert is listed (bounded)."""
     reads: list[dict[str, Any]] = []
     async with websockets.connect(page_ws, max_size=None) as cdp:
         deadline = time.monotonic() + timeout_s
@@ -269,10 +279,11 @@ async def _read_page(page_ws: str, timeout_s: float) -> list[dict[str, Any]]:
                 reads.append(read)
             boats = {b["id"]: b for b in (read or {"boats": []})["boats"]}
             if len(reads) >= 2 and all(n in boats and boats[n]["updates"] >= 3 and boats[n]["moved"] > 1.0
-                                       for n in NODES):
+                                       for n in NODES) and ALERT in read["alerts"]:
                 break
             if time.monotonic() > deadline:
                 break
+            between()
             await asyncio.sleep(0.3)
     return reads
 
@@ -283,14 +294,24 @@ def test_the_built_in_page_draws_every_boat_moving(tmp_path):
         print(f"skipped: {reason}")
         pytest.skip(reason)
     with live_run(tmp_path) as run:
-        with chromium(run.page_url, tmp_path / "chromium-profile") as page:
-            reads = asyncio.run(_read_page(page, 60.0))
+        # An alert of F1's, put on its key until the page lists it (the run's own come before the view joins).
+        session = SessionOptions(listen=("tcp/127.0.0.1:0",), connect=(run.endpoint,)).open()
+        try:
+            publisher = session.declare_publisher(keys.alert(FLEET, "F1"))
+            alert = codec.encode(codec.Alert("F1", 0.0, "warning", "test.alert", "raised by the page test"))
+            with chromium(run.page_url, tmp_path / "chromium-profile") as page:
+                reads = asyncio.run(_read_page(page, 60.0, lambda: publisher.put(alert)))
+        finally:
+            session.close()
         recorded = run.stop()
     first = {b["id"]: b for b in reads[0]["boats"]}
     last = reads[-1]
     boats = {b["id"]: b for b in last["boats"]}
     assert sorted(boats) == sorted(NODES), "every boat of the fleet is drawn"
     assert last["slots"] == 1 and last["links"] == 2  # F1's slot, and its links to L1 and L2
+    # The table: every node with the mode its boat is drawn in; the alert in the list.
+    assert {row[0]: row[1] for row in last["rows"]} == {b["id"]: b["mode"] for b in boats.values()}
+    assert boats["F1"]["mode"] == "formation" and ALERT in last["alerts"], last["alerts"]
     left, top, width, height = last["svg"]
     for b in boats.values():
         assert b["moved"] > 1.0 and b["updates"] >= 3
