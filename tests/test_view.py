@@ -72,6 +72,7 @@ class LiveRun:
              "--duration", "600", "--out", str(self.out)], cwd=ROOT, stdin=subprocess.DEVNULL, stdout=self.log,
             stderr=subprocess.STDOUT)
         self.view: subprocess.Popen[bytes] | None = None
+        self.topics: dict[str, str] = {}  # the recording's, with their kinds
         port = self._router_port()
         self.endpoint = f"tcp/127.0.0.1:{port}"
         self.view = subprocess.Popen(
@@ -105,6 +106,7 @@ class LiveRun:
         states = {}
         with (self.out / "run.mcap").open("rb") as fh:
             for _s, channel, message in make_reader(fh).iter_messages():
+                self.topics[channel.topic] = channel.metadata["kind"]
                 if channel.topic.endswith("/state"):
                     d = json.loads(message.data)
                     states[(d["id"], d["seq"])] = d
@@ -163,6 +165,9 @@ def test_a_foxglove_client_sees_the_fleet_live(tmp_path):
         recorded = run.stop()
     assert seen["ops"][0] == "serverInfo"
     channels = {c["topic"]: c for c in seen["channels"].values()}
+    # The recording's channels, but for alerts and their log lines (none came while the view ran), and the status.
+    expected = {t for t, kind in run.topics.items() if kind not in ("alert", "log")} | {f"swarm/{FLEET}/status"}
+    assert expected <= set(channels), expected - set(channels)
     got = seen["got"]
     decoder = Protobuf()
     compared = 0
