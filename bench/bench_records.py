@@ -11,11 +11,11 @@ For each case (paper-straight 120 s as `make demo` runs it, the 7-vessel wedge 4
 - `schemas_without_fields`: channels whose schema names no field (0 expected).
 
 Then the recorder's write path, replayed in this process from the paper-straight recording's
-states, telemetry and alerts in their order of arrival (the world's truth, which the picture does
-not read, left out: the ratio is an upper bound for the recorder's whole write path): each message encoded as on the wire and
+states, telemetry and alerts in their order of arrival: each message encoded as on the wire and
 given to `swarm.bridge.Bridge` (decode, JSON, the picture), once with the Foxglove picture (scenes,
 frame transforms, fixes about an origin) and once without, the baseline of the same run. The ratio
-is what the picture adds to the recorder's work per message.
+is what the picture adds to the recorder's work per message. The world's truth, which the picture
+does not read, is left out of the replay: the ratio is an upper bound for the whole write path.
 
     .venv/bin/python bench/bench_records.py [--quick]
 

@@ -9,11 +9,15 @@ from pathlib import Path
 import zenoh
 
 from formation_config.fileformat import load_formation
+from formation_config.model import Formation
 from swarm.commands.nodes import fetch_formation
 from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.processes import Runner, serve
+from swarm.reach import no_answer
 from swarm.session import add_zenoh_arguments, options_from_args
 from vessel.errors import InputError
+
+FORMATION_WAIT_S = 10.0
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -51,7 +55,7 @@ def run_view(args: argparse.Namespace) -> int:
         loaded = formation, Path(args.formation).read_text(encoding="utf-8")
 
     def make(session: zenoh.Session) -> Runner:
-        formation, text = loaded if loaded is not None else fetch_formation(session, args.fleet)
+        formation, text = loaded if loaded is not None else _formation(session, args)
         if args.fleet and formation.fleet != args.fleet:
             raise InputError(f"formation '{args.formation}' is of fleet '{formation.fleet}', not '{args.fleet}'")
         return View(session, formation, text, lockstep, args.host, args.port, args.http_port, origin, args.rate_hz)
@@ -60,3 +64,14 @@ def run_view(args: argparse.Namespace) -> int:
         return serve(options_from_args(args), make)
     except OSError as exc:
         raise InputError(str(exc)) from exc
+
+
+def _formation(session: zenoh.Session, args: argparse.Namespace) -> tuple[Formation, str]:
+    """The fleet's formation from its supervisor; when none answers, the sentence says what was tried."""
+    try:
+        return fetch_formation(session, args.fleet, FORMATION_WAIT_S)
+    except InputError as exc:
+        if not str(exc).startswith("no formation"):
+            raise
+        raise InputError(no_answer(f"no formation for fleet '{args.fleet}'", "no supervisor of that fleet answered",
+                                   args, session, FORMATION_WAIT_S)) from None
