@@ -53,6 +53,8 @@ def _assert_same(world: dict[str, Any], report: dict[str, Any]) -> None:
         got = report[vid]
         assert expected["rms_error_m"] is not None, f"{vid}: run too short for the rms window"
         assert set(got) <= set(expected), (vid, set(got) - set(expected))  # the world adds its link figures
+        assert {"rms_error_m", "max_error_m", "error_end_m", "converged_s", "lateral_drift_m", "saturated_fraction",
+                "formation_entry_s"} <= set(got), (vid, sorted(got))
         for key in got:
             value = expected[key]
             if value is None:
