@@ -21,6 +21,7 @@ def _report(cal: Any, out: Path) -> dict[str, Any]:
     idd = cal.identified
     return {
         "out": str(out), "samples": idd.samples, "accelerations": cal.accelerations, "condition": idd.condition,
+        "noise_std": cal.noise_std,
         "parameters": {n: {"value": x, "eq15_bound": b15, "std": sd, "bound": b, "relative_bound": rel,
                            "capped": n in cal.capped}
                        for n, x, b15, sd, b, rel in zip(NAMES, idd.estimate, idd.eq15_bound, idd.std, idd.bound,
@@ -65,11 +66,16 @@ def run_identify(args: argparse.Namespace) -> int:
     for w in report["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     for v in report["validation"]:
-        print(f"  held-out leg {v['leg']} of recording {v['recording']}: fit u {v['fit_u_pct']:.0f} %, "
-              f"v {v['fit_v_pct']:.0f} %, r {v['fit_r_pct']:.0f} %, track {v['fit_track_pct']:.0f} % "
+        print(f"  held-out leg {v['leg']} of recording {v['recording']}: fit u {_pct(v['fit_u_pct'])} %, "
+              f"v {_pct(v['fit_v_pct'])} %, r {_pct(v['fit_r_pct'])} %, track {_pct(v['fit_track_pct'])} % "
               f"(rms {v['track_error_m']:.3f} m)")
     print(f"wrote {args.output}")
     return 0
+
+
+def _pct(fit: float) -> str:
+    """A fit in whole per cent ("-" where the measured signal is constant); no "-0"."""
+    return "-" if math.isnan(fit) else str(round(fit))
 
 
 def _positive(text: str) -> float:
