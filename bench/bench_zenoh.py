@@ -1,13 +1,17 @@
 """Benchmark of the swarm over Zenoh; prints JSON.
 
-Targets (issue 5): leader publish -> follower's decoded state, one way, across processes on loopback,
-p50 and p99, within 1.2x of bare zenoh pub/sub with the same payload size in the same run; one node
-tick (decode, control, encode) <= 200 us median.
+Targets (issue 17, issue 5 asked 1.2x): leader publish -> follower's decoded state, one way, across
+processes on loopback, p50 and p99, within 1.1x of bare zenoh pub/sub with the same payload size in
+the same run; one node tick (decode, control, encode) <= 200 us median.
 
-A publisher process sends, interleaved at `--rate` Hz, a bare payload (send time packed in raw
-bytes, padded to the VesselState size) on one key and an encoded VesselState on another; this process
-receives both, the first with a plain callback, the second through the vessel node's own decode,
+A publisher process sends, interleaved at `--rate` Hz (each first in turn), a bare payload (send time
+packed in raw bytes, padded to the VesselState size) on one key with zenoh's default publisher, the
+same on a second key with an express publisher, and an encoded VesselState on a third, declared as a
+node declares its state publisher (`swarm.session.state_publisher`, express); this process receives
+all three, the bare ones with a plain callback, the state through the vessel node's own decode,
 validate and store callback. Latency = receive wall time - send wall time (one clock, one machine).
+`ratio_*` compare the state with the default bare publisher (the target), `ratio_to_express_*` with
+the express one (the node's own work alone).
 Run: python bench/bench_zenoh.py [--count N] [--rate HZ]
 """
 
@@ -35,7 +39,7 @@ from swarm import codec, keys  # noqa: E402
 from swarm.core.boat import LocalHull  # noqa: E402
 from swarm.node import VesselNode  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
-from swarm.session import SessionOptions, direct  # noqa: E402
+from swarm.session import SessionOptions, direct, state_publisher  # noqa: E402
 from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 
 FLEET = "bench"
@@ -56,9 +60,10 @@ def publisher(endpoint: str, count: int, rate: float) -> None:
     size = len(state_payload(1))
     with SessionOptions(connect=(endpoint,)).open() as session:
         bare = session.declare_publisher(f"{FLEET}/bare")
-        ours = session.declare_publisher(keys.state(FLEET, "L1"))
+        bare_express = session.declare_publisher(f"{FLEET}/bare-express", express=True)
+        ours = state_publisher(session, keys.state(FLEET, "L1"))  # as a node declares it
         deadline = time.monotonic() + 10.0
-        while not (bare.matching_status.matching and ours.matching_status.matching):
+        while not all(p.matching_status.matching for p in (bare, bare_express, ours)):
             if time.monotonic() > deadline:
                 raise SystemExit("no subscriber matched")
             time.sleep(0.01)
@@ -66,16 +71,18 @@ def publisher(endpoint: str, count: int, rate: float) -> None:
         next_t = time.monotonic()
         for seq in range(1, count + 1):
             sends = [lambda: bare.put(struct.pack("<d", time.time()).ljust(size, b"\0")),
+                     lambda: bare_express.put(struct.pack("<d", time.time()).ljust(size, b"\0")),
                      lambda seq=seq: ours.put(state_payload(seq))]
-            for send in sends if seq % 2 else reversed(sends):  # neither always goes first
+            first = seq % 3  # none always goes first
+            for send in sends[first:] + sends[:first]:
                 send()
             next_t += period
             delay = next_t - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
         time.sleep(0.5)
-        bare.undeclare()
-        ours.undeclare()
+        for p in (bare, bare_express, ours):
+            p.undeclare()
 
 
 def pct(values: list[float], q: float) -> float:
@@ -87,6 +94,7 @@ def latency(count: int, rate: float) -> dict[str, object]:
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     bare_ms: list[float] = []
+    express_ms: list[float] = []
     ours_ms: list[float] = []
     done = threading.Event()
     with SessionOptions(listen=(endpoint,), connect=()).open() as session:
@@ -99,6 +107,10 @@ def latency(count: int, rate: float) -> dict[str, object]:
             sent = struct.unpack_from("<d", sample.payload.to_bytes())[0]
             bare_ms.append((time.time() - sent) * 1e3)
 
+        def on_express(sample) -> None:
+            sent = struct.unpack_from("<d", sample.payload.to_bytes())[0]
+            express_ms.append((time.time() - sent) * 1e3)
+
         def on_ours(sample) -> None:
             decode_and_store(sample)
             if slot.state is not None:
@@ -108,6 +120,7 @@ def latency(count: int, rate: float) -> dict[str, object]:
 
         # Both on zenoh's own thread, as the node declares its leader subscriptions (swarm.session.direct).
         subs = [session.declare_subscriber(f"{FLEET}/bare", direct(on_bare)),
+                session.declare_subscriber(f"{FLEET}/bare-express", direct(on_express)),
                 session.declare_subscriber(keys.state(FLEET, "L1"), direct(on_ours))]
         proc = subprocess.Popen([sys.executable, __file__, "--publisher", endpoint, "--count", str(count),
                                  "--rate", str(rate)], cwd=ROOT)
@@ -116,12 +129,15 @@ def latency(count: int, rate: float) -> dict[str, object]:
         for s in subs:
             s.undeclare()
     warm = 50  # the first samples include connection set-up
-    b, o = bare_ms[warm:], ours_ms[warm:]
+    b, e, o = bare_ms[warm:], express_ms[warm:], ours_ms[warm:]
     return {
         "samples": len(o), "rate_hz": rate, "payload_bytes": len(state_payload(1)),
         "bare_ms": {"p50": pct(b, 0.5), "p99": pct(b, 0.99)},
+        "bare_express_ms": {"p50": pct(e, 0.5), "p99": pct(e, 0.99)},
         "ours_ms": {"p50": pct(o, 0.5), "p99": pct(o, 0.99)},
         "ratio_p50": pct(o, 0.5) / pct(b, 0.5), "ratio_p99": pct(o, 0.99) / pct(b, 0.99),
+        # the node's own cost alone: against bare samples sent as its states are (express)
+        "ratio_to_express_p50": pct(o, 0.5) / pct(e, 0.5), "ratio_to_express_p99": pct(o, 0.99) / pct(e, 0.99),
     }
 
 
@@ -174,9 +190,9 @@ def main() -> None:
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "machine": {"python": platform.python_version(), "processor": platform.machine(),
                     "cpus": os.cpu_count(), "system": platform.system()},
-        "targets": {"ratio_p50": 1.2, "ratio_p99": 1.2, "node_tick_median_us": 200.0},
+        "targets": {"ratio_p50": 1.1, "ratio_p99": 1.1, "node_tick_median_us": 200.0},
         "latency": lat, "node_tick": tick,
-        "met": {"p50": lat["ratio_p50"] <= 1.2, "p99": lat["ratio_p99"] <= 1.2,  # type: ignore[operator]
+        "met": {"p50": lat["ratio_p50"] <= 1.1, "p99": lat["ratio_p99"] <= 1.1,  # type: ignore[operator]
                 "tick": tick["median_us"] <= 200.0},  # type: ignore[operator]
     }
     print(json.dumps(report, indent=2))

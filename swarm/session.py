@@ -151,6 +151,22 @@ def direct(callback: Any) -> Any:
     return zenoh.handlers.Callback(callback, indirect=False)
 
 
+def state_publisher(session: zenoh.Session, key: str, lockstep: bool = False) -> zenoh.Publisher:
+    """The publisher of a node's states.
+
+    Real time: express, so that zenoh sends each state as it is put instead of holding it for a
+    batch, and dropped when the link is congested (a follower that cannot keep up must not hold up
+    its leader). A state is the message a follower's control waits for; on loopback with
+    eclipse-zenoh 1.10.2 a batched state took 1.2-1.3 times as long as a bare sample (p50), an
+    express one 1.00-1.03 times (`bench/bench_zenoh.py`, docs/performance.md).
+    Lockstep: batched and blocking, as every lockstep message is: each state is awaited, and a
+    virtual leader puts its 20 states ahead in a burst, which as express samples (one batch each)
+    would overflow the send queue and be dropped."""
+    if lockstep:
+        return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+    return session.declare_publisher(key, express=True)
+
+
 def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, timeout_s: float = 30.0) -> bool:
     """Block until every liveliness token in `token_keys` is seen (or `stop` is set, or the timeout).
 

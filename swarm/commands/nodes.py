@@ -250,6 +250,7 @@ class _Lockstep:
         self.node, self.link = node, link
 
     def start(self) -> None:
+        self.node.zenoh_bus.lockstep = True
         self.node.start()
 
     def run(self, stop: threading.Event) -> None:
