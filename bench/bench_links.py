@@ -4,13 +4,18 @@ follower (or one leader) behind the user-space link emulator (`sim_harness.linke
     .venv/bin/python bench/bench_links.py [--duration 120] [--only NAME] > links.json
 
 Cases (each a whole `swarm sim run` in real time, so a run takes its duration in wall time):
-- clean: no emulator (the reference);
+- clean: no emulator (the reference, measured in the same run);
 - lossy / lossy-uncompensated: the links of L1 and L2 (so every leader state to F1) through
-  delay=100ms,jitter=50ms,loss=20%, aged from the sender time (the default) and from arrival;
+  delay=100ms,jitter=50ms,loss=20% (zenoh over UDP: a fifth of the states are lost), aged from the
+  sender time (the default) and from arrival;
+- lossy-tcp: the same link carrying zenoh over TCP, where a loss is a 200 ms retransmission;
 - delay300 / delay300-uncompensated: a constant 300 ms;
+- jitter: 50-350 ms (delay=200ms,jitter=150ms), the issue's jitter case;
+- held: 2 % of the leaders' TCP segments held 250 ms (loss=2%,rto=250ms,over=tcp);
 - partition: L1's link cut for 5 s at 60 s; the follower's modes and alerts around the cut.
-Prints one JSON object: per case F1's rms error, mode changes a minute, mean true and reported
-error, and for the partition the time from the heal back to formation.
+Prints one JSON object: per case F1's rms error, mode changes a minute, its `leader.stale` alerts,
+mean true and reported error, what the emulators forwarded and dropped, the load average, and for
+the partition the time from the heal back to formation.
 """
 
 from __future__ import annotations
@@ -18,8 +23,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from sim_harness.engine import MODES  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
+from sim_harness.recording import read_recording  # noqa: E402
 from vessel.control.modes import Mode  # noqa: E402
 
 LOSSY = "delay=100ms,jitter=50ms,loss=20%"
@@ -38,8 +46,11 @@ CASES: dict[str, tuple[list[str], list[str]]] = {
     "clean": ([], []),
     "lossy": ([LOSSY], []),
     "lossy-uncompensated": ([LOSSY], ["--age-from", "arrival"]),
+    "lossy-tcp": ([LOSSY + ",over=tcp"], []),
     "delay300": (["delay=300ms"], []),
     "delay300-uncompensated": (["delay=300ms"], ["--age-from", "arrival"]),
+    "jitter": (["delay=200ms,jitter=150ms"], []),
+    "held": (["loss=2%,rto=250ms,over=tcp"], []),
     "partition": ([f"L1:cut={CUT_AT_S:g}s+{CUT_FOR_S:g}s"], []),
 }
 
@@ -56,6 +67,22 @@ def back_in_formation_s(out: Path) -> float | None:
     return float(t[np.argmax(after)] - (CUT_AT_S + CUT_FOR_S)) if after.any() else None
 
 
+def stale_alerts(out: Path) -> int:
+    """F1's `leader.stale` alerts in the run's recording."""
+    return sum(a.get("code") == "leader.stale" for a in read_recording(out / "run.mcap").alerts.get("F1", []))
+
+
+def emulated(out: Path) -> dict[str, int]:
+    """What the link emulators forwarded and dropped (their last log line), summed."""
+    total = {"forwarded": 0, "dropped": 0}
+    for log in (out / "logs").glob("*-link.log"):
+        words = log.read_text().replace(",", "").split()
+        for key in total:
+            if key in words:
+                total[key] += int(words[words.index(key) + 1])
+    return total
+
+
 def modes_during_cut(out: Path) -> list[str]:
     series = np.load(out / "series.npz")
     t, mode = series["F1/t"], series["F1/mode"]
@@ -69,7 +96,8 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=120.0)
     parser.add_argument("--only", choices=sorted(CASES), action="append")
     args = parser.parse_args()
-    results: dict[str, Any] = {"duration_s": args.duration, "scenario": "paper-straight"}
+    results: dict[str, Any] = {"duration_s": args.duration, "scenario": "paper-straight",
+                               "started_utc": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.only or list(CASES):
             links, vessel_args = CASES[name]
@@ -81,6 +109,9 @@ def main() -> int:
             row = {k: f1.get(k) for k in ("rms_error_m", "max_error_m", "mode_changes_per_min",
                                           "true_error_mean_m", "reported_error_mean_m")}
             row["link"] = links[0] if links else None
+            row["leader_stale_alerts"] = stale_alerts(out)
+            row["emulators"] = emulated(out)
+            row["load_average"] = os.getloadavg()
             row["age_from"] = vessel_args[1] if vessel_args else "sender"
             if name == "partition":
                 row["back_in_formation_after_heal_s"] = back_in_formation_s(out)

@@ -136,6 +136,9 @@ class Launch:
         # A router, not a peer hub: with a hub the peers mesh directly, but a link that is not up yet
         # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
         router = ["--zenoh-config", str(site.config("router"))] if site else ["--listen", f"tcp/127.0.0.1:{port}"]
+        udp_port = free_udp_port() if any(x.over == "udp" for x in self.links.values()) else 0
+        if udp_port:  # the nodes behind a link that can lose states reach the router over UDP
+            router += ["--listen", f"udp/127.0.0.1:{udp_port}"]
         self.children = [Child("router", [*exe, "router", *router]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
@@ -161,12 +164,17 @@ class Launch:
             spec = self.links.get(node)
             if spec is None:
                 return link(node)
-            emu_port = free_port()
+            emulator = [sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
+                        str(len(self.link_ports) + 1), *epoch]
+            if spec.over == "tcp":
+                emu_port = free_port()
+                emulator += ["--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}"]
+            else:  # zenoh over UDP, where a state can be lost (sim_harness.linkemu: --zenoh-udp)
+                emu_port = free_udp_port()
+                emulator += ["--udp", f"127.0.0.1:{emu_port}=127.0.0.1:{udp_port}", "--zenoh-udp"]
             self.link_ports.append(emu_port)
-            self.children.insert(1, Child(node + LINK_SUFFIX, [
-                sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
-                str(len(self.link_ports)), "--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}", *epoch]))
-            return ["--connect", f"tcp/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
+            self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
+            return ["--connect", f"{spec.over}/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
 
         def told(vessel_id: str) -> list[str]:
             """What a vessel is told of the links its leaders' states come over (the worst of them)."""
@@ -205,6 +213,17 @@ class Launch:
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
         return terminate(self.children, grace_s)
+
+
+def emulator_ready(child: Child, timeout_s: float) -> bool:
+    """Whether a link emulator printed 'ready' (it listens) within `timeout_s`, polled from its log;
+    False as soon as it has ended."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and child.exit_code() is None:
+        if child.log is None or "ready" in child.tail(1).split():
+            return True
+        time.sleep(0.02)
+    return False
 
 
 class WorldLog:
@@ -277,9 +296,9 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             emulators = [c for c in launch.children if c.name.endswith(LINK_SUFFIX)]
             for child in emulators:
                 child.start(logs, lifeline)
-            for emu_port in launch.link_ports:
-                if not wait_for_port(emu_port, 15.0):
-                    raise InputError(f"the link emulator did not open port {emu_port}")
+            for child in emulators:  # each prints 'ready' once it listens
+                if not emulator_ready(child, 15.0):
+                    raise InputError(f"the link emulator {child.name} did not start ({child.tail(3) or 'no output'})")
             for child in launch.children[1:-1]:
                 if stop.is_set():
                     break

@@ -10,17 +10,23 @@ connection to the router for each client and shapes both directions, each on its
 - Datagrams (UDP) are dropped with probability `loss` (independently), and each is delivered
   `delay` +- `jitter` (uniform) after it came in. Delivery is first-in first-out, as on one radio
   link whose delay varies with its queue and retries: a datagram is never delivered before one that
-  came in ahead of it (its time is the later of its own and the one before). Zenoh's best-effort
-  traffic (a leader's state) rides this link.
+  came in ahead of it (its time is the later of its own and the one before).
+- With `--zenoh-udp` the datagrams are a zenoh session's (a client on a `udp/` endpoint): one that
+  begins with a best-effort frame (a state) is lost as above, and the reliable rest (declarations,
+  queries, commands, telemetry, keep-alives) is shaped as on a stream, never lost but one `rto` late,
+  each kind first-in first-out on its own. That is the link pair of a boat whose reliable traffic
+  rides TCP and whose states ride UDP: zenoh has no retransmission of its own on a UDP link.
 - A byte stream (TCP) cannot lose bytes without breaking the stream, so it is delayed and jittered
   the same way (first-in first-out, in chunks as they arrive), and `loss` there is what TCP makes of
   a lost segment: the chunk (and, first-in first-out, everything behind it) comes one retransmission
-  timeout `rto` (default 200 ms) later. Zenoh in client mode carries all its traffic on this link.
+  timeout `rto` (default 200 ms) later. A zenoh client on a `tcp/` endpoint carries all its traffic
+  on this link, so there its states are held up, never lost.
 - `rate` limits the bytes a second each way: a chunk waits for the link to be free, and a datagram
   that would wait longer than `queue` is dropped (tail drop).
-- A partition drops every datagram and holds every byte (a TCP sender's data waits, as behind a cut
-  radio); a heal lets them go again. Partitions come from the schedule (`cut=10s+5s`: at 10 s after
-  the start, for 5 s) or from signals: SIGUSR1 cuts, SIGUSR2 heals (scenario events).
+- A partition drops every datagram and holds every byte and every reliable zenoh datagram (a TCP
+  sender's data waits, as behind a cut radio); a heal lets them go again. Partitions come from the
+  schedule (`cut=10s+5s`: at 10 s after the start, for 5 s) or from signals: SIGUSR1 cuts, SIGUSR2
+  heals (scenario events).
 
 The emulator prints `ready` on stdout once it listens, and ends on SIGTERM or SIGINT.
 """
@@ -46,14 +52,17 @@ from vessel.errors import InputError
 
 UNITS_S = {"us": 1e-6, "ms": 1e-3, "s": 1.0}
 UNITS_BPS = {"bit": 1.0, "kbit": 1e3, "mbit": 1e6, "bps": 8.0, "kbps": 8e3, "mbps": 8e6}
-KEYS = ("delay", "jitter", "loss", "rate", "queue", "rto", "cut")
+KEYS = ("delay", "jitter", "loss", "rate", "queue", "rto", "cut", "over")
+CARRIERS = ("udp", "tcp")  # what a node behind the link opens its zenoh session on (`over=`)
 
 
 @dataclass(frozen=True, slots=True)
 class LinkSpec:
     """What a link does to what goes through it, each way: delay and jitter [s] (uniform over
     delay +- jitter), loss (0-1, datagrams only), rate [bit/s] (0: unlimited), queue [s] (the
-    longest a datagram waits for the rate), partitions (start [s] after the start, duration [s])."""
+    longest a datagram waits for the rate), partitions (start [s] after the start, duration [s]),
+    and the carrier of a zenoh session behind it (`over`: "udp", where states can be lost, or
+    "tcp", where every loss is a retransmission)."""
 
     delay_s: float = 0.0
     jitter_s: float = 0.0
@@ -62,13 +71,14 @@ class LinkSpec:
     queue_s: float = 1.0
     rto_s: float = 0.2
     partitions: tuple[tuple[float, float], ...] = ()
+    over: str = "udp"
 
     def describe(self) -> str:
         parts = [f"delay={self.delay_s * 1e3:g}ms", f"jitter={self.jitter_s * 1e3:g}ms", f"loss={self.loss * 100:g}%"]
         if self.rate_bps:
             parts.append(f"rate={self.rate_bps:g}bit")
         parts += [f"cut={a:g}s+{d:g}s" for a, d in self.partitions]
-        return ",".join(parts)
+        return ",".join([*parts, f"over={self.over}"])
 
 
 def _amount(text: str, units: dict[str, float], what: str, default_unit: str) -> float:
@@ -80,8 +90,9 @@ def _amount(text: str, units: dict[str, float], what: str, default_unit: str) ->
 
 
 def parse_link(text: str) -> LinkSpec:
-    """`delay=100ms,jitter=50ms,loss=20%,rate=1mbit,queue=1s,cut=10s+5s` (every key optional)."""
+    """`delay=100ms,jitter=50ms,loss=20%,rate=1mbit,queue=1s,cut=10s+5s,over=udp` (every key optional)."""
     values: dict[str, float] = {}
+    over = "udp"
     cuts: list[tuple[float, float]] = []
     for item in filter(None, (x.strip() for x in text.split(","))):
         key, sep, value = item.partition("=")
@@ -99,6 +110,10 @@ def parse_link(text: str) -> LinkSpec:
             values["loss"] = loss
         elif key == "rate":
             values["rate"] = _amount(value, UNITS_BPS, "link rate", "bit")
+        elif key == "over":
+            over = value.strip().lower()
+            if over not in CARRIERS:
+                raise InputError(f"link over '{value}' is not one of {', '.join(CARRIERS)}")
         elif key == "cut":
             at, plus, duration = value.partition("+")
             if not plus:
@@ -107,7 +122,7 @@ def parse_link(text: str) -> LinkSpec:
         else:
             values[key] = _amount(value, UNITS_S, f"link {key}", "ms")
     spec = LinkSpec(values.get("delay", 0.0), values.get("jitter", 0.0), values.get("loss", 0.0),
-                    values.get("rate", 0.0), values.get("queue", 1.0), values.get("rto", 0.2), tuple(cuts))
+                    values.get("rate", 0.0), values.get("queue", 1.0), values.get("rto", 0.2), tuple(cuts), over)
     if spec.jitter_s > spec.delay_s:
         raise InputError(f"link jitter {spec.jitter_s * 1e3:g} ms is larger than its delay {spec.delay_s * 1e3:g} ms")
     return spec
@@ -138,6 +153,15 @@ class Shaper:
         due = max(self._last_due, start + s.delay_s + self.rng.uniform(-s.jitter_s, s.jitter_s))
         self._last_due = due
         return due
+
+
+FRAME, FRAGMENT, RELIABLE_FLAG = 0x05, 0x06, 0x20  # zenoh 1.x transport message ids and the R flag
+
+
+def best_effort(datagram: bytes) -> bool:
+    """Whether a zenoh datagram begins with a best-effort frame or fragment (a state), so that the
+    link may lose it; anything else (reliable frames, keep-alives, the handshake) it must deliver."""
+    return bool(datagram) and datagram[0] & 0x1F in (FRAME, FRAGMENT) and not datagram[0] & RELIABLE_FLAG
 
 
 class _Pipe:
@@ -181,8 +205,10 @@ class _Pipe:
 class Emulator:
     """The proxies of one link, each direction shaped by its own `Shaper`."""
 
-    def __init__(self, spec: LinkSpec, seed: int = 0, epoch_wall: float | None = None) -> None:
+    def __init__(self, spec: LinkSpec, seed: int = 0, epoch_wall: float | None = None,
+                 zenoh_udp: bool = False) -> None:
         self.spec = spec
+        self.zenoh_udp = zenoh_udp  # datagrams are zenoh's: only best-effort frames are lost
         self.rng = random.Random(seed)
         self.pipes: list[_Pipe] = []
         self.forwarded = 0
@@ -241,7 +267,7 @@ class Emulator:
     async def udp(self, listen: tuple[str, int], upstream: tuple[str, int]) -> asyncio.DatagramTransport:
         loop = asyncio.get_running_loop()
         emulator = self
-        clients: dict[tuple[str, int], _Pipe] = {}
+        clients: dict[tuple[str, int], tuple[_Pipe, _Pipe]] = {}
         backs: list[socket.socket] = []
 
         class Front(asyncio.DatagramProtocol):
@@ -249,38 +275,44 @@ class Emulator:
                 self.transport = cast(asyncio.DatagramTransport, transport)
 
             def datagram_received(self, data: bytes, addr: tuple[str, int]) -> None:
-                pipe = clients.get(addr)
-                if pipe is None:
-                    pipe = clients[addr] = self.open(addr)
-                pipe.put(data)
+                pipes = clients.get(addr)
+                if pipes is None:
+                    pipes = clients[addr] = self.open(addr)
+                pipes[0 if not emulator.zenoh_udp or best_effort(data) else 1].put(data)
 
             def connection_lost(self, exc: Exception | None) -> None:
                 for back in backs:
                     loop.remove_reader(back)
                     back.close()
 
-            def open(self, addr: tuple[str, int]) -> _Pipe:
-                """A socket of its own to the upstream for a new client, and a pipe each way."""
+            def open(self, addr: tuple[str, int]) -> tuple[_Pipe, _Pipe]:
+                """A socket of its own to the upstream for a new client, and pipes each way: the
+                lossy one, and (zenoh's reliable frames) the one shaped as a stream."""
                 front = self.transport
                 back = socket.socket(socket.AF_INET6 if ":" in upstream[0] else socket.AF_INET, socket.SOCK_DGRAM)
                 back.connect(upstream)
                 back.setblocking(False)
                 backs.append(back)
-                down = _Pipe(emulator.shaper(True), lambda data: front.sendto(data, addr), emulator)
+
+                def send_down(data: bytes) -> None:
+                    front.sendto(data, addr)
 
                 def send_up(data: bytes) -> None:
                     with contextlib.suppress(BlockingIOError, ConnectionRefusedError):
                         back.send(data)
 
-                up = _Pipe(emulator.shaper(True), send_up, emulator)
+                up = (_Pipe(emulator.shaper(True), send_up, emulator), _Pipe(emulator.shaper(False), send_up, emulator))
+                down = (_Pipe(emulator.shaper(True), send_down, emulator),
+                        _Pipe(emulator.shaper(False), send_down, emulator))
 
                 def readable() -> None:
                     with contextlib.suppress(BlockingIOError, ConnectionRefusedError):
                         while True:
-                            down.put(back.recv(65536))
+                            data = back.recv(65536)
+                            down[0 if not emulator.zenoh_udp or best_effort(data) else 1].put(data)
 
                 loop.add_reader(back, readable)
-                emulator.pipes += [up, down]
+                emulator.pipes += [*up, *down]
                 return up
 
         transport, _ = await loop.create_datagram_endpoint(Front, local_addr=listen)
@@ -295,8 +327,9 @@ def _address(text: str, what: str) -> tuple[str, int]:
 
 
 async def _main(spec: LinkSpec, tcp: list[tuple[tuple[str, int], tuple[str, int]]],
-                udp: list[tuple[tuple[str, int], tuple[str, int]]], seed: int, epoch: float | None) -> None:
-    emulator = Emulator(spec, seed, epoch)
+                udp: list[tuple[tuple[str, int], tuple[str, int]]], seed: int, epoch: float | None,
+                zenoh_udp: bool = False) -> None:
+    emulator = Emulator(spec, seed, epoch, zenoh_udp)
     done = asyncio.Event()
     loop = asyncio.get_running_loop()
     loop.add_signal_handler(signal.SIGUSR1, emulator.set_cut, True)
@@ -327,12 +360,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--udp", action="append", default=[], metavar="LISTEN=UPSTREAM")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] that partitions count from")
+    parser.add_argument("--zenoh-udp", action="store_true",
+                        help="the UDP side carries a zenoh session: lose best-effort frames only")
     args = parser.parse_args(argv)
     try:
         spec = parse_link(args.link)
         pairs = {kind: [(_address(a, "listen address"), _address(b, "upstream address"))
                         for a, _, b in (x.partition("=") for x in getattr(args, kind))] for kind in ("tcp", "udp")}
-        asyncio.run(_main(spec, pairs["tcp"], pairs["udp"], args.seed, args.epoch))
+        asyncio.run(_main(spec, pairs["tcp"], pairs["udp"], args.seed, args.epoch, args.zenoh_udp))
     except InputError as exc:
         print(f"linkemu: {exc}", file=sys.stderr)
         return 2

@@ -26,7 +26,7 @@ from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from swarm import codec, keys
 from swarm.core.commands import refusal
-from swarm.session import direct, wait_for_tokens
+from swarm.session import declare_state_publisher, direct, wait_for_tokens
 from vessel.control.modes import Mode
 from vessel.errors import InputError
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -79,7 +79,7 @@ class LeaderNode:
         self._clock_event = threading.Event()
         if lockstep:
             self._declared.append(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
-        self._pub = self.session.declare_publisher(keys.state(f, me))
+        self._pub = declare_state_publisher(self.session, keys.state(f, me))
         self._declared.append(self._pub)
         self._declared.append(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(f, me)))

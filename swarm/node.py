@@ -25,7 +25,7 @@ from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
-from swarm.session import direct, tokens_seen, wait_for_tokens
+from swarm.session import declare_state_publisher, direct, tokens_seen, wait_for_tokens
 
 PRESENT_WAIT_S = 2.0  # how long a rejoining node waits to hear each node of the fleet [s]
 
@@ -67,7 +67,7 @@ class ZenohBus:
         self._declared.append(s.declare_subscriber(keys.traffic(f), direct(
             lambda sample: sink.on_traffic(sample.payload.to_bytes()))))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
-        self._pub_state = s.declare_publisher(keys.state(f, me))
+        self._pub_state = declare_state_publisher(s, keys.state(f, me))
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))
         self._pub_alert = s.declare_publisher(keys.alert(f, me), congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared += [self._pub_state, self._pub_telemetry, self._pub_alert]

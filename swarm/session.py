@@ -129,6 +129,14 @@ class SessionOptions:
                 f"connect {shown('connect/endpoints')}")
 
 
+def declare_state_publisher(session: zenoh.Session, key: str) -> zenoh.Publisher:
+    """The publisher of a node's states: best effort, as a state is replaced by the next one a
+    period later. On TCP (every link of a plain or site fleet) that changes nothing; on a UDP link
+    zenoh lets a lost state go instead of holding later ones behind it (the link emulator's
+    `--zenoh-udp` loses exactly these)."""
+    return session.declare_publisher(key, reliability=zenoh.Reliability.BEST_EFFORT)
+
+
 def direct(callback: Any) -> Any:
     """A subscriber callback run on zenoh's own thread (no hand-over to a Python thread). For
     callbacks that only decode, store and set an event: they must not block or call zenoh."""
