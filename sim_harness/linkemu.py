@@ -74,10 +74,14 @@ class LinkSpec:
     over: str = "udp"
 
     def describe(self) -> str:
-        parts = [f"delay={self.delay_s * 1e3:g}ms", f"jitter={self.jitter_s * 1e3:g}ms", f"loss={self.loss * 100:g}%"]
-        if self.rate_bps:
-            parts.append(f"rate={self.rate_bps:g}bit")
-        parts += [f"cut={a:g}s+{d:g}s" for a, d in self.partitions]
+        """The settings as `parse_link` reads them back (every key, so that a child gets all of them)."""
+        def n(x: float) -> str:
+            return f"{x:.6f}".rstrip("0").rstrip(".")
+
+        parts = [f"delay={n(self.delay_s * 1e3)}ms", f"jitter={n(self.jitter_s * 1e3)}ms",
+                 f"loss={n(self.loss * 100)}%", f"rate={n(self.rate_bps)}bit", f"queue={n(self.queue_s * 1e3)}ms",
+                 f"rto={n(self.rto_s * 1e3)}ms"]
+        parts += [f"cut={n(a)}s+{n(d)}s" for a, d in self.partitions]
         return ",".join([*parts, f"over={self.over}"])
 
 

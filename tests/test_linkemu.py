@@ -17,7 +17,7 @@ from contextlib import contextmanager
 
 import pytest
 
-from sim_harness.linkemu import Emulator, LinkSpec, parse_link
+from sim_harness.linkemu import Emulator, LinkSpec, best_effort, parse_link
 from vessel.errors import InputError
 
 
@@ -28,14 +28,15 @@ def free_port(kind: int) -> int:
 
 
 @contextmanager
-def running(spec: LinkSpec, kind: str, upstream: int) -> Iterator[tuple[Emulator, int, asyncio.AbstractEventLoop]]:
+def running(spec: LinkSpec, kind: str, upstream: int,
+            zenoh_udp: bool = False) -> Iterator[tuple[Emulator, int, asyncio.AbstractEventLoop]]:
     loop = asyncio.new_event_loop()
     emulator: list[Emulator] = []
     port = free_port(socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM)
     ready = threading.Event()
 
     async def start() -> None:
-        emulator.append(Emulator(spec, seed=5))
+        emulator.append(Emulator(spec, seed=5, zenoh_udp=zenoh_udp))
         opener = emulator[0].udp if kind == "udp" else emulator[0].tcp
         await opener(("127.0.0.1", port), ("127.0.0.1", upstream))
         ready.set()
@@ -162,11 +163,49 @@ def test_a_cut_link_drops_every_datagram_and_a_heal_lets_them_through_again():
     sink.close()
 
 
+def test_zenoh_over_udp_loses_best_effort_frames_only_and_delays_a_lost_reliable_one():
+    """Datagrams that begin as zenoh's frames do (id 5, R flag 0x20): a best-effort one (a state) is
+    lost at the link's rate; a reliable one never, but one retransmission timeout late, in order."""
+    assert [best_effort(bytes([h, 0])) for h in (0x05, 0x06, 0x25, 0x26, 0x04, 0x01)] == [
+        True, True, False, False, False, False]  # frame, fragment; their reliable kind; keep-alive, init
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.settimeout(1.0)
+    got: list[tuple[int, int, float]] = []
+
+    def receive() -> None:
+        with contextlib.suppress(TimeoutError):
+            while len(got) < 400:
+                data = sink.recv(64)
+                k, t = struct.unpack("!Id", data[1:])
+                got.append((data[0], k, time.monotonic() - t))
+
+    receiver = threading.Thread(target=receive)
+    receiver.start()
+    with running(parse_link("delay=10ms,loss=30%,rto=100ms"), "udp", sink.getsockname()[1], zenoh_udp=True) as (
+            _, port, _loop):
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for k in range(150):
+            for header in (0x05, 0x25):
+                out.sendto(bytes([header]) + struct.pack("!Id", k, time.monotonic()), ("127.0.0.1", port))
+            time.sleep(0.005)
+        receiver.join(10.0)
+        out.close()
+    sink.close()
+    reliable = [(k, d) for h, k, d in got if h == 0x25]
+    lossy = [k for h, k, _ in got if h == 0x05]
+    assert [k for k, _ in reliable] == list(range(150))  # every one, in order
+    assert 0.55 <= len(lossy) / 150 <= 0.85, len(lossy)  # 30 % lost: a standard deviation of 0.037
+    late = sum(d >= 0.1 for _, d in reliable)  # a lost one came 100 ms late (and, in order, some behind it)
+    assert late >= 20, late
+
+
 def test_link_settings_are_parsed_with_units_and_mistakes_are_one_sentence():
     spec = parse_link("delay=0.1s, jitter=50ms, loss=20%, rate=1mbit, cut=30s+5s")
-    assert (spec.delay_s, spec.jitter_s, spec.loss, spec.rate_bps) == (0.1, 0.05, 0.2, 1e6)
+    assert (spec.delay_s, spec.jitter_s, spec.loss, spec.rate_bps, spec.over) == (0.1, 0.05, 0.2, 1e6, "udp")
+    assert parse_link("over=tcp").over == "tcp" and parse_link(spec.describe()) == spec
     assert spec.partitions == ((30.0, 5.0),)
     for bad, word in (("delay=fast", "delay"), ("loss=120%", "loss"), ("jitter=80ms,delay=50ms", "jitter"),
-                      ("drop=3", "drop=3"), ("cut=30s", "cut")):
+                      ("drop=3", "drop=3"), ("cut=30s", "cut"), ("over=sctp", "over")):
         with pytest.raises(InputError, match=word):
             parse_link(bad)
