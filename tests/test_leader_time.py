@@ -20,7 +20,7 @@ from formation_config.instant import body_state
 from swarm import codec
 from swarm.core.boat import LocalHull
 from swarm.core.bus import LoopbackBus
-from swarm.core.leaders import ClockCheck, Freshness, LeaderSlot, seen_leader, stale_periods_for_loss
+from swarm.core.leaders import ClockCheck, Freshness, LeaderSlot, seen_leader, stale_periods_for_loss, watch_slots
 from swarm.core.node import NodeCore
 from tests.formations import base, formation
 from vessel.model.dynamics import HullState
@@ -166,3 +166,49 @@ def test_the_clock_check_keeps_the_window_minimum_at_any_rate():
             window.popleft()
         assert check.offset_s() == min(o for _, o in window)
     assert len(check.samples) < len(window)
+
+
+def test_a_node_whose_leader_clock_is_behind_says_so_once_and_names_that_leader():
+    """L1's clock runs 0.8 s behind the follower's (L2's agrees): the node's clock check raises one
+    `clock.offset` alert for L1, none for L2, while it goes on ageing L1's states from their time."""
+    clock = [0.0]
+    hull = LocalHull(F.vessel("F1").settings.params, HullState(2.0, 0.0, 0.0, 0.5, 0.0, 0.0))
+    bus = LoopbackBus()
+    core = NodeCore(F, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0], auto_start=True,
+                    freshness=Freshness.of(0.05, 3.0, 1.0))
+    core.start()
+    for k in range(60):
+        t = k * core.period
+        clock[0] = t
+        for leader in F.leaders:
+            sent = t - (0.8 if leader.id == "L1" else 0.0)
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(leader.id, k + 1, sent,
+                                                                        *body_state(leader.trajectory, sent))))
+        core.tick()
+        hull.advance(core.period)
+    core.shutdown()
+    alerts = [a for a in (codec.decode(p, "A") for p in bus.alerts) if isinstance(a, codec.Alert)]
+    offsets = [a.text for a in alerts if a.code == "clock.offset"]
+    assert len(offsets) == 1 and "leader L1" in offsets[0] and "0.800 s behind" in offsets[0], offsets
+
+
+def test_a_leader_back_from_stale_is_fresh_again_only_after_the_hold():
+    """The age straddles the bound (0.2 s) on alternate ticks for 2 s, then stays under it: with a
+    hold of 0.5 s the leader goes stale once and comes back once, 0.5 s after the ages settle;
+    without a hold it flips on every tick."""
+    def changes(hold_s: float) -> list[tuple[float, str]]:
+        slot = LeaderSlot("L1")
+        slot.state = codec.VesselState("L1", 1, 0.0, *body_state(F.leaders[0].trajectory, 0.0))
+        rule = Freshness(0.2, hold_s)
+        seen: list[tuple[float, str]] = []
+        for k in range(60):
+            now = 0.05 * k
+            age = 0.25 if k < 40 and k % 2 else 0.1  # a late state on every other tick, then none
+            slot.state = codec.VesselState("L1", k + 1, now - age, *body_state(F.leaders[0].trajectory, now - age))
+            watch_slots([slot], now, now, rule, lambda level, code, text, t=now: seen.append((t, code)))
+        return seen
+
+    held = changes(0.5)  # a first state is fresh at once: "back" at t = 0
+    assert [code for _, code in held] == ["leader.back", "leader.stale", "leader.back"], held
+    assert held[2][0] == pytest.approx(40 * 0.05 + 0.5), held  # the hold, from the first tick on time for good
+    assert len(changes(0.0)) >= 30

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import socket
 import struct
 import threading
@@ -32,6 +33,7 @@ def running(spec: LinkSpec, kind: str, upstream: int,
             zenoh_udp: bool = False) -> Iterator[tuple[Emulator, int, asyncio.AbstractEventLoop]]:
     loop = asyncio.new_event_loop()
     emulator: list[Emulator] = []
+    tasks: list[asyncio.Future[None]] = []
     port = free_port(socket.SOCK_DGRAM if kind == "udp" else socket.SOCK_STREAM)
     ready = threading.Event()
 
@@ -39,6 +41,7 @@ def running(spec: LinkSpec, kind: str, upstream: int,
         emulator.append(Emulator(spec, seed=5, zenoh_udp=zenoh_udp))
         opener = emulator[0].udp if kind == "udp" else emulator[0].tcp
         await opener(("127.0.0.1", port), ("127.0.0.1", upstream))
+        tasks.append(asyncio.ensure_future(emulator[0].schedule()))  # the link's partitions, counted from now
         ready.set()
 
     thread = threading.Thread(target=lambda: (loop.run_until_complete(start()), loop.run_forever()), daemon=True)
@@ -198,6 +201,57 @@ def test_zenoh_over_udp_loses_best_effort_frames_only_and_delays_a_lost_reliable
     assert 0.55 <= len(lossy) / 150 <= 0.85, len(lossy)  # 30 % lost: a standard deviation of 0.037
     late = sum(d >= 0.1 for _, d in reliable)  # a lost one came 100 ms late (and, in order, some behind it)
     assert late >= 20, late
+
+
+def _arrivals(spec: LinkSpec, sizes: list[int], spacing_s: float,
+              wait_s: float) -> tuple[dict[int, tuple[float, float]], Emulator]:
+    """Send datagrams of `sizes` bytes `spacing_s` apart through a link; for each that came through,
+    by number, when it was sent and when it arrived [s after the emulator started] (a receiving
+    thread times each; bounded by `wait_s` after the last)."""
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    sink.settimeout(wait_s)
+    got: dict[int, tuple[float, float]] = {}
+
+    def receive() -> None:
+        with contextlib.suppress(TimeoutError):
+            while len(got) < len(sizes):
+                k, sent = struct.unpack("!Id", sink.recv(65536)[:12])
+                got[k] = (sent, time.monotonic())
+
+    receiver = threading.Thread(target=receive)
+    receiver.start()
+    with running(spec, "udp", sink.getsockname()[1]) as (emu, port, _loop):
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        for k, size in enumerate(sizes):
+            out.sendto(struct.pack("!Id", k, time.monotonic()).ljust(size, b"\0"), ("127.0.0.1", port))
+            if spacing_s:
+                time.sleep(spacing_s)
+        receiver.join(wait_s + 10.0)
+        out.close()
+    sink.close()
+    return {k: (a - emu.started, b - emu.started) for k, (a, b) in got.items()}, emu
+
+
+def test_a_rate_limit_spaces_datagrams_by_their_size_and_drops_those_that_would_wait_past_the_queue():
+    # 400 kbit/s: a datagram of 1000 bytes takes 20 ms; 40 sent at once, a queue of 0.3 s keeps about 15.
+    got, emu = _arrivals(parse_link("rate=400kbit,queue=300ms"), [1000] * 40, 0.0, 1.0)
+    assert 14 <= len(got) <= 17 and emu.dropped == 40 - len(got), (len(got), emu.dropped)
+    assert sorted(got) == list(range(len(got)))  # the first ones pass, the tail is dropped
+    arrivals = [got[k][1] for k in sorted(got)]
+    gaps = [b - a for a, b in itertools.pairwise(arrivals)]
+    assert 0.015 <= sum(gaps) / len(gaps) <= 0.025, gaps  # one link time each
+
+
+def test_a_scheduled_partition_drops_what_comes_in_while_it_lasts():
+    # cut=0.4s+0.4s: datagrams every 20 ms for 1.2 s; those sent from 0.4 to 0.8 s are dropped.
+    got, emu = _arrivals(parse_link("cut=0.4s+0.4s"), [16] * 60, 0.02, 0.5)
+    assert emu.dropped == 60 - len(got) > 0
+    sent = {k: t for k, (t, _) in got.items()}
+    assert all(not 0.45 <= t <= 0.75 for t in sent.values()), sent  # none of the cut passed
+    missing = set(range(60)) - set(got)
+    assert max(missing) - min(missing) + 1 == len(missing), missing  # one hole: the cut
+    assert sent[min(missing) - 1] >= 0.3 and sent[max(missing) + 1] <= 0.9, sent  # the rest passed
 
 
 def test_link_settings_are_parsed_with_units_and_mistakes_are_one_sentence():
