@@ -57,14 +57,15 @@ def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dic
     return ({} if general is None else dict.fromkeys(leaders, general)) | own
 
 
-def link_options(spec: LinkSpec) -> list[str]:
-    """What a vessel behind `spec` is told of its link: the latency bound it adds (delay, jitter
-    and, when it loses, one retransmission), and enough periods that losses in a row are rare."""
+def link_options(*specs: LinkSpec) -> list[str]:
+    """What a vessel whose leaders' states cross the links `specs` is told of them: the latency
+    bound they add (delay, jitter and, when a loss on TCP is a retransmission, one `rto`; the
+    largest), and enough periods that losses in a row are rare (for the lossiest)."""
     from swarm.core.leaders import stale_periods_for_loss
 
-    latency = spec.delay_s + spec.jitter_s + (spec.rto_s if spec.loss > 0.0 else 0.0)
-    periods = stale_periods_for_loss(spec.loss)
-    return ["--link-latency", repr(latency), "--stale-periods", repr(periods)]
+    latency = max(x.delay_s + x.jitter_s + (x.rto_s if x.loss > 0.0 and x.over == "tcp" else 0.0) for x in specs)
+    periods = stale_periods_for_loss(max(x.loss for x in specs))
+    return ["--link-latency", f"{latency:.6f}".rstrip("0").rstrip("."), "--stale-periods", repr(periods)]
 
 
 def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
@@ -179,9 +180,7 @@ class Launch:
         def told(vessel_id: str) -> list[str]:
             """What a vessel is told of the links its leaders' states come over (the worst of them)."""
             specs = [self.links[x] for x in (*f.vessel(vessel_id).follow.leaders, vessel_id) if x in self.links]
-            if not specs:
-                return []
-            return link_options(max(specs, key=lambda x: (x.loss, x.delay_s + x.jitter_s + x.rto_s)))
+            return link_options(*specs) if specs else []
 
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,

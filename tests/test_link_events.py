@@ -11,10 +11,12 @@ import numpy as np
 import pytest
 
 from sim_harness.engine import MODES, run
+from sim_harness.linkemu import parse_link
 from sim_harness.scenarios import load_scenario, scenario_settings
 from swarm.cli import main
 from tests.zenoh_helpers import ROOT
 from vessel.control.modes import Mode
+from vessel.errors import InputError
 
 STRAIGHT = ROOT / "formation_config" / "examples" / "paper-straight.toml"
 DEGRADED, FORMATION = MODES.index(Mode.DEGRADED), MODES.index(Mode.FORMATION)
@@ -76,3 +78,29 @@ def test_the_world_cuts_and_heals_a_leaders_link_emulator(tmp_path, capsys):
     assert DEGRADED in during and FORMATION not in during, during
     assert back is not None and back <= 3.0, back
     assert json.loads((out / "metrics.json").read_text())["followers"]["F1"]["formation_entry_s"] is not None
+
+
+def test_links_per_leader_or_vessel_become_emulators_between_each_node_and_the_router(tmp_path):
+    """`--link SPEC` puts every virtual leader behind a link, `--link ID:SPEC` one node (it wins):
+    each gets an emulator child; over UDP (the default) the node's session runs over UDP to the
+    router's UDP endpoint, where states can be lost; each vessel is told the worst of its leaders' links."""
+    from sim_harness.launcher import Launch, link_options, parse_links
+
+    links = parse_links(["delay=100ms,jitter=50ms,loss=20%", "L2:delay=300ms,over=tcp"], ["F1"], ["L1", "L2"])
+    assert link_options(links["L1"]) == ["--link-latency", "0.15", "--stale-periods", "6.0"]  # a loss is a loss
+    assert link_options(parse_link("loss=2%,rto=250ms,over=tcp"))[1] == "0.25"  # a loss is a retransmission
+    assert (links["L1"].loss, links["L1"].over, links["L2"].delay_s, links["L2"].over) == (0.2, "udp", 0.3, "tcp")
+    with pytest.raises(InputError, match="L9"):
+        parse_links(["L9:delay=1ms"], ["F1"], ["L1", "L2"])
+    launch = Launch("paper-straight", tmp_path, "realtime", links=links)
+    launch.plan(STRAIGHT, 7000)
+    argv = {c.name: c.argv for c in launch.children}
+    assert "udp/127.0.0.1:" in " ".join(argv["router"]) and "tcp/127.0.0.1:7000" in argv["router"]
+    l1, l2 = argv["L1-link"], argv["L2-link"]
+    assert "--zenoh-udp" in l1 and "--udp" in l1 and "--tcp" in l2 and "--zenoh-udp" not in l2
+    assert parse_link(l1[l1.index("--link") + 1]) == links["L1"]  # the emulator gets every setting
+    assert argv["L1"][argv["L1"].index("--connect") + 1].startswith("udp/127.0.0.1:")
+    assert argv["L2"][argv["L2"].index("--connect") + 1].startswith("tcp/127.0.0.1:")
+    f1 = argv["F1"]
+    assert f1[f1.index("--stale-periods") + 1] == "6.0"  # for the 20 % loss on L1's link
+    assert f1[f1.index("--link-latency") + 1] == "0.3"  # L2's 300 ms (L1's: 150 ms)
