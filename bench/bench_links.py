@@ -68,8 +68,11 @@ def back_in_formation_s(out: Path) -> float | None:
 
 
 def stale_alerts(out: Path) -> int:
-    """F1's `leader.stale` alerts in the run's recording."""
-    return sum(a.get("code") == "leader.stale" for a in read_recording(out / "run.mcap").alerts.get("F1", []))
+    """F1's `leader.stale` alerts in the run's recording up to the world's end (the leaders stop
+    before F1 when the run is over, and F1 may see them go)."""
+    alerts = read_recording(out / "run.mcap").alerts
+    end = min((a["t"] for a in alerts.get("world", []) if a.get("code") == "sim.end"), default=float("inf"))
+    return sum(a.get("code") == "leader.stale" and a["t"] <= end for a in alerts.get("F1", []))
 
 
 def emulated(out: Path) -> dict[str, int]:
