@@ -70,7 +70,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--link", action="append", default=[], metavar="[ID:]SPEC",
                    help="processes, realtime: put every virtual leader (or the leader or vessel ID) behind a link "
                    "emulator, e.g. \"delay=100ms,jitter=50ms,loss=20%%\" or \"L1:cut=20s+5s\" "
-                   "(keys delay, jitter, loss, rate, queue, rto, cut; see sim_harness.linkemu)")
+                   "(keys delay, jitter, loss, rate, queue, rto, cut, over=udp|tcp; see sim_harness.linkemu)")
     r.add_argument("--age-from", choices=("sender", "arrival"),
                    help="processes: how the vessels age leader states (default sender; arrival is uncompensated)")
     r.set_defaults(handler=run_command)
