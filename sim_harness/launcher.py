@@ -167,6 +167,16 @@ class Launch:
                 return link(node)
             emulator = [sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
                         str(len(self.link_ports) + 1), *epoch]
+            if site is not None:  # the site's links are TLS only: its bytes cross the emulator as they are
+                if spec.over != "tcp":
+                    raise InputError(f"with --site the link of {node} carries TLS, which runs over TCP only: "
+                                     "add over=tcp to its --link")
+                emu_port = free_port()
+                host, router_port = site.host_port("router")
+                emulator += ["--tcp", f"127.0.0.1:{emu_port}={host}:{router_port}"]
+                self.link_ports.append(emu_port)
+                self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
+                return [*link(node), "--connect", f"tls/{host}:{emu_port}", "--zenoh-mode", "client"]
             if spec.over == "tcp":
                 emu_port = free_port()
                 emulator += ["--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}"]
@@ -267,8 +277,6 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
     launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site) if site else None,
                     vessel_args=list(vessel_args or []))
     if links:
-        if site:
-            raise InputError("--link and --site do not go together yet: the link emulator carries plain TCP")
         f = load_scenario(scenario).formation
         launch.links = parse_links(links, [v.id for v in f.vessels], [x.id for x in f.leaders])
     stop = stop or threading.Event()

@@ -255,11 +255,14 @@ class Emulator:
                 while data := await src.read(65536):
                     pipe.put(data)
 
+            pumps = [asyncio.ensure_future(pump(reader, pipes[0])), asyncio.ensure_future(pump(up_reader, pipes[1]))]
             try:
-                await asyncio.wait([asyncio.ensure_future(pump(reader, pipes[0])),
-                                    asyncio.ensure_future(pump(up_reader, pipes[1]))],
-                                   return_when=asyncio.FIRST_COMPLETED)
+                await asyncio.wait(pumps, return_when=asyncio.FIRST_COMPLETED)
+            except asyncio.CancelledError:  # the emulator ends with the link still open: no traceback
+                pass
             finally:
+                for task in pumps:
+                    task.cancel()
                 for pipe in pipes:
                     pipe.close()
                     self.pipes.remove(pipe)

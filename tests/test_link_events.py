@@ -104,3 +104,28 @@ def test_links_per_leader_or_vessel_become_emulators_between_each_node_and_the_r
     f1 = argv["F1"]
     assert f1[f1.index("--stale-periods") + 1] == "6.0"  # for the 20 % loss on L1's link
     assert f1[f1.index("--link-latency") + 1] == "0.3"  # L2's 300 ms (L1's: 150 ms)
+
+
+
+def test_with_a_site_a_link_carries_the_tls_bytes_over_tcp_and_over_udp_is_refused(tmp_path):
+    """A site's links are mutual TLS, which runs over TCP only: the node keeps its identity and rules
+    and connects, in client mode, to the emulator, which forwards the TLS bytes to the router."""
+    from sim_harness.launcher import Launch, parse_links
+    from tests.site_helpers import make_site
+
+    site = make_site(tmp_path / "site", STRAIGHT, simulation=True)
+    host, router_port = site.host_port("router")
+    links = parse_links(["delay=100ms,over=tcp"], ["F1"], ["L1", "L2"])
+    launch = Launch("paper-straight", tmp_path / "run", "realtime", site=site, links=links)
+    launch.plan(STRAIGHT, router_port)
+    argv = {c.name: c.argv for c in launch.children}
+    emu = argv["L1-link"]
+    assert emu[emu.index("--tcp") + 1].endswith(f"={host}:{router_port}")
+    l1 = argv["L1"]
+    assert l1[l1.index("--zenoh-config") + 1] == str(site.config("L1"))
+    assert l1[l1.index("--connect") + 1] == f"tls/{host}:{emu[emu.index('--tcp') + 1].split('=')[0].split(':')[1]}"
+    assert l1[l1.index("--zenoh-mode") + 1] == "client"
+    udp = Launch("paper-straight", tmp_path / "run2", "realtime", site=site,
+                 links=parse_links(["delay=100ms"], ["F1"], ["L1", "L2"]))
+    with pytest.raises(InputError, match="over=tcp"):
+        udp.plan(STRAIGHT, router_port)
