@@ -59,14 +59,15 @@ def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dic
     return ({} if general is None else dict.fromkeys(leaders, general)) | own
 
 
-def link_options(spec: LinkSpec) -> list[str]:
-    """What a vessel behind `spec` is told of its link: the latency bound it adds (delay, jitter
-    and, when it loses, one retransmission), and enough periods that losses in a row are rare."""
+def link_options(*specs: LinkSpec) -> list[str]:
+    """What a vessel whose leaders' states cross the links `specs` is told of them: the latency
+    bound they add (delay, jitter and, when a loss on TCP is a retransmission, one `rto`; the
+    largest), and enough periods that losses in a row are rare (for the lossiest)."""
     from swarm.core.leaders import stale_periods_for_loss
 
-    latency = spec.delay_s + spec.jitter_s + (spec.rto_s if spec.loss > 0.0 else 0.0)
-    periods = stale_periods_for_loss(spec.loss)
-    return ["--link-latency", repr(latency), "--stale-periods", repr(periods)]
+    latency = max(x.delay_s + x.jitter_s + (x.rto_s if x.loss > 0.0 and x.over == "tcp" else 0.0) for x in specs)
+    periods = stale_periods_for_loss(max(x.loss for x in specs))
+    return ["--link-latency", f"{latency:.6f}".rstrip("0").rstrip("."), "--stale-periods", repr(periods)]
 
 
 def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
@@ -138,6 +139,9 @@ class Launch:
         # A router, not a peer hub: with a hub the peers mesh directly, but a link that is not up yet
         # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
         router = ["--zenoh-config", str(site.config("router"))] if site else ["--listen", f"tcp/127.0.0.1:{port}"]
+        udp_port = free_udp_port() if any(x.over == "udp" for x in self.links.values()) else 0
+        if udp_port:  # the nodes behind a link that can lose states reach the router over UDP
+            router += ["--listen", f"udp/127.0.0.1:{udp_port}"]
         self.children = [Child("router", [*exe, "router", *router]),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
@@ -163,19 +167,32 @@ class Launch:
             spec = self.links.get(node)
             if spec is None:
                 return link(node)
-            emu_port = free_port()
+            emulator = [sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
+                        str(len(self.link_ports) + 1), *epoch]
+            if site is not None:  # the site's links are TLS only: its bytes cross the emulator as they are
+                if spec.over != "tcp":
+                    raise InputError(f"with --site the link of {node} carries TLS, which runs over TCP only: "
+                                     "add over=tcp to its --link")
+                emu_port = free_port()
+                host, router_port = site.host_port("router")
+                emulator += ["--tcp", f"127.0.0.1:{emu_port}={host}:{router_port}"]
+                self.link_ports.append(emu_port)
+                self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
+                return [*link(node), "--connect", f"tls/{host}:{emu_port}", "--zenoh-mode", "client"]
+            if spec.over == "tcp":
+                emu_port = free_port()
+                emulator += ["--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}"]
+            else:  # zenoh over UDP, where a state can be lost (sim_harness.linkemu: --zenoh-udp)
+                emu_port = free_udp_port()
+                emulator += ["--udp", f"127.0.0.1:{emu_port}=127.0.0.1:{udp_port}", "--zenoh-udp"]
             self.link_ports.append(emu_port)
-            self.children.insert(1, Child(node + LINK_SUFFIX, [
-                sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
-                str(len(self.link_ports)), "--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}", *epoch]))
-            return ["--connect", f"tcp/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
+            self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
+            return ["--connect", f"{spec.over}/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
 
         def told(vessel_id: str) -> list[str]:
             """What a vessel is told of the links its leaders' states come over (the worst of them)."""
             specs = [self.links[x] for x in (*f.vessel(vessel_id).follow.leaders, vessel_id) if x in self.links]
-            if not specs:
-                return []
-            return link_options(max(specs, key=lambda x: (x.loss, x.delay_s + x.jitter_s + x.rto_s)))
+            return link_options(*specs) if specs else []
 
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,
@@ -207,6 +224,17 @@ class Launch:
 
     def stop(self, grace_s: float = 3.0) -> list[str]:
         return terminate(self.children, grace_s)
+
+
+def emulator_ready(child: Child, timeout_s: float) -> bool:
+    """Whether a link emulator printed 'ready' (it listens) within `timeout_s`, polled from its log;
+    False as soon as it has ended."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and child.exit_code() is None:
+        if child.log is None or "ready" in child.tail(1).split():
+            return True
+        time.sleep(0.02)
+    return False
 
 
 class WorldLog:
@@ -251,8 +279,6 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
     launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site) if site else None,
                     vessel_args=list(vessel_args or []))
     if links:
-        if site:
-            raise InputError("--link and --site do not go together yet: the link emulator carries plain TCP")
         f = load_scenario(scenario).formation
         launch.links = parse_links(links, [v.id for v in f.vessels], [x.id for x in f.leaders])
     stop = stop or threading.Event()
@@ -281,9 +307,9 @@ def run_processes(scenario: str, out: Path, clock: str, run_args: list[str], qui
             emulators = [c for c in launch.children if c.name.endswith(LINK_SUFFIX)]
             for child in emulators:
                 child.start(logs, lifeline)
-            for emu_port in launch.link_ports:
-                if not wait_for_port(emu_port, 15.0):
-                    raise InputError(f"the link emulator did not open port {emu_port}")
+            for child in emulators:  # each prints 'ready' once it listens
+                if not emulator_ready(child, 15.0):
+                    raise InputError(f"the link emulator {child.name} did not start ({child.tail(3) or 'no output'})")
             for child in launch.children[1:-1]:
                 if stop.is_set():
                     break

@@ -154,17 +154,21 @@ def direct(callback: Any) -> Any:
 def state_publisher(session: zenoh.Session, key: str, lockstep: bool = False) -> zenoh.Publisher:
     """The publisher of a node's states.
 
-    Real time: express, so that zenoh sends each state as it is put instead of holding it for a
-    batch, and dropped when the link is congested (a follower that cannot keep up must not hold up
-    its leader). A state is the message a follower's control waits for; on loopback with
-    eclipse-zenoh 1.10.2 a batched state took 1.2-1.3 times as long as a bare sample (p50), an
-    express one 1.00-1.03 times (`bench/bench_zenoh.py`, docs/performance.md).
-    Lockstep: batched and blocking, as every lockstep message is: each state is awaited, and a
-    virtual leader puts its 20 states ahead in a burst, which as express samples (one batch each)
-    would overflow the send queue and be dropped."""
+    Real time: express and best effort. Express, so that zenoh sends each state as it is put
+    instead of holding it for a batch: a state is the message a follower's control waits for, and
+    on loopback with eclipse-zenoh 1.10.2 a batched state took 1.2-1.3 times as long as a bare
+    sample (p50), an express one 1.00-1.03 times (`bench/bench_zenoh.py`, docs/performance.md).
+    Best effort, as a state is replaced by the next one a period later: on TCP (every link of a
+    plain or site fleet) that changes nothing; on a UDP link zenoh lets a lost state go instead of
+    holding later ones behind it (the link emulator's `--zenoh-udp` loses exactly these). Dropped,
+    not blocking, when a link is congested: a follower that cannot keep up must not hold up its
+    leader.
+    Lockstep: batched, reliable and blocking, as every lockstep message is: each state is awaited,
+    and a virtual leader puts its 20 states ahead in a burst, which as express samples (a batch
+    each) would overflow the send queue and be dropped."""
     if lockstep:
         return session.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
-    return session.declare_publisher(key, express=True)
+    return session.declare_publisher(key, express=True, reliability=zenoh.Reliability.BEST_EFFORT)
 
 
 def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, timeout_s: float = 30.0) -> bool:
