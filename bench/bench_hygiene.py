@@ -18,7 +18,6 @@ import json
 import os
 import platform
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -27,31 +26,11 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from swarm.processes import children_of, free_port, running  # noqa: E402
+
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"
-
-
-def children_of(pid: int) -> set[int]:
-    out: set[int] = set()
-    for path in Path(f"/proc/{pid}/task").glob("*/children"):
-        try:
-            out |= {int(x) for x in path.read_text().split()}
-        except OSError:
-            continue
-    return out
-
-
-def running(pid: int) -> bool:
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def wait(cond, timeout_s: float, step_s: float = 0.01) -> bool:

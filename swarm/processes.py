@@ -233,3 +233,23 @@ def wait_for_port(port: int, timeout_s: float, host: str = "127.0.0.1") -> bool:
                 return True
         time.sleep(0.05)
     return False
+
+
+def children_of(pid: int) -> set[int]:
+    """The direct children of `pid` (Linux: every thread's `children` list in /proc)."""
+    out: set[int] = set()
+    for path in Path(f"/proc/{pid}/task").glob("*/children"):
+        try:
+            out |= {int(x) for x in path.read_text().split()}
+        except OSError:
+            continue  # the thread ended
+    return out
+
+
+def running(pid: int) -> bool:
+    """Whether `pid` is a live process (a zombie waiting for its reaper counts as gone)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"

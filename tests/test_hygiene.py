@@ -26,33 +26,13 @@ from mcap.reader import make_reader
 
 from swarm import codec, keys
 from swarm.cli import main
-from swarm.processes import free_port
+from swarm.processes import children_of, free_port, running
 from swarm.reach import DEFAULT_PORT, choose_port, endpoints_tried
 from swarm.session import SessionOptions
 from tests.zenoh_helpers import ROOT, hub, wait_until
 
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"
 GONE_WITHIN_S = 5.0  # issue 13: children of a launcher killed outright exit within 5 s
-
-
-def children_of(pid: int) -> set[int]:
-    """The direct children of `pid` (Linux: every thread's `children` list in /proc)."""
-    out: set[int] = set()
-    for path in Path(f"/proc/{pid}/task").glob("*/children"):
-        try:
-            out |= {int(x) for x in path.read_text().split()}
-        except OSError:
-            continue  # the thread ended
-    return out
-
-
-def running(pid: int) -> bool:
-    """Whether `pid` is a live process (a zombie waiting for its reaper counts as gone)."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
 def table_rows(frame: str) -> dict[str, list[str]]:

@@ -14,6 +14,7 @@ import pytest
 from formation_config.checks import check_formation
 from formation_config.fileformat import formation_from_mapping
 from formation_config.instant import body_state
+from formation_config.model import Formation
 from formation_config.steady import steady_at
 from swarm import codec, keys
 from swarm.cli import main
@@ -89,7 +90,9 @@ def test_a_long_silence_is_not_taken_for_a_far_future_state():
     assert gate.offer(st(2005, 100.2), 100.2)
 
 
-def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_first_state():
+def _f1_in_steady_formation() -> tuple[Formation, list[float], LoopbackBus, NodeCore]:
+    """F1's node core of the base formation on a loopback bus, its hull on its slot at 0.5 m/s,
+    started; its clock is the list's one value [s]."""
     f = formation(base())
     clock = [0.0]
     bus = LoopbackBus()
@@ -97,6 +100,11 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
     hull = LocalHull(f.vessel("F1").settings.params, HullState(*steady.cg, steady.heading, 0.5, 0, 0))
     core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
     core.start()
+    return f, clock, bus, core
+
+
+def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_first_state():
+    f, clock, bus, core = _f1_in_steady_formation()
     forged = codec.VesselState("L1", 2**62, 1e9, *body_state(f.leaders[0].trajectory, 0.0), epoch=7)
     bus.deliver_state("L1", codec.encode(forged))
     followed_at = None
@@ -115,13 +123,7 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
 
 
 def test_states_on_a_leaders_key_that_are_not_of_its_stream_raise_an_alert_and_a_restart_does_not():
-    f = formation(base())
-    clock = [0.0]
-    bus = LoopbackBus()
-    steady = steady_at(f, 0.0)["F1"]
-    hull = LocalHull(f.vessel("F1").settings.params, HullState(*steady.cg, steady.heading, 0.5, 0, 0))
-    core = NodeCore(f, "F1", hull, bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])
-    core.start()
+    f, clock, bus, core = _f1_in_steady_formation()
     epochs = {leader.id: 1 for leader in f.leaders}
 
     def foreign_alerts() -> list[str]:
