@@ -13,6 +13,7 @@ the same way; if the launcher itself is killed outright, every child notices thr
 from __future__ import annotations
 
 import json
+import math
 import signal
 import sys
 import threading
@@ -59,14 +60,20 @@ def parse_links(items: list[str], vessels: list[str], leaders: list[str]) -> dic
     return ({} if general is None else dict.fromkeys(leaders, general)) | own
 
 
-def link_options(*specs: LinkSpec) -> list[str]:
-    """What a vessel whose leaders' states cross the links `specs` is told of them: the latency
-    bound they add (delay, jitter and, when a loss on TCP is a retransmission, one `rto`; the
-    largest), and enough periods that losses in a row are rare (for the lossiest)."""
+def link_options(*paths: tuple[LinkSpec, ...]) -> list[str]:
+    """What a vessel is told of the links its leaders' states cross, one path a leader (the
+    leader's own link, then the vessel's, where each has one): the latency bound a path adds (the
+    sum over its links of delay, jitter and, when a loss on TCP is a retransmission, one `rto`; the
+    largest path), and enough periods that losses in a row are rare (for the lossiest path, its
+    links' losses combined)."""
     from swarm.core.leaders import stale_periods_for_loss
 
-    latency = max(x.delay_s + x.jitter_s + (x.rto_s if x.loss > 0.0 and x.over == "tcp" else 0.0) for x in specs)
-    periods = stale_periods_for_loss(max(x.loss for x in specs))
+    def bound(x: LinkSpec) -> float:
+        return x.delay_s + x.jitter_s + (x.rto_s if x.loss > 0.0 and x.over == "tcp" else 0.0)
+
+    latency = max(sum(bound(x) for x in path) for path in paths)
+    loss = max(1.0 - math.prod(1.0 - x.loss for x in path) for path in paths)
+    periods = stale_periods_for_loss(loss)
     return ["--link-latency", f"{latency:.6f}".rstrip("0").rstrip("."), "--stale-periods", repr(periods)]
 
 
@@ -106,7 +113,6 @@ class Launch:
     site: Site | None = None  # every process with its identity and rules from this site
     links: dict[str, LinkSpec] = field(default_factory=dict)  # node id -> its link to the router
     vessel_args: list[str] = field(default_factory=list)  # passed to every vessel (e.g. --age-from)
-    link_ports: list[int] = field(default_factory=list)
 
     def formation_path(self, stack: ExitStack) -> Path:
         if self.scenario in BUILT_INS:
@@ -167,8 +173,9 @@ class Launch:
             spec = self.links.get(node)
             if spec is None:
                 return link(node)
+            seed = 1 + sum(c.name.endswith(LINK_SUFFIX) for c in self.children)  # each emulator its own
             emulator = [sys.executable, "-m", "sim_harness.linkemu", "--link", spec.describe(), "--seed",
-                        str(len(self.link_ports) + 1), *epoch]
+                        str(seed), *epoch]
             if site is not None:  # the site's links are TLS only: its bytes cross the emulator as they are
                 if spec.over != "tcp":
                     raise InputError(f"with --site the link of {node} carries TLS, which runs over TCP only: "
@@ -176,7 +183,6 @@ class Launch:
                 emu_port = free_port()
                 host, router_port = site.host_port("router")
                 emulator += ["--tcp", f"127.0.0.1:{emu_port}={host}:{router_port}"]
-                self.link_ports.append(emu_port)
                 self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
                 return [*link(node), "--connect", f"tls/{host}:{emu_port}", "--zenoh-mode", "client"]
             if spec.over == "tcp":
@@ -185,14 +191,17 @@ class Launch:
             else:  # zenoh over UDP, where a state can be lost (sim_harness.linkemu: --zenoh-udp)
                 emu_port = free_udp_port()
                 emulator += ["--udp", f"127.0.0.1:{emu_port}=127.0.0.1:{udp_port}", "--zenoh-udp"]
-            self.link_ports.append(emu_port)
             self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
             return ["--connect", f"{spec.over}/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
 
         def told(vessel_id: str) -> list[str]:
-            """What a vessel is told of the links its leaders' states come over (the worst of them)."""
-            specs = [self.links[x] for x in (*f.vessel(vessel_id).follow.leaders, vessel_id) if x in self.links]
-            return link_options(*specs) if specs else []
+            """What a vessel is told of the links its leaders' states come over: each leader's state
+            crosses the leader's link and then the vessel's own (the worst path of them)."""
+            own = self.links.get(vessel_id)
+            paths = [tuple(x for x in (self.links.get(leader), own) if x is not None)
+                     for leader in f.vessel(vessel_id).follow.leaders]
+            paths = [path for path in paths if path]
+            return link_options(*paths) if paths else []
 
         for leader in f.leaders:
             self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", fp, "--id", leader.id,

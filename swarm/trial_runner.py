@@ -102,16 +102,20 @@ class TrialRunner:
         return None
 
     def _failed(self, exc: Exception) -> TrialOutcome:
+        """An adapter or the recording failed: neutral where the actuators still take it, the
+        recording closed where it can still be written, and the first fault is the one reported
+        (a second one, of a broken card or file, is added to its reason, never raised)."""
         reason = f"{type(exc).__name__}: {exc}"
+        self.outcome = TrialOutcome("fault", reason, self.k)
         try:
             self.hardware.command(NEUTRAL)
-        finally:
-            # the recording keeps what it has if it can still be written; the fault that stopped
-            # the trial is the one to report, not a second one of a broken recording
-            with contextlib.suppress(Exception):
-                self.log.event(self.k * self.dt, "error", f"trial fault: {reason}")
-                self.log.close()
-        self.outcome = TrialOutcome("fault", reason, self.k)
+        except Exception as second:  # the failing adapter may be the actuators' own
+            reason += f"; neutral could not be sent ({type(second).__name__}: {second})"
+            self.outcome = TrialOutcome("fault", reason, self.k)
+        with contextlib.suppress(Exception):
+            self.log.event(self.k * self.dt, "error", f"trial fault: {reason}")
+        with contextlib.suppress(Exception):
+            self.log.close()
         return self.outcome
 
     def stop(self, reason: str = "stopped by the operator") -> TrialOutcome:

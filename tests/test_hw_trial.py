@@ -216,3 +216,24 @@ def test_swarm_hw_trial_without_its_card_ends_at_once_with_neutral_and_a_readabl
             if channel.topic == "trial/event":
                 events.append(json.loads(message.data)["text"])
     assert len(events) == 1 and events[0].startswith("trial fault: servo card")
+
+
+def test_a_card_that_fails_outright_ends_the_trial_with_both_faults_said_and_the_recording_closed(tmp_path):
+    class DeadCard(SwitchedHull):
+        def command(self, command) -> None:
+            if self.broken:
+                raise OSError("servo card gone")
+            super().command(command)
+
+    hull = DeadCard()
+    plan = parse_plan(PLAN_TEXT, "short.toml")
+    runner = TrialRunner(plan, PLAN_TEXT, hull, hull.params, tmp_path / "t.mcap")
+    for _ in range(15):
+        assert runner.tick() is None
+        hull.advance(runner.dt)
+    hull.broken = True  # navigation and actuators gone at once: neutral cannot be sent either
+    outcome = runner.run(threading.Event())  # no exception escapes
+    assert outcome.ended == "fault" and runner.outcome is outcome
+    assert "navigation input closed" in outcome.reason and "neutral could not be sent" in outcome.reason
+    rec = read_trial(tmp_path / "t.mcap")  # closed with its summary, readable
+    assert any("servo card gone" in e for e in rec.events)

@@ -17,9 +17,11 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 from mcap.reader import make_reader
@@ -46,8 +48,23 @@ def table_rows(frame: str) -> dict[str, list[str]]:
 
 
 def launch(*args: str) -> subprocess.Popen[bytes]:
-    return subprocess.Popen([sys.executable, "-m", "swarm", *args], cwd=ROOT, stdin=subprocess.DEVNULL,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    """`python -m swarm ARGS`; its stdout a pipe, its stderr a file (children started without a log
+    share it, and a pipe nobody reads while they run could fill and block them): `err_text`."""
+    err = tempfile.TemporaryFile()  # noqa: SIM115 - closed with the test process; read by err_text
+    p = subprocess.Popen([sys.executable, "-m", "swarm", *args], cwd=ROOT, stdin=subprocess.DEVNULL,
+                         stdout=subprocess.PIPE, stderr=err, env=dict(os.environ, PYTHONUNBUFFERED="1"))
+    _ERR[p.pid] = err
+    return p
+
+
+_ERR: dict[int, Any] = {}  # each launched process's stderr file, by pid
+
+
+def err_text(p: subprocess.Popen[bytes]) -> str:
+    """What the launched process `p` (and its children without a log) wrote on stderr so far."""
+    err = _ERR[p.pid]
+    err.seek(0)
+    return err.read().decode(errors="replace")
 
 
 def end(p: subprocess.Popen[bytes], kids: set[int]) -> None:
@@ -87,7 +104,7 @@ def test_sigkill_of_sim_run_leaves_no_process_of_its_run(tmp_path):
     try:
         assert wait_until(lambda: len(children_of(p.pid)) == 7, 60.0, 0.1)  # router, rec, sup, L1, L2, F1, world
         kids = children_of(p.pid)
-        assert _recording_grows(out / "run.mcap", p), p.stderr.read().decode() if p.poll() is not None else ""
+        assert _recording_grows(out / "run.mcap", p), err_text(p) if p.poll() is not None else ""
         _sigkill_launcher_and_see_children_go(p, kids)
     finally:
         end(p, kids)
@@ -118,7 +135,7 @@ def test_sim_run_stops_every_child_on_sigterm_and_sighup(tmp_path, sig, hil):
         assert _recording_grows(out / "run.mcap", p)
         p.send_signal(sig)
         p.wait(timeout=20)
-        err = p.stderr.read().decode()
+        err = err_text(p)
         assert p.returncode == 2 and f"interrupted ({sig.name})" in err and "Traceback" not in err, err
         assert not any(running(k) for k in kids)  # the launcher waited for every one
     finally:
@@ -227,7 +244,7 @@ def test_fleet_up_elsewhere_when_the_default_port_is_taken_and_sighup_stops_it(c
         assert {n["id"] for n in json.loads(capsys.readouterr().out)["nodes"]} == {"L1", "L2", "F1"}
         p.send_signal(signal.SIGHUP)
         p.wait(timeout=20)
-        err = p.stderr.read().decode()  # type: ignore[union-attr]
+        err = err_text(p)
         assert p.returncode == 0, err
         assert f"port {DEFAULT_PORT} is taken, so this fleet listens on {endpoint.rsplit(':', 1)[1]}: " \
                f"in the shell of 'swarm status' and 'swarm cmd', run 'export SWARM_CONNECT={endpoint}' first" in err

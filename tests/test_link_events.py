@@ -87,8 +87,12 @@ def test_links_per_leader_or_vessel_become_emulators_between_each_node_and_the_r
     from sim_harness.launcher import Launch, link_options, parse_links
 
     links = parse_links(["delay=100ms,jitter=50ms,loss=20%", "L2:delay=300ms,over=tcp"], ["F1"], ["L1", "L2"])
-    assert link_options(links["L1"]) == ["--link-latency", "0.15", "--stale-periods", "6.0"]  # a loss is a loss
-    assert link_options(parse_link("loss=2%,rto=250ms,over=tcp"))[1] == "0.25"  # a loss is a retransmission
+    assert link_options((links["L1"],)) == ["--link-latency", "0.15", "--stale-periods", "6.0"]  # a loss is a loss
+    assert link_options((parse_link("loss=2%,rto=250ms,over=tcp"),))[1] == "0.25"  # a loss is a retransmission
+    # A state crosses its leader's link and then the follower's own: delays add, losses combine.
+    two = (parse_link("delay=100ms,loss=10%"), parse_link("delay=100ms,loss=10%"))
+    assert link_options(two) == link_options((parse_link("delay=200ms,loss=19%"),))
+    assert link_options(two, (parse_link("delay=50ms"),))[1] == "0.2"  # the worst path
     assert (links["L1"].loss, links["L1"].over, links["L2"].delay_s, links["L2"].over) == (0.2, "udp", 0.3, "tcp")
     with pytest.raises(InputError, match="L9"):
         parse_links(["L9:delay=1ms"], ["F1"], ["L1", "L2"])

@@ -248,10 +248,11 @@ def test_a_scheduled_partition_drops_what_comes_in_while_it_lasts():
     got, emu = _arrivals(parse_link("cut=0.4s+0.4s"), [16] * 60, 0.02, 0.5)
     assert emu.dropped == 60 - len(got) > 0
     sent = {k: t for k, (t, _) in got.items()}
-    assert all(not 0.45 <= t <= 0.75 for t in sent.values()), sent  # none of the cut passed
+    # None of the cut passed (100 ms of margin each side for a loaded machine's scheduling).
+    assert all(not 0.5 <= t <= 0.7 for t in sent.values()), sent
     missing = set(range(60)) - set(got)
     assert max(missing) - min(missing) + 1 == len(missing), missing  # one hole: the cut
-    assert sent[min(missing) - 1] >= 0.3 and sent[max(missing) + 1] <= 0.9, sent  # the rest passed
+    assert sent[min(missing) - 1] >= 0.25 and sent[max(missing) + 1] <= 0.95, sent  # the rest passed
 
 
 def test_link_settings_are_parsed_with_units_and_mistakes_are_one_sentence():

@@ -68,9 +68,11 @@ def test_a_restarted_sender_is_followed_again_and_a_replay_is_not():
     gate = SequenceGate(PERIOD)
     assert all(stream(gate, 1, 100, 0.0))
     assert not gate.offer(st(50, 2.5), 5.0)  # a replayed old state
+    assert gate.foreign == 0  # a late one of the followed stream
     # The leader restarts: a new epoch, the sequence from 1 again, after 2 s of silence.
     assert stream(gate, 1, 4, 7.0, epoch=2) == [False, False, True, True]
     assert gate.anchor is not None and gate.anchor.epoch == 2
+    assert gate.foreign == ADOPT_AFTER - 1  # the restart's refused states, not the one adopted
     assert not gate.offer(st(101, 7.2, epoch=1), 7.2)  # the old session's states mean nothing now
 
 
@@ -158,12 +160,18 @@ def test_an_announced_version_is_checked_as_a_formation_file_is():
     core = NodeCore(f, "F1", LocalHull(f.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), bus,
                     clock=lambda: 0.0, wall_clock=lambda: 0.0)
     core.start()
-    bus.announce(codec.encode(codec.FormationMessage("chain", SINGULAR, 1, 5.0)))  # from anyone, without a site
-    bus.announce(codec.encode(codec.FormationMessage("chain", ONE.replace("l_m = 3.0", "l_m = 4.0"), 2, 5.0)))
-    core.tick()
+    good = ONE.replace("l_m = 3.0", "l_m = 4.0")
+    for _ in range(3):  # from anyone, without a site, and again
+        bus.announce(codec.encode(codec.FormationMessage("chain", SINGULAR, 1, 5.0)))
+    bus.announce(codec.encode(codec.FormationMessage("chain", good, 1, 5.0)))  # the real version 1
+    core.tick()  # one new version is checked a tick: the bad one
     said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
-    assert said[0][0] == "warning" and "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
-    assert said[1] == ("info", "version 2 announced: switching at 5.00 s")
+    assert len(said) == 1 and said[0][0] == "warning", said
+    assert "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
+    assert not core.relation.live.pending
+    core.tick()  # its copies are known and skipped; the real version 1 is read
+    said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
+    assert said[1:] == [("info", "version 1 announced: switching at 5.00 s")], said
     assert [x[1].vessel("F1").follow.l_m for x in core.relation.live.pending] == [4.0]  # only the good one
     core.shutdown()
 

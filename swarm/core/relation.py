@@ -36,6 +36,8 @@ from formation_config.repair import repair
 from swarm import codec
 from vessel.errors import SwarmError
 
+REFUSALS_KEPT = 64  # refused announcements remembered, so that the same one is not checked again
+
 
 class LiveRelation:
     """The live formation as one node sees it (see the module docstring)."""
@@ -46,6 +48,7 @@ class LiveRelation:
         self._gone: set[str] = set()  # vessels heard leaving, not yet marked lost
         self._back: set[str] = set()  # lost vessels heard coming back, not yet joined
         self._announced: set[int] = set()  # versions scheduled from announcements
+        self._refused: set[tuple[int, int]] = set()  # (version, digest of its text) refused, a bounded few
         self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
         self.rejected = 0  # announcements that did not decode
 
@@ -104,7 +107,9 @@ class LiveRelation:
         self._back.clear()
 
     def read_announcements(self) -> list[tuple[str, str]]:
-        """Read the announcements received since the last tick; what to say about them (level, text)."""
+        """Read the announcements received since the last tick; what to say about them (level, text).
+        At most one new version is parsed and checked a tick (some milliseconds each): the rest wait
+        for the next ticks, so that a burst of announcements cannot overrun the control period."""
         out = []
         while self.inbox:
             try:
@@ -114,25 +119,31 @@ class LiveRelation:
                 continue
             assert isinstance(msg, codec.FormationMessage)
             said = self.announce(msg)
-            if said:
+            if said:  # it was parsed and checked
                 out.append(said)
+                break
         return out
 
     def announce(self, msg: codec.FormationMessage) -> tuple[str, str] | None:
         """A version the supervisor announced: scheduled at its switch time; what to say about it,
         (level, text) (None: nothing new, such as the supervisor's own copy of a repair this node made)."""
+        refusal = (msg.version, hash((msg.toml, msg.changes)))  # a refused text; another under its number is read
         if (msg.fleet != self.live.current.fleet or msg.switch_at <= 0.0 or msg.version <= self.live.version
-                or msg.version in self._announced):
+                or msg.version in self._announced or refusal in self._refused):
             return None
-        self._announced.add(msg.version)
+        if len(self._refused) >= REFUSALS_KEPT:
+            self._refused.clear()
         try:
             base = parse_formation(msg.toml, f"announced version {msg.version}", Path.cwd())
             problems = version_problems(base, self.live.current)  # checked as --formation is: see above
             if problems:
+                self._refused.add(refusal)
                 return "warning", f"announced version {msg.version} refused: " + "; ".join(problems)
             new = replay(base, msg.changes, self.live.original)
         except (SwarmError, ValueError, KeyError) as exc:
+            self._refused.add(refusal)
             return "warning", f"announced version {msg.version} cannot be used: {exc}"
+        self._announced.add(msg.version)
         self.live.schedule(msg.switch_at, new)
         return "info", f"version {msg.version} announced: switching at {msg.switch_at:.2f} s"
 

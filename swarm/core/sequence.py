@@ -106,8 +106,9 @@ class SequenceGate:
             self._accept(state, now)
             return True
         self.refused += 1
-        if state.epoch != self.anchor.epoch or state.seq >= self.anchor.seq or state.t > self.anchor.t:
-            self.foreign += 1  # a late state of the same sender is older in both sequence and time
+        # A late state of the same sender is older in both sequence and time; anything else is foreign.
+        foreign = state.epoch != self.anchor.epoch or state.seq >= self.anchor.seq or state.t > self.anchor.t
+        self.foreign += foreign
         track = next((x for x in self.tracks if follows(state, now, x.newest, x.newest_at, self.period_s)), None)
         if track is None:
             if len(self.tracks) >= CANDIDATES:
@@ -119,6 +120,7 @@ class SequenceGate:
             self._accept(state, now)
             self.adopted = True
             self.refused -= 1  # it was counted above, but it is accepted
+            self.foreign -= foreign
             return True
         return False
 
