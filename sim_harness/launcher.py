@@ -137,8 +137,17 @@ class Launch:
             if self.hil:
                 raise InputError("--hil and --site do not go together yet: the card bridges have no identity")
 
+        # In real time every node is a client of the router: a star, not a mesh. On one host a mesh
+        # buys nothing (every message crosses loopback either way) and costs each of N peers N - 1
+        # links: their memory, their upkeep, and a send on each for every subscriber of a state, where
+        # a client sends once and the router fans out. 40 vessels: 4.2 % of a core a vessel and 79 %
+        # of ticks missed as peers, 2.8 % and 0.3 % as clients (docs/performance.md). Lockstep keeps
+        # the mesh: its ticks wait on each hop, and the router's would be one more on the way.
+        mode = ["--zenoh-mode", "client"] if self.clock == "realtime" else []
+
         def link(node_id: str) -> list[str]:
-            return ["--zenoh-config", str(site.config(node_id))] if site else ["--connect", f"tcp/127.0.0.1:{port}"]
+            return ["--zenoh-config", str(site.config(node_id))] if site else ["--connect", f"tcp/127.0.0.1:{port}",
+                                                                               *mode]
 
         fp = str(formation_path)
         lockstep = ["--clock", self.clock]

@@ -133,3 +133,19 @@ def test_with_a_site_a_link_carries_the_tls_bytes_over_tcp_and_over_udp_is_refus
                  links=parse_links(["delay=100ms"], ["F1"], ["L1", "L2"]))
     with pytest.raises(InputError, match="over=tcp"):
         udp.plan(STRAIGHT, router_port)
+
+
+def test_real_time_nodes_are_clients_of_the_router_and_lockstep_nodes_peers(tmp_path):
+    """Real time is a star (each node one link, to the router); lockstep a mesh (no extra hop a tick)."""
+    from sim_harness.launcher import Launch
+
+    for clock, client in (("realtime", True), ("lockstep", False)):
+        launch = Launch("paper-straight", tmp_path / clock, clock)
+        launch.plan(STRAIGHT, 7000)
+        for child in launch.children:
+            if child.name == "router":
+                assert "--zenoh-mode" not in child.argv
+                continue
+            assert ("--zenoh-mode" in child.argv) is client, (clock, child.name)
+            if client:
+                assert child.argv[child.argv.index("--zenoh-mode") + 1] == "client"
