@@ -120,15 +120,33 @@ def serve(options: SessionOptions, make: Callable[[zenoh.Session], Runner],
             previous[sig] = signal.signal(sig, handle)
         watch_lifeline(stop)
     session = options.open()
+    closed = False
     try:
         runner = make(session)
         runner.start()
         runner.run(stop)
     finally:
-        session.close()
+        closed = close_session(session)
         for sig, old in previous.items():
             signal.signal(sig, old)
+    if not closed:  # the half-closed session would hang the interpreter's exit: the work is done, so go
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
     return 0
+
+
+def close_session(session: zenoh.Session) -> bool:
+    """Close `session`; False (said in one line on stderr) where zenoh gives up. Zenoh's close waits
+    about 10 s for its links to wind down and then raises, which on a loaded machine happened to a
+    world process with 40 vessels still sending; the run's results were written by then."""
+    try:
+        session.close()
+    except zenoh.ZError as exc:
+        print(f"swarm: process {os.getpid()}: the zenoh session did not close cleanly ({exc}); "
+              "its work is done, it exits anyway", file=sys.stderr, flush=True)
+        return False
+    return True
 
 
 @dataclass
