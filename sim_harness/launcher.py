@@ -161,7 +161,8 @@ class Launch:
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp,
-                                              *(["--no-traffic"] if self.clock == "lockstep" else []),
+                                              *(["--no-traffic", "--clock", "lockstep"]
+                                                if self.clock == "lockstep" else []),
                                               *link("supervisor")])]
         # Real time starts at a common epoch far enough ahead that every process is up by then (on
         # two cores a process takes about half a second of the machine to start).

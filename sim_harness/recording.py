@@ -42,7 +42,7 @@ class Recording:
 
     `hulls` and `actuators` are the world's true hulls and actuators of each lockstep tick, `records`
     the act it recorded of each vessel's tick (its command, mode, outputs, reference: present only in
-    lockstep simulations). `finished` says whether the file ends with its summary and footer
+    lockstep simulations; one truth message a tick, or older recordings' channel per vessel and part). `finished` says whether the file ends with its summary and footer
     (a recorder that stopped cleanly); `unread_bytes` is what follows the last whole record."""
 
     path: Path
@@ -58,6 +58,7 @@ class Recording:
     unread_bytes: int = 0
     stop_reason: str = ""
     undecodable: int = 0
+    state_every: int = 1  # lockstep: the states kept are those of every n-th tick (the state channels' `every`)
 
     def notes(self) -> list[str]:
         """What a reader should know about the file itself (empty for a whole, clean file)."""
@@ -72,9 +73,16 @@ class Recording:
         return out
 
 
+TRUTH_PARTS = ("hulls", "actuators", "records")
+"""A lockstep world's truth of one tick (`swarm/<fleet>/vessel/world/truth`, one message a tick):
+its lists, each kept per vessel as the channels of one vessel and part were (older recordings)."""
+
+
 def _kind(topic: str) -> str | None:
     if topic.endswith("/formation"):
         return "formation"
+    if topic.endswith("/world/truth"):
+        return "truth"
     for ending, kind in KINDS.items():
         if topic.endswith(ending):
             return kind
@@ -96,6 +104,7 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
     stop_reason = ""
     last_whole = 0
     header = False
+    state_every = 1
     with path.open("rb") as fh:
         records = iter(StreamReader(fh, skip_magic=False, emit_chunks=False).records)
         next_note = 1 << 20
@@ -116,6 +125,8 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
             header = header or isinstance(record, Header)
             if isinstance(record, Channel):
                 channels[record.id] = _kind(record.topic) if record.message_encoding == "json" else None
+                if channels[record.id] == "states" and str(record.metadata.get("every", "1")).isdigit():
+                    state_every = max(state_every, int(record.metadata.get("every", "1")))
             elif isinstance(record, Message):
                 kind = channels.get(record.channel_id)
                 if kind is None:
@@ -127,6 +138,13 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
                     continue
                 if kind == "formation":
                     formation_text = formation_text or data.get("toml")
+                elif kind == "truth" and isinstance(data, dict):
+                    for part in TRUTH_PARTS:
+                        for item in data.get(part) or ():
+                            if isinstance(item, dict) and isinstance(item.get("id"), str):
+                                groups[part].setdefault(item["id"], []).append(item)
+                            else:
+                                undecodable += 1
                 elif isinstance(data, dict) and isinstance(data.get("id"), str):
                     groups[kind].setdefault(data["id"], []).append(data)
                 else:
@@ -139,7 +157,7 @@ def read_recording(path: Path, progress: Progress | None = None) -> Recording:
         raise InputError(f"recording '{path}' holds no formation (was the supervisor running?)")
     return Recording(path, parse_formation(formation_text, f"{path}:formation"), groups["states"],
                      groups["telemetry"], groups["hulls"], groups["actuators"], groups["alerts"], groups["records"],
-                     finished, size, 0 if finished else size - last_whole, stop_reason, undecodable)
+                     finished, size, 0 if finished else size - last_whole, stop_reason, undecodable, state_every)
 
 
 def read_mcap(path: Path) -> tuple[Formation, dict[str, list[Decoded]], dict[str, list[Decoded]]]:

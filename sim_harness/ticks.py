@@ -9,7 +9,10 @@ Three cases, told apart from the recording itself:
   tick k with the references in their acts of tick k (else in their states), and its virtual
   leaders' states of tick k (else their trajectories). These are the quantities the world records in
   `series.npz`, so the report equals the world's own metrics; telemetry, which goes out at the
-  formation's lower `telemetry_hz`, and the states, which observers may sample, are not needed.
+  formation's lower `telemetry_hz`, and the states, which observers may sample (a lockstep recorder
+  keeps those of every n-th tick: `Recording.state_every`), are not needed. A virtual leader's state
+  between the kept ticks is its trajectory's, as its process computes it; one missing on a kept tick
+  is said in the notes.
 - **lockstep, without truth** (a lockstep recording without the world's truth keys): the same
   pairing by tick over the published states, which are the measured ones.
 - **real time** (the field, or `--clock realtime`): ticks are not shared, so each follower's state is
@@ -80,7 +83,8 @@ class _Lockstep:
         self.period = 1.0 / self.f.rate_hz
         self.gone: dict[str, int] = {}  # vessel -> the first tick it is gone
         self.trajectories = {x.id: x.trajectory for x in self.f.leaders}
-        self.from_trajectory: dict[str, set[int]] = {}  # virtual leader -> ticks whose state was not recorded
+        self.from_trajectory: dict[str, set[int]] = {}  # virtual leader -> ticks whose state was lost
+        self.state_every = rec.state_every  # the recorder kept the states of every n-th tick (lockstep)
 
     def _own(self, vid: str) -> dict[int, Decoded]:
         return self.hulls.get(vid, {}) if self.truth else self.states.get(vid, {})
@@ -88,8 +92,9 @@ class _Lockstep:
     def _leader(self, x: str, k: int, t: float, d_m: float, feedback: float) -> PointKinematics | None:
         published = self.states.get(x, {}).get(k)
         if x in self.virtual:
-            if published is None:  # not recorded (published before the recorder listened): from its
-                self.from_trajectory.setdefault(x, set()).add(k)  # trajectory, as its process computes it
+            if published is None:  # not recorded (sampled out, or published before the recorder listened):
+                if k % self.state_every == 0:  # from its trajectory, as its process computes it
+                    self.from_trajectory.setdefault(x, set()).add(k)
                 return leader_kinematics(*body_state(self.trajectories[x], t))
             return virtual_view(published)
         if not self.truth:

@@ -7,10 +7,8 @@
     swarm/<fleet>/vessel/<id>/alert          swarm.Alert               json
     swarm/<fleet>/formation                  swarm.Formation           json
     swarm/<fleet>/sim/clock                  swarm.Clock               json
-    swarm/<fleet>/vessel/<id>/truth/hull     swarm.Nav                 json (a lockstep world's true hull)
-    swarm/<fleet>/vessel/<id>/truth/actuators swarm.Act                json (... and its true actuators)
-    swarm/<fleet>/vessel/<id>/truth/record   swarm.Act                json (... and the act it recorded of the vessel)
-      (the three from the world's one WorldTruth of each tick on swarm/<fleet>/vessel/world/truth)
+    swarm/<fleet>/vessel/world/truth         swarm.WorldTruth          json (a lockstep world's tick: every true
+                                                                         hull, true actuators, recorded act)
     swarm/<fleet>/status                     swarm.Status              json (the live view only)
     swarm/<fleet>/view/scene                 foxglove.SceneUpdate      protobuf
     swarm/<fleet>/view/tf                    foxglove.FrameTransform   protobuf
@@ -99,6 +97,29 @@ def json_payload(msg: codec.Message) -> bytes:
         return json.dumps(clean(fields)).encode()
 
 
+def _finite(value: Any) -> Any:
+    """A number, or a tuple of numbers, with the non-finite ones as None (JSON has no NaN)."""
+    if type(value) is float:
+        return value if value - value == 0.0 else None
+    if type(value) is tuple:
+        return [v if type(v) is not float or v - v == 0.0 else None for v in value]
+    return value
+
+
+def truth_payload(msg: codec.WorldTruth) -> bytes:
+    """A WorldTruth as recordings keep it: `tick`, `t`, `hulls` (each `codec.flat` of its Nav),
+    `actuators` (id, tick, n_rps, alpha_rad) and `records` (each `codec.flat` of its Act, non-finite
+    numbers as null, as `json_payload` writes them), in one JSON text."""
+    records = [{k: _finite(v) for k, v in codec.flat(a).items()} for a in msg.records]
+    body = {"tick": msg.tick, "t": msg.t, "hulls": [codec.flat(h) for h in msg.hulls],
+            "actuators": [{"id": a.id, "tick": a.tick, "n_rps": a.n_rps, "alpha_rad": a.alpha_rad}
+                          for a in msg.actuators], "records": records}
+    try:
+        return json.dumps(body, allow_nan=False).encode()
+    except ValueError:  # a hull or actuator that is not finite
+        return json.dumps(clean(body)).encode()
+
+
 _FOXGLOVE: dict[str, type[SceneUpdate] | type[FrameTransform] | type[Log] | type[LocationFix]] = {
     "scene": SceneUpdate, "tf": FrameTransform, "log": Log, "fix": LocationFix}
 
@@ -157,9 +178,10 @@ class Bridge:
             spec = ChannelSpec(topic, schema.name, schema.encoding, bytes(schema.data), "protobuf", tuple(meta),
                                kind != "log")
         else:
-            body = schemas.STATUS_SCHEMA if kind == "status" else schemas.json_schema(_TYPES[kind])
+            body = (schemas.STATUS_SCHEMA if kind == "status" else schemas.TRUTH_SCHEMA if kind == "truth"
+                    else schemas.json_schema(_TYPES[kind]))
             spec = ChannelSpec(topic, body["title"], "jsonschema", schemas.schema_bytes(body), "json", tuple(meta),
-                               kind in ("state", "telemetry", "clock", "status"))
+                               kind in ("state", "telemetry", "clock", "status", "truth"))
         self._channels[topic] = spec
         return spec
 
@@ -174,8 +196,6 @@ class Bridge:
             return msg.t if self.lockstep else None
         if isinstance(msg, codec.VesselState | codec.Telemetry):
             return msg.seq * self.period if self.lockstep else msg.t
-        if isinstance(msg, codec.Nav | codec.Act):  # a lockstep world's truth of tick `tick`
-            return msg.tick * self.period
         if isinstance(msg, codec.Alert):
             if self.lockstep:
                 return self._vessel_time_s.get(msg.id)
@@ -192,9 +212,8 @@ class Bridge:
         """The channel messages of one decoded message on `key` (nothing for commands and acks);
         `arrived_ns`: when it arrived (wall clock; default now)."""
         kind = key.rsplit("/", 1)[-1]
-        if kind == "truth" and isinstance(msg, codec.WorldTruth):  # one channel per vessel and part, as kept
-            return [out for part, items in (("hull", msg.hulls), ("actuators", msg.actuators), ("record", msg.records))
-                    for item in items for out in self.accept(f"swarm/{self.fleet}/vessel/{item.id}/truth/{part}", item)]
+        if kind == "truth" and isinstance(msg, codec.WorldTruth):
+            return self._truth(key, msg)
         if kind not in _TYPES or not isinstance(msg, _TYPES[kind]):
             return []
         if isinstance(msg, codec.FormationMessage) and (self.picture is None or msg.version > self.version):
@@ -232,6 +251,17 @@ class Bridge:
         except Exception:  # the picture is an addition: the message itself is kept whatever happens to it
             self.picture_errors += 1
         return outs
+
+    def _truth(self, key: str, msg: codec.WorldTruth) -> list[Out]:
+        """A lockstep world's truth of one tick as one message (`truth_payload`): one JSON text a
+        tick for every hull, where a channel per vessel and part cost 3 messages a vessel."""
+        t_s = msg.tick * self.period if self.lockstep and self.picture is not None else msg.t
+        if self.lockstep and self.picture is not None:
+            for hull in msg.hulls:  # each vessel's newest tick (an alert of it is logged there)
+                if hull.id in self.picture.vessels:
+                    self._vessel_time_s[hull.id] = max(t_s, self._vessel_time_s.get(hull.id, 0.0))
+            self._run_now_s = max(self._run_now_s, t_s)
+        return [Out(self._spec(key, "truth", None), truth_payload(msg), max(0, round(t_s * NS)))]
 
     def _due_scenes(self, msg: codec.VesselState) -> list[Out]:
         picture = self.picture
@@ -299,6 +329,4 @@ class Bridge:
 
 
 _TYPES: dict[str, type] = {"state": codec.VesselState, "telemetry": codec.Telemetry, "alert": codec.Alert,
-                           "formation": codec.FormationMessage, "clock": codec.Clock,
-                           "hull": codec.Nav, "actuators": codec.Act,  # .../truth/hull, .../truth/actuators
-                           "record": codec.Act}  # .../truth/record
+                           "formation": codec.FormationMessage, "clock": codec.Clock}

@@ -1,6 +1,7 @@
-"""`swarm record -o run.mcap`: every state, telemetry, alert, the formation and the world's clock of a
-fleet into MCAP, with the fleet's picture in Foxglove's own schemas (the simulation's nav and act
-keys are left out; the world writes its own series).
+"""`swarm record -o run.mcap`: every state (in lockstep those of the picture's ticks), telemetry and
+alert, the formation and the world's clock and truth of a fleet into MCAP, with the fleet's picture
+in Foxglove's own schemas (the simulation's nav and act keys are left out; the world writes its own
+series).
 
 The channels, their schemas and their log times are `swarm.bridge`'s: one channel per key with the
 message as JSON (the decoded msgpack, `codec.flat`) and a JSON schema that names and types every
@@ -14,6 +15,13 @@ Zenoh's callback only queues what arrives (key, payload, arrival time); the reco
 decodes and writes, every 50 ms (or sooner when much has come), so that it wakes a few times a
 second, not once a sample. A slow write (the first of a channel, a scene) then never holds up Zenoh's
 delivery, which would drop samples for this subscriber while it waits.
+
+In lockstep the recorder samples the states (the contract lets observers sample): it keeps each
+node's states of the picture's ticks only (every `Bridge.scene_every`-th tick, 5 Hz of simulated
+time by default, the telemetry's ticks), and drops the others in zenoh's callback on a look at
+their tick, before anything is decoded. The world's truth of every tick carries every vessel's true
+hull, actuators and recorded act, which is what a report computes from; each state channel's
+metadata says the interval (`every`), so that a reader tells a sampled tick from a lost one.
 
 The writer is chunked (64 KiB) and indexed: a recorder killed mid-run loses at most its last chunk;
 a clean stop (SIGINT/SIGTERM) writes what is queued, then the summary and index.
@@ -29,6 +37,7 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import IO, Any
 
+import msgpack
 import zenoh
 from mcap.writer import CompressionType, Writer
 
@@ -69,6 +78,8 @@ class Recorder:
         self._declared: list[Any] = []
         self.count = 0
         self.rejected = 0
+        self.sampled_out = 0  # lockstep: states of ticks between the picture's, dropped on arrival
+        self.state_every = self.bridge.scene_every if lockstep else 1  # lockstep: the states kept, every n-th tick
 
     def _channel(self, spec: ChannelSpec) -> int:
         channel = self._channels.get(spec.topic)
@@ -76,16 +87,31 @@ class Recorder:
             if spec.schema_name not in self._schemas:
                 self._schemas[spec.schema_name] = self.writer.register_schema(
                     name=spec.schema_name, encoding=spec.schema_encoding, data=spec.schema)
+            metadata = dict(spec.metadata)
+            if metadata.get("kind") == "state" and self.state_every > 1:
+                metadata["every"] = str(self.state_every)  # the ticks kept: every n-th (lockstep)
             channel = self.writer.register_channel(topic=spec.topic, message_encoding=spec.encoding,
-                                                   schema_id=self._schemas[spec.schema_name],
-                                                   metadata=dict(spec.metadata))
+                                                   schema_id=self._schemas[spec.schema_name], metadata=metadata)
             self._channels[spec.topic] = channel
         return channel
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
-        self._inbox.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        key, payload = str(sample.key_expr), sample.payload.to_bytes()
+        if self.state_every > 1 and key.endswith("/state") and not self.keeps(payload):
+            self.sampled_out += 1
+            return
+        self._inbox.append((key, payload, time.time_ns()))
         if len(self._inbox) >= WAKE_AT:  # else the loop takes what came every WRITE_EVERY_S: few wake-ups
             self._arrived.set()
+
+    def keeps(self, payload: bytes) -> bool:
+        """Lockstep: whether a state is of a tick the recording keeps (one whose tick is a multiple of
+        `state_every`); a payload that is not a state is kept, for the decoder to count."""
+        try:
+            seq = msgpack.unpackb(payload)[4]  # ["S", version, id, epoch, seq, ...] (swarm.codec)
+        except Exception:
+            return True
+        return type(seq) is not int or seq % self.state_every == 0
 
     def _write_queued(self) -> None:
         while self._inbox:

@@ -99,6 +99,31 @@ def json_schema(cls: type) -> dict[str, Any]:
             "description": " ".join(f"{doc} {NULLS}".split()), "properties": fields, "required": list(fields)}
 
 
+def _item(cls: type, fields: dict[str, dict[str, Any]] | None = None) -> dict[str, Any]:
+    body = json_schema(cls)
+    if fields is not None:
+        body["properties"], body["required"] = fields, list(fields)
+    return {key: body[key] for key in ("type", "description", "properties", "required")}
+
+
+_ACTUATORS = {name: prop for name, prop in _fields(codec.Act).items() if name in ("id", "tick", "n_rps", "alpha_rad")}
+# A lockstep world's tick as a recording keeps it (`swarm.bridge.truth_payload`): one message a tick.
+TRUTH_SCHEMA: dict[str, Any] = {
+    "title": "swarm.WorldTruth", "type": "object",
+    "description": "a lockstep world's tick: every vessel's true hull and actuators (the plant's), and the act it "
+                   f"recorded of each living vessel (its command and the record of its tick). {NULLS}",
+    "properties": {"tick": _property("tick", int, DESCRIPTIONS["tick"]),
+                   "t": _property("t", float, "simulated time of the tick [s]"),
+                   "hulls": {"type": "array", "items": _item(codec.Nav),
+                             "description": "every vessel's true hull (Nav), by id"},
+                   "actuators": {"type": "array", "items": _item(codec.Act, _ACTUATORS),
+                                 "description": "every vessel's true propeller speed and rudder angle, by id"},
+                   "records": {"type": "array", "items": _item(codec.Act),
+                               "description": "the act (command and record) of each living vessel, by id"}},
+    "required": ["tick", "t", "hulls", "actuators", "records"],
+}
+
+
 def schema_bytes(schema: dict[str, Any]) -> bytes:
     return json.dumps(schema, sort_keys=False).encode("utf-8")
 

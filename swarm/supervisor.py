@@ -15,7 +15,8 @@ fleet flies on, and boats keep clear of their own leaders only.
 
 The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
 rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
-state is stale after `stale_periods` sampling periods.
+state is stale after `stale_periods` sampling periods. In lockstep (`--clock lockstep`) it samples
+the vessels' telemetry the same way, so its flag alerts come from the telemetry it keeps.
 
 A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
 so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
@@ -51,11 +52,16 @@ FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition viol
                (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
 
 
-def sampling(formation: Formation, hz: float | None = None) -> dict[str, Any]:
+def sampling(formation: Formation, hz: float | None = None, telemetry: bool = False) -> dict[str, Any]:
     """The zenoh settings of an observer that takes at most `hz` states a second of each node (default
-    the formation's telemetry rate): one ingress downsampling rule per node's state key."""
+    the formation's telemetry rate): one ingress downsampling rule per node's state key, and with
+    `telemetry` one per vessel's telemetry key too (lockstep: telemetry of the telemetry's ticks comes
+    as fast as the run goes, thousands a second; in real time it comes at that rate already, and a
+    mode change's extra one must not be dropped)."""
     rate = formation.telemetry_hz if hz is None else hz
     rules = [{"key_expr": keys.state(formation.fleet, x), "freq": rate} for x in formation.node_ids()]
+    if telemetry:
+        rules += [{"key_expr": keys.telemetry(formation.fleet, v.id), "freq": rate} for v in formation.vessels]
     return {"downsampling": [{"flows": ["ingress"], "messages": ["put"], "rules": rules}]}
 
 

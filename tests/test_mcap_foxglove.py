@@ -87,10 +87,17 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
     # Log time is simulated time: a state of tick k at k / rate, from 0 to the end of the run.
     ticks = round(DURATION_S * RATE_HZ)
     f1 = {d["seq"]: (lt, d) for lt, _pt, d in by_topic[f"{FLEET}/vessel/F1/state"]}
-    # Every tick from the first recorded one to the end. Zenoh can lose the very first samples of a
+    # The states of the picture's ticks (every 4th: 5 Hz of simulated time), from the first recorded
+    # one to the end, and the state channels say so. Zenoh can lose the very first samples of a
     # publisher to a subscriber whose route is still being set up (seen on main as well): allow those.
     first = min(f1)
-    assert first <= 20 and sorted(f1) == list(range(first, ticks + 1))
+    assert first <= 20 and sorted(f1) == list(range(first, ticks + 1, 4)) and first % 4 == 0
+    assert {c.metadata.get("every") for c in summary.channels.values() if c.metadata["kind"] == "state"} == {"4"}
+    # The world's truth: one message a tick, every tick, with every vessel's hull, actuators and record.
+    truth = {d["tick"]: (lt, d) for lt, _pt, d in by_topic[f"{FLEET}/vessel/world/truth"]}
+    assert sorted(truth) == list(range(ticks + 1)) and kinds[f"{FLEET}/vessel/world/truth"] == "truth"
+    assert all(lt == round(k / RATE_HZ * 1e9) and [x["id"] for x in d["hulls"]] == ["F1"]
+               and [x["id"] for x in d["actuators"]] == ["F1"] for k, (lt, d) in truth.items())
     assert all(lt == round(seq / RATE_HZ * 1e9) for seq, (lt, _d) in f1.items())
     every = [lt for items in by_topic.values() for lt, _pt, _d in items]
     assert min(every) == 0 and f1[ticks][0] == round(DURATION_S * 1e9)
@@ -142,7 +149,7 @@ def test_a_lockstep_recording_for_foxglove(tmp_path, capsys):
     # The reader of `swarm report` still finds its states and telemetry.
     _formation, states, telemetry = read_mcap(out / "run.mcap")
     # Telemetry at the formation's telemetry_hz (default 5 Hz: every 4th tick) and at each change of mode.
-    assert len(states["F1"]) == ticks + 1 - first and len(telemetry["F1"]) >= (ticks + 1 - first) // 4
+    assert len(states["F1"]) == len(f1) and len(telemetry["F1"]) >= (ticks + 1 - first) // 4
 
 
 def test_a_picture_waits_for_a_leader_whose_states_come_late():

@@ -188,7 +188,7 @@ def test_a_foxglove_client_sees_the_fleet_live(tmp_path):
                 compared += 1
         first, last = states[0][1], states[-1][1]
         assert last["seq"] > first["seq"] and last["x"] - first["x"] > 0.0  # heading north at 0.5 m/s
-    assert compared >= 10
+    assert compared >= 3  # the recording keeps the states of the picture's ticks (every 4th), the view its newest
     # The picture: each node drawn where the recording has it at the scene's tick. (The first scenes
     # after the view joins lack the virtual leaders, whose states run 20 ticks ahead of the clock.)
     scene_channel = channels[f"swarm/{FLEET}/view/scene"]

@@ -148,6 +148,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sup.add_argument("--formation", required=True, metavar="FILE")
     sup.add_argument("--no-traffic", action="store_true",
                      help="give no traffic advisories (a lockstep simulation's world gives them, tick by tick)")
+    sup.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                     help="lockstep: sample the vessels' telemetry as well as their states (a lockstep run "
+                          "sends them as fast as it goes)")
     add_zenoh_arguments(sup)
     sup.set_defaults(handler=run_supervisor)
 
@@ -291,7 +294,8 @@ def run_supervisor(args: argparse.Namespace) -> int:
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
     options = options_from_args(args)
-    options = replace(options, extra={**sampling(formation), **options.extra})  # the states sampled, not all
+    extra = sampling(formation, telemetry=args.clock == "lockstep")  # the states (lockstep: telemetry) sampled
+    options = replace(options, extra={**extra, **options.extra})
     return serve(options, lambda s: Supervisor(s, formation, text, traffic_advice=not args.no_traffic))
 
 
