@@ -42,8 +42,9 @@ class Recording:
 
     `hulls` and `actuators` are the world's true hulls and actuators of each lockstep tick, `records`
     the act it recorded of each vessel's tick (its command, mode, outputs, reference: present only in
-    lockstep simulations; one truth message a tick, or older recordings' channel per vessel and part). `finished` says whether the file ends with its summary and footer
-    (a recorder that stopped cleanly); `unread_bytes` is what follows the last whole record."""
+    lockstep simulations; one truth message a tick, or older recordings' channel per vessel and
+    part). `finished` says whether the file ends with its summary and footer (a recorder that
+    stopped cleanly); `unread_bytes` is what follows the last whole record."""
 
     path: Path
     formation: Formation

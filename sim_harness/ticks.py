@@ -3,8 +3,8 @@
 Three cases, told apart from the recording itself:
 
 - **lockstep, with the world's truth** (a lockstep simulation): each vessel's row of tick k is built
-  from the world's true hull and actuators of tick k (`truth/hull`, `truth/actuators`), the act the
-  world recorded of its tick k (`truth/record`: command, mode, outputs, s, k, flags, its reference;
+  from the world's true hull and actuators of tick k (the truth's `hulls`, `actuators`), the act the
+  world recorded of its tick k (its `records`: command, mode, outputs, s, k, flags, its reference;
   its telemetry of tick k where a recording has no records), the true hulls of its vessel leaders of
   tick k with the references in their acts of tick k (else in their states), and its virtual
   leaders' states of tick k (else their trajectories). These are the quantities the world records in

@@ -14,9 +14,8 @@ the records of a boat whose acts carry none (a hardware-in-the-loop card).
 
 In lockstep the world also publishes, once a tick is recorded, one `WorldTruth` on vessel/world/truth:
 every hull's true state and accelerations, every vessel's true propeller speed and rudder angle, and
-the act it recorded of each living vessel. The recorder keeps them per vessel beside the vessels' own
-messages (truth/hull, truth/actuators, truth/record), so that a report of the recording computes
-from the same quantities as `series.npz`.
+the act it recorded of each living vessel. The recorder keeps it as it comes (one message a tick),
+so that a report of the recording computes from the same quantities as `series.npz`.
 
 At the end the world writes `series.npz` and `metrics.json` into its output folder.
 """

@@ -5,9 +5,8 @@
     swarm/<fleet>/vessel/<id>/alert       alerts
     swarm/<fleet>/vessel/<id>/cmd         operator commands (queryable, answered with an ack)
     swarm/<fleet>/vessel/world/truth      simulation, lockstep: the world's true hulls and actuators of
-                                          each tick, every vessel in one message (WorldTruth); a
-                                          recording keeps them per vessel, on .../<id>/truth/hull (Nav)
-                                          and .../<id>/truth/actuators (Act)
+                                          each tick, every vessel in one message (WorldTruth), which a
+                                          recording keeps as it comes, one message a tick
     swarm/<fleet>/alive/<id>              liveliness token of every process
     swarm/<fleet>/formation               the validated formation (put and queryable)
     swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
@@ -61,15 +60,6 @@ def cmd(fleet: str, node_id: str) -> str:
 def world_truth(fleet: str) -> str:
     """Under the vessel keys, so that a recorder of the fleet's vessel keys keeps it."""
     return f"{vessel_prefix(fleet, 'world')}/truth"
-
-
-def truth_hull(fleet: str, node_id: str) -> str:
-    """A recording's channel of one vessel's true hull (split from `world_truth`)."""
-    return f"{vessel_prefix(fleet, node_id)}/truth/hull"
-
-
-def truth_actuators(fleet: str, node_id: str) -> str:
-    return f"{vessel_prefix(fleet, node_id)}/truth/actuators"
 
 
 def alive(fleet: str, node_id: str) -> str:

@@ -76,7 +76,8 @@ def test_a_lockstep_recording_keeps_the_states_of_the_pictures_ticks_and_every_t
     assert recorder.rejected == 1
     rec = read_recording(path)
     assert rec.state_every == 4
-    assert {node: [m["seq"] for m in ms] for node, ms in rec.states.items()} == {n: [0, 4, 8] for n in ("F1", "L1", "L2")}
+    kept = {node: [m["seq"] for m in ms] for node, ms in rec.states.items()}
+    assert kept == {n: [0, 4, 8] for n in ("F1", "L1", "L2")}
     assert [m["tick"] for m in rec.hulls["F1"]] == list(range(10))
     assert [m["tick"] for m in rec.actuators["F1"]] == list(range(10))
     assert [m["tick"] for m in rec.records["F1"]] == list(range(10))
