@@ -81,7 +81,8 @@ def test_lockstep_processes_equal_the_in_process_engine(tmp_path, capsys):
     fleet = "swarm/paper-zigzag"
     assert {f"{fleet}/vessel/L1/state", f"{fleet}/vessel/L2/state", f"{fleet}/vessel/F1/state",
             f"{fleet}/vessel/F1/telemetry", f"{fleet}/vessel/F1/alert", f"{fleet}/formation"} <= topics
-    assert summary.statistics.message_count > 45 * 20 * 4
+    # Every tick's truth, and the states of every 4th tick of each node (the picture's ticks).
+    assert summary.statistics.message_count > 45 * 20 * (1 + 3 / 4)
     # The report draws the figures from the recording and prints the metrics.
     assert main(["report", str(out / "run.mcap"), "-o", str(tmp_path / "report")]) == 0
     for name in ("F1_trajectory.png", "F1_outputs.png", "F1_inputs.png", "F1_states.png", "metrics.json"):

@@ -266,7 +266,8 @@ ALERT = "F1: test.alert: raised by the page test"
 
 async def _read_page(page_ws: str, timeout_s: float, between: Callable[[], None]) -> list[dict[str, Any]]:
     """What the page says it drew, read every 0.3 s (calling `between` each time) until every boat
-    has moved a metre and the alert is listed (bounded)."""
+    has moved a metre, the alert is listed and one read drew every boat at a tick whose states the
+    recording keeps (every 4th: a lockstep recording samples them) (bounded)."""
     reads: list[dict[str, Any]] = []
     async with websockets.connect(page_ws, max_size=None) as cdp:
         deadline = time.monotonic() + timeout_s
@@ -283,8 +284,9 @@ async def _read_page(page_ws: str, timeout_s: float, between: Callable[[], None]
             if read is not None:
                 reads.append(read)
             boats = {b["id"]: b for b in (read or {"boats": []})["boats"]}
+            kept = any(all(b["seq"] % 4 == 0 for b in r["boats"]) for r in reads)
             if len(reads) >= 2 and all(n in boats and boats[n]["updates"] >= 3 and boats[n]["moved"] > 1.0
-                                       for n in NODES) and ALERT in read["alerts"]:
+                                       for n in NODES) and ALERT in read["alerts"] and kept:
                 break
             if time.monotonic() > deadline:
                 break
@@ -323,8 +325,15 @@ def test_the_built_in_page_draws_every_boat_moving(tmp_path):
         assert b["seq"] > first.get(b["id"], {"seq": -1})["seq"]  # redrawn at later ticks between two reads
         hl, ht, hw, hh = b["hull"]
         assert hw > 0 and hh > 0 and left <= hl and hl + hw <= left + width and top <= ht and ht + hh <= top + height
-        mine = recorded[(b["id"], b["seq"])]  # drawn where the recording has it at that tick (4 decimals)
-        assert math.hypot(b["x"] - mine["x"], b["y"] - mine["y"]) < 1e-4
+    # Drawn where the recording has it at that tick (4 decimals), wherever the recording kept that tick.
+    compared = 0
+    for read in reads:
+        for b in read["boats"]:
+            mine = recorded.get((b["id"], b["seq"]))
+            if mine is not None:
+                assert math.hypot(b["x"] - mine["x"], b["y"] - mine["y"]) < 1e-4
+                compared += 1
+    assert compared >= len(NODES)
     # Drawn to scale, north up and east to the right: screen offsets follow the NED offsets.
     scale = (boats["L2"]["sx"] - boats["L1"]["sx"]) / (boats["L2"]["y"] - boats["L1"]["y"])
     assert scale > 0

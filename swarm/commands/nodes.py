@@ -1,10 +1,9 @@
 """`swarm vessel run`, `swarm leader run`, `swarm supervisor`, `swarm status`, `swarm cmd`,
 `swarm router`: the processes of a fleet and the operator's tools.
 
-Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands
-thrust to zero first). Defaults keep everything on this machine: peers connect to
-tcp/127.0.0.1:7447 (where `swarm router` and, when the port is free, `swarm fleet up` listen) or to
-$SWARM_CONNECT, multicast scouting is off.
+Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands thrust to zero
+first). Defaults keep everything on this machine: peers connect to tcp/127.0.0.1:7447 (where `swarm router` and,
+when the port is free, `swarm fleet up` listen) or to $SWARM_CONNECT, multicast scouting is off.
 """
 
 from __future__ import annotations
@@ -148,9 +147,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     sup.add_argument("--formation", required=True, metavar="FILE")
     sup.add_argument("--no-traffic", action="store_true",
                      help="give no traffic advisories (a lockstep simulation's world gives them, tick by tick)")
-    sup.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
-                     help="lockstep: sample the vessels' telemetry as well as their states (a lockstep run "
-                          "sends them as fast as it goes)")
+    sup.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime", help="lockstep: sample telemetry")
     add_zenoh_arguments(sup)
     sup.set_defaults(handler=run_supervisor)
 
@@ -293,9 +290,8 @@ def run_supervisor(args: argparse.Namespace) -> int:
         raise InputError(f"the supervisor refuses '{args.formation}': {too_large(text)}")
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
-    options = options_from_args(args)
-    extra = sampling(formation, telemetry=args.clock == "lockstep")  # the states (lockstep: telemetry) sampled
-    options = replace(options, extra={**extra, **options.extra})
+    options = options_from_args(args)  # the states sampled, not all (lockstep: the telemetry too)
+    options = replace(options, extra={**sampling(formation, telemetry=args.clock == "lockstep"), **options.extra})
     return serve(options, lambda s: Supervisor(s, formation, text, traffic_advice=not args.no_traffic))
 
 
