@@ -15,8 +15,12 @@ fleet flies on, and boats keep clear of their own leaders only.
 
 The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
 rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
-state is stale after `stale_periods` sampling periods. In lockstep (`--clock lockstep`) it samples
-the vessels' telemetry the same way, so its flag alerts come from the telemetry it keeps.
+state is stale after `stale_periods` sampling periods. In lockstep (`lockstep`, `--clock lockstep`)
+it takes the world's truth instead, sampled the same way: one message a tick with every vessel's
+true hull and the mode, flags and reference of its act (`_on_truth`), where each node's state
+cost a delivery a tick even when zenoh dropped it (a virtual leader, whose state depends on time
+alone, then has none); and it samples the vessels' telemetry too, so its flag alerts come from the
+telemetry it keeps.
 
 A state is stored only when it passes the sender's epoch and sequence rule (`swarm.core.sequence`),
 so that a replayed or forged far-future state cannot stand for a vessel (and raise a false
@@ -52,16 +56,17 @@ FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition viol
                (codec.FLAG_SATURATED, "saturation", "actuators saturated"))
 
 
-def sampling(formation: Formation, hz: float | None = None, telemetry: bool = False) -> dict[str, Any]:
+def sampling(formation: Formation, hz: float | None = None, lockstep: bool = False) -> dict[str, Any]:
     """The zenoh settings of an observer that takes at most `hz` states a second of each node (default
-    the formation's telemetry rate): one ingress downsampling rule per node's state key, and with
-    `telemetry` one per vessel's telemetry key too (lockstep: telemetry of the telemetry's ticks comes
-    as fast as the run goes, thousands a second; in real time it comes at that rate already, and a
-    mode change's extra one must not be dropped)."""
-    rate = formation.telemetry_hz if hz is None else hz
-    rules = [{"key_expr": keys.state(formation.fleet, x), "freq": rate} for x in formation.node_ids()]
-    if telemetry:
-        rules += [{"key_expr": keys.telemetry(formation.fleet, v.id), "freq": rate} for v in formation.vessels]
+    the formation's telemetry rate): one ingress downsampling rule per node's state key; in lockstep
+    one on the world's truth and one per vessel's telemetry key (telemetry of the telemetry's ticks
+    comes as fast as the run goes, thousands a second; in real time it comes at that rate already,
+    and a mode change's extra one must not be dropped)."""
+    rate, fleet = formation.telemetry_hz if hz is None else hz, formation.fleet
+    rules = [{"key_expr": keys.state(fleet, x), "freq": rate} for x in formation.node_ids()]
+    if lockstep:
+        rules = [{"key_expr": keys.world_truth(fleet), "freq": rate}]
+        rules += [{"key_expr": keys.telemetry(fleet, v.id), "freq": rate} for v in formation.vessels]
     return {"downsampling": [{"flows": ["ingress"], "messages": ["put"], "rules": rules}]}
 
 
@@ -89,6 +94,7 @@ class Supervisor:
     clock: Callable[[], float] = time.monotonic
     wall_clock: Callable[[], float] = time.time
     traffic_advice: bool = True  # False: a lockstep world gives the advisories, tick by tick (sim_harness.world)
+    lockstep: bool = False  # the vessels' states from the world's truth (see the module docstring)
 
     def __post_init__(self) -> None:
         f = self.formation
@@ -124,7 +130,10 @@ class Supervisor:
         self._declared.append(s.declare_queryable(keys.formation_apply(f), self._on_apply_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
         # Direct callbacks: they decode and store, nothing more (no Python thread per message).
-        self._declared.append(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
+        if self.lockstep:
+            self._declared.append(s.declare_subscriber(keys.world_truth(f), direct(self._on_truth)))
+        else:
+            self._declared.append(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
         self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
@@ -176,6 +185,22 @@ class Supervisor:
             return
         view.state = msg
         view.received = now
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        """Lockstep: each vessel's state of the truth's tick, from its true hull and its act's record."""
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "W")
+        except Exception:
+            self.rejected += 1
+            return
+        assert isinstance(msg, codec.WorldTruth)
+        now, records = self.clock(), {a.id: a for a in msg.records}
+        for hull in msg.hulls:
+            view, rec = self.nodes.get(hull.id), records.get(hull.id)
+            if view is not None and view.kind == "vessel" and rec is not None:
+                view.state = codec.VesselState(hull.id, msg.tick, msg.t, hull.state, hull.accel, rec.mode,
+                                               rec.flags & ~codec.FLAG_RECORD, rec.ref)
+                view.received = now
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         node_id = keys.id_from_key(str(sample.key_expr))

@@ -1,6 +1,7 @@
 """What the observers of a lockstep run take: the recorder keeps the states of the picture's ticks and
 one truth message a tick, the reader splits the truth per vessel as older recordings had it, and the
-supervisor samples telemetry as well as states (no processes, no zenoh: the mechanisms alone)."""
+supervisor takes the truth for the vessels' states and samples it and telemetry (no processes, no
+zenoh: the mechanisms alone)."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from sim_harness.scenarios import load_scenario
 from swarm import codec, keys, schemas
 from swarm.bridge import Bridge
 from swarm.recorder import Recorder
-from swarm.supervisor import sampling
+from swarm.supervisor import Supervisor, sampling
 from tests.foxglove_helpers import foxglove_readable, matches
 from tests.zenoh_helpers import ROOT
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -85,10 +86,33 @@ def test_a_lockstep_recording_keeps_the_states_of_the_pictures_ticks_and_every_t
     assert rec.records["F1"][3]["ref"] == list(REF) and rec.records["F1"][3]["k"] == [None, 1.0]
 
 
-def test_a_lockstep_supervisor_samples_telemetry_as_well():
+def test_a_lockstep_supervisor_samples_the_truth_and_telemetry():
     def rules(**kw: bool) -> set[str]:
         return {r["key_expr"] for r in sampling(FORMATION, **kw)["downsampling"][0]["rules"]}
 
-    states = {keys.state(FLEET, x) for x in FORMATION.node_ids()}
-    assert rules() == states  # real time: telemetry comes at its rate already (and a mode change's extra)
-    assert rules(telemetry=True) == states | {keys.telemetry(FLEET, v.id) for v in FORMATION.vessels}
+    # Real time: every node's states (telemetry comes at its rate already, and a mode change's extra).
+    assert rules() == {keys.state(FLEET, x) for x in FORMATION.node_ids()}
+    assert rules(lockstep=True) == {keys.world_truth(FLEET)} | {keys.telemetry(FLEET, v.id) for v in FORMATION.vessels}
+
+
+def test_a_lockstep_supervisor_takes_each_vessels_state_from_the_truth():
+    """One truth message stands for every vessel's state of its tick: the true hull, and the mode,
+    flags (the act's record bit off) and reference of the vessel's act; a virtual leader has none."""
+    text = (ROOT / "formation_config" / "examples" / "paper-straight.toml").read_text(encoding="utf-8")
+    now = [100.0]
+    sup = Supervisor(None, FORMATION, text, clock=lambda: now[0], traffic_advice=False,  # type: ignore[arg-type]
+                     lockstep=True)
+    sup._on_truth(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: codec.encode(_truth(12)))))
+    state = sup.nodes["F1"].state
+    assert state is not None and (state.id, state.seq, state.t, state.mode) == ("F1", 12, 12 * 0.05, "init")
+    assert state.ref == REF
+    assert (state.state, state.accel, state.flags) == (HULL, ACCEL, 0) and sup.nodes["F1"].received == 100.0
+    assert sup.nodes["L1"].state is None and sup.rejected == 0
+    sup._on_truth(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: b"\x91\xa1W")))
+    assert sup.rejected == 1
+    now[0] = 100.7  # stale after 3 sampling periods of 0.2 s, as a state would be
+    sup._closing = True  # no session here: the alerts are kept, not put
+    sup.tick()
+    ages = {n["id"]: n["state_age_s"] for n in sup.status()["nodes"]}
+    assert sup.nodes["F1"].stale and ages["F1"] > 0.6 and ages["L1"] is None
+    assert [a.code for a in sup.published_alerts] == ["state.stale"]

@@ -145,9 +145,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     sup = sub.add_parser("supervisor", help="check and publish the formation, watch the fleet")
     sup.add_argument("--formation", required=True, metavar="FILE")
-    sup.add_argument("--no-traffic", action="store_true",
-                     help="give no traffic advisories (a lockstep simulation's world gives them, tick by tick)")
-    sup.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime", help="lockstep: sample telemetry")
+    sup.add_argument("--no-traffic", action="store_true", help="no traffic advisories (a lockstep world gives them)")
+    sup.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime", help="lockstep: take the truth")
     add_zenoh_arguments(sup)
     sup.set_defaults(handler=run_supervisor)
 
@@ -290,9 +289,10 @@ def run_supervisor(args: argparse.Namespace) -> int:
         raise InputError(f"the supervisor refuses '{args.formation}': {too_large(text)}")
     print(f"supervising fleet '{formation.fleet}': {len(formation.vessels)} vessels, "
           f"{len(formation.leaders)} leaders", file=sys.stderr)
-    options = options_from_args(args)  # the states sampled, not all (lockstep: the telemetry too)
-    options = replace(options, extra={**sampling(formation, telemetry=args.clock == "lockstep"), **options.extra})
-    return serve(options, lambda s: Supervisor(s, formation, text, traffic_advice=not args.no_traffic))
+    options, lockstep = options_from_args(args), args.clock == "lockstep"  # sampled states (lockstep: the truth)
+    options = replace(options, extra={**sampling(formation, lockstep=lockstep), **options.extra})
+    return serve(options, lambda s: Supervisor(s, formation, text, traffic_advice=not args.no_traffic,
+                                                lockstep=lockstep))
 
 
 def run_status(args: argparse.Namespace) -> int:

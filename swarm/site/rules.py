@@ -16,7 +16,8 @@ A vessel may take the states of every node a repair can make it follow (`possibl
 leaders and the chain of first leaders above each), so that it can close ranks when a boat is lost;
 plus its own liveliness token, watching every token of the fleet, and queries on the formation (and
 the status, for observers; the cmd keys for the operator only). In simulation sites vessels also
-put their act and take their nav and the clock, and leaders take the clock. The traffic key
+put their act and take their nav and the clock, leaders take the clock, and the supervisor takes the
+world's truth (a lockstep supervisor's vessel states). The traffic key
 carries the supervisor's advisories (`swarm.core.traffic`): the one message from the supervisor,
 besides the formation, that a vessel acts on.
 
@@ -83,8 +84,9 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         return Grants(put=own, subscribe=(keys.formation(f), *((keys.sim_clock(f),) if simulation else ())),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == SUPERVISOR:
+        truth = (keys.world_truth(f),) if simulation else ()  # a lockstep supervisor's vessel states
         return Grants(put=(keys.formation(f), keys.alert(f, node_id), keys.traffic(f)),
-                      subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f)),
+                      subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f), *truth),
                       answer=(keys.formation(f), keys.formation_apply(f), keys.status(f)), token=token, watch=watch)
     if kind in (RECORDER, VIEW):
         clock = (keys.sim_clock(f),) if simulation else ()  # the run's clock, for a recording's log times
