@@ -1,0 +1,135 @@
+"""Compile the per-tick modules with mypyc into build/native (see vessel/native.py); never required.
+
+Run by `make` before the tests, the demo and the benchmarks: `python scripts/build_native.py`.
+Nothing happens when the build already matches the sources (a second or less, the sources'
+stats and hashes). Without mypyc, without a C compiler or the Python headers, with
+`USV_SWARM_PURE=1`, or when the build fails, it says so in one line, removes any old build's
+manifest (so that nothing stale is used) and exits 0: the project then runs as pure Python.
+`--force` rebuilds; `--clean` removes the build.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+from vessel import native  # noqa: E402 - the tree's own paths and hashes, stdlib only
+
+# The per-tick path: every module that a control period of the in-process engine (and a node's
+# tick) spends its time in, and that mypyc compiles with no change to its behaviour.
+MODULES = (
+    "vessel/values.py",
+    "vessel/model/dynamics.py", "vessel/model/geometry.py", "vessel/model/io_models.py",
+    "vessel/model/reference.py", "vessel/model/relation.py", "vessel/model/propulsion.py",
+    "vessel/control/smc.py", "vessel/control/gains.py", "vessel/control/observer.py",
+    "vessel/control/stack.py", "vessel/control/modes.py", "vessel/control/smoothing.py",
+    "formation_config/instant.py", "formation_config/references.py",
+    "sim_harness/plant.py", "sim_harness/environment.py",
+)
+GROUP = "usv_swarm"  # mypyc's shared library: usv_swarm__mypyc
+LOG = native.BUILD / "build.log"
+
+
+def _say(message: str) -> None:
+    print(f"native build: {message}", flush=True)
+
+
+def _up_to_date() -> bool:
+    usable, _ = native.state()
+    if not usable:
+        return False
+    data = json.loads(native.MANIFEST.read_text())
+    return bool(data.get("listed") == list(MODULES))
+
+
+def _missing_tools() -> str:
+    try:
+        import mypyc.build  # noqa: F401
+        import setuptools  # noqa: F401
+    except ImportError as exc:
+        return f"mypyc is not installed ({exc.name}; pip install -e '.[native]')"
+    compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
+    if shutil.which(compiler) is None:
+        return f"no C compiler ({compiler})"
+    if not (Path(sysconfig.get_paths()["include"]) / "Python.h").is_file():
+        return "no Python headers (Python.h)"
+    return ""
+
+
+def _build() -> str:
+    """Build into a fresh directory; '' on success, else why not."""
+    before = {name: native.file_record(ROOT / name) for name in native.source_files()}
+    staging = native.BUILD.with_name("native.new")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    setup = ("import sys; from setuptools import setup; from mypyc.build import mypycify; "
+             f"setup(name='usv-swarm-native', ext_modules=mypycify(sys.argv[1:], opt_level='3', "
+             f"group_name={GROUP!r}, target_dir={str(staging / 'c')!r}), "
+             f"script_args=['build_ext', '-j', '2', '--build-lib', {str(staging / 'lib')!r}, "
+             f"'--build-temp', {str(staging / 'temp')!r}])")
+    with (staging / "build.log").open("w") as log:
+        done = subprocess.run([sys.executable, "-c", setup, *MODULES], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+                              check=False, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    if done.returncode != 0:
+        shutil.rmtree(native.BUILD, ignore_errors=True)
+        native.BUILD.parent.mkdir(exist_ok=True)
+        staging.rename(native.BUILD)
+        return f"mypyc failed (exit {done.returncode}, see {LOG.relative_to(ROOT)})"
+    lib = staging / "lib"
+    modules = {".".join(p.relative_to(lib).parts)[: -len(native.SUFFIX)]: str(p.relative_to(staging))
+               for p in sorted(lib.rglob(f"*{native.SUFFIX}"))}
+    expected = {m[:-3].replace("/", ".") for m in MODULES} | {f"{GROUP}__mypyc"}
+    if set(modules) != expected:
+        return f"the build made {sorted(set(modules) ^ expected)} unexpectedly"
+    after = {name: native.file_record(ROOT / name) for name in native.source_files()}
+    if after != before:
+        return "the sources changed during the build; run make again"
+    import mypy.version
+
+    manifest = {"suffix": native.SUFFIX, "mypy": mypy.version.__version__, "listed": list(MODULES),
+                "modules": modules, "sources": before}
+    (staging / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
+    shutil.rmtree(native.BUILD, ignore_errors=True)
+    staging.rename(native.BUILD)
+    return ""
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--force", action="store_true", help="rebuild even when the build matches")
+    parser.add_argument("--clean", action="store_true", help="remove the build and stop")
+    args = parser.parse_args(argv)
+    if args.clean:
+        shutil.rmtree(native.BUILD, ignore_errors=True)
+        return 0
+    if os.environ.get(native.PURE_ENV, ""):
+        _say(f"skipped, {native.PURE_ENV} is set (pure Python)")
+        return 0
+    if not args.force and _up_to_date():
+        return 0
+    native.MANIFEST.unlink(missing_ok=True)  # whatever happens next, the old build is not used
+    why = _missing_tools()
+    if why:
+        _say(f"skipped, {why}: pure Python")
+        return 0
+    _say(f"compiling {len(MODULES)} modules with mypyc (about a minute)")
+    started = time.monotonic()
+    why = _build()
+    if why:
+        _say(f"{why}: pure Python")
+        return 0
+    _say(f"done in {time.monotonic() - started:.0f} s ({native.state()[1]})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
