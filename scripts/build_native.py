@@ -30,10 +30,16 @@ MODULES = (
     "vessel/values.py",
     "vessel/model/dynamics.py", "vessel/model/geometry.py", "vessel/model/io_models.py",
     "vessel/model/reference.py", "vessel/model/relation.py", "vessel/model/propulsion.py",
+    "vessel/model/params.py", "vessel/model/prediction.py",
     "vessel/control/smc.py", "vessel/control/gains.py", "vessel/control/observer.py",
     "vessel/control/stack.py", "vessel/control/modes.py", "vessel/control/smoothing.py",
-    "formation_config/instant.py", "formation_config/references.py",
-    "sim_harness/plant.py", "sim_harness/environment.py",
+    "vessel/control/base.py", "vessel/control/followers.py", "vessel/control/giveway.py",
+    "vessel/control/pid.py", "vessel/control/planner.py", "vessel/control/paths.py",
+    "vessel/control/station.py", "vessel/control/rejoin.py", "vessel/control/transition.py",
+    "vessel/control/table.py",
+    "formation_config/instant.py", "formation_config/references.py", "formation_config/model.py",
+    "swarm/core/leaders.py", "swarm/core/traffic.py", "swarm/core/control.py",
+    "sim_harness/plant.py", "sim_harness/environment.py", "sim_harness/engine.py",
 )
 GROUP = "usv_swarm"  # mypyc's shared library: usv_swarm__mypyc
 LOG = native.BUILD / "build.log"
