@@ -32,7 +32,6 @@ Coeffs = tuple[float, ...]
 """A jet at one instant: c[j] = f^(j)(t) / j! for j = 0..len - 1."""
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class Reference:
     """A node's CG and heading at one instant as jets (`ORDER + 1` coefficients each)."""
@@ -42,7 +41,6 @@ class Reference:
     heading: Coeffs
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class Sample:
     """A trajectory at one instant (`Trajectory.sample` at [t], as floats; speed as numpy has it)."""
@@ -372,3 +370,8 @@ def from_numbers(values: Sequence[float]) -> Reference:
     if len(v) != 3 * k:
         raise ValueError(f"a reference has {3 * k} numbers, not {len(v)}")
     return Reference(v[:k], v[k:2 * k], v[2 * k:])
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (Reference, Sample):
+    quick_init(_value_type)

@@ -60,7 +60,7 @@ def _up_to_date() -> bool:
 def _missing_tools() -> str:
     try:
         import mypyc.build  # noqa: F401
-        import setuptools  # noqa: F401
+        import setuptools  # type: ignore[import-untyped]  # noqa: F401
     except ImportError as exc:
         return f"mypyc is not installed ({exc.name}; pip install -e '.[native]')"
     compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]

@@ -68,7 +68,6 @@ class SensorNoise:
                            v_dot_mps2=n.v_dot_mps2, r_dot_radps2=n.r_dot_radps2, enabled=enabled)
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class Measurement:
     """What the navigation unit reports: the state and the body accelerations."""
@@ -225,3 +224,8 @@ class Plant:
             BodyAcceleration(acc.u_dot + noise.u_dot_mps2 * e[6], acc.v_dot + noise.v_dot_mps2 * e[7],
                              acc.r_dot + noise.r_dot_radps2 * e[8]),
         )
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (Measurement,):
+    quick_init(_value_type)

@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from importlib.machinery import ModuleSpec
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent  # the tree that holds the four packages
 BUILD = ROOT / "build" / "native"
@@ -58,13 +59,13 @@ def source_files(root: Path = ROOT) -> list[str]:
     return sorted(found)
 
 
-def file_record(path: Path) -> list[object]:
+def file_record(path: Path) -> list[Any]:
     """[size, modification time in ns, SHA-256] of one source file, as the manifest holds it."""
     stat = path.stat()
     return [stat.st_size, stat.st_mtime_ns, hashlib.sha256(path.read_bytes()).hexdigest()]
 
 
-def _matches(recorded: dict[str, list[object]], root: Path) -> str:
+def _matches(recorded: dict[str, list[Any]], root: Path) -> str:
     """'' when the tree's sources are the recorded ones, else which one differs."""
     current = source_files(root)
     if sorted(recorded) != current:
@@ -80,7 +81,7 @@ def _matches(recorded: dict[str, list[object]], root: Path) -> str:
     return ""
 
 
-def _load_manifest(manifest: Path) -> tuple[dict[str, object] | None, str]:
+def _load_manifest(manifest: Path) -> tuple[dict[str, Any] | None, str]:
     try:
         data = json.loads(manifest.read_text())
     except FileNotFoundError:
@@ -99,14 +100,14 @@ def state(manifest: Path = MANIFEST, root: Path = ROOT) -> tuple[bool, str]:
     data, why = _load_manifest(manifest)
     if data is None:
         return False, why
-    stale = _matches(data["sources"], root)  # type: ignore[arg-type]
+    stale = _matches(data["sources"], root)
     if stale:
         return False, f"the native build is stale and not used: {stale} (make rebuilds it)"
-    modules = data["modules"]
-    missing = [m for m, f in modules.items() if not (manifest.parent / f).is_file()]  # type: ignore[union-attr]
+    modules: dict[str, str] = data["modules"]
+    missing = [m for m, f in modules.items() if not (manifest.parent / f).is_file()]
     if missing:
         return False, f"the native build is incomplete ({missing[0]} has no extension file)"
-    return True, f"{len(modules) - 1} modules compiled with mypyc {data.get('mypy', '?')}"  # type: ignore[arg-type]
+    return True, f"{len(modules) - 1} modules compiled with mypyc {data.get('mypy', '?')}"
 
 
 class NativeFinder(importlib.abc.MetaPathFinder):
@@ -138,7 +139,7 @@ def install() -> bool:
         return False
     data, _ = _load_manifest(MANIFEST)
     assert data is not None
-    modules: dict[str, str] = data["modules"]  # type: ignore[assignment]
+    modules = data["modules"]
     sys.meta_path.insert(0, NativeFinder({name: BUILD / file for name, file in modules.items()}))
     return True
 

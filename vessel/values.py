@@ -9,6 +9,11 @@ signature, defaults and `__post_init__`. Nothing else changes: the class stays f
 still raises `FrozenInstanceError`), `dataclasses.replace`, equality, hashing, repr and pickling
 are the dataclass's own. `tests/test_fast_control.py` holds a decorated class to its dataclass
 `__init__`.
+
+The modules compiled with mypyc (vessel/native.py) call `quick_init(cls)` after their classes
+rather than decorating them: mypyc makes a class native (its fields C struct members, read and
+written directly by compiled code) only when no decorator other than `dataclass` is on it. A
+native class's fields are getset descriptors, set here the same way as slots.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ _NO_VALUE = object()  # a default_factory field given no value
 def quick_init(cls: type[T]) -> type[T]:
     """`cls` (a frozen dataclass with slots) with the fast `__init__` of the module docstring."""
     params = getattr(cls, "__dataclass_params__", None)
-    if params is None or not params.frozen or "__slots__" not in cls.__dict__:
+    slotted = "__slots__" in cls.__dict__ or "__mypyc_attrs__" in cls.__dict__  # a native class's fields are its slots
+    if params is None or not params.frozen or not slotted:
         raise TypeError(f"quick_init is for frozen dataclasses with slots, not {cls.__name__}")
     namespace: dict[str, object] = {"_NO_VALUE": _NO_VALUE}
     signature, body = [], []

@@ -66,7 +66,6 @@ class ControlContext:
     transition: TransitionSettings = field(default_factory=TransitionSettings)
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class ControlInputs:
     """One control period as a controller sees it.
@@ -99,7 +98,6 @@ class ControlInputs:
         return tuple(q for q, ok in zip(self.leaders, self.fresh, strict=True) if ok)
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class OutputTracking:
     """A controller that tracks two outputs says how: the outputs y, their planned values y_d,
@@ -113,7 +111,6 @@ class OutputTracking:
     k: tuple[float, float] = NAN2
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class ControlOutput:
     """A controller's answer for one period: the actuator request and its own telemetry.
@@ -155,3 +152,8 @@ class Neutral:
     def step(self, inputs: ControlInputs) -> ControlOutput:
         del inputs
         return ControlOutput(NEUTRAL)
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (ControlInputs, OutputTracking, ControlOutput):
+    quick_init(_value_type)

@@ -53,7 +53,6 @@ class Command(StrEnum):
     ABORT = "abort"
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class ModeInputs:
     """What the machine looks at on one tick.
@@ -86,7 +85,6 @@ class ModeConfig:
     transition_enabled: bool = True  # a new relation in formation flies a transition (else formation re-enters)
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class ModeState:
     mode: Mode = Mode.IDLE
@@ -178,3 +176,8 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
     if mode is Mode.DEGRADED and all_fresh:
         return _to(state, Mode.FORMATION, t, "both leaders back")
     return state
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (ModeInputs, ModeState):
+    quick_init(_value_type)

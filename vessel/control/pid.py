@@ -40,7 +40,6 @@ class PidGains:
     ki_alpha: float = 0.4
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class CourseReference:
     """Desired speed [m/s], its rate [m/s^2], heading [rad], yaw rate [rad/s] and its rate."""
@@ -98,3 +97,8 @@ class CourseKeeping:
             limit = p.rudder_limit_rad / max(g.ki_alpha, 1e-9)
             self.integral_theta = min(max(self.integral_theta + heading_error * dt, -limit), limit)
         return command
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (CourseReference,):
+    quick_init(_value_type)

@@ -57,7 +57,6 @@ class SlidingModeSettings:
     layer_factor: float = 1.0
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class SlidingModeOutput:
     """One step: the actuator command and what the monitors need."""
@@ -190,3 +189,8 @@ class SlidingModeController:
         margin = abs(math.sin(m.bearing[1] - m.bearing[0])) if self.scheme == "l-l" else 1.0
         return SlidingModeOutput(command, (u1, u2), m.y, (yd1, yd2), (e1, e2), (s1, s2), phi, eta,
                                  (k1, k2), det, margin, m)
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (SlidingModeOutput,):
+    quick_init(_value_type)

@@ -29,7 +29,6 @@ from vessel.model.relation import FollowSpec, desired_point
 from vessel.values import quick_init
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class TickReport:
     """What one tick of the stack did, for monitoring, logs and metrics.
@@ -314,3 +313,8 @@ class ControlStack:
             a2 = math.atan2(py - leaders[1].y, px - leaders[1].x)
             return abs(math.sin(a2 - a1)) >= 0.5 * self.context.monitor.det_margin
         return True
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (TickReport,):
+    quick_init(_value_type)

@@ -23,7 +23,6 @@ from vessel.model.params import VesselParams
 from vessel.values import quick_init
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class HullState:
     """State of one hull.
@@ -42,7 +41,6 @@ class HullState:
     r: float
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class BodyForces:
     """Forces and moment on the hull, body frame: surge X [N], sway Y [N], yaw N [N m].
@@ -55,7 +53,6 @@ class BodyForces:
     yaw_nm: float = 0.0
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class BodyAcceleration:
     """Time derivatives of the body rates: u' [m/s^2], v' [m/s^2], r' [rad/s^2]."""
@@ -187,3 +184,8 @@ def global_to_body_acceleration(
     ax = c * x_ddot + s * y_ddot
     ay = -s * x_ddot + c * y_ddot
     return BodyAcceleration(ax + r * v, ay - r * u, theta_ddot)
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (HullState, BodyForces, BodyAcceleration):
+    quick_init(_value_type)

@@ -20,7 +20,6 @@ from vessel.values import quick_init
 DEFAULT_CONTROL_POINT_M = 2.0  # d [m]: the paper's control point ahead of the CG (Sect. 4, Table 4)
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class PointKinematics:
     """A leader's CG in the global frame.
@@ -65,3 +64,8 @@ def control_point_velocity(state: HullState, d: float) -> tuple[float, float]:
     s = math.sin(state.theta)
     return (state.u * c - state.v * s - d * state.r * s,
             state.u * s + state.v * c + d * state.r * c)
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (PointKinematics,):
+    quick_init(_value_type)

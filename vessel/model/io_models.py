@@ -43,7 +43,6 @@ from vessel.values import quick_init
 Pair = tuple[float, float]
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class OutputModel:
     """One evaluation of an input-output model.
@@ -181,3 +180,8 @@ def det_b_lpsi(params: VesselParams, d: float, distance_m: float) -> float:
     p = params
     return (p.thrust_coefficient**2 * (p.m33 - d * p.lever_arm_m * p.m22)
             / (distance_m * p.m11 * p.m22 * p.m33))
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (OutputModel,):
+    quick_init(_value_type)

@@ -21,7 +21,6 @@ from vessel.model.params import VesselParams
 from vessel.values import quick_init
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class ActuatorCommand:
     """Physical inputs: propeller speed n [rev/s] and propeller angle alpha [rad].
@@ -99,3 +98,8 @@ def inputs_from_controller_input(u1: float, u2: float, params: VesselParams) -> 
     """
     k_t = params.thrust_coefficient
     return inputs_from_force(u1 * k_t, u2 * k_t, params)
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (ActuatorCommand,):
+    quick_init(_value_type)

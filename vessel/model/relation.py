@@ -19,7 +19,6 @@ Scheme = Literal["l-l", "l-psi"]
 Side = Literal["left", "right"]
 
 
-@quick_init
 @dataclass(frozen=True, slots=True)
 class FollowSpec:
     """The follow relation as the controllers need it: scheme, targets (l13, l23) [m] or
@@ -66,3 +65,8 @@ def desired_point(spec: FollowSpec, leaders: tuple[PointKinematics, ...]
     else:
         vel = ((a22 * b1 - a12 * b2) / det, (-a21 * b1 + a11 * b2) / det)
     return (px, py), vel
+
+
+# The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
+for _value_type in (FollowSpec,):
+    quick_init(_value_type)
