@@ -11,6 +11,7 @@ manifest (so that nothing stale is used) and exits 0: the project then runs as p
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import os
 import shutil
@@ -55,6 +56,18 @@ def _up_to_date() -> bool:
         return False
     data = json.loads(native.MANIFEST.read_text())
     return bool(data.get("listed") == list(MODULES))
+
+
+def slotted_dataclasses(module_file: str) -> list[str]:
+    """The module's top-level classes decorated `@dataclass(..., slots=True)` (see vessel.native.NativeLoader)."""
+    found = []
+    for node in ast.parse((ROOT / module_file).read_text()).body:
+        if isinstance(node, ast.ClassDef):
+            for d in node.decorator_list:
+                if (isinstance(d, ast.Call) and getattr(d.func, "id", "") == "dataclass"
+                        and any(k.arg == "slots" and getattr(k.value, "value", False) is True for k in d.keywords)):
+                    found.append(node.name)
+    return found
 
 
 def _missing_tools() -> str:
@@ -102,7 +115,8 @@ def _build() -> str:
     import mypy.version
 
     manifest = {"suffix": native.SUFFIX, "mypy": mypy.version.__version__, "listed": list(MODULES),
-                "modules": modules, "sources": before}
+                "modules": modules, "sources": before,
+                "slotted": {m[:-3].replace("/", "."): slotted_dataclasses(m) for m in MODULES}}
     (staging / "manifest.json").write_text(json.dumps(manifest, indent=1) + "\n")
     shutil.rmtree(native.BUILD, ignore_errors=True)
     staging.rename(native.BUILD)

@@ -28,6 +28,7 @@ through `math`, and the compiled and pure runs are held equal to the bit by
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib.abc
 import importlib.machinery
@@ -110,18 +111,63 @@ def state(manifest: Path = MANIFEST, root: Path = ROOT) -> tuple[bool, str]:
     return True, f"{len(modules) - 1} modules compiled with mypyc {data.get('mypy', '?')}"
 
 
+class NativeLoader(importlib.machinery.ExtensionFileLoader):
+    """Loads a compiled module, then gives its slotted dataclasses the pickled form of their `.py`.
+
+    A slotted dataclass pickles its state as the list of its fields' values; the native class mypyc
+    makes of it would pickle a dict, which the pure class cannot read (nor the native one the
+    list). Given the list form, with either form read, a pickle made by a compiled process loads in
+    a pure one and the other way round (the sweep's workers, a build that went stale meanwhile).
+    """
+
+    def __init__(self, fullname: str, path: str, slotted: dict[str, list[str]]) -> None:
+        super().__init__(fullname, path)
+        self.slotted = slotted
+
+    def exec_module(self, module: ModuleType) -> None:
+        super().exec_module(module)
+        # mypyc loads the modules of its group that this one imports itself, not through the
+        # finder: every compiled module loaded in full so far gets its classes' pickled form here
+        # (the outermost import of a chain ends last, when all of the chain's modules are whole;
+        # no compiled module imports another inside a function, where this would miss it).
+        for name, classes in self.slotted.items():
+            loaded = sys.modules.get(name)
+            if (loaded is not None and not getattr(loaded, "__pickle_as_pure__", False)
+                    and all(hasattr(loaded, c) for c in classes)):
+                for c in classes:
+                    pickle_as_pure(getattr(loaded, c))
+                loaded.__pickle_as_pure__ = True  # type: ignore[attr-defined]
+
+
+def pickle_as_pure(cls: type) -> None:
+    """Give the native form of a slotted dataclass the pickled state of its pure form (see NativeLoader)."""
+    names = tuple(f.name for f in dataclasses.fields(cls))
+
+    def __getstate__(self: object) -> list[object]:
+        return [getattr(self, n) for n in names]
+
+    def __setstate__(self: object, state: list[object] | dict[str, object]) -> None:
+        values = state if isinstance(state, list) else [state[n] for n in names]
+        for n, value in zip(names, values, strict=True):
+            object.__setattr__(self, n, value)
+
+    setattr(cls, "__getstate__", __getstate__)  # noqa: B010 - mypy refuses a method assigned by name
+    setattr(cls, "__setstate__", __setstate__)  # noqa: B010
+
+
 class NativeFinder(importlib.abc.MetaPathFinder):
     """Finds the compiled modules of a matching build (and mypyc's shared library for them)."""
 
-    def __init__(self, modules: dict[str, Path]) -> None:
+    def __init__(self, modules: dict[str, Path], slotted: dict[str, list[str]]) -> None:
         self.modules = modules
+        self.slotted = slotted
 
     def find_spec(self, fullname: str, path: Sequence[str] | None,
                   target: ModuleType | None = None) -> ModuleSpec | None:
         file = self.modules.get(fullname)
         if file is None:
             return None
-        loader = importlib.machinery.ExtensionFileLoader(fullname, str(file))
+        loader = NativeLoader(fullname, str(file), self.slotted)
         return importlib.util.spec_from_file_location(fullname, file, loader=loader)
 
 
@@ -140,7 +186,7 @@ def install() -> bool:
     data, _ = _load_manifest(MANIFEST)
     assert data is not None
     modules = data["modules"]
-    sys.meta_path.insert(0, NativeFinder({name: BUILD / file for name, file in modules.items()}))
+    sys.meta_path.insert(0, NativeFinder({name: BUILD / file for name, file in modules.items()}, data["slotted"]))
     return True
 
 
