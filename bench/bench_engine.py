@@ -8,6 +8,8 @@ process of its own (a fresh interpreter, nothing cached); the figure of each cas
 over `--repeat` runs, wall clock and CPU time, and the real-time factor is simulated over wall
 seconds. The runs' rms errors are printed too: the physics did not change (paper-straight F1 0.0076 m).
 The references' own cost per tick (`formation_references`) is measured for both trees as well.
+This tree runs with its native build when it has a usable one (`compiled` says so; `make` builds
+it, `USV_SWARM_PURE=1` runs it pure); the baseline, extracted from git, has none and runs pure.
 Run: python bench/bench_engine.py [--repeat N] [--baseline REV | --baseline none]
 """
 
@@ -56,10 +58,12 @@ def child(case: str) -> None:
     result = run(formation, RunSettings(duration_s=CASES[case], environment=env))
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     metrics = run_metrics(result)
+    import sim_harness
     import sim_harness.engine
 
-    tree = str(Path(sim_harness.engine.__file__).parent.parent)
-    print(json.dumps({"tree": tree, "wall_s": wall, "cpu_s": cpu, "references_us": refs * 1e6,
+    tree = str(Path(str(sim_harness.__file__)).parent.parent)  # a package's __init__ is never compiled
+    compiled = str(sim_harness.engine.__file__).endswith(".so")  # vessel/native.py: the tree's build, if usable
+    print(json.dumps({"tree": tree, "compiled": compiled, "wall_s": wall, "cpu_s": cpu, "references_us": refs * 1e6,
                       "rms_m": {k: round(v["rms_error_m"], 6) for k, v in sorted(metrics.items())[:3]}}))
 
 
@@ -92,7 +96,7 @@ def _summary(runs: list[dict[str, object]], simulated: float) -> dict[str, objec
             "real_time_factor": simulated / wall,
             "best_real_time_factor": simulated / min(float(r["wall_s"]) for r in runs),
             "references_us_per_tick": statistics.median(float(r["references_us"]) for r in runs),
-            "rms_m": runs[0]["rms_m"]}
+            "rms_m": runs[0]["rms_m"], "compiled": all(bool(r["compiled"]) for r in runs)}
 
 
 def main() -> None:

@@ -6,7 +6,9 @@ the commands), then replayed on fresh stacks, built as the engine builds them, i
 `--baseline` (a git revision, extracted by `git archive`), by turns, each replay a fresh child
 process. Each figure is the least CPU time a tick over `--repeat` replays. The replays' outputs
 (mode, command, tracking, disturbance estimate, desired point, reference of every tick) are hashed:
-the two trees must give the same digest, the control path's results to the bit.
+the two trees must give the same digest, the control path's results to the bit. The capture runs
+pure Python (`USV_SWARM_PURE=1`: it patches `ControlStack.tick`, which a compiled engine calls
+directly); this tree's replays use its native build when it has a usable one (vessel/native.py).
 Run: python bench/bench_stack.py [--repeat N] [--baseline REV]
 """
 
@@ -76,14 +78,17 @@ def replay(case: str, calls_file: str) -> None:
     cpu = time.process_time() - cpu0
     digest = hashlib.sha256(repr([(r.mode, r.command, r.output.tracking, r.disturbance, r.desired_point,
                                    r.reference) for r in reports]).encode()).hexdigest()[:16]
-    tree = str(Path(str(sys.modules["vessel.control.stack"].__file__)).parents[2])
+    tree = str(Path(str(sys.modules["vessel"].__file__)).parents[1])  # a package's __init__ is never compiled
     print(json.dumps({"tree": tree, "us_per_tick": 1e6 * cpu / len(calls), "ticks": len(calls), "digest": digest}))
 
 
 def _child(tree: Path, *args: str) -> dict[str, object]:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    if args[0] == "capture":  # the capture patches ControlStack.tick, which a compiled engine calls directly
+        env["USV_SWARM_PURE"] = "1"
     out = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import bench_stack; "
                           f"bench_stack.{args[0]}(*sys.argv[2:])", str(ROOT / "bench"), *args[1:]],
-                         cwd=tree, env={**os.environ, "PYTHONPATH": str(tree)}, capture_output=True, text=True,
+                         cwd=tree, env=env, capture_output=True, text=True,
                          timeout=900, check=False)
     if out.returncode != 0:
         raise SystemExit(f"{args[0]} of {args[1]} in {tree} failed: {out.stderr.strip().splitlines()[-1:]}")
