@@ -75,6 +75,6 @@ def test_the_stack_never_enters_a_mode_its_table_has_no_controller_for(boat):
 
 
 def test_a_controller_gets_the_leaders_it_needs():
-    inputs = ControlInputs(0.0, 0.05, None, None, (PointKinematics(0, 0, 0, 0, 0, 0),) * 2,  # type: ignore[arg-type]
-                           (True, False))
+    inputs = ControlInputs(0.0, 0.05, HullState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0), BodyAcceleration(0.0, 0.0, 0.0),
+                           (PointKinematics(0, 0, 0, 0, 0, 0),) * 2, (True, False))
     assert len(inputs.usable) == 1

@@ -6,6 +6,7 @@ hypot come from `math` on one side and numpy on the other, and may differ in the
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -84,14 +85,15 @@ def test_a_trajectory_on_floats_is_its_sample():
         StraightLine(1.0, 2.0, 0.3, 0.5, initial_speed=0.1, ramp_s=4.0),
         Circle(0.0, 0.0, 1.0, 0.6, -0.05, lead_in_s=10.0, lead_in_speed=0.4),
         ZigZag(0.0, 0.0, 0.2, 0.5, 0.3, 10.0, 5.0)]
+    names = [f.name for f in dataclasses.fields(Sample)]  # compiled, Sample is a native class: no __slots__
     for trajectory in trajectories:
         for t in (-2.5, *TIMES, 9.99, 10.0, 10.01):
             s = trajectory.sample(np.array([t]))
-            want = np.array([getattr(s, f)[0] for f in Sample.__slots__[:-1]] + [s.speed[0]])
+            want = np.array([getattr(s, f)[0] for f in names[:-1]] + [s.speed[0]])
             got = sample_at(trajectory, float(t))
-            _close(tuple(getattr(got, f) for f in Sample.__slots__), want, f"{trajectory} at {t}")
+            _close(tuple(getattr(got, f) for f in names), want, f"{trajectory} at {t}")
             if isinstance(trajectory, ZigZag):
-                assert tuple(getattr(got, f) for f in Sample.__slots__) == tuple(want)
+                assert tuple(getattr(got, f) for f in names) == tuple(want)
 
 
 def test_an_unrealisable_relation_has_no_point():

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 from formation_config.instant import Reference
@@ -42,7 +42,7 @@ Seen = tuple[PointKinematics, Reference | None, PointKinematics]
 """A leader as the relation sees it, its reference, and its hull as measured (for giving way)."""
 
 
-def seen_leader(state: HullState, accel: BodyAcceleration, ref: tuple[float, ...] | None, age_s: float,
+def seen_leader(state: HullState, accel: BodyAcceleration, ref: Sequence[float] | None, age_s: float,
                 d_m: float, feedback: float = 1.0) -> Seen:
     """A leader as its follower's relation sees it (`vessel.model.reference.leader_view`) and its
     reference, both carried `age_s` after its state: the measurement at constant velocity
