@@ -5,7 +5,7 @@ Nothing happens when the build already matches the sources (a second or less, th
 stats and hashes). Without mypyc, without a C compiler or the Python headers, with
 `USV_SWARM_PURE=1`, or when the build fails, it says so in one line, removes any old build's
 manifest (so that nothing stale is used) and exits 0: the project then runs as pure Python.
-`--force` rebuilds; `--clean` removes the build.
+`--force` rebuilds; `--clean` removes the build; `--status` says whether it is used and why.
 """
 
 from __future__ import annotations
@@ -127,7 +127,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--force", action="store_true", help="rebuild even when the build matches")
     parser.add_argument("--clean", action="store_true", help="remove the build and stop")
+    parser.add_argument("--status", action="store_true", help="say whether the build is used, and stop")
     args = parser.parse_args(argv)
+    if args.status:
+        print(native.state()[1])
+        return 0
     if args.clean:
         shutil.rmtree(native.BUILD, ignore_errors=True)
         return 0
