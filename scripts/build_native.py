@@ -75,7 +75,7 @@ def _missing_tools() -> str:
         import mypyc.build  # noqa: F401
         import setuptools  # type: ignore[import-untyped]  # noqa: F401
     except ImportError as exc:
-        return f"mypyc is not installed ({exc.name}; pip install -e '.[native]')"
+        return f"{exc.name} is not installed (pip install -e '.[native]')"
     compiler = (sysconfig.get_config_var("CC") or "cc").split()[0]
     if shutil.which(compiler) is None:
         return f"no C compiler ({compiler})"
