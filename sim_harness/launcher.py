@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -157,7 +158,11 @@ class Launch:
         udp_port = free_udp_port() if any(x.over == "udp" for x in self.links.values()) else 0
         if udp_port:  # the nodes behind a link that can lose states reach the router over UDP
             router += ["--listen", f"udp/127.0.0.1:{udp_port}"]
-        self.children = [Child("router", [*exe, "router", *router]),
+        # The router of a real-time star carries every message of the run and runs no Python
+        # callback: zenoh's own runtime, several threads, not the one-thread pool of every other process
+        # (swarm.session.LEAN_RUNTIME), so that it keeps up when the fleet has the cores busy.
+        hub = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME", "()")} if mode else {}
+        self.children = [Child("router", [*exe, "router", *router], env=hub),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,
                                             *lockstep, *link("recorder")]),
                          Child("supervisor", [*exe, "supervisor", "--formation", fp,

@@ -24,7 +24,7 @@ import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol
 
@@ -161,6 +161,7 @@ class Child:
     argv: list[str]
     process: subprocess.Popen[bytes] | None = None
     log: IO[bytes] | None = None
+    env: dict[str, str] = field(default_factory=dict)  # set in its environment (over the launcher's)
 
     def start(self, log_dir: Path | None = None, lifeline: Lifeline | None = None, append: bool = False) -> None:
         """Start the process (again, for a restart: `append` keeps the log of the first one)."""
@@ -168,10 +169,10 @@ class Child:
             if self.log is not None:
                 self.log.close()
             self.log = (log_dir / f"{self.name}.log").open("ab" if append else "wb")
-        env: dict[str, str] | None = None
+        env: dict[str, str] | None = {**os.environ, **self.env} if self.env else None
         keep: tuple[int, ...] = ()
         if lifeline is not None:
-            env, keep = {**os.environ, LIFELINE_ENV: str(lifeline.read_fd)}, (lifeline.read_fd,)
+            env, keep = {**(env or os.environ), LIFELINE_ENV: str(lifeline.read_fd)}, (lifeline.read_fd,)
         # A session of its own: a Ctrl-C at the terminal reaches the launcher only, which stops the
         # children in order (the router last).
         self.process = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=self.log,

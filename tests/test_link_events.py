@@ -143,8 +143,9 @@ def test_real_time_nodes_are_clients_of_the_router_and_lockstep_nodes_peers(tmp_
         launch = Launch("paper-straight", tmp_path / clock, clock)
         launch.plan(STRAIGHT, 7000)
         for child in launch.children:
-            if child.name == "router":
+            if child.name == "router":  # the star's hub runs zenoh's own runtime (several threads)
                 assert "--zenoh-mode" not in child.argv
+                assert ("ZENOH_RUNTIME" in child.env) is client
                 continue
             assert ("--zenoh-mode" in child.argv) is client, (clock, child.name)
             if client:
