@@ -29,7 +29,6 @@ through `math`, and the compiled and pure runs are held equal to the bit by
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import importlib.abc
 import importlib.machinery
 import importlib.util
@@ -60,10 +59,18 @@ def source_files(root: Path = ROOT) -> list[str]:
     return sorted(found)
 
 
+def _sha256(path: Path) -> str:
+    """The file's SHA-256. hashlib is imported here, not at the top: it loads the OpenSSL library,
+    about 4 MB of resident memory in every process, and a matching build needs no digest at all."""
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def file_record(path: Path) -> list[Any]:
     """[size, modification time in ns, SHA-256] of one source file, as the manifest holds it."""
     stat = path.stat()
-    return [stat.st_size, stat.st_mtime_ns, hashlib.sha256(path.read_bytes()).hexdigest()]
+    return [stat.st_size, stat.st_mtime_ns, _sha256(path)]
 
 
 def _matches(recorded: dict[str, list[Any]], root: Path) -> str:
@@ -77,7 +84,7 @@ def _matches(recorded: dict[str, list[Any]], root: Path) -> str:
         stat = (root / name).stat()
         if stat.st_size == size and stat.st_mtime_ns == mtime_ns:
             continue
-        if stat.st_size != size or hashlib.sha256((root / name).read_bytes()).hexdigest() != digest:
+        if stat.st_size != size or _sha256(root / name) != digest:
             return f"{name} changed since the build"
     return ""
 
