@@ -55,7 +55,19 @@ def _up_to_date() -> bool:
     if not usable:
         return False
     data = json.loads(native.MANIFEST.read_text())
-    return bool(data.get("listed") == list(MODULES))
+    if data.get("listed") != list(MODULES):
+        return False
+    # A file touched but not changed (a checkout) matches by its digest; record its new stats, so
+    # that processes match by stats again and need not hash (and load OpenSSL) at every start.
+    current = {name: native.file_record(ROOT / name) for name in native.source_files()}
+    if any(current[n][2] != data["sources"][n][2] for n in current):
+        return False  # changed since the check above: leave it to the next make
+    if current != data["sources"]:
+        data["sources"] = current
+        tmp = native.MANIFEST.with_name("manifest.json.new")
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        tmp.replace(native.MANIFEST)
+    return True
 
 
 def slotted_dataclasses(module_file: str) -> list[str]:

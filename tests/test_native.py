@@ -175,3 +175,15 @@ def test_pickle_as_pure_reads_both_forms():
         fresh = object.__new__(Pair)
         fresh.__setstate__(state)  # type: ignore[attr-defined]
         assert fresh == pair
+
+
+def test_a_vessel_process_does_not_load_openssl_to_check_the_build():
+    """hashlib (OpenSSL, about 4 MB resident a process) is imported only when a file must be hashed:
+    a vessel node's imports, with the build matching or absent, leave it out."""
+    code = ("import sys, swarm.cli, swarm.commands.nodes, swarm.node, swarm.world_link, sim_harness.engine; "
+            "print(sorted(m for m in sys.modules if m in ('hashlib', '_hashlib')))")
+    for pure in ("", "1"):
+        out = subprocess.run([sys.executable, "-c", code], cwd=native.ROOT, capture_output=True, text=True,
+                             timeout=120, env={**os.environ, native.PURE_ENV: pure})
+        assert out.returncode == 0, out.stderr
+        assert out.stdout.strip() == "[]", (pure, out.stdout)
