@@ -92,6 +92,27 @@ def test_a_long_silence_is_not_taken_for_a_far_future_state():
     assert gate.offer(st(2005, 100.2), 100.2)
 
 
+def test_a_senders_clock_step_is_followed_at_its_third_state_with_the_states_refused_on_the_way():
+    """A sender's wall clock jumps 41.5 s against the receivers' monotonic clocks (seen on a virtual
+    machine paused and set right): same epoch, the sequence goes on, its states far ahead in time."""
+    gate = SequenceGate(PERIOD)
+    assert all(stream(gate, 1, 10, 0.0))
+    stepped = [st(11 + k, 0.5 + 41.5 + k * PERIOD) for k in range(5)]
+    taken = [gate.offer(x, 0.5 + k * PERIOD) for k, x in enumerate(stepped)]
+    assert taken == [False] * (ADOPT_AFTER - 1) + [True] * (6 - ADOPT_AFTER)
+    assert gate.anchor is stepped[-1] and gate.foreign == ADOPT_AFTER - 1
+    # At adoption the run was handed over: every state of the track, the accepted one last.
+    gate2 = SequenceGate(PERIOD)
+    assert all(stream(gate2, 1, 10, 0.0))
+    runs = []
+    for k, x in enumerate(stepped[:ADOPT_AFTER]):
+        gate2.offer(x, 0.5 + k * PERIOD)
+        runs.append((gate2.adopted, gate2.run))
+    assert runs[-1] == (True, tuple(stepped[:ADOPT_AFTER])) and all(r == (False, ()) for r in runs[:-1])
+    gate2.offer(stepped[ADOPT_AFTER], 0.5 + ADOPT_AFTER * PERIOD)
+    assert (gate2.adopted, gate2.run) == (False, ())
+
+
 def _f1_in_steady_formation() -> tuple[Formation, list[float], LoopbackBus, NodeCore]:
     """F1's node core of the base formation on a loopback bus, its hull on its slot at 0.5 m/s,
     started; its clock is the list's one value [s]."""
@@ -121,6 +142,33 @@ def test_the_node_follows_the_leader_again_within_three_periods_of_a_forged_firs
             followed_at = k
     assert followed_at is not None and followed_at <= 3
     assert core.slots["L1"].state.seq == 9 and not core.slots["L1"].stale
+    core.shutdown()
+
+
+def test_a_leaders_clock_step_loses_no_state_of_its_stream_and_a_restart_keeps_none_of_the_old():
+    """Lockstep awaits each leader's state by its tick: a leader whose clock steps (same epoch) must
+    leave every tick's state with its follower, the states refused before the step was adopted too;
+    a restarted leader (new epoch) must leave none of its old session's."""
+    f, clock, bus, core = _f1_in_steady_formation()
+
+    def deliver(k: int, epoch: int = 1, step_s: float = 0.0) -> None:
+        for leader in f.leaders:
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(
+                leader.id, k, clock[0] + step_s, *body_state(leader.trajectory, clock[0]), epoch=epoch)))
+
+    for k in range(1, 31):
+        clock[0] = k * PERIOD
+        deliver(k, step_s=41.5 if k > 10 else 0.0)  # every leader's clock steps 41.5 s after tick 10
+    nav = codec.Nav("F1", 30, 30 * PERIOD, *STILL)
+    for slot in core.active:
+        assert list(slot.by_seq) == list(range(1, 31)), slot.id
+        assert slot.gate.refused == ADOPT_AFTER - 1
+    assert all(core.ready_for(nav, k) for k in range(1, 31))  # each tick could go
+    # L1 restarts: a new epoch, its sequence from 1; its old states are gone, its new ones all kept.
+    for k in range(1, 6):
+        clock[0] = (40 + k) * PERIOD
+        deliver(k, epoch=2, step_s=41.5)
+    assert [list(slot.by_seq) for slot in core.active] == [[1, 2, 3, 4, 5]] * len(core.active)
     core.shutdown()
 
 

@@ -34,6 +34,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 FLEET = "paper-straight"
 NODES = ("L1", "L2", "F1")
 RATE_HZ = 20.0
+KEPT_EVERY = 4  # a lockstep recording keeps the states of every 4th tick (5 Hz of 20)
 
 
 def _lines(stream: IO[bytes], into: queue.Queue[str]) -> None:
@@ -108,6 +109,7 @@ class LiveRun:
             for _s, channel, message in make_reader(fh).iter_messages():
                 self.topics[channel.topic] = channel.metadata["kind"]
                 if channel.topic.endswith("/state"):
+                    assert channel.metadata["every"] == str(KEPT_EVERY)
                     d = json.loads(message.data)
                     states[(d["id"], d["seq"])] = d
         return states
@@ -136,8 +138,12 @@ async def _foxglove_client(url: str, timeout_s: float) -> dict[str, Any]:
 
         def enough() -> bool:
             seqs = [{json.loads(d)["seq"] for _t, d in got.get(f"swarm/{FLEET}/vessel/{n}/state", [])} for n in NODES]
-            return all(len(s) >= 5 for s in seqs) and all(
-                got.get(f"swarm/{FLEET}/{t}") for t in ("view/scene", "view/tf", "status", "sim/clock"))
+            # The view draws the newest complete tick; the recording keeps every KEPT_EVERY-th: wait for
+            # three scenes that fall on a kept tick, so that the picture can be held to the recording.
+            kept = [t for t, _d in got.get(f"swarm/{FLEET}/view/scene", [])
+                    if round(t * RATE_HZ / 1e9) % KEPT_EVERY == 0]
+            return all(len(s) >= 5 for s in seqs) and len(kept) >= 3 and all(
+                got.get(f"swarm/{FLEET}/{t}") for t in ("view/tf", "status", "sim/clock"))
 
         while not enough() and time.monotonic() < deadline:
             with contextlib.suppress(TimeoutError):
@@ -153,6 +159,15 @@ async def _foxglove_client(url: str, timeout_s: float) -> dict[str, Any]:
                             subscribed[sub] = channel
                             new.append({"id": sub, "channelId": channel["id"]})
                         await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+                    elif message["op"] == "status" and (refused := re.match(r"Unknown channel ID: (\d+)$",
+                                                                            message.get("message", ""))):
+                        # The SDK sends an advertisement before it enters the channel in the client's
+                        # table (foxglove-sdk 0.30, connected_client.rs): a client as quick as this one
+                        # can subscribe in between. Foxglove's app would miss that topic; we ask again.
+                        channel_id = int(refused.group(1))
+                        sub = next(k for k, c in subscribed.items() if c["id"] == channel_id)
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                            {"id": sub, "channelId": channel_id}]}))
                 elif frame[0] == 1:  # message data: subscription id, log time [ns], payload
                     sub, log_time = int.from_bytes(frame[1:5], "little"), int.from_bytes(frame[5:13], "little")
                     got.setdefault(subscribed[sub]["topic"], []).append((log_time, bytes(frame[13:])))

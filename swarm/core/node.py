@@ -192,18 +192,25 @@ class NodeCore:
             return
         assert isinstance(msg, codec.VesselState)
         now = self.clock()
-        if not slot.gate.offer(msg, now):  # old, replayed, too far ahead, or of another epoch
+        gate = slot.gate
+        followed = gate.anchor
+        if not gate.offer(msg, now):  # old, replayed, too far ahead, or of another epoch
             self.counters.rejected += 1
             return
-        if slot.gate.adopted:  # a restarted leader: its old states mean nothing now
-            slot.by_seq.clear()
+        by_seq = slot.by_seq
+        if gate.adopted:  # a new track: the states refused on its way count as received
+            if followed is None or followed.epoch != msg.epoch:
+                by_seq.clear()  # a restarted leader: its old states mean nothing now
+            newest = next(reversed(by_seq), -1)  # (same epoch: its clock stepped; what we had holds)
+            for earlier in gate.run[:-1]:
+                if isinstance(earlier, codec.VesselState) and earlier.seq > newest:
+                    by_seq[earlier.seq], newest = earlier, earlier.seq
         slot.state = msg
         slot.received = now
         slot.received_wall = self.wall_clock()
         slot.clock.add(slot.received_wall, msg.t)
-        by_seq = slot.by_seq
         by_seq[msg.seq] = msg
-        if len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
+        while len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
             del by_seq[next(iter(by_seq))]
         self.counters.received += 1
         self.arrived.set()

@@ -23,11 +23,15 @@ The rule:
    it; otherwise it starts a new track in place of the oldest.
 4. A track of ADOPT_AFTER states is adopted (its newest accepted, and from then on the anchor) when
    the anchor has had no successor since the track's first state arrived: the stream that was
-   followed has stopped. A sender that restarts (new epoch, sequence from 1) is therefore followed
-   again at its third state; one forged far-future state is refused outright if a sender is already
-   anchored, and if it came first, the real stream takes over at its third state. A second stream
-   running beside a live anchored one is never adopted: it is refused for as long as the anchor
-   keeps moving.
+   followed has stopped. The receiver is handed the whole track (`SequenceGate.run`), so that the
+   states refused on the way are not lost to it: in lockstep each one is awaited by its tick. A
+   sender that restarts (new epoch, sequence from 1) is therefore followed again at its third
+   state; one forged far-future state is refused outright if a sender is already anchored, and if
+   it came first, the real stream takes over at its third state. A second stream running beside a
+   live anchored one is never adopted: it is refused for as long as the anchor keeps moving. A
+   sender whose clock steps by more than TIME_SLACK_S (a virtual machine paused and its clock set
+   right, a time server's correction) keeps its epoch: its stepped states form a track that is
+   adopted at its third state, and the receiver keeps what it had of the stream.
 
 Refused states that are not merely late ones of the followed stream (a late state is older in
 both sequence and sender time; these are of another epoch, or not older in one of the two) are
@@ -73,6 +77,7 @@ class _Track:
     newest_at: float
     first_at: float
     count: int = 1
+    states: list[Sequenced] = field(default_factory=list)  # the track's states, oldest first (ADOPT_AFTER at most)
 
 
 def follows(state: Sequenced, arrived: float, previous: Sequenced, previous_arrived: float,
@@ -89,19 +94,21 @@ def follows(state: Sequenced, arrived: float, previous: Sequenced, previous_arri
 @dataclass
 class SequenceGate:
     """The rule of the module docstring for one sender. `offer` says whether a state is accepted;
-    `adopted` is set when the last accepted state came from a newly adopted track (the caller then
-    drops what it kept of the old one)."""
+    `adopted` is set when the last accepted state came from a newly adopted track, and `run` then
+    holds that track's states, oldest first, the accepted one last (the caller drops what it kept
+    of the old stream if the epoch changed, and takes the run's states as received)."""
 
     period_s: float
     anchor: Sequenced | None = None
     anchor_at: float = 0.0
     adopted: bool = False
+    run: tuple[Sequenced, ...] = ()
     refused: int = 0
     foreign: int = 0  # refused states that are not late ones of the followed stream
     tracks: list[_Track] = field(default_factory=list)
 
     def offer(self, state: Sequenced, now: float) -> bool:
-        self.adopted = False
+        self.adopted, self.run = False, ()
         if self.anchor is None or follows(state, now, self.anchor, self.anchor_at, self.period_s):
             self._accept(state, now)
             return True
@@ -113,10 +120,12 @@ class SequenceGate:
         if track is None:
             if len(self.tracks) >= CANDIDATES:
                 self.tracks.remove(min(self.tracks, key=lambda x: x.newest_at))
-            self.tracks.append(_Track(state, now, now))
+            self.tracks.append(_Track(state, now, now, states=[state]))
             return False
         track.newest, track.newest_at, track.count = state, now, track.count + 1
+        track.states = [*track.states[1 - ADOPT_AFTER:], state]
         if track.count >= ADOPT_AFTER and self.anchor_at < track.first_at:
+            self.run = tuple(track.states)
             self._accept(state, now)
             self.adopted = True
             self.refused -= 1  # it was counted above, but it is accepted
