@@ -4,6 +4,7 @@ emulator, its navigation NMEA over loopback UDP) against the same run with `--io
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -18,8 +19,12 @@ TOLERANCE_M = 0.05  # issue 7: the boat in the loop matches --io world within 0.
 
 
 def test_paper_straight_through_the_card_emulator_and_nmea_matches_io_world(tmp_path):
-    world = run_processes("paper-straight", tmp_path / "world", "realtime", DURATION, quiet=True)
-    hil = run_processes("paper-straight", tmp_path / "hil", "realtime", DURATION, quiet=True, hil=("F1",))
+    # The two real-time runs side by side (each its own router and processes, a few per cent of a
+    # core): the wall time of one.
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        beside = pool.submit(run_processes, "paper-straight", tmp_path / "world", "realtime", DURATION, quiet=True)
+        hil = run_processes("paper-straight", tmp_path / "hil", "realtime", DURATION, quiet=True, hil=("F1",))
+        world = beside.result(timeout=180)
     w, h = world["followers"]["F1"], hil["followers"]["F1"]
     assert math.isfinite(h["rms_error_m"]) and h["converged_s"] is not None
     assert abs(h["rms_error_m"] - w["rms_error_m"]) <= TOLERANCE_M, (h, w)
