@@ -6,6 +6,12 @@ stats and hashes). Without mypyc, without a C compiler or the Python headers, wi
 `USV_SWARM_PURE=1`, or when the build fails, it says so in one line, removes any old build's
 manifest (so that nothing stale is used) and exits 0: the project then runs as pure Python.
 `--force` rebuilds; `--clean` removes the build; `--status` says whether it is used and why.
+
+The build compiles a copy of the tree in which each value type given to `vessel.values.quick_init`
+has an `__init__` of its own in the class body (`compiled_inits`): the same parameters, defaults
+and `__post_init__` call as the dataclass's, setting the fields directly, which mypyc compiles to
+C (about 0.02 us to build a value against 0.4 us for the interpreted `__init__`). The copy keeps
+every line where it was, so that a traceback from compiled code points at the real source.
 """
 
 from __future__ import annotations
@@ -96,20 +102,89 @@ def _missing_tools() -> str:
     return ""
 
 
+def _quick_init_classes(tree: ast.Module) -> set[str]:
+    """The names of the classes a module gives to `quick_init` at its top level, as
+    `quick_init(A)` or `for _t in (A, B): quick_init(_t)`."""
+    def calls(stmts: list[ast.stmt]) -> list[ast.Call]:
+        return [x.value for x in stmts if isinstance(x, ast.Expr) and isinstance(x.value, ast.Call)
+                and getattr(x.value.func, "id", "") == "quick_init" and len(x.value.args) == 1]
+
+    found = {c.args[0].id for c in calls(tree.body) if isinstance(c.args[0], ast.Name)}
+    for loop in (x for x in tree.body if isinstance(x, ast.For) and isinstance(x.target, ast.Name)):
+        if isinstance(loop.iter, ast.Tuple) and any(getattr(c.args[0], "id", "") == loop.target.id
+                                                      for c in calls(loop.body)):
+            found |= {e.id for e in loop.iter.elts if isinstance(e, ast.Name)}
+    return found
+
+
+def _init_line(cls: ast.ClassDef, text: str) -> str | None:
+    """A one-line `__init__` for `cls` as its dataclass would make it, or None where the class is
+    not one this handles (then `quick_init` gives it the interpreted one, as without a build)."""
+    if any(isinstance(x, ast.FunctionDef) and x.name == "__init__" for x in cls.body):
+        return None
+    params, sets = [], []
+    for stmt in cls.body:
+        if not (isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name) and stmt.simple):
+            continue
+        annotation = ast.get_source_segment(text, stmt.annotation) or ""
+        if "ClassVar" in annotation or "InitVar" in annotation or "\n" in annotation:
+            return None
+        name = stmt.target.id
+        if stmt.value is None:
+            params.append(f"{name}: {annotation}")
+        else:
+            default = ast.get_source_segment(text, stmt.value) or ""
+            if (isinstance(stmt.value, ast.Call) and getattr(stmt.value.func, "id", "") == "field") or "\n" in default:
+                return None
+            params.append(f"{name}: {annotation} = {default}")
+        sets.append(f"self.{name} = {name}")
+    if any(isinstance(x, ast.FunctionDef) and x.name == "__post_init__" for x in cls.body):
+        sets.append("self.__post_init__()")
+    return f"    def __init__(self, {', '.join(params)}) -> None: {'; '.join(sets or ['pass'])}  # type: ignore[misc]"
+
+
+def compiled_inits(text: str) -> str:
+    """A module's source with a compiled `__init__` in each class it gives to `quick_init` (see the
+    module docstring), and `init=False` in that class's `@dataclass(...)`. The `__init__` takes the
+    blank line after the class, so no line moves (a class followed by no blank line gets none)."""
+    tree = ast.parse(text)
+    wanted = _quick_init_classes(tree)
+    lines = text.split("\n")
+    classes = [x for x in tree.body if isinstance(x, ast.ClassDef) and x.name in wanted]
+    for cls in sorted(classes, key=lambda x: x.lineno, reverse=True):  # from the end: positions hold
+        decorator = next((d for d in cls.decorator_list if isinstance(d, ast.Call)
+                          and getattr(d.func, "id", "") == "dataclass"), None)
+        init = _init_line(cls, text)
+        end = cls.end_lineno
+        if (decorator is None or init is None or end is None or decorator.end_lineno is None
+                or any(k.arg == "init" for k in decorator.keywords) or end >= len(lines) or lines[end].strip()):
+            continue
+        lines[end] = init  # the blank line after the class (lines[] counts from 0, end_lineno from 1)
+        row, col = decorator.end_lineno - 1, decorator.end_col_offset - 1  # at the closing parenthesis
+        separator = ", " if decorator.args or decorator.keywords else ""
+        lines[row] = lines[row][:col] + separator + "init=False" + lines[row][col:]
+    return "\n".join(lines)
+
+
 def _build() -> str:
     """Build into a fresh directory; '' on success, else why not."""
     before = {name: native.file_record(ROOT / name) for name in native.source_files()}
     staging = native.BUILD.with_name("native.new")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
+    source = staging / "src"  # the tree as mypyc compiles it: the listed modules with compiled_inits
+    for name in before:
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        text = (ROOT / name).read_text(encoding="utf-8")
+        (source / name).write_text(compiled_inits(text) if name in MODULES else text, encoding="utf-8")
     setup = ("import sys; from setuptools import setup; from mypyc.build import mypycify; "
              f"setup(name='usv-swarm-native', ext_modules=mypycify(sys.argv[1:], opt_level='3', "
              f"group_name={GROUP!r}, target_dir={str(staging / 'c')!r}), "
              f"script_args=['build_ext', '-j', '2', '--build-lib', {str(staging / 'lib')!r}, "
              f"'--build-temp', {str(staging / 'temp')!r}])")
     with (staging / "build.log").open("w") as log:
-        done = subprocess.run([sys.executable, "-c", setup, *MODULES], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-                              check=False, env={**os.environ, "PYTHONPATH": str(ROOT)})
+        done = subprocess.run([sys.executable, "-c", setup, *MODULES], cwd=source, stdout=log,
+                              stderr=subprocess.STDOUT, check=False, env={**os.environ, "PYTHONPATH": str(source)})
     if done.returncode != 0:
         shutil.rmtree(native.BUILD, ignore_errors=True)
         native.BUILD.parent.mkdir(exist_ok=True)

@@ -8,6 +8,10 @@ write manifests of their own over a copy of the sources' records.
 
 from __future__ import annotations
 
+import ast
+import dataclasses
+import importlib
+import inspect
 import json
 import os
 import subprocess
@@ -187,3 +191,80 @@ def test_a_vessel_process_does_not_load_openssl_to_check_the_build():
                              timeout=120, env={**os.environ, native.PURE_ENV: pure})
         assert out.returncode == 0, out.stderr
         assert out.stdout.strip() == "[]", (pure, out.stdout)
+
+
+def _build_script():  # scripts/ is not a package: load the build script by its path
+    spec = importlib.util.spec_from_file_location("build_native", ROOT / "scripts" / "build_native.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_compiled_init_of_each_value_type_is_its_dataclass_init_and_no_line_moves():
+    """The build gives each class that a compiled module hands to quick_init an `__init__` of its
+    own: the dataclass's parameters, in order, with the same defaults (and its `__post_init__`)."""
+    build = _build_script()
+    checked = 0
+    for name in build.MODULES:
+        text = (ROOT / name).read_text()
+        changed = build.compiled_inits(text)
+        assert changed.count("\n") == text.count("\n"), name  # tracebacks of compiled code keep their lines
+        module = importlib.import_module(name[:-3].replace("/", "."))
+        wanted = build._quick_init_classes(ast.parse(text))
+        for node in ast.parse(changed).body:
+            if not isinstance(node, ast.ClassDef) or node.name not in wanted:
+                continue
+            init = next(x for x in node.body if isinstance(x, ast.FunctionDef) and x.name == "__init__")
+            cls = getattr(module, node.name)
+            fields = dataclasses.fields(cls)
+            assert [a.arg for a in init.args.args[1:]] == [f.name for f in fields], node.name
+            defaults = [eval(ast.unparse(d), vars(module)) for d in init.args.defaults]
+            expected = [f.default for f in fields if f.default is not dataclasses.MISSING]
+            assert repr(defaults) == repr(expected), node.name  # (repr: some defaults are NaN)
+            assert all(f.default_factory is dataclasses.MISSING for f in fields)
+            posts = [ast.unparse(x) for x in init.body].count("self.__post_init__()")
+            assert posts == (1 if hasattr(cls, "__post_init__") else 0), node.name
+            checked += 1
+    assert checked >= 18  # the value types of the per-tick path, HullState to TickReport
+
+
+def test_a_class_the_build_cannot_give_an_init_keeps_the_interpreted_one():
+    build = _build_script()
+    text = """from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True, slots=True)
+class Plain:
+    a: float
+    b: int = 2
+
+
+@dataclass(frozen=True, slots=True)
+class Made:
+    a: tuple[int, ...] = field(default_factory=tuple)
+
+
+quick_init(Plain)
+quick_init(Made)
+"""
+    changed = build.compiled_inits(text)
+    assert "@dataclass(frozen=True, slots=True, init=False)\nclass Plain:" in changed
+    init = "    def __init__(self, a: float, b: int = 2) -> None: self.a = a; self.b = b  # type: ignore[misc]"
+    assert init in changed
+    assert changed.split("class Made:")[1] == text.split("class Made:")[1]  # a default factory: left alone
+    assert changed.count("\n") == text.count("\n")
+
+
+@pytest.mark.skipif(not _built(), reason="no usable native build (make builds one)")
+def test_in_the_build_the_value_types_are_made_by_compiled_code():
+    from vessel.control.stack import TickReport
+    from vessel.model.dynamics import HullState
+
+    for cls in (HullState, TickReport):
+        assert native.compiled(sys.modules[cls.__module__]) and not inspect.isfunction(cls.__init__)
+        assert cls.__dataclass_params__.frozen  # type: ignore[attr-defined]
+    state = HullState(1.0, 2.0, 3.0, 0.5, -0.25, 0.125)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        state.x = 0.0  # type: ignore[misc]
+    assert dataclasses.replace(state, x=4.0) == HullState(4.0, 2.0, 3.0, 0.5, -0.25, 0.125)

@@ -50,8 +50,9 @@ SUFFIX = importlib.machinery.EXTENSION_SUFFIXES[0]  # e.g. .cpython-311-x86_64-l
 
 
 def source_files(root: Path = ROOT) -> list[str]:
-    """Every file the build depends on, relative to `root`, sorted: the packages' `.py` and `pyproject.toml`."""
-    found = ["pyproject.toml"] if (root / "pyproject.toml").is_file() else []
+    """Every file the build depends on, relative to `root`, sorted: the packages' `.py`, `pyproject.toml`
+    and the build script (which rewrites the value types' `__init__` for mypyc)."""
+    found = [name for name in ("pyproject.toml", "scripts/build_native.py") if (root / name).is_file()]
     for package in PACKAGES:
         for folder, dirs, files in os.walk(root / package):
             dirs[:] = sorted(d for d in dirs if d != "__pycache__")

@@ -19,6 +19,7 @@ native class's fields are getset descriptors, set here the same way as slots.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -26,12 +27,27 @@ T = TypeVar("T")
 _NO_VALUE = object()  # a default_factory field given no value
 
 
+def _reducer(fields: tuple[str, ...]) -> Callable[[object], tuple[type, tuple[object, ...]]]:
+    """A `__reduce__` that pickles a value as its class and its fields' values, read back through
+    `__init__`: the same pickle from the pure class and the native one, each readable by the other
+    (a native class whose `__init__` is compiled cannot be made empty and filled, as pickle's
+    default does)."""
+    def __reduce__(self: object) -> tuple[type, tuple[object, ...]]:
+        return type(self), tuple([getattr(self, name) for name in fields])
+
+    return __reduce__
+
+
 def quick_init(cls: type[T]) -> type[T]:
     """`cls` (a frozen dataclass with slots) with the fast `__init__` of the module docstring."""
     params = getattr(cls, "__dataclass_params__", None)
-    slotted = "__slots__" in cls.__dict__ or "__mypyc_attrs__" in cls.__dict__  # a native class's fields are its slots
-    if params is None or not params.frozen or not slotted:
+    native = "__mypyc_attrs__" in cls.__dict__  # a native class's fields are its slots
+    if params is None or not params.frozen or not ("__slots__" in cls.__dict__ or native):
         raise TypeError(f"quick_init is for frozen dataclasses with slots, not {cls.__name__}")
+    fields = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+    setattr(cls, "__reduce__", _reducer(fields))  # noqa: B010 - mypy refuses a method assigned by name
+    if native and not params.init:
+        return cls  # the build gave it a compiled __init__ (scripts/build_native.py, compiled_inits)
     namespace: dict[str, object] = {"_NO_VALUE": _NO_VALUE}
     signature, body = [], []
     for f in dataclasses.fields(cls):  # type: ignore[arg-type]
