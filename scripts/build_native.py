@@ -10,7 +10,7 @@ manifest (so that nothing stale is used) and exits 0: the project then runs as p
 The build compiles a copy of the tree in which each value type given to `vessel.values.quick_init`
 has an `__init__` of its own in the class body (`compiled_inits`): the same parameters, defaults
 and `__post_init__` call as the dataclass's, setting the fields directly, which mypyc compiles to
-C (about 0.02 us to build a value against 0.4 us for the interpreted `__init__`). The copy keeps
+C: the in-process engine ran 1.7 times as fast for it (docs/performance.md). The copy keeps
 every line where it was, so that a traceback from compiled code points at the real source.
 """
 
