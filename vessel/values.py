@@ -13,7 +13,11 @@ are the dataclass's own. `tests/test_fast_control.py` holds a decorated class to
 The modules compiled with mypyc (vessel/native.py) call `quick_init(cls)` after their classes
 rather than decorating them: mypyc makes a class native (its fields C struct members, read and
 written directly by compiled code) only when no decorator other than `dataclass` is on it. A
-native class's fields are getset descriptors, set here the same way as slots.
+native class's fields are getset descriptors, set here the same way as slots. The build goes one
+step further (scripts/build_native.py, `compiled_inits`): it gives each such class an `__init__`
+of its own that mypyc compiles, and `quick_init` then leaves that one in place. Either way the
+class pickles as itself and its fields' values (`__reduce__`), the same from the pure class and
+the native one.
 """
 
 from __future__ import annotations
