@@ -156,6 +156,7 @@ class Launch:
         # loses a first state and stalls lockstep at tick 0 (seen with the 7-vessel wedge).
         router = ["--zenoh-config", str(site.config("router"))] if site else ["--listen", f"tcp/127.0.0.1:{port}"]
         udp_port = free_udp_port() if any(x.over == "udp" for x in self.links.values()) else 0
+        given = {port, udp_port}  # the ports handed out so far: each emulator gets one of its own
         if udp_port:  # the nodes behind a link that can lose states reach the router over UDP
             router += ["--listen", f"udp/127.0.0.1:{udp_port}"]
         # The router of a real-time star carries every message of the run and runs no Python
@@ -195,17 +196,19 @@ class Launch:
                 if spec.over != "tcp":
                     raise InputError(f"with --site the link of {node} carries TLS, which runs over TCP only: "
                                      "add over=tcp to its --link")
-                emu_port = free_port()
+                emu_port = free_port(given)
+                given.add(emu_port)
                 host, router_port = site.host_port("router")
                 emulator += ["--tcp", f"127.0.0.1:{emu_port}={host}:{router_port}"]
                 self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
                 return [*link(node), "--connect", f"tls/{host}:{emu_port}", "--zenoh-mode", "client"]
             if spec.over == "tcp":
-                emu_port = free_port()
+                emu_port = free_port(given)
                 emulator += ["--tcp", f"127.0.0.1:{emu_port}=127.0.0.1:{port}"]
             else:  # zenoh over UDP, where a state can be lost (sim_harness.linkemu: --zenoh-udp)
-                emu_port = free_udp_port()
+                emu_port = free_udp_port(given)
                 emulator += ["--udp", f"127.0.0.1:{emu_port}=127.0.0.1:{udp_port}", "--zenoh-udp"]
+            given.add(emu_port)
             self.children.insert(1, Child(node + LINK_SUFFIX, emulator))
             return ["--connect", f"{spec.over}/127.0.0.1:{emu_port}", "--zenoh-mode", "client"]
 

@@ -23,7 +23,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any, Protocol
@@ -216,11 +216,20 @@ def terminate(children: Sequence[Child], grace_s: float = 3.0) -> list[str]:
     return killed
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that nobody listens on now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+def free_port(avoid: Collection[int] = ()) -> int:
+    """A TCP port on 127.0.0.1 that nobody listens on now, and not one of `avoid` (ports already given
+    out and not yet listened on: the system can hand the same free port out twice in a row)."""
+    return _free(socket.SOCK_STREAM, avoid)
+
+
+def _free(kind: int, avoid: Collection[int]) -> int:
+    for _ in range(1000):
+        with socket.socket(socket.AF_INET, kind) as sock:
+            sock.bind(("127.0.0.1", 0))
+            port = int(sock.getsockname()[1])
+        if port not in avoid:
+            return port
+    raise OSError(f"no free port on 127.0.0.1 but the {len(avoid)} already given out")
 
 
 def port_is_free(port: int) -> bool:
@@ -235,11 +244,9 @@ def port_is_free(port: int) -> bool:
         return True
 
 
-def free_udp_port() -> int:
-    """A UDP port on 127.0.0.1 that nobody is bound to now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+def free_udp_port(avoid: Collection[int] = ()) -> int:
+    """A UDP port on 127.0.0.1 that nobody is bound to now, and not one of `avoid` (see `free_port`)."""
+    return _free(socket.SOCK_DGRAM, avoid)
 
 
 def wait_for_port(port: int, timeout_s: float, host: str = "127.0.0.1") -> bool:

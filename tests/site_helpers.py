@@ -24,7 +24,12 @@ def make_site(folder: Path, formation: Path = WEDGE, simulation: bool = False) -
     """A site of `formation` in `folder`, each listening identity on its own free loopback port."""
     f = load_formation(formation)
     draft = sites.plan(f, simulation=simulation)
-    endpoints = {n.id: f"tls/127.0.0.1:{free_port()}" for n in draft.nodes.values() if n.endpoint}
+    given: set[int] = set()  # distinct: the system may hand the same free port out twice in a row
+    endpoints = {}
+    for node in draft.nodes.values():
+        if node.endpoint:
+            given.add(port := free_port(given))
+            endpoints[node.id] = f"tls/127.0.0.1:{port}"
     return sites.write(sites.plan(f, endpoints, simulation=simulation), f, folder)
 
 

@@ -38,3 +38,37 @@ def test_a_session_that_does_not_close_ends_the_process_with_its_work_done(tmp_p
     assert out.read_text() == "done"
     assert "did not close cleanly (close operation timed out!)" in proc.stderr
     assert "exit" not in proc.stdout and "Traceback" not in proc.stderr
+
+
+def test_a_free_port_already_given_out_is_not_given_again(monkeypatch):
+    """The system can hand the same free port out twice in a row (a site of the test suite once got
+    F3 and L1 on one port): `free_port` skips the ones it is told are taken."""
+    import swarm.processes as processes
+
+    offered = iter([5100, 5100, 5100, 5101, 5100])
+
+    class Socket:  # binds to "port 0" and is given the next of `offered`
+        def __init__(self, *args: object) -> None:
+            self.port = 0
+
+        def __enter__(self) -> Socket:
+            return self
+
+        def __exit__(self, *args: object) -> None:
+            pass
+
+        def bind(self, address: tuple[str, int]) -> None:
+            self.port = next(offered)
+
+        def getsockname(self) -> tuple[str, int]:
+            return ("127.0.0.1", self.port)
+
+    import socket
+    import types
+
+    fake = types.SimpleNamespace(socket=Socket, AF_INET=socket.AF_INET, SOCK_STREAM=socket.SOCK_STREAM,
+                                 SOCK_DGRAM=socket.SOCK_DGRAM)
+    monkeypatch.setattr(processes, "socket", fake)  # this module's sockets only, not the interpreter's
+    assert processes.free_port() == 5100
+    assert processes.free_port({5100}) == 5101  # two offers of 5100 skipped
+    assert processes.free_udp_port({5101}) == 5100
