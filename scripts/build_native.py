@@ -134,8 +134,9 @@ def _init_line(cls: ast.ClassDef, text: str) -> str | None:
             params.append(f"{name}: {annotation}")
         else:
             default = ast.get_source_segment(text, stmt.value) or ""
-            if (isinstance(stmt.value, ast.Call) and getattr(stmt.value.func, "id", "") == "field") or "\n" in default:
-                return None
+            called = stmt.value.func if isinstance(stmt.value, ast.Call) else None
+            if "field" in (getattr(called, "id", ""), getattr(called, "attr", "")) or "\n" in default:
+                return None  # field(...) or dataclasses.field(...): a factory or options of its own
             params.append(f"{name}: {annotation} = {default}")
         sets.append(f"self.{name} = {name}")
     if any(isinstance(x, ast.FunctionDef) and x.name == "__post_init__" for x in cls.body):

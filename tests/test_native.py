@@ -11,6 +11,7 @@ from __future__ import annotations
 import ast
 import dataclasses
 import importlib
+import importlib.util
 import inspect
 import json
 import os
@@ -245,14 +246,20 @@ class Made:
     a: tuple[int, ...] = field(default_factory=tuple)
 
 
+@dataclass(frozen=True, slots=True)
+class Spelled:
+    a: tuple[int, ...] = dataclasses.field(default_factory=tuple)
+
+
 quick_init(Plain)
 quick_init(Made)
+quick_init(Spelled)
 """
     changed = build.compiled_inits(text)
     assert "@dataclass(frozen=True, slots=True, init=False)\nclass Plain:" in changed
     init = "    def __init__(self, a: float, b: int = 2) -> None: self.a = a; self.b = b  # type: ignore[misc]"
     assert init in changed
-    assert changed.split("class Made:")[1] == text.split("class Made:")[1]  # a default factory: left alone
+    assert changed.split("class Made:")[1] == text.split("class Made:")[1]  # default factories: left alone
     assert changed.count("\n") == text.count("\n")
 
 

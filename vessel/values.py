@@ -48,13 +48,13 @@ def quick_init(cls: type[T]) -> type[T]:
     native = "__mypyc_attrs__" in cls.__dict__  # a native class's fields are its slots
     if params is None or not params.frozen or not ("__slots__" in cls.__dict__ or native):
         raise TypeError(f"quick_init is for frozen dataclasses with slots, not {cls.__name__}")
-    fields = tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
-    setattr(cls, "__reduce__", _reducer(fields))  # noqa: B010 - mypy refuses a method assigned by name
+    fields = dataclasses.fields(cls)  # type: ignore[arg-type]
+    setattr(cls, "__reduce__", _reducer(tuple(f.name for f in fields)))  # noqa: B010 - mypy refuses a method assigned by name
     if native and not params.init:
         return cls  # the build gave it a compiled __init__ (scripts/build_native.py, compiled_inits)
     namespace: dict[str, object] = {"_NO_VALUE": _NO_VALUE}
     signature, body = [], []
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+    for f in fields:
         if not f.init or f.kw_only:
             raise TypeError(f"quick_init does not handle {cls.__name__}.{f.name} (init=False or kw_only)")
         name = f.name
