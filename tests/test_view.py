@@ -299,7 +299,9 @@ async def _read_page(page_ws: str, timeout_s: float, between: Callable[[], None]
             if read is not None:
                 reads.append(read)
             boats = {b["id"]: b for b in (read or {"boats": []})["boats"]}
-            kept = any(all(b["seq"] % 4 == 0 for b in r["boats"]) for r in reads)
+            # A read before the first state draws no boat: it is not a read of a kept tick.
+            kept = any(sorted(b["id"] for b in r["boats"]) == sorted(NODES)
+                       and all(b["seq"] % KEPT_EVERY == 0 for b in r["boats"]) for r in reads)
             if len(reads) >= 2 and all(n in boats and boats[n]["updates"] >= 3 and boats[n]["moved"] > 1.0
                                        for n in NODES) and ALERT in read["alerts"] and kept:
                 break
