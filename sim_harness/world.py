@@ -15,7 +15,11 @@ the records of a boat whose acts carry none (a hardware-in-the-loop card).
 In lockstep the world also publishes, once a tick is recorded, one `WorldTruth` on vessel/world/truth:
 every hull's true state and accelerations, every vessel's true propeller speed and rudder angle, and
 the act it recorded of each living vessel. The recorder keeps it as it comes (one message a tick),
-so that a report of the recording computes from the same quantities as `series.npz`.
+so that a report of the recording computes from the same quantities as `series.npz`. A lockstep
+vessel's act also carries its state of the tick as it put it on its key (codec version 7), and the
+truth carries it on in that vessel's record, undecoded: the recorder then takes the vessels' states
+from the truth, not a delivery of each (up to `codec.TRUTH_STATES_MAX_VESSELS` vessels; with more,
+the truth carries none, so that it stays within a payload's bound).
 
 At the end the world writes `series.npz` and `metrics.json` into its output folder.
 """
@@ -117,6 +121,7 @@ class WorldProcess(WorldEvents):
         self.timeout_s = timeout_s
         self.fleet = scenario.formation.fleet
         self.vessels = [v.id for v in scenario.formation.vessels]
+        self.truth_states = len(self.vessels) <= codec.TRUTH_STATES_MAX_VESSELS  # the vessels' states in the truth
         self.wait_for = wait_for
         self._acts: dict[int, dict[str, codec.Act]] = {}
         self._tels: dict[int, dict[str, codec.Telemetry]] = {}
@@ -263,7 +268,8 @@ class WorldProcess(WorldEvents):
             if vid not in p.alive:
                 self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], p.slots)
                 continue
-            records.append(p.acts[vid])
+            act = p.acts[vid]
+            records.append(act if self.truth_states or act.state_payload is None else replace(act, state_payload=None))
             self._record(vid, p.t, p.acts[vid], p.truth, snap, p.slots)
         self._truth.put(codec.encode(codec.WorldTruth(p.k, p.t, tuple(hulls), tuple(actuators), tuple(records))))
 

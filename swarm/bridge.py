@@ -150,6 +150,7 @@ class Bridge:
         self.rejected_formations = 0
         self.picture_errors = 0
         self.version = 0  # of the formation drawn
+        self.leader_ids: set[str] = set()  # every virtual leader of every version seen
         if formation is not None:
             self.set_formation(formation)
 
@@ -157,6 +158,7 @@ class Bridge:
 
     def set_formation(self, formation: Formation) -> None:
         self.picture = FleetPicture(formation, self.lockstep)
+        self.leader_ids |= {x.id for x in formation.leaders}
         self.period = 1.0 / formation.rate_hz
         self.scene_every = max(1, round(formation.rate_hz / self.scene_hz))
 
@@ -224,6 +226,7 @@ class Bridge:
                     self.set_formation(announced)
                 else:  # a new version (a repair, a join, an applied file): the links and slots it gives
                     self.picture.adopt(announced)
+                    self.leader_ids |= {x.id for x in announced.leaders}
                 self.version = msg.version
             except Exception:  # a formation the supervisor published but this process cannot read
                 self.rejected_formations += 1

@@ -1,4 +1,4 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (6).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (7).
 
     VesselState  ["S", 6, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
@@ -9,12 +9,12 @@
     Command      ["C", 6, command, target, t, sender]
     Ack          ["K", 6, id, command, accepted, mode, text]
     Nav          ["N", 6, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 6, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
-                  ref[15] | nil]
+    Act          ["X", 7, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+                  ref[15] | nil, state | nil]
     Clock        ["Z", 6, tick, t]
     WorldTruth   ["W", 6, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
-                  k[2], error_m, ref | nil], ...]]
+                  k[2], error_m, ref | nil, state | nil], ...]]
     Traffic      ["Y", 6, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
@@ -46,6 +46,12 @@ messages per vessel.
 Version 6 added Traffic, the traffic advisories (`swarm.core.traffic`): which vessel gives way to
 which boat, with the stand-on boat's state, its time and sequence number, and the predicted closest
 approach; the supervisor's carry no tick (nil), a lockstep world's the tick they were made at.
+
+Version 7 added to Act, in lockstep, the vessel's own state of the tick (`state`: the VesselState
+message as the vessel put it on its state key, bytes), which the world's truth then carries in the
+vessel's record: so a lockstep recorder takes every vessel's states from the one truth message a
+tick instead of a delivery of each state (`TRUTH_STATES_MAX_VESSELS`). The world does not decode
+it; whoever reads it decodes it as any state, against the record's id.
 """
 
 from __future__ import annotations
@@ -71,18 +77,24 @@ from swarm.messages import Traffic as Traffic
 from swarm.messages import VesselState as VesselState
 from swarm.messages import WorldTruth as WorldTruth
 from swarm.messages import flat as flat
+from swarm.messages import recorded as recorded
 from vessel.control.modes import Command as CommandName
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 6
+VERSION = 7
 CHANGE_KINDS = ("lost", "joined")
 MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
 MAX_PAYLOAD = 64 * 1024
+# A lockstep world's truth carries its vessels' own states (wire version 7) up to this many vessels:
+# the worst case of a vessel's part of the truth is about 0.9 KB (ids of 64 characters, every number
+# a double), so that 48 stay within MAX_PAYLOAD; with more, the truth carries none and a lockstep
+# recorder takes the states from their keys (`swarm.recorder`).
+TRUTH_STATES_MAX_VESSELS = 48
 MAX_TEXT = 2000
 POSITION_LIMIT_M = 1e7
 SPEED_LIMIT_MPS = 50.0
@@ -209,10 +221,10 @@ def encode(msg: Message) -> bytes:
 def _act_items(a: Act) -> list[Any]:
     """An act's fields after its id and tick, in their wire order."""
     return [a.n_rps, a.alpha_rad, a.mode, a.flags, list(a.outputs), list(a.desired), list(a.s), list(a.k), a.error_m,
-            None if a.ref is None else list(a.ref)]
+            None if a.ref is None else list(a.ref), a.state_payload]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 14, "Z": 4, "W": 7, "Y": 5}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 15, "Z": 4, "W": 7, "Y": 5}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -351,7 +363,16 @@ def _act(vid: Any, tick: int, f: list[Any]) -> Act:
     P = POSITION_LIMIT_M
     return Act(_text(vid, "id", 64), tick, _num(f[0], "n", 1e4), _num(f[1], "alpha", 10.0), _mode(f[2]),
                _int(f[3], "flags"), _pair(f[4], "outputs", P, True), _pair(f[5], "desired", P, True),
-               _pair(f[6], "s", P, True), _pair(f[7], "k", P, True), _maybe(f[8], "error", P, True), _ref(f[9]))
+               _pair(f[6], "s", P, True), _pair(f[7], "k", P, True), _maybe(f[8], "error", P, True), _ref(f[9]),
+               _payload(f[10], "state"))
+
+
+def _payload(x: Any, name: str) -> bytes | None:
+    """An embedded message, nil or bytes (its length is bounded by the payload's; it is decoded,
+    and so checked, by whoever reads it)."""
+    if x is None or type(x) is bytes:
+        return x
+    raise WireError(f"{name} is not nil or bytes")
 
 
 def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> WorldTruth:
@@ -369,8 +390,8 @@ def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> Wor
         acts.append(Act(_text(a[0], "id", 64), tick, _num(a[1], "n", 1e4), _num(a[2], "alpha", 10.0)))
     out = []
     for a in records:
-        if not isinstance(a, list) or len(a) != 11:
-            raise WireError("a recorded act is not an id and ten fields")
+        if not isinstance(a, list) or len(a) != 12:
+            raise WireError("a recorded act is not an id and eleven fields")
         out.append(_act(a[0], tick, a[1:]))
     return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))
 

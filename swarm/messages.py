@@ -119,10 +119,16 @@ class Nav:
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
 
-def _names(kind: type) -> tuple[str, ...]:
+# Fields that travel but that a recording does not keep with their message (`flat`, the schemas).
+NOT_RECORDED: dict[str, frozenset[str]] = {"Act": frozenset({"state_payload"})}
+
+
+def recorded(kind: type) -> tuple[str, ...]:
+    """The names of the fields of message type `kind` that a recording keeps, in their order."""
     names = _FIELD_NAMES.get(kind)
     if names is None:
-        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind))
+        left_out = NOT_RECORDED.get(kind.__name__, frozenset())
+        names = _FIELD_NAMES[kind] = tuple(f.name for f in fields(kind) if f.name not in left_out)
     return names
 
 
@@ -132,7 +138,7 @@ def flat(msg: Message) -> dict[str, Any]:
     copies: every field is a number, string, tuple of numbers or map of numbers)."""
     out: dict[str, Any] = {}
     parts = []
-    for name in _names(type(msg)):
+    for name in recorded(type(msg)):
         value = getattr(msg, name)
         if name in ("state", "accel") and isinstance(value, HullState | BodyAcceleration):
             parts.append(value)  # spread out after the other fields, as asdict's mapping was
@@ -141,7 +147,7 @@ def flat(msg: Message) -> dict[str, Any]:
         else:
             out[name] = value
     for part in parts:
-        for inner in _names(type(part)):
+        for inner in recorded(type(part)):
             out[inner] = getattr(part, inner)
     return out
 
@@ -167,6 +173,10 @@ class Act:
     k: tuple[float, float] = NAN_PAIR
     error_m: float = math.nan
     ref: tuple[float, ...] | None = None
+    # Lockstep: the vessel's own state of the tick, encoded as it put it on its state key, so that the
+    # world's truth carries it to the recorder (which then takes no vessel state from the fleet's
+    # keys); not part of what a recording keeps of the act (`recorded`).
+    state_payload: bytes | None = None
 
 
 @quick_init

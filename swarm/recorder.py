@@ -23,6 +23,13 @@ their tick, before anything is decoded. The world's truth of every tick carries 
 hull, actuators and recorded act, which is what a report computes from; each state channel's
 metadata says the interval (`every`), so that a reader tells a sampled tick from a lost one.
 
+The truth also carries each vessel's own state of the tick, as the vessel put it on its key (wire
+version 7: the act brings it to the world). So with the formation given (and at most
+`codec.TRUTH_STATES_MAX_VESSELS` vessels) a lockstep recorder subscribes to the states of the
+virtual leaders only, and takes the vessels' from the truth: one delivery a tick in place of one a
+vessel, and the vessels send their states to their followers alone. They are decoded (against
+the record's id) and written on the same channels, as if they had come on their keys.
+
 The writer is chunked (64 KiB) and indexed: a recorder killed mid-run loses at most its last chunk;
 a clean stop (SIGINT/SIGTERM) writes what is queued, then the summary and index.
 """
@@ -80,6 +87,10 @@ class Recorder:
         self.rejected = 0
         self.sampled_out = 0  # lockstep: states of ticks between the picture's, dropped on arrival
         self.state_every = self.bridge.scene_every if lockstep else 1  # lockstep: the states kept, every n-th tick
+        # Lockstep with the formation known: the vessels' states come in the world's truth (see above).
+        self.states_from_truth = (lockstep and formation is not None
+                                  and len(formation.vessels) <= codec.TRUTH_STATES_MAX_VESSELS)
+        self._leaders_followed: set[str] | None = None  # states_from_truth: the leaders subscribed to (once started)
 
     def _channel(self, spec: ChannelSpec) -> int:
         channel = self._channels.get(spec.topic)
@@ -121,7 +132,34 @@ class Recorder:
             except codec.WireError:
                 self.rejected += 1
                 continue
+            if self.states_from_truth and isinstance(msg, codec.WorldTruth):
+                for record in msg.records:
+                    if record.state_payload is not None:
+                        self._write_state(record.id, record.state_payload, arrived)
             self._write(self.bridge.accept(key, msg, arrived), arrived)
+            if self.states_from_truth and isinstance(msg, codec.FormationMessage):
+                self._follow_leaders()  # a new version may name a new virtual leader
+
+    def _write_state(self, vessel_id: str, payload: bytes, arrived: int) -> None:
+        """A vessel's state carried in the world's truth, kept and written as if it had come on its key."""
+        if not self.keeps(payload):
+            self.sampled_out += 1
+            return
+        try:
+            state = codec.decode(payload, "S", vessel_id)
+        except codec.WireError:
+            self.rejected += 1
+            return
+        self._write(self.bridge.accept(keys.state(self.fleet, vessel_id), state, arrived), arrived)
+
+    def _follow_leaders(self) -> None:
+        """Subscribe to the state of every virtual leader of the formation not subscribed to yet."""
+        if self._leaders_followed is None:  # not started
+            return
+        for leader in sorted(self.bridge.leader_ids - self._leaders_followed):
+            self._leaders_followed.add(leader)
+            self._declared.append(self.session.declare_subscriber(keys.state(self.fleet, leader),
+                                                                  direct(self._on_sample)))
 
     def _write(self, outs: list[Out], arrived: int) -> None:
         for out in outs:
@@ -130,8 +168,16 @@ class Recorder:
             self.count += 1
 
     def start(self) -> None:
-        for key in (f"swarm/{self.fleet}/vessel/**", keys.formation(self.fleet), keys.sim_clock(self.fleet)):
+        f = self.fleet
+        if self.states_from_truth:  # everything of the vessel keys but the vessels' states, and the leaders'
+            wanted = (keys.all_telemetry(f), keys.all_alerts(f), keys.world_truth(f))
+        else:
+            wanted = (keys.all_vessel_keys(f),)
+        for key in (*wanted, keys.formation(f), keys.sim_clock(f)):
             self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
+        if self.states_from_truth:
+            self._leaders_followed = set()
+            self._follow_leaders()
         self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 
     def _fetch_formation(self) -> None:

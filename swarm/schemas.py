@@ -80,7 +80,10 @@ def _property(name: str, hint: Any, text: str = "") -> dict[str, Any]:
 def _fields(cls: type) -> dict[str, dict[str, Any]]:
     hints = typing.get_type_hints(cls)
     out: dict[str, dict[str, Any]] = {}
+    kept = set(codec.recorded(cls))  # what a recording keeps of the message (not an act's embedded state)
     for f in dataclasses.fields(cls):
+        if f.name not in kept:
+            continue
         hint = hints[f.name]
         if dataclasses.is_dataclass(hint):  # the hull's state and accelerations, flattened by codec.flat
             out.update(_fields(typing.cast(type, hint)))

@@ -76,7 +76,8 @@ def test_a_reference_must_be_nil_or_all_its_numbers():
               st.text(max_size=50)),
     st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
     st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6), MODES,
-              st.integers(0, 31), *[st.tuples(FINITE, FINITE)] * 4, st.floats(0, 100), refs),
+              st.integers(0, 31), *[st.tuples(FINITE, FINITE)] * 4, st.floats(0, 100), refs,
+              st.none() | st.binary(max_size=300)),
     st.builds(codec.Clock, st.integers(0, 10**6), FINITE),
     st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, hulls, accels),
 ))
@@ -86,8 +87,9 @@ def test_other_messages_round_trip(msg):
 
 def test_world_truth_round_trip_and_a_plain_act_keeps_its_nans():
     hull, accel = HullState(1, 2, 0.1, 0.5, 0.0, 0.01), BodyAcceleration(0.1, 0.0, 0.0)
+    own = codec.encode(codec.VesselState("F2", 7, 0.35, hull, accel, "formation", 1))  # F2's state, in its act
     record = codec.Act("F2", 7, 30.0, 0.1, "formation", 17, (1.0, 2.0), (1.5, 2.5), (0.1, 0.2), (3.0, 4.0), 0.05,
-                       tuple(float(i) for i in range(codec.REF_NUMBERS)))
+                       tuple(float(i) for i in range(codec.REF_NUMBERS)), own)
     truth = codec.WorldTruth(7, 0.35, (codec.Nav("F1", 7, 0.35, hull, accel), codec.Nav("F2", 7, 0.35, hull, accel)),
                              (codec.Act("F1", 7, 0.0, 0.0), codec.Act("F2", 7, 29.5, 0.09)), (record,))
     assert codec.decode(codec.encode(truth), "W") == truth
@@ -100,6 +102,16 @@ def test_world_truth_round_trip_and_a_plain_act_keeps_its_nans():
         broken[i] = bad
         with pytest.raises(codec.WireError):
             codec.decode(msgpack.packb(broken), "W")
+    # An act's embedded state is nil or bytes (text, a list or a number is refused), in an act or a record.
+    act = msgpack.unpackb(codec.encode(record))
+    assert act[-1] == own and codec.decode(codec.encode(record), "X", "F2").state_payload == own
+    for bad in ("state", [1, 2], 3):
+        with pytest.raises(codec.WireError, match="state is not nil or bytes"):
+            codec.decode(msgpack.packb([*act[:-1], bad], use_bin_type=True), "X", "F2")
+        broken = list(items)
+        broken[6] = [[*items[6][0][:-1], bad]]
+        with pytest.raises(codec.WireError, match="state is not nil or bytes"):
+            codec.decode(msgpack.packb(broken, use_bin_type=True), "W")
 
 
 VALID = codec.encode(codec.VesselState("L1", 5, 1.0, HullState(1, 2, 0.1, 0.5, 0.0, 0.0), BodyAcceleration(0, 0, 0),
@@ -110,7 +122,7 @@ def test_version_2_is_refused_with_an_error_naming_both_versions():
     items = msgpack.unpackb(VALID)
     assert items[:4] == ["S", codec.VERSION, "L1", 2**63 + 7]  # the epoch follows the id
     old = ["S", 2, *items[2:3], *items[4:]]  # a version-2 state: no epoch
-    with pytest.raises(codec.WireError, match="version 2: this node speaks version 6"):
+    with pytest.raises(codec.WireError, match=f"version 2: this node speaks version {codec.VERSION}"):
         codec.decode(msgpack.packb(old), "S", "L1")
     for bad in (-1, -(2**63), 1.5, True, "1", None):  # msgpack cannot carry 2**64 or more
         items[3] = bad

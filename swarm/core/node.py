@@ -118,6 +118,9 @@ class NodeCore:
         self._has_followers = bool(formation.followers_of(vessel_id))
         # A boat that records each tick from its act (the simulation world) takes the tick's record first.
         self._note: Callable[[codec.Act], None] | None = getattr(hardware, "note", None)
+        # Lockstep (`run_lockstep` sets it): the act carries the tick's state too, and the world's
+        # truth carries it to the recorder (wire version 7), which then takes no state of ours.
+        self.states_in_acts = False
         self.arrived = Wake()  # set whenever a leader state comes in (lockstep: once its tick can go)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
@@ -298,13 +301,15 @@ class NodeCore:
         self._seq = number = self._seq + 1 if seq is None else seq
         error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
         ref = None if self.reference is None else to_numbers(self.reference)
+        state = None if fix is None else self._state_payload(fix, tel, number, ref)
         if self._note is not None:  # the simulation world records the tick from its act
-            self._note(act_record(self.vessel_id, number, tel, error, ref))
-        if fix is not None and self._has_followers:  # followers first (in lockstep they wait for it)
-            self._publish_state(fix, tel, number, ref)
+            self._note(act_record(self.vessel_id, number, tel, error, ref,
+                                  state if self.states_in_acts else None))
+        if state is not None and self._has_followers:  # followers first (in lockstep they wait for it)
+            self.bus.put_state(state)
         self.hardware.command(tel.command)
-        if fix is not None and not self._has_followers:  # nobody waits for it: the act goes first
-            self._publish_state(fix, tel, number, ref)
+        if state is not None and not self._has_followers:  # nobody waits for it: the act goes first
+            self.bus.put_state(state)
         changed = tel.mode != self._last_mode
         if changed:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
@@ -324,10 +329,12 @@ class NodeCore:
         now = self.clock() if now is None else now
         watch_slots(self.active, now, self.wall_clock(), self.freshness, self._alert)
 
-    def _publish_state(self, fix: NavigationFix, tel: TickReport, number: int, ref: tuple[float, ...] | None) -> None:
-        self.bus.put_state(codec.encode(codec.VesselState(
+    def _state_payload(self, fix: NavigationFix, tel: TickReport, number: int,
+                       ref: tuple[float, ...] | None) -> bytes:
+        """The state this node puts on its state key for the tick."""
+        return codec.encode(codec.VesselState(
             self.vessel_id, number, time.time() if self._measured_at is None else self._measured_at, fix.state,
-            fix.accel, tel.mode.value, flags_of(tel), ref, self.epoch)))
+            fix.accel, tel.mode.value, flags_of(tel), ref, self.epoch))
 
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:
