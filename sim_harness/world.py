@@ -231,11 +231,14 @@ class WorldProcess(WorldEvents):
             if k % CLOCK_EVERY_TICKS == 0:
                 self._clock.put(codec.encode(codec.Clock(k, t)))
             # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
-            # snapshot (the hulls do not move before every act of k is in).
+            # truth and snapshot (the hulls do not move before every act of k is in), so that once the
+            # acts are in only the integration stands between them and the next navigation.
             if pending is not None:
                 self._finish(pending, stop)
             refs, slots = formation_references(f, t)
             truth = world.truth(virtual_kinematics(f, t), refs)
+            snaps = {vid: world.snapshot(vid, truth) for vid in self.vessels}
+            accels = {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}
             self._need = (k, len(alive))
             self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
                        lambda k=k, alive=alive: f"tick {k}: no command from "
@@ -243,8 +246,7 @@ class WorldProcess(WorldEvents):
             acts = self._acts.pop(k, {})
             if k % f.telemetry_every == 0:  # the supervisor's traffic rule, at its sampling ticks
                 self._advise(k, t, f, measured, acts)
-            pending = _Pending(k, t, alive, truth, {vid: world.snapshot(vid, truth) for vid in self.vessels}, slots,
-                               {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}, acts)
+            pending = _Pending(k, t, alive, truth, snaps, slots, accels, acts)
             self.completed_ticks = k + 1
             self._progress(t)
             if k == world.ticks:

@@ -21,7 +21,7 @@ from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
 def problem_cause(problem: str) -> str:
     """A hardware problem without its numbers ("position is 0.61 s old" and "... 0.66 s old" are one
     cause), so that an age growing each tick raises one alert, not one a tick."""
-    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem)
+    return re.sub(r"[-+]?\d+(\.\d+)?", "#", problem) if problem else ""  # (no problem: every tick)
 
 
 @dataclass(frozen=True, slots=True)
