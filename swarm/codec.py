@@ -1,21 +1,21 @@
 """The wire codec: msgpack arrays, each starting with a type tag and a schema version (7).
 
-    VesselState  ["S", 6, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 7, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 6, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 7, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 6, id, t, level, code, text]
-    Formation    ["F", 6, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
-    Command      ["C", 6, command, target, t, sender]
-    Ack          ["K", 6, id, command, accepted, mode, text]
-    Nav          ["N", 6, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Alert        ["A", 7, id, t, level, code, text]
+    Formation    ["F", 7, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 7, command, target, t, sender]
+    Ack          ["K", 7, id, command, accepted, mode, text]
+    Nav          ["N", 7, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
     Act          ["X", 7, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
                   ref[15] | nil, state | nil]
-    Clock        ["Z", 6, tick, t]
-    WorldTruth   ["W", 6, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+    Clock        ["Z", 7, tick, t]
+    WorldTruth   ["W", 7, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil, state | nil], ...]]
-    Traffic      ["Y", 6, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
+    Traffic      ["Y", 7, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -47,11 +47,12 @@ Version 6 added Traffic, the traffic advisories (`swarm.core.traffic`): which ve
 which boat, with the stand-on boat's state, its time and sequence number, and the predicted closest
 approach; the supervisor's carry no tick (nil), a lockstep world's the tick they were made at.
 
-Version 7 added to Act, in lockstep, the vessel's own state of the tick (`state`: the VesselState
-message as the vessel put it on its state key, bytes), which the world's truth then carries in the
-vessel's record: so a lockstep recorder takes every vessel's states from the one truth message a
-tick instead of a delivery of each state (`TRUTH_STATES_MAX_VESSELS`). The world does not decode
-it; whoever reads it decodes it as any state, against the record's id.
+Version 7 added to Act, in lockstep, the vessel's own state of the tick (`state`, the field
+`Act.state_payload`: the VesselState message as the vessel put it on its state key, bytes), which
+the world's truth then carries in the vessel's record: so a lockstep recorder takes every vessel's
+states from the one truth message a tick instead of a delivery of each state
+(`TRUTH_STATES_MAX_VESSELS`). The world does not decode it; whoever reads it decodes it as any
+state, against the record's id.
 """
 
 from __future__ import annotations

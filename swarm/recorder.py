@@ -169,6 +169,7 @@ class Recorder:
 
     def start(self) -> None:
         f = self.fleet
+        wanted: tuple[str, ...]
         if self.states_from_truth:  # everything of the vessel keys but the vessels' states, and the leaders'
             wanted = (keys.all_telemetry(f), keys.all_alerts(f), keys.world_truth(f))
         else:
