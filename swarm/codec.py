@@ -21,38 +21,22 @@ Decoding checks everything (type, length, finite numbers in plausible ranges, en
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
 frame is the global NED of DESIGN.md.
 
-Version 2 added to VesselState the sender's reference (`formation_config.references`: the CG and
-heading of its place in the steady formation as three order-4 Taylor jets, 15 numbers; nil until
-it has one) and to Telemetry the shape error (the control point against that reference's point).
-
-Version 3 added to VesselState the sender's epoch (a random 53-bit session number drawn when its
-process starts, `new_epoch`), so that a receiver tells a restarted sender from a replayed or forged
-stream (`swarm.core.sequence` holds the rule), and to Command the sender's id (`operator` for
-`swarm cmd`; the node accepts a wildcard target only from it). A message of another version is
-refused with an error that names both versions: every node of a fleet must run one version.
-
-Version 4 added to Formation its version (0: the file the fleet was launched with), the time it
-takes over (`switch_at`, on the clock the fleet runs on; 0: now) and the changes made to the file's
-graph since (`changes`: ("lost", id) and ("joined", id), in order, which `formation_config.live`
-replays with the pure repair and join rules, so that the graph itself never goes on the wire).
-
-Version 5 (telemetry may go out at a lower rate than state, `Formation.telemetry_hz`) added to Act
-what the world records of a vessel's tick (mode, flags, controller outputs, desired outputs, s, k,
-the error it measured, the reference it published), so that the world needs no telemetry; and
-WorldTruth, the world's true hulls and actuators of one lockstep tick in one message, with the act
-it recorded of each living vessel (commanded propeller and rudder and the record), in place of two
-messages per vessel.
-
-Version 6 added Traffic, the traffic advisories (`swarm.core.traffic`): which vessel gives way to
-which boat, with the stand-on boat's state, its time and sequence number, and the predicted closest
-approach; the supervisor's carry no tick (nil), a lockstep world's the tick they were made at.
-
-Version 7 added to Act, in lockstep, the vessel's own state of the tick (`state`, the field
-`Act.state_payload`: the VesselState message as the vessel put it on its state key, bytes), which
-the world's truth then carries in the vessel's record: so a lockstep recorder takes every vessel's
-states from the one truth message a tick instead of a delivery of each state
-(`TRUTH_STATES_MAX_VESSELS`). The world does not decode it; whoever reads it decodes it as any
-state, against the record's id.
+Every node of a fleet runs one version; a message of another is refused with an error naming both.
+What each version added:
+- 2: to VesselState the sender's reference (`formation_config.references`: its place in the steady
+  formation as three order-4 Taylor jets, 15 numbers; nil until it has one), to Telemetry the shape
+  error (the control point against that reference's point);
+- 3: to VesselState the sender's epoch (a random session number, `new_epoch`: a restarted sender
+  is told from a replayed or forged stream, `swarm.core.sequence`), to Command the sender's id;
+- 4: to Formation its version, the time it takes over (`switch_at`) and the changes made to its
+  file's graph since (("lost", id), ("joined", id): `formation_config.live` replays them);
+- 5: to Act what the world records of a vessel's tick (so the world needs no telemetry), and
+  WorldTruth, a lockstep tick's true hulls, actuators and recorded acts in one message;
+- 6: Traffic, the traffic advisories (`swarm.core.traffic`; a lockstep world's carry their tick);
+- 7: to Act, in lockstep, the vessel's state of the tick as it put it on its key (`state`, the field
+  `state_payload`, bytes), which the world's truth carries on undecoded in the vessel's record: a
+  lockstep recorder takes the vessels' states from it (`TRUTH_STATES_MAX_VESSELS`), decoding each
+  as any state, against the record's id.
 """
 
 from __future__ import annotations
@@ -91,10 +75,8 @@ EPOCH_LIMIT = 2**64 - 1
 REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
 REF_LIMIT = 1e8
 MAX_PAYLOAD = 64 * 1024
-# A lockstep world's truth carries its vessels' own states (wire version 7) up to this many vessels:
-# the worst case of a vessel's part of the truth is about 0.9 KB (ids of 64 characters, every number
-# a double), so that 48 stay within MAX_PAYLOAD; with more, the truth carries none and a lockstep
-# recorder takes the states from their keys (`swarm.recorder`).
+# A lockstep truth carries its vessels' states (version 7) up to this many: a vessel's part is at
+# most about 0.9 KB, so 48 fit MAX_PAYLOAD; with more it carries none and the recorder subscribes.
 TRUTH_STATES_MAX_VESSELS = 48
 MAX_TEXT = 2000
 POSITION_LIMIT_M = 1e7
