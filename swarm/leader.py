@@ -37,6 +37,10 @@ from vessel.model.dynamics import BodyAcceleration, HullState
 # and lets zenoh batch a leader's states (each delivered sample costs about 0.1 ms of CPU here).
 CLOCK_EVERY_TICKS = 10
 LOCKSTEP_LEAD_TICKS = 2 * CLOCK_EVERY_TICKS
+# The first states wait for the world's first clock, which the world puts once the recorder and the
+# supervisor are present; a leader that hears none this long after its followers are present
+# publishes anyway, so that a first clock lost on the way cannot stall the run.
+LOCKSTEP_FIRST_CLOCK_S = 5.0
 
 
 def _still(ref: tuple[float, ...]) -> tuple[float, ...]:
@@ -152,18 +156,23 @@ class LeaderNode:
         self._clock_latest = max(self._clock_latest, msg.tick)
         self._clock_event.set()
 
-    def run_lockstep(self, stop: threading.Event) -> None:
+    def run_lockstep(self, stop: threading.Event, first_clock_s: float = LOCKSTEP_FIRST_CLOCK_S) -> None:
         """Publish the state of tick k when the world's clock says k (t = k / rate); needs
-        `start(lockstep=True)`."""
+        `start(lockstep=True)`. Nothing goes out before the world's first clock (or `first_clock_s`
+        after the followers are present): the world puts it once the recorder and the supervisor are
+        present, so that they hear the first states too."""
         self.epoch_wall = 0.0  # moving: the mode reads formation
         followers = [keys.alive(self.formation.fleet, f) for f in self.formation.followers_of(self.leader_id)]
         wait_for_tokens(self.session, followers, stop)  # so that our state of tick 0 is not lost
+        anyway_at = time.monotonic() + first_clock_s
         arrived = self._clock_event
         done = -1
         try:
             while not stop.is_set():
                 arrived.wait(0.05)
                 arrived.clear()
+                if self._clock_latest < 0 and time.monotonic() < anyway_at:
+                    continue
                 # A virtual leader's state depends on time alone: publish ahead of the world's clock,
                 # so that a follower has it when the world's navigation for that tick arrives.
                 while done < self._clock_latest + LOCKSTEP_LEAD_TICKS:

@@ -17,7 +17,7 @@ from swarm import codec, keys
 from swarm.cli import main
 from swarm.commands.nodes import fetch_formation
 from swarm.core.boat import LocalHull
-from swarm.leader import LeaderNode
+from swarm.leader import LOCKSTEP_LEAD_TICKS, LeaderNode
 from swarm.node import VesselNode
 from swarm.supervisor import Supervisor
 from tests.test_wire import mutations
@@ -187,6 +187,45 @@ def test_late_joiner_gets_the_formation_by_query():
             assert [v.id for v in formation.vessels] == ["F1"]
         finally:
             run.close()
+
+
+def test_a_lockstep_leader_publishes_nothing_before_the_worlds_first_clock():
+    """The world puts its first clock once the recorder and the supervisor are present, so a lockstep
+    leader that published its first states on seeing its followers alone could send them before the
+    recorder subscribed (the recording then lacked ticks 0-16). It waits for the clock: nothing
+    comes while its follower is present and the clock is silent, then ticks 0-20 at clock 0 (its lead)."""
+    one = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")
+    for clock_comes in (True, False):
+        with hub() as h:
+            seqs: list[int] = []
+            other = h.open()
+            other.declare_subscriber(keys.state("chain", "L1"), lambda s, seqs=seqs: seqs.append(
+                codec.decode(s.payload.to_bytes(), "S", "L1").seq))
+            clock = other.declare_publisher(keys.sim_clock("chain"), congestion_control=zenoh.CongestionControl.BLOCK)
+            leader = LeaderNode(h.open(), one, "L1")
+            leader.start(lockstep=True)
+            stop = threading.Event()
+            # Without a clock it publishes anyway after first_clock_s (a first clock lost on the way).
+            thread = threading.Thread(target=leader.run_lockstep, args=(stop, 30.0 if clock_comes else 1.5),
+                                      daemon=True)
+            thread.start()
+            try:
+                token = other.liveliness().declare_token(keys.alive("chain", "F1"))  # its follower is there
+                assert wait_until(lambda clock=clock: clock.matching_status.matching, 5.0)
+                if clock_comes:
+                    # Bounded: the old leader sent ticks 0-19 within milliseconds of seeing its follower.
+                    assert not wait_until(lambda seqs=seqs: bool(seqs), 1.0), f"states before any clock: {seqs}"
+                    clock.put(codec.encode(codec.Clock(0, 0.0)))
+                    assert wait_until(lambda seqs=seqs: len(seqs) > LOCKSTEP_LEAD_TICKS, 5.0), seqs
+                    assert seqs == list(range(LOCKSTEP_LEAD_TICKS + 1))
+                else:
+                    assert wait_until(lambda seqs=seqs: len(seqs) >= LOCKSTEP_LEAD_TICKS, 10.0), seqs
+                    assert seqs == list(range(LOCKSTEP_LEAD_TICKS))  # ahead of no clock: ticks 0-19
+                token.undeclare()
+            finally:
+                stop.set()
+                thread.join(timeout=5)
+            assert not thread.is_alive()
 
 
 @pytest.mark.slow
