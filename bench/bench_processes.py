@@ -4,8 +4,9 @@ Targets (issue 17): lockstep real-time factor, paper-straight >= 50x and the 7-v
 real time at 20 Hz, the largest fleet of vessel processes with <= 1 % missed ticks and p99 leader-
 state age <= 100 ms in every run (target 40 vessels, 5 runs of 5); resident memory per vessel
 process <= 60 MB.
-Baselines in the same run: the in-process engine on the same scenario, and the CPU time a bare
-zenoh-python subscriber spends per delivered sample (the floor under every message of a tick);
+Baselines in the same run: the in-process engine on the same scenario; the same processes and
+messages on bare zenoh-python (`lockstep_floor.py`), the most this process layout reaches on the
+machine at that moment; and the CPU time a bare zenoh-python subscriber spends per delivered sample;
 the lockstep runs also report the most CPU cores the whole fleet used at once.
 The real-time factor is taken over the world's tick loop (start-up excluded) and over the whole
 launch; the lockstep runs give each process's CPU a tick. Run:
@@ -28,6 +29,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from fleet_cpu import CpuSampler, rss_mb  # noqa: E402
+from lockstep_floor import floor  # noqa: E402
 
 from formation_config.editor import new_document, save_document  # noqa: E402
 from sim_harness.engine import RunSettings, run  # noqa: E402
@@ -36,78 +41,10 @@ from sim_harness.scenarios import load_scenario  # noqa: E402
 from swarm.session import LEAN_RUNTIME  # noqa: E402
 
 
-def children() -> list[tuple[int, str]]:
-    out = subprocess.run(["ps", "-ww", "-o", "pid=,args=", "--ppid", str(os.getpid())], capture_output=True,
-                         text=True).stdout
-    return [(int(line.split(None, 1)[0]), line.split(None, 1)[1]) for line in out.splitlines() if line.strip()]
-
-
-def cpu_s(pid: int) -> float:
-    """User plus system CPU seconds of a process (0 once it is gone)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, IndexError, ValueError):
-        return 0.0
-
-
-class CpuSampler:
-    """Samples the CPU time of every child (the run's processes) every 0.5 s; `busiest_cores` is the
-    highest fleet-wide CPU rate over one second while the world's loop runs (cores in use)."""
-
-    def __init__(self) -> None:
-        self.samples: list[tuple[float, dict[int, float]]] = []
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-        self.names: dict[int, str] = {}  # pid -> role ("vessel:F1", "record", "sim", ...)
-        self.vessel_rss: dict[int, float] = {}  # pid -> the most resident memory seen [MB]
-
-    def _run(self) -> None:
-        while not self.stop.wait(0.5):
-            kids = [(pid, args) for pid, args in children() if " -m swarm " in args]
-            for pid, args in kids:
-                words = args.split()
-                role = words[words.index("swarm") + 1]
-                self.names[pid] = role + (":" + words[words.index("--id") + 1] if "--id" in words else "")
-            self.samples.append((time.monotonic(), {pid: cpu_s(pid) for pid, _ in kids}))
-            for pid, name in self.names.items():
-                if name.startswith("vessel:"):
-                    self.vessel_rss[pid] = max(self.vessel_rss.get(pid, 0.0), rss_mb(pid))
-
-    def per_tick_ms(self, ticks: int, loop_wall_s: float) -> dict[str, float]:
-        """CPU milliseconds a tick of each process (and "total"), over the middle 70 % of the world's
-        loop (the world is the last to end; start-up and shut-down left out)."""
-        world = [p for p, n in self.names.items() if n == "sim"]
-        seen = [(t, d) for t, d in self.samples if world and world[0] in d]
-        if len(seen) < 3 or loop_wall_s <= 0.0:
-            return {}
-        end = seen[-1][0]
-        a = min(seen, key=lambda x: abs(x[0] - (end - 0.8 * loop_wall_s)))
-        b = min(seen, key=lambda x: abs(x[0] - (end - 0.1 * loop_wall_s)))
-        n = ticks * (b[0] - a[0]) / loop_wall_s
-        if n <= 0:
-            return {}
-        out = {self.names.get(p, str(p)): 1e3 * (b[1][p] - a[1][p]) / n for p in b[1] if p in a[1]}
-        out = dict(sorted(out.items(), key=lambda x: -x[1]))
-        return {"total": sum(out.values()), **out}
-
-    def __enter__(self) -> CpuSampler:
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop.set()
-        self.thread.join(timeout=5)
-
-    def busiest_cores(self) -> float | None:
-        rates = []
-        for (t0, a), (t1, b) in zip(self.samples, self.samples[2:], strict=False):
-            rates.append(sum(b[p] - a[p] for p in a if p in b) / (t1 - t0))
-        return max(rates) if rates else None
-
-
 def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
+    """One lockstep run of `scenario`, with two baselines of the same moment: the in-process engine
+    and the bare-zenoh floor of the same processes and messages (`lockstep_floor`), taken just
+    after it; `rtf_to_floor` is the run's real-time factor over the floor's."""
     start = time.perf_counter()
     with CpuSampler() as cpu:
         world = run_processes(scenario, tmp / f"ls-{Path(scenario).stem}", "lockstep", ["--duration", str(duration)],
@@ -117,7 +54,9 @@ def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:
     t0 = time.perf_counter()
     run(loaded.formation, RunSettings(duration_s=duration, environment=loaded.environment))
     inproc = time.perf_counter() - t0
-    return {"duration_s": duration, "launch_wall_s": wall, "loop_wall_s": world["loop_wall_s"],
+    bare = floor(scenario, duration)
+    return {"rtf_to_floor": duration / world["loop_wall_s"] / bare["rtf_loop"], "floor": bare,
+            "duration_s": duration, "launch_wall_s": wall, "loop_wall_s": world["loop_wall_s"],
             "rtf_loop": duration / world["loop_wall_s"], "rtf_launch": duration / wall,
             "inprocess_rtf": duration / inproc, "fleet_cpu_cores_busiest": cpu.busiest_cores(),
             "cpu_ms_per_tick": cpu.per_tick_ms(int(world["ticks"]), float(world["loop_wall_s"])),
@@ -188,16 +127,6 @@ def subscriber(port: int, seconds: float) -> None:
         token.undeclare()
         sub.undeclare()
     print(json.dumps({"samples": n, "rate_hz": n / wall, "cpu_us_per_sample": 1e6 * cpu / max(1, n)}))
-
-
-def rss_mb(pid: int) -> float:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    except OSError:
-        pass
-    return float("nan")
 
 
 def realtime(size: int, duration: float, tmp: Path) -> dict[str, object]:
