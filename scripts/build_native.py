@@ -47,6 +47,8 @@ MODULES = (
     "formation_config/instant.py", "formation_config/references.py", "formation_config/model.py",
     "swarm/core/leaders.py", "swarm/core/traffic.py", "swarm/core/control.py",
     "sim_harness/plant.py", "sim_harness/environment.py", "sim_harness/engine.py",
+    "swarm/core/node.py", "swarm/core/lockstep.py", "swarm/core/report.py", "swarm/world_link.py",
+    "swarm/node.py",
 )
 GROUP = "usv_swarm"  # mypyc's shared library: usv_swarm__mypyc
 LOG = native.BUILD / "build.log"

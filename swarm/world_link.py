@@ -12,6 +12,7 @@ import zenoh
 
 from swarm import codec, keys
 from swarm.core.boat import HEALTHY, HardwareHealth, NavigationFix
+from swarm.core.bus import Settable
 from swarm.session import direct
 from vessel.model.propulsion import ActuatorCommand
 
@@ -31,7 +32,7 @@ class WorldLink:
         self.latest: codec.Nav | None = None
         self.rejected = 0
         self.arrived = threading.Event()
-        self._notify: list[threading.Event] = [self.arrived]
+        self._notify: list[Settable] = [self.arrived]
         self._tick = 0
         self._record: codec.Act | None = None
         self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
@@ -51,7 +52,7 @@ class WorldLink:
         if self.on_nav is not None:
             self.on_nav(msg)
 
-    def notify(self, event: threading.Event) -> None:
+    def notify(self, event: Settable) -> None:
         """Set `event` too whenever a navigation sample arrives."""
         self._notify.append(event)
 

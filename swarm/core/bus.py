@@ -14,6 +14,7 @@ leader states, presence and commands by calling it.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
@@ -38,13 +39,49 @@ class NodeSink(Protocol):
     def on_command(self, payload: bytes) -> bytes: ...
 
 
+class Settable(Protocol):
+    """Anything set to wake a waiting thread (a threading.Event, `swarm.core.node.Wake`)."""
+
+    def set(self) -> None: ...
+
+
+class Wake:
+    """A wake-up for one waiting thread that a setter gives only once `awaiting()` holds (None:
+    always), so that a thread waiting for a whole tick wakes once, not at every state of a leader
+    running ahead. A lock held while there is no news: `set` releases it, `wait` takes it back (and
+    so clears it), each one call into C where a threading.Event runs a Condition in Python."""
+
+    def __init__(self) -> None:
+        self._news = threading.Lock()
+        self._news.acquire()
+        self.awaiting: Callable[[], bool] | None = None
+
+    def set(self) -> None:
+        check = self.awaiting
+        if check is None or check():
+            try:  # noqa: SIM105 - contextlib.suppress costs a Python context manager a call
+                self._news.release()
+            except RuntimeError:  # already given and not yet taken
+                pass
+
+    def is_set(self) -> bool:
+        return not self._news.locked()
+
+    def wait(self, timeout: float) -> bool:
+        """Whether news came within `timeout` seconds; taking it clears it."""
+        return self._news.acquire(timeout=timeout)
+
+    def clear(self) -> None:
+        self._news.acquire(blocking=False)
+
+
 class LockstepSource(Protocol):
     """The tick source of a lockstep node: the world's navigation, one sample per tick
     (`swarm.world_link.WorldLink`)."""
 
     latest: codec.Nav | None
 
-    def notify(self, event: threading.Event) -> None:
+    def notify(self, event: Settable) -> None:
         """Set `event` whenever a navigation sample arrives."""
 
     def take(self, nav: codec.Nav) -> NavigationFix:

@@ -32,7 +32,7 @@ from formation_config.references import to_numbers, vessel_reference
 from swarm import codec
 from swarm.core.advice import TrafficInbox
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
-from swarm.core.bus import Bus, LockstepSource
+from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
@@ -56,20 +56,6 @@ class NodeCounters:
     received: int = 0
     rejected: int = 0
     commands: int = 0
-
-
-class Wake(threading.Event):
-    """An event that a setter sets only once `awaiting()` holds (None: always), so that a thread
-    waiting for a whole tick wakes once, not at every state of a leader running ahead."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.awaiting: Callable[[], bool] | None = None
-
-    def set(self) -> None:
-        check = self.awaiting
-        if check is None or check():
-            super().set()
 
 
 class NodeCore:
