@@ -43,6 +43,7 @@ from swarm.leader import CLOCK_EVERY_TICKS, LOCKSTEP_LEAD_TICKS  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct, state_publisher, wait_for_tokens  # noqa: E402
 from swarm.supervisor import sampling  # noqa: E402
+from vessel.errors import SwarmError  # noqa: E402
 from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 
 WAIT_S = 30.0  # the longest any process waits for anything before it gives up
@@ -307,7 +308,10 @@ def main() -> None:
     if args.role:
         role_main(args)
         return
-    f = load_scenario(args.scenario).formation
+    try:
+        f = load_scenario(args.scenario).formation
+    except SwarmError as exc:
+        parser.exit(2, f"lockstep_floor.py: {exc}\n")
     print(json.dumps({"benchmark": "lockstep-floor", "scenario": args.scenario,
                       "sizes": payload_sizes(len(f.vessels), len(f.leaders)),
                       **floor(args.scenario, args.duration)}, indent=2))
