@@ -39,6 +39,7 @@ from fleet_cpu import CpuSampler, swarm_role  # noqa: E402
 
 from sim_harness.scenarios import load_scenario  # noqa: E402
 from swarm import codec, keys  # noqa: E402
+from swarm.core.bus import Wake  # noqa: E402
 from swarm.leader import CLOCK_EVERY_TICKS, LOCKSTEP_LEAD_TICKS  # noqa: E402
 from swarm.processes import free_port  # noqa: E402
 from swarm.session import SessionOptions, direct, state_publisher, wait_for_tokens  # noqa: E402
@@ -87,26 +88,22 @@ def tick_of(sample: Any) -> int:
 
 
 class Waiter:
-    """One event for every arrival; the waiting thread is woken only once `ready()` holds."""
+    """The node's wake-up (`swarm.core.bus.Wake`): every arrival pokes it, and the waiting thread
+    wakes only once `ready()` holds; a wait is bounded by WAIT_S and by `stop`."""
 
     def __init__(self) -> None:
-        self.event = threading.Event()
-        self.ready: Any = lambda: False
-
-    def poke(self) -> None:
-        if self.ready():
-            self.event.set()
+        self.wake = Wake()
+        self.poke = self.wake.set
 
     def wait(self, ready: Any, stop: threading.Event, what: str) -> None:
-        self.ready = ready
+        self.wake.awaiting = ready
         deadline = time.monotonic() + WAIT_S
         while not ready():
             if stop.is_set():
                 raise SystemExit(0)
             if time.monotonic() > deadline:
                 raise SystemExit(f"lockstep floor: {what} did not come within {WAIT_S:g} s")
-            self.event.wait(0.05)
-            self.event.clear()
+            self.wake.wait(0.05)
 
 
 def role_main(args: argparse.Namespace) -> None:
@@ -117,7 +114,7 @@ def role_main(args: argparse.Namespace) -> None:
     options = SessionOptions(connect=(f"tcp/127.0.0.1:{args.port}",), extra=extra)
     stop, waiter = threading.Event(), Waiter()
     with options.open() as s:
-        held = [s.declare_subscriber(f"floor/{fleet}/done", direct(lambda _: (stop.set(), waiter.event.set())))]
+        held = [s.declare_subscriber(f"floor/{fleet}/done", direct(lambda _: stop.set()))]  # waits see it in 50 ms
         if args.role == "sim":
             world(s, f, args.ticks, payload, stop, waiter, held)
         elif args.role == "vessel":
@@ -227,7 +224,7 @@ def leader(s: Any, f: Any, me: str, ticks: int, payload: Payloads, stop: threadi
 
     def on_clock(sample: Any) -> None:
         clock[0] = tick_of(sample)
-        waiter.event.set()
+        waiter.poke()
 
     held.append(s.declare_subscriber(keys.sim_clock(fleet), direct(on_clock)))
     pub = state_publisher(s, keys.state(fleet, me), lockstep=True)

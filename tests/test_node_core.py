@@ -132,24 +132,21 @@ def test_the_core_walks_every_mode_through_the_loopback_bus_without_zenoh():
 def test_a_wake_comes_once_its_tick_can_go_and_is_taken_by_one_wait() -> None:
     """`Wake` (the lockstep node's wake-up, a lock where a threading.Event runs a Condition in
     Python): a set while `awaiting()` is false wakes nobody; a set is kept until one wait takes it;
-    two sets before a wait are one wake-up; it wakes a thread that waits in another thread's set."""
+    two sets before a wait are one wake-up; a set in one thread wakes a wait in another."""
     import threading
 
     from swarm.core.bus import Wake
 
     wake = Wake()
-    assert not wake.is_set() and not wake.wait(0.01)  # nothing given: the bounded wait times out
+    assert not wake.wait(0.01)  # nothing given: the bounded wait times out
     ready = [False]
     wake.awaiting = lambda: ready[0]
     wake.set()
-    assert not wake.is_set()  # its tick cannot go yet: no wake-up
+    assert not wake.wait(0.0)  # its tick cannot go yet: no wake-up
     ready[0] = True
     wake.set()
     wake.set()  # given twice before anyone waited: one wake-up, and no error
-    assert wake.is_set() and wake.wait(0.0) and not wake.wait(0.01)
-    wake.set()
-    wake.clear()
-    assert not wake.wait(0.01)
+    assert wake.wait(0.0) and not wake.wait(0.01)
     woke = threading.Event()
     waiter = threading.Thread(target=lambda: woke.set() if wake.wait(5.0) else None)
     waiter.start()

@@ -40,7 +40,7 @@ class NodeSink(Protocol):
 
 
 class Settable(Protocol):
-    """Anything set to wake a waiting thread (a threading.Event, `swarm.core.node.Wake`)."""
+    """Anything set to wake a waiting thread (a threading.Event, a `Wake`)."""
 
     def set(self) -> None: ...
 
@@ -64,15 +64,9 @@ class Wake:
             except RuntimeError:  # already given and not yet taken
                 pass
 
-    def is_set(self) -> bool:
-        return not self._news.locked()
-
     def wait(self, timeout: float) -> bool:
         """Whether news came within `timeout` seconds; taking it clears it."""
         return self._news.acquire(timeout=timeout)
-
-    def clear(self) -> None:
-        self._news.acquire(blocking=False)
 
 
 class LockstepSource(Protocol):

@@ -34,8 +34,7 @@ def run_lockstep(node: Any, stop: threading.Event, source: LockstepSource, timeo
                               *([f"traffic advisories of tick {k - 1}"] if not node.traffic.ready(k) else [])]
                     node._alert("error", "lockstep.timeout", f"tick {k}: no {' or '.join(wanted)}")
                     return
-                node.arrived.wait(0.05)
-                node.arrived.clear()
+                node.arrived.wait(0.05)  # (taking the wake-up clears it)
             if stop.is_set():
                 break
             nav = source.latest
