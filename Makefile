@@ -3,40 +3,38 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 RUNS ?= runs
+# The compiled wheel (`make fast`): a virtualenv of its own, so that $(VENV) stays pure Python.
+FAST ?= .venv-fast
+FAST_BIN := $(FAST)/bin
+FAST_DIST := build/fast
+# What setup.py needs to compile the wheel with mypyc (mypy's compiler); nothing else needs them.
+FAST_BUILD_REQUIRES := 'mypy>=1.10' 'setuptools>=68' wheel
+SOURCES := $(shell find vessel swarm formation_config sim_harness -name '*.py' -not -path '*/__pycache__/*')
 
-.PHONY: demo test bench native clean
+.PHONY: demo test bench fast clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-# One stamp per install flavour, redone whenever pyproject.toml changes.
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[native]'
+# One stamp per install flavour, redone whenever pyproject.toml or setup.py changes.
+$(VENV)/.installed: pyproject.toml setup.py | $(BIN)/python
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+$(VENV)/.installed-test: pyproject.toml setup.py | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[test]'
 	touch $@
 
-# The per-tick modules compiled with mypyc into build/native (scripts/build_native.py, vessel/native.py):
-# nothing to do when the build matches the sources; without mypyc or a C compiler, or with
-# USV_SWARM_PURE=1, it says so and everything runs as pure Python. demo, test and bench run it first.
-native: | $(BIN)/python
-	$(BIN)/python scripts/build_native.py
-
 demo: $(VENV)/.installed
-	$(BIN)/python scripts/build_native.py
 	BIN=$(BIN) RUNS=$(RUNS) sh scripts/demo.sh
 
 test: $(VENV)/.installed-test
-	$(BIN)/python scripts/build_native.py
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	$(BIN)/mypy
 	$(BIN)/pytest
 
 bench: $(VENV)/.installed
-	$(BIN)/python scripts/build_native.py
 	$(BIN)/python bench/bench_model.py
 	$(BIN)/python bench/bench_formation.py
 	$(BIN)/python bench/bench_control.py
@@ -44,5 +42,22 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/bench_processes.py
 	$(BIN)/python bench/bench_sweep.py
 
+# The per-tick modules (setup.py lists them) compiled with mypyc into a wheel of the same sources,
+# installed non-editable into $(FAST): for sweep and benchmark machines; needs a C compiler and
+# the Python headers, and a few minutes. Redone when a source changes. bench/same_results.py holds
+# it to the pure tree bit for bit; bench/bench_engine.py times both.
+fast: $(FAST)/.installed
+
+$(FAST)/.installed: $(SOURCES) pyproject.toml setup.py
+	test -x $(FAST_BIN)/python || $(PYTHON) -m venv $(FAST)
+	$(FAST_BIN)/python -m pip install --quiet --disable-pip-version-check $(FAST_BUILD_REQUIRES)
+	$(FAST_BIN)/python -m pip install --quiet --disable-pip-version-check .  # the dependencies (mypyc types against numpy's)
+	@echo "fast: compiling the modules setup.py lists with mypyc (a few minutes)"
+	rm -rf build
+	USV_SWARM_MYPYC=1 MYPY_CACHE_DIR=build/mypy-cache $(FAST_BIN)/python -m pip wheel --quiet --disable-pip-version-check --no-build-isolation \
+		--no-deps --wheel-dir $(FAST_DIST) .
+	$(FAST_BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps --force-reinstall $(FAST_DIST)/usv_swarm-*.whl
+	touch $@
+
 clean:
-	rm -rf $(VENV) $(RUNS) build/native build/native.new .pytest_cache .ruff_cache .import_linter_cache
+	rm -rf $(VENV) $(FAST) $(RUNS) build .pytest_cache .ruff_cache .import_linter_cache

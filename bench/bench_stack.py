@@ -6,9 +6,8 @@ the commands), then replayed on fresh stacks, built as the engine builds them, i
 `--baseline` (a git revision, extracted by `git archive`), by turns, each replay a fresh child
 process. Each figure is the least CPU time a tick over `--repeat` replays. The replays' outputs
 (mode, command, tracking, disturbance estimate, desired point, reference of every tick) are hashed:
-the two trees must give the same digest, the control path's results to the bit. The capture runs
-pure Python (`USV_SWARM_PURE=1`: it patches `ControlStack.tick`, which a compiled engine calls
-directly); this tree's replays use its native build when it has a usable one (vessel/native.py).
+the two trees must give the same digest, the control path's results to the bit. Both trees run
+pure Python (the capture patches `ControlStack.tick`, which a compiled engine would call directly).
 Run: python bench/bench_stack.py [--repeat N] [--baseline REV]
 """
 
@@ -84,8 +83,6 @@ def replay(case: str, calls_file: str) -> None:
 
 def _child(tree: Path, *args: str) -> dict[str, object]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    if args[0] == "capture":  # the capture patches ControlStack.tick, which a compiled engine calls directly
-        env["USV_SWARM_PURE"] = "1"
     out = subprocess.run([sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); import bench_stack; "
                           f"bench_stack.{args[0]}(*sys.argv[2:])", str(ROOT / "bench"), *args[1:]],
                          cwd=tree, env=env, capture_output=True, text=True,

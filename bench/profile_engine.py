@@ -10,11 +10,11 @@ it is) and prints microseconds a vessel and tick: the absolute figures to compar
 Run: python bench/profile_engine.py [--case paper-straight|wedge-20] [--duration S] [--timers]
 (PYTHONPATH=<tree> profiles another tree of the project: bench/bench_engine.py extracts one.)
 
-Both modes profile the pure-Python path: this program sets `USV_SWARM_PURE=1` for itself. A
-module compiled with mypyc (vessel/native.py) calls its functions in C, where neither cProfile
-nor a patched module attribute sees them; `--native` runs with the build anyway, and then only
-the whole run and what is left in Python show (for the compiled parts, `perf record` on the
-run and `perf report --sort symbol`: mypyc names them CPyDef_<module>___<function>).
+Both modes profile the pure-Python path, which `.venv` runs. The compiled wheel (`make fast`,
+`.venv-fast`) calls its modules' functions in C, where neither cProfile nor a patched module
+attribute sees them: run there, only the whole run and what is left in Python show (for the
+compiled parts, `perf record` on the run and `perf report --sort symbol`: mypyc names them
+CPyDef_<module>___<function>).
 """
 
 from __future__ import annotations
@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import cProfile
 import json
-import os
 import pstats
 
 PARTS = {
@@ -77,10 +76,7 @@ def main() -> None:
     parser.add_argument("--case", choices=("paper-straight", "wedge-20"), default="paper-straight")
     parser.add_argument("--duration", type=float, default=30.0)
     parser.add_argument("--timers", action="store_true", help="time the parts unprofiled (us a vessel and tick)")
-    parser.add_argument("--native", action="store_true", help="keep the native build (see the docstring)")
     args = parser.parse_args()
-    if not args.native:
-        os.environ["USV_SWARM_PURE"] = "1"  # before the project is imported
     from formation_config.fileformat import formation_from_mapping
     from formation_config.shapes import generate
     from sim_harness.engine import RunSettings, run

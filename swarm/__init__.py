@@ -1,5 +1,1 @@
 """The Zenoh middleware of usv-swarm and the `swarm` command."""
-
-from vessel.native import install as _install_native
-
-_install_native()  # the compiled hot path, when its build matches the sources (vessel/native.py)

@@ -7,7 +7,8 @@
   its own session, and ended by pid only: SIGTERM, then SIGKILL after a grace period;
 - `STOP_SIGNALS`: the signals on which a launcher or a node stops cleanly;
 - `free_port`, `free_udp_port`, `wait_for_port`, `port_is_free`: loopback ports for a router and
-  for NMEA.
+  for NMEA. Where several programs hand out ports at once (the test suite's parallel workers),
+  `PORT_SHARE_ENV` gives each its own share of them (`_free`).
 
 A launcher that is killed outright (SIGKILL, a crash, the OOM killer) cannot stop its children,
 so each child watches its launcher itself. How, and why so, is told in `Lifeline`.
@@ -222,12 +223,29 @@ def free_port(avoid: Collection[int] = ()) -> int:
     return _free(socket.SOCK_STREAM, avoid)
 
 
+# "K/N": this process and its children take only the free ports p with p % N == K. A port handed
+# out is free only until its user listens on it, and the system may hand it out again meanwhile;
+# `avoid` covers that within one launcher, this covers launchers running side by side (each test
+# worker of `pytest -n`, given its own K by tests/conftest.py), which cannot see each other's.
+PORT_SHARE_ENV = "USV_SWARM_PORT_SHARE"
+
+
+def port_share(text: str | None = None) -> tuple[int, int]:
+    """(K, N) of `PORT_SHARE_ENV` (or of `text`); (0, 1), every port, when unset or not of that form."""
+    text = os.environ.get(PORT_SHARE_ENV, "") if text is None else text
+    k, _, n = text.partition("/")
+    if not (k.isdigit() and n.isdigit()) or not 0 <= int(k) < int(n):
+        return 0, 1
+    return int(k), int(n)
+
+
 def _free(kind: int, avoid: Collection[int]) -> int:
-    for _ in range(1000):
+    k, n = port_share()
+    for _ in range(1000 * n):
         with socket.socket(socket.AF_INET, kind) as sock:
             sock.bind(("127.0.0.1", 0))
             port = int(sock.getsockname()[1])
-        if port not in avoid:
+        if port not in avoid and port % n == k:
             return port
     raise OSError(f"no free port on 127.0.0.1 but the {len(avoid)} already given out")
 

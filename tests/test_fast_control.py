@@ -12,7 +12,6 @@ import dataclasses
 import math
 import pickle
 import random
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -24,7 +23,7 @@ from sim_harness.plant import NormalStream
 from sim_harness.scenarios import built_in
 from swarm.core.leaders import seen_leader, seen_reference
 from vessel.control.base import ControlContext, ControlOutput
-from vessel.control.gains import corner_gains, corners, gain_bound_loop, output_rows
+from vessel.control.gains import corner_gains, corners, output_rows
 from vessel.control.observer import DisturbanceObserver, instantaneous_disturbance
 from vessel.control.stack import _limited
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState
@@ -88,30 +87,6 @@ def test_the_gain_bound_is_the_one_output_at_a_time_form():
         got, want = corner_gains(*args), _corner_gains_before(*args)
         assert got is not None
         assert _bits(got[0]) == _bits(want[0]) and _bits(got[1]) == _bits(want[1])
-
-
-def test_the_gain_bound_on_floats_is_the_array_form():
-    """`gain_bound_loop` (what a compiled build runs) against `corner_gains` with numpy's argmax."""
-    rng = random.Random(45)
-    corner_params = (BOAT, replace(BOAT, m22=BOAT.m11))  # the second: some corners' D singular
-    for k in range(300):
-        state = HullState(0.0, 0.0, 0.0, rng.uniform(-0.2, 1.5), rng.uniform(-0.3, 0.3), rng.uniform(-0.5, 0.5))
-        gamma = (rng.uniform(-math.pi, math.pi), rng.uniform(-math.pi, math.pi))
-        rows = output_rows(gamma, rng.choice((0.0, 0.3)), None if k % 2 else (rng.uniform(0.5, 12.0),) * 2)
-        q = (rng.uniform(-2, 2), rng.uniform(-2, 2))
-        args = (corner_params[k % 7 == 0], state, rows, q, (3.5, rng.uniform(0, 4), rng.choice((0.0, 1.0))),
-                (1.4, rng.uniform(0.1, 2.0)))
-        per_corner, got = corner_gains(*args), gain_bound_loop(*args)
-        assert (per_corner is None) == (got is None)
-        if per_corner is None or got is None:
-            continue
-        k1, k2 = per_corner
-        if not (np.all(np.isfinite(k1)) and np.all(np.isfinite(k2))):
-            assert got == ((math.inf, math.inf), (0, 0), False)
-            continue
-        i1, i2 = int(np.argmax(k1)), int(np.argmax(k2))
-        assert got[1:] == ((i1, i2), True)
-        assert _bits(np.array(got[0])) == _bits(np.array([k1[i1], k2[i2]]))
 
 
 def test_the_observer_is_the_residual_of_eq_3_filtered():

@@ -19,13 +19,13 @@ from contextlib import contextmanager
 import pytest
 
 from sim_harness.linkemu import Emulator, LinkSpec, best_effort, parse_link
+from swarm import processes
 from vessel.errors import InputError
 
 
 def free_port(kind: int) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    """A loopback port of this test worker's share (swarm.processes.PORT_SHARE_ENV)."""
+    return processes.free_udp_port() if kind == socket.SOCK_DGRAM else processes.free_port()
 
 
 @contextmanager

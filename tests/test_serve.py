@@ -72,3 +72,15 @@ def test_a_free_port_already_given_out_is_not_given_again(monkeypatch):
     assert processes.free_port() == 5100
     assert processes.free_port({5100}) == 5101  # two offers of 5100 skipped
     assert processes.free_udp_port({5101}) == 5100
+
+
+def test_a_port_share_gives_each_worker_its_own_ports(monkeypatch):
+    """`pytest -n N` worker K (and what it starts) takes only ports p % N == K (tests/conftest.py)."""
+    import swarm.processes as processes
+
+    assert processes.port_share("1/3") == (1, 3)
+    for text in ("", "3/3", "a/2", "1", "-1/2", "1/0"):
+        assert processes.port_share(text) == (0, 1), text
+    monkeypatch.setenv(processes.PORT_SHARE_ENV, "1/3")
+    assert {processes.free_port() % 3 for _ in range(20)} == {1}
+    assert {processes.free_udp_port() % 3 for _ in range(20)} == {1}

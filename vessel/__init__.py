@@ -12,7 +12,3 @@ it pulls in none of zenoh, msgpack, pyserial or matplotlib. Sub-packages, each w
 - `vessel.hw`       the field drivers: servo switch card over serial, NMEA and INS navigation
 - `vessel.errors`   the error tree of the whole project
 """
-
-from vessel.native import install as _install_native
-
-_install_native()  # the compiled hot path, when its build matches the sources (vessel/native.py)

@@ -10,20 +10,17 @@ still raises `FrozenInstanceError`), `dataclasses.replace`, equality, hashing, r
 are the dataclass's own. `tests/test_fast_control.py` holds a decorated class to its dataclass
 `__init__`.
 
-The modules compiled with mypyc (vessel/native.py) call `quick_init(cls)` after their classes
-rather than decorating them: mypyc makes a class native (its fields C struct members, read and
-written directly by compiled code) only when no decorator other than `dataclass` is on it. A
-native class's fields are getset descriptors, set here the same way as slots. The build goes one
-step further (scripts/build_native.py, `compiled_inits`): it gives each such class an `__init__`
-of its own that mypyc compiles, and `quick_init` then leaves that one in place. Either way the
-class pickles as itself and its fields' values (`__reduce__`), the same from the pure class and
-the native one.
+It is plain Python and knows nothing of how a module is built. In the compiled wheel (`make
+fast`, setup.py) the per-tick modules call `quick_init(cls)` after their classes rather than
+decorating them: mypyc makes a class native (its fields C struct members) only when no decorator
+other than `dataclass` is on it, and a native class's fields are data descriptors of the class
+like slots, which `quick_init` sets the same way. Its `__init__` stays interpreted there. Whether
+it still pays, pure and compiled, is measured in docs/performance.md ("Pure and compiled").
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from typing import TypeVar
 
 T = TypeVar("T")
@@ -31,27 +28,12 @@ T = TypeVar("T")
 _NO_VALUE = object()  # a default_factory field given no value
 
 
-def _reducer(fields: tuple[str, ...]) -> Callable[[object], tuple[type, tuple[object, ...]]]:
-    """A `__reduce__` that pickles a value as its class and its fields' values, read back through
-    `__init__`: the same pickle from the pure class and the native one, each readable by the other
-    (a native class whose `__init__` is compiled cannot be made empty and filled, as pickle's
-    default does)."""
-    def __reduce__(self: object) -> tuple[type, tuple[object, ...]]:
-        return type(self), tuple([getattr(self, name) for name in fields])
-
-    return __reduce__
-
-
 def quick_init(cls: type[T]) -> type[T]:
     """`cls` (a frozen dataclass with slots) with the fast `__init__` of the module docstring."""
     params = getattr(cls, "__dataclass_params__", None)
-    native = "__mypyc_attrs__" in cls.__dict__  # a native class's fields are its slots
-    if params is None or not params.frozen or not ("__slots__" in cls.__dict__ or native):
+    if params is None or not params.frozen:
         raise TypeError(f"quick_init is for frozen dataclasses with slots, not {cls.__name__}")
     fields = dataclasses.fields(cls)  # type: ignore[arg-type]
-    setattr(cls, "__reduce__", _reducer(tuple(f.name for f in fields)))  # noqa: B010 - mypy refuses a method assigned by name
-    if native and not params.init:
-        return cls  # the build gave it a compiled __init__ (scripts/build_native.py, compiled_inits)
     namespace: dict[str, object] = {"_NO_VALUE": _NO_VALUE}
     signature, body = [], []
     for f in fields:
@@ -67,8 +49,11 @@ def quick_init(cls: type[T]) -> type[T]:
             body.append(f"    if {name} is _NO_VALUE:\n        {name} = _factory_{name}()")
         else:
             signature.append(name)
-        slot = next(k.__dict__[name] for k in cls.__mro__ if name in k.__dict__)
-        namespace[f"_set_{name}"] = slot.__set__
+        slot: object = next((k.__dict__[name] for k in cls.__mro__ if name in k.__dict__), None)
+        setter = getattr(type(slot), "__set__", None)  # a slot's (or a native class's) descriptor
+        if setter is None:  # a plain class attribute (the field's default) or nothing: not slotted
+            raise TypeError(f"quick_init is for frozen dataclasses with slots, not {cls.__name__}")
+        namespace[f"_set_{name}"] = setter.__get__(slot)
         body.append(f"    _set_{name}(self, {name})")
     if hasattr(cls, "__post_init__"):
         body.append("    self.__post_init__()")

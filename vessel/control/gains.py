@@ -83,9 +83,6 @@ def output_rows(gamma: tuple[float, float], d: float, distance: tuple[float, flo
 def gain_bound(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_minus_f_hat: tuple[float, float],
                max_disturbance: tuple[float, float, float], eta: tuple[float, float]) -> GainBound:
     """Eq 45 over every corner; `rows` from `output_rows`, `sr_dot_minus_f_hat` = s_r' - f_hat - w_hat."""
-    if COMPILED:
-        got = gain_bound_loop(params, state, rows, sr_dot_minus_f_hat, max_disturbance, eta)
-        return GainBound((math.inf, math.inf), (0, 0), False) if got is None else GainBound(*got)
     per_corner = corner_gains(params, state, rows, sr_dot_minus_f_hat, max_disturbance, eta)
     if per_corner is None:
         return GainBound((math.inf, math.inf), (0, 0), False)
@@ -161,104 +158,6 @@ def corner_gains(params: VesselParams, state: HullState, rows: FloatArray, sr_do
     t1 = t_both[0] + m1 + eta[0]
     t2 = t_both[1] + m2 + eta[1]
     return e11 * t1 + e12 * t2, e21 * t1 + e22 * t2
-
-
-# The bound corner by corner on floats: the form the compiled build runs. `corner_gains` works on
-# arrays over the 64 corners, some 80 numpy calls of a microsecond or so each on 64 numbers;
-# compiled with mypyc (vessel/native.py) the same arithmetic as a loop over the corners on C
-# doubles costs a tenth of that. Every element sees the same IEEE operations in the same order as
-# in the array form (numpy's elementwise +, -, *, / and abs are the correctly rounded operations of
-# a double), so the bound is the same to the bit; the one product left to numpy is
-# `rows @ (acc - nominal)`, which goes through BLAS (whose fused multiply-adds a loop would not
-# reproduce). In pure Python the loop is slower than the arrays, so `gain_bound` runs it only where
-# this module is compiled. `tests/test_fast_control.py` holds it to the array form.
-COMPILED = not __file__.endswith(".py")
-
-
-CornerLists = tuple[list[float], list[float], list[float], list[float], list[float], list[float], list[float],
-                    list[float], list[float]]
-
-
-@cache
-def _corner_lists(params: VesselParams, max_disturbance: tuple[float, float, float]) -> CornerLists:
-    """The corners' parameters as lists, and the terms of `gains._corner_terms`, per corner."""
-    c = corners(params)
-    _, wv, wr = (abs(x) for x in max_disturbance)
-    return (c.m22.tolist(), c.m33.tolist(), c.d11.tolist(), c.d22.tolist(), c.d33.tolist(),
-            c.thrust_coefficient.tolist(), (c.m11 - c.m22).tolist(), (wv / c.m22).tolist(), (wr / c.m33).tolist())
-
-
-def gain_bound_loop(params: VesselParams, state: HullState, rows: FloatArray, sr_dot_minus_f_hat: tuple[float, float],
-                    max_disturbance: tuple[float, float, float], eta: tuple[float, float]
-                    ) -> tuple[tuple[float, float], tuple[int, int], bool] | None:
-    """(k, worst corner, finite) of `gains.gain_bound`; None where b_hat is singular."""
-    m22, m33, d11c, d22c, d33c, kcs, m11_minus_m22, wv_m22, wr_m33 = _corner_lists(params, max_disturbance)
-    p = params
-    m11: float = p.m11
-    u, v, r = state.u, state.v, state.r
-    lever = p.lever_arm_m
-    n0 = (p.m22 * v * r - p.d11 * u) / p.m11 - v * r
-    n1 = (-p.m11 * u * r - p.d22 * v) / p.m22 + u * r
-    n2 = ((p.m11 - p.m22) * u * v - p.d33 * r) / p.m33
-    vr, ur, m_m11 = v * r, u * r, -m11
-    a0, a1, a2 = [], [], []
-    for i in range(len(m22)):
-        a0.append((m22[i] * v * r - d11c[i] * u) / m11 - vr - n0)
-        a1.append((m_m11 * u * r - d22c[i] * v) / m22[i] + ur - n1)
-        a2.append((m11_minus_m22[i] * u * v - d33c[i] * r) / m33[i] - n2)
-    df = np.abs(rows @ np.array([a0, a1, a2]))
-    df0: list[float] = df[0].tolist()
-    df1: list[float] = df[1].tolist()
-    r00, r01, r02 = float(rows[0, 0]), float(rows[0, 1]), float(rows[0, 2])
-    r10, r11, r12 = float(rows[1, 0]), float(rows[1, 1]), float(rows[1, 2])
-    k_t = p.thrust_coefficient
-    h11 = r00 * k_t / p.m11
-    h21 = r10 * k_t / p.m11
-    h12 = r01 * k_t / p.m22 - r02 * lever * k_t / p.m33
-    h22 = r11 * k_t / p.m22 - r12 * lever * k_t / p.m33
-    det_hat = h11 * h22 - h12 * h21
-    if det_hat == 0.0:
-        return None
-    i11, i12, i21, i22 = h22 / det_hat, -h12 / det_hat, -h21 / det_hat, h11 / det_hat
-    wu_m11 = abs(max_disturbance[0]) / m11
-    q1, q2 = sr_dot_minus_f_hat
-    eta1, eta2 = eta
-    abs_r00, abs_r01, abs_r02 = abs(r00), abs(r01), abs(r02)
-    abs_r10, abs_r11, abs_r12 = abs(r10), abs(r11), abs(r12)
-    best1, best2 = -math.inf, -math.inf
-    worst1, worst2 = 0, 0
-    finite = True
-    for i in range(len(m22)):
-        dw0 = abs_r00 * wu_m11 + abs_r01 * wv_m22[i] + abs_r02 * wr_m33[i]
-        dw1 = abs_r10 * wu_m11 + abs_r11 * wv_m22[i] + abs_r12 * wr_m33[i]
-        kc = kcs[i]
-        b11 = r00 * kc / m11
-        b21 = r10 * kc / m11
-        b12 = kc * (r01 / m22[i] - r02 * lever / m33[i])
-        b22 = kc * (r11 / m22[i] - r12 * lever / m33[i])
-        d11 = b11 * i11 + b12 * i21
-        d21 = b21 * i11 + b22 * i21
-        d12 = b11 * i12 + b12 * i22
-        d22 = b21 * i12 + b22 * i22
-        det_d = d11 * d22 - d12 * d21
-        inv = 1.0 / det_d if abs(det_d) > 1e-12 else math.inf  # else D is singular there: an infinite gain
-        e12, e11 = abs(d12 * inv), abs(d22 * inv)
-        e22, e21 = abs(d11 * inv), abs(d21 * inv)
-        m1 = abs((1.0 - d11) * q1 - d12 * q2)
-        m2 = abs(-d21 * q1 + (1.0 - d22) * q2)
-        t1 = (df0[i] + dw0) + m1 + eta1
-        t2 = (df1[i] + dw1) + m2 + eta2
-        k1 = e11 * t1 + e12 * t2
-        k2 = e21 * t1 + e22 * t2
-        if not (math.isfinite(k1) and math.isfinite(k2)):
-            finite = False
-        if k1 > best1:
-            best1, worst1 = k1, i
-        if k2 > best2:
-            best2, worst2 = k2, i
-    if not finite:
-        return (math.inf, math.inf), (0, 0), False
-    return (best1, best2), (worst1, worst2), True
 
 
 def worst_corner(params: VesselParams, d: float, speed_mps: float = 0.5) -> int:
