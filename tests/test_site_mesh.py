@@ -116,6 +116,9 @@ def test_only_the_supervisor_answers_the_formation_query(tmp_path):
         assert wait_until(lambda: str(router.info.zid()) in _zids(joiner.info.routers_zid()), 60.0)
         impostors = {"L1": s.open(site.config("L1"), mode="client", listen=()),  # through the router only
                      "F1": s.open(site.config("F1"), listen=(), connect=(site.nodes["F2"].endpoint,))}  # direct
+        # Both links up before anything is declared on them: L1's to the router, F1's straight to F2.
+        assert wait_until(lambda: str(router.info.zid()) in _zids(impostors["L1"].info.routers_zid()), 60.0)
+        assert wait_until(lambda: str(impostors["F1"].info.zid()) in _zids(joiner.info.peers_zid()), 60.0)
         seen: set[str] = set()
         joiner.liveliness().declare_subscriber(keys.all_alive(FLEET), lambda x: seen.add(str(x.key_expr)),
                                                history=True)
@@ -123,7 +126,6 @@ def test_only_the_supervisor_answers_the_formation_query(tmp_path):
             session.declare_queryable(keys.formation(FLEET), lambda q, n=node_id: q.reply(
                 keys.formation(FLEET), f"forged by {n}".encode()))
             session.liveliness().declare_token(keys.alive(FLEET, node_id))  # after the queryable, same link
-        assert wait_until(lambda: str(impostors["F1"].info.zid()) in _zids(joiner.info.peers_zid()), 30.0)
         assert wait_until(lambda: {keys.alive(FLEET, "L1"), keys.alive(FLEET, "F1")} <= seen, 30.0), seen
 
         def ask() -> list[bytes]:
