@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -223,11 +224,15 @@ def free_port(avoid: Collection[int] = ()) -> int:
     return _free(socket.SOCK_STREAM, avoid)
 
 
-# "K/N": this process and its children take only the free ports p with p % N == K. A port handed
-# out is free only until its user listens on it, and the system may hand it out again meanwhile;
-# `avoid` covers that within one launcher, this covers launchers running side by side (each test
-# worker of `pytest -n`, given its own K by tests/conftest.py), which cannot see each other's.
+# "K/N": this process and its children take their free ports from share K of N, the ports p of
+# SHARED_PORTS with p % N == K. A port handed out is free only until its user listens on it, and
+# the system may hand it out again meanwhile; `avoid` covers that within one launcher, a share
+# covers launchers running side by side (each worker of `pytest -n`, given its own K by
+# tests/conftest.py), which cannot see each other's. A share's ports are drawn here, not by the
+# system: its port 0 comes with a parity of its own (Linux gives bind() one parity and connect()
+# the other), and SHARED_PORTS lies below the system's range for outgoing connections.
 PORT_SHARE_ENV = "USV_SWARM_PORT_SHARE"
+SHARED_PORTS = range(20000, 32000)
 
 
 def port_share(text: str | None = None) -> tuple[int, int]:
@@ -241,11 +246,21 @@ def port_share(text: str | None = None) -> tuple[int, int]:
 
 def _free(kind: int, avoid: Collection[int]) -> int:
     k, n = port_share()
-    for _ in range(1000 * n):
+    for _ in range(1000):
+        if n == 1:
+            offer = 0  # the system's choice
+        else:
+            first = SHARED_PORTS.start + (k - SHARED_PORTS.start) % n
+            offer = random.randrange(first, SHARED_PORTS.stop, n)
+            if offer in avoid:
+                continue
         with socket.socket(socket.AF_INET, kind) as sock:
-            sock.bind(("127.0.0.1", 0))
+            try:
+                sock.bind(("127.0.0.1", offer))
+            except OSError:
+                continue  # taken
             port = int(sock.getsockname()[1])
-        if port not in avoid and port % n == k:
+        if port not in avoid:
             return port
     raise OSError(f"no free port on 127.0.0.1 but the {len(avoid)} already given out")
 

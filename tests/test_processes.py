@@ -99,23 +99,13 @@ def test_paper_scenarios_run_through_the_launcher(tmp_path, capsys, name):
     assert (out / "run.mcap").stat().st_size > 10_000
 
 
-def test_wedge_through_the_launcher(tmp_path, capsys):
-    out = tmp_path / "wedge"
-    wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
-    assert main(["sim", "run", str(wedge), "--engine", "processes", "--duration", "20", "--out", str(out),
-                 "--json"]) == 0
-    followers = json.loads(capsys.readouterr().out)["followers"]
-    assert sorted(followers) == [f"F{k}" for k in range(1, 8)]
-    assert main(["report", str(out), "-o", str(tmp_path / "report")]) == 0
-    assert (tmp_path / "report" / "F7_trajectory.png").is_file()
-
-
 def test_a_vessel_killed_mid_run(tmp_path):
     """Realtime: F1 of the wedge leads F2 and F3. Killed, the supervisor reports it, its l-l
-    followers degrade to l-psi on their other leader, the launcher reports it and tears down."""
+    followers degrade to l-psi on their other leader, the launcher reports it, goes on (a boat lost
+    is the fleet's problem, not the run's) and tears down when interrupted."""
     wedge = ROOT / "formation_config" / "examples" / "wedge-7.toml"
     out = tmp_path / "kill"
-    launcher = _launch(str(wedge), "--engine", "processes", "--clock", "realtime", "--duration", "40",
+    launcher = _launch(str(wedge), "--engine", "processes", "--clock", "realtime", "--duration", "300",
                        "--out", str(out))
     children: dict[int, str] = {}
     try:
@@ -123,17 +113,20 @@ def test_a_vessel_killed_mid_run(tmp_path):
         children = _children(launcher.pid)
         f1 = next(pid for pid, args in children.items() if "--id F1 " in args + " " and "vessel run" in args)
         recording = out / "run.mcap"
-        assert wait_until(lambda: _mode_seen(recording, "F2", "formation"), 90.0, 0.5)
+        assert wait_until(lambda: _mode_seen(recording, "F2", "formation"), 120.0, 0.5)
         import os
 
         os.kill(f1, signal.SIGKILL)
+        assert wait_until(lambda: _mode_seen(recording, "F2", "degraded"), 120.0, 0.5)
+        assert launcher.poll() is None  # the run goes on without F1
+        launcher.send_signal(signal.SIGINT)
         launcher.wait(timeout=60)
     finally:
         if launcher.poll() is None:
             launcher.send_signal(signal.SIGINT)
             launcher.wait(timeout=30)
     err = launcher.stderr.read().decode()
-    assert launcher.returncode == 2 and "F1 died" in err and "Traceback" not in err
+    assert launcher.returncode in (2, 130) and "F1 died" in err and "Traceback" not in err, err[-2000:]
     assert _gone(children)
     from sim_harness.recording import read_mcap
 

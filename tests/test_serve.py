@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 import textwrap
@@ -45,6 +46,7 @@ def test_a_free_port_already_given_out_is_not_given_again(monkeypatch):
     F3 and L1 on one port): `free_port` skips the ones it is told are taken."""
     import swarm.processes as processes
 
+    monkeypatch.delenv(processes.PORT_SHARE_ENV, raising=False)  # the system's choice, as outside the tests
     offered = iter([5100, 5100, 5100, 5101, 5100])
 
     class Socket:  # binds to "port 0" and is given the next of `offered`
@@ -82,5 +84,13 @@ def test_a_port_share_gives_each_worker_its_own_ports(monkeypatch):
     for text in ("", "3/3", "a/2", "1", "-1/2", "1/0"):
         assert processes.port_share(text) == (0, 1), text
     monkeypatch.setenv(processes.PORT_SHARE_ENV, "1/3")
-    assert {processes.free_port() % 3 for _ in range(20)} == {1}
-    assert {processes.free_udp_port() % 3 for _ in range(20)} == {1}
+    ports = [processes.free_port() for _ in range(20)] + [processes.free_udp_port() for _ in range(20)]
+    assert {p % 3 for p in ports} == {1} and all(p in processes.SHARED_PORTS for p in ports)
+    assert len(set(ports)) > 30  # drawn at random across the share
+    with socket.socket() as taken:  # a port of the share someone listens on is not handed out
+        busy = ports[0]
+        taken.bind(("127.0.0.1", busy))
+        taken.listen()
+        offers = iter([busy, busy, ports[1]])
+        monkeypatch.setattr(processes.random, "randrange", lambda *args: next(offers))
+        assert processes.free_port() == ports[1]
