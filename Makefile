@@ -28,15 +28,15 @@ $(VENV)/.installed-test: pyproject.toml setup.py | $(BIN)/python
 demo: $(VENV)/.installed
 	BIN=$(BIN) RUNS=$(RUNS) sh scripts/demo.sh
 
-# Two workers (pytest-xdist), each test file on one of them; each worker takes its own share of the
-# loopback ports (tests/conftest.py). The 30 slowest tests are listed at the end.
+# pytest on two workers (pytest-xdist; one that runs out of tests takes some of the other's), each
+# with its own share of the loopback ports (tests/conftest.py); the 30 slowest tests are listed last.
 PYTEST_WORKERS ?= 2
 
 test: $(VENV)/.installed-test
 	$(BIN)/ruff check .
 	$(BIN)/lint-imports
 	$(BIN)/mypy
-	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist loadfile --durations=30
+	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist worksteal --durations=30
 
 bench: $(VENV)/.installed
 	$(BIN)/python bench/bench_model.py

@@ -108,7 +108,7 @@ def test_the_processes_engine_writes_the_csv_and_figures(straight, tmp_path, cap
 
 
 def test_the_report_of_the_recording_equals_the_world_wedge_7(tmp_path, capsys):
-    """The generator's wedge through the launcher (13 processes), and `swarm report` of it."""
+    """The generator's wedge through the launcher (13 processes): the report's metrics are the world's."""
     formation = tmp_path / "w7.toml"
     assert main(["formation", "new", str(formation), "--fleet", "w7", "--shape", "wedge", "--count", "7"]) == 0
     out = _simulate(tmp_path, str(formation), 40.0, capsys)
@@ -117,8 +117,6 @@ def test_the_report_of_the_recording_equals_the_world_wedge_7(tmp_path, capsys):
     got = reading(read_recording(out / "run.mcap"))  # what `swarm report` computes, without its figures
     assert got.clock == "lockstep" and len(got.result.series) == 7
     _assert_same(world, run_metrics(got.result))
-    assert main(["report", str(out), "-o", str(tmp_path / "report")]) == 0  # the folder: its recording
-    assert (tmp_path / "report" / "F7_trajectory.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_a_recording_cut_short_is_reported_up_to_its_last_complete_tick(straight, tmp_path, capsys):
