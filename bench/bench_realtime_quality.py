@@ -7,7 +7,8 @@ has left, so it is measured here instead:
 - `fleet_up`: `swarm fleet up` of paper-straight with a 2 N side force (local hulls, wall clock):
   F1's rms error from 20 s after its entry into formation over 15 s of telemetry, and the share of
   that window out of formation. Baseline: the in-process engine on paper-straight under the same
-  force (exact, no clock), the figure the real-time run would reach with no lost time.
+  steady force (exact, no clock; no gusts, waves or noise, as the local hulls have none) over the
+  same window after its own entry: the figure the real-time run would reach with no lost time.
 - `hil`: paper-straight in real time with F1 through the card emulator and NMEA over UDP against
   the same run with `--io world`, side by side (issue 7's figure: the difference of their rms
   errors and the rms gap between F1's two tracks after 11 s; target 0.05 m).
@@ -43,14 +44,14 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
 from formation_config.fileformat import load_formation  # noqa: E402
-from sim_harness.engine import RunSettings, run  # noqa: E402
+from sim_harness.engine import MODES, RunSettings, run  # noqa: E402
 from sim_harness.environment import EnvironmentSpec  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
-from sim_harness.metrics import run_metrics  # noqa: E402
 from sim_harness.ticks import load_run  # noqa: E402
 from swarm import codec, keys  # noqa: E402
 from swarm.processes import free_port, wait_for_port  # noqa: E402
 from swarm.session import SessionOptions  # noqa: E402
+from vessel.control.modes import Mode  # noqa: E402
 
 STRAIGHT = ROOT / "formation_config" / "examples" / "paper-straight.toml"
 SIDE_FORCE_N = 2.0
@@ -91,12 +92,17 @@ def fleet_up() -> dict[str, Any]:
         launcher.wait(timeout=30)
     window = [s for s in samples if entry + 20.0 < s.t <= entry + 35.0]
     errors = [s.error_m for s in window if math.isfinite(s.error_m)]
-    formation = load_formation(STRAIGHT)
-    reference = run_metrics(run(formation, RunSettings(duration_s=60.0, environment=EnvironmentSpec(SIDE_FORCE_N),
-                                                       noise=False)))["F1"]
+    # The same boats with no lost time: the in-process engine, a steady force as the local hulls
+    # have (no gusts, no waves, no sensor noise), over the same window after its own entry.
+    steady = EnvironmentSpec(SIDE_FORCE_N, gust_fraction=0.0, wave_fraction=0.0)
+    f1 = run(load_formation(STRAIGHT), RunSettings(duration_s=60.0, environment=steady, noise=False)).series["F1"]
+    flying = np.isin(f1["mode"], [MODES.index(Mode.FORMATION)])
+    start = float(f1["t"][np.argmax(flying)])
+    same = (f1["t"] > start + 20.0) & (f1["t"] <= start + 35.0)
     return {"entered_formation": entered, "window_samples": len(window), "rms_error_m": rms(errors),
             "out_of_formation_share": (sum(s.mode != "formation" for s in window) / len(window)) if window else None,
-            "baseline_inprocess_rms_error_m": reference["rms_error_m"], "target_rms_m": 0.15}
+            "baseline_inprocess_rms_error_m": rms([float(e) for e in f1["error"][same]]),
+            "baseline_inprocess_entry_s": start, "target_rms_m": 0.15}
 
 
 def hil(seconds: float) -> dict[str, Any]:
