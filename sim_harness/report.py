@@ -63,8 +63,14 @@ def _save(fig: Any, path: Path) -> None:
 def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     s = result.series[vid]
     t = s["t"]
-    vessel = result.formation.vessel(vid)
-    names = ("l13", "l23") if vessel.follow.scheme == "l-l" else ("l", "psi")
+    # A vessel lost during the run (a kill) has no place in the version in force at the end: its
+    # figures are drawn all the same, with its leaders unknown and its outputs by number.
+    vessel = next((v for v in result.formation.vessels if v.id == vid), None)
+    if vessel is None:
+        names, leaders, gone = ("output 1", "output 2"), (), " (not in the formation at the end)"
+    else:
+        names = ("l13", "l23") if vessel.follow.scheme == "l-l" else ("l", "psi")
+        leaders, gone = vessel.follow.leaders, ""
     paths = []
     # Trajectory (Figs. 11, 17, 22): leaders, CG, control point, hulls every 10 s.
     fig, ax = plt.subplots(figsize=(7, 7))
@@ -72,7 +78,7 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
         tr = leader.trajectory.sample(t)
         ax.plot(tr.y, tr.x, "--", lw=0.8, label=f"{leader.id} (virtual)")
     for other, so in result.series.items():
-        if other != vid and other in vessel.follow.leaders:
+        if other != vid and other in leaders:
             ax.plot(so["y"], so["x"], "--", lw=0.8, label=f"{other} CG")
     ax.plot(s["y"], s["x"], lw=1.0, label=f"{vid} CG")
     ax.plot(s["py"], s["px"], lw=1.0, label=f"{vid} control point")
@@ -85,7 +91,7 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("East y [m]")
     ax.set_ylabel("North x [m]")
-    ax.set_title(f"{result.formation.fleet}: {vid} trajectory")
+    ax.set_title(f"{result.formation.fleet}: {vid} trajectory{gone}")
     ax.legend(fontsize=7)
     path = out / f"{vid}_trajectory.png"
     _save(fig, path)

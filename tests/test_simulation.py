@@ -133,6 +133,20 @@ def test_sim_run_command_json_and_out(tmp_path, capsys):
     assert header.startswith("t,x,y,theta")
 
 
+def test_a_run_with_a_kill_writes_every_figure_of_every_vessel(tmp_path, capsys):
+    """The killed vessel has no place in the version in force at the end; its figures are drawn too."""
+    scenario = tmp_path / "kill.toml"
+    scenario.write_text(f'formation = "{EXAMPLES / "wedge-7.toml"}"\nduration_s = 10\n'
+                        '[[events]]\nat_s = 4.0\nkill = "F2"\n')
+    out = tmp_path / "run"
+    assert main(["sim", "run", str(scenario), "--out", str(out), "--json"]) == 0
+    capsys.readouterr()
+    for vid in (f"F{k}" for k in range(1, 8)):
+        for kind in ("trajectory", "outputs", "inputs", "states"):
+            assert (out / f"{vid}_{kind}.png").read_bytes()[:4] == b"\x89PNG", (vid, kind)
+    assert (out / "fleet.png").is_file() and (out / "errors.png").is_file()
+
+
 def test_scenario_file_and_bad_input(tmp_path, capsys):
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'formation = "{EXAMPLES / "paper-zigzag.toml"}"\nduration_s = 10\nseed = 4\n'
