@@ -66,6 +66,7 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     # A vessel lost during the run (a kill) has no place in the version in force at the end: its
     # figures are drawn all the same, with its leaders unknown and its outputs by number.
     vessel = next((v for v in result.formation.vessels if v.id == vid), None)
+    leaders: tuple[str, ...]
     if vessel is None:
         names, leaders, gone = ("output 1", "output 2"), (), " (not in the formation at the end)"
     else:
