@@ -29,6 +29,7 @@ from formation_config.model import (
     VesselSettings,
 )
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
+from vessel.control.base import DEFAULT_FAILSAFE, FAILSAFE_ACTIONS
 from vessel.control.smc import SlidingModeSettings
 from vessel.errors import InputError
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
@@ -36,11 +37,11 @@ from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
 TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz")
-TOP_TABLES = ("origin", "defaults", "checks")
+TOP_TABLES = ("origin", "home", "defaults", "checks")
 TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
 ORIGIN_KEYS = ("lat", "lon")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
-                "rudder_limit_deg", "max_speed_mps", "leader_feedback")
+                "rudder_limit_deg", "max_speed_mps", "leader_feedback", "failsafe")
 CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s")
 FOLLOW_KEYS = ("scheme", "leader", "leaders", "l_m", "psi_deg", "side")
 START_KEYS = ("x_m", "y_m", "heading_deg")
@@ -56,12 +57,14 @@ _SMC = SlidingModeSettings()
 DEFAULT_SETTINGS: dict[str, Any] = {
     "params": "paper", "d_m": DEFAULT_CONTROL_POINT_M, "lambda_per_s": _SMC.lambda_per_s, "phi_mps": _SMC.phi_mps,
     "eta_mps2": _SMC.eta_mps2, "max_disturbance_n": list(_SMC.max_disturbance_n), "max_speed_mps": 1.0,
-    "leader_feedback": 0.5,
+    "leader_feedback": 0.5, "failsafe": DEFAULT_FAILSAFE,
 }
+HOME_KEYS = ("x_m", "y_m")
 
 
 def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
-              base_dir: Path, cache: dict[str, tuple[VesselParams, str]]) -> VesselSettings:
+              base_dir: Path, cache: dict[str, tuple[VesselParams, str]],
+              home: tuple[float, float] | None = None) -> VesselSettings:
     merged = dict(base)
     merged.update({k: table[k] for k in SETTING_KEYS if k in table})
     params_name = reader.string(merged, "params", where)
@@ -91,7 +94,29 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         max_disturbance_n=(disturbance[0], disturbance[1], disturbance[2]),
         max_speed_mps=reader.positive(merged, "max_speed_mps", where),
         leader_feedback=reader.number(merged, "leader_feedback", where, at_least=0.0, at_most=1.0),
+        failsafe=_failsafe(reader, merged, where, home),
+        home=home,
     )
+
+
+def _failsafe(reader: TomlReader, merged: Mapping[str, Any], where: str, home: tuple[float, float] | None) -> str:
+    action = reader.string(merged, "failsafe", where)
+    if action not in FAILSAFE_ACTIONS:
+        hint = did_you_mean(action, list(FAILSAFE_ACTIONS)) or f"; use one of {', '.join(FAILSAFE_ACTIONS)}."
+        raise reader.fail(f"{where}failsafe", f"{action!r} is not a failsafe action{hint}")
+    if action == "return" and home is None:
+        raise reader.fail(f"{where}failsafe", '"return" needs the file\'s home point: home = { x_m = ..., y_m = ... }.')
+    return action
+
+
+def _home(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
+    table = data.get("home")
+    if table is None:
+        return None
+    if not isinstance(table, Mapping):
+        raise reader.fail("home", "must be a table with x_m and y_m (metres North and East of the origin).")
+    reader.only(table, HOME_KEYS, "home.")
+    return reader.number(table, "x_m", "home."), reader.number(table, "y_m", "home.")
 
 
 def trajectory_from_table(reader: TomlReader, table: Mapping[str, Any], where: str) -> Trajectory:
@@ -219,14 +244,17 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                               f"some of the ticks, not {telemetry:g} times a second.")
     with reader.gather():
         origin = _origin(reader, data)
+    home = None
+    with reader.gather():
+        home = _home(reader, data)
     cache: dict[str, tuple[VesselParams, str]] = {}
     base = dict(DEFAULT_SETTINGS)
-    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache)
+    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache, home)
     with reader.gather():
         defaults_table = reader.table(data, "defaults", "")
         reader.only(defaults_table, SETTING_KEYS, "defaults.")
         merged = {**DEFAULT_SETTINGS, **defaults_table}
-        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache)
+        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache, home)
         base = merged  # a broken [defaults] is reported once, not again under every vessel
     with reader.gather():
         checks = _checks(reader, data)
@@ -248,7 +276,7 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                 raise reader.fail(f"{where}follow", "is missing.")
             follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
             settings = (default_settings if not any(k in table for k in SETTING_KEYS)
-                        else _settings(reader, table, base, where, base_dir, cache))
+                        else _settings(reader, table, base, where, base_dir, cache, home))
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay,

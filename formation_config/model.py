@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from formation_config.trajectories import Trajectory
+from vessel.control.base import DEFAULT_FAILSAFE
 from vessel.model.params import VesselParams
 from vessel.model.relation import FollowSpec, Side
 
@@ -55,6 +56,8 @@ class VesselSettings:
     (Table 4). max_disturbance_n: the largest disturbance (surge, sway, yaw) [N, N, N m] the gains
     must reject. max_speed_mps: the boat's top speed. leader_feedback: the share of a vessel leader's
     deviation from its reference this follower answers (`vessel.model.reference.leader_view`).
+    failsafe: what the boat does in failsafe, "hold", "return" (to `home`, the file's) or "drift"
+    (`vessel.control.failsafe`).
     """
 
     params: VesselParams
@@ -66,6 +69,8 @@ class VesselSettings:
     max_disturbance_n: tuple[float, float, float]
     max_speed_mps: float
     leader_feedback: float = 0.5
+    failsafe: str = DEFAULT_FAILSAFE
+    home: tuple[float, float] | None = None  # the file's home point [m, NED], where "return" goes
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,6 +23,7 @@ from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
+from sim_harness.engine_live import formation_ids, live_changes
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
@@ -273,41 +274,6 @@ class SimWorld:
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
 
-def formation_ids(live: LiveFormation) -> set[str]:
-    return {v.id for v in live.current.vessels}
-
-
-def live_changes(world: SimWorld, live: LiveFormation, ctls: dict[str, ControlStack], events: list[Event],
-                 t: float, settings: RunSettings, starting: set[str]) -> bool:
-    """Carry out what the tick's events and the repair rule do to the formation (`formation_config.live`):
-    stacks switched to their new relations, a restarted vessel given a new stack and started (added
-    to `starting`). True when the formation in force changed."""
-    changed: set[str] = set()
-    version = live.version
-    for event in events:
-        if event.kill is not None and settings.repair:
-            live.lose(event.kill, t)
-        if event.restart is not None:
-            vid = event.restart
-            changed |= live.restart(vid, t)
-            if vid in formation_ids(live):
-                world.boats[vid].vessel = live.current.vessel(vid)
-                ctls[vid] = control_stack(world.boats[vid].vessel, live.current.rate_hz, control_options(settings),
-                                          min_separation_m=live.current.checks.min_separation_m)
-                starting.add(vid)
-                changed.discard(vid)
-        if event.apply is not None:
-            points = {vid: control_point(b.plant.state, b.vessel.settings.d_m)
-                      for vid, b in world.boats.items() if vid not in world.dead}
-            live.apply(event.apply, t, points)
-    changed |= live.tick(t)
-    for vid in changed:
-        if vid in formation_ids(live) and vid not in starting:
-            world.boats[vid].vessel = live.current.vessel(vid)
-            ctls[vid].switch(world.boats[vid].vessel.follow_spec())
-    return live.version != version
-
-
 Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]  # a node's state, its reference
 
 
@@ -336,7 +302,8 @@ def run(formation: Formation, settings: RunSettings,
     for k in range(world.ticks + 1):
         t = k * dt
         starting = set(ctls) if k == 0 else set()
-        if live_changes(world, live, ctls, world.apply_events(t), t, settings, starting):
+        if live_changes(world, live, ctls, world.apply_events(t), t, control_options(settings), settings.repair,
+                        starting):
             formation = live.current
             evaluated = evaluation_order(formation)
             order = [v.id for v in evaluated]
@@ -366,7 +333,13 @@ def run(formation: Formation, settings: RunSettings,
         commands = {}
         in_force = formation_ids(live)
         views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick
-        for vid, ctl in ctls.items():
+        # Leaders before their followers, as in lockstep, where a follower takes its leader's state of
+        # the tick, sent after the leader's own tick: a vessel leader in failsafe is followed by none
+        # (`swarm.core.leaders.LeaderSlot`), so each follower sees its leaders' modes of this tick.
+        holding: set[str] = set()
+        ordered = set(order)
+        for vid in [*(v for v in order if v in ctls), *(v for v in ctls if v not in ordered)]:
+            ctl = ctls[vid]
             if vid in world.dead:
                 commands[vid] = ActuatorCommand(0.0, 0.0)
                 world.record_dead(vid, t, truth, None, slots)
@@ -375,7 +348,8 @@ def run(formation: Formation, settings: RunSettings,
             vessel = world.boats[vid].vessel
             heard = vid not in world.cut
             seen = [_seen(views, published, formation, x, vessel.settings.leader_feedback)
-                    if heard and x in published and x not in world.cut else None for x in vessel.follow.leaders]
+                    if heard and x in published and x not in world.cut and x not in holding else None
+                    for x in vessel.follow.leaders]
             command = Command.START if vid in starting else None
             if command is None and vid not in in_force:
                 command = Command.HOLD  # no slot in the version in force
@@ -384,6 +358,8 @@ def run(formation: Formation, settings: RunSettings,
                                         if x is not None and leader in boats]),
                            traffic=books.setdefault(vid, TrafficBook()).current(t))
             commands[vid] = tel.command
+            if tel.mode is Mode.FAILSAFE:
+                holding.add(vid)
             world.record_telemetry(vid, t, tel, truth, slots)
         if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
             sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}

@@ -16,6 +16,7 @@ from sim_harness.engine import RunSettings, run
 from sim_harness.environment import EnvironmentSpec
 from tests.formations import base, formation
 from vessel.control.base import ControlContext, ControlInputs, Neutral
+from vessel.control.failsafe import Failsafe
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack
 from vessel.control.station import StationKeeper
@@ -55,7 +56,8 @@ def test_the_paper_table_and_course_keeping_only():
     assert not PAPER.has(Mode.DEGRADED, "l-psi")  # one leader: nothing to fall back on
     assert not COURSE_KEEPING_ONLY.has(Mode.FORMATION, "l-l") and COURSE_KEEPING_ONLY.has(Mode.INIT, "l-l")
     assert TABLES["smc"] is PAPER and TABLES["pid"] is COURSE_KEEPING_ONLY
-    assert PAPER.factory(Mode.FAILSAFE, "l-l") is Neutral
+    assert PAPER.factory(Mode.IDLE, "l-l") is Neutral and PAPER.factory(Mode.MANUAL, "l-psi") is Neutral
+    assert PAPER.factory(Mode.FAILSAFE, "l-l") is Failsafe and COURSE_KEEPING_ONLY.has(Mode.FAILSAFE, "l-psi")
     with_station = PAPER.with_entry(Mode.FORMATION, "l-psi", StationKeeper)
     assert with_station.factory(Mode.FORMATION, "l-psi") is StationKeeper
     assert PAPER.factory(Mode.FORMATION, "l-psi") is not StationKeeper  # the original is unchanged

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from formation_config.model import Vessel
-from vessel.control.base import ControlContext
+from vessel.control.base import ControlContext, FailsafeSettings
 from vessel.control.modes import ModeConfig
 from vessel.control.smc import SlidingModeSettings
 from vessel.control.smoothing import TIME_CONSTANT_S
@@ -39,7 +39,8 @@ def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = Cont
     smc = SlidingModeSettings(s.lambda_per_s, s.phi_mps, s.eta_mps2, s.max_disturbance_n,
                               options.planner_rate_mps, sample_time_s=options.layer_sampling / rate_hz)
     context = ControlContext(s.params, vessel.follow_spec(), s.d_m, smc,
-                             min_separation_m=min_separation_m if options.give_way else None)
+                             min_separation_m=min_separation_m if options.give_way else None,
+                             failsafe=FailsafeSettings(s.failsafe, s.home))
     return ControlStack(context, options.table, ModeConfig(options.init_timeout_s),
                         observer_time_constant_s=2.0 if options.observer else None,
                         smoothing_time_constant_s=TIME_CONSTANT_S if options.smoothing else None)

@@ -29,6 +29,7 @@ from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
 from swarm import codec
 from swarm.core.sequence import SequenceGate
+from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, leader_kinematics
 from vessel.model.prediction import predict
@@ -40,6 +41,8 @@ FOREIGN_ALERT_EVERY_S = 10.0  # at most one such alert a leader this often [s]
 
 Seen = tuple[PointKinematics, Reference | None, PointKinematics]
 """A leader as the relation sees it, its reference, and its hull as measured (for giving way)."""
+
+FAILSAFE_MODE = Mode.FAILSAFE.value  # a leader sending this mode is not followed (`LeaderSlot._seen`)
 
 
 def seen_leader(state: HullState, accel: BodyAcceleration, ref: Sequence[float] | None, age_s: float,
@@ -156,7 +159,11 @@ class LeaderSlot:
     foreign_mark: tuple[int, float] = (0, -math.inf)  # the gate's foreign count at the window's start, and when
     foreign_told_at: float = -math.inf  # monotonic: the last `leader.foreign` alert
 
-    def _seen(self, s: codec.VesselState, age_s: float) -> Seen:
+    def _seen(self, s: codec.VesselState, age_s: float) -> Seen | None:
+        """The leader as the follower sees it; None for a leader in failsafe, which its followers
+        do not follow (it keeps station or goes home: they fail safe in their turn, the graph down)."""
+        if s.mode == FAILSAFE_MODE:
+            return None
         return seen_leader(s.state, s.accel, s.ref, age_s, self.d_m, self.feedback)
 
     def exact_at(self, seq: int) -> Seen | None:

@@ -49,12 +49,37 @@ class MonitorSettings:
     rejoin_box_m: tuple[float, float, float] = (4.0, 0.5, 1.5)  # rejoined: behind the slot by 0.5-4 m, 1.5 m abeam
 
 
+FAILSAFE_ACTIONS = ("hold", "return", "drift")  # vessel.control.failsafe says what each does
+DEFAULT_FAILSAFE = "hold"
+
+
+@dataclass(frozen=True, slots=True)
+class FailsafeSettings:
+    """The failsafe action (one of FAILSAFE_ACTIONS), the home point [m, NED] of "return" and the
+    highest speed on the way there [m/s], and the station keeping at the end: its dead band [m],
+    speed per metre of distance [1/s] and highest speed [m/s] (`vessel.control.station`)."""
+
+    action: str = DEFAULT_FAILSAFE
+    home: tuple[float, float] | None = None
+    return_speed_mps: float = 0.5
+    dead_band_m: float = 1.0
+    speed_per_m: float = 0.1
+    hold_speed_mps: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.action not in FAILSAFE_ACTIONS:
+            raise ValueError(f"failsafe action {self.action!r} is not one of {', '.join(FAILSAFE_ACTIONS)}")
+        if self.action == "return" and self.home is None:
+            raise ValueError("the failsafe action 'return' needs a home point")
+
+
 @dataclass(frozen=True, slots=True)
 class ControlContext:
     """What a controller factory may draw on: the nominal boat, the relation, the control point
     distance d [m] (its one home is the vessel's settings), the controllers' settings and the
     formation's minimum separation (its home is the formation's checks); `transition`, the path to a
-    new slot when the relation changes (`vessel.control.paths`)."""
+    new slot when the relation changes (`vessel.control.paths`); `failsafe`, what the boat does in
+    failsafe (`vessel.control.failsafe`)."""
 
     params: VesselParams
     spec: FollowSpec
@@ -64,6 +89,7 @@ class ControlContext:
     monitor: MonitorSettings = field(default_factory=MonitorSettings)
     min_separation_m: float | None = None  # the formation's least CG distance [m]; None: none kept
     transition: TransitionSettings = field(default_factory=TransitionSettings)
+    failsafe: FailsafeSettings = field(default_factory=FailsafeSettings)
 
 
 @dataclass(frozen=True, slots=True)
@@ -78,6 +104,8 @@ class ControlInputs:
     hulls: the measured CG kinematics of the fresh leaders that are boats (giving way keeps clear of them).
     at_slot: the mode is entered at the slot, from a manoeuvre that brought the boat there (the
     transition): formation holds the targets from the first tick, with no plan to fly.
+    thrust_allowed: navigation valid, the servo card answering and no abort in force (a failsafe
+    that may not use thrust drifts, `vessel.control.failsafe`).
     """
 
     t: float
@@ -91,6 +119,7 @@ class ControlInputs:
     target: tuple[tuple[float, float], tuple[float, float]] | None = None
     hulls: tuple[PointKinematics, ...] = ()
     at_slot: bool = False
+    thrust_allowed: bool = True
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:
@@ -141,7 +170,7 @@ ControllerFactory = Callable[[ControlContext], Controller]
 
 
 class Neutral:
-    """Thrust off, rudder centred: idle, failsafe, manual."""
+    """Thrust off, rudder centred: idle and manual (and a failsafe that drifts)."""
 
     def __init__(self, context: ControlContext) -> None:
         del context

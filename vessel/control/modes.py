@@ -11,7 +11,8 @@
     transition a new relation switched in while in formation (a new version of the formation):
                a straight path to the new slot, every boat over the same time where it can
                (`vessel.control.transition`), then formation from the slot
-    failsafe   no usable leader, invalid navigation or singular geometry: thrust off, rudder centred
+    failsafe   no usable leader, invalid navigation or singular geometry: the file's failsafe action,
+               hold station by default, or return home, or drift (`vessel.control.failsafe`)
     manual     the card is switched to the radio: command nothing, track, re-seed on return
 
 A vessel the supervisor names to give way (`swarm.core.traffic`: a boat is on a course to pass

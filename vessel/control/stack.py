@@ -201,7 +201,8 @@ class ControlStack:
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
                                fresh if complete else _all_fresh(len(usable)), w_hat, reference, target,
                                (*hulls, *(q for _, q in traffic)) if traffic else hulls,
-                               before is Mode.TRANSITION and mode is Mode.FORMATION)
+                               before is Mode.TRANSITION and mode is Mode.FORMATION,
+                               navigation_ok and actuators_ok and not self.state.latched)
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)

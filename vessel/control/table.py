@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from vessel.control.base import ControllerFactory, Neutral
+from vessel.control.failsafe import Failsafe
 from vessel.control.followers import CourseKeeper, OneLeaderFallback, SlidingModeFollower
 from vessel.control.modes import Mode
 from vessel.control.rejoin import Rejoin
@@ -57,10 +58,12 @@ PAPER = ControlTable(MappingProxyType({
     (Mode.REJOIN, "l-psi"): Rejoin,
     (Mode.TRANSITION, "l-l"): Transition,
     (Mode.TRANSITION, "l-psi"): Transition,
+    (Mode.FAILSAFE, "l-l"): Failsafe,
+    (Mode.FAILSAFE, "l-psi"): Failsafe,
 }))
 """The paper's stack: course keeping at start-up, then the sliding-mode law on the relation, the
-rejoin manoeuvre where that law cannot hold the slot, and the transition to a new slot when the
-relation changes in formation."""
+rejoin manoeuvre where that law cannot hold the slot, the transition to a new slot when the
+relation changes in formation, and the formation file's failsafe action (hold, return or drift)."""
 
 COURSE_KEEPING_ONLY = (PAPER.without(Mode.FORMATION).without(Mode.DEGRADED).without(Mode.REJOIN)
                        .without(Mode.TRANSITION))
