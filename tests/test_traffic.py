@@ -57,9 +57,8 @@ def test_who_gives_way_and_the_hysteresis():
     (a,) = rule.advise(states, {"F1": 200, "F3": 200, "L1": 200})
     assert (a.give_way, a.stand_on, a.seq) == ("F3", "F1", 200) and a.cpa_m == pytest.approx(0.0, abs=1e-9)
     assert a.cpa_in_s == pytest.approx(3.0)
-    # A virtual leader never gives way.
-    (b,) = rule.advise({"L1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F4": (t, _hull(1.0, 0.0, 0.0, 0.5))})
-    assert (b.give_way, b.stand_on) == ("F4", "L1")
+    # A virtual leader is a point of the plan, not a boat: nobody gives way to it, however near.
+    assert rule.advise({"L1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F4": (t, _hull(1.0, 0.0, 0.0, 0.5))}) == []
     # Hysteresis: a pair named once stays named up to the separation plus the release margin (1.6 + 1.0 m).
     rule = TrafficRule(WEDGE)
     apart = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 2.0, 0.0, 0.5))}  # parallel, 2 m
@@ -178,3 +177,25 @@ def test_the_supervisor_names_a_vessel_node_that_then_gives_way_over_zenoh():
             assert f2.last.mode in (Mode.INIT, Mode.REJOIN)  # course keeping or rejoin: both keep clear of F1
         finally:
             run_.close()
+
+
+def test_two_virtual_leaders_on_a_circle_are_no_traffic():
+    """Two virtual leaders on one circle (a 20 s lead-in, 3 deg/s), F1 l-l on both, F2 behind it:
+    the check passes, and F1 flies formation with no advisory (the rule once made it give way to
+    L1, a point, and spend 48 s in rejoin at 2.1 m rms)."""
+    from formation_config.checks import check_formation, has_errors
+    from sim_harness.engine import MODES
+    from sim_harness.metrics import run_metrics
+
+    circle = {"trajectory": "circle", "speed_mps": 0.5, "yaw_rate_deg_s": 3.0, "lead_in_s": 20.0}
+    formation = formation_from_mapping({"fleet": "c2", "rate_hz": 20.0, "leaders": [
+        {"id": "L1", "start": {"x_m": 0.0, "y_m": -1.5}, **circle},
+        {"id": "L2", "start": {"x_m": 0.0, "y_m": 1.5}, **circle}], "vessels": [
+        {"id": "F1", "follow": {"scheme": "l-l", "leaders": ["L1", "L2"], "l_m": [3.0, 3.0], "side": "right"}},
+        {"id": "F2", "follow": {"scheme": "l-psi", "leader": "F1", "l_m": 3.0, "psi_deg": 180.0}}]}, "c2.toml")
+    assert not has_errors(check_formation(formation))
+    result = run(formation, RunSettings(duration_s=120.0))
+    metrics = run_metrics(result)
+    assert metrics["F1"]["rms_error_m"] < 0.10 and metrics["F2"]["rms_error_m"] < 0.10, metrics
+    for vid, s in result.series.items():
+        assert MODES.index(Mode.REJOIN) not in set(s["mode"].tolist()), vid  # no advisory sent it there

@@ -7,9 +7,11 @@ supervisor sees every state, so it predicts each such pair's closest point of ap
 constant velocity over `horizon_s` and, where it is under the formation's minimum separation, names
 one of them to give way:
 
-- a virtual leader never gives way; between two vessels, the deeper one in the graph (the one
-  more hops from the virtual leaders: its slot depends on the other's, rarely the other way round),
-  and between two of the same depth the later one in the formation's file;
+- only vessels take part: a virtual leader is a point of the plan, not a boat, as the formation
+  check has it (`formation_config.checks`: separation is between vessels), so nobody gives way to
+  one; between two vessels, the deeper one in the graph gives way (the one more hops from the
+  virtual leaders: its slot depends on the other's, rarely the other way round), and between two
+  of the same depth the later one in the formation's file;
 - a pair of which one flies a transition and the other a transition or formation is left out: the
   transition's paths were checked for the separation before the version was announced, and a
   constant-velocity prediction would carry a boat past the end of its path;
@@ -117,8 +119,8 @@ class TrafficRule:
         pairs: set[tuple[str, str]] = set()
         for k, a in enumerate(ids):
             for b in ids[k + 1:]:
-                if a not in self._vessels and b not in self._vessels:
-                    continue
+                if a not in self._vessels or b not in self._vessels:
+                    continue  # a virtual leader is a point of the plan, not a boat: nothing to pass
                 pair_modes = {modes.get(a), modes.get(b)}
                 if "transition" in pair_modes and pair_modes <= PLANNED:
                     continue
@@ -137,11 +139,7 @@ class TrafficRule:
         return out
 
     def _give_way(self, a: str, b: str) -> tuple[str, str]:
-        """(give-way, stand-on) of the pair: see the module docstring."""
-        if a not in self._vessels:
-            return b, a
-        if b not in self._vessels:
-            return a, b
+        """(give-way, stand-on) of a pair of vessels: see the module docstring."""
         return (a, b) if self._rank[a] > self._rank[b] else (b, a)
 
 
