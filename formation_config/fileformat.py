@@ -42,7 +42,7 @@ TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
 ORIGIN_KEYS = ("lat", "lon")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
                 "rudder_limit_deg", "max_speed_mps", "leader_feedback", "failsafe")
-CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s")
+CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s", "error_alert_m")
 FOLLOW_KEYS = ("scheme", "leader", "leaders", "l_m", "psi_deg", "side")
 START_KEYS = ("x_m", "y_m", "heading_deg")
 TRAJECTORY_KEYS: dict[str, tuple[str, ...]] = {
@@ -216,6 +216,7 @@ def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:
             checks_table, "collinear_margin_deg", "checks.", math.degrees(plain.collinear_margin_rad))),
         horizon_s=reader.positive(checks_table, "horizon_s", "checks.", plain.horizon_s),
         step_s=reader.positive(checks_table, "step_s", "checks.", plain.step_s),
+        error_alert_m=reader.positive(checks_table, "error_alert_m", "checks.", plain.error_alert_m),
     )
 
 

@@ -96,12 +96,14 @@ class Vessel:
 @dataclass(frozen=True, slots=True)
 class CheckSettings:
     """How strict the checks are: minimum separation [m], collinearity margin [rad], and the horizon
-    [s] and step [s] at which the leaders' planned trajectories are sampled."""
+    [s] and step [s] at which the leaders' planned trajectories are sampled; and at run time, the
+    error [m] a follower in formation may keep for 2 s before its node raises `formation.error`."""
 
     min_separation_m: float = 1.6
     collinear_margin_rad: float = 0.2617993877991494  # 15 deg
     horizon_s: float = 120.0
     step_s: float = 0.5
+    error_alert_m: float = 1.0
 
 
 REPAIR_DELAY_S = 3.0  # default of the file's `repair_delay_s` [s]

@@ -153,3 +153,66 @@ def test_a_wake_comes_once_its_tick_can_go_and_is_taken_by_one_wait() -> None:
     wake.set()
     waiter.join(timeout=10)
     assert woke.is_set()
+
+
+def test_formation_error_is_raised_within_2_5_s_of_a_follower_held_2_m_off_its_slot():
+    """A hull held 2 m to the East of its slot (a line on it: it moves with the slot whatever it is
+    commanded) enters formation and raises `formation.error` once its error has stayed over the
+    file's 1 m for 2 s; freed onto its slot, it says it is back."""
+    from formation_config.instant import body_state
+    from formation_config.steady import steady_at
+    from swarm import codec
+    from swarm.core.boat import HEALTHY, NavigationFix
+    from swarm.core.bus import LoopbackBus
+    from swarm.core.node import NodeCore
+    from tests.formations import base, formation
+    from vessel.model.dynamics import BodyAcceleration, HullState
+
+    f = formation(base())
+    clock = [0.0]
+    offset = [2.0]
+
+    class Held:  # the slot's hull, `offset` metres East of it
+        def read(self) -> NavigationFix:
+            slot = steady_at(f, clock[0])["F1"]
+            return NavigationFix(HullState(slot.cg[0], slot.cg[1] + offset[0], slot.heading, 0.5, 0.0, 0.0),
+                                 BodyAcceleration(0.0, 0.0, 0.0))
+
+        def command(self, command: object) -> None:
+            pass
+
+        def advance(self, dt: float) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+        def health(self) -> object:
+            return HEALTHY
+
+    bus = LoopbackBus()
+    core = NodeCore(f, "F1", Held(), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
+    core.start()
+    bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0)))
+    entered = raised = None
+    for k in range(1600):
+        t = clock[0] = k * core.period
+        for leader in f.leaders:
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(leader.id, k + 1, t,
+                                                                        *body_state(leader.trajectory, t))))
+        report = core.tick()
+        if entered is None and report.mode.value == "formation":
+            entered = t
+        codes = [codec.decode(p, "A").code for p in bus.alerts]
+        if raised is None and "formation.error" in codes:
+            raised = t
+            offset[0] = 0.0  # freed: on its slot from the next tick
+        if raised is not None and codes.count("formation.error") == 2:
+            break
+    core.shutdown()
+    alerts = [codec.decode(p, "A") for p in bus.alerts]
+    off = [a for a in alerts if a.code == "formation.error"]
+    assert entered is not None and raised is not None, [(a.code, a.text) for a in alerts][-5:]
+    assert 2.0 <= raised - entered <= 2.5, (entered, raised)
+    assert off[0].level == "warning" and "m off its slot" in off[0].text and "bound is 1 m" in off[0].text
+    assert len(off) == 2 and off[1].level == "info" and "back within 1 m" in off[1].text

@@ -38,7 +38,7 @@ from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.lockstep import run_lockstep
 from swarm.core.relation import LiveRelation
-from swarm.core.report import act_record, errors, flags_of, shutdown_telemetry, telemetry
+from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
@@ -98,6 +98,7 @@ class NodeCore:
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
         self._last_mode: Mode | None = None
+        self.error_watch = ErrorWatch(formation.checks.error_alert_m)  # `formation.error` (swarm.core.report)
         self._hw_problem = self._hw_cause = ""
         self.last: TickReport | None = None
         self.telemetry_every = formation.telemetry_every  # telemetry on every this many ticks (and mode changes)
@@ -286,6 +287,9 @@ class NodeCore:
                                        traffic=self.traffic.take(fleet_now), filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
         error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
+        off_slot = self.error_watch.update(t, tel.mode, error)
+        if off_slot is not None:
+            self._alert(off_slot[0], "formation.error", off_slot[1])
         ref = None if self.reference is None else to_numbers(self.reference)
         state = None if fix is None else self._state_payload(fix, tel, number, ref)
         if self._note is not None:  # the simulation world records the tick from its act

@@ -1,5 +1,6 @@
-"""What a node says of one tick: the flags of its messages, its errors, its telemetry and the act
-record the simulation world keeps (`swarm.codec` version 5)."""
+"""What a node says of one tick: the flags of its messages, its errors, its telemetry, the act
+record the simulation world keeps (`swarm.codec` version 5), and `ErrorWatch`, the alert of a
+follower that has been off its slot for too long."""
 
 from __future__ import annotations
 
@@ -64,3 +65,39 @@ def shutdown_telemetry(vessel_id: str, number: int, rejected: int) -> codec.Tele
     """The last telemetry of a node that stops: idle, nothing commanded."""
     return codec.Telemetry(vessel_id, number, time.time(), Mode.IDLE.value, "shut down", 0.0, 0.0,
                            NAN2, NAN2, NAN2, NAN2, math.nan, 0, rejected, {}, (0.0, 0.0, 0.0))
+
+
+ERROR_HOLD_S = 2.0  # how long a follower's error may stay over the file's bound before the alert [s]
+WATCHED = (Mode.FORMATION, Mode.DEGRADED)  # the modes that hold a slot (travelling modes do not count)
+
+
+class ErrorWatch:
+    """`formation.error`: a follower in formation (or degraded) whose control point has stayed more
+    than `threshold_m` (the file's `checks.error_alert_m`) from its desired point for `hold_s`
+    raises one warning; one `info` says when it is back within the bound. A crew sees a boat that
+    reports formation but is far from where it should be (a virtual leader that jumped, a stuck
+    rudder, a hull held by a line)."""
+
+    def __init__(self, threshold_m: float, hold_s: float = ERROR_HOLD_S) -> None:
+        self.threshold_m = threshold_m
+        self.hold_s = hold_s
+        self.since: float | None = None  # when the error went over, in the tick's time
+        self.raised = False
+
+    def update(self, t: float, mode: Mode, error: float) -> tuple[str, str] | None:
+        """(level, text) of an alert to raise on this tick, or None."""
+        if mode in WATCHED and error > self.threshold_m:
+            if self.since is None:
+                self.since = t
+            if not self.raised and t - self.since >= self.hold_s - 1e-9:
+                self.raised = True
+                return "warning", (f"{error:.2f} m off its slot for {t - self.since:.1f} s in mode {mode.value} "
+                                   f"(the bound is {self.threshold_m:g} m)")
+            return None
+        self.since = None
+        if not self.raised:
+            return None
+        self.raised = False
+        if mode in WATCHED:
+            return "info", f"back within {self.threshold_m:g} m of its slot"
+        return "info", f"no longer holding a slot (mode {mode.value})"
