@@ -2,9 +2,9 @@
 its subject, a message with the numbers and a hint).
 
 Families (the code's prefix): structure (`formation_config.structure`), singular, realisable,
-zero-dynamics, feasible, separation. The physics families run on the part of the graph that is
-structurally sound, over the steady formation sampled along the leaders' planned trajectories
-(`CheckSettings.horizon_s`, `step_s`).
+zero-dynamics, feasible, separation, fence (`formation_config.fences`). The physics families run
+on the part of the graph that is structurally sound, over the steady formation sampled along the
+leaders' planned trajectories (`CheckSettings.horizon_s`, `step_s`).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from formation_config.fences import check_fence
 from formation_config.model import LL, Formation, Vessel
 from formation_config.steady import Track, evaluation_order, steady_tracks
 from formation_config.structure import Finding, check_structure, error, warning
@@ -223,6 +224,7 @@ def check_formation(formation: Formation) -> list[Finding]:
             findings.extend(check_zero_dynamics(vessel, tracks))
             findings.extend(check_feasible(vessel, tracks))
         findings.extend(check_separation(sound, tracks, settings.min_separation_m))
+        findings.extend(check_fence(formation, tracks, sound))
     return findings
 
 

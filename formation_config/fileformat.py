@@ -32,12 +32,13 @@ from formation_config.trajectories import Circle, StraightLine, Trajectory, Wayp
 from vessel.control.base import DEFAULT_FAILSAFE, FAILSAFE_ACTIONS
 from vessel.control.smc import SlidingModeSettings
 from vessel.errors import InputError
+from vessel.model.fence import Fence
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
 TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz")
-TOP_TABLES = ("origin", "home", "defaults", "checks")
+TOP_TABLES = ("origin", "home", "fence", "defaults", "checks")
 TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
 ORIGIN_KEYS = ("lat", "lon")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
@@ -60,11 +61,12 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "leader_feedback": 0.5, "failsafe": DEFAULT_FAILSAFE,
 }
 HOME_KEYS = ("x_m", "y_m")
+FENCE_KEYS = ("points", "latlon", "margin_m")
 
 
 def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
               base_dir: Path, cache: dict[str, tuple[VesselParams, str]],
-              home: tuple[float, float] | None = None) -> VesselSettings:
+              home: tuple[float, float] | None = None, fence: Fence | None = None) -> VesselSettings:
     merged = dict(base)
     merged.update({k: table[k] for k in SETTING_KEYS if k in table})
     params_name = reader.string(merged, "params", where)
@@ -96,6 +98,7 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         leader_feedback=reader.number(merged, "leader_feedback", where, at_least=0.0, at_most=1.0),
         failsafe=_failsafe(reader, merged, where, home),
         home=home,
+        fence=fence,
     )
 
 
@@ -107,6 +110,39 @@ def _failsafe(reader: TomlReader, merged: Mapping[str, Any], where: str, home: t
     if action == "return" and home is None:
         raise reader.fail(f"{where}failsafe", '"return" needs the file\'s home point: home = { x_m = ..., y_m = ... }.')
     return action
+
+
+def _fence(reader: TomlReader, data: Mapping[str, Any], origin: tuple[float, float] | None) -> Fence | None:
+    table = data.get("fence")
+    if table is None:
+        return None
+    if not isinstance(table, Mapping):
+        raise reader.fail("fence", "must be a table with points (or latlon) and margin_m.")
+    reader.only(table, FENCE_KEYS, "fence.")
+    if ("points" in table) == ("latlon" in table):
+        raise reader.fail("fence", "needs one of points = [[x_m, y_m], ...] or latlon = [[lat, lon], ...].")
+    key = "points" if "points" in table else "latlon"
+    raw = table[key]
+    if not isinstance(raw, list) or not all(isinstance(p, list) and len(p) == 2 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p) for p in raw):
+        raise reader.fail(f"fence.{key}", "must be a list of [number, number] pairs, the corners in order.")
+    corners = [(float(a), float(b)) for a, b in raw]
+    if key == "latlon":
+        if origin is None:
+            raise reader.fail("fence.latlon", "needs the file's [origin] (lat, lon) to place the corners.")
+        corners = [_north_east(lat, lon, origin) for lat, lon in corners]
+    try:
+        return Fence(tuple(corners), reader.positive(table, "margin_m", "fence.", 2.0))
+    except ValueError as exc:
+        raise reader.fail(f"fence.{key}", f"{exc}.") from None
+
+
+def _north_east(lat: float, lon: float, origin: tuple[float, float]) -> tuple[float, float]:
+    """A latitude and longitude [deg] as metres North and East of the origin (WGS84, pymap3d)."""
+    import pymap3d
+
+    north, east, _down = pymap3d.geodetic2ned(lat, lon, 0.0, origin[0], origin[1], 0.0)
+    return float(north), float(east)
 
 
 def _home(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
@@ -245,17 +281,19 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                               f"some of the ticks, not {telemetry:g} times a second.")
     with reader.gather():
         origin = _origin(reader, data)
-    home = None
+    home, fence = None, None
     with reader.gather():
         home = _home(reader, data)
+    with reader.gather():
+        fence = _fence(reader, data, origin)
     cache: dict[str, tuple[VesselParams, str]] = {}
     base = dict(DEFAULT_SETTINGS)
-    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache, home)
+    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache, home, fence)
     with reader.gather():
         defaults_table = reader.table(data, "defaults", "")
         reader.only(defaults_table, SETTING_KEYS, "defaults.")
         merged = {**DEFAULT_SETTINGS, **defaults_table}
-        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache, home)
+        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache, home, fence)
         base = merged  # a broken [defaults] is reported once, not again under every vessel
     with reader.gather():
         checks = _checks(reader, data)
@@ -277,11 +315,11 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                 raise reader.fail(f"{where}follow", "is missing.")
             follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
             settings = (default_settings if not any(k in table for k in SETTING_KEYS)
-                        else _settings(reader, table, base, where, base_dir, cache, home))
+                        else _settings(reader, table, base, where, base_dir, cache, home, fence))
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay,
-                     telemetry)
+                     telemetry, fence)
 
 
 def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:

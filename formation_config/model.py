@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 from formation_config.trajectories import Trajectory
 from vessel.control.base import DEFAULT_FAILSAFE
+from vessel.model.fence import Fence
 from vessel.model.params import VesselParams
 from vessel.model.relation import FollowSpec, Side
 
@@ -71,6 +72,7 @@ class VesselSettings:
     leader_feedback: float = 0.5
     failsafe: str = DEFAULT_FAILSAFE
     home: tuple[float, float] | None = None  # the file's home point [m, NED], where "return" goes
+    fence: Fence | None = None  # the file's geofence (`vessel.model.fence`)
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +123,7 @@ class Formation:
     source: str = "<memory>"
     repair_delay_s: float = REPAIR_DELAY_S  # a leader lost this long: its followers repair the graph
     telemetry_hz: float = TELEMETRY_HZ  # telemetry rate, at most rate_hz (state goes at rate_hz)
+    fence: Fence | None = None  # where the boats may go (`vessel.model.fence`); None: anywhere
 
     @property
     def telemetry_every(self) -> int:

@@ -304,6 +304,8 @@ class NodeCore:
         if changed:
             self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
                         f"mode {tel.mode.value}: {tel.reason}")
+            if tel.mode is Mode.FAILSAFE and tel.reason.startswith("fence:"):
+                self._alert("warning", "fence.breach", tel.reason)  # on the tick of the predicted breach
             self._last_mode = tel.mode
         if tel.sliding_violation:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")

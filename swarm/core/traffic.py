@@ -29,14 +29,13 @@ advisory is given can differ from the in-process engine by the tick on which it 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from formation_config.model import Formation
 from formation_config.steady import evaluation_order
 from vessel.control.giveway import approach
 from vessel.model.dynamics import HullState
-from vessel.model.geometry import PointKinematics
+from vessel.model.geometry import PointKinematics, control_point_velocity
 
 HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
 RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
@@ -71,9 +70,8 @@ class Advisory:
 
 
 def velocity(state: HullState) -> tuple[float, float]:
-    """The CG's velocity over ground [m/s, NED] from the body rates."""
-    c, n = math.cos(state.theta), math.sin(state.theta)
-    return state.u * c - state.v * n, state.u * n + state.v * c
+    """The CG's velocity over ground [m/s, NED] from the body rates (its point at distance 0)."""
+    return control_point_velocity(state, 0.0)
 
 
 def closest_approach(a: HullState, b: HullState, horizon_s: float) -> tuple[float, float]:

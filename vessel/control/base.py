@@ -21,6 +21,7 @@ from vessel.control.paths import TransitionSettings
 from vessel.control.pid import CourseReference, PidGains
 from vessel.control.smc import SlidingModeSettings
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
+from vessel.model.fence import Fence
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
@@ -79,7 +80,8 @@ class ControlContext:
     distance d [m] (its one home is the vessel's settings), the controllers' settings and the
     formation's minimum separation (its home is the formation's checks); `transition`, the path to a
     new slot when the relation changes (`vessel.control.paths`); `failsafe`, what the boat does in
-    failsafe (`vessel.control.failsafe`)."""
+    failsafe (`vessel.control.failsafe`); `fence`, the geofence its predicted CG must keep the
+    margin of (`vessel.model.fence`), or None."""
 
     params: VesselParams
     spec: FollowSpec
@@ -90,6 +92,7 @@ class ControlContext:
     min_separation_m: float | None = None  # the formation's least CG distance [m]; None: none kept
     transition: TransitionSettings = field(default_factory=TransitionSettings)
     failsafe: FailsafeSettings = field(default_factory=FailsafeSettings)
+    fence: Fence | None = None
 
 
 @dataclass(frozen=True, slots=True)

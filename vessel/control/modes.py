@@ -11,7 +11,8 @@
     transition a new relation switched in while in formation (a new version of the formation):
                a straight path to the new slot, every boat over the same time where it can
                (`vessel.control.transition`), then formation from the slot
-    failsafe   no usable leader, invalid navigation or singular geometry: the file's failsafe action,
+    failsafe   no usable leader, invalid navigation, singular geometry or a predicted breach of the
+               geofence (`vessel.model.fence`): the file's failsafe action,
                hold station by default, or return home, or drift (`vessel.control.failsafe`)
     manual     the card is switched to the radio: command nothing, track, re-seed on return
 
@@ -75,6 +76,7 @@ class ModeInputs:
     switched: str = ""  # a new relation is in force from this tick (`ControlStack.switch`): the way to its slot
     transition_done: bool = False  # the transition's path has reached the new slot
     give_way: str = ""  # the supervisor names a boat this vessel must keep clear of ("" when none)
+    breach: str = ""  # the boat's predicted position breaks the geofence's margin ("" when it does not)
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,6 +135,8 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         return _to(state, Mode.FAILSAFE, t, "servo card not answering")
     if not inputs.navigation_ok:
         return _to(state, Mode.FAILSAFE, t, "navigation invalid")
+    if inputs.breach:
+        return _to(state, Mode.FAILSAFE, t, inputs.breach)
     if not any(fresh):
         return _to(state, Mode.FAILSAFE, t, "no fresh leader")
     all_fresh = all(fresh)

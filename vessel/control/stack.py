@@ -23,7 +23,8 @@ from vessel.control.pid import CourseReference
 from vessel.control.smoothing import TIME_CONSTANT_S, RateSmoother
 from vessel.control.table import PAPER, ControlTable
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
-from vessel.model.geometry import PointKinematics, control_point
+from vessel.model.fence import predicted_breach, slot_breach
+from vessel.model.geometry import PointKinematics, control_point, control_point_velocity
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
 from vessel.model.relation import FollowSpec, desired_point
 from vessel.values import quick_init
@@ -192,10 +193,16 @@ class ControlStack:
         rejoin, rejoined = self._slot_checks(t, point, known if complete else (), target,  # type: ignore[arg-type]
                                              relation_checks)
         switched = self._switched(point, target) if self._reenter else ""
+        fence = self.context.fence
+        breach = ""
+        if fence is not None and navigation_ok:  # the CG now and where it goes, and the slot (`vessel.model.fence`)
+            breach = predicted_breach(fence, own.x, own.y, *control_point_velocity(own, 0.0))
+            if not breach and target is not None:
+                breach = slot_breach(fence, *target[0])
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished,
-                                                       _give_way_reason(traffic)),
+                                                       _give_way_reason(traffic), breach),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
