@@ -146,13 +146,19 @@ def _north_east(lat: float, lon: float, origin: tuple[float, float]) -> tuple[fl
 
 
 def _home(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
-    table = data.get("home")
+    return _pair(reader, data, "home", HOME_KEYS, "x_m and y_m (metres North and East of the origin)")
+
+
+def _pair(reader: TomlReader, data: Mapping[str, Any], name: str, keys: tuple[str, str],
+          what: str) -> tuple[float, float] | None:
+    """The two numbers of the optional top table `name` (its keys `keys`), or None without it."""
+    table = data.get(name)
     if table is None:
         return None
     if not isinstance(table, Mapping):
-        raise reader.fail("home", "must be a table with x_m and y_m (metres North and East of the origin).")
-    reader.only(table, HOME_KEYS, "home.")
-    return reader.number(table, "x_m", "home."), reader.number(table, "y_m", "home.")
+        raise reader.fail(name, f"must be a table with {what}.")
+    reader.only(table, keys, f"{name}.")
+    return reader.number(table, keys[0], f"{name}."), reader.number(table, keys[1], f"{name}.")
 
 
 def trajectory_from_table(reader: TomlReader, table: Mapping[str, Any], where: str) -> Trajectory:
@@ -228,17 +234,10 @@ def _follow(reader: TomlReader, table: Mapping[str, Any], where: str) -> Follow:
 
 
 def _origin(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
-    origin_table = data.get("origin")
-    if origin_table is None:
-        return None
-    if not isinstance(origin_table, Mapping):
-        raise reader.fail("origin", "must be a table with lat and lon.")
-    reader.only(origin_table, ORIGIN_KEYS, "origin.")
-    lat = reader.number(origin_table, "lat", "origin.")
-    lon = reader.number(origin_table, "lon", "origin.")
-    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
-        raise reader.fail("origin", f"({lat:g}, {lon:g}) is not a latitude and longitude.")
-    return lat, lon
+    got = _pair(reader, data, "origin", ORIGIN_KEYS, "lat and lon")
+    if got is not None and not (-90.0 <= got[0] <= 90.0 and -180.0 <= got[1] <= 180.0):
+        raise reader.fail("origin", f"({got[0]:g}, {got[1]:g}) is not a latitude and longitude.")
+    return got
 
 
 def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:

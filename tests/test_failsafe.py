@@ -18,11 +18,11 @@ import pytest
 from formation_config.errors import FormationFileError
 from formation_config.fileformat import formation_from_mapping, load_formation
 from formation_config.shapes import generate
-from sim_harness.engine import CHANNELS, MODES, RunResult, RunSettings, run
+from sim_harness.engine import MODES, RunResult, RunSettings, run
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.scenarios import load_scenario, scenario_settings
 from swarm.cli import main
-from tests.zenoh_helpers import ROOT
+from tests.zenoh_helpers import ROOT, assert_series_equal
 from vessel.control.base import NEUTRAL, ControlContext, ControlInputs, FailsafeSettings
 from vessel.control.failsafe import Failsafe
 from vessel.control.modes import Mode
@@ -159,11 +159,7 @@ def test_lockstep_processes_hold_as_the_in_process_engine_does(tmp_path, capsys)
     capsys.readouterr()
     loaded = load_scenario(str(scenario))
     reference = run(loaded.formation, scenario_settings(loaded))
-    data = np.load(out / "series.npz")
-    for vid in reference.series:
-        for channel in CHANNELS:
-            assert np.array_equal(data[f"{vid}/{channel}"], reference.series[vid][channel], equal_nan=True), (
-                vid, channel)
+    assert_series_equal(out / "series.npz", reference)
     for vid in ("F2", "F3"):
         s = reference.series[vid]
         held = (s["t"] > 8.0) & (s["mode"] == FAILSAFE)

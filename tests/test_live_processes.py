@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from formation_config.model import LPsi
-from sim_harness.engine import CHANNELS, MODES, run
+from sim_harness.engine import MODES, run
 from sim_harness.scenarios import load_scenario, scenario_settings
 from swarm.cli import main
+from tests.zenoh_helpers import assert_series_equal
 from vessel.control.modes import Mode
 
 pytestmark = pytest.mark.slow
@@ -51,11 +52,7 @@ def test_an_applied_version_switches_every_node_at_its_time_and_a_bad_one_is_ref
     out = tmp_path / "out"
     assert main(["sim", "run", str(scenario), "--engine", "processes", "--out", str(out), "--json"]) == 0
     capsys.readouterr()
-    data = np.load(out / "series.npz")
-    for vid in reference.series:
-        for channel in CHANNELS:
-            assert np.array_equal(data[f"{vid}/{channel}"], reference.series[vid][channel], equal_nan=True), (
-                vid, channel)
+    assert_series_equal(out / "series.npz", reference)
     for vid in ("F6", "F7"):
         s = reference.series[vid]
         k = int(np.argmin(np.abs(s["t"] - 6.0)))

@@ -17,7 +17,7 @@ from sim_harness.engine import CHANNELS, RunSettings, run
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import built_in
 from swarm.cli import main
-from tests.zenoh_helpers import ROOT, wait_until
+from tests.zenoh_helpers import ROOT, assert_series_equal, wait_until
 
 pytestmark = pytest.mark.slow
 
@@ -176,11 +176,7 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     loaded, settings = settings_from_args(args)
     assert [e.kill for e in settings.events] == [None, "F1", None]
     reference = run(loaded.formation, settings)
-    data = np.load(out / "series.npz")
-    for vid in reference.series:
-        for channel in CHANNELS:
-            assert np.array_equal(data[f"{vid}/{channel}"], reference.series[vid][channel], equal_nan=True), (
-                vid, channel)
+    assert_series_equal(out / "series.npz", reference)
     modes = reference.series["F2"]["mode"]
     from sim_harness.engine import MODES
     from vessel.control.modes import Mode

@@ -76,3 +76,17 @@ def stop_process(p: subprocess.Popen[bytes], timeout_s: float = 5.0) -> None:
         except subprocess.TimeoutExpired:
             p.kill()
             p.wait(timeout=5)
+
+
+def assert_series_equal(npz: Path, reference: object) -> None:
+    """Every channel of every vessel of a processes run's `series.npz` equals the in-process
+    engine's `reference` (a RunResult) to the bit, NaNs where it has NaNs."""
+    import numpy as np
+
+    from sim_harness.engine import CHANNELS
+
+    data = np.load(npz)
+    series = reference.series  # type: ignore[attr-defined]
+    for vid in series:
+        for channel in CHANNELS:
+            assert np.array_equal(data[f"{vid}/{channel}"], series[vid][channel], equal_nan=True), (vid, channel)
