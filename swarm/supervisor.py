@@ -7,7 +7,9 @@ saturation flags (on their rising edge), any two boats closer than the formation
 separation, each pair the traffic rule names (`traffic`: one vessel gives way to another boat, see
 `swarm.core.traffic`; the advisories go out on swarm/<fleet>/traffic), and each new version of
 the formation (`formation.version`: a repair after a loss, or a version applied by the operator;
-`formation.refused` for one it refused), which `swarm.versions` keeps.
+`formation.refused` for one it refused), which `swarm.versions` keeps; and a virtual leader that
+is not where the fleet's plan time puts it (`plan.time`: one started without `--epoch`, which flies
+its plan again from t = 0; `swarm.core.plan_time`), checked every half second in real time.
 
 It is not in the control loop, but it is the one process that sees every boat: each sampling period
 it applies the traffic rule to the fresh states and publishes who gives way to whom. Without it the
@@ -44,12 +46,15 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.core.plan_time import plan_time_problems
 from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
 from swarm.versions import Versions
+from vessel.control.modes import Mode
 
+PLAN_CHECK_EVERY = 10  # ticks between checks of the leaders' plan time (every 0.5 s at 20 Hz)
 ALERTS_KEPT = 1000  # the newest alerts kept in `published_alerts` (the bus has them all)
 FLAG_ALERTS = ((codec.FLAG_SLIDING, "sliding-condition", "sliding condition violated"),
                (codec.FLAG_DET_LOW, "det-margin", "det(b_hat) margin low"),
@@ -118,6 +123,7 @@ class Supervisor:
         self._traffic_version = self.versions.live.version
         self._pub_traffic: Any = None  # declared by `start`
         self._ticks = 0
+        self._plan_problems: set[str] = set()  # virtual leaders off the fleet's plan time (`plan.time`)
 
     def start(self) -> None:
         s, f = self.session, self.fleet
@@ -249,6 +255,8 @@ class Supervisor:
                         self._alert("warning", code, view, f"{view.id}: {text}")
                 view.flags = tel.flags
         self._check_separation()
+        if not self.lockstep and self._ticks % PLAN_CHECK_EVERY == 0:
+            self._check_plan_time()
         if self.traffic_advice and self._ticks % self.formation.telemetry_every == 0:
             self._advise()
         self._ticks += 1
@@ -273,6 +281,19 @@ class Supervisor:
                         self._alert("warning", "separation", a,
                                     f"{pair[0]} and {pair[1]} are {dist:.2f} m apart (minimum {minimum:g} m)")
         self._close_pairs = close
+
+    def _check_plan_time(self) -> None:
+        """`plan.time`: a moving virtual leader that is not where the fleet's plan time puts it
+        (`swarm.core.plan_time`), once while it lasts, and an `info` when it is back."""
+        moving = {v.id: (v.state.t, v.state.state.x, v.state.state.y) for v in self.nodes.values()
+                  if v.kind == "leader" and v.state is not None and not v.stale and v.alive
+                  and v.state.mode != Mode.IDLE.value}
+        problems = plan_time_problems(self.versions.live.current, moving)
+        for leader_id in sorted(set(problems) - self._plan_problems):
+            self._alert("warning", "plan.time", self.nodes[leader_id], problems[leader_id])
+        for leader_id in sorted(self._plan_problems - set(problems)):
+            self._alert("info", "plan.time", self.nodes[leader_id], f"{leader_id} flies the fleet's plan time again")
+        self._plan_problems = set(problems)
 
     def _advise(self) -> None:
         """The traffic rule on the fresh states: the advisories published (when there are any),
