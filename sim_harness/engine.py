@@ -28,7 +28,7 @@ from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_reference
-from swarm.core.traffic import TrafficBook, TrafficRule
+from swarm.core.traffic import LostHulls, TrafficBook, TrafficRule
 from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
@@ -299,6 +299,7 @@ def run(formation: Formation, settings: RunSettings,
     boats = {v.id for v in formation.vessels}
     live = LiveFormation(formation, formation)
     rule, books = TrafficRule(formation), {vid: TrafficBook() for vid in ctls}  # the supervisor's traffic rule
+    lost = LostHulls(formation)  # the hulls of dead vessels, which the rule keeps every boat clear of
     for k in range(world.ticks + 1):
         t = k * dt
         starting = set(ctls) if k == 0 else set()
@@ -363,7 +364,8 @@ def run(formation: Formation, settings: RunSettings,
             world.record_telemetry(vid, t, tel, truth, slots)
         if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
             sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}
-            for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls}):
+            for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls},
+                                        lost.update(sampled, world.dead)):
                 books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
         if progress is not None:
             progress(t)

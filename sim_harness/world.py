@@ -45,7 +45,7 @@ from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from sim_harness.world_events import WORLD_ID, WorldEvents
 from swarm import codec, keys
-from swarm.core.traffic import TrafficRule
+from swarm.core.traffic import LostHulls, TrafficRule
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
 from vessel.control.modes import Mode
@@ -111,6 +111,7 @@ class WorldProcess(WorldEvents):
         # slots that truth and shape errors are taken against, and the version log of the result.
         self.live = LiveFormation(scenario.formation, scenario.formation)
         self._traffic = TrafficRule(scenario.formation)  # lockstep: the supervisor's traffic rule (world_events)
+        self._lost = LostHulls(scenario.formation)  # ... and the dead vessels' hulls it keeps boats clear of
         self.clock_mode = clock
         self.speed_up = speed_up
         self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock

@@ -38,7 +38,7 @@ from sim_harness.engine import SimWorld, leader_samples
 from sim_harness.environment import Event
 from sim_harness.plant import Measurement
 from swarm import codec
-from swarm.core.traffic import Advisory, TrafficRule, describe
+from swarm.core.traffic import Advisory, LostHulls, TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.versions import ask_apply
 from vessel.errors import SwarmError
@@ -62,6 +62,7 @@ class WorldEvents:
     _alerts: Any
     _traffic_pub: Any
     _traffic: TrafficRule  # the supervisor's rule, applied here in lockstep
+    _lost: LostHulls  # the dead vessels' hulls, kept clear of as the supervisor would
 
     def _wait(self, done: Any, what: Any, stop: threading.Event, timeout_s: float) -> None:
         raise NotImplementedError
@@ -78,7 +79,8 @@ class WorldEvents:
             heard = {x.id: (t, body_state_of(samples[x.id])[0]) for x in formation.leaders}
             heard.update({vid: (t, measured[vid].state) for vid in acts if vid not in w.dead})
             heard = {x: v for x, v in heard.items() if x not in w.cut}
-            advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts})
+            advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts},
+                                     self._lost.update(heard, w.dead))
             for a in rule.first_named:
                 self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
                                                           describe(a, rule.separation_m))))

@@ -48,7 +48,7 @@ from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.plan_time import plan_time_problems
 from swarm.core.sequence import SequenceGate
-from swarm.core.traffic import TrafficRule, describe
+from swarm.core.traffic import LostHulls, TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
 from swarm.versions import Versions
@@ -120,6 +120,7 @@ class Supervisor:
         self.versions = Versions(f, self.formation_text, self.wall_clock)
         self._payload = codec.encode(self.versions.message())
         self.traffic = TrafficRule(f)  # who gives way to whom (swarm.core.traffic), every sampling period
+        self.lost_hulls = LostHulls(f)  # the hulls of vessels whose liveliness has gone, kept clear of
         self._traffic_version = self.versions.live.version
         self._pub_traffic: Any = None  # declared by `start`
         self._ticks = 0
@@ -303,9 +304,11 @@ class Supervisor:
             self.traffic.set_formation(live.current)
             self._traffic_version = live.version
         fresh = {v.id: v.state for v in self.nodes.values() if v.state is not None and not v.stale and v.alive}
-        advisories = self.traffic.advise({x: (m.t, m.state) for x, m in fresh.items()},
-                                         {x: m.seq for x, m in fresh.items()},
-                                         {x: m.mode for x, m in fresh.items() if self.nodes[x].kind == "vessel"})
+        heard = {x: (m.t, m.state) for x, m in fresh.items()}
+        gone = {v.id for v in self.nodes.values() if v.kind == "vessel" and not v.alive}
+        advisories = self.traffic.advise(heard, {x: m.seq for x, m in fresh.items()},
+                                         {x: m.mode for x, m in fresh.items() if self.nodes[x].kind == "vessel"},
+                                         self.lost_hulls.update(heard, gone))
         for a in self.traffic.first_named:
             self._alert("warning", "traffic", self.nodes[a.give_way], describe(a, self.traffic.separation_m))
         if advisories and not self._closing and self._pub_traffic is not None:

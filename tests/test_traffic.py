@@ -199,3 +199,28 @@ def test_two_virtual_leaders_on_a_circle_are_no_traffic():
     assert metrics["F1"]["rms_error_m"] < 0.10 and metrics["F2"]["rms_error_m"] < 0.10, metrics
     for vid, s in result.series.items():
         assert MODES.index(Mode.REJOIN) not in set(s["mode"].tolist()), vid  # no advisory sent it there
+
+
+def test_a_lost_hull_is_carried_on_as_it_slows_and_every_boat_gives_way_to_it():
+    """A lost boat's last state: its speed decays with m11/d11 (the distance covered tends to u
+    tau), its distance to keep grows with the time since; the rule names a vessel closing on it,
+    never the hull, and forgets the hull once the boat is heard again."""
+    from swarm.core.traffic import DRIFT_GROWTH_MAX_M, DRIFT_GROWTH_MPS, LostHull, LostHulls
+
+    tau = 7.8 / 20.7  # the paper's boat: m11 / d11 [s]
+    hull = LostHull("F2", 10.0, _hull(0.0, 0.0, 0.0, 0.5), tau)
+    assert hull.at(10.0) == _hull(0.0, 0.0, 0.0, 0.5)
+    later = hull.at(10.0 + 5.0 * tau)
+    assert later.x == pytest.approx(0.5 * tau * (1.0 - math.exp(-5.0)), rel=1e-12) and later.u < 0.5 * 0.01
+    assert hull.bound(10.0, 1.6) == 1.6 and hull.bound(15.0, 1.6) == pytest.approx(1.6 + 5 * DRIFT_GROWTH_MPS)
+    assert hull.bound(1e4, 1.6) == 1.6 + DRIFT_GROWTH_MAX_M
+    lost = LostHulls(WEDGE)
+    t = 20.0
+    heard = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F2": (t, _hull(10.0, 0.0, 0.0, 0.0))}
+    assert lost.update(heard, set()) == {}
+    hulls = lost.update({"F1": heard["F1"]}, {"F2"})  # F2 gone: its last state is a hull
+    assert list(hulls) == ["F2"] and hulls["F2"].state == heard["F2"][1] and hulls["F2"].t == t
+    rule = TrafficRule(WEDGE)
+    (a,) = rule.advise({"F1": (t + 1.0, _hull(7.0, 0.0, 0.0, 0.5))}, {"F1": 7}, None, hulls)  # 3 m short, closing
+    assert (a.give_way, a.stand_on, a.seq) == ("F1", "F2", 7) and a.state.x == pytest.approx(10.0)
+    assert lost.update(heard, set()) == {}  # heard again: a boat, not a hull

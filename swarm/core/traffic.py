@@ -29,6 +29,7 @@ advisory is given can differ from the in-process engine by the tick on which it 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from formation_config.model import Formation
@@ -89,6 +90,55 @@ def _ranks(formation: Formation) -> dict[str, tuple[int, int]]:
     return rank
 
 
+DRIFT_GROWTH_MPS = 0.2  # how fast a lost hull's radius of doubt grows [m/s] (wind and current it is not told of)
+DRIFT_GROWTH_MAX_M = 6.0  # ... up to this much [m]
+
+
+@dataclass(frozen=True, slots=True)
+class LostHull:
+    """A boat that is gone (its computer, its link) while its hull is still there: its last state
+    heard at `t`, carried on as a hull left to itself would go, its speed decaying with the
+    damping's time constant `decay_s` (m11 / d11), and a distance to keep that grows with the time
+    since, for what the prediction does not know (the wind and current on it)."""
+
+    id: str
+    t: float
+    state: HullState
+    decay_s: float
+
+    def at(self, now: float) -> HullState:
+        """The hull's predicted CG state at `now`."""
+        age = max(0.0, now - self.t)
+        s = self.state
+        left = math.exp(-age / self.decay_s)
+        vx, vy = velocity(s)
+        gone = self.decay_s * (1.0 - left)  # the distance at unit speed covered as the speed decays
+        return HullState(s.x + vx * gone, s.y + vy * gone, s.theta, s.u * left, s.v * left, 0.0)
+
+    def bound(self, now: float, separation_m: float) -> float:
+        """The distance every boat keeps from it at `now` [m]."""
+        return separation_m + min(DRIFT_GROWTH_MAX_M, DRIFT_GROWTH_MPS * max(0.0, now - self.t))
+
+
+class LostHulls:
+    """The lost boats of a formation, from the states the traffic rule samples: a vessel's newest
+    sampled state is kept, and while the vessel is lost (`lost`: its computer dead, its liveliness
+    gone) that state is a `LostHull`, until the vessel is heard again. The supervisor, the
+    in-process engine and the lockstep world keep it alike."""
+
+    def __init__(self, formation: Formation) -> None:
+        self._decay = {v.id: v.settings.params.m11 / v.settings.params.d11 for v in formation.vessels}
+        self._last: dict[str, tuple[float, HullState]] = {}
+
+    def update(self, heard: dict[str, tuple[float, HullState]], lost: set[str] | frozenset[str]) -> dict[str, LostHull]:
+        """Keep the vessels' newest `heard` states; the hulls of the `lost` ones, by id."""
+        for vid, got in heard.items():
+            if vid in self._decay and vid not in lost:
+                self._last[vid] = got
+        return {vid: LostHull(vid, *self._last[vid], self._decay[vid]) for vid in sorted(lost)
+                if vid in self._last and vid not in heard}
+
+
 class TrafficRule:
     """The rule with its memory of the pairs in conflict (for the hysteresis) for one formation."""
 
@@ -107,10 +157,11 @@ class TrafficRule:
         self._vessels = {v.id for v in formation.vessels}
 
     def advise(self, states: dict[str, tuple[float, HullState]], seqs: dict[str, int] | None = None,
-               modes: dict[str, str] | None = None) -> list[Advisory]:
+               modes: dict[str, str] | None = None, obstacles: dict[str, LostHull] | None = None) -> list[Advisory]:
         """The advisories for the states sampled now: node id -> (time of the state, CG state), and
         each state's sequence number and, for vessels, mode where known. Nodes not in the formation in force are
-        left out, and so are pairs flying a transition's planned paths (`PLANNED`)."""
+        left out, and so are pairs flying a transition's planned paths (`PLANNED`). `obstacles`, the
+        hulls of lost boats (`LostHulls`): every vessel keeps clear of each, which never gives way."""
         ids = sorted(i for i in states if i in self._rank)
         modes = modes or {}
         out: list[Advisory] = []
@@ -132,6 +183,22 @@ class TrafficRule:
                 give, stand = self._give_way(a, b)
                 t, state = (ta, sa) if stand == a else (tb, sb)
                 out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
+        hulls = list((obstacles or {}).values())
+        for a in ids if hulls else ():
+            if a not in self._vessels:
+                continue
+            ta, sa = states[a]
+            for lost in hulls:
+                if lost.id in states:
+                    continue  # heard again: a boat, not a hull
+                there = lost.at(ta)
+                cpa, when = closest_approach(sa, there, self.horizon_s)
+                pair = (a, lost.id)
+                bound = lost.bound(ta, self.separation_m) + (self.release_margin_m if pair in self._pairs else 0.0)
+                if cpa < bound:
+                    pairs.add(pair)
+                    # Stamped with the give-way vessel's sample (its tick, in lockstep): the hull sends none.
+                    out.append(Advisory(a, lost.id, ta, there, cpa, when, (seqs or {}).get(a, 0)))
         self.first_named = [x for x in out if tuple(sorted((x.give_way, x.stand_on))) not in self._pairs]
         self._pairs = pairs
         return out
