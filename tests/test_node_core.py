@@ -114,6 +114,8 @@ def test_the_core_walks_every_mode_through_the_loopback_bus_without_zenoh():
     assert r["ack_ok"] is True and r["closed"] is True
     assert r["formation_at_s"] < 31.0  # in tune, or at the latest the 30 s init time-out
     assert r["last_error_m"] < 0.1  # it really flew the formation before the leaders fell silent
+    # Failsafe holds station where it began (vessel.control.failsafe); over its first second the
+    # boat is still inside the station's 1 m dead band, where holding is thrust off.
     assert r["zero_in_failsafe"] is True
     codes = [code for code, _ in r["alerts"]]
     assert [c for c in codes if c == "leader.stale"] == ["leader.stale", "leader.stale"]
