@@ -5,6 +5,10 @@ share one origin), or at the `start` command when held, on the leader's own cloc
 is not trusted). Body accelerations are those of motion tangent to the path: u' along the path,
 v' = 0, r' the yaw acceleration.
 
+Started without an epoch (and not held), `swarm leader run` first listens for the fleet's other
+virtual leaders (`join_wait_s`) and takes the plan time of the first one heard moving, so that a
+leader restarted in the field does not fly its plan again from t = 0; alone, it starts now.
+
 A held leader (before its start, and after `stop` or `abort`) stays where it is: it publishes the
 point of its path where it stopped with zero speed, rates and accelerations, a reference that does
 not move and mode idle. A later `start` resumes the path from there.
@@ -26,6 +30,7 @@ from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from swarm import codec, keys
 from swarm.core.commands import refusal
+from swarm.core.plan_time import plan_time_of
 from swarm.session import direct, state_publisher, wait_for_tokens
 from vessel.control.modes import Mode
 from vessel.errors import InputError
@@ -58,6 +63,7 @@ class LeaderNode:
     epoch_wall: float | None = None  # wall-clock seconds of t = 0; None: now, unless held
     held: bool = False
     wall: Callable[[], float] = time.time
+    join_wait_s: float = 0.0  # > 0, with no epoch given: first listen this long for the fleet's plan time
 
     def __post_init__(self) -> None:
         matches = [x for x in self.formation.leaders if x.id == self.leader_id]
@@ -74,11 +80,14 @@ class LeaderNode:
         self._seq = 0
         self.session_epoch = codec.new_epoch()  # this process's session number, in every state
         self.held_t = 0.0  # the trajectory time [s] where the leader holds while epoch_wall is None
+        self.joined: tuple[str, float] | None = None  # (the leader it took the plan time from, its plan time)
         self._lock = threading.Lock()
 
     def start(self, lockstep: bool = False) -> None:
         """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
         f, me = self.formation.fleet, self.leader_id
+        if self.join_wait_s > 0.0 and not self.held and not lockstep:
+            self._join_plan_time()
         self._clock_latest = -1
         self._clock_event = threading.Event()
         if lockstep:
@@ -87,6 +96,40 @@ class LeaderNode:
         self._declared.append(self._pub)
         self._declared.append(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
         self._declared.append(self.session.liveliness().declare_token(keys.alive(f, me)))
+
+    def _join_plan_time(self) -> None:
+        """Take the fleet's plan time from another moving virtual leader, if one is heard within
+        `join_wait_s`: its sender time less its plan time (`swarm.core.plan_time`), so that a
+        leader started again without `--epoch` flies on where the fleet is, not from t = 0."""
+        others = {x.id: x.trajectory for x in self.formation.leaders if x.id != self.leader_id}
+        heard: list[codec.VesselState] = []
+        got = threading.Event()
+
+        def on_state(sample: zenoh.Sample) -> None:
+            node_id = keys.id_from_key(str(sample.key_expr))
+            if node_id not in others or got.is_set():
+                return
+            try:
+                msg = codec.decode(sample.payload.to_bytes(), "S", node_id)
+            except codec.WireError:
+                return
+            if isinstance(msg, codec.VesselState) and msg.mode == Mode.FORMATION.value:
+                heard.append(msg)
+                got.set()
+
+        subs = [self.session.declare_subscriber(keys.state(self.formation.fleet, x), on_state) for x in others]
+        try:
+            got.wait(self.join_wait_s)
+        finally:
+            for sub in subs:
+                with contextlib.suppress(Exception):
+                    sub.undeclare()
+        if heard:
+            msg = heard[0]
+            tau = plan_time_of(others[msg.id], msg.state.x, msg.state.y)
+            with self._lock:
+                self.epoch_wall = msg.t - tau
+            self.joined = (msg.id, tau)
 
     def _on_command(self, query: zenoh.Query) -> None:
         try:

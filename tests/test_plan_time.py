@@ -107,3 +107,40 @@ def test_a_leader_started_without_epoch_beside_the_fleets_is_alerted_over_zenoh(
         finally:
             sub.undeclare()
             run.close()
+
+
+@pytest.mark.slow
+def test_a_leader_started_without_epoch_joins_the_fleets_plan_time():
+    """`swarm leader run` with no --epoch listens for the fleet's other leaders first: L2 started
+    beside L1, which has flown 300 s of its plan, flies on at L1's plan time, and the supervisor
+    has nothing to say; alone (no other leader heard), a leader starts now."""
+    straight = load_formation(STRAIGHT)
+    text = STRAIGHT.read_text()
+    alerts: list[codec.Alert] = []
+    with hub() as h:
+        run = Running()
+        watcher = h.open()
+        sub = watcher.declare_subscriber(keys.alert(straight.fleet, "supervisor"), lambda s: alerts.append(
+            codec.decode(s.payload.to_bytes(), "A")))
+        try:
+            sup = Supervisor(h.open(), straight, text)
+            run.add(sup)
+            l1 = LeaderNode(h.open(), straight, "L1", epoch_wall=time.time() - 300.0)
+            run.add(l1)
+            l2 = LeaderNode(h.open(), straight, "L2", join_wait_s=10.0)
+            run.add(l2)  # start() listens: it returns once L1 is heard
+            assert l2.joined is not None and l2.joined[0] == "L1"
+            assert abs(l2.plan_time() - l1.plan_time()) < 0.1, (l1.plan_time(), l2.plan_time())
+            assert wait_until(lambda: all(sup.nodes[x].state is not None for x in ("L1", "L2")), 20.0)
+            for _ in range(2):  # two of its half-second checks, each on both leaders' states
+                ticks = sup._ticks
+                assert wait_until(lambda t=ticks: sup._ticks >= t + 2 * PLAN_CHECK_EVERY, 20.0)
+            assert not [a for a in alerts if a.code == "plan.time"]
+            alone = LeaderNode(h.open(), load_formation(ROOT / "formation_config" / "examples" / "paper-zigzag.toml"),
+                               "L1", join_wait_s=0.2)
+            alone.start()
+            assert alone.joined is None and alone.plan_time() < 5.0
+            assert not run.errors
+        finally:
+            sub.undeclare()
+            run.close()
