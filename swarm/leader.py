@@ -46,6 +46,7 @@ LOCKSTEP_LEAD_TICKS = 2 * CLOCK_EVERY_TICKS
 # supervisor are present; a leader that hears none this long after its followers are present
 # publishes anyway, so that a first clock lost on the way cannot stall the run.
 LOCKSTEP_FIRST_CLOCK_S = 5.0
+JOIN_WAIT_S = 2.0  # a leader started with no epoch listens this long for the fleet's plan time [s]
 
 
 def _still(ref: tuple[float, ...]) -> tuple[float, ...]:
@@ -64,6 +65,14 @@ class LeaderNode:
     held: bool = False
     wall: Callable[[], float] = time.time
     join_wait_s: float = 0.0  # > 0, with no epoch given: first listen this long for the fleet's plan time
+
+    @classmethod
+    def started(cls, session: zenoh.Session, formation: Formation, leader_id: str, epoch_wall: float | None,
+                held: bool) -> LeaderNode:
+        """The leader as `swarm leader run` starts it: with no epoch and not held, it first listens
+        `JOIN_WAIT_S` for the fleet's plan time (the module docstring)."""
+        join = JOIN_WAIT_S if epoch_wall is None and not held else 0.0
+        return cls(session, formation, leader_id, epoch_wall, held, join_wait_s=join)
 
     def __post_init__(self) -> None:
         matches = [x for x in self.formation.leaders if x.id == self.leader_id]

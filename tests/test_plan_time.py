@@ -3,7 +3,9 @@ alert for a leader that does not fly the fleet's (one restarted without `--epoch
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -11,11 +13,11 @@ import pytest
 from formation_config.fileformat import formation_from_mapping, load_formation
 from swarm import codec, keys
 from swarm.core.plan_time import plan_time_of, plan_time_problems
-from swarm.leader import LeaderNode
+from swarm.leader import JOIN_WAIT_S, LeaderNode
 from swarm.supervisor import PLAN_CHECK_EVERY, Supervisor
 from tests.test_swarm_nodes import Running
 from tests.test_swarm_ops import FakePublisher, FakeSample
-from tests.zenoh_helpers import ROOT, hub, wait_until
+from tests.zenoh_helpers import ROOT, Hub, hub, wait_until
 from vessel.model.dynamics import BodyAcceleration, HullState
 
 STRAIGHT = ROOT / "formation_config" / "examples" / "paper-straight.toml"
@@ -86,27 +88,34 @@ def test_the_supervisor_raises_plan_time_within_half_a_second_and_says_when_it_i
     assert [c[1] for c in codes] == ["warning", "info"] and "again" in codes[1][2]
 
 
-@pytest.mark.slow
-def test_a_leader_started_without_epoch_beside_the_fleets_is_alerted_over_zenoh():
+@contextlib.contextmanager
+def _supervised() -> Iterator[tuple[Hub, Running, Supervisor, list[codec.Alert]]]:
+    """paper-straight's supervisor on a hub, and the alerts it puts, gathered."""
     straight = load_formation(STRAIGHT)
-    text = STRAIGHT.read_text()
     alerts: list[codec.Alert] = []
     with hub() as h:
         run = Running()
-        watcher = h.open()
-        sub = watcher.declare_subscriber(keys.alert(straight.fleet, "supervisor"), lambda s: alerts.append(
+        sub = h.open().declare_subscriber(keys.alert(straight.fleet, "supervisor"), lambda s: alerts.append(
             codec.decode(s.payload.to_bytes(), "A")))
         try:
-            run.add(Supervisor(h.open(), straight, text))
-            run.add(LeaderNode(h.open(), straight, "L1", epoch_wall=time.time() - 300.0))  # the fleet's plan
-            run.add(LeaderNode(h.open(), straight, "L2"))  # started now: no --epoch
-            assert wait_until(lambda: any(a.code == "plan.time" for a in alerts), 30.0), [a.code for a in alerts]
-            alert = next(a for a in alerts if a.code == "plan.time")
-            assert alert.level == "warning" and alert.text.startswith("L2 is ") and "L1 t = 30" in alert.text
+            sup = Supervisor(h.open(), straight, STRAIGHT.read_text())
+            run.add(sup)
+            yield h, run, sup, alerts
             assert not run.errors
         finally:
             sub.undeclare()
             run.close()
+
+
+@pytest.mark.slow
+def test_a_leader_started_without_epoch_beside_the_fleets_is_alerted_over_zenoh():
+    straight = load_formation(STRAIGHT)
+    with _supervised() as (h, run, _sup, alerts):
+        run.add(LeaderNode(h.open(), straight, "L1", epoch_wall=time.time() - 300.0))  # the fleet's plan
+        run.add(LeaderNode(h.open(), straight, "L2"))  # started now: no --epoch, and not listening
+        assert wait_until(lambda: any(a.code == "plan.time" for a in alerts), 30.0), [a.code for a in alerts]
+        alert = next(a for a in alerts if a.code == "plan.time")
+        assert alert.level == "warning" and alert.text.startswith("L2 is ") and "L1 t = 30" in alert.text
 
 
 @pytest.mark.slow
@@ -115,32 +124,22 @@ def test_a_leader_started_without_epoch_joins_the_fleets_plan_time():
     beside L1, which has flown 300 s of its plan, flies on at L1's plan time, and the supervisor
     has nothing to say; alone (no other leader heard), a leader starts now."""
     straight = load_formation(STRAIGHT)
-    text = STRAIGHT.read_text()
-    alerts: list[codec.Alert] = []
-    with hub() as h:
-        run = Running()
-        watcher = h.open()
-        sub = watcher.declare_subscriber(keys.alert(straight.fleet, "supervisor"), lambda s: alerts.append(
-            codec.decode(s.payload.to_bytes(), "A")))
-        try:
-            sup = Supervisor(h.open(), straight, text)
-            run.add(sup)
-            l1 = LeaderNode(h.open(), straight, "L1", epoch_wall=time.time() - 300.0)
-            run.add(l1)
-            l2 = LeaderNode(h.open(), straight, "L2", join_wait_s=10.0)
-            run.add(l2)  # start() listens: it returns once L1 is heard
-            assert l2.joined is not None and l2.joined[0] == "L1"
-            assert abs(l2.plan_time() - l1.plan_time()) < 0.1, (l1.plan_time(), l2.plan_time())
-            assert wait_until(lambda: all(sup.nodes[x].state is not None for x in ("L1", "L2")), 20.0)
-            for _ in range(2):  # two of its half-second checks, each on both leaders' states
-                ticks = sup._ticks
-                assert wait_until(lambda t=ticks: sup._ticks >= t + 2 * PLAN_CHECK_EVERY, 20.0)
-            assert not [a for a in alerts if a.code == "plan.time"]
-            alone = LeaderNode(h.open(), load_formation(ROOT / "formation_config" / "examples" / "paper-zigzag.toml"),
-                               "L1", join_wait_s=0.2)
-            alone.start()
-            assert alone.joined is None and alone.plan_time() < 5.0
-            assert not run.errors
-        finally:
-            sub.undeclare()
-            run.close()
+    with _supervised() as (h, run, sup, alerts):
+        l1 = LeaderNode(h.open(), straight, "L1", epoch_wall=time.time() - 300.0)
+        run.add(l1)
+        l2 = LeaderNode(h.open(), straight, "L2", join_wait_s=10.0)
+        run.add(l2)  # start() listens: it returns once L1 is heard
+        assert l2.joined is not None and l2.joined[0] == "L1"
+        assert abs(l2.plan_time() - l1.plan_time()) < 0.1, (l1.plan_time(), l2.plan_time())
+        assert wait_until(lambda: all(sup.nodes[x].state is not None for x in ("L1", "L2")), 20.0)
+        for _ in range(2):  # two of its half-second checks, each on both leaders' states
+            ticks = sup._ticks
+            assert wait_until(lambda t=ticks: sup._ticks >= t + 2 * PLAN_CHECK_EVERY, 20.0)
+        assert not [a for a in alerts if a.code == "plan.time"]
+        zigzag = load_formation(ROOT / "formation_config" / "examples" / "paper-zigzag.toml")
+        assert LeaderNode.started(h.open(), zigzag, "L1", None, False).join_wait_s == JOIN_WAIT_S  # `leader run`
+        assert LeaderNode.started(h.open(), zigzag, "L1", 5.0, False).join_wait_s == 0.0  # an epoch given
+        assert LeaderNode.started(h.open(), zigzag, "L1", None, True).join_wait_s == 0.0  # held: its own start
+        alone = LeaderNode(h.open(), zigzag, "L1", join_wait_s=0.2)
+        alone.start()
+        assert alone.joined is None and alone.plan_time() < 5.0

@@ -39,7 +39,6 @@ from swarm.world_link import WorldLink
 from vessel.errors import InputError
 
 COMMANDS = ("start", "hold", "stop", "abort")
-JOIN_WAIT_S = 2.0  # `leader run` without --epoch: how long it listens for the fleet's plan time [s]
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
@@ -138,8 +137,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     lrun.add_argument("--formation", required=True, metavar="FILE")
     lrun.add_argument("--id", required=True)
     lrun.add_argument("--hold", action="store_true", help="stay at t = 0 until 'swarm cmd start'")
-    lrun.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] of t = 0 (without it: the plan "
-                      "time of another moving leader of the fleet, heard within 2 s, else now)")
+    lrun.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] of t = 0 (else the fleet's, or now)")
     lrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                       help="lockstep: publish tick k when the world's clock says k")
     add_zenoh_arguments(lrun)
@@ -274,8 +272,7 @@ def run_leader(args: argparse.Namespace) -> int:
     options = options_from_args(args)
     if args.clock == "lockstep":
         return serve(options, lambda s: _LockstepLeader(LeaderNode(s, formation, args.id, 0.0)))
-    join = JOIN_WAIT_S if args.epoch is None and not args.hold else 0.0  # the fleet's plan time, if it flies
-    return serve(options, lambda s: LeaderNode(s, formation, args.id, args.epoch, args.hold, join_wait_s=join))
+    return serve(options, lambda s: LeaderNode.started(s, formation, args.id, args.epoch, args.hold))
 
 
 def run_supervisor(args: argparse.Namespace) -> int:
