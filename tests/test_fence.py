@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from formation_config.checks import check_formation
@@ -140,7 +141,10 @@ def test_a_fleet_flying_at_a_fence_holds_short_of_it():
     s = run(formation, RunSettings(duration_s=150.0, environment=EnvironmentSpec(2.0))).series["F1"]
     fence = formation.fence
     assert fence is not None
-    assert MODES.index(Mode.FAILSAFE) in set(s["mode"].tolist())
+    failsafe = s["mode"] == MODES.index(Mode.FAILSAFE)
+    assert failsafe.any()
+    entries = int(np.sum(failsafe[1:] & ~failsafe[:-1]))
+    assert entries == 1, entries  # held until 1 m clear of the margin: no flipping at the bound
     assert min(clearance(fence, x, y) for x, y in zip(s["x"], s["y"], strict=True)) > 1.0  # short of it
 
 

@@ -23,6 +23,7 @@ from vessel.control.pid import CourseReference
 from vessel.control.smoothing import TIME_CONSTANT_S, RateSmoother
 from vessel.control.table import PAPER, ControlTable
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
+from vessel.model.fence import RELEASE_M as FENCE_RELEASE_M
 from vessel.model.fence import predicted_breach, slot_breach
 from vessel.model.geometry import PointKinematics, control_point, control_point_velocity
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
@@ -112,6 +113,7 @@ class ControlStack:
         self.smoother = (RateSmoother(self.smoothing_time_constant_s) if self.smoothing_time_constant_s
                          else None)
         self._applied = ActuatorCommand(0.0, 0.0)
+        self._fenced = False  # stopped by the fence: released only RELEASE_M clear of its margin
         self._reset_relation()
 
     def _configure(self) -> None:
@@ -196,9 +198,11 @@ class ControlStack:
         fence = self.context.fence
         breach = ""
         if fence is not None and navigation_ok:  # the CG now and where it goes, and the slot (`vessel.model.fence`)
-            breach = predicted_breach(fence, own.x, own.y, *control_point_velocity(own, 0.0))
+            margin = fence.margin_m + (FENCE_RELEASE_M if self._fenced else 0.0)
+            breach = predicted_breach(fence, own.x, own.y, *control_point_velocity(own, 0.0), margin_m=margin)
             if not breach and target is not None:
-                breach = slot_breach(fence, *target[0])
+                breach = slot_breach(fence, *target[0], margin_m=margin)
+            self._fenced = bool(breach)
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished,

@@ -5,7 +5,9 @@ be simple (its edges do not cross). `clearance` is the signed distance of a poin
 boundary: positive inside, negative outside. A point is clear of the fence where its clearance is
 at least the margin. A boat stops following (the failsafe mode) while its CG, now or as predicted
 `PREDICT_S` ahead at constant velocity, or its slot is not clear (`predicted_breach`,
-`slot_breach`): it does not fly on towards a slot it must not reach. The geometry is shapely's (a
+`slot_breach`), and follows again only once both are `RELEASE_M` clear of the margin (so that it
+does not flip between following and holding at the bound): it does not fly on towards a slot it
+must not reach. The geometry is shapely's (a
 prepared polygon, built once per fence), which the formation check uses over the plan's samples
 too (`formation_config.fences`).
 """
@@ -19,6 +21,7 @@ import shapely
 from shapely.geometry import Polygon
 
 PREDICT_S = 5.0  # how far ahead a boat predicts its CG for the fence [s] (constant velocity)
+RELEASE_M = 1.0  # a boat stopped by the fence follows again only this much clear of its margin [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,21 +54,25 @@ def clearance(fence: Fence, x: float, y: float) -> float:
 
 
 def predicted_breach(fence: Fence, x: float, y: float, vx: float, vy: float,
-                     horizon_s: float = PREDICT_S) -> str:
-    """Why a CG at (x, y) moving at (vx, vy) [m/s] breaks the fence's margin within `horizon_s`
-    ("" when it does not): checked now and at the end of the horizon, at constant velocity."""
+                     horizon_s: float = PREDICT_S, margin_m: float | None = None) -> str:
+    """Why a CG at (x, y) moving at (vx, vy) [m/s] breaks the fence's margin (or `margin_m`)
+    within `horizon_s` ("" when it does not): checked now and at the end of the horizon, at
+    constant velocity."""
+    margin = fence.margin_m if margin_m is None else margin_m
     for ahead in (0.0, horizon_s):
         c = clearance(fence, x + vx * ahead, y + vy * ahead)
-        if c < fence.margin_m:
+        if c < margin:
             where = f"{abs(c):.2f} m {'inside' if c >= 0.0 else 'outside'}"
             when = "now" if ahead == 0.0 else f"in {ahead:.0f} s"
-            return f"fence: {where} it {when} (margin {fence.margin_m:g} m)"
+            return f"fence: {where} it {when} (margin {margin:g} m)"
     return ""
 
 
-def slot_breach(fence: Fence, x: float, y: float) -> str:
-    """Why a slot (a desired point) at (x, y) is no place to go ("" when it keeps the margin)."""
+def slot_breach(fence: Fence, x: float, y: float, margin_m: float | None = None) -> str:
+    """Why a slot (a desired point) at (x, y) is no place to go ("" when it keeps the margin, or
+    `margin_m`)."""
+    margin = fence.margin_m if margin_m is None else margin_m
     c = clearance(fence, x, y)
-    if c >= fence.margin_m:
+    if c >= margin:
         return ""
-    return f"fence: its slot is {abs(c):.2f} m {'inside' if c >= 0.0 else 'outside'} it (margin {fence.margin_m:g} m)"
+    return f"fence: its slot is {abs(c):.2f} m {'inside' if c >= 0.0 else 'outside'} it (margin {margin:g} m)"
