@@ -28,12 +28,27 @@ TOLERANCE_M = 1.0
 LAG_S = 0.25
 
 
+# The coarse samples of each trajectory searched, by its identity: a plan does not change, and the
+# supervisor looks every half second (sampling 28,800 points is most of a search's cost).
+_COARSE: dict[int, tuple[Trajectory, float, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _coarse(trajectory: Trajectory, span_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    kept = _COARSE.get(id(trajectory))
+    if kept is None or kept[0] is not trajectory or kept[1] != span_s:
+        t = np.arange(0.0, span_s + SEARCH_STEP_S, SEARCH_STEP_S)
+        p = trajectory.sample(t)
+        if len(_COARSE) > 64:  # formations come and go in a long-lived process: keep the newest few
+            _COARSE.clear()
+        kept = _COARSE[id(trajectory)] = (trajectory, span_s, t, np.asarray(p.x), np.asarray(p.y))
+    return kept[2], kept[3], kept[4]
+
+
 def plan_time_of(trajectory: Trajectory, x: float, y: float, span_s: float = SEARCH_SPAN_S) -> float:
     """The plan time [s] at which `trajectory` passes nearest to (x, y) within [0, span_s] (the
     earliest such time, on a path that comes back to the same place)."""
-    coarse = np.arange(0.0, span_s + SEARCH_STEP_S, SEARCH_STEP_S)
-    p = trajectory.sample(coarse)
-    distance = np.hypot(p.x - x, p.y - y)
+    coarse, cx, cy = _coarse(trajectory, span_s)
+    distance = np.hypot(cx - x, cy - y)
     # The earliest of the nearest: a circle passes the same place once a lap.
     best = float(coarse[int(np.argmax(distance <= distance.min() + 1e-3))])
     fine = np.arange(max(0.0, best - SEARCH_STEP_S), best + SEARCH_STEP_S + REFINE_STEP_S, REFINE_STEP_S)
