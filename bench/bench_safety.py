@@ -56,9 +56,19 @@ def one(shape: str, kill: str | None, from_deg: float) -> dict[str, Any]:
                 best = (float(d[k]), f"{a}-{b}", float(s[a]["t"][after][k]))
     metrics = run_metrics(result)
     ends = [m["error_end_m"] for v, m in metrics.items() if v != kill and m["error_end_m"] is not None]
+    # How long after the repair the last remaining follower was last more than 0.10 m off its slot.
+    repaired = (KILL_AT_S if kill else 20.0) + formation.repair_delay_s
+    late = 0.0
+    for v in ids:
+        if v == kill or not v.startswith("F"):
+            continue
+        off = (s[v]["t"] >= repaired) & ~(np.asarray(s[v]["error"]) <= 0.10)
+        if off.any():
+            late = max(late, float(s[v]["t"][off][-1]) - repaired)
     return {"shape": shape, "kill": kill, "from_deg": from_deg, "closest_m": round(best[0], 3), "pair": best[1],
             "at_s": round(best[2], 2), "with_dead_hull": bool(kill) and kill in best[1].split("-"),
-            "worst_end_error_m": round(max(ends), 3) if ends else None}
+            "worst_end_error_m": round(max(ends), 3) if ends else None,
+            "back_under_0_10_m_after_repair_s": round(late, 2)}
 
 
 def main() -> None:
@@ -96,7 +106,9 @@ def main() -> None:
             "killed_closest_m": worst["closest_m"], "worst_run": worst,
             "runs_under_1_6_m": sum(r["closest_m"] < 1.6 for r in killed), "runs": len(killed),
             "runs_under_1_6_m_with_the_dead_hull": sum(r["closest_m"] < 1.6 and r["with_dead_hull"] for r in killed),
-            "worst_end_error_m": max(r["worst_end_error_m"] or 0.0 for r in killed)}
+            "worst_end_error_m": max(r["worst_end_error_m"] or 0.0 for r in killed),
+            "latest_back_under_0_10_m_after_repair_s": max(r["back_under_0_10_m_after_repair_s"] for r in killed),
+            "runs_not_back_within_60_s": sum(r["back_under_0_10_m_after_repair_s"] > 60.0 for r in killed)}
     print(json.dumps(report, indent=1))
 
 

@@ -14,7 +14,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from formation_config.fences import check_fence
+from formation_config.fences import check_fence, check_hazards
 from formation_config.model import LL, Formation, Vessel
 from formation_config.steady import Track, evaluation_order, steady_tracks
 from formation_config.structure import Finding, check_structure, error, warning
@@ -225,6 +225,7 @@ def check_formation(formation: Formation) -> list[Finding]:
             findings.extend(check_feasible(vessel, tracks))
         findings.extend(check_separation(sound, tracks, settings.min_separation_m))
         findings.extend(check_fence(formation, tracks, sound))
+        findings.extend(check_hazards(formation, tracks, sound))
     return findings
 
 

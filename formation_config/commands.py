@@ -27,7 +27,6 @@ from formation_config.checks import Finding, check_formation, has_errors
 from formation_config.fileformat import (
     CHECK_KEYS,
     FOLLOW_KEYS,
-    ORIGIN_KEYS,
     SETTING_KEYS,
     START_KEYS,
     TOP_VALUES,
@@ -35,6 +34,7 @@ from formation_config.fileformat import (
     load_formation,
 )
 from formation_config.model import Formation
+from formation_config.places import ORIGIN_KEYS
 from formation_config.shapes import SHAPES
 from formation_config.steady import steady_at
 from formation_config.text import table

@@ -28,22 +28,23 @@ from formation_config.model import (
     Vessel,
     VesselSettings,
 )
+from formation_config.places import read_fence, read_hazards, read_home, read_origin
 from formation_config.trajectories import Circle, StraightLine, Trajectory, Waypoints, ZigZag
 from vessel.control.base import DEFAULT_FAILSAFE, FAILSAFE_ACTIONS
 from vessel.control.smc import SlidingModeSettings
 from vessel.errors import InputError
 from vessel.model.fence import Fence
+from vessel.model.hazards import Hazard
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
 TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz")
 TOP_TABLES = ("origin", "home", "fence", "defaults", "checks")
-TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "leaders", "vessels")
-ORIGIN_KEYS = ("lat", "lon")
+TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "hazards", "leaders", "vessels")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
                 "rudder_limit_deg", "max_speed_mps", "leader_feedback", "failsafe")
-CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s", "error_alert_m")
+CHECK_KEYS = ("min_separation_m", "collinear_margin_deg", "horizon_s", "step_s", "error_alert_m", "lost_drift_mps")
 FOLLOW_KEYS = ("scheme", "leader", "leaders", "l_m", "psi_deg", "side")
 START_KEYS = ("x_m", "y_m", "heading_deg")
 TRAJECTORY_KEYS: dict[str, tuple[str, ...]] = {
@@ -60,13 +61,12 @@ DEFAULT_SETTINGS: dict[str, Any] = {
     "eta_mps2": _SMC.eta_mps2, "max_disturbance_n": list(_SMC.max_disturbance_n), "max_speed_mps": 1.0,
     "leader_feedback": 0.5, "failsafe": DEFAULT_FAILSAFE,
 }
-HOME_KEYS = ("x_m", "y_m")
-FENCE_KEYS = ("points", "latlon", "margin_m")
 
 
 def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, Any], where: str,
               base_dir: Path, cache: dict[str, tuple[VesselParams, str]],
-              home: tuple[float, float] | None = None, fence: Fence | None = None) -> VesselSettings:
+              home: tuple[float, float] | None = None, fence: Fence | None = None,
+              hazards: tuple[Hazard, ...] = ()) -> VesselSettings:
     merged = dict(base)
     merged.update({k: table[k] for k in SETTING_KEYS if k in table})
     params_name = reader.string(merged, "params", where)
@@ -99,6 +99,7 @@ def _settings(reader: TomlReader, table: Mapping[str, Any], base: Mapping[str, A
         failsafe=_failsafe(reader, merged, where, home),
         home=home,
         fence=fence,
+        hazards=hazards,
     )
 
 
@@ -110,55 +111,6 @@ def _failsafe(reader: TomlReader, merged: Mapping[str, Any], where: str, home: t
     if action == "return" and home is None:
         raise reader.fail(f"{where}failsafe", '"return" needs the file\'s home point: home = { x_m = ..., y_m = ... }.')
     return action
-
-
-def _fence(reader: TomlReader, data: Mapping[str, Any], origin: tuple[float, float] | None) -> Fence | None:
-    table = data.get("fence")
-    if table is None:
-        return None
-    if not isinstance(table, Mapping):
-        raise reader.fail("fence", "must be a table with points (or latlon) and margin_m.")
-    reader.only(table, FENCE_KEYS, "fence.")
-    if ("points" in table) == ("latlon" in table):
-        raise reader.fail("fence", "needs one of points = [[x_m, y_m], ...] or latlon = [[lat, lon], ...].")
-    key = "points" if "points" in table else "latlon"
-    raw = table[key]
-    if not isinstance(raw, list) or not all(isinstance(p, list) and len(p) == 2 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in p) for p in raw):
-        raise reader.fail(f"fence.{key}", "must be a list of [number, number] pairs, the corners in order.")
-    corners = [(float(a), float(b)) for a, b in raw]
-    if key == "latlon":
-        if origin is None:
-            raise reader.fail("fence.latlon", "needs the file's [origin] (lat, lon) to place the corners.")
-        corners = [_north_east(lat, lon, origin) for lat, lon in corners]
-    try:
-        return Fence(tuple(corners), reader.positive(table, "margin_m", "fence.", 2.0))
-    except ValueError as exc:
-        raise reader.fail(f"fence.{key}", f"{exc}.") from None
-
-
-def _north_east(lat: float, lon: float, origin: tuple[float, float]) -> tuple[float, float]:
-    """A latitude and longitude [deg] as metres North and East of the origin (WGS84, pymap3d)."""
-    import pymap3d
-
-    north, east, _down = pymap3d.geodetic2ned(lat, lon, 0.0, origin[0], origin[1], 0.0)
-    return float(north), float(east)
-
-
-def _home(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
-    return _pair(reader, data, "home", HOME_KEYS, "x_m and y_m (metres North and East of the origin)")
-
-
-def _pair(reader: TomlReader, data: Mapping[str, Any], name: str, keys: tuple[str, str],
-          what: str) -> tuple[float, float] | None:
-    """The two numbers of the optional top table `name` (its keys `keys`), or None without it."""
-    table = data.get(name)
-    if table is None:
-        return None
-    if not isinstance(table, Mapping):
-        raise reader.fail(name, f"must be a table with {what}.")
-    reader.only(table, keys, f"{name}.")
-    return reader.number(table, keys[0], f"{name}."), reader.number(table, keys[1], f"{name}.")
 
 
 def trajectory_from_table(reader: TomlReader, table: Mapping[str, Any], where: str) -> Trajectory:
@@ -233,13 +185,6 @@ def _follow(reader: TomlReader, table: Mapping[str, Any], where: str) -> Follow:
     return LL(leaders, tuple(reader.numbers(table, "l_m", where)), side)  # type: ignore[arg-type]
 
 
-def _origin(reader: TomlReader, data: Mapping[str, Any]) -> tuple[float, float] | None:
-    got = _pair(reader, data, "origin", ORIGIN_KEYS, "lat and lon")
-    if got is not None and not (-90.0 <= got[0] <= 90.0 and -180.0 <= got[1] <= 180.0):
-        raise reader.fail("origin", f"({got[0]:g}, {got[1]:g}) is not a latitude and longitude.")
-    return got
-
-
 def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:
     checks_table = reader.table(data, "checks", "")
     reader.only(checks_table, CHECK_KEYS, "checks.")
@@ -252,6 +197,8 @@ def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:
         horizon_s=reader.positive(checks_table, "horizon_s", "checks.", plain.horizon_s),
         step_s=reader.positive(checks_table, "step_s", "checks.", plain.step_s),
         error_alert_m=reader.positive(checks_table, "error_alert_m", "checks.", plain.error_alert_m),
+        lost_drift_mps=(reader.positive(checks_table, "lost_drift_mps", "checks.")
+                        if "lost_drift_mps" in checks_table else None),
     )
 
 
@@ -279,20 +226,22 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
             raise reader.fail("telemetry_hz", f"must be at most rate_hz ({rate:g} Hz): telemetry goes out on "
                               f"some of the ticks, not {telemetry:g} times a second.")
     with reader.gather():
-        origin = _origin(reader, data)
-    home, fence = None, None
+        origin = read_origin(reader, data)
+    home, fence, hazards = None, None, ()
     with reader.gather():
-        home = _home(reader, data)
+        home = read_home(reader, data)
     with reader.gather():
-        fence = _fence(reader, data, origin)
+        fence = read_fence(reader, data, origin)
+    with reader.gather():
+        hazards = read_hazards(reader, data, origin)
     cache: dict[str, tuple[VesselParams, str]] = {}
     base = dict(DEFAULT_SETTINGS)
-    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache, home, fence)
+    default_settings = _settings(reader, {}, base, "defaults.", base_dir, cache, home, fence, hazards)
     with reader.gather():
         defaults_table = reader.table(data, "defaults", "")
         reader.only(defaults_table, SETTING_KEYS, "defaults.")
         merged = {**DEFAULT_SETTINGS, **defaults_table}
-        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache, home, fence)
+        default_settings = _settings(reader, {}, merged, "defaults.", base_dir, cache, home, fence, hazards)
         base = merged  # a broken [defaults] is reported once, not again under every vessel
     with reader.gather():
         checks = _checks(reader, data)
@@ -314,11 +263,11 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                 raise reader.fail(f"{where}follow", "is missing.")
             follow = _follow(reader, reader.table(table, "follow", where), f"{where}follow.")
             settings = (default_settings if not any(k in table for k in SETTING_KEYS)
-                        else _settings(reader, table, base, where, base_dir, cache, home, fence))
+                        else _settings(reader, table, base, where, base_dir, cache, home, fence, hazards))
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay,
-                     telemetry, fence)
+                     telemetry, fence, hazards)
 
 
 def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:

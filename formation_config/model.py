@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from formation_config.trajectories import Trajectory
 from vessel.control.base import DEFAULT_FAILSAFE
 from vessel.model.fence import Fence
+from vessel.model.hazards import Hazard
 from vessel.model.params import VesselParams
 from vessel.model.relation import FollowSpec, Side
 
@@ -73,6 +74,7 @@ class VesselSettings:
     failsafe: str = DEFAULT_FAILSAFE
     home: tuple[float, float] | None = None  # the file's home point [m, NED], where "return" goes
     fence: Fence | None = None  # the file's geofence (`vessel.model.fence`)
+    hazards: tuple[Hazard, ...] = ()  # the file's fixed hazards (`vessel.model.hazards`)
 
 
 @dataclass(frozen=True, slots=True)
@@ -99,13 +101,17 @@ class Vessel:
 class CheckSettings:
     """How strict the checks are: minimum separation [m], collinearity margin [rad], and the horizon
     [s] and step [s] at which the leaders' planned trajectories are sampled; and at run time, the
-    error [m] a follower in formation may keep for 2 s before its node raises `formation.error`."""
+    error [m] a follower in formation may keep for 2 s before its node raises `formation.error`,
+    and the speed [m/s] at which a lost boat's hull may drift from where it is predicted to be (the
+    room every boat keeps from it grows at this rate); None: worked out from the hull's damping and
+    its disturbance estimate, or the largest disturbance its gains are built for (docs/model.md)."""
 
     min_separation_m: float = 1.6
     collinear_margin_rad: float = 0.2617993877991494  # 15 deg
     horizon_s: float = 120.0
     step_s: float = 0.5
     error_alert_m: float = 1.0
+    lost_drift_mps: float | None = None
 
 
 REPAIR_DELAY_S = 3.0  # default of the file's `repair_delay_s` [s]
@@ -124,6 +130,7 @@ class Formation:
     repair_delay_s: float = REPAIR_DELAY_S  # a leader lost this long: its followers repair the graph
     telemetry_hz: float = TELEMETRY_HZ  # telemetry rate, at most rate_hz (state goes at rate_hz)
     fence: Fence | None = None  # where the boats may go (`vessel.model.fence`); None: anywhere
+    hazards: tuple[Hazard, ...] = ()  # what no boat may come near (`vessel.model.hazards`)
 
     @property
     def telemetry_every(self) -> int:

@@ -28,7 +28,8 @@ from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_reference
-from swarm.core.traffic import LostHulls, TrafficBook, TrafficRule
+from swarm.core.lost import LostHulls
+from swarm.core.traffic import TrafficBook, TrafficRule
 from swarm.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
@@ -287,6 +288,13 @@ def _seen(views: dict[tuple[str, float], Seen], published: Published, formation:
     return got
 
 
+def _forces(ctls: dict[str, ControlStack], sampled: Mapping[str, object]) -> dict[str, tuple[float, float]]:
+    """The sampled vessels' disturbance estimates (surge, sway [N]), where they have an observer:
+    a lost hull's drift is predicted from its last one (`swarm.core.lost`)."""
+    return {x: (o.estimate.surge_n, o.estimate.sway_n) for x in sampled if x in ctls
+            and (o := ctls[x].observer) is not None}
+
+
 def run(formation: Formation, settings: RunSettings,
         progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series;
@@ -365,7 +373,7 @@ def run(formation: Formation, settings: RunSettings,
         if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
             sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}
             for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls},
-                                        lost.update(sampled, world.dead)):
+                                        lost.update(sampled, world.dead, _forces(ctls, sampled))):
                 books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
         if progress is not None:
             progress(t)

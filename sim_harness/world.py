@@ -45,7 +45,8 @@ from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from sim_harness.world_events import WORLD_ID, WorldEvents
 from swarm import codec, keys
-from swarm.core.traffic import LostHulls, TrafficRule
+from swarm.core.lost import LostHulls
+from swarm.core.traffic import TrafficRule
 from swarm.leader import CLOCK_EVERY_TICKS
 from swarm.session import direct
 from vessel.control.modes import Mode

@@ -38,7 +38,8 @@ from sim_harness.engine import SimWorld, leader_samples
 from sim_harness.environment import Event
 from sim_harness.plant import Measurement
 from swarm import codec
-from swarm.core.traffic import Advisory, LostHulls, TrafficRule, describe
+from swarm.core.lost import LostHulls
+from swarm.core.traffic import Advisory, TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.versions import ask_apply
 from vessel.errors import SwarmError
@@ -80,7 +81,7 @@ class WorldEvents:
             heard.update({vid: (t, measured[vid].state) for vid in acts if vid not in w.dead})
             heard = {x: v for x, v in heard.items() if x not in w.cut}
             advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts},
-                                     self._lost.update(heard, w.dead))
+                                     self._lost.update(heard, w.dead, {x: w for x in heard if x in acts and (w := acts[x].w_hat) is not None}))
             for a in rule.first_named:
                 self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
                                                           describe(a, rule.separation_m))))

@@ -1,21 +1,22 @@
 """The wire codec: msgpack arrays, each starting with a type tag and a schema version (7).
 
-    VesselState  ["S", 7, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 8, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 7, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+    Telemetry    ["T", 8, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
                   error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 7, id, t, level, code, text]
-    Formation    ["F", 7, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
-    Command      ["C", 7, command, target, t, sender]
-    Ack          ["K", 7, id, command, accepted, mode, text]
-    Nav          ["N", 7, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 7, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
-                  ref[15] | nil, state | nil]
-    Clock        ["Z", 7, tick, t]
-    WorldTruth   ["W", 7, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+    Alert        ["A", 8, id, t, level, code, text]
+    Formation    ["F", 8, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 8, command, target, t, sender]
+    Ack          ["K", 8, id, command, accepted, mode, text]
+    Nav          ["N", 8, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 8, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+                  ref[15] | nil, w_hat[2] | nil, state | nil]
+    Clock        ["Z", 8, tick, t]
+    WorldTruth   ["W", 8, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
-                  k[2], error_m, ref | nil, state | nil], ...]]
-    Traffic      ["Y", 7, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s], ...]]
+                  k[2], error_m, ref | nil, w_hat[2] | nil, state | nil], ...]]
+    Traffic      ["Y", 8, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s,
+                  extra_m], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -36,7 +37,10 @@ What each version added:
 - 7: to Act, in lockstep, the vessel's state of the tick as it put it on its key (`state`, the field
   `state_payload`, bytes), which the world's truth carries on undecoded in the vessel's record: a
   lockstep recorder takes the vessels' states from it (`TRUTH_STATES_MAX_VESSELS`), decoding each
-  as any state, against the record's id.
+  as any state, against the record's id;
+- 8: to Act, in lockstep, the vessel's disturbance estimate (`w_hat`, surge and sway), from which the
+  world predicts a lost hull's drift, and to each traffic advisory the room to keep beyond the
+  minimum separation (`extra_m`: a lost hull's doubt).
 """
 
 from __future__ import annotations
@@ -68,7 +72,7 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 7
+VERSION = 8
 CHANGE_KINDS = ("lost", "joined")
 MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
@@ -197,17 +201,17 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Traffic):
         return _pack(["Y", VERSION, msg.tick, msg.t,
                       [[a.give_way, a.stand_on, a.t, a.seq, a.state.x, a.state.y, a.state.theta, a.state.u,
-                        a.state.v, a.state.r, a.cpa_m, a.cpa_in_s] for a in msg.advisories]])
+                        a.state.v, a.state.r, a.cpa_m, a.cpa_in_s, a.extra_m] for a in msg.advisories]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
 def _act_items(a: Act) -> list[Any]:
     """An act's fields after its id and tick, in their wire order."""
     return [a.n_rps, a.alpha_rad, a.mode, a.flags, list(a.outputs), list(a.desired), list(a.s), list(a.k), a.error_m,
-            None if a.ref is None else list(a.ref), a.state_payload]
+            None if a.ref is None else list(a.ref), None if a.w_hat is None else list(a.w_hat), a.state_payload]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 15, "Z": 4, "W": 7, "Y": 5}
+_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 16, "Z": 4, "W": 7, "Y": 5}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -347,7 +351,7 @@ def _act(vid: Any, tick: int, f: list[Any]) -> Act:
     return Act(_text(vid, "id", 64), tick, _num(f[0], "n", 1e4), _num(f[1], "alpha", 10.0), _mode(f[2]),
                _int(f[3], "flags"), _pair(f[4], "outputs", P, True), _pair(f[5], "desired", P, True),
                _pair(f[6], "s", P, True), _pair(f[7], "k", P, True), _maybe(f[8], "error", P, True), _ref(f[9]),
-               _payload(f[10], "state"))
+               _payload(f[11], "state"), None if f[10] is None else _pair(f[10], "disturbance", 1e6))
 
 
 def _payload(x: Any, name: str) -> bytes | None:
@@ -373,8 +377,8 @@ def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> Wor
         acts.append(Act(_text(a[0], "id", 64), tick, _num(a[1], "n", 1e4), _num(a[2], "alpha", 10.0)))
     out = []
     for a in records:
-        if not isinstance(a, list) or len(a) != 12:
-            raise WireError("a recorded act is not an id and eleven fields")
+        if not isinstance(a, list) or len(a) != 13:
+            raise WireError("a recorded act is not an id and twelve fields")
         out.append(_act(a[0], tick, a[1:]))
     return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))
 
@@ -385,11 +389,11 @@ def _traffic(tick: int | None, t: float, items: Any) -> Traffic:
     P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
     out = []
     for a in items:
-        if not isinstance(a, list) or len(a) != 12:
-            raise WireError("a traffic advisory is not two ids, a time, a sequence number and eight numbers")
+        if not isinstance(a, list) or len(a) != 13:
+            raise WireError("a traffic advisory is not two ids, a time, a sequence number and nine numbers")
         state = HullState(_num(a[4], "x", P), _num(a[5], "y", P), _num(a[6], "theta", 1e4), _num(a[7], "u", V),
                           _num(a[8], "v", V), _num(a[9], "r", RATE_LIMIT_RADPS))
         out.append(Advisory(_text(a[0], "give-way id", 64), _text(a[1], "stand-on id", 64),
                             _num(a[2], "t", TIME_LIMIT_S), state, _num(a[10], "cpa", P), _num(a[11], "cpa time", 1e6),
-                            _int(a[3], "seq")))
+                            _int(a[3], "seq"), _num(a[12], "extra room", P)))
     return Traffic(tick, t, tuple(out))

@@ -3,7 +3,10 @@
 
 - A `SceneUpdate` for the 3D panel: per node a hull (a box along its heading with an arrow at the
   bow; a virtual leader is an arrow alone), a label with its id and mode, its control point, the
-  slot its relation asks for with a line from the control point to it, and lines from its leaders.
+  slot its relation asks for with a line from the control point to it, and lines from its leaders;
+  the formation's geofence (its polygon, with the margin inside it) and fixed hazards (circles and
+  polygons, labelled); and round a lost vessel's hull (one that stopped publishing) a ring of the
+  minimum separation, labelled "lost".
   Everything is drawn in the frame "ned" (x north, y east, z down: the swarm's own numbers).
 - A `FrameTransform` from "map" (x east, y north, z up, as Foxglove's 3D panel shows the world)
   to "ned", so that north is up and east to the right seen from above.
@@ -16,6 +19,7 @@ from __future__ import annotations
 import math
 
 import pymap3d
+import shapely
 from foxglove.messages import (
     ArrowPrimitive,
     Color,
@@ -37,6 +41,7 @@ from foxglove.messages import (
     Vector3,
 )
 
+from formation_config.model import Formation
 from swarm import codec
 from swarm.scene import Boat
 
@@ -54,6 +59,9 @@ MODE_COLOURS = {  # r, g, b
 LEADER_COLOUR = (0.95, 0.8, 0.1)
 SLOT_COLOUR = Color(r=0.1, g=0.9, b=0.9, a=0.6)
 LINK_COLOUR = Color(r=0.8, g=0.8, b=0.8, a=0.8)
+FENCE_COLOUR = Color(r=1.0, g=0.45, b=0.1, a=0.9)
+MARGIN_COLOUR = Color(r=1.0, g=0.45, b=0.1, a=0.4)
+HAZARD_COLOUR = Color(r=0.95, g=0.2, b=0.2, a=0.9)
 LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 
 
@@ -79,10 +87,47 @@ def _entity(t: Timestamp, entity_id: str, **primitives: object) -> SceneEntity:
     return SceneEntity(timestamp=t, frame_id=NED_FRAME, id=entity_id, **primitives)  # type: ignore[arg-type]
 
 
-def scene_update(boats: list[Boat], t_ns: int) -> SceneUpdate:
-    """Every node of the picture as scene entities, replaced by id at each update."""
+def _ring(points: list[tuple[float, float]], colour: Color, thickness: float = 0.05) -> LinePrimitive:
+    """A closed line through `points` [m, NED]."""
+    return LinePrimitive(type=LinePrimitiveLineType.LineLoop, thickness=thickness,
+                         points=[Point3(x=x, y=y) for x, y in points], color=colour)
+
+
+def _circle(x: float, y: float, radius: float, steps: int = 36) -> list[tuple[float, float]]:
+    return [(x + radius * math.cos(2.0 * math.pi * k / steps), y + radius * math.sin(2.0 * math.pi * k / steps))
+            for k in range(steps)]
+
+
+def _label(x: float, y: float, text: str) -> TextPrimitive:
+    return TextPrimitive(pose=Pose(position=Vector3(x=x, y=y, z=-0.6)), billboard=True, font_size=12.0,
+                         scale_invariant=True, color=Color(r=1, g=1, b=1, a=1), text=text)
+
+
+def places(formation: Formation, t: Timestamp) -> list[SceneEntity]:
+    """The formation's geofence and hazards as scene entities (`formation_config.places`)."""
+    out = []
+    fence = formation.fence
+    if fence is not None:
+        lines = [_ring(list(fence.points), FENCE_COLOUR, 0.08)]
+        inner = shapely.Polygon(fence.points).buffer(-fence.margin_m)
+        if isinstance(inner, shapely.Polygon) and not inner.is_empty:
+            lines.append(_ring([(float(x), float(y)) for x, y in inner.exterior.coords[:-1]], MARGIN_COLOUR, 0.03))
+        out.append(_entity(t, "fence", lines=lines))
+    for hazard in formation.hazards:
+        corners = (list(hazard.points) if hazard.centre is None
+                   else _circle(hazard.centre[0], hazard.centre[1], hazard.radius_m))
+        cx, cy = hazard.centre if hazard.centre is not None else corners[0]
+        out.append(_entity(t, f"hazard/{hazard.name}", lines=[_ring(corners, HAZARD_COLOUR, 0.06)],
+                           texts=[_label(cx, cy, hazard.name)]))
+    return out
+
+
+def scene_update(boats: list[Boat], t_ns: int, formation: Formation | None = None) -> SceneUpdate:
+    """Every node of the picture as scene entities, replaced by id at each update, with the
+    formation's places where it is given."""
     t = timestamp(t_ns)
-    entities = []
+    entities = places(formation, t) if formation is not None else []
+    separation = formation.checks.min_separation_m if formation is not None else None
     by_id = {b.id: b for b in boats}
     for boat in boats:
         colour = _colour(boat)
@@ -97,6 +142,10 @@ def scene_update(boats: list[Boat], t_ns: int) -> SceneUpdate:
         hull = CubePrimitive(pose=_pose(boat.x, boat.y, boat.theta),
                              size=Vector3(x=HULL_LENGTH_M, y=HULL_BEAM_M, z=HULL_HEIGHT_M), color=colour)
         entities.append(_entity(t, f"hull/{boat.id}", cubes=[hull], arrows=[bow], texts=[label]))
+        if boat.stopped and separation is not None:
+            entities.append(_entity(t, f"lost/{boat.id}", lines=[_ring(_circle(boat.x, boat.y, separation),
+                                                                       HAZARD_COLOUR, 0.04)],
+                                    texts=[_label(boat.x + separation, boat.y, f"{boat.id} lost")]))
         px, py = boat.point
         size = Vector3(x=POINT_SIZE_M, y=POINT_SIZE_M, z=POINT_SIZE_M)
         entities.append(_entity(t, f"point/{boat.id}", spheres=[SpherePrimitive(pose=_pose(px, py), size=size,

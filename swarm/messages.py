@@ -120,7 +120,7 @@ _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
 
 # Fields that travel but that a recording does not keep with their message (`flat`, the schemas).
-NOT_RECORDED: dict[str, frozenset[str]] = {"Act": frozenset({"state_payload"})}
+NOT_RECORDED: dict[str, frozenset[str]] = {"Act": frozenset({"state_payload", "w_hat"})}
 
 
 def recorded(kind: type) -> tuple[str, ...]:
@@ -177,6 +177,10 @@ class Act:
     # world's truth carries it to the recorder (which then takes no vessel state from the fleet's
     # keys); not part of what a recording keeps of the act (`recorded`).
     state_payload: bytes | None = None
+    # Lockstep: the vessel's disturbance estimate of the tick (surge, sway [N]; None without an
+    # observer), which the world's traffic rule keeps to predict the hull's drift should the vessel
+    # be lost (`swarm.core.lost`); not recorded either.
+    w_hat: tuple[float, float] | None = None
 
 
 @quick_init

@@ -46,9 +46,10 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.core.lost import LostHulls
 from swarm.core.plan_time import plan_time_problems
 from swarm.core.sequence import SequenceGate
-from swarm.core.traffic import LostHulls, TrafficRule, describe
+from swarm.core.traffic import TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
 from swarm.versions import Versions
@@ -308,7 +309,9 @@ class Supervisor:
         gone = {v.id for v in self.nodes.values() if v.kind == "vessel" and not v.alive}
         advisories = self.traffic.advise(heard, {x: m.seq for x, m in fresh.items()},
                                          {x: m.mode for x, m in fresh.items() if self.nodes[x].kind == "vessel"},
-                                         self.lost_hulls.update(heard, gone))
+                                         self.lost_hulls.update(heard, gone, {
+                                             x: v.telemetry.w_hat[:2] for x, v in self.nodes.items()
+                                             if x in heard and v.telemetry is not None}))
         for a in self.traffic.first_named:
             self._alert("warning", "traffic", self.nodes[a.give_way], describe(a, self.traffic.separation_m))
         if advisories and not self._closing and self._pub_traffic is not None:

@@ -75,8 +75,9 @@ def test_who_gives_way_and_the_hysteresis():
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))
-    ((who, q),) = book.current(10.6)
+    ((who, q, extra),) = book.current(10.6)
     assert who == "F1" and (q.x, q.y) == pytest.approx((0.0, 0.3)) and (q.x_dot, q.y_dot) == pytest.approx((0.0, 0.5))
+    assert extra == 0.0  # a boat: the separation only
     assert book.current(11.01) == ()
 
 
@@ -98,7 +99,7 @@ def test_traffic_on_the_wire_is_checked_and_a_bad_one_is_counted_not_acted_on():
         inbox.on_payload(payload)
     assert inbox.rejected == len(bad) and inbox.take(2.0) == ()
     inbox.on_payload(codec.encode(good))
-    assert [x for x, _ in inbox.take(2.0)] == ["F1"]
+    assert [x for x, _, _ in inbox.take(2.0)] == ["F1"]
 
 
 def test_the_mode_machine_leaves_formation_for_rejoin_while_an_advisory_holds():
@@ -201,19 +202,77 @@ def test_two_virtual_leaders_on_a_circle_are_no_traffic():
         assert MODES.index(Mode.REJOIN) not in set(s["mode"].tolist()), vid  # no advisory sent it there
 
 
-def test_a_lost_hull_is_carried_on_as_it_slows_and_every_boat_gives_way_to_it():
-    """A lost boat's last state: its speed decays with m11/d11 (the distance covered tends to u
-    tau), its distance to keep grows with the time since; the rule names a vessel closing on it,
-    never the hull, and forgets the hull once the boat is heard again."""
-    from swarm.core.traffic import DRIFT_GROWTH_MAX_M, DRIFT_GROWTH_MPS, LostHull, LostHulls
+def test_a_lost_hull_relaxes_to_its_drift_as_the_linear_model_integrated_says():
+    """`LostHull.at` against the model integrated numerically: with no thrust each body axis obeys
+    m u' = F - d u, so the speed relaxes from where it was to F / d with time constant m / d; the
+    heading stays. scipy's integrator at rtol 1e-10 is the independent answer (to 1e-6 m)."""
+    from scipy.integrate import solve_ivp
 
-    tau = 7.8 / 20.7  # the paper's boat: m11 / d11 [s]
-    hull = LostHull("F2", 10.0, _hull(0.0, 0.0, 0.0, 0.5), tau)
-    assert hull.at(10.0) == _hull(0.0, 0.0, 0.0, 0.5)
-    later = hull.at(10.0 + 5.0 * tau)
-    assert later.x == pytest.approx(0.5 * tau * (1.0 - math.exp(-5.0)), rel=1e-12) and later.u < 0.5 * 0.01
-    assert hull.bound(10.0, 1.6) == 1.6 and hull.bound(15.0, 1.6) == pytest.approx(1.6 + 5 * DRIFT_GROWTH_MPS)
-    assert hull.bound(1e4, 1.6) == 1.6 + DRIFT_GROWTH_MAX_M
+    from swarm.core.lost import LostHull
+
+    p = WEDGE.vessel("F2").settings.params
+    force = (-2.1, 1.7)  # surge, sway [N]
+    theta = math.radians(35.0)
+    start = HullState(4.0, -3.0, theta, 0.6, -0.1, 0.0)
+    hull = LostHull("F2", 10.0, start, (p.m11 / p.d11, p.m22 / p.d22), (force[0] / p.d11, force[1] / p.d22), 0.1)
+
+    def rhs(_t: float, z: list[float]) -> list[float]:
+        _x, _y, u, v = z
+        return [u * math.cos(theta) - v * math.sin(theta), u * math.sin(theta) + v * math.cos(theta),
+                (force[0] - p.d11 * u) / p.m11, (force[1] - p.d22 * v) / p.m22]
+
+    got = solve_ivp(rhs, (0.0, 60.0), [4.0, -3.0, 0.6, -0.1], t_eval=[0.5, 2.0, 10.0, 60.0], rtol=1e-10, atol=1e-12)
+    for k, age in enumerate(got.t):
+        at = hull.at(10.0 + age)
+        assert (at.x, at.y, at.u, at.v) == pytest.approx(tuple(got.y[:, k]), abs=1e-6)
+        assert at.theta == theta
+    before = hull.at(5.0)  # before it was lost: where it was
+    assert (before.x, before.y, before.u, before.v) == pytest.approx((4.0, -3.0, 0.6, -0.1), abs=1e-15)
+    assert hull.doubt(10.0) == 0.0 and hull.doubt(40.0) == pytest.approx(3.0)  # no cap
+
+
+def test_a_lost_hull_drifting_in_the_simulator_stays_inside_the_room_kept_from_it():
+    """The diamond-9 with F4 killed at 60 s, 3 N from 45 deg, gusts and waves, worst-corner plant:
+    the dead hull's true track for the 120 s after the loss stays within the rule's room (the doubt)
+    of its prediction from the state at the loss and a disturbance estimate 7 % off the true force,
+    within a tenth of the miss of a hull predicted to stop (no estimate)."""
+    from sim_harness.environment import EnvironmentSpec, Event
+    from swarm.core.lost import LostHulls
+
+    f = formation_from_mapping({"fleet": "d9", "rate_hz": 20.0, **generate("diamond", 9, 3.5)}, "d9")
+    result = run(f, RunSettings(duration_s=180.0, environment=EnvironmentSpec(3.0, from_deg=45.0),
+                                events=(Event(60.0, kill="F4"),)))
+    s = result.series["F4"]
+    k0 = int(np.searchsorted(s["t"], 60.0))
+    at_loss = HullState(*(float(s[c][k0]) for c in ("x", "y", "theta", "u", "v", "r")))
+    towards = math.radians(45.0 + 180.0)  # the force pushes away from where it comes from
+    world = (3.0 * math.cos(towards), 3.0 * math.sin(towards))
+    c, n = math.cos(at_loss.theta), math.sin(at_loss.theta)
+    body = (1.07 * (c * world[0] + n * world[1]), 1.07 * (-n * world[0] + c * world[1]))
+    t0 = float(s["t"][k0])
+    estimated = LostHulls(f)
+    estimated.update({"F4": (t0, at_loss)}, set(), {"F4": body})
+    hull = estimated.update({}, {"F4"})["F4"]
+    blind = LostHulls(f)
+    blind.update({"F4": (t0, at_loss)}, set())
+    stopped = blind.update({}, {"F4"})["F4"]
+    assert stopped.drift_mps == (0.0, 0.0) and stopped.doubt_mps > hull.doubt_mps
+    misses = []
+    for k in range(k0, len(s["t"]), 20):
+        t = float(s["t"][k])
+        pair = [math.hypot(float(s["x"][k]) - x.at(t).x, float(s["y"][k]) - x.at(t).y) for x in (hull, stopped)]
+        assert pair[0] <= hull.doubt(t), (t, pair[0], hull.doubt(t))
+        misses.append(pair)
+    assert misses[-1][0] < 0.1 * misses[-1][1], misses[-1]
+    assert hull.doubt_mps < 0.1  # the room grows slower than a boat passes
+    assert float(s["t"][-1]) - t0 > 119.0
+
+
+def test_every_boat_gives_way_to_a_lost_hull_and_the_hull_never_does():
+    """The rule names a vessel closing on a lost hull, never the hull, with the hull's doubt as
+    the room to keep, and forgets the hull once the boat is heard again."""
+    from swarm.core.lost import LostHulls
+
     lost = LostHulls(WEDGE)
     t = 20.0
     heard = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F2": (t, _hull(10.0, 0.0, 0.0, 0.0))}
@@ -223,4 +282,5 @@ def test_a_lost_hull_is_carried_on_as_it_slows_and_every_boat_gives_way_to_it():
     rule = TrafficRule(WEDGE)
     (a,) = rule.advise({"F1": (t + 1.0, _hull(7.0, 0.0, 0.0, 0.5))}, {"F1": 7}, None, hulls)  # 3 m short, closing
     assert (a.give_way, a.stand_on, a.seq) == ("F1", "F2", 7) and a.state.x == pytest.approx(10.0)
+    assert a.extra_m == pytest.approx(hulls["F2"].doubt(t + 1.0)) and a.extra_m > 0.0
     assert lost.update(heard, set()) == {}  # heard again: a boat, not a hull

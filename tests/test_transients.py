@@ -88,6 +88,40 @@ def test_giving_way_keeps_clear_of_a_leader_on_a_collision_course():
     assert give_way(own, 0.0, 0.5, (crossing,), None, settings) == (0.0, 0.5)  # nothing to keep
 
 
+def test_giving_way_keeps_the_extra_room_a_hull_asks_for_and_sticks_to_the_side_it_chose():
+    """A hull dead ahead 6 m off, still, asking 2 m beyond the separation (a lost hull's doubt):
+    the velocity chosen keeps 1.6 + 1 + 2 m over the horizon (stepped), where without the extra it
+    keeps 2.6 m only. With one 4 m ahead (too near to slow down for) the two sides cost alike: a
+    boat already turned 10 deg to port of the wanted heading keeps to port, and one turned to
+    starboard to starboard."""
+    settings = GiveWaySettings()
+    ahead = _point(6.0, 0.0, 0.0, 0.0)
+    own = HullState(0.0, 0.0, 0.0, 0.5, 0.0, 0.0)
+    heading, speed = give_way(own, 0.0, 0.5, (ahead,), 1.6, settings, (2.0,))
+    assert _least_distance(own, heading, speed, ahead, settings.horizon_s) >= 4.6 - 1e-3
+    plain = give_way(own, 0.0, 0.5, (ahead,), 1.6, settings)
+    assert 2.6 - 1e-3 <= _least_distance(own, *plain, ahead, settings.horizon_s) < 4.6
+    near = _point(4.0, 0.0, 0.0, 0.0)
+    port = give_way(HullState(0.0, 0.0, math.radians(-10.0), 0.5, 0.0, 0.0), 0.0, 0.5, (near,), 1.6, settings)
+    starboard = give_way(HullState(0.0, 0.0, math.radians(10.0), 0.5, 0.0, 0.0), 0.0, 0.5, (near,), 1.6, settings)
+    assert port[0] < 0.0 < starboard[0], (port, starboard)
+
+
+def test_a_boat_inside_a_room_comes_no_nearer_and_leaves_it_below_the_floor():
+    """A boat 2.4 m from a still hull asking 2.6 m (inside its room, above the floor of 1.6 + 0.5 m)
+    is asked only to come no nearer: it may go on abeam of it at the wanted speed. At 1.9 m (under
+    the floor) it must open the distance: the chosen velocity takes it further off within the horizon."""
+    settings = GiveWaySettings()
+    own = HullState(0.0, 0.0, 0.0, 0.5, 0.0, 0.0)
+    abeam = _point(0.0, 2.4, 0.0, 0.0)
+    assert give_way(own, 0.0, 0.5, (abeam,), 1.6, settings) == (0.0, 0.5)  # passing abeam: no nearer
+    near = _point(0.0, 1.9, 0.0, 0.0)
+    heading, speed = give_way(own, 0.0, 0.5, (near,), 1.6, settings)
+    t = settings.horizon_s
+    assert math.hypot(speed * math.cos(heading) * t, 1.9 - speed * math.sin(heading) * t) > 2.1
+    assert _least_distance(own, heading, speed, near, t) >= 1.9 - 1e-6
+
+
 def _wedge():
     return formation_from_mapping({"fleet": "w", "rate_hz": 20.0, **generate("wedge", 7, 3.0)}, "w.toml")
 

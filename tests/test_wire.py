@@ -77,7 +77,7 @@ def test_a_reference_must_be_nil_or_all_its_numbers():
     st.builds(codec.FormationMessage, IDS, st.text(max_size=300)),
     st.builds(codec.Act, IDS, st.integers(0, 10**6), st.floats(0, 132), st.floats(-0.6, 0.6), MODES,
               st.integers(0, 31), *[st.tuples(FINITE, FINITE)] * 4, st.floats(0, 100), refs,
-              st.none() | st.binary(max_size=300)),
+              st.none() | st.binary(max_size=300), st.none() | st.tuples(FINITE, FINITE)),
     st.builds(codec.Clock, st.integers(0, 10**6), FINITE),
     st.builds(codec.Nav, IDS, st.integers(0, 10**6), FINITE, hulls, accels),
 ))

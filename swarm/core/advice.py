@@ -56,7 +56,7 @@ class TrafficInbox:
             return True
         return self._heard_tick >= j
 
-    def take(self, now: float) -> tuple[tuple[str, PointKinematics], ...]:
+    def take(self, now: float) -> tuple[tuple[str, PointKinematics, float], ...]:
         """The boats to give way to at `now` (the fleet's clock; in lockstep the tick's time, and an
         advisory's time its tick's)."""
         with self._lock:

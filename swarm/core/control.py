@@ -40,7 +40,8 @@ def control_stack(vessel: Vessel, rate_hz: float, options: ControlOptions = Cont
                               options.planner_rate_mps, sample_time_s=options.layer_sampling / rate_hz)
     context = ControlContext(s.params, vessel.follow_spec(), s.d_m, smc,
                              min_separation_m=min_separation_m if options.give_way else None,
-                             failsafe=FailsafeSettings(s.failsafe, s.home), fence=s.fence)
+                             failsafe=FailsafeSettings(s.failsafe, s.home), fence=s.fence,
+                             hazards=s.hazards)
     return ControlStack(context, options.table, ModeConfig(options.init_timeout_s),
                         observer_time_constant_s=2.0 if options.observer else None,
                         smoothing_time_constant_s=TIME_CONSTANT_S if options.smoothing else None)

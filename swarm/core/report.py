@@ -44,10 +44,11 @@ def act_record(vessel_id: str, number: int, tel: TickReport, error: float, ref: 
                state: bytes | None = None) -> codec.Act:
     """The tick as the world records it, in the act that carries its command (with, in lockstep,
     the vessel's state of the tick as it put it on its key)."""
-    tr = tel.tracking
+    tr, w = tel.tracking, tel.disturbance
     return codec.Act(vessel_id, number, tel.command.n_rps, tel.command.alpha_rad, tel.mode.value,
                      flags_of(tel) | codec.FLAG_RECORD, tr.y if tr else NAN2, tr.y_d if tr else NAN2,
-                     tr.s if tr else NAN2, tr.k if tr else NAN2, error, ref, state)
+                     tr.s if tr else NAN2, tr.k if tr else NAN2, error, ref, state,
+                     (w.surge_n, w.sway_n) if w is not None else None)
 
 
 def telemetry(vessel_id: str, number: int, tel: TickReport, ages: dict[str, float], error: float, shape: float,

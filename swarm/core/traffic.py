@@ -29,11 +29,11 @@ advisory is given can differ from the in-process engine by the tick on which it 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from formation_config.model import Formation
 from formation_config.steady import evaluation_order
+from swarm.core.lost import LostHull
 from vessel.control.giveway import approach
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import PointKinematics, control_point_velocity
@@ -51,8 +51,9 @@ PLANNED = {"transition", "formation"}
 @dataclass(frozen=True, slots=True)
 class Advisory:
     """`give_way` keeps clear of `stand_on`, whose CG state at time `t` (the time the state was
-    stamped with) was `state`; the pair's predicted closest approach is `cpa_m` metres, `cpa_in_s`
-    seconds after t."""
+    stamped with) was `state`, by `extra_m` more than the minimum separation (a lost hull's doubt;
+    0 for a boat that sends its states); the pair's predicted closest approach is `cpa_m` metres,
+    `cpa_in_s` seconds after t."""
 
     give_way: str
     stand_on: str
@@ -61,6 +62,7 @@ class Advisory:
     cpa_m: float
     cpa_in_s: float
     seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
+    extra_m: float = 0.0
 
     def kinematics(self, now: float) -> PointKinematics:
         """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
@@ -88,55 +90,6 @@ def _ranks(formation: Formation) -> dict[str, tuple[int, int]]:
     for vessel in evaluation_order(formation):
         rank[vessel.id] = (1 + max(rank[x][0] for x in vessel.follow.leaders), order[vessel.id])
     return rank
-
-
-DRIFT_GROWTH_MPS = 0.2  # how fast a lost hull's radius of doubt grows [m/s] (wind and current it is not told of)
-DRIFT_GROWTH_MAX_M = 6.0  # ... up to this much [m]
-
-
-@dataclass(frozen=True, slots=True)
-class LostHull:
-    """A boat that is gone (its computer, its link) while its hull is still there: its last state
-    heard at `t`, carried on as a hull left to itself would go, its speed decaying with the
-    damping's time constant `decay_s` (m11 / d11), and a distance to keep that grows with the time
-    since, for what the prediction does not know (the wind and current on it)."""
-
-    id: str
-    t: float
-    state: HullState
-    decay_s: float
-
-    def at(self, now: float) -> HullState:
-        """The hull's predicted CG state at `now`."""
-        age = max(0.0, now - self.t)
-        s = self.state
-        left = math.exp(-age / self.decay_s)
-        vx, vy = velocity(s)
-        gone = self.decay_s * (1.0 - left)  # the distance at unit speed covered as the speed decays
-        return HullState(s.x + vx * gone, s.y + vy * gone, s.theta, s.u * left, s.v * left, 0.0)
-
-    def bound(self, now: float, separation_m: float) -> float:
-        """The distance every boat keeps from it at `now` [m]."""
-        return separation_m + min(DRIFT_GROWTH_MAX_M, DRIFT_GROWTH_MPS * max(0.0, now - self.t))
-
-
-class LostHulls:
-    """The lost boats of a formation, from the states the traffic rule samples: a vessel's newest
-    sampled state is kept, and while the vessel is lost (`lost`: its computer dead, its liveliness
-    gone) that state is a `LostHull`, until the vessel is heard again. The supervisor, the
-    in-process engine and the lockstep world keep it alike."""
-
-    def __init__(self, formation: Formation) -> None:
-        self._decay = {v.id: v.settings.params.m11 / v.settings.params.d11 for v in formation.vessels}
-        self._last: dict[str, tuple[float, HullState]] = {}
-
-    def update(self, heard: dict[str, tuple[float, HullState]], lost: set[str] | frozenset[str]) -> dict[str, LostHull]:
-        """Keep the vessels' newest `heard` states; the hulls of the `lost` ones, by id."""
-        for vid, got in heard.items():
-            if vid in self._decay and vid not in lost:
-                self._last[vid] = got
-        return {vid: LostHull(vid, *self._last[vid], self._decay[vid]) for vid in sorted(lost)
-                if vid in self._last and vid not in heard}
 
 
 class TrafficRule:
@@ -180,9 +133,9 @@ class TrafficRule:
                 if cpa >= bound:
                     continue
                 pairs.add(pair)
-                give, stand = self._give_way(a, b)
-                t, state = (ta, sa) if stand == a else (tb, sb)
-                out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
+                for give, stand in self._give_way(a, b, modes):
+                    t, state = (ta, sa) if stand == a else (tb, sb)
+                    out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
         hulls = list((obstacles or {}).values())
         for a in ids if hulls else ():
             if a not in self._vessels:
@@ -194,18 +147,24 @@ class TrafficRule:
                 there = lost.at(ta)
                 cpa, when = closest_approach(sa, there, self.horizon_s)
                 pair = (a, lost.id)
-                bound = lost.bound(ta, self.separation_m) + (self.release_margin_m if pair in self._pairs else 0.0)
+                doubt = lost.doubt(ta)
+                bound = self.separation_m + doubt + (self.release_margin_m if pair in self._pairs else 0.0)
                 if cpa < bound:
                     pairs.add(pair)
                     # Stamped with the give-way vessel's sample (its tick, in lockstep): the hull sends none.
-                    out.append(Advisory(a, lost.id, ta, there, cpa, when, (seqs or {}).get(a, 0)))
+                    out.append(Advisory(a, lost.id, ta, there, cpa, when, (seqs or {}).get(a, 0), doubt))
         self.first_named = [x for x in out if tuple(sorted((x.give_way, x.stand_on))) not in self._pairs]
         self._pairs = pairs
         return out
 
-    def _give_way(self, a: str, b: str) -> tuple[str, str]:
-        """(give-way, stand-on) of a pair of vessels: see the module docstring."""
-        return (a, b) if self._rank[a] > self._rank[b] else (b, a)
+    def _give_way(self, a: str, b: str, modes: dict[str, str]) -> list[tuple[str, str]]:
+        """The (give-way, stand-on) of a pair of vessels: see the module docstring."""
+        free = [x for x in (a, b) if x in modes and modes[x] not in PLANNED]
+        if len(free) == 2:
+            return [(a, b), (b, a)]
+        if len(free) == 1:
+            return [(free[0], b if free[0] == a else a)]
+        return [(a, b) if self._rank[a] > self._rank[b] else (b, a)]
 
 
 def describe(advisory: Advisory, separation_m: float) -> str:
@@ -228,9 +187,10 @@ class TrafficBook:
         if old is None or advisory.t >= old.t:
             self._held[advisory.stand_on] = advisory
 
-    def current(self, now: float) -> tuple[tuple[str, PointKinematics], ...]:
-        """The boats to give way to at `now`, by id, each carried on to `now`."""
+    def current(self, now: float) -> tuple[tuple[str, PointKinematics, float], ...]:
+        """The boats to give way to at `now`, by id, each carried on to `now`, with the room to keep
+        beyond the separation."""
         if not self._held:
             return ()
         self._held = {x: a for x, a in self._held.items() if now - a.t <= self.hold_s}
-        return tuple((x, self._held[x].kinematics(now)) for x in sorted(self._held))
+        return tuple((x, self._held[x].kinematics(now), self._held[x].extra_m) for x in sorted(self._held))

@@ -22,6 +22,7 @@ from vessel.control.pid import CourseReference, PidGains
 from vessel.control.smc import SlidingModeSettings
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
 from vessel.model.fence import Fence
+from vessel.model.hazards import Hazard
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
@@ -81,7 +82,8 @@ class ControlContext:
     formation's minimum separation (its home is the formation's checks); `transition`, the path to a
     new slot when the relation changes (`vessel.control.paths`); `failsafe`, what the boat does in
     failsafe (`vessel.control.failsafe`); `fence`, the geofence its predicted CG must keep the
-    margin of (`vessel.model.fence`), or None."""
+    margin of (`vessel.model.fence`), or None; `hazards`, what it keeps the separation from
+    (`vessel.model.hazards`)."""
 
     params: VesselParams
     spec: FollowSpec
@@ -93,6 +95,7 @@ class ControlContext:
     transition: TransitionSettings = field(default_factory=TransitionSettings)
     failsafe: FailsafeSettings = field(default_factory=FailsafeSettings)
     fence: Fence | None = None
+    hazards: tuple[Hazard, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)
@@ -104,7 +107,9 @@ class ControlInputs:
     disturbance: w_hat as a body force [N, N, N m]. reference: the speed and heading of the
     desired point (course keeping's reference), None without leaders. target: the desired point and
     its velocity [m, m/s] (where the relation puts the control point now), None where there is none.
-    hulls: the measured CG kinematics of the fresh leaders that are boats (giving way keeps clear of them).
+    hulls: the measured CG kinematics of the fresh leaders that are boats and of the boats the
+    supervisor says to give way to (giving way keeps clear of them); hull_extra_m: how much more than
+    the separation to keep from each of them, in their order (a lost boat's growing doubt; none: 0).
     at_slot: the mode is entered at the slot, from a manoeuvre that brought the boat there (the
     transition): formation holds the targets from the first tick, with no plan to fly.
     thrust_allowed: navigation valid, the servo card answering and no abort in force (a failsafe
@@ -123,6 +128,7 @@ class ControlInputs:
     hulls: tuple[PointKinematics, ...] = ()
     at_slot: bool = False
     thrust_allowed: bool = True
+    hull_extra_m: tuple[float, ...] = ()
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:

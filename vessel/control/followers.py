@@ -35,7 +35,8 @@ class CourseKeeper:
         if inputs.reference is None:
             return ControlOutput(NEUTRAL)
         ref = inputs.reference
-        heading, speed = give_way(inputs.own, ref.theta, ref.u, inputs.hulls, self.min_separation_m)
+        heading, speed = give_way(inputs.own, ref.theta, ref.u, inputs.hulls, self.min_separation_m,
+                                  extra_m=inputs.hull_extra_m)
         if (heading, speed) != (ref.theta, ref.u):
             ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))

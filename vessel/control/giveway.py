@@ -1,15 +1,23 @@
 """Giving way to the boats a follower can see, its leaders, while it steers by course and speed.
 
 Course keeping (init) and rejoin steer toward a heading at a speed. Before they do, the velocity
-they are about to ask for is checked against every leader: the closest point of approach (CPA) of
-the two CGs within `horizon_s`, both at constant velocity. Where one would come nearer than
-`clear_m`, a velocity is chosen from a fan of candidates (headings every `heading_step_rad` round the
-compass, each at the wanted speed and at steerage speed, never faster: a give-way boat passes
-astern rather than racing ahead of a boat whose next move it cannot know): the one nearest the
-wanted velocity whose CPA with every leader is at least `clear_m`, or, where none is, the one that
-keeps the most room. This is the velocity-obstacle idea in its simplest form; it uses the leaders'
-states only, so it runs on every node without any other boat's help. A boat with no reverse cannot
-stop short, so the fan has no speed below steerage.
+they are about to ask for is checked against every hull they keep clear of (their leaders that are
+boats, and the boats, lost hulls and hazards they are told of): the closest point of approach
+(CPA) of the two CGs within `horizon_s`, both at constant velocity (the boat's own from `turn_s`
+on: until then it goes on as it goes now, for it cannot turn at once). Where one would come nearer
+than its room (the minimum separation plus `clear_margin_m`, plus the hull's own `extra_m`: a lost
+boat's growing doubt, a buoy's radius), a velocity is chosen from a fan of candidates (headings
+every `heading_step_rad` round the compass, each at steerage speed, the wanted speed and the top
+speed): the one nearest the wanted velocity that keeps every room, or, where none does, the one
+that keeps the most. Where the boat is already inside a room (a lost hull's grows with its
+doubt; neighbours in a formation may fly nearer than the separation plus the margin), the room
+asks only that the boat come no nearer than it is, down to the separation plus half the margin:
+running from every room at full speed would carry the boat into the others. Where the boat already
+heads to one side of the wanted heading, a candidate on the other side costs `side_cost_mps`
+more: with a hull dead ahead the two sides cost alike, and a boat that picked one side on a tick
+and the other on the next would go straight on. This is the velocity-obstacle idea in its simplest
+form; it needs no other process, so it runs on every node. A boat with no reverse cannot stop
+short, so the fan has no speed below steerage.
 
 Formation mode needs no such rule: its planned distances move monotonically from where they were to
 the slot's (`vessel.control.planner`). Boats that are not a vessel's leaders are out of its sight;
@@ -23,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from vessel.model.dynamics import HullState
-from vessel.model.geometry import PointKinematics
+from vessel.model.geometry import PointKinematics, control_point_velocity
 
 
 @dataclass(frozen=True, slots=True)
@@ -33,6 +41,9 @@ class GiveWaySettings:
     heading_step_rad: float = math.radians(15.0)
     steerage_mps: float = 0.25  # the least speed at which the rudder still turns the boat
     max_speed_mps: float = 0.9
+    side_cost_mps: float = 0.3  # the cost of a candidate on the other side of the wanted heading [m/s]
+    side_after_rad: float = math.radians(5.0)  # ... once the boat heads this far off the wanted heading
+    turn_s: float = 1.0  # the boat goes on as it goes for this long, whatever it chooses [s]
 
 
 def approach(rx: float, ry: float, wx: float, wy: float, horizon_s: float) -> tuple[float, float]:
@@ -51,31 +62,57 @@ def closest_approach(own_x: float, own_y: float, vx: float, vy: float, other: Po
 
 
 def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequence[PointKinematics],
-             min_separation_m: float | None, settings: GiveWaySettings = GiveWaySettings()) -> tuple[float, float]:
+             min_separation_m: float | None, settings: GiveWaySettings = GiveWaySettings(),
+             extra_m: Sequence[float] = ()) -> tuple[float, float]:
     """The heading [rad] and speed [m/s] to steer instead of (`heading_rad`, `speed_mps`) so as to
-    keep clear of every leader (see the module docstring); the wanted ones where they already do,
-    or where there is no separation to keep (None)."""
+    keep clear of every hull in `leaders` (see the module docstring), the k-th by `extra_m[k]` more
+    than the separation where given; the wanted ones where they already do, or where there is no
+    separation to keep (None)."""
     if min_separation_m is None or not leaders:
         return heading_rad, speed_mps
-    clear = min_separation_m + settings.clear_margin_m
+    clears = [min_separation_m + settings.clear_margin_m + (extra_m[k] if k < len(extra_m) else 0.0)
+              for k in range(len(leaders))]
+
+    # A hull already nearer than its room (a lost hull's room grows with its doubt, a formation's
+    # neighbours fly nearer than the separation plus the margin) asks only that the boat come no
+    # nearer than it is, down to the separation plus half the margin (`floor`): fleeing every room
+    # at full speed would carry the boat into the others.
+    floor = min_separation_m + 0.5 * settings.clear_margin_m
+    clears = [min(c, max(floor, math.hypot(q.x - own.x, q.y - own.y))) for q, c in zip(leaders, clears, strict=True)]
+    # The boat cannot turn at once: for `turn_s` it goes on as it goes now, whatever it chooses, so
+    # each velocity is judged from where that leaves the boat and each hull.
+    tau = min(settings.turn_s, settings.horizon_s)
+    ux, uy = control_point_velocity(own, 0.0)
+    x0, y0 = own.x + ux * tau, own.y + uy * tau
+    ahead = [PointKinematics(q.x + q.x_dot * tau, q.y + q.y_dot * tau, q.x_dot, q.y_dot, 0.0, 0.0) for q in leaders]
 
     def room(heading: float, speed: float) -> float:
+        """The least CPA beyond what each hull asks for (negative: inside it)."""
         vx, vy = speed * math.cos(heading), speed * math.sin(heading)
-        return min(closest_approach(own.x, own.y, vx, vy, q, settings.horizon_s) for q in leaders)
+        return min(closest_approach(x0, y0, vx, vy, q, settings.horizon_s - tau) - c
+                   for q, c in zip(ahead, clears, strict=True))
 
-    if room(heading_rad, speed_mps) >= clear:
+    if room(heading_rad, speed_mps) >= 0.0:
         return heading_rad, speed_mps
     want_x, want_y = speed_mps * math.cos(heading_rad), speed_mps * math.sin(heading_rad)
+    turned = _wrap(own.theta - heading_rad)
+    side = 0.0 if abs(turned) < settings.side_after_rad else math.copysign(1.0, turned)
     steps = max(1, round(2.0 * math.pi / settings.heading_step_rad))
-    best: tuple[float, float, float, float] | None = None  # (-clear or room, cost, heading, speed)
+    best: tuple[float, float, float, float] | None = None  # (-room up to 0, cost, heading, speed)
     for k in range(steps):
-        heading = heading_rad + k * 2.0 * math.pi / steps
+        offset = _wrap(k * 2.0 * math.pi / steps)
+        heading = heading_rad + offset
+        other_side = side != 0.0 and offset * side < 0.0
         for speed in (min(speed_mps, settings.steerage_mps), speed_mps, settings.max_speed_mps):
             r = room(heading, speed)
             cost = math.hypot(speed * math.cos(heading) - want_x, speed * math.sin(heading) - want_y)
-            key = (-min(r, clear), cost)
+            key = (-min(r, 0.0), cost + (settings.side_cost_mps if other_side else 0.0))
             if best is None or key < best[:2]:
                 best = (key[0], key[1], heading, speed)
     assert best is not None
-    heading = math.atan2(math.sin(best[2]), math.cos(best[2]))
-    return heading, best[3]
+    return _wrap(best[2]), best[3]
+
+
+def _wrap(angle: float) -> float:
+    """An angle in (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))

@@ -82,7 +82,7 @@ class Rejoin:
             speed = st.steerage_mps
         speed = max(st.steerage_mps, min(st.max_speed_mps, speed))
         heading, speed = give_way(inputs.own, heading, speed, inputs.hulls, self.context.min_separation_m,
-                                  self.give_way)
+                                  self.give_way, inputs.hull_extra_m)
         ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
 

@@ -27,7 +27,8 @@ from vessel.model.fence import RELEASE_M as FENCE_RELEASE_M
 from vessel.model.fence import predicted_breach, slot_breach
 from vessel.model.geometry import PointKinematics, control_point, control_point_velocity
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
-from vessel.model.relation import FollowSpec, desired_point
+from vessel.model.hazards import keep_clear
+from vessel.model.relation import FollowSpec, desired_point, nearest_slot
 from vessel.values import quick_init
 
 
@@ -62,8 +63,13 @@ class TickReport:
         return self.output.det_margin_low
 
 
-def _give_way_reason(traffic: tuple[tuple[str, PointKinematics], ...]) -> str:
-    return f"giving way to {', '.join(sorted({x for x, _ in traffic}))} (supervisor)" if traffic else ""
+def _give_way_reason(traffic: tuple[tuple[str, PointKinematics, float], ...], hazards: frozenset[str]) -> str:
+    """The mode's reason while the boat keeps clear of boats the supervisor names and of hazards."""
+    boats = sorted({x for x, _, _ in traffic} - hazards)
+    parts = [f"giving way to {', '.join(boats)} (supervisor)"] if boats else []
+    if hazards:
+        parts.append(f"keeping clear of {', '.join(sorted(hazards))} (hazard)")
+    return "; ".join(parts)
 
 
 def _limited(out: ControlOutput, context: ControlContext) -> ControlOutput:
@@ -114,6 +120,7 @@ class ControlStack:
                          else None)
         self._applied = ActuatorCommand(0.0, 0.0)
         self._fenced = False  # stopped by the fence: released only RELEASE_M clear of its margin
+        self._hazards_near: frozenset[str] = frozenset()  # the hazards it kept clear of on the last tick
         self._reset_relation()
 
     def _configure(self) -> None:
@@ -157,10 +164,11 @@ class ControlStack:
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
              navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True,
              hulls: tuple[PointKinematics, ...] = (),
-             traffic: tuple[tuple[str, PointKinematics], ...] = (), filter_rates: bool = True) -> TickReport:
+             traffic: tuple[tuple[str, PointKinematics, float], ...] = (), filter_rates: bool = True) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
         None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats;
-        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id;
+        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id, each
+        with the room to keep beyond the separation;
         `filter_rates`, whether the accelerations are measured on their own, so that the rates may be
         filtered with them (differenced from the velocities they add lag and no information)."""
         if self.smoother is not None:
@@ -184,7 +192,9 @@ class ControlStack:
             complete = not _has_none(known)
         self._last_leaders = known
         target = desired_point(self.context.spec, known) if complete else None  # type: ignore[arg-type]
-        reference = self._reference(target, usable)
+        # Where l-l has no point the boat rejoins towards the one the slot would be born at.
+        aim = nearest_slot(self.context.spec, known) if complete and target is None else target  # type: ignore[arg-type]
+        reference = self._reference(aim, usable)
         converged = self._in_tune(t, own, reference)
         point = control_point(own, self.context.d_m)
         before = self.state.mode
@@ -203,17 +213,23 @@ class ControlStack:
             if not breach and target is not None:
                 breach = slot_breach(fence, *target[0], margin_m=margin)
             self._fenced = bool(breach)
+        if self.context.hazards and navigation_ok and self.context.min_separation_m is not None:
+            near = keep_clear(self.context.hazards, own.x, own.y, *control_point_velocity(own, 0.0),
+                              self.context.min_separation_m, self._hazards_near)
+            self._hazards_near = frozenset(x for x, _, _ in near)
+            traffic = (*traffic, *near) if near else traffic
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished,
-                                                       _give_way_reason(traffic), breach),
+                                                       _give_way_reason(traffic, self._hazards_near), breach),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else _all_fresh(len(usable)), w_hat, reference, target,
-                               (*hulls, *(q for _, q in traffic)) if traffic else hulls,
+                               fresh if complete else _all_fresh(len(usable)), w_hat, reference, aim,
+                               (*hulls, *(q for _, q, _ in traffic)) if traffic else hulls,
                                before is Mode.TRANSITION and mode is Mode.FORMATION,
-                               navigation_ok and actuators_ok and not self.state.latched)
+                               navigation_ok and actuators_ok and not self.state.latched,
+                               (*(0.0 for _ in hulls), *(e for _, _, e in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)
@@ -222,7 +238,7 @@ class ControlStack:
         self._applied = out.command
         self._finished = out.finished
         return TickReport(t, mode, self.state.reason, out.command, reference,
-                          target[0] if target is not None else None, out,
+                          aim[0] if aim is not None else None, out,
                           self.observer.estimate if self.observer is not None else None)
 
     # --- the hand-over checks -------------------------------------------------------------------
@@ -275,6 +291,11 @@ class ControlStack:
         else:
             self._no_thrust_since = None
         if target is None:
+            if not reason and spec.scheme == "l-l" and len(leaders) == 2:
+                base = math.hypot(leaders[1].x - leaders[0].x, leaders[1].y - leaders[0].y)
+                l13, l23 = spec.targets
+                reason = (f"no slot: its leaders are {base:.2f} m apart, and l13 = {l13:.2f} m and "
+                          f"l23 = {l23:.2f} m meet only between {abs(l13 - l23):.2f} and {l13 + l23:.2f} m")
             return reason, False
         (sx, sy), (vx, vy) = target
         speed = math.hypot(vx, vy)

@@ -67,6 +67,29 @@ def desired_point(spec: FollowSpec, leaders: tuple[PointKinematics, ...]
     return (px, py), vel
 
 
+def nearest_slot(spec: FollowSpec, leaders: tuple[PointKinematics, ...]
+                 ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """Where l-l has no point (its leaders further apart than l13 + l23, or nearer than
+    |l13 - l23|): the point of the leaders' line where the two circles' radical axis crosses it,
+    the point the slot would be born at were the leaders to close up or open out (continuous with
+    `desired_point` at the bound), moving with the leaders' velocities weighted by where it lies
+    between them. A boat in rejoin steers for it, so that it keeps up with its leaders until the
+    slot exists again; it is never a slot to fly formation on. None for l-psi (always a point) and
+    for leaders on top of each other."""
+    if spec.scheme != "l-l":
+        return None
+    q1, q2 = leaders
+    ex, ey = q2.x - q1.x, q2.y - q1.y
+    base = math.hypot(ex, ey)
+    if base < 1e-9:
+        return None
+    l13, l23 = spec.targets
+    along = (l13 * l13 - l23 * l23 + base * base) / (2.0 * base)
+    w = along / base
+    return ((q1.x + w * ex, q1.y + w * ey),
+            ((1.0 - w) * q1.x_dot + w * q2.x_dot, (1.0 - w) * q1.y_dot + w * q2.y_dot))
+
+
 # The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
 for _value_type in (FollowSpec,):
     quick_init(_value_type)

@@ -1,0 +1,110 @@
+"""Fixed hazards: what is on the water and never moves, a buoy, a pier, a moored boat.
+
+A hazard is a circle (a centre and a radius) or a simple polygon, in the local NED frame [m]. A boat
+keeps its CG at least the formation's minimum separation from a hazard's edge, as from another
+hull. Each boat looks after that itself, on every tick and with no other process's help
+(`keep_clear`): where its CG, carried on at constant velocity for `HORIZON_S`, would come within
+`AHEAD_M` beyond the separation of a hazard's edge (`RELEASE_M` more while it is already keeping
+clear, so that it does not flip at the bound), it leaves formation and steers round it as it gives way to a boat
+(`vessel.control.giveway`), the hazard then standing for points that do not move: a circle for
+its centre with its radius as the extra room, a polygon for the points of its edge within reach,
+`EDGE_STEP_M` apart. The formation
+check refuses a plan whose slots pass within the separation of a hazard (`hazard.near`,
+`formation_config.fences`), so that keeping clear is for what the plan did not foresee.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cache
+
+import shapely
+import shapely.ops
+from shapely.geometry import Polygon
+
+from vessel.model.geometry import PointKinematics
+
+HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
+AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known: no need to wait) [m]
+RELEASE_M = 1.0  # ... and goes on until this much further [m]
+EDGE_STEP_M = 0.5  # a polygon's edge stands for points this far apart (the least distance to them errs by < 1 cm at 2.6 m)
+
+
+@dataclass(frozen=True, slots=True)
+class Hazard:
+    """A named circle (`centre` [m, NED] and `radius_m`) or polygon (`points`, corners in order)."""
+
+    name: str
+    centre: tuple[float, float] | None = None
+    radius_m: float = 0.0
+    points: tuple[tuple[float, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if (self.centre is None) == (not self.points):
+            raise ValueError("a hazard is either a circle (centre and radius) or a polygon (points)")
+        if self.centre is not None and not (math.isfinite(self.radius_m) and self.radius_m >= 0.0):
+            raise ValueError(f"a hazard's radius must be a finite number >= 0, not {self.radius_m!r}")
+        if self.points and len(self.points) < 3:
+            raise ValueError(f"a polygon hazard needs at least 3 corners, not {len(self.points)}")
+        if self.points and not _polygon(self.points).is_valid:
+            raise ValueError("a polygon hazard's edges must not cross (the corners in order around it)")
+
+    def points_near(self, x: float, y: float, reach_m: float) -> tuple[tuple[float, float, float], ...]:
+        """The points that stand for the hazard seen from (x, y), each with the extra room it asks
+        for beyond the separation: a circle's centre and radius; a polygon's edge points within
+        `reach_m`, `EDGE_STEP_M` apart, with the nearest edge point among them (the boat's own place
+        where it is inside)."""
+        if self.centre is not None:
+            return ((self.centre[0], self.centre[1], self.radius_m),)
+        shape = _polygon(self.points)
+        if shapely.contains_xy(shape, x, y):
+            return ((x, y, 0.0),)
+        ring = shape.exterior
+        near = shapely.ops.nearest_points(ring, shapely.Point(x, y))[0]
+        out = [(float(near.x), float(near.y), 0.0)]
+        steps = max(1, math.ceil(ring.length / EDGE_STEP_M))
+        for k in range(steps):
+            q = ring.interpolate(k * ring.length / steps)
+            if math.hypot(q.x - x, q.y - y) <= reach_m:
+                out.append((float(q.x), float(q.y), 0.0))
+        return tuple(out)
+
+    def distance(self, x: float, y: float) -> float:
+        """The distance [m] from (x, y) to the hazard's edge; 0 on or inside it."""
+        if self.centre is not None:
+            return max(0.0, math.hypot(x - self.centre[0], y - self.centre[1]) - self.radius_m)
+        return float(shapely.distance(_polygon(self.points), shapely.Point(x, y)))
+
+
+@cache
+def _polygon(points: tuple[tuple[float, float], ...]) -> Polygon:
+    shape = Polygon([(x, y) for x, y in points])
+    shapely.prepare(shape)
+    return shape
+
+
+def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: float, separation_m: float,
+               keeping: frozenset[str] = frozenset(),
+               horizon_s: float = HORIZON_S) -> tuple[tuple[str, PointKinematics, float], ...]:
+    """The hazards a CG at (x, y) moving at (vx, vy) must keep clear of now, each as the points that
+    stand for it (at rest) with the extra room they ask for, by the hazard's name: those whose edge
+    the CG, at constant velocity over `horizon_s`, would come within `separation_m` + `AHEAD_M` of
+    (`RELEASE_M` more for those in `keeping`, the ones it kept clear of on the tick before)."""
+    out: list[tuple[str, PointKinematics, float]] = []
+    for hazard in hazards:
+        # The least distance to the edge over the horizon, where the CG is now and where it gets to
+        # (a circle: the closest approach to its centre; a polygon: the two ends and the middle).
+        if hazard.centre is not None:
+            rx, ry = hazard.centre[0] - x, hazard.centre[1] - y
+            w2 = vx * vx + vy * vy
+            s = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, (rx * vx + ry * vy) / w2))
+            least = max(0.0, math.hypot(rx - vx * s, ry - vy * s) - hazard.radius_m)
+        else:
+            least = min(hazard.distance(x + vx * s, y + vy * s) for s in (0.0, 0.5 * horizon_s, horizon_s))
+        bound = separation_m + AHEAD_M + (RELEASE_M if hazard.name in keeping else 0.0)
+        if least < bound:
+            reach = bound + RELEASE_M + math.hypot(vx, vy) * horizon_s + 2.0  # what a give-way fan can get to
+            out += [(hazard.name, PointKinematics(px, py, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), extra)
+                    for px, py, extra in hazard.points_near(x, y, reach)]
+    return tuple(out)
