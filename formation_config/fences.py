@@ -103,6 +103,7 @@ def check_hazards(formation: Formation, tracks: dict[str, Track], vessels: list[
 def hazard_distances(hazard: Hazard, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The distance of each sample to the hazard's edge (0 inside), vectorised."""
     if hazard.centre is not None:
-        return np.maximum(0.0, np.hypot(x - hazard.centre[0], y - hazard.centre[1]) - hazard.radius_m)
+        return np.asarray(np.maximum(0.0, np.hypot(x - hazard.centre[0], y - hazard.centre[1]) - hazard.radius_m),
+                          dtype=float)
     shape = shapely.Polygon(hazard.points)
     return np.asarray(shapely.distance(shape, shapely.points(x, y)), dtype=float)

@@ -34,8 +34,8 @@ from vessel.control.base import DEFAULT_FAILSAFE, FAILSAFE_ACTIONS
 from vessel.control.smc import SlidingModeSettings
 from vessel.errors import InputError
 from vessel.model.fence import Fence
-from vessel.model.hazards import Hazard
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
+from vessel.model.hazards import Hazard
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
@@ -227,7 +227,8 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                               f"some of the ticks, not {telemetry:g} times a second.")
     with reader.gather():
         origin = read_origin(reader, data)
-    home, fence, hazards = None, None, ()
+    home, fence = None, None
+    hazards: tuple[Hazard, ...] = ()
     with reader.gather():
         home = read_home(reader, data)
     with reader.gather():

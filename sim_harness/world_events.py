@@ -26,6 +26,7 @@ import signal
 import sys
 import threading
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -81,7 +82,7 @@ class WorldEvents:
             heard.update({vid: (t, measured[vid].state) for vid in acts if vid not in w.dead})
             heard = {x: v for x, v in heard.items() if x not in w.cut}
             advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts},
-                                     self._lost.update(heard, w.dead, {x: w for x in heard if x in acts and (w := acts[x].w_hat) is not None}))
+                                     self._lost.update(heard, w.dead, _forces(acts, heard)))
             for a in rule.first_named:
                 self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
                                                           describe(a, rule.separation_m))))
@@ -130,3 +131,8 @@ class WorldEvents:
             print(f"world: t = {t:.2f} s: the supervisor's answer to the applied version ({answer}) is not the "
                   f"world's ({'accepted' if accepted else 'refused'})", file=sys.stderr, flush=True)
 
+
+
+def _forces(acts: dict[str, codec.Act], heard: Mapping[str, object]) -> dict[str, tuple[float, float]]:
+    """The heard vessels' disturbance estimates, from their acts of the tick (`swarm.core.lost`)."""
+    return {x: w for x in heard if x in acts and (w := acts[x].w_hat) is not None}

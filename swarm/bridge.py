@@ -315,8 +315,8 @@ class Bridge:
         if t_s is None:
             t_s = tick * self.period if tick is not None else self.now_s()
         t_ns = max(0, round(t_s * NS))
-        outs = [Out(self._spec(self.view_topic("scene"), "scene"), foxglove_scene.scene_update(boats, t_ns, self.picture.formation).encode(),
-                    t_ns),
+        scene = foxglove_scene.scene_update(boats, t_ns, self.picture.formation).encode()
+        outs = [Out(self._spec(self.view_topic("scene"), "scene"), scene, t_ns),
                 Out(self._spec(self.view_topic("tf"), "tf"), foxglove_scene.frame_transform(t_ns).encode(), t_ns)]
         origin = self.origin
         if origin is not None:

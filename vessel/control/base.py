@@ -22,8 +22,8 @@ from vessel.control.pid import CourseReference, PidGains
 from vessel.control.smc import SlidingModeSettings
 from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullState
 from vessel.model.fence import Fence
-from vessel.model.hazards import Hazard
 from vessel.model.geometry import DEFAULT_CONTROL_POINT_M, PointKinematics
+from vessel.model.hazards import Hazard
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.relation import FollowSpec

@@ -26,8 +26,8 @@ from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullSt
 from vessel.model.fence import RELEASE_M as FENCE_RELEASE_M
 from vessel.model.fence import predicted_breach, slot_breach
 from vessel.model.geometry import PointKinematics, control_point, control_point_velocity
-from vessel.model.propulsion import ActuatorCommand, limit_inputs
 from vessel.model.hazards import keep_clear
+from vessel.model.propulsion import ActuatorCommand, limit_inputs
 from vessel.model.relation import FollowSpec, desired_point, nearest_slot
 from vessel.values import quick_init
 

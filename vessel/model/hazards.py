@@ -28,7 +28,7 @@ from vessel.model.geometry import PointKinematics
 HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
 AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known: no need to wait) [m]
 RELEASE_M = 1.0  # ... and goes on until this much further [m]
-EDGE_STEP_M = 0.5  # a polygon's edge stands for points this far apart (the least distance to them errs by < 1 cm at 2.6 m)
+EDGE_STEP_M = 0.5  # a polygon's edge stands for points this far apart (the distance errs by < 1 cm at 2.6 m)
 
 
 @dataclass(frozen=True, slots=True)
