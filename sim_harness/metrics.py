@@ -175,6 +175,7 @@ def follower_metrics(result: RunResult, vessel_id: str, convergence_window_s: fl
         "shape_error_max_m": shape_max,
         "wrong_side_s": wrong_side_s(result, vessel_id, entry),
         "zero_thrust_formation_s": longest_run(zero_thrust, sample_periods(t)),
+        "rejoin_longest_s": longest_run(s["mode"] == MODES.index(Mode.REJOIN), sample_periods(t)),
     }
 
 

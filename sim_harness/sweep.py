@@ -31,7 +31,8 @@ from vessel.errors import InputError, SwarmError
 
 DASK_CONNECT_TIMEOUT_S = 10.0
 FOLLOWER_KEYS = ("rms_error_m", "max_error_m", "converged_s", "saturated_fraction", "min_separation_m",
-                 "wrong_side_s", "zero_thrust_formation_s", "shape_error_rms_m", "shape_error_max_m")
+                 "wrong_side_s", "zero_thrust_formation_s", "shape_error_rms_m", "shape_error_max_m",
+                 "rejoin_longest_s")
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +47,7 @@ class PassCriteria:
     wrong_side_s: float = 0.0
     saturated_fraction: float = 0.05
     zero_thrust_s: float = 2.0
+    rejoin_s: float = 60.0  # the longest a follower may stay in rejoin at a time [s]
 
 
 @dataclass(frozen=True, slots=True)
@@ -146,6 +148,7 @@ def failures(followers: dict[str, dict[str, Any]], c: PassCriteria, min_separati
             check(vid, "min_separation_m", m["min_separation_m"], min_separation_m, at_least=True)
         check(vid, "saturated_fraction", m["saturated_fraction"], c.saturated_fraction)
         check(vid, "zero_thrust_formation_s", m["zero_thrust_formation_s"], c.zero_thrust_s)
+        check(vid, "rejoin_longest_s", m["rejoin_longest_s"], c.rejoin_s)
     return out
 
 

@@ -15,7 +15,7 @@ from sim_harness.scenarios import Scenario
 from sim_harness.sweep import SweepSpec, grid
 
 CHECK_ORDER = ("rms_error_m", "max_error_m", "shape_error_max_m", "converged_s", "wrong_side_s", "min_separation_m",
-               "saturated_fraction", "zero_thrust_formation_s", "error")
+               "saturated_fraction", "zero_thrust_formation_s", "rejoin_longest_s", "error")
 
 
 def settings_of(scenario: Scenario, spec: SweepSpec, duration_s: float) -> dict[str, Any]:
@@ -109,7 +109,7 @@ def write_polar(path: Path, runs: list[dict[str, Any]], forces_n: tuple[float, .
 
 SHORT = {"rms_error_m": "rms", "max_error_m": "max", "shape_error_max_m": "shape", "converged_s": "converged",
          "wrong_side_s": "wrong side", "min_separation_m": "separation", "saturated_fraction": "saturated",
-         "zero_thrust_formation_s": "zero thrust", "error": "error"}
+         "zero_thrust_formation_s": "zero thrust", "rejoin_longest_s": "rejoin", "error": "error"}
 
 
 def _fmt(x: Any, digits: int = 3) -> str:

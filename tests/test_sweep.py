@@ -146,7 +146,8 @@ def test_sweep_on_the_local_pool_writes_json_and_figure(tmp_path, capsys):
         (0.0, None, 1), (3.0, 0.0, 1), (3.0, 180.0, 1)]
     f1 = doc["runs"][1]["followers"]["F1"]
     assert set(f1) >= {"rms_error_m", "max_error_m", "converged_s", "saturated_fraction", "min_separation_m",
-                       "wrong_side_s", "zero_thrust_formation_s", "shape_error_rms_m", "shape_error_max_m"}
+                       "wrong_side_s", "zero_thrust_formation_s", "shape_error_rms_m", "shape_error_max_m",
+                       "rejoin_longest_s"}
     assert f1["wrong_side_s"] == 0.0 and f1["rms_error_m"] < 0.1
     assert doc["summary"]["runs"] == 3 and set(doc["summary"]["per_force"]) == {"0", "3"}
     assert all(r["pass"] == (not r["failures"]) for r in doc["runs"])

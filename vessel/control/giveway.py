@@ -3,8 +3,9 @@
 Course keeping (init) and rejoin steer toward a heading at a speed. Before they do, the velocity
 they are about to ask for is checked against every hull they keep clear of (their leaders that are
 boats, and the boats, lost hulls and hazards they are told of): the closest point of approach
-(CPA) of the two CGs within `horizon_s`, both at constant velocity (the boat's own from `turn_s`
-on: until then it goes on as it goes now, for it cannot turn at once). Where one would come nearer
+(CPA) of the two CGs within `horizon_s`, the hull at constant velocity and the boat along the way
+it would take: it cannot turn at once, so it swings to the new heading at `turn_rate_rad_s` and
+only then runs straight. Where one would come nearer
 than its room (the minimum separation plus `clear_margin_m`, plus the hull's own `extra_m`: a lost
 boat's growing doubt, a buoy's radius), a velocity is chosen from a fan of candidates (headings
 every `heading_step_rad` round the compass, each at steerage speed, the wanted speed and the top
@@ -43,7 +44,8 @@ class GiveWaySettings:
     max_speed_mps: float = 0.9
     side_cost_mps: float = 0.3  # the cost of a candidate on the other side of the wanted heading [m/s]
     side_after_rad: float = math.radians(5.0)  # ... once the boat heads this far off the wanted heading
-    turn_s: float = 1.0  # the boat goes on as it goes for this long, whatever it chooses [s]
+    turn_rate_rad_s: float = math.radians(25.0)  # how fast the boat swings to a new heading (it reaches 40-50 deg/s)
+    turn_step_s: float = 0.5  # the swing is sampled this often [s]
 
 
 def approach(rx: float, ry: float, wx: float, wy: float, horizon_s: float) -> tuple[float, float]:
@@ -79,18 +81,33 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
     # at full speed would carry the boat into the others.
     floor = min_separation_m + 0.5 * settings.clear_margin_m
     clears = [min(c, max(floor, math.hypot(q.x - own.x, q.y - own.y))) for q, c in zip(leaders, clears, strict=True)]
-    # The boat cannot turn at once: for `turn_s` it goes on as it goes now, whatever it chooses, so
-    # each velocity is judged from where that leaves the boat and each hull.
-    tau = min(settings.turn_s, settings.horizon_s)
-    ux, uy = control_point_velocity(own, 0.0)
-    x0, y0 = own.x + ux * tau, own.y + uy * tau
-    ahead = [PointKinematics(q.x + q.x_dot * tau, q.y + q.y_dot * tau, q.x_dot, q.y_dot, 0.0, 0.0) for q in leaders]
+    # The boat cannot turn at once: it swings to a new heading at `turn_rate_rad_s`, its speed
+    # going from what it is to the new one meanwhile, and only then goes straight. Each velocity is
+    # judged along that way: sampled every `turn_step_s` through the swing, then the closest
+    # approach of the straight run that follows.
+    u0 = math.hypot(*control_point_velocity(own, 0.0))
+    horizon = settings.horizon_s
 
     def room(heading: float, speed: float) -> float:
-        """The least CPA beyond what each hull asks for (negative: inside it)."""
+        """The least distance beyond what each hull asks for along the way (negative: inside it)."""
+        delta = _wrap(heading - own.theta)
+        swing = min(horizon, abs(delta) / settings.turn_rate_rad_s)
+        x, y, t, least = own.x, own.y, 0.0, math.inf
+        dt = settings.turn_step_s
+        while t < swing:
+            step = min(dt, swing - t)
+            mid = t + 0.5 * step
+            theta = own.theta + math.copysign(settings.turn_rate_rad_s * mid, delta)
+            v = u0 + (speed - u0) * mid / swing
+            x, y, t = x + v * math.cos(theta) * step, y + v * math.sin(theta) * step, t + step
+            least = min(least, min(math.hypot(q.x + q.x_dot * t - x, q.y + q.y_dot * t - y) - c
+                                   for q, c in zip(leaders, clears, strict=True)))
         vx, vy = speed * math.cos(heading), speed * math.sin(heading)
-        return min(closest_approach(x0, y0, vx, vy, q, settings.horizon_s - tau) - c
-                   for q, c in zip(ahead, clears, strict=True))
+        if horizon > t:
+            least = min(least, min(
+                approach(q.x + q.x_dot * t - x, q.y + q.y_dot * t - y, q.x_dot - vx, q.y_dot - vy, horizon - t)[0] - c
+                for q, c in zip(leaders, clears, strict=True)))
+        return least
 
     if room(heading_rad, speed_mps) >= 0.0:
         return heading_rad, speed_mps
