@@ -16,7 +16,7 @@
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil, w_hat[2] | nil, state | nil], ...]]
     Traffic      ["Y", 8, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s,
-                  extra_m], ...]]
+                  extra_m, conflict], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
 against the key) and raises `WireError`; callers count and drop, never crash. Units are SI and the
@@ -40,7 +40,8 @@ What each version added:
   as any state, against the record's id;
 - 8: to Act, in lockstep, the vessel's disturbance estimate (`w_hat`, surge and sway), from which the
   world predicts a lost hull's drift, and to each traffic advisory the room to keep beyond the
-  minimum separation (`extra_m`: a lost hull's doubt).
+  minimum separation (`extra_m`: a lost hull's doubt) and whether it is a conflict or a hull only
+  near (`conflict`).
 """
 
 from __future__ import annotations
@@ -201,7 +202,7 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Traffic):
         return _pack(["Y", VERSION, msg.tick, msg.t,
                       [[a.give_way, a.stand_on, a.t, a.seq, a.state.x, a.state.y, a.state.theta, a.state.u,
-                        a.state.v, a.state.r, a.cpa_m, a.cpa_in_s, a.extra_m] for a in msg.advisories]])
+                        a.state.v, a.state.r, a.cpa_m, a.cpa_in_s, a.extra_m, a.conflict] for a in msg.advisories]])
     raise TypeError(f"cannot encode {type(msg).__name__}")
 
 
@@ -389,11 +390,11 @@ def _traffic(tick: int | None, t: float, items: Any) -> Traffic:
     P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
     out = []
     for a in items:
-        if not isinstance(a, list) or len(a) != 13:
-            raise WireError("a traffic advisory is not two ids, a time, a sequence number and nine numbers")
+        if not isinstance(a, list) or len(a) != 14 or not isinstance(a[13], bool):
+            raise WireError("a traffic advisory is not two ids, a time, a sequence number, nine numbers and a flag")
         state = HullState(_num(a[4], "x", P), _num(a[5], "y", P), _num(a[6], "theta", 1e4), _num(a[7], "u", V),
                           _num(a[8], "v", V), _num(a[9], "r", RATE_LIMIT_RADPS))
         out.append(Advisory(_text(a[0], "give-way id", 64), _text(a[1], "stand-on id", 64),
                             _num(a[2], "t", TIME_LIMIT_S), state, _num(a[10], "cpa", P), _num(a[11], "cpa time", 1e6),
-                            _int(a[3], "seq"), _num(a[12], "extra room", P)))
+                            _int(a[3], "seq"), _num(a[12], "extra room", P), a[13]))
     return Traffic(tick, t, tuple(out))

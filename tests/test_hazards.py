@@ -12,8 +12,9 @@ from formation_config.checks import check_formation
 from formation_config.errors import FormationFileError
 from formation_config.fileformat import formation_from_mapping
 from sim_harness.engine import MODES, RunSettings, run
+from vessel.control.giveway import keep_clear
 from vessel.control.modes import Mode
-from vessel.model.hazards import Hazard, keep_clear
+from vessel.model.hazards import Hazard
 
 LEADERS = [{"id": f"L{k}", "trajectory": "line", "start": {"x_m": 3.5, "y_m": y}, "speed_mps": 0.5}
            for k, y in ((1, -0.75), (2, 0.75))]
@@ -39,7 +40,8 @@ def test_a_hazard_is_a_circle_or_a_polygon_with_a_distance_to_its_edge():
     # At 0.5 m/s North from 6.5 m short of the buoy: 2.0 m from its edge within 8 s, inside the
     # 1.6 m separation + 1 m ahead, named; from 7.5 m short (3.0 m) it is not; a boat passing 3.5 m
     # abeam (3.0 m from its edge) is not either, unless it already keeps clear (1 m more).
-    ((name, point, extra),) = keep_clear((buoy,), 3.5, 0.0, 0.5, 0.0, 1.6)
+    ((name, point, extra, conflict),) = keep_clear((buoy,), 3.5, 0.0, 0.5, 0.0, 1.6)
+    assert conflict  # a hazard always takes the boat out of formation
     assert (name, point.x, point.y, point.x_dot, extra) == ("buoy", 10.0, 0.0, 0.0, 0.5)
     assert keep_clear((buoy,), 2.5, 0.0, 0.5, 0.0, 1.6) == ()
     assert keep_clear((buoy,), 6.0, 3.5, 0.5, 0.0, 1.6) == ()

@@ -75,9 +75,9 @@ def test_who_gives_way_and_the_hysteresis():
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))
-    ((who, q, extra),) = book.current(10.6)
+    ((who, q, extra, conflict),) = book.current(10.6)
     assert who == "F1" and (q.x, q.y) == pytest.approx((0.0, 0.3)) and (q.x_dot, q.y_dot) == pytest.approx((0.0, 0.5))
-    assert extra == 0.0  # a boat: the separation only
+    assert extra == 0.0 and conflict  # a boat: the separation only
     assert book.current(11.01) == ()
 
 
@@ -99,7 +99,7 @@ def test_traffic_on_the_wire_is_checked_and_a_bad_one_is_counted_not_acted_on():
         inbox.on_payload(payload)
     assert inbox.rejected == len(bad) and inbox.take(2.0) == ()
     inbox.on_payload(codec.encode(good))
-    assert [x for x, _, _ in inbox.take(2.0)] == ["F1"]
+    assert [k.name for k in inbox.take(2.0)] == ["F1"]
 
 
 def test_the_mode_machine_leaves_formation_for_rejoin_while_an_advisory_holds():

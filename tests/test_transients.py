@@ -145,16 +145,16 @@ def test_a_follower_started_across_its_leaders_line_gets_in():
 @pytest.mark.slow
 def test_a_follower_gives_way_to_its_leader_when_they_start_on_each_others_slots():
     """F2 and F3 started each near the other's slot (F3 follows L2 and F2, so it sees F2; F2 does not
-    see F3). Without giving way their hulls pass 0.1 m apart; giving way keeps them ten times as far,
-    and every follower gets in."""
+    see F3). Without giving way their hulls pass 0.1 m apart; giving way (and the supervisor's rule)
+    keeps them beyond the 1.6 m separation, and every follower gets in under 0.1 m within 90 s."""
     starts = (("F2", 1.0, 6.0), ("F3", 1.0, -6.0))
-    kept = run(_wedge(), RunSettings(duration_s=60.0, start_offsets_m=starts, initial_speed_mps=0.5))
+    kept = run(_wedge(), RunSettings(duration_s=90.0, start_offsets_m=starts, initial_speed_mps=0.5))
     blind = run(_wedge(), RunSettings(duration_s=30.0, start_offsets_m=starts, initial_speed_mps=0.5, give_way=False))
     assert _closest(blind, "F2", "F3") < 0.3
-    assert _closest(kept, "F2", "F3") > 1.0
+    assert _closest(kept, "F2", "F3") > 1.6
     assert max(float(kept.series[v]["error"][-1]) for v in kept.series) < 0.1
     pairs = itertools.combinations(kept.series, 2)
-    assert min(_closest(kept, a, b) for a, b in pairs) > 1.0
+    assert min(_closest(kept, a, b) for a, b in pairs) > 1.6
 
 
 def test_the_recorded_shape_error_equals_the_metrics_own():

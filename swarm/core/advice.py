@@ -15,7 +15,7 @@ from dataclasses import replace
 
 from swarm import codec
 from swarm.core.traffic import Advisory, TrafficBook
-from vessel.model.geometry import PointKinematics
+from vessel.control.giveway import Keep
 
 
 class TrafficInbox:
@@ -56,7 +56,7 @@ class TrafficInbox:
             return True
         return self._heard_tick >= j
 
-    def take(self, now: float) -> tuple[tuple[str, PointKinematics, float], ...]:
+    def take(self, now: float) -> tuple[Keep, ...]:
         """The boats to give way to at `now` (the fleet's clock; in lockstep the tick's time, and an
         advisory's time its tick's)."""
         with self._lock:

@@ -2,24 +2,33 @@
 
 A vessel sees its leaders only, and keeps clear of them by itself (`vessel.control.giveway`, in
 course keeping and rejoin). Two boats that are not linked in the graph (neither leads the other)
-can still meet: entering formation from a scattered start, recovering a side, rejoining. The
-supervisor sees every state, so it predicts each such pair's closest point of approach (CPA) at
-constant velocity over `horizon_s` and, where it is under the formation's minimum separation, names
-one of them to give way:
+can still meet: entering formation from a scattered start, recovering a side, rejoining, passing a
+lost boat's hull. The supervisor sees every state, so it predicts each pair's closest point of
+approach (CPA) at constant velocity over `horizon_s`:
 
 - only vessels take part: a virtual leader is a point of the plan, not a boat, as the formation
   check has it (`formation_config.checks`: separation is between vessels), so nobody gives way to
-  one; between two vessels, the deeper one in the graph gives way (the one more hops from the
-  virtual leaders: its slot depends on the other's, rarely the other way round), and between two
-  of the same depth the later one in the formation's file;
+  one;
 - a pair of which one flies a transition and the other a transition or formation is left out: the
   transition's paths were checked for the separation before the version was announced, and a
   constant-velocity prediction would carry a boat past the end of its path;
-- the advisory names the stand-on boat with its state, and holds while the pair's CPA stays under
-  the separation plus `release_margin_m` (hysteresis, so that it does not flicker at the bound);
-- the give-way vessel leaves formation for course keeping with the stand-on boat among the hulls
-  it gives way to (`vessel.control.modes`: `give_way`), and enters formation again through the
-  planner when the advisory lapses (`hold_s` after the last one naming it).
+- a pair whose CPA is under the minimum separation is a *conflict*. Between a vessel manoeuvring
+  (course keeping, rejoin, failsafe: not `PLANNED`) and one flying its slot, the manoeuvring one
+  gives way: the other keeps a course the plan foresaw. Two manoeuvring vessels both give way,
+  each to the other (a slow give-way boat cannot clear a fast one from astern on its own). Between
+  two flying their slots, the deeper one in the graph (more hops from the virtual leaders: its slot
+  depends on the other's, rarely the other way round), and between two of the same depth the later
+  one in the file. The give-way vessel leaves formation for rejoin or course keeping with the other
+  among the hulls it keeps clear of (`vessel.control.modes`: `give_way`), and enters formation
+  again through the planner when the conflict lapses (`hold_s` after the last advisory naming it);
+- a manoeuvring vessel is also told of a hull whose CPA is within `NEAR_M` beyond the separation
+  (an advisory that is not a conflict): it steers round it, and it does not keep the vessel out of
+  formation. A boat that swerves round one hull would otherwise swerve blind into a boat that is
+  not its leader;
+- a lost boat's hull (`swarm.core.lost`) is kept clear of by every vessel, with the room of its
+  doubt beyond the separation (`Advisory.extra_m`); it never gives way;
+- an advisory names the other boat with its state, and a pair stays named, and in conflict, while
+  its CPA stays under the bound plus `release_margin_m` (hysteresis, so that it does not flicker).
 
 The rule is pure: the supervisor process and the in-process engine apply it to the states they
 sample (every `telemetry_every` ticks), and a vessel node and the engine's stacks act on it the same
@@ -34,13 +43,14 @@ from dataclasses import dataclass
 from formation_config.model import Formation
 from formation_config.steady import evaluation_order
 from swarm.core.lost import LostHull
-from vessel.control.giveway import approach
+from vessel.control.giveway import Keep, approach
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import PointKinematics, control_point_velocity
 
 HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
 RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
 HOLD_S = 1.0  # a vessel acts on an advisory this long after the state it was made from [s]
+NEAR_M = 1.0  # a manoeuvring vessel is told of a hull whose CPA is this much beyond the separation [m]
 # A boat in transition flies a straight path to its new slot, checked against every other boat's path
 # and slot before the version was announced (`formation_config.live`); at constant velocity it
 # would be carried past its slot. Pairs of such boats, or of one and a boat in formation, are left
@@ -63,6 +73,7 @@ class Advisory:
     cpa_in_s: float
     seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
     extra_m: float = 0.0
+    conflict: bool = True  # False: only near, for a boat already manoeuvring to steer round
 
     def kinematics(self, now: float) -> PointKinematics:
         """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
@@ -99,8 +110,9 @@ class TrafficRule:
                  release_margin_m: float = RELEASE_MARGIN_M) -> None:
         self.horizon_s = horizon_s
         self.release_margin_m = release_margin_m
-        self._pairs: set[tuple[str, str]] = set()
-        self.first_named: list[Advisory] = []  # of the last `advise`: the pairs not named the time before
+        self._named: set[tuple[str, str]] = set()  # the pairs named at the last sampling
+        self._conflicts: set[tuple[str, str]] = set()  # ... and those of them in conflict
+        self.first_named: list[Advisory] = []  # of the last `advise`: the conflicts not in conflict the time before
         self.set_formation(formation)
 
     def set_formation(self, formation: Formation) -> None:
@@ -112,13 +124,29 @@ class TrafficRule:
     def advise(self, states: dict[str, tuple[float, HullState]], seqs: dict[str, int] | None = None,
                modes: dict[str, str] | None = None, obstacles: dict[str, LostHull] | None = None) -> list[Advisory]:
         """The advisories for the states sampled now: node id -> (time of the state, CG state), and
-        each state's sequence number and, for vessels, mode where known. Nodes not in the formation in force are
-        left out, and so are pairs flying a transition's planned paths (`PLANNED`). `obstacles`, the
-        hulls of lost boats (`LostHulls`): every vessel keeps clear of each, which never gives way."""
+        each state's sequence number and, for vessels, mode where known. Nodes not in the formation
+        in force are left out, and so are pairs flying a transition's planned paths (`PLANNED`).
+        `obstacles`, the hulls of lost boats (`swarm.core.lost`): every vessel keeps clear of each,
+        which never gives way. See the module docstring for conflicts and near hulls."""
         ids = sorted(i for i in states if i in self._rank)
         modes = modes or {}
+        seqs = seqs or {}
         out: list[Advisory] = []
-        pairs: set[tuple[str, str]] = set()
+        named: set[tuple[str, str]] = set()
+        conflicts: set[tuple[str, str]] = set()
+        first: list[Advisory] = []
+
+        def judge(pair: tuple[str, str], cpa: float, room: float, near: bool) -> bool | None:
+            """None: nothing to say; else whether the pair is in conflict (see the module docstring)."""
+            conflict = cpa < self.separation_m + room + (self.release_margin_m if pair in self._conflicts else 0.0)
+            reach = self.separation_m + room + (NEAR_M if near else 0.0)
+            if not conflict and cpa >= reach + (self.release_margin_m if pair in self._named else 0.0):
+                return None
+            named.add(pair)
+            if conflict:
+                conflicts.add(pair)
+            return conflict
+
         for k, a in enumerate(ids):
             for b in ids[k + 1:]:
                 if a not in self._vessels or b not in self._vessels:
@@ -128,14 +156,15 @@ class TrafficRule:
                     continue
                 (ta, sa), (tb, sb) = states[a], states[b]
                 cpa, when = closest_approach(sa, sb, self.horizon_s)
-                pair = (a, b)
-                bound = self.separation_m + (self.release_margin_m if pair in self._pairs else 0.0)
-                if cpa >= bound:
+                free = [x for x in (a, b) if x in modes and modes[x] not in PLANNED]
+                conflict = judge((a, b), cpa, 0.0, bool(free))
+                if conflict is None:
                     continue
-                pairs.add(pair)
-                for give, stand in self._give_way(a, b, modes):
+                for give, stand in self._give_way(a, b, free) if conflict else [(x, b if x == a else a) for x in free]:
                     t, state = (ta, sa) if stand == a else (tb, sb)
-                    out.append(Advisory(give, stand, t, state, cpa, when, (seqs or {}).get(stand, 0)))
+                    out.append(Advisory(give, stand, t, state, cpa, when, seqs.get(stand, 0), 0.0, conflict))
+                    if conflict and (a, b) not in self._conflicts:
+                        first.append(out[-1])
         hulls = list((obstacles or {}).values())
         for a in ids if hulls else ():
             if a not in self._vessels:
@@ -146,20 +175,20 @@ class TrafficRule:
                     continue  # heard again: a boat, not a hull
                 there = lost.at(ta)
                 cpa, when = closest_approach(sa, there, self.horizon_s)
-                pair = (a, lost.id)
                 doubt = lost.doubt(ta)
-                bound = self.separation_m + doubt + (self.release_margin_m if pair in self._pairs else 0.0)
-                if cpa < bound:
-                    pairs.add(pair)
+                conflict = judge((a, lost.id), cpa, doubt, modes.get(a) not in PLANNED)
+                if conflict is not None:
                     # Stamped with the give-way vessel's sample (its tick, in lockstep): the hull sends none.
-                    out.append(Advisory(a, lost.id, ta, there, cpa, when, (seqs or {}).get(a, 0), doubt))
-        self.first_named = [x for x in out if tuple(sorted((x.give_way, x.stand_on))) not in self._pairs]
-        self._pairs = pairs
+                    out.append(Advisory(a, lost.id, ta, there, cpa, when, seqs.get(a, 0), doubt, conflict))
+                    if conflict and (a, lost.id) not in self._conflicts:
+                        first.append(out[-1])
+        self.first_named = first
+        self._named, self._conflicts = named, conflicts
         return out
 
-    def _give_way(self, a: str, b: str, modes: dict[str, str]) -> list[tuple[str, str]]:
-        """The (give-way, stand-on) of a pair of vessels: see the module docstring."""
-        free = [x for x in (a, b) if x in modes and modes[x] not in PLANNED]
+    def _give_way(self, a: str, b: str, free: list[str]) -> list[tuple[str, str]]:
+        """The (give-way, stand-on) of a pair of vessels in conflict, of which `free` manoeuvre:
+        see the module docstring."""
         if len(free) == 2:
             return [(a, b), (b, a)]
         if len(free) == 1:
@@ -187,10 +216,10 @@ class TrafficBook:
         if old is None or advisory.t >= old.t:
             self._held[advisory.stand_on] = advisory
 
-    def current(self, now: float) -> tuple[tuple[str, PointKinematics, float], ...]:
-        """The boats to give way to at `now`, by id, each carried on to `now`, with the room to keep
-        beyond the separation."""
+    def current(self, now: float) -> tuple[Keep, ...]:
+        """The hulls to keep clear of at `now`, by id, each carried on to `now`, with the room to
+        keep beyond the separation and whether it is a conflict."""
         if not self._held:
             return ()
         self._held = {x: a for x, a in self._held.items() if now - a.t <= self.hold_s}
-        return tuple((x, self._held[x].kinematics(now), self._held[x].extra_m) for x in sorted(self._held))
+        return tuple(Keep(x, a.kinematics(now), a.extra_m, a.conflict) for x, a in sorted(self._held.items()))

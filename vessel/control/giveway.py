@@ -30,9 +30,28 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import PointKinematics, control_point_velocity
+from vessel.model.hazards import Hazard
+
+
+class Keep(NamedTuple):
+    """A hull a boat is told to keep clear of (by the supervisor's traffic rule, or by a hazard of
+    the file): by name, its kinematics now, the room to keep beyond the separation, and whether it
+    is a conflict (a closest approach inside the separation plus that room: the boat leaves
+    formation for it) or only a hull near enough that a boat already manoeuvring steers round it."""
+
+    name: str
+    at: PointKinematics
+    extra_m: float = 0.0
+    conflict: bool = True
+
+
+HAZARD_HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
+HAZARD_AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known) [m]
+HAZARD_RELEASE_M = 1.0  # ... and goes on until this much further [m]
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,3 +152,29 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
 def _wrap(angle: float) -> float:
     """An angle in (-pi, pi]."""
     return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: float, separation_m: float,
+               keeping: frozenset[str] = frozenset(),
+               horizon_s: float = HAZARD_HORIZON_S) -> tuple[Keep, ...]:
+    """The hazards a CG at (x, y) moving at (vx, vy) must keep clear of now, each as the points that
+    stand for it (at rest) with the extra room they ask for, by the hazard's name: those whose edge
+    the CG, at constant velocity over `horizon_s`, would come within `separation_m` + `HAZARD_AHEAD_M` of
+    (`HAZARD_RELEASE_M` more for those in `keeping`, the ones it kept clear of on the tick before)."""
+    out: list[Keep] = []
+    for hazard in hazards:
+        # The least distance to the edge over the horizon, where the CG is now and where it gets to
+        # (a circle: the closest approach to its centre; a polygon: the two ends and the middle).
+        if hazard.centre is not None:
+            rx, ry = hazard.centre[0] - x, hazard.centre[1] - y
+            w2 = vx * vx + vy * vy
+            s = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, (rx * vx + ry * vy) / w2))
+            least = max(0.0, math.hypot(rx - vx * s, ry - vy * s) - hazard.radius_m)
+        else:
+            least = min(hazard.distance(x + vx * s, y + vy * s) for s in (0.0, 0.5 * horizon_s, horizon_s))
+        bound = separation_m + HAZARD_AHEAD_M + (HAZARD_RELEASE_M if hazard.name in keeping else 0.0)
+        if least < bound:
+            reach = bound + HAZARD_RELEASE_M + math.hypot(vx, vy) * horizon_s + 2.0  # what a give-way fan can get to
+            out += [Keep(hazard.name, PointKinematics(px, py, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), extra)
+                    for px, py, extra in hazard.points_near(x, y, reach)]
+    return tuple(out)

@@ -16,6 +16,7 @@ from functools import cache
 from typing import cast
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
+from vessel.control.giveway import Keep, keep_clear
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
 from vessel.control.observer import DisturbanceObserver
 from vessel.control.paths import transition_time
@@ -26,7 +27,6 @@ from vessel.model.dynamics import NO_FORCE, BodyAcceleration, BodyForces, HullSt
 from vessel.model.fence import RELEASE_M as FENCE_RELEASE_M
 from vessel.model.fence import predicted_breach, slot_breach
 from vessel.model.geometry import PointKinematics, control_point, control_point_velocity
-from vessel.model.hazards import keep_clear
 from vessel.model.propulsion import ActuatorCommand, limit_inputs
 from vessel.model.relation import FollowSpec, desired_point, nearest_slot
 from vessel.values import quick_init
@@ -63,9 +63,10 @@ class TickReport:
         return self.output.det_margin_low
 
 
-def _give_way_reason(traffic: tuple[tuple[str, PointKinematics, float], ...], hazards: frozenset[str]) -> str:
-    """The mode's reason while the boat keeps clear of boats the supervisor names and of hazards."""
-    boats = sorted({x for x, _, _ in traffic} - hazards)
+def _give_way_reason(traffic: tuple[Keep, ...], hazards: frozenset[str]) -> str:
+    """The mode's reason while the boat keeps clear of boats the supervisor names and of hazards
+    (conflicts only: a hull merely near is steered round, not left formation for)."""
+    boats = sorted({k.name for k in traffic if k.conflict} - hazards)
     parts = [f"giving way to {', '.join(boats)} (supervisor)"] if boats else []
     if hazards:
         parts.append(f"keeping clear of {', '.join(sorted(hazards))} (hazard)")
@@ -164,11 +165,10 @@ class ControlStack:
              leaders: tuple[PointKinematics | None, ...], command: Command | None = None,
              navigation_ok: bool = True, manual_switch: bool = False, actuators_ok: bool = True,
              hulls: tuple[PointKinematics, ...] = (),
-             traffic: tuple[tuple[str, PointKinematics, float], ...] = (), filter_rates: bool = True) -> TickReport:
+             traffic: tuple[Keep, ...] = (), filter_rates: bool = True) -> TickReport:
         """One control period with the measured state and body accelerations; leaders given as
         None are stale or gone; `hulls`, the measured kinematics of the fresh leaders that are boats;
-        `traffic`, the boats the supervisor says to give way to (`swarm.core.traffic`), by id, each
-        with the room to keep beyond the separation;
+        `traffic`, the boats the supervisor says to keep clear of (`swarm.core.traffic`);
         `filter_rates`, whether the accelerations are measured on their own, so that the rates may be
         filtered with them (differenced from the velocities they add lag and no information)."""
         if self.smoother is not None:
@@ -216,7 +216,7 @@ class ControlStack:
         if self.context.hazards and navigation_ok and self.context.min_separation_m is not None:
             near = keep_clear(self.context.hazards, own.x, own.y, *control_point_velocity(own, 0.0),
                               self.context.min_separation_m, self._hazards_near)
-            self._hazards_near = frozenset(x for x, _, _ in near)
+            self._hazards_near = frozenset(k.name for k in near)
             traffic = (*traffic, *near) if near else traffic
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
@@ -226,10 +226,10 @@ class ControlStack:
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
                                fresh if complete else _all_fresh(len(usable)), w_hat, reference, aim,
-                               (*hulls, *(q for _, q, _ in traffic)) if traffic else hulls,
+                               (*hulls, *(k.at for k in traffic)) if traffic else hulls,
                                before is Mode.TRANSITION and mode is Mode.FORMATION,
                                navigation_ok and actuators_ok and not self.state.latched,
-                               (*(0.0 for _ in hulls), *(e for _, _, e in traffic)) if traffic else ())
+                               (*(0.0 for _ in hulls), *(k.extra_m for k in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)

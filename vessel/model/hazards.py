@@ -3,8 +3,8 @@
 A hazard is a circle (a centre and a radius) or a simple polygon, in the local NED frame [m]. A boat
 keeps its CG at least the formation's minimum separation from a hazard's edge, as from another
 hull. Each boat looks after that itself, on every tick and with no other process's help
-(`keep_clear`): where its CG, carried on at constant velocity for `HORIZON_S`, would come within
-`AHEAD_M` beyond the separation of a hazard's edge (`RELEASE_M` more while it is already keeping
+(`vessel.control.giveway.keep_clear`): where its CG, carried on at constant velocity for 8 s,
+would come within 1 m beyond the separation of a hazard's edge (1 m more while it is already keeping
 clear, so that it does not flip at the bound), it leaves formation and steers round it as it gives way to a boat
 (`vessel.control.giveway`), the hazard then standing for points that do not move: a circle for
 its centre with its radius as the extra room, a polygon for the points of its edge within reach,
@@ -23,11 +23,6 @@ import shapely
 import shapely.ops
 from shapely.geometry import Polygon
 
-from vessel.model.geometry import PointKinematics
-
-HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
-AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known: no need to wait) [m]
-RELEASE_M = 1.0  # ... and goes on until this much further [m]
 EDGE_STEP_M = 0.5  # a polygon's edge stands for points this far apart (the distance errs by < 1 cm at 2.6 m)
 
 
@@ -82,29 +77,3 @@ def _polygon(points: tuple[tuple[float, float], ...]) -> Polygon:
     shape = Polygon([(x, y) for x, y in points])
     shapely.prepare(shape)
     return shape
-
-
-def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: float, separation_m: float,
-               keeping: frozenset[str] = frozenset(),
-               horizon_s: float = HORIZON_S) -> tuple[tuple[str, PointKinematics, float], ...]:
-    """The hazards a CG at (x, y) moving at (vx, vy) must keep clear of now, each as the points that
-    stand for it (at rest) with the extra room they ask for, by the hazard's name: those whose edge
-    the CG, at constant velocity over `horizon_s`, would come within `separation_m` + `AHEAD_M` of
-    (`RELEASE_M` more for those in `keeping`, the ones it kept clear of on the tick before)."""
-    out: list[tuple[str, PointKinematics, float]] = []
-    for hazard in hazards:
-        # The least distance to the edge over the horizon, where the CG is now and where it gets to
-        # (a circle: the closest approach to its centre; a polygon: the two ends and the middle).
-        if hazard.centre is not None:
-            rx, ry = hazard.centre[0] - x, hazard.centre[1] - y
-            w2 = vx * vx + vy * vy
-            s = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, (rx * vx + ry * vy) / w2))
-            least = max(0.0, math.hypot(rx - vx * s, ry - vy * s) - hazard.radius_m)
-        else:
-            least = min(hazard.distance(x + vx * s, y + vy * s) for s in (0.0, 0.5 * horizon_s, horizon_s))
-        bound = separation_m + AHEAD_M + (RELEASE_M if hazard.name in keeping else 0.0)
-        if least < bound:
-            reach = bound + RELEASE_M + math.hypot(vx, vy) * horizon_s + 2.0  # what a give-way fan can get to
-            out += [(hazard.name, PointKinematics(px, py, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), extra)
-                    for px, py, extra in hazard.points_near(x, y, reach)]
-    return tuple(out)
