@@ -49,6 +49,8 @@ class MonitorSettings:
     side_back_fraction: float = 0.7  # ... and back in formation once it is this far out again
     no_thrust_s: float = 1.5  # formation with the propeller stopped this long: rejoin (the slot is behind)
     rejoin_box_m: tuple[float, float, float] = (4.0, 0.5, 1.5)  # rejoined: behind the slot by 0.5-4 m, 1.5 m abeam
+    far_behind_m: float = 6.0  # a boat that has held its slot and is this far behind it rejoins (not at 0.2 m/s)
+    flown_m: float = 0.5  # ... a boat has held its slot once its control point was this near it in formation
 
 
 FAILSAFE_ACTIONS = ("hold", "return", "drift")  # vessel.control.failsafe says what each does

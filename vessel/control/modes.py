@@ -77,6 +77,7 @@ class ModeInputs:
     transition_done: bool = False  # the transition's path has reached the new slot
     give_way: str = ""  # the supervisor names a boat this vessel must keep clear of ("" when none)
     breach: str = ""  # the boat's predicted position breaks the geofence's margin ("" when it does not)
+    far_behind: str = ""  # a boat that has flown its slot is far behind it: rejoin catches up at its top speed
 
 
 @dataclass(frozen=True, slots=True)
@@ -147,6 +148,9 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
         if config.rejoin_allowed and all_fresh:
             return _to(state, Mode.REJOIN, t, inputs.give_way)
         return _to(state, Mode.INIT, t, inputs.give_way)
+    if inputs.far_behind and mode in (Mode.INIT, Mode.FORMATION) and config.rejoin_allowed and all_fresh \
+            and config.formation_enabled and not state.held:
+        return _to(state, Mode.REJOIN, t, inputs.far_behind)
     if mode is Mode.INIT:
         ready = inputs.converged or t - state.since_s >= config.init_timeout_s
         if config.formation_enabled and not state.held and ready and all_fresh:

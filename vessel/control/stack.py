@@ -122,6 +122,7 @@ class ControlStack:
         self._applied = ActuatorCommand(0.0, 0.0)
         self._fenced = False  # stopped by the fence: released only RELEASE_M clear of its margin
         self._hazards_near: frozenset[str] = frozenset()  # the hazards it kept clear of on the last tick
+        self._flown = False  # it has held a slot in formation (from then on, far behind one it rejoins)
         self._reset_relation()
 
     def _configure(self) -> None:
@@ -221,7 +222,8 @@ class ControlStack:
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished,
-                                                       _give_way_reason(traffic, self._hazards_near), breach),
+                                                       _give_way_reason(traffic, self._hazards_near), breach,
+                                                       self._far_behind(point, target, before)),
                                 self._config)
         mode = self.state.mode
         inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
@@ -235,6 +237,8 @@ class ControlStack:
             ctl.enter(inputs)
             self._reenter = False
         out = _limited(ctl.step(inputs), self.context)
+        if mode is Mode.FORMATION and target is not None and not self._flown:
+            self._flown = math.hypot(point[0] - target[0][0], point[1] - target[0][1]) < self.context.monitor.flown_m
         self._applied = out.command
         self._finished = out.finished
         return TickReport(t, mode, self.state.reason, out.command, reference,
@@ -305,6 +309,21 @@ class ControlStack:
         across = (-(px - sx) * vy + (py - sy) * vx) / speed
         far, near, abeam = m.rejoin_box_m
         return reason, -far <= along <= -near and abs(across) <= abeam
+
+    def _far_behind(self, point: tuple[float, float], target: tuple[tuple[float, float], tuple[float, float]] | None,
+                    mode: Mode) -> str:
+        """Why a boat that has held a slot rejoins rather than closes through the planner: its
+        control point more than `far_behind_m` behind the slot along the slot's course ("" if not)."""
+        if not self._flown or target is None or mode not in (Mode.INIT, Mode.FORMATION):
+            return ""
+        (sx, sy), (vx, vy) = target
+        speed = math.hypot(vx, vy)
+        if speed < 1e-6:
+            return ""
+        along = ((point[0] - sx) * vx + (point[1] - sy) * vy) / speed
+        if along >= -self.context.monitor.far_behind_m:
+            return ""
+        return f"{-along:.1f} m behind its slot: rejoin catches up at up to its top speed"
 
     def _reference(self, target: tuple[tuple[float, float], tuple[float, float]] | None,
                    usable: tuple[PointKinematics, ...]) -> CourseReference | None:

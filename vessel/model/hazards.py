@@ -3,14 +3,14 @@
 A hazard is a circle (a centre and a radius) or a simple polygon, in the local NED frame [m]. A boat
 keeps its CG at least the formation's minimum separation from a hazard's edge, as from another
 hull. Each boat looks after that itself, on every tick and with no other process's help
-(`vessel.control.giveway.keep_clear`): where its CG, carried on at constant velocity for 8 s,
-would come within 1 m beyond the separation of a hazard's edge (1 m more while it is already keeping
-clear, so that it does not flip at the bound), it leaves formation and steers round it as it gives way to a boat
-(`vessel.control.giveway`), the hazard then standing for points that do not move: a circle for
-its centre with its radius as the extra room, a polygon for the points of its edge within reach,
-`EDGE_STEP_M` apart. The formation
-check refuses a plan whose slots pass within the separation of a hazard (`hazard.near`,
-`formation_config.fences`), so that keeping clear is for what the plan did not foresee.
+(`vessel.control.giveway.keep_clear`): where its CG, carried on at constant velocity for 8 s, would
+come within 1 m beyond the separation of a hazard's edge (1 m more while it already keeps clear, so
+that it does not flip at the bound), it leaves formation and steers round the hazard as it gives
+way to a boat, the hazard then standing for points that do not move: a circle for its centre, with
+its radius as the extra room; a polygon for the points of its edge within reach, `EDGE_STEP_M`
+apart (`points_near`). The formation check refuses a plan whose slots pass within the separation
+of a hazard (`hazard.near`, `formation_config.fences`): keeping clear is for what the plan did not
+foresee.
 """
 
 from __future__ import annotations
