@@ -136,3 +136,42 @@ def test_the_wedge_keeps_its_shape_under_a_side_force():
     assert max(m["shape_error_max_m"] for m in shaped.values()) < 0.30
     assert max(m["saturated_fraction"] for m in shaped.values()) <= 0.05
     assert max(m["shape_error_max_m"] for m in measured.values()) > 1.0
+
+
+def _ticks(stack, start_s: float, seconds: float, behind_m: float):
+    """The stack fed a boat `behind_m` behind its slot (3 m astern of a leader going North at
+    0.5 m/s: the control point 2 m ahead of the CG), tick by tick; its reports."""
+    from vessel.control.modes import Command
+
+    reports = []
+    for k in range(round(seconds / 0.05)):
+        t = start_s + 0.05 * k
+        leader = PointKinematics(0.5 * t + 5.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+        own = HullState(0.5 * t - behind_m, 0.0, 0.0, 0.5, 0.0, 0.0)
+        reports.append(stack.tick(t, 0.05, own, BodyAcceleration(0.0, 0.0, 0.0), (leader,),
+                                  Command.START if t == 0.0 else None))
+    return reports
+
+
+def test_a_boat_that_held_its_slot_and_falls_far_behind_rejoins_to_catch_up():
+    """A follower that has held its slot, then 8 m behind it (more than `far_behind_m`), leaves
+    formation for rejoin at once ("8.0 m behind its slot"), which catches up at up to its top speed
+    rather than at the planner's 0.2 m/s; one that starts 8 m behind and has never held it enters
+    formation through the planner, as the paper's start does."""
+    from vessel.control.base import ControlContext
+    from vessel.control.stack import ControlStack
+    from vessel.model.params import paper_boat
+    from vessel.model.relation import FollowSpec
+
+    def stack() -> ControlStack:
+        return ControlStack(ControlContext(paper_boat(), FollowSpec("l-psi", (3.0, math.pi))),
+                            observer_time_constant_s=None, smoothing_time_constant_s=None)
+
+    held = stack()
+    before = _ticks(held, 0.0, 20.0, 0.0)
+    assert before[-1].mode is Mode.FORMATION
+    (first, *_) = _ticks(held, 20.0, 1.0, 8.0)
+    assert first.mode is Mode.REJOIN and first.reason == "8.0 m behind its slot: rejoin catches up at up to its top speed"
+    fresh = stack()
+    modes = [r.mode for r in _ticks(fresh, 0.0, 20.0, 8.0)]
+    assert Mode.FORMATION in modes and Mode.REJOIN not in modes
