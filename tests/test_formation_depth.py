@@ -171,7 +171,8 @@ def test_a_boat_that_held_its_slot_and_falls_far_behind_rejoins_to_catch_up():
     before = _ticks(held, 0.0, 20.0, 0.0)
     assert before[-1].mode is Mode.FORMATION
     (first, *_) = _ticks(held, 20.0, 1.0, 8.0)
-    assert first.mode is Mode.REJOIN and first.reason == "8.0 m behind its slot: rejoin catches up at up to its top speed"
+    assert first.mode is Mode.REJOIN
+    assert first.reason == "8.0 m behind its slot: rejoin catches up at up to its top speed"
     fresh = stack()
     modes = [r.mode for r in _ticks(fresh, 0.0, 20.0, 8.0)]
     assert Mode.FORMATION in modes and Mode.REJOIN not in modes
