@@ -206,3 +206,37 @@ def test_record_refuses_a_bad_origin(tmp_path, capsys):
     path = Path(tmp_path) / "r.mcap"
     assert main(["record", "-o", str(path), "--fleet", "f", "--origin", "47.1"]) == 2
     assert "--origin '47.1' is not LAT,LON" in capsys.readouterr().err and not path.exists()
+
+
+def test_the_scene_draws_the_fence_the_hazards_and_a_lost_hull():
+    """The scene of a formation with a fence and two hazards draws the fence (its polygon and the
+    margin inside it), each hazard by name (a buoy as a ring of its radius, a pier as its polygon)
+    and, round a vessel that stopped publishing, a ring of the minimum separation labelled lost."""
+    from formation_config.fileformat import formation_from_mapping
+    from swarm import foxglove_scene
+    from swarm.scene import Boat
+
+    doc = {"fleet": "f", "rate_hz": 20.0,
+           "leaders": [{"id": "L1", "trajectory": "line", "start": {"x_m": 0.0, "y_m": 0.0}, "speed_mps": 0.5}],
+           "vessels": [{"id": "F1", "follow": {"scheme": "l-psi", "leader": "L1", "l_m": 3.0, "psi_deg": 180.0}}],
+           "fence": {"points": [[-20.0, -30.0], [-20.0, 20.0], [200.0, 20.0], [200.0, -30.0]], "margin_m": 2.0},
+           "hazards": [{"name": "buoy", "centre": [40.0, 6.0], "radius_m": 0.5},
+                       {"name": "pier", "points": [[60.0, -3.0], [64.0, -3.0], [64.0, -0.6], [60.0, -0.6]]}]}
+    formation = formation_from_mapping(doc, "f.toml")
+    lost = Boat("F1", "vessel", 10, 0.5, 5.0, 1.0, 0.0, "formation", 0, (7.0, 1.0), None, ("L1",), None,
+                stopped=True)
+    update = foxglove_scene.scene_update([lost], 500_000_000, formation)
+    schema = update.get_schema()
+    decoded = Protobuf().decode(schema.name, bytes(schema.data), update.encode())
+    entities = {e.id: e for e in decoded.entities}
+    assert {"fence", "hazard/buoy", "hazard/pier", "lost/F1", "hull/F1"} <= set(entities)
+    outer, inner = entities["fence"].lines
+    assert [(p.x, p.y) for p in outer.points] == [(-20.0, -30.0), (-20.0, 20.0), (200.0, 20.0), (200.0, -30.0)]
+    assert min(p.x for p in inner.points) == pytest.approx(-18.0)
+    assert max(p.y for p in inner.points) == pytest.approx(18.0)
+    ring = entities["hazard/buoy"].lines[0].points
+    assert all(math.hypot(p.x - 40.0, p.y - 6.0) == pytest.approx(0.5) for p in ring)
+    assert entities["hazard/buoy"].texts[0].text == "buoy" and len(entities["hazard/pier"].lines[0].points) == 4
+    around = entities["lost/F1"].lines[0].points
+    assert all(math.hypot(p.x - 5.0, p.y - 1.0) == pytest.approx(1.6) for p in around)
+    assert entities["lost/F1"].texts[0].text == "F1 lost"
