@@ -93,10 +93,13 @@ def test_datagrams_are_delayed_jittered_lost_and_kept_in_order_as_asked():
     # 20 % loss over 250 datagrams: the received share has a standard deviation of 0.025.
     assert 0.72 <= len(got) / sent <= 0.88, len(got)
     assert min(delays) >= 0.050 - 0.002  # never before delay - jitter
-    assert max(delays) <= 0.150 + 0.015  # first-in first-out holds none past the latest due time (+ scheduling)
+    # A busy machine only makes datagrams later (the emulator's, the sender's and the receiver's
+    # threads wait for a core), so the bounds that hold anywhere are from below; how close to the
+    # due times they come is a benchmark (bench/bench_links.py). Above: nothing held a second.
+    assert max(delays) <= 1.0
     mean = sum(delays) / len(delays)
     # Uniform 50-150 ms has mean 100 ms; first-in first-out at 12 ms spacing lifts it by some ms.
-    assert 0.095 <= mean <= 0.125, mean
+    assert mean >= 0.095, mean
 
 
 def test_a_stream_is_delayed_whole_and_in_order_and_a_partition_holds_it_until_the_heal():

@@ -93,14 +93,16 @@ def _quick(context):
 @pytest.mark.slow
 def test_a_column_opens_to_line_abreast_on_straight_paths_where_the_planner_fell_to_failsafe():
     """Three boats in column, line abreast applied at 8 s: F3's new relation (l-l on L2 and F1)
-    starts on the line of its leaders. Re-entered through the planner it falls to failsafe (singular
-    geometry). With the transition both followers fly straight (seen from the formation) to their
-    slots with the propeller turning, and are under 0.10 m when it ends."""
+    starts on the line of its leaders. Re-entered through the planner it cannot fly formation there
+    (singular geometry: failsafe, or rejoin towards where its slot is born). With the transition both
+    followers fly straight (seen from the formation) to their slots with the propeller turning, and
+    are under 0.10 m when it ends."""
     column, line = _fleet("column"), _fleet("line-abreast")
     old = run(column, RunSettings(duration_s=13.0 + SWITCH_DELAY_S, controller=PAPER.without(Mode.TRANSITION),
                                   events=(Event(8.0, apply=line),), traffic=False))  # (the rule: rejoin first)
     switch = 8.0 + SWITCH_DELAY_S
-    assert MODES.index(Mode.FAILSAFE) in old.series["F3"]["mode"][old.series["F3"]["t"] > switch]
+    after_old = old.series["F3"]["mode"][old.series["F3"]["t"] > switch]
+    assert {MODES.index(Mode.FAILSAFE), MODES.index(Mode.REJOIN)} & set(after_old.tolist())
     table = PAPER.with_entry(Mode.TRANSITION, "l-l", _quick).with_entry(Mode.TRANSITION, "l-psi", _quick)
     r = run(column, RunSettings(duration_s=34.0 + switch, controller=table, events=(Event(8.0, apply=line),)))
     for vid in ("F2", "F3"):

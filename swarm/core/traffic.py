@@ -14,8 +14,10 @@ approach (CPA) at constant velocity over `horizon_s`:
   constant-velocity prediction would carry a boat past the end of its path;
 - a pair whose CPA is under the minimum separation is a *conflict*. Between a vessel manoeuvring
   (course keeping, rejoin, failsafe: not `PLANNED`) and one flying its slot, the manoeuvring one
-  gives way: the other keeps a course the plan foresaw. Two manoeuvring vessels both give way,
-  each to the other (a slow give-way boat cannot clear a fast one from astern on its own). Between
+  gives way: the other keeps a course the plan foresaw. Of two manoeuvring vessels, one coming up
+  on the other from astern (more than 22.5 deg abaft its beam, as rule 13 of the collision
+  regulations has it) gives way alone, whatever their depths: a slow boat ahead cannot clear a fast
+  one from astern; otherwise both give way, each to the other. Between
   two flying their slots, the deeper one in the graph (more hops from the virtual leaders: its slot
   depends on the other's, rarely the other way round), and between two of the same depth the later
   one in the file. The give-way vessel leaves formation for rejoin or course keeping with the other
@@ -38,6 +40,7 @@ advisory is given can differ from the in-process engine by the tick on which it 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from formation_config.model import Formation
@@ -160,7 +163,8 @@ class TrafficRule:
                 conflict = judge((a, b), cpa, 0.0, bool(free))
                 if conflict is None:
                     continue
-                for give, stand in self._give_way(a, b, free) if conflict else [(x, b if x == a else a) for x in free]:
+                sides = self._give_way(a, b, free, sa, sb) if conflict else [(x, b if x == a else a) for x in free]
+                for give, stand in sides:
                     t, state = (ta, sa) if stand == a else (tb, sb)
                     out.append(Advisory(give, stand, t, state, cpa, when, seqs.get(stand, 0), 0.0, conflict))
                     if conflict and (a, b) not in self._conflicts:
@@ -186,14 +190,33 @@ class TrafficRule:
         self._named, self._conflicts = named, conflicts
         return out
 
-    def _give_way(self, a: str, b: str, free: list[str]) -> list[tuple[str, str]]:
+    def _give_way(self, a: str, b: str, free: list[str], sa: HullState, sb: HullState) -> list[tuple[str, str]]:
         """The (give-way, stand-on) of a pair of vessels in conflict, of which `free` manoeuvre:
         see the module docstring."""
         if len(free) == 2:
+            if overtaking(sa, sb):
+                return [(a, b)]
+            if overtaking(sb, sa):
+                return [(b, a)]
             return [(a, b), (b, a)]
         if len(free) == 1:
             return [(free[0], b if free[0] == a else a)]
         return [(a, b) if self._rank[a] > self._rank[b] else (b, a)]
+
+
+OVERTAKING_RAD = math.radians(112.5)  # abaft the beam by more than 22.5 deg: the overtaking sector of rule 13
+AHEAD_RAD = math.radians(67.5)  # ... and the other boat seen within this of the bow
+
+
+def overtaking(own: HullState, other: HullState) -> bool:
+    """Whether `own` comes up on `other` from astern (rule 13 of the collision regulations): `own`
+    more than 22.5 deg abaft `other`'s beam, and `other` within 67.5 deg of `own`'s bow."""
+    dx, dy = other.x - own.x, other.y - own.y
+    if dx == 0.0 and dy == 0.0:
+        return False
+    seen_from_other = abs(math.remainder(math.atan2(-dy, -dx) - other.theta, math.tau))
+    seen_from_own = abs(math.remainder(math.atan2(dy, dx) - own.theta, math.tau))
+    return seen_from_other > OVERTAKING_RAD and seen_from_own < AHEAD_RAD
 
 
 def describe(advisory: Advisory, separation_m: float) -> str:

@@ -149,7 +149,7 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
             return _to(state, Mode.REJOIN, t, inputs.give_way)
         return _to(state, Mode.INIT, t, inputs.give_way)
     if inputs.far_behind and mode in (Mode.INIT, Mode.FORMATION) and config.rejoin_allowed and all_fresh \
-            and config.formation_enabled and not state.held:
+            and config.formation_enabled and not state.held and not inputs.switched:  # (a new relation: transition)
         return _to(state, Mode.REJOIN, t, inputs.far_behind)
     if mode is Mode.INIT:
         ready = inputs.converged or t - state.since_s >= config.init_timeout_s

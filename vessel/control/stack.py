@@ -295,7 +295,7 @@ class ControlStack:
         else:
             self._no_thrust_since = None
         if target is None:
-            if not reason and spec.scheme == "l-l" and len(leaders) == 2:
+            if side and not reason and spec.scheme == "l-l" and len(leaders) == 2:  # (a transition flies to its point)
                 base = math.hypot(leaders[1].x - leaders[0].x, leaders[1].y - leaders[0].y)
                 l13, l23 = spec.targets
                 reason = (f"no slot: its leaders are {base:.2f} m apart, and l13 = {l13:.2f} m and "
