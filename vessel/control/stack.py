@@ -16,7 +16,7 @@ from functools import cache
 from typing import cast
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
-from vessel.control.giveway import Keep, keep_clear
+from vessel.control.giveway import NEAR_ROOM_M, GiveWaySettings, Keep, keep_clear
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
 from vessel.control.observer import DisturbanceObserver
 from vessel.control.paths import transition_time
@@ -61,6 +61,13 @@ class TickReport:
     @property
     def det_margin_low(self) -> bool:
         return self.output.det_margin_low
+
+
+def _room(keep: Keep) -> float:
+    """The room giving way keeps from a hull beyond the separation and its margin: a conflict's
+    own (a lost hull's doubt), a hull only near, less the margin but `NEAR_ROOM_M` (a boat in a
+    formation of 3 m lanes could not pass between two neighbours 2.6 m clear of each)."""
+    return keep.extra_m if keep.conflict else keep.extra_m - (GiveWaySettings().clear_margin_m - NEAR_ROOM_M)
 
 
 def _give_way_reason(traffic: tuple[Keep, ...], hazards: frozenset[str]) -> str:
@@ -231,7 +238,7 @@ class ControlStack:
                                (*hulls, *(k.at for k in traffic)) if traffic else hulls,
                                before is Mode.TRANSITION and mode is Mode.FORMATION,
                                navigation_ok and actuators_ok and not self.state.latched,
-                               (*(0.0 for _ in hulls), *(k.extra_m for k in traffic)) if traffic else ())
+                               (*(0.0 for _ in hulls), *(_room(k) for k in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)
