@@ -18,6 +18,10 @@ from vessel.errors import InputError
 
 SHAPES = ("line-abreast", "column", "wedge", "diamond", "grid")
 REACH_SPACINGS = 2.2  # leaders farther than this many spacings from the control point are not used
+# ... and for l-l, nearer than this many: a leader 1 m from the control point leaves the triangle of
+# the two distances so little slack that a leader a metre off its slot (a hull crabbing under a side
+# force) leaves the slot with no point at all.
+LL_NEAREST_SPACINGS = 0.6
 MIN_ANGLE_RAD = math.radians(40.0)
 
 
@@ -64,7 +68,8 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
     for rank, k in enumerate(order, start=1):
         cg = points[k]
         p = (cg[0] + d, cg[1])
-        near = [(name, q, math.dist(p, q)) for name, q in placed if math.dist(p, q) <= reach]
+        near = [(name, q, math.dist(p, q)) for name, q in placed
+                if LL_NEAREST_SPACINGS * spacing <= math.dist(p, q) <= reach]
         best: tuple[float, float, int, int] | None = None
         for a, b in itertools.combinations(range(len(near)), 2):
             angle = abs(math.remainder(_bearing(near[a][1], p) - _bearing(near[b][1], p), math.tau))
