@@ -12,7 +12,10 @@ approach (CPA) at constant velocity over `horizon_s`:
 - a pair of which one flies a transition and the other a transition or formation is left out: the
   transition's paths were checked for the separation before the version was announced, and a
   constant-velocity prediction would carry a boat past the end of its path;
-- a pair whose CPA is under the minimum separation is a *conflict*. Between a vessel manoeuvring
+- a pair whose CPA is under the minimum separation is a *conflict* (for two boats both flying their
+  slots the look ahead is `PLANNED_HORIZON_S`, 2.5 s: the formation's law stops a sideways drift
+  within seconds, and over 5 s at constant velocity two boats 3 m abeam crabbing under a side force
+  were named again and again, each time leaving formation for rejoin). Between a vessel manoeuvring
   (course keeping, rejoin, failsafe: not `PLANNED`) and one flying its slot, the manoeuvring one
   gives way: the other keeps a course the plan foresaw. Of two manoeuvring vessels, one coming up
   on the other from astern (more than 22.5 deg abaft its beam, as rule 13 of the collision
@@ -53,6 +56,7 @@ from vessel.model.geometry import PointKinematics, control_point_velocity
 HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
 RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
 HOLD_S = 1.0  # a vessel acts on an advisory this long after the state it was made from [s]
+PLANNED_HORIZON_S = 2.5  # ... the look ahead for two boats both flying their slots [s]
 NEAR_M = 1.0  # a manoeuvring vessel is told of a hull whose CPA is this much beyond the separation [m]
 # A boat in transition flies a straight path to its new slot, checked against every other boat's path
 # and slot before the version was announced (`formation_config.live`); at constant velocity it
@@ -158,8 +162,12 @@ class TrafficRule:
                 if "transition" in pair_modes and pair_modes <= PLANNED:
                     continue
                 (ta, sa), (tb, sb) = states[a], states[b]
-                cpa, when = closest_approach(sa, sb, self.horizon_s)
                 free = [x for x in (a, b) if x in modes and modes[x] not in PLANNED]
+                # Two boats flying their slots: a sideways drift is stopped by the formation's law
+                # within a few seconds, so the constant-velocity look is shorter (`PLANNED_HORIZON_S`).
+                flying = all(modes.get(x) in PLANNED for x in (a, b))
+                horizon = min(self.horizon_s, PLANNED_HORIZON_S) if flying else self.horizon_s
+                cpa, when = closest_approach(sa, sb, horizon)
                 conflict = judge((a, b), cpa, 0.0, bool(free))
                 if conflict is None:
                     continue
