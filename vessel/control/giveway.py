@@ -49,7 +49,7 @@ class Keep(NamedTuple):
     conflict: bool = True
 
 
-NEAR_ROOM_M = 0.2  # a hull only near (not a conflict) is kept this much beyond the separation [m]
+NEAR_ROOM_M = 0.6  # a hull only near (not a conflict) is kept this much beyond the separation [m]
 HAZARD_HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
 HAZARD_AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known) [m]
 HAZARD_RELEASE_M = 1.0  # ... and goes on until this much further [m]

@@ -65,8 +65,8 @@ class TickReport:
 
 def _room(keep: Keep) -> float:
     """The room giving way keeps from a hull beyond the separation and its margin: a conflict's
-    own (a lost hull's doubt), a hull only near, less the margin but `NEAR_ROOM_M` (a boat in a
-    formation of 3 m lanes could not pass between two neighbours 2.6 m clear of each)."""
+    own (a lost hull's doubt), a hull only near, less the margin but `NEAR_ROOM_M` (held 2.6 m off
+    the boat ahead in its lane, a boat in a grid of 3 m lanes never got past it)."""
     return keep.extra_m if keep.conflict else keep.extra_m - (GiveWaySettings().clear_margin_m - NEAR_ROOM_M)
 
 
