@@ -105,5 +105,4 @@ def hazard_distances(hazard: Hazard, x: np.ndarray, y: np.ndarray) -> np.ndarray
     if hazard.centre is not None:
         return np.asarray(np.maximum(0.0, np.hypot(x - hazard.centre[0], y - hazard.centre[1]) - hazard.radius_m),
                           dtype=float)
-    shape = shapely.Polygon(hazard.points)
-    return np.asarray(shapely.distance(shape, shapely.points(x, y)), dtype=float)
+    return np.asarray(shapely.distance(polygon(hazard.points), shapely.points(x, y)), dtype=float)

@@ -39,7 +39,7 @@ from vessel.model.geometry import PointKinematics, control_point, leader_kinemat
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
 from vessel.model.reference import leader_view
-from vessel.model.relation import desired_point, nearest_slot
+from vessel.model.relation import desired_or_nearest
 
 FloatArray = NDArray[np.float64]
 MODES = list(Mode)
@@ -221,11 +221,8 @@ class SimWorld:
             if (x, feedback) not in views:
                 views[x, feedback] = leader_view(*truth[x], feedback)
             seen.append(views[x, feedback])
-        spec = vessel.follow_spec()
-        target = desired_point(spec, tuple(seen))
-        if target is None:  # l-l with no point: against where the slot would be born, as the stack steers
-            target = nearest_slot(spec, tuple(seen))
-        pdx, pdy, err, lat = point_error(px, py, target)
+        # l-l with no point: against where the slot would be born, as the stack steers
+        pdx, pdy, err, lat = point_error(px, py, desired_or_nearest(vessel.follow_spec(), tuple(seen)))
         return (st.x, st.y, st.theta, st.u, st.v, st.r, px, py, pdx, pdy, err, lat,
                 boat.plant.n_rps, boat.plant.alpha_rad)
 

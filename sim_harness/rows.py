@@ -13,7 +13,7 @@ from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.prediction import predict
-from vessel.model.relation import desired_point, nearest_slot
+from vessel.model.relation import desired_or_nearest
 
 NAN2 = (math.nan, math.nan)
 STALE_S = 1.0  # real time: a leader state older than this at the follower's time is not used
@@ -45,10 +45,9 @@ def row(t: float, vessel_d: float, spec: Any, hull: HullState | None, actual: tu
         g = [math.nan] * 12
     else:
         px, py = control_point(hull, vessel_d)
+        # l-l with no point: against where the slot would be born, as the stack steers
         known = all(x is not None for x in leaders)
-        target = desired_point(spec, leaders) if known else None  # type: ignore[arg-type]
-        if target is None and known:  # l-l with no point: against where the slot would be born, as the stack steers
-            target = nearest_slot(spec, leaders)  # type: ignore[arg-type]
+        target = desired_or_nearest(spec, leaders) if known else None  # type: ignore[arg-type]
         g = [hull.x, hull.y, hull.theta, hull.u, hull.v, hull.r, px, py, *point_error(px, py, target)]
     if tel is None:
         mode, cmd, flags, (y, yd, s, k) = Mode.IDLE, (0.0, 0.0), 0, (NAN2,) * 4

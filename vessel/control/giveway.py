@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from vessel.model.dynamics import HullState
-from vessel.model.geometry import PointKinematics, control_point_velocity
+from vessel.model.geometry import PointKinematics, control_point_velocity, wrap_angle
 from vessel.model.hazards import Hazard
 
 
@@ -49,6 +49,7 @@ class Keep(NamedTuple):
     conflict: bool = True
 
 
+CLEAR_MARGIN_M = 1.0  # giving way keeps this much beyond the formation's minimum separation [m]
 NEAR_ROOM_M = 0.6  # a hull only near (not a conflict) is kept this much beyond the separation [m]
 HAZARD_HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
 HAZARD_AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known) [m]
@@ -57,7 +58,7 @@ HAZARD_RELEASE_M = 1.0  # ... and goes on until this much further [m]
 
 @dataclass(frozen=True, slots=True)
 class GiveWaySettings:
-    clear_margin_m: float = 1.0  # kept beyond the formation's minimum separation [m]
+    clear_margin_m: float = CLEAR_MARGIN_M
     horizon_s: float = 8.0  # how far ahead a closest approach counts [s]
     heading_step_rad: float = math.radians(15.0)
     steerage_mps: float = 0.25  # the least speed at which the rudder still turns the boat
@@ -110,7 +111,7 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
 
     def room(heading: float, speed: float) -> float:
         """The least distance beyond what each hull asks for along the way (negative: inside it)."""
-        delta = _wrap(heading - own.theta)
+        delta = wrap_angle(heading - own.theta)
         swing = min(horizon, abs(delta) / settings.turn_rate_rad_s)
         x, y, t, least = own.x, own.y, 0.0, math.inf
         dt = settings.turn_step_s
@@ -132,12 +133,12 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
     if room(heading_rad, speed_mps) >= 0.0:
         return heading_rad, speed_mps
     want_x, want_y = speed_mps * math.cos(heading_rad), speed_mps * math.sin(heading_rad)
-    turned = _wrap(own.theta - heading_rad)
+    turned = wrap_angle(own.theta - heading_rad)
     side = 0.0 if abs(turned) < settings.side_after_rad else math.copysign(1.0, turned)
     steps = max(1, round(2.0 * math.pi / settings.heading_step_rad))
     best: tuple[float, float, float, float] | None = None  # (-room up to 0, cost, heading, speed)
     for k in range(steps):
-        offset = _wrap(k * 2.0 * math.pi / steps)
+        offset = wrap_angle(k * 2.0 * math.pi / steps)
         heading = heading_rad + offset
         other_side = side != 0.0 and offset * side < 0.0
         for speed in (min(speed_mps, settings.steerage_mps), speed_mps, settings.max_speed_mps):
@@ -147,12 +148,7 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
             if best is None or key < best[:2]:
                 best = (key[0], key[1], heading, speed)
     assert best is not None
-    return _wrap(best[2]), best[3]
-
-
-def _wrap(angle: float) -> float:
-    """An angle in (-pi, pi]."""
-    return math.atan2(math.sin(angle), math.cos(angle))
+    return wrap_angle(best[2]), best[3]
 
 
 def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: float, separation_m: float,
@@ -166,11 +162,9 @@ def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: f
     for hazard in hazards:
         # The least distance to the edge over the horizon, where the CG is now and where it gets to
         # (a circle: the closest approach to its centre; a polygon: the two ends and the middle).
-        if hazard.centre is not None:
-            rx, ry = hazard.centre[0] - x, hazard.centre[1] - y
-            w2 = vx * vx + vy * vy
-            s = 0.0 if w2 < 1e-12 else min(horizon_s, max(0.0, (rx * vx + ry * vy) / w2))
-            least = max(0.0, math.hypot(rx - vx * s, ry - vy * s) - hazard.radius_m)
+        if hazard.centre is not None:  # the centre, at rest, as seen from the boat moving at (vx, vy)
+            cpa = approach(hazard.centre[0] - x, hazard.centre[1] - y, -vx, -vy, horizon_s)[0]
+            least = max(0.0, cpa - hazard.radius_m)
         else:
             least = min(hazard.distance(x + vx * s, y + vy * s) for s in (0.0, 0.5 * horizon_s, horizon_s))
         bound = separation_m + HAZARD_AHEAD_M + (HAZARD_RELEASE_M if hazard.name in keeping else 0.0)

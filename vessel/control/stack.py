@@ -16,7 +16,7 @@ from functools import cache
 from typing import cast
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
-from vessel.control.giveway import NEAR_ROOM_M, GiveWaySettings, Keep, keep_clear
+from vessel.control.giveway import CLEAR_MARGIN_M, NEAR_ROOM_M, Keep, keep_clear
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
 from vessel.control.observer import DisturbanceObserver
 from vessel.control.paths import transition_time
@@ -63,11 +63,25 @@ class TickReport:
         return self.output.det_margin_low
 
 
+def _along_across(point: tuple[float, float], target: tuple[tuple[float, float], tuple[float, float]] | None
+                  ) -> tuple[float, float] | None:
+    """Where `point` is from the slot, ahead along the slot's course and to starboard of it [m];
+    None without a slot or with a slot at rest."""
+    if target is None:
+        return None
+    (sx, sy), (vx, vy) = target
+    speed = math.hypot(vx, vy)
+    if speed < 1e-6:
+        return None
+    dx, dy = point[0] - sx, point[1] - sy
+    return (dx * vx + dy * vy) / speed, (-dx * vy + dy * vx) / speed
+
+
 def _room(keep: Keep) -> float:
     """The room giving way keeps from a hull beyond the separation and its margin: a conflict's
     own (a lost hull's doubt), a hull only near, less the margin but `NEAR_ROOM_M` (held 2.6 m off
     the boat ahead in its lane, a boat in a grid of 3 m lanes never got past it)."""
-    return keep.extra_m if keep.conflict else keep.extra_m - (GiveWaySettings().clear_margin_m - NEAR_ROOM_M)
+    return keep.extra_m if keep.conflict else keep.extra_m - (CLEAR_MARGIN_M - NEAR_ROOM_M)
 
 
 def _give_way_reason(traffic: tuple[Keep, ...], hazards: frozenset[str]) -> str:
@@ -308,29 +322,20 @@ class ControlStack:
                 reason = (f"no slot: its leaders are {base:.2f} m apart, and l13 = {l13:.2f} m and "
                           f"l23 = {l23:.2f} m meet only between {abs(l13 - l23):.2f} and {l13 + l23:.2f} m")
             return reason, False
-        (sx, sy), (vx, vy) = target
-        speed = math.hypot(vx, vy)
-        if speed < 1e-6:
+        offset = _along_across(point, target)
+        if offset is None:
             return reason, False
-        along = ((px - sx) * vx + (py - sy) * vy) / speed
-        across = (-(px - sx) * vy + (py - sy) * vx) / speed
         far, near, abeam = m.rejoin_box_m
-        return reason, -far <= along <= -near and abs(across) <= abeam
+        return reason, -far <= offset[0] <= -near and abs(offset[1]) <= abeam
 
     def _far_behind(self, point: tuple[float, float], target: tuple[tuple[float, float], tuple[float, float]] | None,
                     mode: Mode) -> str:
         """Why a boat that has held a slot rejoins rather than closes through the planner: its
         control point more than `far_behind_m` behind the slot along the slot's course ("" if not)."""
-        if not self._flown or target is None or mode not in (Mode.INIT, Mode.FORMATION):
+        offset = _along_across(point, target) if self._flown and mode in (Mode.INIT, Mode.FORMATION) else None
+        if offset is None or offset[0] >= -self.context.monitor.far_behind_m:
             return ""
-        (sx, sy), (vx, vy) = target
-        speed = math.hypot(vx, vy)
-        if speed < 1e-6:
-            return ""
-        along = ((point[0] - sx) * vx + (point[1] - sy) * vy) / speed
-        if along >= -self.context.monitor.far_behind_m:
-            return ""
-        return f"{-along:.1f} m behind its slot: rejoin catches up at up to its top speed"
+        return f"{-offset[0]:.1f} m behind its slot: rejoin catches up at up to its top speed"
 
     def _reference(self, target: tuple[tuple[float, float], tuple[float, float]] | None,
                    usable: tuple[PointKinematics, ...]) -> CourseReference | None:

@@ -26,9 +26,10 @@ import math
 import struct
 from dataclasses import dataclass
 
-from vessel.hw.navstate import check_origin, ned_of, wrap_angle
+from vessel.hw.navstate import check_origin, ned_of
 from vessel.hw.nmea import PacketError
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import wrap_angle
 
 INS_MAGIC = b"USVI"
 INS_VERSION = 1

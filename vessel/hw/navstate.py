@@ -16,12 +16,7 @@ import pymap3d
 from vessel.errors import InputError
 from vessel.hw.nmea import DAY_S, GGA, HDT, RMC, ROT, SLOW_MPS, VTG, WGS84, Sentence
 from vessel.model.dynamics import BodyAcceleration, HullState
-
-
-def wrap_angle(angle_rad: float) -> float:
-    """Angle wrapped to (-pi, pi]."""
-    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
-    return math.pi if wrapped <= -math.pi else wrapped
+from vessel.model.geometry import wrap_angle
 
 
 def _low_pass(previous: float, delta: float, dt: float, tau: float) -> float:

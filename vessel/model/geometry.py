@@ -39,6 +39,12 @@ class PointKinematics:
     theta_ddot: float = 0.0
 
 
+def wrap_angle(angle_rad: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    wrapped = math.remainder(angle_rad, 2.0 * math.pi)
+    return math.pi if wrapped <= -math.pi else wrapped
+
+
 def leader_kinematics(state: HullState, accel: BodyAcceleration) -> PointKinematics:
     """Global kinematics of a hull's CG from its body state and body accelerations.
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cache
 
 import shapely
 import shapely.ops
-from shapely.geometry import Polygon
+
+from vessel.model.fence import polygon
 
 EDGE_STEP_M = 0.5  # a polygon's edge stands for points this far apart (the distance errs by < 1 cm at 2.6 m)
 
@@ -42,7 +42,7 @@ class Hazard:
             raise ValueError(f"a hazard's radius must be a finite number >= 0, not {self.radius_m!r}")
         if self.points and len(self.points) < 3:
             raise ValueError(f"a polygon hazard needs at least 3 corners, not {len(self.points)}")
-        if self.points and not _polygon(self.points).is_valid:
+        if self.points and not polygon(self.points).is_valid:
             raise ValueError("a polygon hazard's edges must not cross (the corners in order around it)")
 
     def points_near(self, x: float, y: float, reach_m: float) -> tuple[tuple[float, float, float], ...]:
@@ -52,7 +52,7 @@ class Hazard:
         where it is inside)."""
         if self.centre is not None:
             return ((self.centre[0], self.centre[1], self.radius_m),)
-        shape = _polygon(self.points)
+        shape = polygon(self.points)
         if shapely.contains_xy(shape, x, y):
             return ((x, y, 0.0),)
         ring = shape.exterior
@@ -69,11 +69,6 @@ class Hazard:
         """The distance [m] from (x, y) to the hazard's edge; 0 on or inside it."""
         if self.centre is not None:
             return max(0.0, math.hypot(x - self.centre[0], y - self.centre[1]) - self.radius_m)
-        return float(shapely.distance(_polygon(self.points), shapely.Point(x, y)))
+        return float(shapely.distance(polygon(self.points), shapely.Point(x, y)))
 
 
-@cache
-def _polygon(points: tuple[tuple[float, float], ...]) -> Polygon:
-    shape = Polygon([(x, y) for x, y in points])
-    shapely.prepare(shape)
-    return shape

@@ -90,6 +90,14 @@ def nearest_slot(spec: FollowSpec, leaders: tuple[PointKinematics, ...]
             ((1.0 - w) * q1.x_dot + w * q2.x_dot, (1.0 - w) * q1.y_dot + w * q2.y_dot))
 
 
+def desired_or_nearest(spec: FollowSpec, leaders: tuple[PointKinematics, ...]
+                       ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """`desired_point`, or where l-l has none, `nearest_slot`: what a follower steers for and is
+    measured against."""
+    got = desired_point(spec, leaders)
+    return got if got is not None else nearest_slot(spec, leaders)
+
+
 # The fast `__init__` of vessel.values, given after the classes so that mypyc compiles them as native classes.
 for _value_type in (FollowSpec,):
     quick_init(_value_type)
