@@ -72,6 +72,38 @@ def test_who_gives_way_and_the_hysteresis():
     assert (c.give_way, c.stand_on) == ("F2", "F1")
 
 
+def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_near_hulls():
+    """The rule's modes: a manoeuvring vessel gives way to one flying its slot whatever their depths;
+    of two manoeuvring, the one coming up from astern alone (rule 13), two crossing both; a
+    manoeuvring vessel is told of a hull within 1 m beyond the separation that is no conflict, one
+    flying its slot is not; and the stack leaves formation for conflicts only."""
+    from vessel.control.giveway import Keep
+    from vessel.control.stack import _give_way_reason
+
+    t = 10.0
+    rule = TrafficRule(WEDGE)  # F1 depth 1, F3 depth 3
+    head_on = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(3.0, 0.0, 180.0, 0.5))}
+    (a,) = rule.advise(head_on, None, {"F1": "rejoin", "F3": "formation"})
+    assert (a.give_way, a.stand_on, a.conflict) == ("F1", "F3", True)  # the shallower, manoeuvring
+    # F3 1 m astern of F1 on its course, faster: F3 overtakes and gives way alone, both in rejoin.
+    astern = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.3)), "F3": (t, _hull(-1.0, 0.0, 0.0, 0.8))}
+    def pairs(states: dict[str, tuple[float, HullState]]) -> set[tuple[str, str]]:
+        got = TrafficRule(WEDGE).advise(states, None, dict.fromkeys(states, "rejoin"))
+        return {(x.give_way, x.stand_on) for x in got}
+
+    assert pairs(astern) == {("F3", "F1")}
+    assert pairs(head_on) == {("F1", "F3"), ("F3", "F1")}
+    # Parallel 2.2 m apart: no conflict (1.6 m), but within 1.6 + 1 m: near, for the manoeuvring one only.
+    abreast = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(0.0, 2.2, 0.0, 0.5))}
+    (n,) = TrafficRule(WEDGE).advise(abreast, None, {"F1": "rejoin", "F3": "formation"})
+    assert (n.give_way, n.stand_on, n.conflict) == ("F1", "F3", False)
+    assert TrafficRule(WEDGE).advise(abreast, None, dict.fromkeys(abreast, "formation")) == []
+    assert TrafficRule(WEDGE).first_named == []
+    near, conflict = Keep("F3", n.kinematics(t), 0.0, False), Keep("F2", n.kinematics(t), 0.0, True)
+    assert _give_way_reason((near,), frozenset()) == ""  # steered round, not left formation for
+    assert _give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
+
+
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))
