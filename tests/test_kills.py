@@ -46,6 +46,4 @@ def test_no_hull_comes_within_the_separation_and_the_rest_fly_again(kind, count,
         assert np.isfinite(e[t >= repaired]).all(), v.id  # a follower always has a slot, or the point it is born at
         if off.any():
             late = max(late, float(t[off][-1]) - repaired)
-    # The wedge is back within 60 s of the repair; the diamond's deeper repairs take longer (up to
-    # 72 s measured, docs/performance.md), and every follower is back before the end.
-    assert late <= (60.0 if kind == "wedge" else 100.0), late
+    assert late <= 60.0, late

@@ -98,8 +98,13 @@ def test_zero_dynamics_in_closed_loop():
 
 
 @pytest.mark.slow
-def test_sliding_alert_fires_beyond_what_the_design_can_hold():
-    _, m = simulate("paper-circle", force=13.0)
+@pytest.mark.parametrize("force_n", [11.0, 14.0])
+def test_sliding_alert_fires_beyond_what_the_design_can_hold(force_n):
+    """Three and four times the disturbance the gains are designed for (3.5 N). (Where the error
+    stays inside the boundary layer, widened for the sampling rate, eq 42 is not violated by its
+    definition, and a boat that never gets into formation has no sliding law to watch: there
+    `formation.error` tells the crew, tests/test_node_core.py.)"""
+    _, m = simulate("paper-circle", force=force_n)
     assert m["sliding_violations"] > 0
 
 

@@ -156,11 +156,12 @@ def _closest(result) -> float:
 
 
 def test_a_scattered_start_keeps_every_pair_apart_only_with_the_rule():
-    """The 7-vessel wedge started up to 6 m off its slots (every pair at least 3 m apart): without the
-    supervisor's rule F2 runs into F4 on the way in (under 0.1 m); with it no pair of hulls comes
-    closer than the minimum separation (1.6 m)."""
-    offsets = (("F1", -1.2, 2.6), ("F2", -2.6, -5.0), ("F3", 5.6, 0.8), ("F4", 1.7, 0.9), ("F5", -0.3, -4.5),
-               ("F6", -2.2, 2.8), ("F7", 4.9, 4.7))
+    """The 7-vessel wedge started up to 6 m off its slots (every pair at least 3 m apart; a start
+    drawn at random that meets trouble): without the
+    supervisor's rule two boats that do not see each other run into each other on the way in (under
+    0.5 m); with it no pair of hulls comes closer than the minimum separation (1.6 m)."""
+    offsets = (("F1", -3.6, 5.9), ("F2", 3.1, -1.7), ("F3", 1.7, -1.4), ("F4", -1.4, 0.0), ("F5", -5.8, -0.1),
+               ("F6", 5.7, -2.6), ("F7", 3.0, -0.7))
     alone = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets, traffic=False))
     ruled = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets))
     assert _closest(alone) < 0.5

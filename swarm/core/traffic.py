@@ -20,7 +20,9 @@ approach (CPA) at constant velocity over `horizon_s`:
   gives way: the other keeps a course the plan foresaw. Of two manoeuvring vessels, one coming up
   on the other from astern (more than 22.5 deg abaft its beam, as rule 13 of the collision
   regulations has it) gives way alone, whatever their depths: a slow boat ahead cannot clear a fast
-  one from astern; otherwise both give way, each to the other. Between
+  one from astern; crossing, the one that has the other on her starboard side gives way alone
+  (rule 15: two boats giving way each to the other, each predicting the other to hold its course,
+  met where neither expected); otherwise both give way, each to the other. Between
   two flying their slots, the deeper one in the graph (more hops from the virtual leaders: its slot
   depends on the other's, rarely the other way round), and between two of the same depth the later
   one in the file. The give-way vessel leaves formation for rejoin or course keeping with the other
@@ -206,6 +208,9 @@ class TrafficRule:
                 return [(a, b)]
             if overtaking(sb, sa):
                 return [(b, a)]
+            a_yields, b_yields = on_starboard(sa, sb), on_starboard(sb, sa)
+            if a_yields != b_yields:  # crossing (rule 15): the one with the other on her starboard side
+                return [(a, b)] if a_yields else [(b, a)]
             return [(a, b), (b, a)]
         if len(free) == 1:
             return [(free[0], b if free[0] == a else a)]
@@ -225,6 +230,13 @@ def overtaking(own: HullState, other: HullState) -> bool:
     seen_from_other = abs(math.remainder(math.atan2(-dy, -dx) - other.theta, math.tau))
     seen_from_own = abs(math.remainder(math.atan2(dy, dx) - own.theta, math.tau))
     return seen_from_other > OVERTAKING_RAD and seen_from_own < AHEAD_RAD
+
+
+def on_starboard(own: HullState, other: HullState) -> bool:
+    """Whether `own` has `other` on her starboard side, forward of 22.5 deg abaft her beam (the
+    crossing situation of rule 15, in which `own` keeps out of the way)."""
+    bearing = math.remainder(math.atan2(other.y - own.y, other.x - own.x) - own.theta, math.tau)
+    return 0.0 < bearing < OVERTAKING_RAD
 
 
 def describe(advisory: Advisory, separation_m: float) -> str:

@@ -48,9 +48,13 @@ class MonitorSettings:
     side_fraction: float = 0.3  # l-l: rejoin when p is nearer the leaders' line than this share of the slot's
     side_back_fraction: float = 0.7  # ... and back in formation once it is this far out again
     no_thrust_s: float = 1.5  # formation with the propeller stopped this long: rejoin (the slot is behind)
-    rejoin_box_m: tuple[float, float, float] = (4.0, 0.5, 1.5)  # rejoined: behind the slot by 0.5-4 m, 1.5 m abeam
+    rejoin_box_m: tuple[float, float, float] = (1.5, 0.2, 0.8)  # rejoined: behind the slot by 0.2-1.5 m, 0.8 m abeam
     far_behind_m: float = 6.0  # a boat that has held its slot and is this far behind it rejoins (not at 0.2 m/s)
     flown_m: float = 0.5  # ... a boat has held its slot once its control point was this near it in formation
+    lane_m: float = 1.0  # course keeping (init) leans back to its slot's lane once this far abeam of it
+    lane_gain_rad_per_m: float = 0.3  # ... by this much course per metre beyond
+    lane_max_rad: float = 0.35  # ... up to 20 deg
+    init_off_m: float = 3.0  # a boat that has held its slot, back in course keeping this far off it, rejoins
 
 
 FAILSAFE_ACTIONS = ("hold", "return", "drift")  # vessel.control.failsafe says what each does

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from vessel.control.base import NEUTRAL, ControlContext, ControlInputs, ControlOutput, MonitorSettings, OutputTracking
-from vessel.control.giveway import give_way
+from vessel.control.giveway import Push, give_way
 from vessel.control.pid import CourseKeeping, CourseReference
 from vessel.control.smc import SlidingModeController, SlidingModeOutput
 from vessel.model.relation import desired_point
@@ -26,6 +26,7 @@ class CourseKeeper:
     def __init__(self, context: ControlContext) -> None:
         self.pid = CourseKeeping(context.params, context.pid_gains)
         self.min_separation_m = context.min_separation_m
+        self.d22 = context.params.d22
 
     def enter(self, inputs: ControlInputs) -> None:
         del inputs
@@ -36,7 +37,7 @@ class CourseKeeper:
             return ControlOutput(NEUTRAL)
         ref = inputs.reference
         heading, speed = give_way(inputs.own, ref.theta, ref.u, inputs.hulls, self.min_separation_m,
-                                  extra_m=inputs.hull_extra_m)
+                                  extra_m=inputs.hull_extra_m, push=Push.of(inputs.own, inputs.disturbance, self.d22))
         if (heading, speed) != (ref.theta, ref.u):
             ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))

@@ -32,7 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from vessel.model.dynamics import HullState
+from vessel.model.dynamics import BodyForces, HullState
 from vessel.model.geometry import PointKinematics, control_point_velocity, wrap_angle
 from vessel.model.hazards import Hazard
 
@@ -84,13 +84,39 @@ def closest_approach(own_x: float, own_y: float, vx: float, vy: float, other: Po
     return approach(other.x - own_x, other.y - own_y, other.x_dot - vx, other.y_dot - vy, horizon_s)[0]
 
 
+class Push(NamedTuple):
+    """A steady force on the boat in the earth frame [N] (its disturbance estimate, turned from
+    the body frame) and its sway damping d22 [kg/s]: on a heading theta the boat is set aside at
+    the force's component across theta over d22 (its surge component the speed loop takes up)."""
+
+    x_n: float
+    y_n: float
+    d22: float
+
+    @classmethod
+    def of(cls, own: HullState, force: BodyForces, d22: float) -> Push:
+        c, s = math.cos(own.theta), math.sin(own.theta)
+        return cls(force.surge_n * c - force.sway_n * s, force.surge_n * s + force.sway_n * c, d22)
+
+    def set_aside(self, theta: float) -> tuple[float, float]:
+        """The drift velocity [m/s] on the heading `theta`."""
+        nx, ny = -math.sin(theta), math.cos(theta)
+        k = (self.x_n * nx + self.y_n * ny) / self.d22
+        return k * nx, k * ny
+
+
+NO_PUSH = Push(0.0, 0.0, 1.0)
+
+
 def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequence[PointKinematics],
              min_separation_m: float | None, settings: GiveWaySettings = GiveWaySettings(),
-             extra_m: Sequence[float] = ()) -> tuple[float, float]:
+             extra_m: Sequence[float] = (), push: Push = NO_PUSH) -> tuple[float, float]:
     """The heading [rad] and speed [m/s] to steer instead of (`heading_rad`, `speed_mps`) so as to
     keep clear of every hull in `leaders` (see the module docstring), the k-th by `extra_m[k]` more
     than the separation where given; the wanted ones where they already do, or where there is no
-    separation to keep (None)."""
+    separation to keep (None). `push`: the steady force that sets the boat aside on each heading
+    (its disturbance estimate): the hulls it keeps clear of are set aside too, and their measured
+    velocities say so, so a boat that left its own out would see neighbours closing that are not."""
     if min_separation_m is None or not leaders:
         return heading_rad, speed_mps
     clears = [min_separation_m + settings.clear_margin_m + (extra_m[k] if k < len(extra_m) else 0.0)
@@ -120,10 +146,13 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
             mid = t + 0.5 * step
             theta = own.theta + math.copysign(settings.turn_rate_rad_s * mid, delta)
             v = u0 + (speed - u0) * mid / swing
-            x, y, t = x + v * math.cos(theta) * step, y + v * math.sin(theta) * step, t + step
+            ax, ay = push.set_aside(theta)
+            x, y = x + (v * math.cos(theta) + ax) * step, y + (v * math.sin(theta) + ay) * step
+            t += step
             least = min(least, min(math.hypot(q.x + q.x_dot * t - x, q.y + q.y_dot * t - y) - c
                                    for q, c in zip(leaders, clears, strict=True)))
-        vx, vy = speed * math.cos(heading), speed * math.sin(heading)
+        ax, ay = push.set_aside(heading)
+        vx, vy = speed * math.cos(heading) + ax, speed * math.sin(heading) + ay
         if horizon > t:
             least = min(least, min(
                 approach(q.x + q.x_dot * t - x, q.y + q.y_dot * t - y, q.x_dot - vx, q.y_dot - vy, horizon - t)[0] - c

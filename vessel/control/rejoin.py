@@ -23,17 +23,17 @@ import math
 from dataclasses import dataclass
 
 from vessel.control.base import NEUTRAL, ControlContext, ControlInputs, ControlOutput
-from vessel.control.giveway import GiveWaySettings, give_way
+from vessel.control.giveway import GiveWaySettings, Push, give_way
 from vessel.control.pid import CourseKeeping, CourseReference
 from vessel.model.geometry import control_point
 
 
 @dataclass(frozen=True, slots=True)
 class RejoinSettings:
-    behind_m: float = 2.0
+    behind_m: float = 0.7
     steerage_mps: float = 0.25
     max_speed_mps: float = 0.9
-    gain_per_s: float = 0.15
+    gain_per_s: float = 0.25
     max_offset_rad: float = 0.5
 
 
@@ -82,7 +82,8 @@ class Rejoin:
             speed = st.steerage_mps
         speed = max(st.steerage_mps, min(st.max_speed_mps, speed))
         heading, speed = give_way(inputs.own, heading, speed, inputs.hulls, self.context.min_separation_m,
-                                  self.give_way, inputs.hull_extra_m)
+                                  self.give_way, inputs.hull_extra_m,
+                                  Push.of(inputs.own, inputs.disturbance, self.context.params.d22))
         ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
 

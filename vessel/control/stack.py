@@ -78,9 +78,8 @@ def _along_across(point: tuple[float, float], target: tuple[tuple[float, float],
 
 
 def _room(keep: Keep) -> float:
-    """The room giving way keeps from a hull beyond the separation and its margin: a conflict's
-    own (a lost hull's doubt), a hull only near, less the margin but `NEAR_ROOM_M` (held 2.6 m off
-    the boat ahead in its lane, a boat in a grid of 3 m lanes never got past it)."""
+    """The room giving way keeps from a hull beyond the separation and its margin: a conflict's own
+    (a lost hull's doubt); a hull only near, less the margin but `NEAR_ROOM_M` (so a grid's 3 m lanes pass)."""
     return keep.extra_m if keep.conflict else keep.extra_m - (CLEAR_MARGIN_M - NEAR_ROOM_M)
 
 
@@ -216,9 +215,9 @@ class ControlStack:
         target = desired_point(self.context.spec, known) if complete else None  # type: ignore[arg-type]
         # Where l-l has no point the boat rejoins towards the one the slot would be born at.
         aim = nearest_slot(self.context.spec, known) if complete and target is None else target  # type: ignore[arg-type]
-        reference = self._reference(aim, usable)
-        converged = self._in_tune(t, own, reference)
         point = control_point(own, self.context.d_m)
+        reference = self._lean(self._reference(aim, usable), aim, point)
+        converged = self._in_tune(t, own, reference)
         before = self.state.mode
         # A transition flies one distance and a bearing to a planned point: the l-l relation's side
         # and singular line are not its concern until formation takes over at the slot.
@@ -330,10 +329,13 @@ class ControlStack:
 
     def _far_behind(self, point: tuple[float, float], target: tuple[tuple[float, float], tuple[float, float]] | None,
                     mode: Mode) -> str:
-        """Why a boat that has held a slot rejoins rather than closes through the planner: its
-        control point more than `far_behind_m` behind the slot along the slot's course ("" if not)."""
-        offset = _along_across(point, target) if self._flown and mode in (Mode.INIT, Mode.FORMATION) else None
-        if offset is None or offset[0] >= -self.context.monitor.far_behind_m:
+        """Why a boat that has held a slot rejoins rather than closes through the planner: more than
+        `far_behind_m` behind it along the slot's course, or in course keeping (which cannot get in
+        tune there) more than `init_off_m` off it ("" if neither)."""
+        m, offset = self.context.monitor, _along_across(point, target) if self._flown else None
+        if offset is not None and mode is Mode.INIT and math.hypot(*offset) > m.init_off_m:
+            return f"{math.hypot(*offset):.1f} m off its slot in course keeping: rejoin steers to it"
+        if offset is None or mode not in (Mode.INIT, Mode.FORMATION) or offset[0] >= -m.far_behind_m:
             return ""
         return f"{-offset[0]:.1f} m behind its slot: rejoin catches up at up to its top speed"
 
@@ -351,6 +353,20 @@ class ControlStack:
         speed = math.hypot(vx, vy)
         heading = math.atan2(vy, vx) if speed > 1e-6 else lead.theta
         return CourseReference(speed, 0.0, heading, lead.theta_dot)
+
+    def _lean(self, ref: CourseReference | None, target: tuple[tuple[float, float], tuple[float, float]] | None,
+              point: tuple[float, float]) -> CourseReference | None:
+        """What course keeping steers: its reference, leaning back to the slot's lane by `lane_gain`
+        per metre the control point is abeam of the slot beyond `lane_m` (up to `lane_max_rad`): a
+        side force, a plant unlike the model and the hulls it keeps clear of set it aside, and a boat
+        kept out of tune by its neighbours would drift into the next lane. In tune only once back in
+        its lane; along it the planner closes after the hand-over. Not with formation off."""
+        offset = _along_across(point, target)
+        m = self.context.monitor
+        if ref is None or offset is None or not self._config.formation_enabled or abs(offset[1]) <= m.lane_m:
+            return ref
+        lean = min(m.lane_max_rad, m.lane_gain_rad_per_m * (abs(offset[1]) - m.lane_m))
+        return replace(ref, theta=ref.theta - math.copysign(lean, offset[1]))
 
     def _in_tune(self, t: float, own: HullState, ref: CourseReference | None) -> bool:
         m = self.context.monitor
