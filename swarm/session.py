@@ -237,3 +237,13 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
     return SessionOptions(mode=args.zenoh_mode, listen=None if listen is None else tuple(listen),
                           connect=None if connect is None else tuple(connect),
                           multicast_scouting=args.multicast_scouting, config_file=args.zenoh_config)
+
+
+def router_options(args: argparse.Namespace) -> SessionOptions:
+    """The router's session: a router whatever its config file says of the mode (a file that sets
+    none would make it a peer, zenoh's default), unless --as-peer or --zenoh-mode says otherwise."""
+    options = options_from_args(args)
+    mode = "peer" if args.as_peer else args.zenoh_mode or "router"
+    connect = tuple(args.connect) if args.connect is not None else (None if options.config_file else ())
+    return SessionOptions(mode=mode, listen=options.listen, connect=connect,
+                          multicast_scouting=options.multicast_scouting, config_file=options.config_file)

@@ -81,6 +81,8 @@ def test_site_init_refuses_mistakes_in_one_sentence(tmp_path, capsys):
         (["--endpoint", "F9=tls/127.0.0.1:7447"], "names 'F9', which is not in the site"),
         (["--endpoint", "F1=tls/127.0.0.1:7447", "--endpoint", "F2=tls/127.0.0.1:7447"], "both listen on"),
         (["--hub", "operator"], "is not a listening identity"),
+        (["--days", "36500000"], "--days must be between 1 and 36500 (100 years), not 36500000"),
+        (["--days", "0"], "--days must be between 1 and 36500"),
     ]
     for extra, words in cases:
         assert main(["site", "init", str(WEDGE), "--out", str(tmp_path / "s"), *extra]) == 2
@@ -142,3 +144,23 @@ def test_a_tls_config_file_that_leaves_the_listener_to_zenoh_is_refused(tmp_path
     for fixed in ({"listen": {"endpoints": []}}, {"mode": "client"}, {"listen": {"endpoints": ["tls/127.0.0.1:1"]}}):
         config.write_text(json.dumps({"mode": "peer", "transport": {"link": {"tls": tls}}} | fixed))
         SessionOptions(config_file=str(config)).config()
+
+
+def test_the_router_is_a_router_whatever_its_config_file_says_of_the_mode(tmp_path):
+    """A config file that sets no mode (zenoh's default is peer), or sets peer: `swarm router` is
+    still a router; --as-peer and --zenoh-mode still choose."""
+    from swarm.cli import build_parser
+    from swarm.session import router_options
+
+    parser = build_parser()
+    silent, peer = tmp_path / "silent.json5", tmp_path / "peer.json5"
+    silent.write_text(json.dumps({"listen": {"endpoints": ["tcp/127.0.0.1:0"]}}))
+    peer.write_text(json.dumps({"mode": "peer"}))
+    for config in (silent, peer):
+        options = router_options(parser.parse_args(["router", "--zenoh-config", str(config)]))
+        assert json.loads(options.config().get_json("mode")) == "router", config.name
+    as_peer = router_options(parser.parse_args(["router", "--zenoh-config", str(silent), "--as-peer"]))
+    assert json.loads(as_peer.config().get_json("mode")) == "peer"
+    client = router_options(parser.parse_args(["router", "--zenoh-config", str(silent), "--zenoh-mode", "client"]))
+    assert json.loads(client.config().get_json("mode")) == "client"
+

@@ -32,7 +32,7 @@ from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
 from swarm.reach import gather_acks, no_answer, present, query_status
-from swarm.session import SessionOptions, add_zenoh_arguments, options_from_args
+from swarm.session import add_zenoh_arguments, options_from_args, router_options
 from swarm.supervisor import Supervisor, sampling
 from swarm.versions import too_large
 from swarm.world_link import WorldLink
@@ -390,11 +390,5 @@ class _Router:
 
 
 def run_router(args: argparse.Namespace) -> int:
-    options = options_from_args(args)
-    # A router unless told otherwise (or the config file says): --as-peer, --zenoh-mode, the file's mode.
-    mode = "peer" if args.as_peer else args.zenoh_mode or (None if options.config_file else "router")
-    connect = tuple(args.connect) if args.connect is not None else (None if options.config_file else ())
-    options = SessionOptions(mode=mode, listen=options.listen, connect=connect,
-                             multicast_scouting=options.multicast_scouting, config_file=options.config_file)
-    print(f"zenoh router: {options.describe()}", file=sys.stderr)
+    print(f"zenoh router: {(options := router_options(args)).describe()}", file=sys.stderr)
     return serve(options, lambda s: _Router())

@@ -13,6 +13,8 @@ from swarm import site as sites
 from swarm.site import layout
 from vessel.errors import InputError
 
+MAX_DAYS = 36500  # --days: past this a certificate's end date nears the year 9999 that X.509 can hold
+
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     site = sub.add_parser("site", help="identities, certificates and access rules of a formation")
@@ -62,8 +64,8 @@ def run_init(args: argparse.Namespace) -> int:
                          f"(run 'swarm formation check {args.formation}' for all of them)")
     if not 0 < args.base_port < 65536:
         raise InputError(f"--base-port must be a port number, not {args.base_port}")
-    if args.days < 1:
-        raise InputError(f"--days must be at least 1, not {args.days}")
+    if not 1 <= args.days <= MAX_DAYS:
+        raise InputError(f"--days must be between 1 and {MAX_DAYS} (100 years), not {args.days}")
     planned = sites.plan(formation, _endpoints(args.endpoint), tuple(args.hub or ("router",)), args.simulation,
                          args.base_port, args.host, args.name)
     site = sites.write(planned, formation, args.out, args.days)

@@ -1,6 +1,6 @@
 """Which states of one sender a receiver accepts: the epoch and sequence rule.
 
-Every state carries its sender's epoch (a random 64-bit session number drawn at process start),
+Every state carries its sender's epoch (a random 53-bit session number drawn at process start),
 a sequence number counted within that epoch and the sender's time t. A receiver keeps, per sender,
 the last state it accepted (the *anchor*) and when that arrived on its own monotonic clock.
 
