@@ -218,3 +218,70 @@ def test_formation_error_is_raised_within_2_5_s_of_a_follower_held_2_m_off_its_s
     assert 2.0 <= raised - entered <= 2.5, (entered, raised)
     assert off[0].level == "warning" and "m off its slot" in off[0].text and "bound is 1 m" in off[0].text
     assert len(off) == 2 and off[1].level == "info" and "back within 1 m" in off[1].text
+
+
+def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_on():
+    """Garbage on a leader's state key (a flood of 5000 in one period), on the traffic key and on
+    the formation key: each key gets one `input.rejected` alert naming it and the count, then at most
+    one per 10 s however many more arrive; the follower still enters formation on the real states."""
+    from formation_config.instant import body_state
+    from formation_config.steady import steady_at
+    from swarm import codec, keys
+    from swarm.core.boat import HEALTHY, NavigationFix
+    from swarm.core.bus import LoopbackBus
+    from swarm.core.node import NodeCore
+    from swarm.core.rejections import REJECTED_EVERY_S
+    from tests.formations import base, formation
+    from vessel.model.dynamics import BodyAcceleration, HullState
+
+    f = formation(base())
+    clock = [0.0]
+
+    class OnSlot:  # the slot's hull, whatever it is commanded
+        def read(self) -> NavigationFix:
+            slot = steady_at(f, clock[0])["F1"]
+            return NavigationFix(HullState(slot.cg[0], slot.cg[1], slot.heading, 0.5, 0.0, 0.0),
+                                 BodyAcceleration(0.0, 0.0, 0.0))
+
+        def command(self, command: object) -> None:
+            pass
+
+        def advance(self, dt: float) -> None:
+            pass
+
+        def close(self) -> None:
+            pass
+
+        def health(self) -> object:
+            return HEALTHY
+
+    bus = LoopbackBus()
+    core = NodeCore(f, "F1", OnSlot(), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
+    core.start()
+    bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0)))
+    leader = f.leaders[0].id
+    modes = []
+    seconds = 2.5 * REJECTED_EVERY_S
+    for k in range(round(seconds / core.period)):
+        t = clock[0] = k * core.period
+        for lead in f.leaders:
+            bus.deliver_state(lead.id, codec.encode(codec.VesselState(lead.id, k + 1, t, *body_state(lead.trajectory, t))))
+        if k == 5:
+            for _ in range(5000):
+                bus.deliver_state(leader, b"\x93\x01\x02")
+            bus.advise(b"not msgpack at all")
+            bus.announce(b"\xc1")
+        elif k > 5:
+            bus.deliver_state(leader, b"\xc1")  # one more every tick
+        modes.append(core.tick().mode.value)
+    core.shutdown()
+    rejected = [codec.decode(p, "A") for p in bus.alerts]
+    rejected = [a for a in rejected if a.code == "input.rejected"]
+    state_key = keys.state(f.fleet, leader)
+    on_state = [a.text for a in rejected if state_key in a.text]
+    assert on_state[0].startswith(f"5000 payload(s) on {state_key} could not be decoded"), on_state[0]
+    assert len(on_state) == 3 and all("in the last 10 s" in text for text in on_state[1:]), on_state
+    for key in (keys.traffic(f.fleet), keys.formation(f.fleet)):
+        told = [a for a in rejected if key in a.text]
+        assert len(told) == 1 and told[0].level == "warning" and told[0].text.startswith("1 payload(s)"), told
+    assert "formation" in modes and modes[-1] == "formation"

@@ -26,6 +26,7 @@ class TrafficInbox:
         self.wake = wake
         self.book = TrafficBook()
         self.rejected = 0
+        self.last_rejection = ""  # why the last payload was dropped
         self.lockstep = False  # times from ticks (a lockstep simulation)
         self.lockstep_from: int | None = None  # lockstep: the first tick this node computed
         self._heard_tick = -1  # the newest lockstep tick whose message is in
@@ -36,8 +37,9 @@ class TrafficInbox:
         """From the transport's thread: decoded and stored; the node woken when a lockstep tick is in."""
         try:
             msg = codec.decode(payload, "Y")
-        except codec.WireError:
+        except codec.WireError as exc:
             self.rejected += 1
+            self.last_rejection = str(exc)
             return
         assert isinstance(msg, codec.Traffic)
         mine = [a for a in msg.advisories if a.give_way == self.vessel_id]

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from formation_config.instant import Reference
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
-from swarm import codec
+from swarm import codec, keys
 from swarm.core.advice import TrafficInbox
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource, Wake
@@ -37,6 +37,7 @@ from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.lockstep import run_lockstep
+from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
 from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
 from swarm.core.sequence import SequenceGate
@@ -75,6 +76,8 @@ class NodeCore:
         self.stale_periods = stale_periods
         self.auto_start = auto_start
         self.counters = NodeCounters()
+        self.rejections = Rejections()  # undecodable payloads, told as `input.rejected` (swarm.core.rejections)
+        self._told = [0, 0]  # the advisories and announcements rejected so far that were noted
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
         self.freshness = freshness or Freshness.of(self.period, stale_periods)
@@ -177,8 +180,9 @@ class NodeCore:
             return
         try:
             msg = codec.decode(payload, "S", leader)
-        except Exception:  # WireError and anything else: never let it escape into the transport
+        except Exception as exc:  # WireError and anything else: never let it escape into the transport
             self.counters.rejected += 1
+            self.rejections.note(keys.state(self.formation.fleet, leader), str(exc))
             return
         assert isinstance(msg, codec.VesselState)
         now = self.clock()
@@ -264,6 +268,7 @@ class NodeCore:
         fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
+        self._tell_rejections()
         command = self.commands.pop()
         if command is None and not self.relation.in_force:
             command = Command.HOLD  # no place in the version in force
@@ -314,6 +319,16 @@ class NodeCore:
                                                           self.counters.rejected + self.traffic.rejected)))
         self.last = tel
         return tel
+
+    def _tell_rejections(self) -> None:
+        """`input.rejected` for the payloads dropped undecoded since the last tick's look (each
+        key at most once per `REJECTED_EVERY_S`)."""
+        f, (traffic, relation) = self.formation.fleet, self._told
+        self.rejections.note(keys.traffic(f), self.traffic.last_rejection, self.traffic.rejected - traffic)
+        self.rejections.note(keys.formation(f), self.relation.last_rejection, self.relation.rejected - relation)
+        self._told = [self.traffic.rejected, self.relation.rejected]
+        for text in self.rejections.due(self.clock()):
+            self._alert("warning", "input.rejected", text)
 
     def watch(self, now: float | None = None) -> None:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a

@@ -51,6 +51,7 @@ class LiveRelation:
         self._refused: set[tuple[int, int]] = set()  # (version, digest of its text) refused, a bounded few
         self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
         self.rejected = 0  # announcements that did not decode
+        self.last_rejection = ""  # ... and why the last did not
 
     @property
     def in_force(self) -> bool:
@@ -114,8 +115,9 @@ class LiveRelation:
         while self.inbox:
             try:
                 msg = codec.decode(self.inbox.popleft(), "F")
-            except codec.WireError:
+            except codec.WireError as exc:
                 self.rejected += 1
+                self.last_rejection = str(exc)
                 continue
             assert isinstance(msg, codec.FormationMessage)
             said = self.announce(msg)
