@@ -265,7 +265,8 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     for k in range(round(seconds / core.period)):
         t = clock[0] = k * core.period
         for lead in f.leaders:
-            bus.deliver_state(lead.id, codec.encode(codec.VesselState(lead.id, k + 1, t, *body_state(lead.trajectory, t))))
+            state = codec.VesselState(lead.id, k + 1, t, *body_state(lead.trajectory, t))
+            bus.deliver_state(lead.id, codec.encode(state))
         if k == 5:
             for _ in range(5000):
                 bus.deliver_state(leader, b"\x93\x01\x02")
