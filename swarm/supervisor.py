@@ -48,6 +48,7 @@ from formation_config.model import Formation
 from swarm import codec, keys
 from swarm.core.lost import LostHulls
 from swarm.core.plan_time import plan_time_problems
+from swarm.core.rejections import Rejections
 from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
@@ -113,6 +114,7 @@ class Supervisor:
         for view in self.nodes.values():
             view.gate = SequenceGate(self.period)
         self.rejected = 0
+        self.rejections = Rejections()  # the undecodable payloads, by key, told at most once a while
         self._declared: list[Any] = []
         self._close_pairs: set[tuple[str, str]] = set()
         self.published_alerts: deque[codec.Alert] = deque(maxlen=ALERTS_KEPT)
@@ -180,8 +182,8 @@ class Supervisor:
         view = self.nodes.get(node_id or "")
         try:
             msg = codec.decode(sample.payload.to_bytes(), "S", node_id)
-        except Exception:
-            self.rejected += 1
+        except Exception as exc:
+            self._drop(sample, exc)
             return
         if view is None:
             self.rejected += 1
@@ -198,8 +200,8 @@ class Supervisor:
         """Lockstep: each vessel's state of the truth's tick, from its true hull and its act's record."""
         try:
             msg = codec.decode(sample.payload.to_bytes(), "W")
-        except Exception:
-            self.rejected += 1
+        except Exception as exc:
+            self._drop(sample, exc)
             return
         assert isinstance(msg, codec.WorldTruth)
         now, records = self.clock(), {a.id: a for a in msg.records}
@@ -215,12 +217,17 @@ class Supervisor:
         view = self.nodes.get(node_id or "")
         try:
             msg = codec.decode(sample.payload.to_bytes(), "T", node_id)
-        except Exception:
-            self.rejected += 1
+        except Exception as exc:
+            self._drop(sample, exc)
             return
         if view is not None:
             assert isinstance(msg, codec.Telemetry)
             view.telemetry = msg
+
+    def _drop(self, sample: zenoh.Sample, exc: Exception) -> None:
+        """A payload that cannot be decoded: counted, and told as `input.rejected` (`swarm.core.rejections`)."""
+        self.rejected += 1
+        self.rejections.note(str(sample.key_expr), str(exc))
 
     def _on_alive(self, sample: zenoh.Sample) -> None:
         node_id = keys.id_from_key(str(sample.key_expr))
@@ -256,6 +263,8 @@ class Supervisor:
                     if rising & bit:
                         self._alert("warning", code, view, f"{view.id}: {text}")
                 view.flags = tel.flags
+        for text in self.rejections.due(now):
+            self._alert("warning", "input.rejected", self._me, text)
         self._check_separation()
         if not self.lockstep and self._ticks % PLAN_CHECK_EVERY == 0:
             self._check_plan_time()

@@ -143,3 +143,28 @@ def test_a_leader_started_without_epoch_joins_the_fleets_plan_time():
         alone = LeaderNode(h.open(), zigzag, "L1", join_wait_s=0.2)
         alone.start()
         assert alone.joined is None and alone.plan_time() < 5.0
+
+
+def test_the_supervisor_tells_of_undecodable_payloads_once_a_while_per_key():
+    """Garbage on F1's state and telemetry keys (2000 each at once, then one a tick for 12 s): one
+    `input.rejected` per key at once, naming it and the count, and one more after 10 s; the count in
+    the status is every one of them."""
+    straight = load_formation(STRAIGHT)
+    now = [1000.0]
+    sup = Supervisor(None, straight, "", clock=lambda: now[0], wall_clock=lambda: now[0])  # type: ignore[arg-type]
+    sup._pub_alert = FakePublisher()
+    state, telemetry = keys.state(straight.fleet, "F1"), keys.telemetry(straight.fleet, "F1")
+    for _ in range(2000):
+        sup._on_state(FakeSample(state, b"\xc1"))
+        sup._on_telemetry(FakeSample(telemetry, b"\x01"))
+    ticks = round(12.0 / 0.05)
+    for _ in range(ticks):
+        now[0] += 0.05
+        sup.tick()
+        sup._on_state(FakeSample(state, b"\x93\x01"))
+    told = [a for a in sup.published_alerts if a.code == "input.rejected"]
+    on_state, on_telemetry = ([a.text for a in told if key in a.text] for key in (state, telemetry))
+    assert len(on_state) == 2 and on_state[0].startswith(f"2000 payload(s) on {state} could not be decoded")
+    assert 199 <= int(on_state[1].split()[0]) <= 201 and "in the last 10 s" in on_state[1], on_state  # one a tick
+    assert len(on_telemetry) == 1 and on_telemetry[0].startswith(f"2000 payload(s) on {telemetry}")
+    assert sup.status()["rejected_by_supervisor"] == 4000 + ticks
