@@ -115,14 +115,15 @@ def test_a_lockstep_supervisor_takes_each_vessels_state_from_the_truth():
     assert state.ref == REF
     assert (state.state, state.accel, state.flags) == (HULL, ACCEL, 0) and sup.nodes["F1"].received == 100.0
     assert sup.nodes["L1"].state is None and sup.rejected == 0
-    sup._on_truth(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: b"\x91\xa1W")))
+    garbage = SimpleNamespace(to_bytes=lambda: b"\x91\xa1W")
+    sup._on_truth(SimpleNamespace(key_expr=keys.world_truth(FLEET), payload=garbage))
     assert sup.rejected == 1
     now[0] = 100.7  # stale after 3 sampling periods of 0.2 s, as a state would be
     sup._closing = True  # no session here: the alerts are kept, not put
     sup.tick()
     ages = {n["id"]: n["state_age_s"] for n in sup.status()["nodes"]}
     assert sup.nodes["F1"].stale and ages["F1"] > 0.6 and ages["L1"] is None
-    assert [a.code for a in sup.published_alerts] == ["state.stale"]
+    assert [a.code for a in sup.published_alerts] == ["state.stale", "input.rejected"]  # (the undecodable truth)
 
 
 class _Session:
