@@ -80,7 +80,8 @@ def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
             follow = f3.vessel.follow
             # Its slot kept: 3 m behind F2's CG, which sat d = 2 m behind F2's point, 3 m behind F1's CG.
             assert follow.leaders == ("F1",) and isinstance(follow, LPsi) and abs(follow.l_m - 8.0) < 1e-9
-            assert f3.subscribed_keys == [keys.state("chain", "F1")]
+            # (the node switches its relation, then its subscriptions, in one tick: another thread may look between)
+            assert wait_until(lambda: f3.subscribed_keys == [keys.state("chain", "F1")], 5.0), f3.subscribed_keys
             assert wait_until(lambda: f1.relation.version == 1, 5.0)  # F1 repaired its copy too (on its own tick)
             assert f1.vessel.follow.leaders == ("L1",) and f1.subscribed_keys == [keys.state("chain", "L1")]
         finally:
