@@ -212,3 +212,28 @@ def test_a_leader_back_from_stale_is_fresh_again_only_after_the_hold():
     assert [code for _, code in held] == ["leader.back", "leader.stale", "leader.back"], held
     assert held[2][0] == pytest.approx(40 * 0.05 + 0.5), held  # the hold, from the first tick on time for good
     assert len(changes(0.0)) >= 30
+
+
+def test_a_state_stamped_a_day_ahead_goes_stale_by_its_arrival_once_its_sender_is_silent():
+    """A state whose sender time is further ahead of ours than the clock check's bound (a forged
+    one, or a clock a day wrong) would by its own stamp stay fresh for a day after its sender fell
+    silent; it is aged from its arrival instead. One a little ahead (within the bound) is aged from
+    its sender time, taken as now."""
+    from vessel.model.dynamics import BodyAcceleration, HullState
+
+    rule = Freshness.of(0.05)  # stale after 3 periods: 0.15 s
+    alerts: list[tuple[str, str, str]] = []
+    ahead = LeaderSlot("L1")
+    ahead.state = codec.VesselState("L1", 1, 1000.0 + 86400.0, HullState(0, 0, 0, 0.5, 0, 0),
+                                    BodyAcceleration(0.0, 0.0, 0.0), "formation")
+    ahead.received, ahead.received_wall = 10.0, 1000.0
+    assert ahead.age(10.1, 1000.1) == pytest.approx(0.1)
+    watch_slots([ahead], 10.1, 1000.1, rule, lambda *a: alerts.append(a))
+    assert not ahead.stale
+    watch_slots([ahead], 10.2, 1000.2, rule, lambda *a: alerts.append(a))
+    assert ahead.stale and alerts and alerts[-1][1] == "leader.stale", alerts
+    near = LeaderSlot("L2")
+    near.state = codec.VesselState("L2", 1, 1000.3, HullState(0, 0, 0, 0.5, 0, 0),
+                                   BodyAcceleration(0.0, 0.0, 0.0), "formation")
+    near.received, near.received_wall = 10.0, 1000.0
+    assert near.age(10.1, 1000.1) == 0.0 and near.age(10.5, 1000.5) == pytest.approx(0.2)

@@ -174,10 +174,12 @@ class LeaderSlot:
     def age(self, now: float, now_wall: float, age_from: str = "sender") -> float:
         """How old the newest state is [s]: the synchronised clock now minus its sender time
         (never below 0: a sender slightly ahead is taken as now), or with `age_from` "arrival" the
-        time since it arrived; inf with no state."""
+        time since it arrived; inf with no state. A state stamped further ahead of our clock than
+        the clock check's bound is aged from its arrival: by its own stamp it would stay fresh, a
+        day ahead for a day, after its sender has gone silent."""
         if self.state is None:
             return math.inf
-        if age_from == "arrival":
+        if age_from == "arrival" or self.state.t - self.received_wall > self.clock.bound_s:
             return now - self.received
         return max(0.0, now_wall - self.state.t)
 
