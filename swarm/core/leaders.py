@@ -179,7 +179,8 @@ class LeaderSlot:
         day ahead for a day, after its sender has gone silent."""
         if self.state is None:
             return math.inf
-        if age_from == "arrival" or self.state.t - self.received_wall > self.clock.bound_s:
+        ahead = self.state.t - self.received_wall  # (inf where the arrival was not timed, as in tests of the rule)
+        if age_from == "arrival" or (math.isfinite(ahead) and ahead > self.clock.bound_s):
             return now - self.received
         return max(0.0, now_wall - self.state.t)
 
