@@ -17,6 +17,37 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+class SlotHull:
+    """F1's hardware as a hull tied to its slot: wherever it is commanded, it is at the slot of the
+    formation `f` at `clock[0]`, `offset[0]` metres East of it, at the slot's heading and 0.5 m/s."""
+
+    def __init__(self, f: object, clock: list[float], offset: list[float]) -> None:
+        self.f, self.clock, self.offset = f, clock, offset
+
+    def read(self) -> object:
+        from formation_config.steady import steady_at
+        from swarm.core.boat import NavigationFix
+        from vessel.model.dynamics import BodyAcceleration, HullState
+
+        slot = steady_at(self.f, self.clock[0])["F1"]  # type: ignore[arg-type]
+        return NavigationFix(HullState(slot.cg[0], slot.cg[1] + self.offset[0], slot.heading, 0.5, 0.0, 0.0),
+                             BodyAcceleration(0.0, 0.0, 0.0))
+
+    def command(self, command: object) -> None:
+        pass
+
+    def advance(self, dt: float) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def health(self) -> object:
+        from swarm.core.boat import HEALTHY
+
+        return HEALTHY
+
+
 def walk() -> dict[str, object]:
     """Run the sequence; return what a test checks (modes in order, alerts, counts, modules)."""
     sys.path.insert(0, str(ROOT))
@@ -162,38 +193,17 @@ def test_formation_error_is_raised_within_2_5_s_of_a_follower_held_2_m_off_its_s
     commanded) enters formation and raises `formation.error` once its error has stayed over the
     file's 1 m for 2 s; freed onto its slot, it says it is back."""
     from formation_config.instant import body_state
-    from formation_config.steady import steady_at
     from swarm import codec
-    from swarm.core.boat import HEALTHY, NavigationFix
     from swarm.core.bus import LoopbackBus
     from swarm.core.node import NodeCore
     from tests.formations import base, formation
-    from vessel.model.dynamics import BodyAcceleration, HullState
 
     f = formation(base())
     clock = [0.0]
     offset = [2.0]
 
-    class Held:  # the slot's hull, `offset` metres East of it
-        def read(self) -> NavigationFix:
-            slot = steady_at(f, clock[0])["F1"]
-            return NavigationFix(HullState(slot.cg[0], slot.cg[1] + offset[0], slot.heading, 0.5, 0.0, 0.0),
-                                 BodyAcceleration(0.0, 0.0, 0.0))
-
-        def command(self, command: object) -> None:
-            pass
-
-        def advance(self, dt: float) -> None:
-            pass
-
-        def close(self) -> None:
-            pass
-
-        def health(self) -> object:
-            return HEALTHY
-
     bus = LoopbackBus()
-    core = NodeCore(f, "F1", Held(), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
+    core = NodeCore(f, "F1", SlotHull(f, clock, offset), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
     core.start()
     bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0)))
     entered = raised = None
@@ -225,38 +235,17 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     the formation key: each key gets one `input.rejected` alert naming it and the count, then at most
     one per 10 s however many more arrive; the follower still enters formation on the real states."""
     from formation_config.instant import body_state
-    from formation_config.steady import steady_at
     from swarm import codec, keys
-    from swarm.core.boat import HEALTHY, NavigationFix
     from swarm.core.bus import LoopbackBus
     from swarm.core.node import NodeCore
     from swarm.core.rejections import REJECTED_EVERY_S
     from tests.formations import base, formation
-    from vessel.model.dynamics import BodyAcceleration, HullState
 
     f = formation(base())
     clock = [0.0]
 
-    class OnSlot:  # the slot's hull, whatever it is commanded
-        def read(self) -> NavigationFix:
-            slot = steady_at(f, clock[0])["F1"]
-            return NavigationFix(HullState(slot.cg[0], slot.cg[1], slot.heading, 0.5, 0.0, 0.0),
-                                 BodyAcceleration(0.0, 0.0, 0.0))
-
-        def command(self, command: object) -> None:
-            pass
-
-        def advance(self, dt: float) -> None:
-            pass
-
-        def close(self) -> None:
-            pass
-
-        def health(self) -> object:
-            return HEALTHY
-
     bus = LoopbackBus()
-    core = NodeCore(f, "F1", OnSlot(), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
+    core = NodeCore(f, "F1", SlotHull(f, clock, [0.0]), bus, clock=lambda: clock[0], wall_clock=lambda: clock[0])  # type: ignore[arg-type]
     core.start()
     bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0)))
     leader = f.leaders[0].id

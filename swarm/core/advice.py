@@ -19,14 +19,15 @@ from vessel.control.giveway import Keep
 
 
 class TrafficInbox:
-    def __init__(self, vessel_id: str, period_s: float, every: int, wake: Callable[[], None] = lambda: None) -> None:
+    def __init__(self, vessel_id: str, period_s: float, every: int, wake: Callable[[], None] = lambda: None,
+                 refused: Callable[[str], None] = lambda reason: None) -> None:
         self.vessel_id = vessel_id
         self.period_s = period_s
         self.every = every
         self.wake = wake
         self.book = TrafficBook()
         self.rejected = 0
-        self.last_rejection = ""  # why the last payload was dropped
+        self.refused = refused  # told why of each payload dropped undecoded
         self.lockstep = False  # times from ticks (a lockstep simulation)
         self.lockstep_from: int | None = None  # lockstep: the first tick this node computed
         self._heard_tick = -1  # the newest lockstep tick whose message is in
@@ -39,7 +40,7 @@ class TrafficInbox:
             msg = codec.decode(payload, "Y")
         except codec.WireError as exc:
             self.rejected += 1
-            self.last_rejection = str(exc)
+            self.refused(str(exc))
             return
         assert isinstance(msg, codec.Traffic)
         mine = [a for a in msg.advisories if a.give_way == self.vessel_id]

@@ -77,7 +77,6 @@ class NodeCore:
         self.auto_start = auto_start
         self.counters = NodeCounters()
         self.rejections = Rejections()  # undecodable payloads, told as `input.rejected` (swarm.core.rejections)
-        self._told = [0, 0]  # the advisories and announcements rejected so far that were noted
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
         self.freshness = freshness or Freshness.of(self.period, stale_periods)
@@ -88,6 +87,7 @@ class NodeCore:
                                         min_separation_m=formation.checks.min_separation_m)
         self._open = False
         self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
+        self.relation.refused = lambda reason: self.rejections.note(keys.formation(formation.fleet), reason)
         self.slots: dict[str, LeaderSlot] = {}  # every leader subscribed to: the relation's, and the next repair's
         self.leader_ids: tuple[str, ...] = ()
         self._subscribe(self.vessel.follow.leaders)
@@ -95,8 +95,9 @@ class NodeCore:
         self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
-        self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every,
-                                    lambda: self.arrived.set())  # the supervisor's advisories (swarm.core.traffic)
+        self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every, lambda: self.arrived.set(),
+                                    lambda reason: self.rejections.note(keys.traffic(formation.fleet), reason))
+        # (the supervisor's advisories, swarm.core.traffic)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
@@ -321,12 +322,7 @@ class NodeCore:
         return tel
 
     def _tell_rejections(self) -> None:
-        """`input.rejected` for the payloads dropped undecoded since the last tick's look (each
-        key at most once per `REJECTED_EVERY_S`)."""
-        f, (traffic, relation) = self.formation.fleet, self._told
-        self.rejections.note(keys.traffic(f), self.traffic.last_rejection, self.traffic.rejected - traffic)
-        self.rejections.note(keys.formation(f), self.relation.last_rejection, self.relation.rejected - relation)
-        self._told = [self.traffic.rejected, self.relation.rejected]
+        """`input.rejected` for the payloads dropped undecoded (each key at most once per `REJECTED_EVERY_S`)."""
         for text in self.rejections.due(self.clock()):
             self._alert("warning", "input.rejected", text)
 

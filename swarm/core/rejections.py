@@ -6,7 +6,8 @@ nobody, so the node also raises an `input.rejected` alert naming the key, how ma
 dropped there since the last alert for that key, and why the last one was dropped; at most one per
 key every `every_s`, however many arrive, so that a flood of garbage cannot become a flood of alerts.
 
-`note` is called on the transport's thread, `due` on the node's tick: a lock keeps the two apart.
+`note` is called from the transport's thread (states, advisories) and the tick (announcements), `due` on
+the tick: a lock keeps them apart.
 """
 
 from __future__ import annotations
@@ -32,13 +33,11 @@ class Rejections:
         self._keys: dict[str, _Key] = {}
         self._lock = threading.Lock()
 
-    def note(self, key: str, reason: str, count: int = 1) -> None:
-        """`count` payloads on `key` dropped, the last for `reason` (from any thread)."""
-        if count < 1:
-            return
+    def note(self, key: str, reason: str) -> None:
+        """A payload on `key` dropped, for `reason` (from any thread)."""
         with self._lock:
             entry = self._keys.setdefault(key, _Key())
-            entry.count += count
+            entry.count += 1
             entry.reason = reason
 
     def due(self, now: float) -> list[str]:

@@ -27,6 +27,7 @@ until then it subscribes to at most four leaders, two of which are gone.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from pathlib import Path
 
 from formation_config.fileformat import parse_formation
@@ -51,7 +52,7 @@ class LiveRelation:
         self._refused: set[tuple[int, int]] = set()  # (version, digest of its text) refused, a bounded few
         self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
         self.rejected = 0  # announcements that did not decode
-        self.last_rejection = ""  # ... and why the last did not
+        self.refused: Callable[[str], None] = lambda reason: None  # ... each told with why (a node sets it)
 
     @property
     def in_force(self) -> bool:
@@ -117,7 +118,7 @@ class LiveRelation:
                 msg = codec.decode(self.inbox.popleft(), "F")
             except codec.WireError as exc:
                 self.rejected += 1
-                self.last_rejection = str(exc)
+                self.refused(str(exc))
                 continue
             assert isinstance(msg, codec.FormationMessage)
             said = self.announce(msg)
