@@ -1,21 +1,21 @@
-"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (7).
+"""The wire codec: msgpack arrays, each starting with a type tag and a schema version (9).
 
-    VesselState  ["S", 8, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
+    VesselState  ["S", 9, id, epoch, seq, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot, mode, flags,
                   ref[15] | nil]
-    Telemetry    ["T", 8, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
-                  error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m]
-    Alert        ["A", 8, id, t, level, code, text]
-    Formation    ["F", 8, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
-    Command      ["C", 8, command, target, t, sender]
-    Ack          ["K", 8, id, command, accepted, mode, text]
-    Nav          ["N", 8, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
-    Act          ["X", 8, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
+    Telemetry    ["T", 9, id, seq, t, mode, reason, n_rps, alpha, outputs[2], desired[2], s[2], k[2],
+                  error_m, flags, rejected, leader_ages{id: s}, w_hat[3], shape_error_m, cg[6] | nil]
+    Alert        ["A", 9, id, t, level, code, text]
+    Formation    ["F", 9, fleet, toml_text, version, switch_at, changes[[kind, id]...]]
+    Command      ["C", 9, command, target, t, sender, subject]
+    Ack          ["K", 9, id, command, accepted, mode, text]
+    Nav          ["N", 9, id, tick, t, x, y, theta, u, v, r, u_dot, v_dot, r_dot]
+    Act          ["X", 9, id, tick, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2], k[2], error_m,
                   ref[15] | nil, w_hat[2] | nil, state | nil]
-    Clock        ["Z", 8, tick, t]
-    WorldTruth   ["W", 8, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
+    Clock        ["Z", 9, tick, t]
+    WorldTruth   ["W", 9, tick, t, [[id, x, y, theta, u, v, r, u_dot, v_dot, r_dot], ...],
                   [[id, n_rps, alpha], ...], [[id, n_rps, alpha, mode, flags, outputs[2], desired[2], s[2],
                   k[2], error_m, ref | nil, w_hat[2] | nil, state | nil], ...]]
-    Traffic      ["Y", 8, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s,
+    Traffic      ["Y", 9, tick | nil, t, [[give_way, stand_on, t, seq, x, y, theta, u, v, r, cpa_m, cpa_in_s,
                   extra_m, conflict], ...]]
 
 Decoding checks everything (type, length, finite numbers in plausible ranges, enumerations, the id
@@ -23,25 +23,13 @@ against the key) and raises `WireError`; callers count and drop, never crash. Un
 frame is the global NED of DESIGN.md.
 
 Every node of a fleet runs one version; a message of another is refused with an error naming both.
-What each version added:
-- 2: to VesselState the sender's reference (`formation_config.references`: its place in the steady
-  formation as three order-4 Taylor jets, 15 numbers; nil until it has one), to Telemetry the shape
-  error (the control point against that reference's point);
-- 3: to VesselState the sender's epoch (a random session number, `new_epoch`: a restarted sender
-  is told from a replayed or forged stream, `swarm.core.sequence`), to Command the sender's id;
-- 4: to Formation its version, the time it takes over (`switch_at`) and the changes made to its
-  file's graph since (("lost", id), ("joined", id): `formation_config.live` replays them);
-- 5: to Act what the world records of a vessel's tick (so the world needs no telemetry), and
-  WorldTruth, a lockstep tick's true hulls, actuators and recorded acts in one message;
-- 6: Traffic, the traffic advisories (`swarm.core.traffic`; a lockstep world's carry their tick);
-- 7: to Act, in lockstep, the vessel's state of the tick as it put it on its key (`state`, the field
-  `state_payload`, bytes), which the world's truth carries on undecoded in the vessel's record: a
-  lockstep recorder takes the vessels' states from it (`TRUTH_STATES_MAX_VESSELS`), decoding each
-  as any state, against the record's id;
-- 8: to Act, in lockstep, the vessel's disturbance estimate (`w_hat`, surge and sway), from which the
-  world predicts a lost hull's drift, and to each traffic advisory the room to keep beyond the
-  minimum separation (`extra_m`: a lost hull's doubt) and whether it is a conflict or a hull only
-  near (`conflict`).
+What each version added (each told in full in docs/swarm.md): 2 the state's reference and the
+telemetry's shape error; 3 the state's epoch and the command's sender; 4 the formation's version,
+switch time and changes; 5 the act's record and the world's truth; 6 traffic advisories; 7 the
+act's state of the tick; 8 the act's disturbance estimate and an advisory's room and conflict
+flag; 9 the telemetry's hull of its tick (`cg`: x, y, theta, u, v, r; nil without navigation),
+from which each node keeps clear of the boats it does not follow (`swarm.core.neighbours`), and
+the command's subject (the lost boat `clear` is about).
 """
 
 from __future__ import annotations
@@ -53,6 +41,7 @@ from typing import Any
 import msgpack
 
 from swarm.core.traffic import Advisory
+from swarm.messages import CLEAR as CLEAR
 from swarm.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
 from swarm.messages import Ack as Ack
 from swarm.messages import Act as Act
@@ -73,7 +62,7 @@ from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
-VERSION = 8
+VERSION = 9
 CHANGE_KINDS = ("lost", "joined")
 MAX_CHANGES = 256
 EPOCH_LIMIT = 2**64 - 1
@@ -122,7 +111,7 @@ def _hull_of(f: list[Any]) -> tuple[HullState, BodyAcceleration]:
 
 
 MODES = {m.value for m in Mode}
-COMMANDS = {c.value for c in CommandName}
+COMMANDS = {c.value for c in CommandName} | {CLEAR}
 
 
 def new_epoch() -> int:
@@ -179,14 +168,15 @@ def encode(msg: Message) -> bytes:
     if isinstance(msg, Telemetry):
         return _pack(["T", VERSION, msg.id, msg.seq, msg.t, msg.mode, msg.reason, msg.n_rps, msg.alpha_rad,
                       list(msg.outputs), list(msg.desired), list(msg.s), list(msg.k), msg.error_m,
-                      msg.flags, msg.rejected, dict(msg.leader_ages_s), list(msg.w_hat), msg.shape_error_m])
+                      msg.flags, msg.rejected, dict(msg.leader_ages_s), list(msg.w_hat), msg.shape_error_m,
+                      None if msg.cg is None else list(msg.cg)])
     if isinstance(msg, Alert):
         return _pack(["A", VERSION, msg.id, msg.t, msg.level, msg.code, msg.text])
     if isinstance(msg, FormationMessage):
         return _pack(["F", VERSION, msg.fleet, msg.toml, msg.version, msg.switch_at,
                       [list(c) for c in msg.changes]])
     if isinstance(msg, CommandMessage):
-        return _pack(["C", VERSION, msg.command, msg.target, msg.t, msg.sender])
+        return _pack(["C", VERSION, msg.command, msg.target, msg.t, msg.sender, msg.subject])
     if isinstance(msg, Ack):
         return _pack(["K", VERSION, msg.id, msg.command, msg.accepted, msg.mode, msg.text])
     if isinstance(msg, Nav):
@@ -212,7 +202,7 @@ def _act_items(a: Act) -> list[Any]:
             None if a.ref is None else list(a.ref), None if a.w_hat is None else list(a.w_hat), a.state_payload]
 
 
-_LENGTHS = {"S": 18, "T": 19, "A": 7, "F": 7, "C": 6, "K": 7, "N": 14, "X": 16, "Z": 4, "W": 7, "Y": 5}
+_LENGTHS = {"S": 18, "T": 20, "A": 7, "F": 7, "C": 7, "K": 7, "N": 14, "X": 16, "Z": 4, "W": 7, "Y": 5}
 MAX_TRUTH_HULLS = 1024
 
 
@@ -305,7 +295,7 @@ def _build(tag: str, f: list[Any]) -> Message:
                          _maybe(f[11], "error", P, True), _int(f[12], "flags"), _int(f[13], "rejected"),
                          {k: _maybe(v, "age", math.inf, True) for k, v in ages.items()},
                          (_num(w[0], "w", 1e4), _num(w[1], "w", 1e4), _num(w[2], "w", 1e4)),
-                         _maybe(f[16], "shape error", P, True))
+                         _maybe(f[16], "shape error", P, True), None if f[17] is None else _cg(f[17]))
     if tag == "A":
         level = _text(f[2], "level", 16)
         if level not in LEVELS:
@@ -330,7 +320,8 @@ def _build(tag: str, f: list[Any]) -> Message:
         command = _text(f[0], "command", 16)
         if command not in COMMANDS:
             raise WireError(f"unknown command {command!r}")
-        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t", T), _text(f[3], "sender", 64))
+        return CommandMessage(command, _text(f[1], "target", 64), _num(f[2], "t", T), _text(f[3], "sender", 64),
+                              _text(f[4], "subject", 64))
     if tag == "K":
         if not isinstance(f[2], bool):
             raise WireError("accepted is not a boolean")
@@ -384,16 +375,24 @@ def _truth(tick: int, t: float, hulls: Any, actuators: Any, records: Any) -> Wor
     return WorldTruth(tick, t, tuple(navs), tuple(acts), tuple(out))
 
 
+def _cg(x: Any) -> tuple[float, float, float, float, float, float]:
+    """A hull's six numbers (x, y, theta, u, v, r), each checked against its plausible range."""
+    if not isinstance(x, list) or len(x) != 6:
+        raise WireError("a hull is not six numbers")
+    P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
+    return (_num(x[0], "x", P), _num(x[1], "y", P), _num(x[2], "theta", 1e4), _num(x[3], "u", V), _num(x[4], "v", V),
+            _num(x[5], "r", RATE_LIMIT_RADPS))
+
+
 def _traffic(tick: int | None, t: float, items: Any) -> Traffic:
     if not isinstance(items, list) or len(items) > MAX_TRUTH_HULLS:
         raise WireError(f"traffic advisories are not a list of at most {MAX_TRUTH_HULLS}")
-    P, V = POSITION_LIMIT_M, SPEED_LIMIT_MPS
+    P = POSITION_LIMIT_M
     out = []
     for a in items:
         if not isinstance(a, list) or len(a) != 14 or not isinstance(a[13], bool):
             raise WireError("a traffic advisory is not two ids, a time, a sequence number, nine numbers and a flag")
-        state = HullState(_num(a[4], "x", P), _num(a[5], "y", P), _num(a[6], "theta", 1e4), _num(a[7], "u", V),
-                          _num(a[8], "v", V), _num(a[9], "r", RATE_LIMIT_RADPS))
+        state = HullState(*_cg(a[4:10]))
         out.append(Advisory(_text(a[0], "give-way id", 64), _text(a[1], "stand-on id", 64),
                             _num(a[2], "t", TIME_LIMIT_S), state, _num(a[10], "cpa", P), _num(a[11], "cpa time", 1e6),
                             _int(a[3], "seq"), _num(a[12], "extra room", P), a[13]))

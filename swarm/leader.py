@@ -147,7 +147,8 @@ class LeaderNode:
             refused = refusal(msg.target, msg.sender, self.leader_id)
             if refused:
                 raise codec.WireError(refused)
-            self.command(msg.command)
+            if msg.command != codec.CLEAR:  # a virtual leader keeps no lost hulls
+                self.command(msg.command)
             ack = codec.Ack(self.leader_id, msg.command, True, self.mode().value, "leader")
         except codec.WireError as exc:
             ack = codec.Ack(self.leader_id, "?", False, "idle", f"refused: {exc}")

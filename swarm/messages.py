@@ -54,6 +54,7 @@ class Telemetry:
     leader_ages_s: dict[str, float] = field(default_factory=dict)
     w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)
     shape_error_m: float = math.nan
+    cg: tuple[float, float, float, float, float, float] | None = None  # the tick's hull (x, y, theta, u, v, r)
 
 
 @quick_init
@@ -82,12 +83,16 @@ class FormationMessage:
 @dataclass(frozen=True, slots=True)
 class CommandMessage:
     """`target` is one id or "*" (every node); `sender` the id the sender gives itself (see
-    `swarm.core.commands`: with no site nothing authenticates it)."""
+    `swarm.core.commands`: with no site nothing authenticates it); `subject` what it is about."""
 
     command: str
     target: str
     t: float
     sender: str = ""
+    subject: str = ""  # the id a command is about: the lost boat whose hull `clear` clears
+
+
+CLEAR = "clear"  # the operator's command that a lost boat's hull is out of the way (not a mode's command)
 
 
 @quick_init
@@ -120,7 +125,7 @@ _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
 
 
 # Fields that travel but that a recording does not keep with their message (`flat`, the schemas).
-NOT_RECORDED: dict[str, frozenset[str]] = {"Act": frozenset({"state_payload", "w_hat"})}
+NOT_RECORDED: dict[str, frozenset[str]] = {"Act": frozenset({"state_payload", "w_hat"}), "Telemetry": frozenset({"cg"})}
 
 
 def recorded(kind: type) -> tuple[str, ...]:

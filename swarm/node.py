@@ -3,9 +3,10 @@
 The bus declares subscribers on exactly the leaders' state keys (direct callbacks on zenoh's
 thread that only hand the payload to the core; `follow` changes them when the formation is
 repaired), one liveliness subscriber on the fleet's tokens (a repair needs to know which boats are
-gone), a subscriber on the formation's announcements, the node's command queryable, its three
-publishers and its own token. Alerts are put with congestion control BLOCK, so that they are not
-dropped under load.
+gone), subscribers on the formation's announcements, the traffic advisories and, in real time, the
+fleet's telemetry (the hulls of the boats it does not follow, `swarm.core.neighbours`), the node's
+command queryable, its three publishers and its own token. Alerts are put with congestion control
+BLOCK, so that they are not dropped under load.
 """
 
 from __future__ import annotations
@@ -68,6 +69,8 @@ class ZenohBus:
             lambda sample: sink.on_formation(sample.payload.to_bytes()))))
         self._declared.append(s.declare_subscriber(keys.traffic(f), direct(
             lambda sample: sink.on_traffic(sample.payload.to_bytes()))))
+        if not self.lockstep:  # the boats it does not follow (swarm.core.neighbours); the world's rule in lockstep
+            self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry_for(sink))))
         self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = state_publisher(s, keys.state(f, me), self.lockstep)
         self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))
@@ -93,6 +96,15 @@ class ZenohBus:
             sink.on_state(leader, sample.payload.to_bytes())
 
         return on_state
+
+    @staticmethod
+    def _on_telemetry_for(sink: NodeSink) -> Callable[[zenoh.Sample], None]:
+        def on_telemetry(sample: zenoh.Sample) -> None:
+            node = keys.id_from_key(str(sample.key_expr))
+            if node is not None:
+                sink.on_telemetry(node, sample.payload.to_bytes())
+
+        return on_telemetry
 
     def put_state(self, payload: bytes) -> None:
         self._pub_state.put(payload)

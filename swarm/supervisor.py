@@ -46,6 +46,7 @@ import zenoh
 
 from formation_config.model import Formation
 from swarm import codec, keys
+from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.lost import LostHulls
 from swarm.core.plan_time import plan_time_problems
 from swarm.core.rejections import Rejections
@@ -139,6 +140,7 @@ class Supervisor:
         self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
         self._declared.append(s.declare_queryable(keys.formation_apply(f), self._on_apply_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
+        self._declared.append(s.declare_queryable(keys.cmd(f, SUPERVISOR_ID), self._on_command))
         # Direct callbacks: they decode and store, nothing more (no Python thread per message).
         if self.lockstep:
             self._declared.append(s.declare_subscriber(keys.world_truth(f), direct(self._on_truth)))
@@ -154,6 +156,15 @@ class Supervisor:
 
     def _on_formation_query(self, query: zenoh.Query) -> None:
         query.reply(keys.formation(self.fleet), self._payload)
+
+    def _on_command(self, query: zenoh.Query) -> None:
+        """The operator's `clear` of a lost hull; any other command is the nodes' (no answer here)."""
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        with contextlib.suppress(codec.WireError):
+            if codec.decode(payload, "C").command != codec.CLEAR:  # type: ignore[union-attr]
+                return
+        answer, _ = answer_command(payload, SUPERVISOR_ID, CommandQueue(), "supervisor", self.lost_hulls.clear)
+        query.reply(keys.cmd(self.fleet, SUPERVISOR_ID), answer)
 
     def _on_apply_query(self, query: zenoh.Query) -> None:
         payload = query.payload.to_bytes() if query.payload is not None else b""

@@ -40,7 +40,7 @@ def test_a_hazard_is_a_circle_or_a_polygon_with_a_distance_to_its_edge():
     # At 0.5 m/s North from 6.5 m short of the buoy: 2.0 m from its edge within 8 s, inside the
     # 1.6 m separation + 1 m ahead, named; from 7.5 m short (3.0 m) it is not; a boat passing 3.5 m
     # abeam (3.0 m from its edge) is not either, unless it already keeps clear (1 m more).
-    ((name, point, extra, conflict),) = keep_clear((buoy,), 3.5, 0.0, 0.5, 0.0, 1.6)
+    ((name, point, extra, conflict, _),) = keep_clear((buoy,), 3.5, 0.0, 0.5, 0.0, 1.6)
     assert conflict  # a hazard always takes the boat out of formation
     assert (name, point.x, point.y, point.x_dot, extra) == ("buoy", 10.0, 0.0, 0.0, 0.5)
     assert keep_clear((buoy,), 2.5, 0.0, 0.5, 0.0, 1.6) == ()

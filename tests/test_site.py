@@ -63,7 +63,8 @@ def test_rules_follow_the_graph():
     f2 = rules.grants(f, "F2", rules.VESSEL)
     assert f2.put == (keys.state(fleet, "F2"), keys.telemetry(fleet, "F2"), keys.alert(fleet, "F2"))
     assert f2.subscribe == (keys.state(fleet, "L1"), keys.state(fleet, "F1"), keys.formation(fleet),
-                            keys.traffic(fleet))  # its leaders' states only; the supervisor's formation and advisories
+                            keys.traffic(fleet), keys.all_telemetry(fleet))
+    # its leaders' states only; the supervisor's formation and advisories; the fleet's telemetry (its hulls)
     assert keys.traffic(fleet) in rules.grants(f, "supervisor", rules.SUPERVISOR).put
     assert f2.answer == (keys.cmd(fleet, "F2"),) and f2.token == (keys.alive(fleet, "F2"),)
     acl = rules.access_control(f, {"F2": rules.VESSEL, "operator": rules.OPERATOR, "view": rules.VIEW})

@@ -7,6 +7,7 @@ import signal
 import time
 
 import pytest
+import zenoh
 
 from formation_config.fileformat import formation_from_mapping
 from formation_config.steady import start_pose
@@ -82,6 +83,55 @@ def test_supervisor_turns_telemetry_and_states_into_alerts():
     assert f1["mode"] == "formation" and f1["error_m"] == pytest.approx(0.05)
 
 
+class FakeQuery:
+    def __init__(self, data: bytes) -> None:
+        self.payload = FakeSample("", data)
+        self.replies: list[bytes] = []
+
+    def reply(self, key: str, data: bytes) -> None:
+        self.replies.append(data)
+
+
+def test_the_supervisor_forgets_a_lost_hull_the_operator_clears_until_the_boat_is_heard_again():
+    now = [100.0]
+    sup = Supervisor(None, FORMATION, "", clock=lambda: now[0], wall_clock=lambda: now[0])  # type: ignore[arg-type]
+    sup._pub_alert, sup._pub_traffic = FakePublisher(), FakePublisher()
+    for vid in ("F1", "F2", "F3"):
+        sup.nodes[vid].alive = True
+    every = sup.formation.telemetry_every  # the rule runs on every this many ticks
+
+    def ticks() -> None:
+        for _ in range(every):
+            sup.tick()
+
+    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 1, 0.0, 0.0)))
+    ticks()
+    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": None})())
+    ticks()
+    assert sup.lost_hulls._lost == {"F2"}
+
+    def clear(subject: str, command: str = "clear") -> list[codec.Ack]:
+        query = FakeQuery(codec.encode(codec.CommandMessage(command, "*", now[0], "operator", subject)))
+        sup._on_command(query)  # type: ignore[arg-type]
+        return [codec.decode(x, "K") for x in query.replies]  # type: ignore[misc]
+
+    assert clear("F2", "hold") == []  # a mode's command is the nodes': the supervisor does not answer it
+    (ack,) = clear("F2")
+    assert ack.accepted and ack.text == "F2's hull cleared: no obstacle until it is heard again"
+    (ack,) = clear("F2")
+    assert ack.text == "F2's hull was cleared already"
+    ticks()
+    assert sup.lost_hulls._lost == set()
+    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": zenoh.SampleKind.PUT})())
+    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 2, 0.5, 0.0)))
+    ticks()  # heard again: a boat; lost again, a hull again
+    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": None})())
+    ticks()
+    assert sup.lost_hulls._lost == {"F2"}
+    (ack,) = clear("")
+    assert not ack.accepted and "names no lost boat" in ack.text
+
+
 def test_status_and_cmd_commands(capsys):
     text = ('fleet = "chain"\nrate_hz = 20.0\n[[leaders]]\nid = "L1"\ntrajectory = "line"\nspeed_mps = 0.5\n'
             'start = { x_m = 0.0, y_m = 0.0 }\n[[vessels]]\nid = "F1"\n'
@@ -105,6 +155,12 @@ def test_status_and_cmd_commands(capsys):
             assert {n["id"] for n in report["nodes"]} == {"L1", "F1"}
             assert main(["status", "--fleet", "chain", *link]) == 0
             assert "F1" in capsys.readouterr().out
+            assert main(["cmd", "clear", "F1", "--fleet", "chain", "--timeout", "1", *link]) == 0
+            out, err = capsys.readouterr()  # F1 is no lost hull: the supervisor and F1 itself say so
+            assert "supervisor: accepted clear (supervisor; F1 is no lost hull here)" in out
+            assert "F1: accepted clear (" in out and "F1 is no lost hull here" in out
+            assert main(["cmd", "clear", "--fleet", "chain", *link]) == 2
+            assert "clear needs the lost boat's id" in capsys.readouterr().err
             assert main(["cmd", "stop", "--fleet", "chain", "--id", "F1", *link]) == 0
             assert wait_until(lambda: f1.last is not None and f1.last.mode is Mode.IDLE, 5.0)
             assert main(["status", "--fleet", "nobody", "--timeout", "0.5", *link]) == 1

@@ -77,8 +77,7 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     of two manoeuvring, the one coming up from astern alone (rule 13), two crossing both; a
     manoeuvring vessel is told of a hull within 1 m beyond the separation that is no conflict, one
     flying its slot is not; and the stack leaves formation for conflicts only."""
-    from vessel.control.giveway import Keep
-    from vessel.control.stack import _give_way_reason
+    from vessel.control.giveway import Keep, give_way_reason
 
     t = 10.0
     rule = TrafficRule(WEDGE)  # F1 depth 1, F3 depth 3
@@ -100,16 +99,16 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     assert TrafficRule(WEDGE).advise(abreast, None, dict.fromkeys(abreast, "formation")) == []
     assert TrafficRule(WEDGE).first_named == []
     near, conflict = Keep("F3", n.kinematics(t), 0.0, False), Keep("F2", n.kinematics(t), 0.0, True)
-    assert _give_way_reason((near,), frozenset()) == ""  # steered round, not left formation for
-    assert _give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
+    assert give_way_reason((near,), frozenset()) == ""  # steered round, not left formation for
+    assert give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
 
 
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))
-    ((who, q, extra, conflict),) = book.current(10.6)
+    ((who, q, extra, conflict, by),) = book.current(10.6)
     assert who == "F1" and (q.x, q.y) == pytest.approx((0.0, 0.3)) and (q.x_dot, q.y_dot) == pytest.approx((0.0, 0.5))
-    assert extra == 0.0 and conflict  # a boat: the separation only
+    assert extra == 0.0 and conflict and by == "supervisor"  # a boat: the separation only
     assert book.current(11.01) == ()
 
 

@@ -1,5 +1,5 @@
-"""`swarm vessel run`, `swarm leader run`, `swarm supervisor`, `swarm status`, `swarm cmd`,
-`swarm router`: the processes of a fleet and the operator's tools.
+"""`swarm vessel run`, `swarm leader run`, `swarm supervisor`, `swarm status`, `swarm record`,
+`swarm router`: the processes of a fleet and the operator's tools (`swarm cmd`: `swarm.commands.operator`).
 
 Every process closes its Zenoh session on the way out, on SIGINT and SIGTERM too (a vessel commands thrust to zero
 first). Defaults keep everything on this machine: peers connect to tcp/127.0.0.1:7447 (where `swarm router` and,
@@ -26,19 +26,16 @@ from formation_config.text import table
 from swarm import codec, keys
 from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.core.boat import LocalHull
-from swarm.core.commands import OPERATOR
 from swarm.core.leaders import Freshness
 from swarm.leader import LeaderNode
 from swarm.node import VesselNode
 from swarm.processes import Runner, serve
-from swarm.reach import gather_acks, no_answer, present, query_status
+from swarm.reach import no_answer, query_status
 from swarm.session import add_zenoh_arguments, options_from_args, router_options
 from swarm.supervisor import Supervisor, sampling
 from swarm.versions import too_large
 from swarm.world_link import WorldLink
 from vessel.errors import InputError
-
-COMMANDS = ("start", "hold", "stop", "abort")
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
@@ -93,7 +90,7 @@ def _freshness(args: argparse.Namespace, formation: Formation) -> Freshness:
     return Freshness.of(1.0 / formation.rate_hz, args.stale_periods, args.link_latency, age_from=args.age_from)
 
 
-def _fleet_of(args: argparse.Namespace) -> str:
+def fleet_of(args: argparse.Namespace) -> str:
     if getattr(args, "fleet", None):
         return keys.check_chunk(args.fleet, "fleet name")
     if getattr(args, "formation", None):
@@ -162,17 +159,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     st.add_argument("--duration", type=float, help="--watch: stop after this many seconds")
     add_zenoh_arguments(st)
     st.set_defaults(handler=run_status)
-
-    cm = sub.add_parser("cmd", help="send start, hold, stop or abort")
-    cm.add_argument("command", choices=COMMANDS)
-    cm.add_argument("--fleet")
-    cm.add_argument("--formation", metavar="FILE")
-    target = cm.add_mutually_exclusive_group(required=True)
-    target.add_argument("--id", help="one vessel or leader")
-    target.add_argument("--all", action="store_true", help="every vessel and leader")
-    cm.add_argument("--timeout", type=float, default=3.0)
-    add_zenoh_arguments(cm)
-    cm.set_defaults(handler=run_cmd)
 
     rec = sub.add_parser("record", help="record a fleet into an MCAP file")
     rec.add_argument("-o", "--output", required=True, metavar="RUN.mcap")
@@ -296,7 +282,7 @@ def run_supervisor(args: argparse.Namespace) -> int:
 
 
 def run_status(args: argparse.Namespace) -> int:
-    fleet = _fleet_of(args)
+    fleet = fleet_of(args)
     if args.watch:
         from swarm.watch import run_watch
 
@@ -329,44 +315,10 @@ def run_status(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_cmd(args: argparse.Namespace) -> int:
-    fleet = _fleet_of(args)
-    target = "*" if args.all else keys.check_chunk(args.id, "id")
-    key = keys.all_cmds(fleet) if args.all else keys.cmd(fleet, target)
-    payload = codec.encode(codec.CommandMessage(args.command, target, time.time(), OPERATOR))
-    with options_from_args(args).open() as session:
-        expected = None
-        if args.all:  # every leader and vessel of the formation must answer
-            try:
-                f = load_formation(args.formation) if args.formation else fetch_formation(
-                    session, fleet, min(2.0, args.timeout))[0]
-                expected = [x.id for x in f.leaders] + [v.id for v in f.vessels]
-            except InputError:
-                expected = None  # no file and no supervisor: whoever answers
-        acks = gather_acks(session, fleet, target, payload, expected, args.timeout)
-        if not acks:
-            print("swarm: error: " + no_answer(f"nobody answered '{args.command}' on {key}",
-                                               f"no node of fleet '{fleet}' answered", args, session,
-                                               args.timeout), file=sys.stderr)
-            return 1
-        missing = [x for x in expected or () if x not in acks]
-        alive = present(session, fleet) if missing else set()
-    absent = [x for x in missing if x not in alive]
-    silent = [x for x in missing if x in alive]
-    if absent:
-        print(f"swarm: not running (no liveliness token), so not commanded: {', '.join(absent)}", file=sys.stderr)
-    if silent:
-        print(f"swarm: error: {', '.join(silent)} did not answer '{args.command}' within {args.timeout:g} s",
-              file=sys.stderr)
-    for ack in sorted(acks.values(), key=lambda a: a.id):
-        print(f"{ack.id}: {'accepted' if ack.accepted else 'refused'} {ack.command} ({ack.mode}; {ack.text})")
-    return 0 if all(a.accepted for a in acks.values()) and not silent else 1
-
-
 def run_record(args: argparse.Namespace) -> int:
     from swarm.recorder import Recorder
 
-    fleet = _fleet_of(args)
+    fleet = fleet_of(args)
     out = Path(args.output)
     if not out.parent.is_dir():
         raise InputError(f"cannot record to '{out}': the directory '{out.parent}' does not exist")

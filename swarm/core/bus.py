@@ -3,9 +3,11 @@
 A bus carries bytes; the core encodes and decodes them (`swarm.codec`), so that every transport
 delivers exactly the same messages. When opened, a bus subscribes to the states of the core's
 leaders only (`follow` changes them when the formation is repaired) and to the presence of every
-node of the fleet and to the formation's announcements, routes them to `NodeSink.on_state` /
-`on_alive` / `on_formation`, and answers commands on the
-core's command key with what `on_command` returns.
+node of the fleet, to the formation's announcements, to the traffic advisories and (in real time)
+to every vessel's telemetry, whose hull tells the node of the boats it does not follow
+(`swarm.core.neighbours`); it routes them to `NodeSink.on_state` / `on_alive` / `on_formation` /
+`on_traffic` / `on_telemetry`, and answers commands on the core's command key with what
+`on_command` returns.
 
 `LoopbackBus` is the test double: everything published is kept in lists, and a test delivers
 leader states, presence and commands by calling it.
@@ -35,6 +37,8 @@ class NodeSink(Protocol):
     def on_formation(self, payload: bytes) -> None: ...
 
     def on_traffic(self, payload: bytes) -> None: ...
+
+    def on_telemetry(self, node: str, payload: bytes) -> None: ...
 
     def on_command(self, payload: bytes) -> bytes: ...
 
@@ -165,6 +169,11 @@ class LoopbackBus:
         """The supervisor's traffic advisories (`swarm.core.traffic`)."""
         assert self.sink is not None, "open the bus first"
         self.sink.on_traffic(payload)
+
+    def deliver_telemetry(self, node: str, payload: bytes) -> None:
+        """Another vessel's telemetry (every vessel's, as on a real bus in real time)."""
+        assert self.sink is not None, "open the bus first"
+        self.sink.on_telemetry(node, payload)
 
     def command(self, payload: bytes) -> bytes:
         """An operator's command; returns the encoded ack."""

@@ -12,12 +12,15 @@ are kept one per kind, so the queue never holds more than the four kinds: a newe
 replaces the waiting one (and takes its place at the back), and `abort` pre-empts everything:
 whatever was waiting before it is dropped and it is taken at the next tick. Commands that arrive
 after an abort wait behind it, newest of each kind.
+
+`clear` is no mode's command: it tells every node (and the supervisor) that a lost boat's hull is
+out of the way (`swarm.core.lost`), and it is taken at once, on the transport's thread.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
 from swarm import codec
 from vessel.control.modes import Command
@@ -69,15 +72,23 @@ class CommandQueue:
             return tuple(self._pending)
 
 
-def answer_command(payload: bytes, node_id: str, queue: CommandQueue, mode: str) -> tuple[bytes, int]:
+def answer_command(payload: bytes, node_id: str, queue: CommandQueue, mode: str,
+                   clear: Callable[[str], str] | None = None) -> tuple[bytes, int]:
     """A command as it arrives at node `node_id` (in mode `mode`): queued or refused; the encoded ack,
-    and 1 when it was queued. Nothing escapes: a bad payload is refused, the service stays up."""
+    and 1 when it was queued. `clear` (a lost hull, by id: the answer's words) takes the operator's
+    `clear` at once (it is not the mode machine's); a node without one keeps no hulls. Nothing
+    escapes: a bad payload is refused, the service stays up."""
     try:
         msg = codec.decode(payload, "C")
         assert isinstance(msg, codec.CommandMessage)
         refused = refusal(msg.target, msg.sender, node_id)
         if refused:
             raise codec.WireError(refused)
+        if msg.command == codec.CLEAR:
+            if not msg.subject:
+                raise codec.WireError("'clear' names no lost boat (its subject is empty)")
+            text = "keeps no lost hulls: nothing to clear" if clear is None else clear(msg.subject)
+            return codec.encode(codec.Ack(node_id, msg.command, True, mode, text)), 0
         queue.push(Command(msg.command))
         return codec.encode(codec.Ack(node_id, msg.command, True, mode, "queued for the next tick")), 1
     except (codec.WireError, ValueError) as exc:

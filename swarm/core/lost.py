@@ -24,6 +24,7 @@ lockstep world (from each act) keep the same lost hulls, so lockstep equals in-p
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 from formation_config.model import Formation
@@ -82,28 +83,49 @@ class LostHulls:
     """The lost boats of a formation, from the states the traffic rule samples: a vessel's newest
     sampled state (with its disturbance estimate, where it has one) is kept, and while the vessel is
     lost (`lost`: its computer dead, its liveliness gone) that state is a `LostHull`, until the
-    vessel is heard again."""
+    vessel is heard again, or cleared by the operator (`clear`)."""
 
     def __init__(self, formation: Formation) -> None:
         self.formation = formation
         self._last: dict[str, tuple[float, HullState, tuple[float, float] | None]] = {}
+        self._lost: set[str] = set()  # the hulls of the last update
+        self._cleared: set[str] = set()  # ... that the operator cleared, until the vessel is heard again
+        self._lock = threading.Lock()  # `clear` comes from the transport's thread
+
+    def clear(self, vessel_id: str) -> str:
+        """The operator says a lost boat's hull is out of the way (taken in, ashore): it is no
+        obstacle from now on, until the boat is heard again. The answer's words."""
+        if vessel_id in self._cleared:
+            return f"{vessel_id}'s hull was cleared already"
+        if vessel_id not in self._lost:
+            return f"{vessel_id} is no lost hull here"
+        self._cleared.add(vessel_id)
+        self._lost.discard(vessel_id)
+        return f"{vessel_id}'s hull cleared: no obstacle until it is heard again"
 
     def update(self, heard: dict[str, tuple[float, HullState]], lost: set[str] | frozenset[str],
                forces: dict[str, tuple[float, float]] | None = None) -> dict[str, LostHull]:
         """Keep the vessels' newest `heard` states with their `forces` (surge, sway [N]; a vessel
         left out, or with a non-finite one, has none); the hulls of the `lost` ones, by id."""
+        with self._lock:
+            return self._update(heard, lost, forces or {})
+
+    def _update(self, heard: dict[str, tuple[float, HullState]], lost: set[str] | frozenset[str],
+                forces: dict[str, tuple[float, float]]) -> dict[str, LostHull]:
         vessels = {v.id: v for v in self.formation.vessels}
         for vid, (t, state) in heard.items():
             if vid in vessels and vid not in lost:
-                force = (forces or {}).get(vid)
+                self._cleared.discard(vid)  # heard again: a boat (and a lost hull if it goes again)
+                force = forces.get(vid)
                 self._last[vid] = (t, state, force if force is not None and all(map(math.isfinite, force)) else None)
         out = {}
         for vid in sorted(lost):
-            if vid not in self._last or vid in heard or vid not in vessels:
+            if vid not in self._last or vid in heard or vid not in vessels or vid in self._cleared:
                 continue
             t, state, force = self._last[vid]
             p = vessels[vid].settings.params
             drift = (0.0, 0.0) if force is None else (force[0] / p.d11, force[1] / p.d22)
             out[vid] = LostHull(vid, t, state, (p.m11 / p.d11, p.m22 / p.d22), drift,
                                 doubt_rate_of(self.formation, vid, force))
+        self._lost = set(out)
         return out

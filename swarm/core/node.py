@@ -37,6 +37,8 @@ from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.lockstep import run_lockstep
+from swarm.core.neighbours import Neighbours
+from swarm.core.realtime import run_realtime
 from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
 from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
@@ -97,7 +99,9 @@ class NodeCore:
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every, lambda: self.arrived.set(),
                                     lambda reason: self.rejections.note(keys.traffic(formation.fleet), reason))
-        # (the supervisor's advisories, swarm.core.traffic)
+        # (the supervisor's advisories, swarm.core.traffic), and the rule run here (swarm.core.neighbours):
+        self.neighbours = Neighbours(formation, vessel_id, lambda node, why: self.rejections.note(
+            keys.telemetry(formation.fleet, node), why))
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
@@ -154,6 +158,7 @@ class NodeCore:
         if not switched:
             return False
         self.vessel = self.relation.vessel
+        self.neighbours.set_formation(self.relation.live.current)
         self._subscribe(ahead if set(ahead) != set(self.vessel.follow.leaders) else ())
         self._activate()
         self.controller.switch(self.vessel.follow_spec())
@@ -217,8 +222,12 @@ class NodeCore:
     def on_traffic(self, payload: bytes) -> None:
         self.traffic.on_payload(payload)
 
+    def on_telemetry(self, node: str, payload: bytes) -> None:
+        self.neighbours.on_telemetry(node, payload)
+
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
+        self.neighbours.on_alive(node, alive)
         if node in self.slots:
             self.slots[node].alive = alive
             self.arrived.set()
@@ -226,9 +235,14 @@ class NodeCore:
 
     def on_command(self, payload: bytes) -> bytes:
         mode = self.last.mode.value if self.last else Mode.IDLE.value
-        answer, taken = answer_command(payload, self.vessel_id, self.commands, mode)
+        answer, taken = answer_command(payload, self.vessel_id, self.commands, mode, self.neighbours.clear)
         self.counters.commands += taken
         return answer
+
+    @property
+    def rejected(self) -> int:
+        """Payloads dropped: leader states, advisories and neighbours' telemetry."""
+        return self.counters.rejected + self.traffic.rejected + self.neighbours.rejected
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
@@ -245,6 +259,10 @@ class NodeCore:
         now = self.clock()
         self._measured_at = now_wall = self.wall_clock()
         fix = self.hardware.read()
+        if fix is not None and self.last is not None and (self._seq + 1) % self.telemetry_every == 0:
+            w = self.last.disturbance  # the boats it does not follow, on the telemetry ticks
+            force = None if w is None else (w.surge_n, w.sway_n)
+            self.neighbours.look(now_wall, fix.state, self.last.mode.value, force, self.traffic.book)
         seen: list[Seen | None] = []
         ages: dict[str, float] = {}
         self.follow_live(now_wall)  # losses and switch times on the fleet's synchronised clock
@@ -269,7 +287,8 @@ class NodeCore:
         fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
-        self._tell_rejections()
+        for text in self.rejections.due(self.clock()):  # each key at most once per REJECTED_EVERY_S
+            self._alert("warning", "input.rejected", text)
         command = self.commands.pop()
         if command is None and not self.relation.in_force:
             command = Command.HOLD  # no place in the version in force
@@ -317,14 +336,9 @@ class NodeCore:
             self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
         if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
             self.bus.put_telemetry(codec.encode(telemetry(self.vessel_id, number, tel, ages, error, shape,
-                                                          self.counters.rejected + self.traffic.rejected)))
+                                                          self.rejected, self._measured_at, fix)))
         self.last = tel
         return tel
-
-    def _tell_rejections(self) -> None:
-        """`input.rejected` for the payloads dropped undecoded (each key at most once per `REJECTED_EVERY_S`)."""
-        for text in self.rejections.due(self.clock()):
-            self._alert("warning", "input.rejected", text)
 
     def watch(self, now: float | None = None) -> None:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
@@ -346,28 +360,9 @@ class NodeCore:
     # --- the tick sources -----------------------------------------------------------------------
 
     def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
-        """Tick at the formation rate until `stop` is set (or `max_ticks`), then shut down."""
-        next_time = self.clock()
-        count = 0
-        try:
-            while not stop.is_set() and (max_ticks is None or count < max_ticks):
-                self.tick()
-                self.hardware.advance(self.period)
-                count += 1
-                next_time += self.period
-                delay = next_time - self.clock()
-                if delay < -self.period:  # fell behind: do not try to catch up in a burst
-                    next_time = self.clock()
-                while delay > 0.0 and not stop.is_set():
-                    # Sleep to the next tick, or to the moment a leader would go stale, or until a
-                    # presence change: no polling, so an idle node costs nothing between ticks.
-                    wait = min(delay, self.stale_deadline() - self.clock())
-                    self.alive_changed.wait(max(0.0, wait))
-                    self.alive_changed.clear()
-                    self.watch()
-                    delay = next_time - self.clock()
-        finally:
-            self.shutdown()
+        """Tick at the formation rate until `stop` is set (or `max_ticks`), then shut down
+        (`swarm.core.realtime`)."""
+        run_realtime(self, stop, max_ticks)
 
     def run_lockstep(self, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
         """Tick k once the world's navigation for k and every leader's state for k are in
@@ -388,8 +383,7 @@ class NodeCore:
             self.hardware.close()
             self._alert("info", "shutdown", "node stopping: thrust zero, rudder centred")
             if self._open:
-                self.bus.put_telemetry(codec.encode(shutdown_telemetry(self.vessel_id, self._seq + 1,
-                                                                       self.counters.rejected + self.traffic.rejected)))
+                self.bus.put_telemetry(codec.encode(shutdown_telemetry(self.vessel_id, self._seq + 1, self.rejected)))
         finally:
             if self._open:
                 self.bus.close()

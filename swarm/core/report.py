@@ -52,14 +52,17 @@ def act_record(vessel_id: str, number: int, tel: TickReport, error: float, ref: 
 
 
 def telemetry(vessel_id: str, number: int, tel: TickReport, ages: dict[str, float], error: float, shape: float,
-              rejected: int) -> codec.Telemetry:
+              rejected: int, t: float | None = None, fix: NavigationFix | None = None) -> codec.Telemetry:
+    """A tick's telemetry, stamped `t` (the fleet's clock; now when None), with the hull of the tick's `fix`."""
     tr = tel.tracking
     w = tel.disturbance
+    s = None if fix is None else fix.state
     return codec.Telemetry(
-        vessel_id, number, time.time(), tel.mode.value, tel.reason[:200], tel.command.n_rps,
+        vessel_id, number, time.time() if t is None else t, tel.mode.value, tel.reason[:200], tel.command.n_rps,
         tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
         tr.k if tr else NAN2, error, flags_of(tel), rejected, ages,
-        (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape)
+        (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape,
+        None if s is None else (s.x, s.y, s.theta, s.u, s.v, s.r))
 
 
 def shutdown_telemetry(vessel_id: str, number: int, rejected: int) -> codec.Telemetry:

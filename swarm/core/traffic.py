@@ -83,6 +83,7 @@ class Advisory:
     seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
     extra_m: float = 0.0
     conflict: bool = True  # False: only near, for a boat already manoeuvring to steer round
+    by: str = "supervisor"  # who advised (not on the wire): the supervisor, or the boat's own "look-out"
 
     def kinematics(self, now: float) -> PointKinematics:
         """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
@@ -131,12 +132,14 @@ class TrafficRule:
         self._vessels = {v.id for v in formation.vessels}
 
     def advise(self, states: dict[str, tuple[float, HullState]], seqs: dict[str, int] | None = None,
-               modes: dict[str, str] | None = None, obstacles: dict[str, LostHull] | None = None) -> list[Advisory]:
+               modes: dict[str, str] | None = None, obstacles: dict[str, LostHull] | None = None,
+               only: str | None = None) -> list[Advisory]:
         """The advisories for the states sampled now: node id -> (time of the state, CG state), and
         each state's sequence number and, for vessels, mode where known. Nodes not in the formation
         in force are left out, and so are pairs flying a transition's planned paths (`PLANNED`).
         `obstacles`, the hulls of lost boats (`swarm.core.lost`): every vessel keeps clear of each,
-        which never gives way. See the module docstring for conflicts and near hulls."""
+        which never gives way. `only`: the pairs of that vessel alone (a node's own look,
+        `swarm.core.neighbours`). See the module docstring for conflicts and near hulls."""
         ids = sorted(i for i in states if i in self._rank)
         modes = modes or {}
         seqs = seqs or {}
@@ -158,6 +161,8 @@ class TrafficRule:
 
         for k, a in enumerate(ids):
             for b in ids[k + 1:]:
+                if only is not None and only not in (a, b):
+                    continue
                 if a not in self._vessels or b not in self._vessels:
                     continue  # a virtual leader is a point of the plan, not a boat: nothing to pass
                 pair_modes = {modes.get(a), modes.get(b)}
@@ -181,7 +186,7 @@ class TrafficRule:
                         first.append(out[-1])
         hulls = list((obstacles or {}).values())
         for a in ids if hulls else ():
-            if a not in self._vessels:
+            if a not in self._vessels or (only is not None and a != only):
                 continue
             ta, sa = states[a]
             for lost in hulls:
@@ -265,4 +270,4 @@ class TrafficBook:
         if not self._held:
             return ()
         self._held = {x: a for x, a in self._held.items() if now - a.t <= self.hold_s}
-        return tuple(Keep(x, a.kinematics(now), a.extra_m, a.conflict) for x, a in sorted(self._held.items()))
+        return tuple(Keep(x, a.kinematics(now), a.extra_m, a.conflict, a.by) for x, a in sorted(self._held.items()))

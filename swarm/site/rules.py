@@ -4,9 +4,9 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
-| vessel     | its state, telemetry, alert           | leaders' (and stand-ins') states, formation, traffic | its cmd |
+| vessel     | its state, telemetry, alert           | leaders' states, formation, traffic, telemetry | its cmd |
 | leader     | its state, telemetry, alert           | the formation                 | its cmd          |
-| supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status|
+| supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status, cmd |
 | recorder, view | nothing                           | every vessel key, formation, traffic | nothing   |
 | operator   | nothing (it queries cmd and apply)    | every vessel key, formation, traffic | nothing   |
 | world      | nav, clock, truth, alerts, traffic (simulation only; it queries apply) | acts, telemetry | nothing |
@@ -19,7 +19,8 @@ the status, for observers; the cmd keys for the operator only). In simulation si
 put their act and take their nav and the clock, leaders take the clock, and the supervisor takes the
 world's truth (a lockstep supervisor's vessel states). The traffic key
 carries the supervisor's advisories (`swarm.core.traffic`): the one message from the supervisor,
-besides the formation, that a vessel acts on.
+besides the formation, that a vessel acts on. A vessel takes every vessel's telemetry, whose hull
+(at the telemetry rate) lets it run the same rule itself (`swarm.core.neighbours`).
 
 The same block goes into every node's config, and zenoh applies it on each link by the common name
 of the certificate at the other end: ingress rules say what that end may send here (puts, replies,
@@ -77,7 +78,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         sim_out = (keys.sim_act(f, node_id),) if simulation else ()
         return Grants(put=own + sim_out,
                       subscribe=(*(keys.state(f, leader) for leader in leaders), keys.formation(f),
-                                 keys.traffic(f), *sim_in),
+                                 keys.traffic(f), keys.all_telemetry(f), *sim_in),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == LEADER:
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
@@ -87,7 +88,8 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         truth = (keys.world_truth(f),) if simulation else ()  # a lockstep supervisor's vessel states
         return Grants(put=(keys.formation(f), keys.alert(f, node_id), keys.traffic(f)),
                       subscribe=(keys.all_states(f), keys.all_telemetry(f), keys.all_alerts(f), *truth),
-                      answer=(keys.formation(f), keys.formation_apply(f), keys.status(f)), token=token, watch=watch)
+                      answer=(keys.formation(f), keys.formation_apply(f), keys.status(f), keys.cmd(f, node_id)),
+                      token=token, watch=watch)
     if kind in (RECORDER, VIEW):
         clock = (keys.sim_clock(f),) if simulation else ()  # the run's clock, for a recording's log times
         return Grants(subscribe=(*observer, *clock), query=(keys.formation(f), keys.status(f)), token=token,

@@ -47,6 +47,7 @@ class Keep(NamedTuple):
     at: PointKinematics
     extra_m: float = 0.0
     conflict: bool = True
+    by: str = "supervisor"  # who named it: the supervisor, or the boat's own look-out (`swarm.core.neighbours`)
 
 
 CLEAR_MARGIN_M = 1.0  # giving way keeps this much beyond the formation's minimum separation [m]
@@ -202,3 +203,22 @@ def keep_clear(hazards: tuple[Hazard, ...], x: float, y: float, vx: float, vy: f
             out += [Keep(hazard.name, PointKinematics(px, py, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), extra)
                     for px, py, extra in hazard.points_near(x, y, reach)]
     return tuple(out)
+
+
+def room_of(keep: Keep) -> float:
+    """The room giving way keeps from a hull beyond the separation and its margin: a conflict's own
+    (a lost hull's doubt); a hull only near, less the margin but `NEAR_ROOM_M` (so a grid's 3 m lanes pass)."""
+    return keep.extra_m if keep.conflict else keep.extra_m - (CLEAR_MARGIN_M - NEAR_ROOM_M)
+
+
+def give_way_reason(traffic: tuple[Keep, ...], hazards: frozenset[str]) -> str:
+    """The mode's reason while the boat keeps clear of boats named to it (by whom) and of hazards
+    (conflicts only: a hull merely near is steered round, not left formation for)."""
+    named: dict[str, set[str]] = {}
+    for k in traffic:
+        if k.conflict and k.name not in hazards:
+            named.setdefault(k.by, set()).add(k.name)
+    parts = [f"giving way to {', '.join(sorted(boats))} ({by})" for by, boats in sorted(named.items())]
+    if hazards:
+        parts.append(f"keeping clear of {', '.join(sorted(hazards))} (hazard)")
+    return "; ".join(parts)

@@ -16,7 +16,7 @@ from functools import cache
 from typing import cast
 
 from vessel.control.base import ControlContext, ControlInputs, Controller, ControlOutput, OutputTracking
-from vessel.control.giveway import CLEAR_MARGIN_M, NEAR_ROOM_M, Keep, keep_clear
+from vessel.control.giveway import Keep, give_way_reason, keep_clear, room_of
 from vessel.control.modes import Command, Mode, ModeConfig, ModeInputs, ModeState, next_state
 from vessel.control.observer import DisturbanceObserver
 from vessel.control.paths import transition_time
@@ -75,22 +75,6 @@ def _along_across(point: tuple[float, float], target: tuple[tuple[float, float],
         return None
     dx, dy = point[0] - sx, point[1] - sy
     return (dx * vx + dy * vy) / speed, (-dx * vy + dy * vx) / speed
-
-
-def _room(keep: Keep) -> float:
-    """The room giving way keeps from a hull beyond the separation and its margin: a conflict's own
-    (a lost hull's doubt); a hull only near, less the margin but `NEAR_ROOM_M` (so a grid's 3 m lanes pass)."""
-    return keep.extra_m if keep.conflict else keep.extra_m - (CLEAR_MARGIN_M - NEAR_ROOM_M)
-
-
-def _give_way_reason(traffic: tuple[Keep, ...], hazards: frozenset[str]) -> str:
-    """The mode's reason while the boat keeps clear of boats the supervisor names and of hazards
-    (conflicts only: a hull merely near is steered round, not left formation for)."""
-    boats = sorted({k.name for k in traffic if k.conflict} - hazards)
-    parts = [f"giving way to {', '.join(boats)} (supervisor)"] if boats else []
-    if hazards:
-        parts.append(f"keeping clear of {', '.join(sorted(hazards))} (hazard)")
-    return "; ".join(parts)
 
 
 def _limited(out: ControlOutput, context: ControlContext) -> ControlOutput:
@@ -242,7 +226,7 @@ class ControlStack:
         self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
                                                        converged, manual_switch, command, actuators_ok,
                                                        rejoin, rejoined, switched, self._finished,
-                                                       _give_way_reason(traffic, self._hazards_near), breach,
+                                                       give_way_reason(traffic, self._hazards_near), breach,
                                                        self._far_behind(point, target, before)),
                                 self._config)
         mode = self.state.mode
@@ -251,7 +235,7 @@ class ControlStack:
                                (*hulls, *(k.at for k in traffic)) if traffic else hulls,
                                before is Mode.TRANSITION and mode is Mode.FORMATION,
                                navigation_ok and actuators_ok and not self.state.latched,
-                               (*(0.0 for _ in hulls), *(_room(k) for k in traffic)) if traffic else ())
+                               (*(0.0 for _ in hulls), *(room_of(k) for k in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)
