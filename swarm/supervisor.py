@@ -253,6 +253,8 @@ class Supervisor:
         elif alive and not view.alive and view.received > -math.inf:
             self._alert("info", "liveliness.back", view, f"{view.id} is back")
         view.alive = alive
+        if view.gate is not None:
+            view.gate.presence(alive)  # no takeover under another epoch while the token stays
 
     # --- periodic -------------------------------------------------------------------------------
 

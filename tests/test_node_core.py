@@ -269,7 +269,7 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     rejected = [a for a in rejected if a.code == "input.rejected"]
     state_key = keys.state(f.fleet, leader)
     on_state = [a.text for a in rejected if state_key in a.text]
-    assert on_state[0].startswith(f"5000 payload(s) on {state_key} could not be decoded"), on_state[0]
+    assert on_state[0].startswith(f"5000 payload(s) on {state_key} were dropped"), on_state[0]
     assert len(on_state) == 3 and all("in the last 10 s" in text for text in on_state[1:]), on_state
     for key in (keys.traffic(f.fleet), keys.formation(f.fleet)):
         told = [a for a in rejected if key in a.text]

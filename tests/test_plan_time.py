@@ -164,7 +164,7 @@ def test_the_supervisor_tells_of_undecodable_payloads_once_a_while_per_key():
         sup._on_state(FakeSample(state, b"\x93\x01"))
     told = [a for a in sup.published_alerts if a.code == "input.rejected"]
     on_state, on_telemetry = ([a.text for a in told if key in a.text] for key in (state, telemetry))
-    assert len(on_state) == 2 and on_state[0].startswith(f"2000 payload(s) on {state} could not be decoded")
+    assert len(on_state) == 2 and on_state[0].startswith(f"2000 payload(s) on {state} were dropped")
     assert 199 <= int(on_state[1].split()[0]) <= 201 and "in the last 10 s" in on_state[1], on_state  # one a tick
     assert len(on_telemetry) == 1 and on_telemetry[0].startswith(f"2000 payload(s) on {telemetry}")
     assert sup.status()["rejected_by_supervisor"] == 4000 + ticks

@@ -85,6 +85,40 @@ def test_a_second_stream_beside_a_live_one_is_never_adopted():
     assert gate.anchor is not None and gate.anchor.epoch == 1 and gate.anchor.state.x == 0.0
 
 
+def test_no_second_stream_takes_over_while_the_followed_senders_token_stays():
+    """L1 stalls for 150 ms (three periods) while its liveliness token stays; a stream of another
+    epoch, consistent with itself, runs from the stall on: never adopted. Once the token goes (the
+    process ended), a restart's stream is adopted at its third state, as without presence."""
+    gate = SequenceGate(PERIOD)
+    gate.presence(True)
+    assert all(stream(gate, 1, 20, 0.0))
+    assert not any(stream(gate, 1, 200, 1.0 + 0.15, epoch=99))  # from the stall on, 10 s of it
+    assert gate.anchor is not None and gate.anchor.epoch == 1
+    assert all(stream(gate, 21, 5, 11.2))  # the real L1 again: followed at once
+    gate.presence(False)
+    gate.presence(True)  # the restarted process's token
+    assert stream(gate, 1, 4, 12.0, epoch=2) == [False, False, True, True]
+    assert not any(stream(gate, 1, 40, 12.5, epoch=98))  # and the new stream is held to the rule in its turn
+
+
+def test_a_state_stamped_ahead_of_the_nodes_clock_beyond_the_bound_is_refused_and_told():
+    """A forged L1 state stamped a day ahead (by its stamp it would stay fresh for a day) is refused
+    before the sequence rule sees it, counted, and told as `input.rejected`; 0.3 s ahead (inside the
+    0.5 s clock bound) is taken."""
+    f, clock, bus, core = _f1_in_steady_formation()
+    lead = f.leaders[0]
+    clock[0] = 1.0
+    bus.deliver_state("L1", codec.encode(codec.VesselState("L1", 1, 1.0 + 86400.0, *body_state(lead.trajectory, 1.0),
+                                                           epoch=7)))
+    assert core.slots["L1"].state is None and core.counters.rejected == 1
+    bus.deliver_state("L1", codec.encode(codec.VesselState("L1", 1, 1.3, *body_state(lead.trajectory, 1.3), epoch=1)))
+    assert core.slots["L1"].state is not None and core.slots["L1"].state.epoch == 1
+    core.tick()
+    told = [a.text for a in map(lambda p: codec.decode(p, "A"), bus.alerts) if a.code == "input.rejected"]
+    assert len(told) == 1 and "stamped 8.64e+04 s ahead of this node's clock (bound 0.5 s)" in told[0], told
+    core.shutdown()
+
+
 def test_a_long_silence_is_not_taken_for_a_far_future_state():
     gate = SequenceGate(PERIOD)
     assert all(stream(gate, 1, 5, 0.0))
@@ -158,7 +192,7 @@ def test_a_leaders_clock_step_loses_no_state_of_its_stream_and_a_restart_keeps_n
 
     for k in range(1, 31):
         clock[0] = k * PERIOD
-        deliver(k, step_s=41.5 if k > 10 else 0.0)  # every leader's clock steps 41.5 s after tick 10
+        deliver(k, step_s=-41.5 if k <= 10 else 0.0)  # every leader's clock, 41.5 s slow, is set right after tick 10
     nav = codec.Nav("F1", 30, 30 * PERIOD, *STILL)
     for slot in core.active:
         assert list(slot.by_seq) == list(range(1, 31)), slot.id
@@ -167,7 +201,7 @@ def test_a_leaders_clock_step_loses_no_state_of_its_stream_and_a_restart_keeps_n
     # L1 restarts: a new epoch, its sequence from 1; its old states are gone, its new ones all kept.
     for k in range(1, 6):
         clock[0] = (40 + k) * PERIOD
-        deliver(k, epoch=2, step_s=41.5)
+        deliver(k, epoch=2)
     assert [list(slot.by_seq) for slot in core.active] == [[1, 2, 3, 4, 5]] * len(core.active)
     core.shutdown()
 

@@ -191,7 +191,12 @@ class NodeCore:
             self.rejections.note(keys.state(self.formation.fleet, leader), str(exc))
             return
         assert isinstance(msg, codec.VesselState)
-        now = self.clock()
+        now, wall = self.clock(), self.wall_clock()
+        if msg.t - wall > slot.clock.bound_s and not self.traffic.lockstep:  # forged, or a clock badly off
+            self.counters.rejected += 1
+            self.rejections.note(keys.state(self.formation.fleet, leader), f"stamped {msg.t - wall:.3g} s ahead of "
+                                 f"this node's clock (bound {slot.clock.bound_s:g} s)")
+            return
         gate = slot.gate
         followed = gate.anchor
         if not gate.offer(msg, now):  # old, replayed, too far ahead, or of another epoch
@@ -207,7 +212,7 @@ class NodeCore:
                     by_seq[earlier.seq], newest = earlier, earlier.seq
         slot.state = msg
         slot.received = now
-        slot.received_wall = self.wall_clock()
+        slot.received_wall = wall
         slot.clock.add(slot.received_wall, msg.t)
         by_seq[msg.seq] = msg
         while len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
@@ -230,6 +235,7 @@ class NodeCore:
         self.neighbours.on_alive(node, alive)
         if node in self.slots:
             self.slots[node].alive = alive
+            self.slots[node].gate.presence(alive)  # no takeover under another epoch while its token stays
             self.arrived.set()
             self.alive_changed.set()
 

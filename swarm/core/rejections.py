@@ -1,7 +1,8 @@
-"""Payloads that cannot be decoded: counted always, told to the crew at most once a while per key.
+"""Payloads refused: counted always, told to the crew at most once a while per key.
 
 A vessel node drops a payload it cannot decode (a state, an advisory, an announcement: malformed,
-of another wire version, too large) and counts it in its telemetry. A count alone is seen by
+of another wire version, too large), or a state stamped further ahead of its clock than the clock
+bound, and counts it in its telemetry. A count alone is seen by
 nobody, so the node also raises an `input.rejected` alert naming the key, how many payloads it
 dropped there since the last alert for that key, and why the last one was dropped; at most one per
 key every `every_s`, however many arrive, so that a flood of garbage cannot become a flood of alerts.
@@ -48,7 +49,6 @@ class Rejections:
             for key, entry in self._keys.items():
                 if entry.count and (entry.told_at is None or now - entry.told_at >= self.every_s):
                     since = "" if entry.told_at is None else f" in the last {now - entry.told_at:.0f} s"
-                    out.append(f"{entry.count} payload(s) on {key} could not be decoded{since} and were dropped "
-                               f"(the last: {entry.reason})")
+                    out.append(f"{entry.count} payload(s) on {key} were dropped{since} (the last: {entry.reason})")
                     entry.count, entry.told_at = 0, now
         return out

@@ -32,6 +32,12 @@ The rule:
    sender whose clock steps by more than TIME_SLACK_S (a virtual machine paused and its clock set
    right, a time server's correction) keeps its epoch: its stepped states form a track that is
    adopted at its third state, and the receiver keeps what it had of the stream.
+5. Where the receiver knows the sender's presence (its liveliness token, `presence`), a track of
+   another epoch is adopted only if the token has gone since the anchor was accepted: a restart
+   ends the old process, and its token with it, before the new one sends (at once on a clean stop
+   or a dropped connection; within the lease, 10 s by default, when the link dies silently). While
+   the token of the epoch followed stays, a stall of the real sender (a scheduler's pause of
+   150 ms, three periods) is no opening for a second stream under another epoch.
 
 Refused states that are not merely late ones of the followed stream (a late state is older in
 both sequence and sender time; these are of another epoch, or not older in one of the two) are
@@ -106,6 +112,13 @@ class SequenceGate:
     refused: int = 0
     foreign: int = 0  # refused states that are not late ones of the followed stream
     tracks: list[_Track] = field(default_factory=list)
+    present: bool = False  # the sender's liveliness token is there (rule 5; False where nobody says)
+    dropped: bool = False  # ... and it has gone since the anchor was accepted
+
+    def presence(self, alive: bool) -> None:
+        """The sender's liveliness token came (`alive`) or went (rule 5)."""
+        self.present = alive
+        self.dropped = self.dropped or not alive
 
     def offer(self, state: Sequenced, now: float) -> bool:
         self.adopted, self.run = False, ()
@@ -124,7 +137,8 @@ class SequenceGate:
             return False
         track.newest, track.newest_at, track.count = state, now, track.count + 1
         track.states = [*track.states[1 - ADOPT_AFTER:], state]
-        if track.count >= ADOPT_AFTER and self.anchor_at < track.first_at:
+        if (track.count >= ADOPT_AFTER and self.anchor_at < track.first_at
+                and (state.epoch == self.anchor.epoch or not self.present or self.dropped)):
             self.run = tuple(track.states)
             self._accept(state, now)
             self.adopted = True
@@ -136,3 +150,4 @@ class SequenceGate:
     def _accept(self, state: Sequenced, now: float) -> None:
         self.anchor, self.anchor_at = state, now
         self.tracks.clear()
+        self.dropped = False  # rule 5 counts from the anchor
