@@ -14,6 +14,7 @@ from typing import Any
 import pytest
 
 from formation_config.model import Formation
+from swarm import keys
 from tests.formations import base, formation
 
 
@@ -89,14 +90,44 @@ def test_undecodable_or_foreign_telemetry_is_told_and_left_out() -> None:
     from vessel.model.dynamics import HullState
 
     told: list[tuple[str, str]] = []
-    look = Neighbours(two_boats(), "F1", lambda node, reason: told.append((node, reason)))
+    f = two_boats()
+    f2 = keys.telemetry(f.fleet, "F2")
+    look = Neighbours(f, "F1", lambda key, reason: told.append((key, reason)))
     look.on_telemetry("F2", b"\xc1")
-    look.on_telemetry("F3", telemetry_of("F2", 10.0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)))  # F2's under F3's key
+    look.on_telemetry("F2", telemetry_of("F1", 10.0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)))  # F1's under F2's key
     look.on_telemetry("F1", telemetry_of("F1", 10.0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)))  # its own: not a neighbour
+    look.on_telemetry("X9", telemetry_of("X9", 10.0, (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)))  # no vessel of the formation
     look.on_telemetry("F2", telemetry_of("F2", 10.0, None))  # no navigation: nowhere to place it
-    assert look.rejected == 2 and [node for node, _ in told] == ["F2", "F3"]
+    assert look.rejected == 2 and [key for key, _ in told] == [f2, f2]
     assert "not msgpack" in told[0][1] and "does not match the key" in told[1][1]
     assert look.look(10.0, HullState(0.0, 0.0, 0.0, 0.5, 0.0, 0.0), "init", None, TrafficBook()) == []
+
+
+def test_a_flood_on_a_vessels_telemetry_key_is_dropped_before_decoding_beyond_its_budget() -> None:
+    """100,000 payloads on F2's telemetry key in one second: at most the key's budget (a second's
+    worth of four times the telemetry rate, and what it refills) is decoded; the rest is told as a
+    flood, and F2's real telemetry after the flood is taken."""
+    from swarm.core.flood import BURST_S, TELEMETRY_RATE_X
+    from swarm.core.neighbours import Neighbours
+    from swarm.core.traffic import TrafficBook
+    from vessel.model.dynamics import HullState
+
+    f = two_boats()
+    now = [10.0]
+    flooded: list[str] = []
+    refused: list[str] = []
+    look = Neighbours(f, "F1", lambda key, why: refused.append(key), lambda key, why: flooded.append(key),
+                      clock=lambda: now[0])
+    for k in range(100_000):
+        now[0] = 10.0 + k * 1e-5
+        look.on_telemetry("F2", b"\xc1")
+    budget = TELEMETRY_RATE_X * f.telemetry_hz
+    assert len(refused) <= budget * (BURST_S + 1.0) + 1 and len(refused) + len(flooded) == 100_000
+    assert set(flooded) == {keys.telemetry(f.fleet, "F2")}
+    now[0] = 12.0
+    look.on_telemetry("F2", telemetry_of("F2", 12.0, (3.0, 0.0, math.pi, 0.5, 0.0, 0.0)))
+    (advisory,) = look.look(12.0, HullState(0.0, 0.0, 0.0, 0.5, 0.0, 0.0), "init", None, TrafficBook())
+    assert advisory.stand_on == "F2"
 
 
 def test_a_node_without_a_supervisor_gives_way_to_a_lost_boats_hull_by_its_own_look_out() -> None:

@@ -237,6 +237,7 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     from formation_config.instant import body_state
     from swarm import codec, keys
     from swarm.core.bus import LoopbackBus
+    from swarm.core.flood import BURST_S, OTHER_RATE_X
     from swarm.core.node import NodeCore
     from swarm.core.rejections import REJECTED_EVERY_S
     from tests.formations import base, formation
@@ -269,7 +270,13 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     rejected = [a for a in rejected if a.code == "input.rejected"]
     state_key = keys.state(f.fleet, leader)
     on_state = [a.text for a in rejected if state_key in a.text]
-    assert on_state[0].startswith(f"5000 payload(s) on {state_key} were dropped"), on_state[0]
+    # Of the 5000 in one period, those beyond the key's budget for what is not the followed stream
+    # (a second's worth of the rate) are dropped undecoded and told once as `input.flood`.
+    flooded = [a.text for a in map(lambda p: codec.decode(p, "A"), bus.alerts) if a.code == "input.flood"]
+    decoded, dropped = int(on_state[0].split()[0]), int(flooded[0].split()[0])
+    assert decoded + dropped == 5000 and decoded <= OTHER_RATE_X * f.rate_hz * BURST_S, (on_state[0], flooded)
+    assert on_state[0].startswith(f"{decoded} payload(s) on {state_key} were dropped (the last: not msgpack")
+    assert flooded[0].startswith(f"{dropped} payload(s) on {state_key} were dropped (the last: beyond the key")
     assert len(on_state) == 3 and all("in the last 10 s" in text for text in on_state[1:]), on_state
     for key in (keys.traffic(f.fleet), keys.formation(f.fleet)):
         told = [a for a in rejected if key in a.text]

@@ -28,6 +28,7 @@ from formation_config.instant import Reference
 from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
 from swarm import codec
+from swarm.core.flood import StateGate
 from swarm.core.sequence import SequenceGate
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -95,6 +96,10 @@ def stale_periods_for_loss(loss: float, per_tick: float = 1e-4, least: float = 3
     return max(least, float(math.ceil(math.log(per_tick) / math.log(loss))))
 
 
+# Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
+BY_SEQ_KEPT = 64
+
+
 @dataclass
 class ClockCheck:
     """The apparent clock offset of a sender: arrival time minus sender time [s], its minimum over
@@ -156,8 +161,33 @@ class LeaderSlot:
     d_m: float = 0.0  # the leader's control-point distance (0 for a virtual leader)
     feedback: float = 1.0  # the follower's share of the leader's deviation it answers
     gate: SequenceGate = field(default_factory=lambda: SequenceGate(0.1))
+    flood: StateGate = field(default_factory=lambda: StateGate(0.1))  # the look before decoding (swarm.core.flood)
+    key: str = ""  # its state key, for what the node tells of it
     foreign_mark: tuple[int, float] = (0, -math.inf)  # the gate's foreign count at the window's start, and when
     foreign_told_at: float = -math.inf  # monotonic: the last `leader.foreign` alert
+
+    def offer(self, msg: codec.VesselState, now: float, now_wall: float) -> bool:
+        """A decoded state arriving at `now` (monotonic; `now_wall` synchronised): kept when the
+        sequence rule accepts it (`swarm.core.sequence`), with the states of a track adopted on its
+        way (in lockstep each is awaited by its tick); whether it was."""
+        gate = self.gate
+        followed = gate.anchor
+        if not gate.offer(msg, now):
+            return False
+        by_seq = self.by_seq
+        if gate.adopted:  # a new track: the states refused on its way count as received
+            if followed is None or followed.epoch != msg.epoch:
+                by_seq.clear()  # a restarted leader: its old states mean nothing now
+            newest = next(reversed(by_seq), -1)  # (same epoch: its clock stepped; what we had holds)
+            for earlier in gate.run[:-1]:
+                if isinstance(earlier, codec.VesselState) and earlier.seq > newest:
+                    by_seq[earlier.seq], newest = earlier, earlier.seq
+        self.state, self.received, self.received_wall = msg, now, now_wall
+        self.clock.add(now_wall, msg.t)
+        by_seq[msg.seq] = msg
+        while len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
+            del by_seq[next(iter(by_seq))]
+        return True
 
     def _seen(self, s: codec.VesselState, age_s: float) -> Seen | None:
         """The leader as the follower sees it; None for a leader in failsafe, which its followers

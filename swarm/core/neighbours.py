@@ -6,6 +6,8 @@ link is) a boat would be blind to every hull but its leaders'. So each real-time
 to the fleet's telemetry, which carries each boat's hull at the telemetry rate (wire version 9,
 `cg`), and to the fleet's presence, and runs the same rule over the pairs it is part of:
 
+- each vessel's telemetry key has a budget (`swarm.core.flood`): beyond a few times the telemetry
+  rate a payload is dropped undecoded, and ids that are not vessels of the formation are ignored;
 - a neighbour's newest hull is carried on to now at constant velocity (its telemetry is up to a
   telemetry period old, plus the link's delay); one older than `STALE_S`, or whose boat has gone,
   is not a boat any more;
@@ -24,11 +26,13 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Callable
 from dataclasses import replace
 
 from formation_config.model import Formation
-from swarm import codec
+from swarm import codec, keys
+from swarm.core.flood import TELEMETRY_RATE_X, Budget
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import Advisory, TrafficBook, TrafficRule
 from vessel.model.dynamics import HullState
@@ -41,10 +45,16 @@ class Neighbours:
     """The other vessels of the formation as one vessel hears them, and the rule over its pairs."""
 
     def __init__(self, formation: Formation, vessel_id: str,
-                 refused: Callable[[str, str], None] = lambda node, reason: None) -> None:
+                 refused: Callable[[str, str], None] = lambda key, reason: None,
+                 flooded: Callable[[str, str], None] = lambda key, reason: None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.vessel_id = vessel_id
-        self.refused = refused  # (node, reason) of each telemetry payload dropped undecoded
+        self.refused = refused  # (key, reason) of each telemetry payload dropped undecoded
+        self.flooded = flooded  # ... and of each dropped beyond its key's budget, before decoding
+        self.clock = clock
         self.rejected = 0
+        self._budgets: dict[str, tuple[str, Budget]] = {}  # each vessel's telemetry key and budget
+        self._rate_hz = TELEMETRY_RATE_X * formation.telemetry_hz
         self.rule = TrafficRule(formation)
         self.lost = LostHulls(formation)
         self._vessels = {v.id for v in formation.vessels}
@@ -61,13 +71,19 @@ class Neighbours:
 
     def on_telemetry(self, node: str, payload: bytes) -> None:
         """From the transport's thread: a vessel's telemetry, kept when it is that vessel's newest."""
-        if node == self.vessel_id:
+        if node == self.vessel_id or node not in self._vessels:
+            return  # (any id under the wildcard: no key of it is kept, so a flood of ids costs nothing)
+        key, budget = self._budgets.get(node) or self._budgets.setdefault(
+            node, (keys.telemetry(self.rule.formation.fleet, node), Budget.of(self._rate_hz)))
+        if not budget.take(self.clock()):
+            self.rejected += 1
+            self.flooded(key, "beyond the key's budget, dropped undecoded")
             return
         try:
             msg = codec.decode(payload, "T", node)
         except codec.WireError as exc:
             self.rejected += 1
-            self.refused(node, str(exc))
+            self.refused(key, str(exc))
             return
         assert isinstance(msg, codec.Telemetry)
         if msg.cg is None:

@@ -35,6 +35,7 @@ from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
+from swarm.core.flood import StateGate
 from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
 from swarm.core.lockstep import run_lockstep
 from swarm.core.neighbours import Neighbours
@@ -50,8 +51,6 @@ from vessel.model.propulsion import ActuatorCommand
 
 # How far past the staleness bound the loop wakes to look (so that the age is over the bound).
 STALE_SLACK_S = 0.001
-# Leader states kept by sequence number for lockstep (virtual leaders run up to LOCKSTEP_LEAD_TICKS ahead).
-BY_SEQ_KEPT = 64
 
 
 @dataclass
@@ -79,6 +78,7 @@ class NodeCore:
         self.auto_start = auto_start
         self.counters = NodeCounters()
         self.rejections = Rejections()  # undecodable payloads, told as `input.rejected` (swarm.core.rejections)
+        self.floods = Rejections()  # ... and payloads dropped undecoded beyond a key's budget, as `input.flood`
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
         self.freshness = freshness or Freshness.of(self.period, stale_periods)
@@ -97,11 +97,14 @@ class NodeCore:
         self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
+        traffic_key = keys.traffic(formation.fleet)
         self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every, lambda: self.arrived.set(),
-                                    lambda reason: self.rejections.note(keys.traffic(formation.fleet), reason))
+                                    lambda why: self.rejections.note(traffic_key, why),
+                                    lambda why: self.floods.note(traffic_key, why), clock)
+        self.traffic.vessels = frozenset(v.id for v in formation.vessels)
+        self.traffic.separation_m = formation.checks.min_separation_m
         # (the supervisor's advisories, swarm.core.traffic), and the rule run here (swarm.core.neighbours):
-        self.neighbours = Neighbours(formation, vessel_id, lambda node, why: self.rejections.note(
-            keys.telemetry(formation.fleet, node), why))
+        self.neighbours = Neighbours(formation, vessel_id, self.rejections.note, self.floods.note, clock)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
@@ -126,7 +129,8 @@ class NodeCore:
         wanted = tuple(dict.fromkeys((*self.vessel.follow.leaders, *leaders)))
         fb = self.vessel.settings.leader_feedback
         self.slots = {x: self.slots.get(x) or LeaderSlot(x, d_m=self.formation.control_distance(x), feedback=fb,
-                                                         gate=SequenceGate(self.period),
+                                                         gate=SequenceGate(self.period), flood=StateGate(self.period),
+                                                         key=keys.state(self.formation.fleet, x),
                                                          alive=x not in self.relation.live.lost_at)
                       for x in wanted}
         if wanted != self.leader_ids:
@@ -159,6 +163,8 @@ class NodeCore:
             return False
         self.vessel = self.relation.vessel
         self.neighbours.set_formation(self.relation.live.current)
+        known = self.traffic.vessels or frozenset()
+        self.traffic.vessels = known | {v.id for v in self.relation.live.current.vessels}
         self._subscribe(ahead if set(ahead) != set(self.vessel.follow.leaders) else ())
         self._activate()
         self.controller.switch(self.vessel.follow_spec())
@@ -184,39 +190,33 @@ class NodeCore:
         if slot is None:
             self.counters.rejected += 1
             return
+        now, lockstep = self.clock(), self.traffic.lockstep
+        why = "" if lockstep else slot.flood.admit(payload, now)  # a look before decoding (swarm.core.flood)
+        if why:
+            self.counters.rejected += 1
+            if why == "flood":
+                self.floods.note(slot.key, "beyond the key's budget, dropped undecoded")
+            else:  # one the sequence rule would refuse
+                slot.gate.refused += 1
+                slot.gate.foreign += why == "foreign"
+            return
         try:
             msg = codec.decode(payload, "S", leader)
         except Exception as exc:  # WireError and anything else: never let it escape into the transport
             self.counters.rejected += 1
-            self.rejections.note(keys.state(self.formation.fleet, leader), str(exc))
+            self.rejections.note(slot.key, str(exc))
             return
         assert isinstance(msg, codec.VesselState)
-        now, wall = self.clock(), self.wall_clock()
-        if msg.t - wall > slot.clock.bound_s and not self.traffic.lockstep:  # forged, or a clock badly off
+        wall = self.wall_clock()
+        if msg.t - wall > slot.clock.bound_s and not lockstep:  # forged, or a clock badly off
             self.counters.rejected += 1
-            self.rejections.note(keys.state(self.formation.fleet, leader), f"stamped {msg.t - wall:.3g} s ahead of "
-                                 f"this node's clock (bound {slot.clock.bound_s:g} s)")
+            self.rejections.note(slot.key, f"stamped {msg.t - wall:.3g} s ahead of this node's clock "
+                                           f"(bound {slot.clock.bound_s:g} s)")
             return
-        gate = slot.gate
-        followed = gate.anchor
-        if not gate.offer(msg, now):  # old, replayed, too far ahead, or of another epoch
+        if not slot.offer(msg, now, wall):  # old, replayed, too far ahead, or of another epoch
             self.counters.rejected += 1
             return
-        by_seq = slot.by_seq
-        if gate.adopted:  # a new track: the states refused on its way count as received
-            if followed is None or followed.epoch != msg.epoch:
-                by_seq.clear()  # a restarted leader: its old states mean nothing now
-            newest = next(reversed(by_seq), -1)  # (same epoch: its clock stepped; what we had holds)
-            for earlier in gate.run[:-1]:
-                if isinstance(earlier, codec.VesselState) and earlier.seq > newest:
-                    by_seq[earlier.seq], newest = earlier, earlier.seq
-        slot.state = msg
-        slot.received = now
-        slot.received_wall = wall
-        slot.clock.add(slot.received_wall, msg.t)
-        by_seq[msg.seq] = msg
-        while len(by_seq) > BY_SEQ_KEPT:  # the gate takes only rising seqs: the first key is the oldest
-            del by_seq[next(iter(by_seq))]
+        slot.flood.accepted(payload, msg.seq, msg.t, now)
         self.counters.received += 1
         self.arrived.set()
 
@@ -293,8 +293,9 @@ class NodeCore:
         fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
-        for text in self.rejections.due(self.clock()):  # each key at most once per REJECTED_EVERY_S
-            self._alert("warning", "input.rejected", text)
+        for code, told in (("input.rejected", self.rejections), ("input.flood", self.floods)):
+            for text in told.due(self.clock()):  # each key at most once per REJECTED_EVERY_S
+                self._alert("warning", code, text)
         command = self.commands.pop()
         if command is None and not self.relation.in_force:
             command = Command.HOLD  # no place in the version in force
@@ -315,7 +316,7 @@ class NodeCore:
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
-                                       traffic=self.traffic.take(fleet_now), filter_rates=fix.accel_measured)
+                                       traffic=self.traffic.take(fleet_now, fix.state), filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
         error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
         off_slot = self.error_watch.update(t, tel.mode, error)

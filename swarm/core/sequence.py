@@ -22,16 +22,18 @@ The rule:
    newest of a run of states that follow one another. A state that follows a track's newest extends
    it; otherwise it starts a new track in place of the oldest.
 4. A track of ADOPT_AFTER states is adopted (its newest accepted, and from then on the anchor) when
-   the anchor has had no successor since the track's first state arrived: the stream that was
-   followed has stopped. The receiver is handed the whole track (`SequenceGate.run`), so that the
-   states refused on the way are not lost to it: in lockstep each one is awaited by its tick. A
-   sender that restarts (new epoch, sequence from 1) is therefore followed again at its third
-   state; one forged far-future state is refused outright if a sender is already anchored, and if
-   it came first, the real stream takes over at its third state. A second stream running beside a
-   live anchored one is never adopted: it is refused for as long as the anchor keeps moving. A
-   sender whose clock steps by more than TIME_SLACK_S (a virtual machine paused and its clock set
-   right, a time server's correction) keeps its epoch: its stepped states form a track that is
-   adopted at its third state, and the receiver keeps what it had of the stream.
+   the anchor has had no successor since the track's first state arrived, and none for ADOPT_AFTER -
+   1 periods: the stream that was followed has stopped (a forger sending faster than the rate would
+   otherwise fit its three states between two real ones). The receiver is handed the whole track
+   (`SequenceGate.run`), so that the states refused on the way are not lost to it: in lockstep each
+   one is awaited by its tick. A sender that restarts (new epoch, sequence from 1) is therefore
+   followed again at its third state; one forged far-future state is refused outright if a sender is
+   already anchored, and if it came first, the real stream takes over at its third state. A second
+   stream running beside a live anchored one is never adopted: it is refused for as long as the
+   anchor keeps moving. A sender whose clock steps by more than TIME_SLACK_S (a virtual machine
+   paused and its clock set right, a time server's correction) keeps its epoch: its stepped states
+   form a track that is adopted at its third state, and the receiver keeps what it had of the
+   stream.
 5. Where the receiver knows the sender's presence (its liveliness token, `presence`), a track of
    another epoch is adopted only if the token has gone since the anchor was accepted: a restart
    ends the old process, and its token with it, before the new one sends (at once on a clean stop
@@ -138,6 +140,7 @@ class SequenceGate:
         track.newest, track.newest_at, track.count = state, now, track.count + 1
         track.states = [*track.states[1 - ADOPT_AFTER:], state]
         if (track.count >= ADOPT_AFTER and self.anchor_at < track.first_at
+                and now - self.anchor_at >= (ADOPT_AFTER - 1) * self.period_s
                 and (state.epoch == self.anchor.epoch or not self.present or self.dropped)):
             self.run = tuple(track.states)
             self._accept(state, now)
