@@ -283,6 +283,11 @@ def run_supervisor(args: argparse.Namespace) -> int:
 
 def run_status(args: argparse.Namespace) -> int:
     fleet = fleet_of(args)
+    if getattr(args, "zenoh_config", None):  # a site's config: its certificates seen coming to their end
+        from swarm.site.renewal import WARN_DAYS, expiring
+
+        for text in expiring(args.zenoh_config):
+            print(f"swarm: warning: {text} (a warning {WARN_DAYS} days ahead)", file=sys.stderr)
     if args.watch:
         from swarm.watch import run_watch
 

@@ -1,5 +1,5 @@
 """`swarm site init FORMATION --out DIR`: the identities, certificates and access rules of a formation
-on a real mesh (swarm.site; docs/site.md)."""
+on a real mesh; `swarm site renew ID` and `swarm site revoke ID` over its life (swarm.site; docs/site.md)."""
 
 from __future__ import annotations
 
@@ -42,6 +42,44 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     init.add_argument("--json", action="store_true", help="print the site as JSON")
     init.set_defaults(handler=run_init)
 
+    renew = ssub.add_parser("renew", help="a new key and certificate for one identity of a site",
+                            description="Re-issue ID's key and certificate with the site's authority (its key must be "
+                            "in DIR/ca) and write them into ID's files and zenoh config; copy that config to ID.")
+    renew.add_argument("id", metavar="ID")
+    renew.add_argument("--site", required=True, metavar="DIR")
+    renew.add_argument("--days", type=int, default=365, help="valid this many days (default 365)")
+    renew.set_defaults(handler=run_renew)
+    revoke = ssub.add_parser("revoke", help="take one identity out of the rules of every node",
+                             description="Take ID's rules out of every zenoh config of the site: its certificate then "
+                             "opens links on which nothing is allowed. Copy every config to its node.")
+    revoke.add_argument("id", metavar="ID")
+    revoke.add_argument("--site", required=True, metavar="DIR")
+    revoke.set_defaults(handler=run_revoke)
+
+
+def _days(days: int) -> int:
+    if not 1 <= days <= MAX_DAYS:
+        raise InputError(f"--days must be between 1 and {MAX_DAYS} (100 years), not {days}")
+    return days
+
+
+def run_renew(args: argparse.Namespace) -> int:
+    from swarm.site import renewal
+
+    ends = renewal.renew(args.site, args.id, _days(args.days))
+    print(f"{args.id}: a new key and certificate, valid until {ends:%Y-%m-%d %H:%M} UTC; copy "
+          f"{layout.load(args.site).config(args.id)} to {args.id}")
+    return 0
+
+
+def run_revoke(args: argparse.Namespace) -> int:
+    from swarm.site import renewal
+
+    written = renewal.revoke(args.site, args.id)
+    print(f"{args.id} is out of the rules of {len(written)} configs: copy each to its node "
+          f"(until then a node with its old config still lets {args.id} in)")
+    return 0
+
 
 def _endpoints(items: list[str]) -> dict[str, str]:
     out: dict[str, str] = {}
@@ -64,8 +102,7 @@ def run_init(args: argparse.Namespace) -> int:
                          f"(run 'swarm formation check {args.formation}' for all of them)")
     if not 0 < args.base_port < 65536:
         raise InputError(f"--base-port must be a port number, not {args.base_port}")
-    if not 1 <= args.days <= MAX_DAYS:
-        raise InputError(f"--days must be between 1 and {MAX_DAYS} (100 years), not {args.days}")
+    _days(args.days)
     planned = sites.plan(formation, _endpoints(args.endpoint), tuple(args.hub or ("router",)), args.simulation,
                          args.base_port, args.host, args.name)
     site = sites.write(planned, formation, args.out, args.days)

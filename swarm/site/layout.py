@@ -1,14 +1,17 @@
 """The files of a site and what they hold.
 
     DIR/site.json                 who is in the site: fleet, kinds, modes, endpoints, the graph
-    DIR/ca/ca.pem, ca/ca.key      the certificate authority (keep ca.key off the boats)
+    DIR/ca/ca.pem, ca/ca.key      the certificate authority (keep ca.key off the boats); it is
+                                  valid for twice the nodes' days, and ten years at least, so
+                                  that nodes are renewed under it (`swarm.site.renewal`)
     DIR/nodes/<id>/cert.pem       the node's certificate (CN = id), signed by the authority
     DIR/nodes/<id>/key.pem        its private key (mode 0600)
     DIR/nodes/<id>/zenoh.json5    its zenoh config, for `--zenoh-config` as it is (mode 0600: it
                                   carries the key, so that one file is all a boat needs)
 
 Every listener and every connection is mutual TLS (`transport/link/protocols` is `["tls"]`, so no
-other link is opened or accepted); every peer and router listens on exactly its endpoint, so zenoh
+other link is opened or accepted), and a link is closed when a certificate at either end expires
+(`close_link_on_expiration`); every peer and router listens on exactly its endpoint, so zenoh
 opens no default TCP listener; clients (the operator's tools and the view) listen on nothing. Each
 node connects to the site's hubs (the router, unless told otherwise) and meets the other peers
 through gossip. The whole folder is written in a temporary folder beside DIR and renamed into place,
@@ -156,6 +159,7 @@ def zenoh_config(site: Site, node: SiteNode, issued: pki.Issued, ca_pem: bytes,
     """The zenoh config of one node: its mode, mutual TLS with its key inline, the rules."""
     connect = [site.nodes[h].endpoint for h in site.hubs if h != node.id]
     tls = {"root_ca_certificate_base64": _b64(ca_pem), "enable_mtls": True, "verify_name_on_connect": True,
+           "close_link_on_expiration": True,  # a link ends when either end's certificate does
            "connect_private_key_base64": _b64(issued.key_pem), "connect_certificate_base64": _b64(issued.cert_pem)}
     if node.endpoint is not None:
         tls |= {"listen_private_key_base64": _b64(issued.key_pem), "listen_certificate_base64": _b64(issued.cert_pem)}
@@ -180,7 +184,7 @@ def _manifest(site: Site) -> dict[str, Any]:
             "graph": site.graph, "leaders": list(site.leaders)}
 
 
-def write(site: Site, formation: Formation, out: Path, days: int = 365) -> Site:
+def write(site: Site, formation: Formation, out: Path, days: float = 365) -> Site:
     """Make the authority, every node's key, certificate and config, all under `out` (which must
     not exist yet, or be empty); returns the site as loaded from there."""
     out = Path(out)
@@ -193,7 +197,7 @@ def write(site: Site, formation: Formation, out: Path, days: int = 365) -> Site:
 
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        authority = pki.make_authority(site.name, days)
+        authority = pki.make_authority(site.name, pki.authority_days(days))
         (tmp / "ca").mkdir()
         _put(tmp / "ca" / "ca.pem", authority.cert_pem, 0o644)
         _put(tmp / "ca" / "ca.key", authority.key_pem, 0o600)

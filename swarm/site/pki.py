@@ -50,7 +50,18 @@ def _name(common_name: str, organisation: str) -> x509.Name:
                       x509.NameAttribute(NameOID.COMMON_NAME, common_name)])
 
 
-def make_authority(site_name: str, days: int, now: dt.datetime | None = None) -> Issued:
+def authority_days(node_days: float) -> float:
+    """How long a site's authority is valid for nodes of `node_days`: it outlives them (twice, and by
+    at least ten years), so that each node can be renewed many times under the same authority."""
+    return max(2.0 * node_days, node_days + 3650.0)
+
+
+def not_after(cert_pem: bytes) -> dt.datetime:
+    """The end of a certificate's validity (UTC)."""
+    return x509.load_pem_x509_certificate(cert_pem).not_valid_after_utc
+
+
+def make_authority(site_name: str, days: float, now: dt.datetime | None = None) -> Issued:
     """A self-signed certificate authority that may sign node certificates only (path length 0)."""
     now = now or dt.datetime.now(dt.UTC)
     key = _new_key()
@@ -77,7 +88,7 @@ def alternative_name(host: str) -> x509.GeneralName:
         return x509.DNSName(host)
 
 
-def issue(authority: Issued, node_id: str, hosts: Iterable[str], site_name: str, days: int,
+def issue(authority: Issued, node_id: str, hosts: Iterable[str], site_name: str, days: float,
           now: dt.datetime | None = None) -> Issued:
     """A key and a certificate for `node_id` (the common name), valid for `hosts`, signed by `authority`."""
     now = now or dt.datetime.now(dt.UTC)
