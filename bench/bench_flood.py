@@ -8,8 +8,12 @@ the side, and garbage, one third each. Measured from F1's telemetry over the flo
 baseline of the run) and after it: the flood's rate as put, F1's worst leader age, its modes, its
 error and its count of dropped payloads.
 
-    python bench/bench_flood.py [--seconds S] [--json OUT]
-    python bench/bench_flood.py --flood ENDPOINT KEY SECONDS   (the flooder alone; prints its count)
+With `--advice` the flooder puts forged traffic advisories on the fleet's traffic key instead, as
+anyone can without a site: each message tells F1 to keep clear of L1 (a virtual leader, at its real
+state 3 m ahead), of itself, and of a vessel the formation does not have.
+
+    python bench/bench_flood.py [--seconds S] [--advice] [--json OUT]
+    python bench/bench_flood.py --flood ENDPOINT KEY SECONDS [--advice]   (the flooder alone; prints its count)
 
 The rates depend on the machine and what else runs on it: figures, never verdicts.
 """
@@ -44,9 +48,10 @@ follow = { scheme = "l-psi", leader = "L1", l_m = 3.0, psi_deg = 180.0 }
 """
 
 
-def flood(endpoint: str, key: str, seconds: float) -> int:
+def flood(endpoint: str, key: str, seconds: float, advice: bool = False) -> int:
     """Put on `key` as fast as one Python thread can for `seconds`: a real state of it, copied;
-    a forged stream of another epoch; garbage. Returns how many were put."""
+    a forged stream of another epoch; garbage. With `advice`, forged advisories on the fleet's
+    traffic key, each about the state on `key`. Returns how many were put."""
     from dataclasses import replace
 
     from swarm import codec
@@ -71,6 +76,8 @@ def flood(endpoint: str, key: str, seconds: float) -> int:
         assert isinstance(msg, codec.VesselState)
         pub = session.declare_publisher(key)
         aside = replace(msg.state, y=msg.state.y + 3.0)  # the forged stream: L1 3 m to the side
+        if advice:
+            return flood_advice(session, msg, seconds)
         start = time.monotonic()
         count, end, k = 0, start + seconds, 0
         while time.monotonic() < end:
@@ -86,7 +93,25 @@ def flood(endpoint: str, key: str, seconds: float) -> int:
         session.close()
 
 
-def run(seconds: float) -> dict[str, Any]:
+def flood_advice(session: zenoh.Session, msg: Any, seconds: float) -> int:
+    """Forged advisories for F1 on the traffic key for `seconds`, about the leader state `msg`."""
+    from swarm import codec, keys
+    from swarm.core.traffic import Advisory
+
+    pub = session.declare_publisher(keys.traffic("flood"))
+    start = time.monotonic()
+    count, end, k = 0, start + seconds, 0
+    while time.monotonic() < end:
+        t = msg.t + time.monotonic() - start
+        advisories = tuple(Advisory("F1", other, t, msg.state, 0.5, 1.0, msg.seq) for other in ("L1", "F1", "G7"))
+        for _ in range(100):
+            k += 1
+            pub.put(codec.encode(codec.Traffic(k, t, advisories)))
+        count += 100
+    return count
+
+
+def run(seconds: float, advice: bool = False) -> dict[str, Any]:
     """Router, L1 and F1 each a `swarm` process, as on boats; F1 watched through its telemetry."""
     import tempfile
 
@@ -126,7 +151,7 @@ def run(seconds: float) -> dict[str, Any]:
         def span(got: list[codec.Telemetry]) -> dict[str, Any]:
             ages = [a for x in got for a in x.leader_ages_s.values() if math.isfinite(a)]
             return {"telemetry": len(got), "worst_leader_age_s": max(ages, default=math.nan),
-                    "modes": sorted({x.mode for x in got}),
+                    "modes": sorted({x.mode for x in got}), "reasons": sorted({x.reason for x in got if x.reason}),
                     "worst_error_m": max((x.error_m for x in got if math.isfinite(x.error_m)), default=math.nan),
                     "rejected": got[-1].rejected if got else None}
 
@@ -135,16 +160,17 @@ def run(seconds: float) -> dict[str, Any]:
         before = span(samples[mark:])
         mark = len(samples)
         flooder = subprocess.Popen([sys.executable, __file__, "--flood", endpoint, keys.state("flood", "L1"),
-                                    str(seconds)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                                    str(seconds), *(["--advice"] if advice else [])], cwd=ROOT,
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         out, err = flooder.communicate(timeout=120.0)
         during = span(samples[mark:])
         put = int(out.decode().strip() or 0)
         mark = len(samples)
         pause.wait(seconds)
         after = span(samples[mark:])
-        return {"bench": "flood", "seconds": seconds, "entered_formation": entered,
+        return {"bench": "flood", "advice": advice, "seconds": seconds, "entered_formation": entered,
                 "flood_put_per_s": round(put / seconds), "before": before, "during": during, "after": after,
-                "input_flood_alerts": alerts.count("input.flood"),
+                "input_flood_alerts": alerts.count("input.flood"), "alerts": sorted(set(alerts)),
                 "flooder_error": err.decode()[-300:] if flooder.returncode else ""}
     finally:
         for sub in subs:
@@ -162,12 +188,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--flood", nargs=3, metavar=("ENDPOINT", "KEY", "SECONDS"))
     parser.add_argument("--seconds", type=float, default=6.0)
+    parser.add_argument("--advice", action="store_true", help="flood forged traffic advisories, not states")
     parser.add_argument("--json", metavar="OUT")
     args = parser.parse_args()
     if args.flood:
-        print(flood(args.flood[0], args.flood[1], float(args.flood[2])))
+        print(flood(args.flood[0], args.flood[1], float(args.flood[2]), args.advice))
         return 0
-    result = run(args.seconds)
+    result = run(args.seconds, args.advice)
     text = json.dumps(result, indent=2)
     print(text)
     if args.json:

@@ -184,6 +184,9 @@ def check_feasible(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
     return findings
 
 
+SEPARATION_CHUNK = 250_000  # pair-samples of the separation check held at once (2 MB an array)
+
+
 def check_separation(vessels: list[Vessel], tracks: dict[str, Track], minimum: float) -> list[Finding]:
     if len(vessels) < 2:
         return []
@@ -197,7 +200,12 @@ def check_separation(vessels: list[Vessel], tracks: dict[str, Track], minimum: f
     ):
         x = np.stack(xs)
         y = np.stack(ys)
-        dist = np.hypot(x[:, None, :] - x[None, :, :], y[:, None, :] - y[None, :, :]).min(axis=2)
+        dist = np.full((len(ids), len(ids)), np.inf)
+        step = max(1, SEPARATION_CHUNK // (len(ids) * len(ids)))  # memory N x N x step, whatever the horizon
+        for k in range(0, x.shape[1], step):
+            xk, yk = x[:, k:k + step], y[:, k:k + step]
+            np.minimum(dist, np.hypot(xk[:, None, :] - xk[None, :, :], yk[:, None, :] - yk[None, :, :]).min(axis=2),
+                       out=dist)
         close = np.argwhere(np.triu(dist < minimum, k=1))
         for i, j in close:
             first, second = sorted((ids[i], ids[j]))

@@ -271,9 +271,20 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
                      telemetry, fence, hazards)
 
 
+# The most a formation file holds: a fleet of small boats on one mesh, and what one announcement
+# can carry with room to spare (the file's checks grow with the square of the vessels). A file over
+# it is refused before any of its entries is read, so that a forged announcement costs nothing.
+MAX_VESSELS = 64
+MAX_LEADERS = 8
+
+
 def _tables(reader: TomlReader, data: Mapping[str, Any], key: str) -> list[Mapping[str, Any]]:
     with reader.gather():
-        return reader.tables(data, key)
+        tables = reader.tables(data, key)
+        limit = MAX_VESSELS if key == "vessels" else MAX_LEADERS
+        if len(tables) > limit:
+            raise reader.fail(key, f"has {len(tables)} entries: a formation has at most {limit} {key}.")
+        return tables
     return []
 
 

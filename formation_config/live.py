@@ -128,11 +128,11 @@ class LiveFormation:
         self.pending.append((at, new))
         self.pending.sort(key=lambda p: p[0])
 
-    def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> bool:
-        """A new version requested at t: checked, then switched `SWITCH_DELAY_S` later, or refused."""
-        problems = version_problems(new, self.current)
-        if not problems:
-            problems = transition_problems(points, new, t + SWITCH_DELAY_S)
+    def apply(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]],
+              problems: list[str] | None = None) -> bool:
+        """A new version requested at t: checked (`problems`, or `problems_of` where not given),
+        then switched `SWITCH_DELAY_S` later, or refused."""
+        problems = self.problems_of(new, t, points) if problems is None else problems
         if problems:
             self.log.append(LogEntry(t, "error", f"version {self.version + 1} refused: " + "; ".join(problems)))
             return False
@@ -140,6 +140,11 @@ class LiveFormation:
         self.log.append(LogEntry(t, "info", f"version {self.version + 1} announced, switching {SWITCH_DELAY_S:g} s "
                                             f"later (t = {t + SWITCH_DELAY_S:.2f} s)"))
         return True
+
+    def problems_of(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> list[str]:
+        """Why `new`, requested at t with the boats' control points at `points`, cannot follow the
+        version in force (empty: it can); changes nothing."""
+        return version_problems(new, self.current) or transition_problems(points, new, t + SWITCH_DELAY_S)
 
     def _adopt(self, new: Formation, t: float, texts: list[str], change: tuple[str, str] | None = None,
                base: Formation | None = None) -> set[str]:

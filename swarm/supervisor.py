@@ -13,7 +13,8 @@ its plan again from t = 0; `swarm.core.plan_time`), checked every half second in
 
 It is not in the control loop, but it is the one process that sees every boat: each sampling period
 it applies the traffic rule to the fresh states and publishes who gives way to whom. Without it the
-fleet flies on, and boats keep clear of their own leaders only.
+fleet flies on, each node running the rule for itself (`swarm.core.neighbours`). It checks a
+version the operator applies on a thread of its own (`swarm.versions.ApplyChecker`).
 
 The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
 rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
@@ -54,7 +55,7 @@ from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
 from swarm.keys import SUPERVISOR_ID
 from swarm.session import direct
-from swarm.versions import Versions
+from swarm.versions import ApplyChecker, Versions
 from vessel.control.modes import Mode
 
 PLAN_CHECK_EVERY = 10  # ticks between checks of the leaders' plan time (every 0.5 s at 20 Hz)
@@ -129,6 +130,7 @@ class Supervisor:
         self._pub_traffic: Any = None  # declared by `start`
         self._ticks = 0
         self._plan_problems: set[str] = set()  # virtual leaders off the fleet's plan time (`plan.time`)
+        self.checker = ApplyChecker(keys.formation_apply(f.fleet), self._answer_apply)  # off zenoh's thread
 
     def start(self) -> None:
         s, f = self.session, self.fleet
@@ -138,7 +140,8 @@ class Supervisor:
         self._pub_traffic = s.declare_publisher(keys.traffic(f), congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared.append(self._pub_traffic)
         self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
-        self._declared.append(s.declare_queryable(keys.formation_apply(f), self._on_apply_query))
+        self.checker.start()
+        self._declared.append(s.declare_queryable(keys.formation_apply(f), self.checker.on_query))
         self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
         self._declared.append(s.declare_queryable(keys.cmd(f, SUPERVISOR_ID), self._on_command))
         # Direct callbacks: they decode and store, nothing more (no Python thread per message).
@@ -166,9 +169,9 @@ class Supervisor:
         answer, _ = answer_command(payload, SUPERVISOR_ID, CommandQueue(), "supervisor", self.lost_hulls.clear)
         query.reply(keys.cmd(self.fleet, SUPERVISOR_ID), answer)
 
-    def _on_apply_query(self, query: zenoh.Query) -> None:
-        payload = query.payload.to_bytes() if query.payload is not None else b""
-        states = {v.id: v.state.state for v in self.nodes.values()
+    def _answer_apply(self, payload: bytes) -> bytes:
+        """On the checker's thread (`swarm.versions.ApplyChecker`): one apply request checked and answered."""
+        states = {v.id: v.state.state for v in list(self.nodes.values())
                   if v.kind == "vessel" and v.alive and v.state is not None}
         answer, announcement = self.versions.apply(payload, states)
         if announcement is not None:
@@ -176,7 +179,7 @@ class Supervisor:
             self._alert("info", "formation.version", self._me, answer["text"])
         else:
             self._alert("error", "formation.refused", self._me, "; ".join(answer["findings"]))
-        query.reply(keys.formation_apply(self.fleet), json.dumps(answer).encode("utf-8"))
+        return json.dumps(answer).encode("utf-8")
 
     def _publish(self, msg: codec.FormationMessage) -> None:
         self._payload = codec.encode(msg)
@@ -377,6 +380,7 @@ class Supervisor:
                 stop.wait(self.period)
         finally:
             self._closing = True
+            self.checker.close()
             for item in reversed(self._declared):
                 with contextlib.suppress(Exception):
                     item.undeclare()

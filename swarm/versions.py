@@ -18,8 +18,11 @@ lockstep world's simulated time), so that a switch time means the same moment to
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
+import time
+from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +40,7 @@ from vessel.errors import SwarmError
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point
 
+APPLY_BUDGET_S = 20.0  # the longest the supervisor checks a version; the client waits this long for the answer
 MAX_REQUEST = MAX_MESSAGE_BYTES  # bytes of an apply request: a larger one is dropped by zenoh as it arrives
 # The bytes of a version's formation file: its announcement must fit the codec's MAX_PAYLOAD (every
 # vessel refuses a larger one), with room for the changes that later repairs add to it.
@@ -59,7 +63,8 @@ def apply_request(text: str, at: float | None = None) -> bytes:
 
 def ask_apply(session: zenoh.Session, fleet: str, text: str, timeout_s: float,
               at: float | None = None) -> dict[str, Any] | None:
-    """Ask the supervisor to apply `text`; its answer (None: no answer within `timeout_s`). The
+    """Ask the supervisor to apply `text`; its answer (None: no supervisor within `timeout_s`; once
+    it has said it is checking, its verdict is waited for up to its budget). The
     query waits for the supervisor's token first: its queryable travels ahead of it, so that the one
     request (it is not repeated: applying is not idempotent) is not lost on a session just opened."""
     problem = too_large(text)
@@ -67,14 +72,23 @@ def ask_apply(session: zenoh.Session, fleet: str, text: str, timeout_s: float,
         return {"accepted": False, "findings": [problem]}
     if not wait_for_tokens(session, [keys.alive(fleet, SUPERVISOR_ID)], threading.Event(), timeout_s):
         return None
-    for reply in session.get(keys.formation_apply(fleet), payload=apply_request(text, at), timeout=timeout_s):
+    # The supervisor answers at once that it is checking, then with the verdict, within its budget:
+    # every reply is read (zenoh's consolidation would keep one), the verdict waited for that long.
+    checking = False
+    for reply in session.get(keys.formation_apply(fleet), payload=apply_request(text, at),
+                             timeout=timeout_s + APPLY_BUDGET_S + 5.0, consolidation=zenoh.ConsolidationMode.NONE):
         if reply.ok is not None:
             try:
                 answer = json.loads(reply.ok.payload.to_bytes())
             except ValueError:
                 continue
-            if isinstance(answer, dict):
+            if isinstance(answer, dict) and answer.get("checking"):
+                checking = True
+            elif isinstance(answer, dict):
                 return answer
+    if checking:
+        return {"accepted": False, "findings": [f"the supervisor was still checking after {APPLY_BUDGET_S + 5:g} s, "
+                                                "over its budget: see 'swarm status' for the version in force"]}
     return None
 
 
@@ -126,9 +140,12 @@ class Versions:
                 self.base_text = self._texts.pop(id(self.live.base))
             return self.live.log[seen:]
 
-    def apply(self, payload: bytes,
-              states: Mapping[str, HullState]) -> tuple[dict[str, Any], codec.FormationMessage | None]:
-        """An apply request: the answer (JSON-able) and, when accepted, the announcement to put."""
+    def apply(self, payload: bytes, states: Mapping[str, HullState], clock: Callable[[], float] = time.monotonic,
+              budget_s: float = APPLY_BUDGET_S) -> tuple[dict[str, Any], codec.FormationMessage | None]:
+        """An apply request: the answer (JSON-able) and, when accepted, the announcement to put. A
+        request whose checks took longer than `budget_s` (on `clock`, from now) is refused whatever
+        they found: the operator's client waits for the answer that long, and no longer."""
+        started = clock()
         try:
             if len(payload) > MAX_REQUEST:
                 raise ValueError(f"the request is {len(payload)} bytes, over {MAX_REQUEST}")
@@ -149,7 +166,11 @@ class Versions:
             points = {vid: control_point(s, self.live.original.control_distance(vid)) for vid, s in states.items()
                       if vid in {v.id for v in self.live.original.vessels} and vid not in self.live.lost_at}
             version = self.live.version + 1
-            accepted = self.live.apply(new, t, points)
+            problems = self.live.problems_of(new, t, points)
+            took = clock() - started
+            if took > budget_s:
+                problems = [f"its checks took {took:.1f} s, over the supervisor's budget of {budget_s:g} s"]
+            accepted = self.live.apply(new, t, points, problems)
             said = self.live.log[-1].text
             if not accepted:
                 return {"accepted": False, "version": version, "findings": [said]}, None
@@ -157,3 +178,54 @@ class Versions:
             switch_at = t + SWITCH_DELAY_S
             return ({"accepted": True, "version": version, "switch_at": switch_at, "text": said},
                     codec.FormationMessage(new.fleet, text, version, switch_at, ()))
+
+
+APPLIES_QUEUED = 4  # apply requests waiting for the checker at most; one more is refused at once
+CHECKING = json.dumps({"checking": True}).encode("utf-8")  # the first answer to an apply request
+
+
+class ApplyChecker:
+    """Apply requests answered off zenoh's callback thread: the query is told "checking" at once and
+    queued; a thread of its own takes each in turn to `answer` (payload -> the verdict's bytes),
+    replies with it and ends the query. The client waits for the verdict up to `APPLY_BUDGET_S`."""
+
+    def __init__(self, key: str, answer: Callable[[bytes], bytes]) -> None:
+        self.key = key
+        self.answer = answer
+        self.closing = False
+        self._waiting: deque[tuple[zenoh.Query, bytes]] = deque()
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+
+    def start(self) -> None:
+        threading.Thread(target=self._run, name="apply-checker", daemon=True).start()
+
+    def close(self) -> None:
+        self.closing = True
+        self._wake.set()
+
+    def on_query(self, query: zenoh.Query) -> None:
+        query.reply(self.key, CHECKING)
+        with self._lock:
+            if len(self._waiting) >= APPLIES_QUEUED:
+                query.reply(self.key, json.dumps({"accepted": False, "findings": [
+                    f"{APPLIES_QUEUED} requests wait already: ask again later"]}).encode("utf-8"))
+                query.drop()
+                return
+            self._waiting.append((query, query.payload.to_bytes() if query.payload is not None else b""))
+            self._wake.set()
+
+    def _run(self) -> None:
+        while not self.closing:
+            self._wake.wait(0.5)
+            with self._lock:
+                if not self._waiting:
+                    self._wake.clear()
+                    continue
+                query, payload = self._waiting.popleft()
+            try:
+                verdict = self.answer(payload)
+                with contextlib.suppress(zenoh.ZError):
+                    query.reply(self.key, verdict)
+            finally:
+                query.drop()

@@ -256,3 +256,19 @@ def test_control_point_separation():
     assert_triggers(_pair(2.8, d2=4.5), "separation.control-points", "F1~F2")
     assert_passes(_pair(2.8, d2=4.5), "separation.hulls")
     assert_passes(_pair(3.7), "separation.control-points")
+
+
+def test_the_separation_check_in_chunks_finds_what_the_whole_array_finds(monkeypatch):
+    """The pair distances are taken a chunk of the horizon at a time (memory N x N x chunk): with a
+    chunk of one sample and with the whole horizon at once, the same findings to the last digit."""
+    from formation_config import checks
+    from formation_config.checks import check_formation
+    from formation_config.fileformat import parse_formation
+    from tests.test_floods import big_fleet_text
+
+    beside = '[[vessels]]\nid = "G1"\nfollow = { scheme = "l-psi", leader = "L1", l_m = 3.0, psi_deg = 190.0 }\n'
+    f = parse_formation(big_fleet_text(12) + beside, "column.toml")
+    whole = [(x.code, x.subject, x.message) for x in check_formation(f) if x.code.startswith("separation")]
+    assert len(whole) == 2  # G1 0.52 m beside F1, hulls and control points: findings to compare
+    monkeypatch.setattr(checks, "SEPARATION_CHUNK", 1)
+    assert [(x.code, x.subject, x.message) for x in check_formation(f) if x.code.startswith("separation")] == whole

@@ -162,3 +162,50 @@ def test_an_advisory_the_nodes_own_view_bears_out_is_taken(ahead_m: float) -> No
     assert "40.0 m off at its closest" in implausible(far, own, 10.0, "F1", vessels, 1.6)
     assert "no other vessel" in implausible(replace(near, stand_on="L1"), own, 10.0, "F1", vessels, 1.6)
     assert math.isfinite(near.cpa_m)
+
+
+def big_fleet_text(count: int, fleet: str = "test") -> str:
+    """A formation file of `count` vessels in a column behind L1 (and L2, as the base formation)."""
+    text = (f'fleet = "{fleet}"\nrate_hz = 20.0\n'
+            '[[leaders]]\nid = "L1"\ntrajectory = "line"\nspeed_mps = 0.5\nstart = { x_m = 3.5, y_m = -0.75 }\n'
+            '[[leaders]]\nid = "L2"\ntrajectory = "line"\nspeed_mps = 0.5\nstart = { x_m = 3.5, y_m = 0.75 }\n')
+    for k in range(1, count + 1):
+        leader = "L1" if k == 1 else f"F{k - 1}"
+        text += (f'[[vessels]]\nid = "F{k}"\n'
+                 f'follow = {{ scheme = "l-psi", leader = "{leader}", l_m = 3.0, psi_deg = 180.0 }}\n')
+    return text
+
+
+def test_a_huge_announcement_is_judged_off_the_tick_and_refused_by_the_vessel_limit(monkeypatch: Any) -> None:
+    """A forged announcement of 600 vessels (about 60 KB, as one put could carry without a site): the
+    checker's thread judges it, never the tick; the file format's limit refuses it before any of its
+    vessels is read; the node says so once, and flies on."""
+    import threading
+
+    from formation_config.fileformat import MAX_VESSELS
+    from swarm.core.relation import LiveRelation
+
+    judged_on: list[str] = []
+    judge = LiveRelation.judge
+
+    def recording(self: LiveRelation, msg: codec.FormationMessage) -> Any:
+        judged_on.append(threading.current_thread().name)
+        return judge(self, msg)
+
+    monkeypatch.setattr(LiveRelation, "judge", recording)
+    f, clock, bus, core, k0 = _f1_flying()
+    text = big_fleet_text(600)
+    assert len(text.encode()) < codec.MAX_PAYLOAD
+    bus.announce(codec.encode(codec.FormationMessage("test", text, 1, 100.0)))
+    assert core.announcements.wait_idle(30.0)
+    for k in range(k0, k0 + 3):
+        clock[0] = k * PERIOD
+        for leader in f.leaders:
+            bus.deliver_state(leader.id, codec.encode(codec.VesselState(
+                leader.id, k, clock[0], *body_state(leader.trajectory, clock[0]), epoch=1)))
+        assert core.tick().mode.value == "formation"
+    assert judged_on and threading.main_thread().name not in judged_on, judged_on
+    said = [a.text for a in (codec.decode(p, "A") for p in bus.alerts) if a.code == "formation.version"]
+    assert len(said) == 1 and f"has 600 entries: a formation has at most {MAX_VESSELS} vessels" in said[0], said
+    assert not core.relation.live.pending
+    core.shutdown()

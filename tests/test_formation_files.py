@@ -214,3 +214,18 @@ def test_rudder_limit_of_the_file_is_the_boats_servo_range():
     s = run(narrow, RunSettings(duration_s=20.0, initial_offset_m=(-1.0, 3.0))).series["F1"]
     assert np.max(np.abs(s["alpha_cmd"])) <= math.radians(5.0) + 1e-12
     assert np.max(np.abs(s["alpha_cmd"])) == pytest.approx(math.radians(5.0))  # it did need the limit
+
+
+def test_a_file_of_more_vessels_or_leaders_than_the_format_holds_is_refused_in_one_sentence():
+    from formation_config.fileformat import MAX_LEADERS, MAX_VESSELS, parse_formation
+    from tests.test_floods import big_fleet_text
+    from vessel.errors import InputError
+
+    assert len(parse_formation(big_fleet_text(MAX_VESSELS), "most.toml").vessels) == MAX_VESSELS
+    with pytest.raises(InputError, match=f"has {MAX_VESSELS + 1} entries: a formation has at most {MAX_VESSELS} "
+                                         "vessels"):
+        parse_formation(big_fleet_text(MAX_VESSELS + 1), "over.toml")
+    leaders = "".join(f'[[leaders]]\nid = "X{k}"\ntrajectory = "line"\nspeed_mps = 0.5\n'
+                      f'start = {{ x_m = 0.0, y_m = {3.0 * k} }}\n' for k in range(MAX_LEADERS + 1))
+    with pytest.raises(InputError, match=f"at most {MAX_LEADERS} leaders"):
+        parse_formation('fleet = "many"\n' + leaders, "leaders.toml")

@@ -246,13 +246,12 @@ def test_an_announced_version_is_checked_as_a_formation_file_is():
     for _ in range(3):  # from anyone, without a site, and again
         bus.announce(codec.encode(codec.FormationMessage("chain", SINGULAR, 1, 5.0)))
     bus.announce(codec.encode(codec.FormationMessage("chain", good, 1, 5.0)))  # the real version 1
-    core.tick()  # one new version is checked a tick: the bad one
-    said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
-    assert len(said) == 1 and said[0][0] == "warning", said
-    assert "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
+    assert core.announcements.wait_idle(30.0)  # checked on the checker's thread, not in a tick
     assert not core.relation.live.pending
-    core.tick()  # its copies are known and skipped; the real version 1 is read
+    core.tick()  # the verdicts adopted: the bad one refused once (its copies known), the real one scheduled
     said = [(a.level, a.text) for a in (codec.decode(x, "A") for x in bus.alerts) if a.code == "formation.version"]
+    assert len(said) == 2 and said[0][0] == "warning", said
+    assert "version 1 refused" in said[0][1] and "singular band" in said[0][1], said
     assert said[1:] == [("info", "version 1 announced: switching at 5.00 s")], said
     assert [x[1].vessel("F1").follow.l_m for x in core.relation.live.pending] == [4.0]  # only the good one
     core.shutdown()
@@ -275,6 +274,24 @@ def test_a_version_too_large_for_its_announcement_is_refused_before_anything_cha
     answer, announcement = versions.apply(apply_request(padded[:-2] + "\n"), {})  # at the bound: announced
     assert answer["accepted"] and announcement is not None
     assert codec.decode(codec.encode(announcement), "F") == announcement  # every vessel can read it
+
+
+def test_a_version_whose_checks_overran_the_budget_is_refused_whatever_they_found():
+    """The client waits for the verdict `APPLY_BUDGET_S`, no longer: a check that took longer is a
+    refusal, so that no version is accepted after the operator was told nothing came."""
+    from formation_config.fileformat import parse_formation
+    from swarm.versions import APPLY_BUDGET_S, Versions, apply_request
+    from tests.test_safety_zenoh import ONE
+
+    farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
+    ticks = iter([0.0, APPLY_BUDGET_S + 0.5])  # the clock read when the check starts and when it ends
+    versions = Versions(parse_formation(ONE, "one.toml"), ONE, lambda: 100.0)
+    answer, announcement = versions.apply(apply_request(farther), {}, clock=lambda: next(ticks))
+    assert not answer["accepted"] and announcement is None
+    assert f"over the supervisor's budget of {APPLY_BUDGET_S:g} s" in answer["findings"][0]
+    assert not versions.live.pending and versions.live.version == 0
+    answer, announcement = versions.apply(apply_request(farther), {})  # the same within the budget: taken
+    assert answer["accepted"] and announcement is not None
 
 
 # --- commands -----------------------------------------------------------------------------------

@@ -63,6 +63,56 @@ def test_an_applied_version_is_announced_and_switched_or_refused(tmp_path, capsy
             run.close()
 
 
+def test_the_supervisor_says_checking_at_once_and_checks_off_zenohs_thread():
+    """An apply request is answered "checking" at once; while its check runs (held here) the
+    supervisor's other queries are answered; the verdict follows on the same query."""
+    import threading
+
+    import zenoh
+
+    from swarm.session import wait_for_tokens
+    from swarm.versions import apply_request
+
+    formation = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")
+    release = threading.Event()
+    with hub() as h:
+        run = Running()
+        try:
+            sup = Supervisor(h.open(), formation, ONE)
+            check = sup.checker.answer
+
+            def held(payload: bytes) -> bytes:
+                assert release.wait(20.0)
+                return check(payload)
+
+            sup.checker.answer = held
+            run.add(sup)
+            client = h.open()
+            assert wait_for_tokens(client, [keys.alive("chain", keys.SUPERVISOR_ID)], threading.Event(), 10.0)
+            replies: list[dict] = []
+
+            def ask() -> None:
+                for reply in client.get(keys.formation_apply("chain"), payload=apply_request(
+                        ONE.replace("l_m = 3.0", "l_m = 4.0")), consolidation=zenoh.ConsolidationMode.NONE,
+                        timeout=30.0):
+                    if reply.ok is not None:
+                        replies.append(json.loads(reply.ok.payload.to_bytes()))
+
+            asker = threading.Thread(target=ask)
+            asker.start()
+            assert wait_until(lambda: replies == [{"checking": True}], 10.0)
+            status = [json.loads(r.ok.payload.to_bytes()) for r in client.get(keys.status("chain"), timeout=10.0)
+                      if r.ok is not None]
+            assert status and status[0]["version"] == 0  # zenoh's thread is free while the check is held
+            release.set()
+            asker.join(20.0)
+            assert not asker.is_alive()
+            assert len(replies) == 2 and replies[1]["accepted"] and replies[1]["version"] == 1
+        finally:
+            release.set()
+            run.close()
+
+
 def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
     """L1 -> F1 -> F2 -> F3; F2's node stops (its token goes). After the formation's repair delay
     F3 follows F1 at its old slot (l-psi, 8 m astern of F1's CG) and subscribes to F1's state only; F1 is untouched."""

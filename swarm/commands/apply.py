@@ -18,7 +18,7 @@ from formation_config.fileformat import parse_formation
 from swarm import keys
 from swarm.reach import no_answer
 from swarm.session import add_zenoh_arguments, options_from_args
-from swarm.versions import ask_apply
+from swarm.versions import APPLY_BUDGET_S, ask_apply
 from vessel.errors import InputError
 
 
@@ -26,7 +26,9 @@ def register(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     ap = cmds.add_parser("apply", help="send a new version of the formation to a running fleet's supervisor")
     ap.add_argument("file")
     ap.add_argument("--fleet", required=True, help="the running fleet (the file must be for it)")
-    ap.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the supervisor (default 5)")
+    ap.add_argument("--timeout", type=float, default=5.0,
+                    help="seconds to wait for the supervisor (default 5); once it says it is checking, its verdict "
+                    f"is waited for up to {APPLY_BUDGET_S:g} s more")
     ap.add_argument("--json", action="store_true", help="print the supervisor's answer as JSON")
     add_zenoh_arguments(ap)
     ap.set_defaults(handler=run_apply)

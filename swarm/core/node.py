@@ -31,6 +31,7 @@ from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
 from swarm import codec, keys
 from swarm.core.advice import TrafficInbox
+from swarm.core.announcements import Checker
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
@@ -90,6 +91,7 @@ class NodeCore:
         self._open = False
         self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
         self.relation.refused = lambda reason: self.rejections.note(keys.formation(formation.fleet), reason)
+        self.relation.checker = self.announcements = Checker(self.relation, self.relation.refused, clock)
         self.slots: dict[str, LeaderSlot] = {}  # every leader subscribed to: the relation's, and the next repair's
         self.leader_ids: tuple[str, ...] = ()
         self._subscribe(self.vessel.follow.leaders)
@@ -103,7 +105,6 @@ class NodeCore:
                                     lambda why: self.floods.note(traffic_key, why), clock)
         self.traffic.vessels = frozenset(v.id for v in formation.vessels)
         self.traffic.separation_m = formation.checks.min_separation_m
-        # (the supervisor's advisories, swarm.core.traffic), and the rule run here (swarm.core.neighbours):
         self.neighbours = Neighbours(formation, vessel_id, self.rejections.note, self.floods.note, clock)
         self._seq = 0
         self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
@@ -221,8 +222,9 @@ class NodeCore:
         self.arrived.set()
 
     def on_formation(self, payload: bytes) -> None:
-        """An announced version: decoded in the tick (parsing a file is not for the transport's thread)."""
-        self.relation.inbox.append(payload)
+        """An announced version: checked on the checker's thread (`swarm.core.announcements`), or in
+        the tick in lockstep (parsing a file is not for the transport's thread)."""
+        (self.relation.inbox.append if self.traffic.lockstep else self.announcements.offer)(payload)
 
     def on_traffic(self, payload: bytes) -> None:
         self.traffic.on_payload(payload)
@@ -385,6 +387,7 @@ class NodeCore:
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""
+        self.announcements.close()
         try:
             self.hardware.command(ActuatorCommand(0.0, 0.0))
             self.hardware.close()

@@ -28,7 +28,9 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 from formation_config.fileformat import parse_formation
 from formation_config.live import LiveFormation, LogEntry, replay, version_problems
@@ -38,6 +40,22 @@ from swarm import codec
 from vessel.errors import SwarmError
 
 REFUSALS_KEPT = 64  # refused announcements remembered, so that the same one is not checked again
+
+
+@dataclass(frozen=True, slots=True)
+class Judged:
+    """An announcement and its verdict: the version to schedule (`new`), or why not (`problem`)."""
+
+    msg: codec.FormationMessage
+    refusal: tuple[int, int]  # how a refusal of it is remembered
+    problem: str = ""
+    new: Formation | None = None
+
+
+class Checking(Protocol):
+    """Where announcements checked off the tick come from (`swarm.core.announcements.Checker`)."""
+
+    def take(self) -> list[Judged]: ...
 
 
 class LiveRelation:
@@ -53,6 +71,7 @@ class LiveRelation:
         self.inbox: deque[bytes] = deque(maxlen=8)  # announcements received, not yet read
         self.rejected = 0  # announcements that did not decode
         self.refused: Callable[[str], None] = lambda reason: None  # ... each told with why (a node sets it)
+        self.checker: Checking | None = None  # real time: announcements checked off the tick
 
     @property
     def in_force(self) -> bool:
@@ -110,9 +129,14 @@ class LiveRelation:
 
     def read_announcements(self) -> list[tuple[str, str]]:
         """Read the announcements received since the last tick; what to say about them (level, text).
-        At most one new version is parsed and checked a tick (some milliseconds each): the rest wait
-        for the next ticks, so that a burst of announcements cannot overrun the control period."""
+        Those checked on the checker's thread (real time, `swarm.core.announcements`) are adopted
+        as they are; those in the inbox (lockstep: checked in the tick, so that every run of the
+        simulation is the same) are parsed and checked here, at most one new version a tick."""
         out = []
+        for done in self.checker.take() if self.checker is not None else ():
+            said = self.adopt(done)
+            if said:
+                out.append(said)
         while self.inbox:
             try:
                 msg = codec.decode(self.inbox.popleft(), "F")
@@ -121,34 +145,49 @@ class LiveRelation:
                 self.refused(str(exc))
                 continue
             assert isinstance(msg, codec.FormationMessage)
-            said = self.announce(msg)
+            judged = self.judge(msg)
+            said = None if judged is None else self.adopt(judged)
             if said:  # it was parsed and checked
                 out.append(said)
                 break
         return out
 
-    def announce(self, msg: codec.FormationMessage) -> tuple[str, str] | None:
-        """A version the supervisor announced: scheduled at its switch time; what to say about it,
-        (level, text) (None: nothing new, such as the supervisor's own copy of a repair this node made)."""
+    def judge(self, msg: codec.FormationMessage) -> Judged | None:
+        """A version the supervisor announced, parsed and checked as a `--formation` file is, against
+        the version in force; None when there is nothing new in it. Changes nothing (the checker's
+        thread calls it); `adopt` takes the verdict."""
         refusal = (msg.version, hash((msg.toml, msg.changes)))  # a refused text; another under its number is read
         if (msg.fleet != self.live.current.fleet or msg.switch_at <= 0.0 or msg.version <= self.live.version
                 or msg.version in self._announced or refusal in self._refused):
             return None
-        if len(self._refused) >= REFUSALS_KEPT:
-            self._refused.clear()
         try:
             base = parse_formation(msg.toml, f"announced version {msg.version}", Path.cwd())
             problems = version_problems(base, self.live.current)  # checked as --formation is: see above
             if problems:
-                self._refused.add(refusal)
-                return "warning", f"announced version {msg.version} refused: " + "; ".join(problems)
-            new = replay(base, msg.changes, self.live.original)
+                return Judged(msg, refusal, f"announced version {msg.version} refused: " + "; ".join(problems))
+            return Judged(msg, refusal, "", replay(base, msg.changes, self.live.original))
         except (SwarmError, ValueError, KeyError) as exc:
-            self._refused.add(refusal)
-            return "warning", f"announced version {msg.version} cannot be used: {exc}"
+            return Judged(msg, refusal, f"announced version {msg.version} cannot be used: {exc}")
+
+    def adopt(self, judged: Judged) -> tuple[str, str] | None:
+        """A judged announcement taken in the tick: scheduled at its switch time, or remembered as
+        refused; what to say about it (None: nothing new by now)."""
+        msg = judged.msg
+        if msg.version <= self.live.version or msg.version in self._announced or judged.refusal in self._refused:
+            return None
+        if judged.new is None:
+            if len(self._refused) >= REFUSALS_KEPT:
+                self._refused.clear()
+            self._refused.add(judged.refusal)
+            return "warning", judged.problem
         self._announced.add(msg.version)
-        self.live.schedule(msg.switch_at, new)
+        self.live.schedule(msg.switch_at, judged.new)
         return "info", f"version {msg.version} announced: switching at {msg.switch_at:.2f} s"
+
+    def announce(self, msg: codec.FormationMessage) -> tuple[str, str] | None:
+        """A version the supervisor announced, judged and adopted at once (see `judge`, `adopt`)."""
+        judged = self.judge(msg)
+        return None if judged is None else self.adopt(judged)
 
     def upcoming(self) -> tuple[str, ...]:
         """The leaders this node will have once every loss seen so far is repaired, and once the
