@@ -2,10 +2,17 @@
 
 Hull positions are laid out in the formation's own frame (x forward, y to starboard; the formation
 heads North from the origin at `speed`). Each vessel's control point is d ahead of its CG. Vessels
-are attached front to back; each takes the best-conditioned pair of already placed nodes within
-reach as l-l leaders (the angle at its control point between the two kept within 40..140 deg, so
-the l-l determinant stays large), and otherwise l-psi to the nearest placed node. The graph is
-acyclic by construction and its distances are those of the layout.
+are attached front to back; each takes as l-l leaders the pair of already placed nodes within
+reach that passes on the least error (the angle at its control point between the two kept within
+40..140 deg, so that the l-l determinant stays large), and otherwise l-psi to the nearest placed
+node. The graph is acyclic by construction and its distances are those of the layout.
+
+The error a pair passes on: a slot of two leaders at angle theta moves by up to 1/sin(theta) times
+a leader's error (the two distance equations, differentiated), and a leader's own error is that of
+its slot again. So each node is weighed (virtual leaders 0, a vessel 1 + the larger of its leaders'
+weights / sin(theta), or 1 + its l-psi leader's) and the pair that gives the least weight is taken:
+a well-conditioned pair of deep boats across the formation loses to a nearly as good pair of a
+virtual leader and a boat beside it.
 """
 
 from __future__ import annotations
@@ -62,6 +69,7 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
            leaders: dict[str, tuple[float, float]]) -> list[dict[str, Any]]:
     """Follow relations for hulls at `points` (all heading North, x forward) behind `leaders`."""
     placed: list[tuple[str, tuple[float, float]]] = list(leaders.items())
+    weight = dict.fromkeys(leaders, 0.0)  # the error each node passes on (see the module docstring)
     vessels: list[dict[str, Any]] = []
     order = sorted(range(len(points)), key=lambda k: (-points[k][0], abs(points[k][1]), points[k][1]))
     reach = REACH_SPACINGS * spacing
@@ -70,17 +78,19 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
         p = (cg[0] + d, cg[1])
         near = [(name, q, math.dist(p, q)) for name, q in placed
                 if LL_NEAREST_SPACINGS * spacing <= math.dist(p, q) <= reach]
-        best: tuple[float, float, int, int] | None = None
+        best: tuple[float, float, float, int, int] | None = None
         for a, b in itertools.combinations(range(len(near)), 2):
             angle = abs(math.remainder(_bearing(near[a][1], p) - _bearing(near[b][1], p), math.tau))
             if MIN_ANGLE_RAD <= angle <= math.pi - MIN_ANGLE_RAD:
-                score = (math.sin(angle), -(near[a][2] + near[b][2]), a, b)
-                if best is None or score[:2] > best[:2]:
+                passed = 1.0 + max(weight[near[a][0]], weight[near[b][0]]) / math.sin(angle)
+                score = (round(passed, 9), -math.sin(angle), near[a][2] + near[b][2], a, b)
+                if best is None or score[:3] < best[:3]:
                     best = score
         vid = f"F{rank}"
         follow: dict[str, Any]
         if best is not None:
-            (n1, q1, l1), (n2, q2, l2) = near[best[2]], near[best[3]]
+            (n1, q1, l1), (n2, q2, l2) = near[best[3]], near[best[4]]
+            weight[vid] = best[0]
             ex, ey = q2[0] - q1[0], q2[1] - q1[1]
             right = (p[0] - q1[0]) * (-ey) + (p[1] - q1[1]) * ex > 0.0
             follow = {"scheme": "l-l", "leaders": [n1, n2], "l_m": [round(l1, 4), round(l2, 4)],
@@ -92,6 +102,7 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
             psi = math.degrees(_bearing(q, p))  # every hull heads North, so psi is the bearing
             follow = {"scheme": "l-psi", "leader": name, "l_m": round(math.dist(p, q), 4),
                       "psi_deg": round(psi, 4)}
+            weight[vid] = 1.0 + weight[name]
         vessels.append({"id": vid, "follow": follow})
         placed.append((vid, cg))
     return vessels

@@ -37,8 +37,8 @@ def _closest(r, after_s: float = 0.0) -> float:
 
 @pytest.mark.slow
 def test_a_lost_vessel_is_repaired_around_and_comes_back_at_the_tail():
-    """F2 of the wedge killed at 20 s: at 23 s (the repair delay) its followers F3 and F4 follow
-    their stand-ins, the graph passes check, and every remaining follower is under 0.10 m by 80 s;
+    """F2 of the wedge killed at 20 s: at 23 s (the repair delay) its follower F4 follows its
+    stand-in (F3 follows L2 and F1, and is left as it is), the graph passes check, and every remaining follower is under 0.10 m by 80 s;
     no two hulls (the drifting F2 included) come nearer than the minimum separation. Restarted at
     40 s, F2 joins behind a tail and gets there."""
     f = _wedge()
@@ -46,7 +46,7 @@ def test_a_lost_vessel_is_repaired_around_and_comes_back_at_the_tail():
                            events=(Event(20.0, kill="F2"), Event(40.0, restart="F2"))))
     repairs = [e for e in r.log if "lost" in e.text]
     assert repairs and repairs[0].t == pytest.approx(20.0 + f.repair_delay_s)
-    assert "F3: now" in repairs[0].text and "F4: now" in repairs[0].text
+    assert "F4: now" in repairs[0].text and "F3" not in repairs[0].text
     joins = [e for e in r.log if "joined" in e.text]
     assert joins and joins[0].t == pytest.approx(40.0)
     assert not has_errors(check_formation(r.formation))  # the version in force at the end

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -49,7 +50,7 @@ def test_the_closest_approach_of_two_crossing_hulls_matches_a_case_solved_by_han
 
 
 def test_who_gives_way_and_the_hysteresis():
-    rule = TrafficRule(WEDGE)  # F1 depth 1 (L1, L2); F2 depth 2 (L1, F1); F3 depth 3 (L2, F2)
+    rule = TrafficRule(WEDGE)  # F1 depth 1 (L1, L2); F2 and F3 depth 2 (L1 or L2, and F1)
     t = 10.0
     # F1 and F3 closing head on, 3 m apart at 0.5 m/s each: the deeper one, F3, gives way.
     states = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(3.0, 0.0, 180.0, 0.5)),
@@ -80,7 +81,7 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     from vessel.control.giveway import Keep, give_way_reason
 
     t = 10.0
-    rule = TrafficRule(WEDGE)  # F1 depth 1, F3 depth 3
+    rule = TrafficRule(WEDGE)  # F1 depth 1, F3 depth 2
     head_on = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(3.0, 0.0, 180.0, 0.5))}
     (a,) = rule.advise(head_on, None, {"F1": "rejoin", "F3": "formation"})
     assert (a.give_way, a.stand_on, a.conflict) == ("F1", "F3", True)  # the shallower, manoeuvring
@@ -101,6 +102,22 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     near, conflict = Keep("F3", n.kinematics(t), 0.0, False), Keep("F2", n.kinematics(t), 0.0, True)
     assert give_way_reason((near,), frozenset()) == ""  # steered round, not left formation for
     assert give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
+
+
+def test_a_manoeuvring_boat_is_not_told_to_steer_round_a_boat_coming_up_from_astern():
+    """Rule 13: the boat that comes up from astern keeps clear. F1 in course keeping, F3 flying its
+    slot 2.4 m astern and 1.8 m aside, closing: near (no conflict), but F1 is told nothing, since a
+    swerve ahead of F3 only carries F1 out of its lane. With the two the other way round (F1 astern,
+    coming up on F3), F1 is told to steer round F3."""
+    t = 10.0
+    modes = {"F1": "init", "F3": "formation"}
+    behind = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(-2.4, 1.8, 0.0, 0.7))}
+    cpa, _ = closest_approach(behind["F1"][1], behind["F3"][1], 5.0)
+    assert WEDGE.checks.min_separation_m < cpa < WEDGE.checks.min_separation_m + 1.0  # near, no conflict
+    assert TrafficRule(WEDGE).advise(behind, None, modes) == []
+    ahead = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.7)), "F3": (t, _hull(2.4, 1.8, 0.0, 0.5))}
+    (n,) = TrafficRule(WEDGE).advise(ahead, None, modes)
+    assert (n.give_way, n.stand_on, n.conflict) == ("F1", "F3", False)
 
 
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
@@ -155,16 +172,19 @@ def _closest(result) -> float:
 
 
 def test_a_scattered_start_keeps_every_pair_apart_only_with_the_rule():
-    """The 7-vessel wedge started up to 6 m off its slots (every pair at least 3 m apart; a start
-    drawn at random that meets trouble): without the
-    supervisor's rule two boats that do not see each other run into each other on the way in (under
-    0.5 m); with it no pair of hulls comes closer than the minimum separation (1.6 m)."""
+    """The 7-vessel wedge of the examples started up to 6 m off its slots (every pair at least 3 m
+    apart; a start drawn at random that meets trouble): without the supervisor's rule two boats
+    that do not see each other run into each other on the way in (under 0.5 m); with it no pair of
+    hulls comes closer than the minimum separation (1.6 m)."""
+    from formation_config.fileformat import load_formation
+
+    wedge = load_formation(Path(__file__).resolve().parents[1] / "formation_config" / "examples" / "wedge-7.toml")
     offsets = (("F1", -3.6, 5.9), ("F2", 3.1, -1.7), ("F3", 1.7, -1.4), ("F4", -1.4, 0.0), ("F5", -5.8, -0.1),
                ("F6", 5.7, -2.6), ("F7", 3.0, -0.7))
-    alone = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets, traffic=False))
-    ruled = run(WEDGE, RunSettings(duration_s=60.0, start_offsets_m=offsets))
+    alone = run(wedge, RunSettings(duration_s=60.0, start_offsets_m=offsets, traffic=False))
+    ruled = run(wedge, RunSettings(duration_s=60.0, start_offsets_m=offsets))
     assert _closest(alone) < 0.5
-    assert _closest(ruled) >= WEDGE.checks.min_separation_m
+    assert _closest(ruled) >= wedge.checks.min_separation_m
 
 
 def test_the_supervisor_names_a_vessel_node_that_then_gives_way_over_zenoh():
