@@ -5,7 +5,7 @@ process as on boats. Once the column flies, this bench
 1. puts one announcement of a formation file of `--vessels` vessels (570 by default, about 56 KB)
    on the formation key, as any peer could without a site, and
 2. asks the supervisor to apply the same file, as a client that skips the local check would
-   (`swarm.versions.ask_apply`),
+   (`swarm.roles.versions.ask_apply`),
 and watches, over the span after each: every vessel's largest gap between two of its states (the
 node puts one each tick: a gap of more than two periods is a late tick), its resident memory
 (largest growth over the span), what it said of the version, and when the supervisor answered.
@@ -61,10 +61,10 @@ def rss_kb(pid: int) -> int:
 def run(vessels: int, watch_s: float) -> dict[str, Any]:
     import zenoh
 
-    from swarm import codec, keys
-    from swarm.processes import free_port
-    from swarm.session import SessionOptions
-    from swarm.versions import ask_apply
+    from swarm.roles.versions import ask_apply
+    from swarm.runtime.processes import free_port
+    from swarm.runtime.session import SessionOptions
+    from swarm.wire import codec, keys
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     tmp = Path(tempfile.mkdtemp(prefix="announce-"))

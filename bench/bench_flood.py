@@ -54,8 +54,8 @@ def flood(endpoint: str, key: str, seconds: float, advice: bool = False) -> int:
     traffic key, each about the state on `key`. Returns how many were put."""
     from dataclasses import replace
 
-    from swarm import codec
-    from swarm.session import SessionOptions
+    from swarm.runtime.session import SessionOptions
+    from swarm.wire import codec
 
     session = SessionOptions(listen=(), connect=(endpoint,)).open()
     try:
@@ -95,8 +95,8 @@ def flood(endpoint: str, key: str, seconds: float, advice: bool = False) -> int:
 
 def flood_advice(session: zenoh.Session, msg: Any, seconds: float) -> int:
     """Forged advisories for F1 on the traffic key for `seconds`, about the leader state `msg`."""
-    from swarm import codec, keys
-    from swarm.core.traffic import Advisory
+    from swarm.wire import codec, keys
+    from swarm.wire.messages import Advisory
 
     pub = session.declare_publisher(keys.traffic("flood"))
     start = time.monotonic()
@@ -115,9 +115,9 @@ def run(seconds: float, advice: bool = False) -> dict[str, Any]:
     """Router, L1 and F1 each a `swarm` process, as on boats; F1 watched through its telemetry."""
     import tempfile
 
-    from swarm import codec, keys
-    from swarm.processes import free_port
-    from swarm.session import SessionOptions
+    from swarm.runtime.processes import free_port
+    from swarm.runtime.session import SessionOptions
+    from swarm.wire import codec, keys
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     tmp = Path(tempfile.mkdtemp(prefix="flood-"))

@@ -28,7 +28,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from swarm.processes import children_of, free_port, running  # noqa: E402
+from swarm.runtime.processes import children_of, free_port, running  # noqa: E402
 
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from sim_harness.plant import plant_params
 from sim_harness.trial import run_trial
-from swarm.trial_log import read_trial
+from swarm.observe.trial_log import read_trial
 from vessel.analysis.calibration import calibrate
 from vessel.analysis.identification import NAMES
 from vessel.analysis.trial_plan import load_plan

@@ -5,7 +5,7 @@ peer, so a process's memory grows with the fleet. This starts one listening peer
 connect to it (they mesh by gossip), each publishing a 300-byte sample at 20 Hz and subscribing to
 all of them, and reads VmRSS of the N peers near the end. Each run is made twice in the same session:
 with zenoh's own link buffers (64 KiB batches and read buffers, shared memory on: the baseline) and
-with `swarm.session`'s (LEAN_LINKS). Also the memory of a fresh interpreter that has imported what
+with `swarm.runtime.session`'s (LEAN_LINKS). Also the memory of a fresh interpreter that has imported what
 `swarm vessel run` imports. Run: python bench/bench_memory.py [--peers 30] [--seconds 25]
 """
 
@@ -42,7 +42,7 @@ def status(pid: int | str) -> dict[str, float]:
 
 
 def peer(port: int, extra: dict[str, object], seconds: float, listen: bool) -> None:
-    from swarm.session import SessionOptions
+    from swarm.runtime.session import SessionOptions
 
     opts = SessionOptions(listen=(f"tcp/127.0.0.1:{port}",) if listen else None,
                           connect=() if listen else (f"tcp/127.0.0.1:{port}",), extra=extra)

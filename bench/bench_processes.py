@@ -38,7 +38,7 @@ from formation_config.editor import new_document, save_document  # noqa: E402
 from sim_harness.engine import RunSettings, run  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
 from sim_harness.scenarios import load_scenario  # noqa: E402
-from swarm.session import LEAN_RUNTIME  # noqa: E402
+from swarm.runtime.session import LEAN_RUNTIME  # noqa: E402
 
 
 def lockstep(scenario: str, duration: float, tmp: Path) -> dict[str, object]:

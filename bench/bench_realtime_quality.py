@@ -48,9 +48,9 @@ from sim_harness.engine import MODES, RunSettings, run  # noqa: E402
 from sim_harness.environment import EnvironmentSpec  # noqa: E402
 from sim_harness.launcher import run_processes  # noqa: E402
 from sim_harness.ticks import load_run  # noqa: E402
-from swarm import codec, keys  # noqa: E402
-from swarm.processes import free_port, wait_for_port  # noqa: E402
-from swarm.session import SessionOptions  # noqa: E402
+from swarm.runtime.processes import free_port, wait_for_port  # noqa: E402
+from swarm.runtime.session import SessionOptions  # noqa: E402
+from swarm.wire import codec, keys  # noqa: E402
 from vessel.control.modes import Mode  # noqa: E402
 
 STRAIGHT = ROOT / "formation_config" / "examples" / "paper-straight.toml"

@@ -12,7 +12,7 @@ For each case (paper-straight 120 s as `make demo` runs it, the 7-vessel wedge 4
 
 Then the recorder's write path, replayed in this process from the paper-straight recording's
 states, telemetry and alerts in their order of arrival: each message encoded as on the wire and
-given to `swarm.bridge.Bridge` (decode, JSON, the picture), once with the Foxglove picture (scenes,
+given to `swarm.observe.bridge.Bridge` (decode, JSON, the picture), once with the Foxglove picture (scenes,
 frame transforms, fixes about an origin) and once without, the baseline of the same run. The ratio
 is what the picture adds to the recorder's work per message. The world's truth, which the picture
 does not read, is left out of the replay: the ratio is an upper bound for the whole write path.
@@ -39,8 +39,8 @@ from mcap.reader import make_reader
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from swarm import codec  # noqa: E402
-from swarm.bridge import Bridge  # noqa: E402
+from swarm.observe.bridge import Bridge  # noqa: E402
+from swarm.wire import codec  # noqa: E402
 from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 
 LENGTHS = ("rms_error_m", "max_error_m", "error_end_m", "lateral_drift_m", "min_separation_m",

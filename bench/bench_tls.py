@@ -33,14 +33,14 @@ from bench_zenoh import FLEET, FORMATION, pct  # noqa: E402  (the same leader an
 
 from formation_config.instant import body_state  # noqa: E402
 from formation_config.references import leader_reference, to_numbers  # noqa: E402
-from swarm import codec, keys  # noqa: E402
 from swarm import site as sites  # noqa: E402
-from swarm.processes import free_port  # noqa: E402
-from swarm.session import SessionOptions, direct  # noqa: E402
+from swarm.runtime.processes import free_port  # noqa: E402
+from swarm.runtime.session import SessionOptions, direct  # noqa: E402
+from swarm.wire import codec, keys  # noqa: E402
 
 
 def state_payload(seq: int) -> bytes:
-    """L1's state at tick `seq`, as `swarm.leader.LeaderNode` encodes it, stamped with the wall time."""
+    """L1's state at tick `seq`, as `swarm.roles.leader.LeaderNode` encodes it, stamped with the wall time."""
     leader = FORMATION.leaders[0]
     t = seq / FORMATION.rate_hz
     hull, accel = body_state(leader.trajectory, t)

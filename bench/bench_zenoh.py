@@ -7,7 +7,7 @@ the same run; one node tick (decode, control, encode) <= 200 us median.
 A publisher process sends, interleaved at `--rate` Hz (each first in turn), a bare payload (send time
 packed in raw bytes, padded to the VesselState size) on one key with zenoh's default publisher, the
 same on a second key with an express publisher, and an encoded VesselState on a third, declared as a
-node declares its state publisher (`swarm.session.state_publisher`, express); this process receives
+node declares its state publisher (`swarm.runtime.session.state_publisher`, express); this process receives
 all three, the bare ones with a plain callback, the state through the vessel node's own decode,
 validate and store callback. Latency = receive wall time - send wall time (one clock, one machine).
 `ratio_*` compare the state with the default bare publisher (the target), `ratio_to_express_*` with
@@ -35,11 +35,11 @@ sys.path.insert(0, str(ROOT))
 
 from formation_config.fileformat import formation_from_mapping  # noqa: E402
 from formation_config.steady import start_pose  # noqa: E402
-from swarm import codec, keys  # noqa: E402
 from swarm.core.boat import LocalHull  # noqa: E402
-from swarm.node import VesselNode  # noqa: E402
-from swarm.processes import free_port  # noqa: E402
-from swarm.session import SessionOptions, direct, state_publisher  # noqa: E402
+from swarm.roles.node import VesselNode  # noqa: E402
+from swarm.runtime.processes import free_port  # noqa: E402
+from swarm.runtime.session import SessionOptions, direct, state_publisher  # noqa: E402
+from swarm.wire import codec, keys  # noqa: E402
 from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 
 FLEET = "bench"
@@ -118,7 +118,7 @@ def latency(count: int, rate: float) -> dict[str, object]:
             if len(ours_ms) >= count:
                 done.set()
 
-        # Both on zenoh's own thread, as the node declares its leader subscriptions (swarm.session.direct).
+        # Both on zenoh's own thread, as the node declares its leader subscriptions (swarm.runtime.session.direct).
         subs = [session.declare_subscriber(f"{FLEET}/bare", direct(on_bare)),
                 session.declare_subscriber(f"{FLEET}/bare-express", direct(on_express)),
                 session.declare_subscriber(keys.state(FLEET, "L1"), direct(on_ours))]

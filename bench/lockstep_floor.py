@@ -38,12 +38,12 @@ sys.path.insert(0, str(ROOT / "bench"))
 from fleet_cpu import CpuSampler, swarm_role  # noqa: E402
 
 from sim_harness.scenarios import load_scenario  # noqa: E402
-from swarm import codec, keys  # noqa: E402
 from swarm.core.bus import Wake  # noqa: E402
-from swarm.leader import CLOCK_EVERY_TICKS, LOCKSTEP_LEAD_TICKS  # noqa: E402
-from swarm.processes import free_port  # noqa: E402
-from swarm.session import SessionOptions, direct, state_publisher, wait_for_tokens  # noqa: E402
-from swarm.supervisor import sampling  # noqa: E402
+from swarm.roles.leader import CLOCK_EVERY_TICKS, LOCKSTEP_LEAD_TICKS  # noqa: E402
+from swarm.roles.supervisor import sampling  # noqa: E402
+from swarm.runtime.processes import free_port  # noqa: E402
+from swarm.runtime.session import SessionOptions, direct, state_publisher, wait_for_tokens  # noqa: E402
+from swarm.wire import codec, keys  # noqa: E402
 from vessel.errors import SwarmError  # noqa: E402
 from vessel.model.dynamics import BodyAcceleration, HullState  # noqa: E402
 

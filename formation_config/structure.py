@@ -17,7 +17,7 @@ Severity = Literal["error", "warning"]
 RATE_RANGE_HZ = (1.0, 50.0)
 # Ids the fleet's own processes take on the network (their liveliness tokens, alert keys and the
 # sender of commands): a leader or vessel of one of these names would share their keys. The swarm
-# package's key module uses this list (`swarm.keys.RESERVED_IDS`).
+# package's key module uses this list (`swarm.wire.keys.RESERVED_IDS`).
 RESERVED_IDS = ("supervisor", "recorder", "view", "operator", "world")
 
 

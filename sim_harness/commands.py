@@ -128,7 +128,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     w.add_argument("--epoch", type=_finite, help="realtime: wall-clock time of t = 0 (the leaders')")
     w.add_argument("--pids", default="",
                    help="ID=PID,... of the vessel processes and link emulators (ID-link): kill, cut, heal events")
-    from swarm.session import add_zenoh_arguments
+    from swarm.runtime.session import add_zenoh_arguments
 
     add_zenoh_arguments(w)
     w.set_defaults(handler=run_world)
@@ -271,8 +271,8 @@ def _pids(text: str) -> dict[str, int]:
 
 def run_world(args: argparse.Namespace) -> int:
     from sim_harness.world import WorldProcess
-    from swarm.processes import serve
-    from swarm.session import options_from_args
+    from swarm.runtime.processes import serve
+    from swarm.runtime.session import options_from_args
 
     scenario, settings = settings_from_args(args)
     wait_for = tuple(x for x in args.wait_for.split(",") if x)

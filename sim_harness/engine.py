@@ -30,7 +30,7 @@ from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Seen, seen_reference
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
-from swarm.keys import SUPERVISOR_ID as SUPERVISOR
+from swarm.wire.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable

@@ -7,7 +7,7 @@
 - the node's servo card is a `PtyCard`; each new pulse width becomes (n, alpha) by the inverse
   of eq 1-2 and goes to the world as the vessel's act.
 The node thus runs the same serial, NMEA and navigation code as on the water.
-Like every node it runs under `swarm.processes.serve`: SIGINT, SIGTERM, SIGHUP or the end of its
+Like every node it runs under `swarm.runtime.processes.serve`: SIGINT, SIGTERM, SIGHUP or the end of its
 launcher (its lifeline) stop it, and on the way out it sends the world a neutral act for the boat
 and closes the card's pty (the link to it goes too).
 """
@@ -27,10 +27,10 @@ import zenoh
 
 from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
-from swarm import codec, keys
-from swarm.field import field_origin
-from swarm.session import options_from_args
-from swarm.world_link import WorldLink
+from swarm.roles.field import field_origin
+from swarm.roles.world_link import WorldLink
+from swarm.runtime.session import options_from_args
+from swarm.wire import codec, keys
 from vessel.hw import nmea, nmea_write
 from vessel.hw.config import HardwareConfig, load_hardware, parse_host_port
 from vessel.model.params import VesselParams
@@ -104,7 +104,7 @@ class Bridge:
 
 
 def run_bridge(args: argparse.Namespace) -> int:
-    from swarm.processes import serve
+    from swarm.runtime.processes import serve
 
     formation = load_formation(args.formation)
     if args.id not in [v.id for v in formation.vessels]:

@@ -7,7 +7,7 @@ the world is done it stops the rest and reads the world's metrics. If any proces
 says which and how, tears the others down and exits non-zero. Children are ended by pid (SIGTERM,
 then SIGKILL after a grace period); none is left behind. SIGINT, SIGTERM and SIGHUP stop the run
 the same way; if the launcher itself is killed outright, every child notices through its lifeline
-(`swarm.processes.Lifeline`) and stops by itself, the recorder closing its MCAP.
+(`swarm.runtime.processes.Lifeline`) and stops by itself, the recorder closing its MCAP.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from sim_harness.linkemu import LinkSpec, parse_link
 from sim_harness.scenarios import BUILT_INS, load_scenario
 from sim_harness.world import PROGRESS
 from sim_harness.world_events import RESTART
-from swarm.processes import STOP_SIGNALS, Child, Lifeline, free_port, free_udp_port, terminate, wait_for_port
-from swarm.reach import connect_line
+from swarm.runtime.processes import STOP_SIGNALS, Child, Lifeline, free_port, free_udp_port, terminate, wait_for_port
+from swarm.runtime.reach import connect_line
 from swarm.site import Site
 from swarm.site import load as load_site
 from vessel.errors import InputError
@@ -161,7 +161,7 @@ class Launch:
             router += ["--listen", f"udp/127.0.0.1:{udp_port}"]
         # The router of a real-time star carries every message of the run and runs no Python
         # callback: zenoh's own runtime, several threads, not the one-thread pool of every other process
-        # (swarm.session.LEAN_RUNTIME), so that it keeps up when the fleet has the cores busy.
+        # (swarm.runtime.session.LEAN_RUNTIME), so that it keeps up when the fleet has the cores busy.
         hub = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME", "()")} if mode else {}
         self.children = [Child("router", [*exe, "router", *router], env=hub),
                          Child("recorder", [*exe, "record", "-o", str(self.out / "run.mcap"), "--formation", fp,

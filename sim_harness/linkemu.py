@@ -47,7 +47,7 @@ import time
 from dataclasses import dataclass
 from typing import cast
 
-from swarm.processes import watch_lifeline
+from swarm.runtime.processes import watch_lifeline
 from vessel.errors import InputError
 
 UNITS_S = {"us": 1e-6, "ms": 1e-3, "s": 1.0}

@@ -6,7 +6,7 @@ cut short has no summary, and the pairing of messages (`sim_harness.ticks`) goes
 sequence and time fields inside the messages, whatever the log times are (wall or simulated).
 Whatever follows the last whole record of a cut file is counted and reported, not raised.
 
-Channels are recognised by their topic's ending (see `swarm.keys`); channels in an encoding other
+Channels are recognised by their topic's ending (see `swarm.wire.keys`); channels in an encoding other
 than JSON (pictures for a viewer, say) are left alone.
 """
 

@@ -31,7 +31,7 @@ from formation_config.model import Formation
 from sim_harness.engine import RunSettings
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
-from swarm.keys import SUPERVISOR_ID as SUPERVISOR
+from swarm.wire.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.errors import InputError, UserFileError
 from vessel.model.params import VesselParams
 from vessel.userfile import NO_TABLE, TomlReader, parse_user_toml, read_user_file

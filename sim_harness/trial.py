@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_harness.plant import ActuatorModel, Plant, SensorNoise
-from swarm.trial_log import TrialLog
+from swarm.observe.trial_log import TrialLog
 from vessel.analysis.trial_plan import TrialPlan, command_at
 from vessel.model.dynamics import NO_FORCE, HullState
 from vessel.model.params import VesselParams

@@ -44,11 +44,11 @@ from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, vi
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from sim_harness.world_events import WORLD_ID, WorldEvents
-from swarm import codec, keys
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
-from swarm.leader import CLOCK_EVERY_TICKS
-from swarm.session import direct
+from swarm.roles.leader import CLOCK_EVERY_TICKS
+from swarm.runtime.session import direct
+from swarm.wire import codec, keys
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState

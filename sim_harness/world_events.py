@@ -38,11 +38,12 @@ from formation_config.model import Formation
 from sim_harness.engine import SimWorld, leader_samples
 from sim_harness.environment import Event
 from sim_harness.plant import Measurement
-from swarm import codec
 from swarm.core.lost import LostHulls
-from swarm.core.traffic import Advisory, TrafficRule, describe
-from swarm.keys import SUPERVISOR_ID
-from swarm.versions import ask_apply
+from swarm.core.traffic import TrafficRule, describe
+from swarm.roles.versions import ask_apply
+from swarm.wire import codec
+from swarm.wire.keys import SUPERVISOR_ID
+from swarm.wire.messages import Advisory
 from vessel.errors import SwarmError
 from vessel.model.geometry import control_point
 

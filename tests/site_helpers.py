@@ -11,8 +11,8 @@ import zenoh
 
 from formation_config.fileformat import load_formation
 from swarm import site as sites
-from swarm.processes import free_port
-from swarm.session import SessionOptions
+from swarm.runtime.processes import free_port
+from swarm.runtime.session import SessionOptions
 from swarm.site import Site
 from tests.zenoh_helpers import ROOT
 

@@ -15,11 +15,11 @@ import pytest
 from formation_config.fileformat import load_formation
 from sim_harness.card_emulator import PtyCard
 from sim_harness.hil import nmea_burst
-from swarm import codec, keys
-from swarm.field import FieldHardware, field_origin
-from swarm.leader import LeaderNode
-from swarm.node import VesselNode
-from swarm.processes import free_udp_port
+from swarm.roles.field import FieldHardware, field_origin
+from swarm.roles.leader import LeaderNode
+from swarm.roles.node import VesselNode
+from swarm.runtime.processes import free_udp_port
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import FORMATION, Running
 from tests.zenoh_helpers import ROOT, hub, wait_until
 from vessel.control.modes import Mode

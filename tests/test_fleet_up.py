@@ -13,9 +13,9 @@ import sys
 
 import pytest
 
-from swarm import codec, keys
-from swarm.processes import free_port
-from swarm.session import SessionOptions
+from swarm.runtime.processes import free_port
+from swarm.runtime.session import SessionOptions
+from swarm.wire import codec, keys
 from tests.zenoh_helpers import ROOT, wait_until
 
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"

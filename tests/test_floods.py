@@ -14,8 +14,8 @@ from typing import Any
 import pytest
 
 from formation_config.instant import body_state
-from swarm import codec, keys
 from swarm.core.flood import BURST_S, OTHER_RATE_X, StateGate, stream_head
+from swarm.wire import codec, keys
 from tests.test_safety import PERIOD, _f1_in_steady_formation
 
 
@@ -120,7 +120,7 @@ def test_forged_advisories_are_refused_by_the_nodes_own_view_and_told() -> None:
     """570 advisories for F1, without a site: to keep clear of L1 (a virtual leader), of itself, of a
     boat 40 m off; F1 stays in formation, and `input.rejected` names the traffic key. One that its
     own view bears out (a boat 1 m ahead on its track) is taken."""
-    from swarm.core.traffic import Advisory
+    from swarm.wire.messages import Advisory
     from vessel.model.dynamics import HullState
 
     f, clock, bus, core, k0 = _f1_flying()
@@ -147,7 +147,7 @@ def test_forged_advisories_are_refused_by_the_nodes_own_view_and_told() -> None:
 def test_an_advisory_the_nodes_own_view_bears_out_is_taken(ahead_m: float) -> None:
     from formation_config.fileformat import formation_from_mapping
     from swarm.core.advice import implausible
-    from swarm.core.traffic import Advisory
+    from swarm.wire.messages import Advisory
     from tests.formations import base
     from vessel.model.dynamics import HullState
 

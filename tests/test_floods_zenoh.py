@@ -14,8 +14,8 @@ import threading
 import pytest
 
 from formation_config.fileformat import formation_from_mapping
-from swarm import codec, keys
-from swarm.leader import LeaderNode
+from swarm.roles.leader import LeaderNode
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import CHAIN, Running, node
 from tests.zenoh_helpers import ROOT, hub, wait_until
 from vessel.control.modes import Mode

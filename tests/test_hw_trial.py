@@ -18,13 +18,13 @@ from mcap.reader import make_reader
 from sim_harness.card_emulator import PtyCard
 from sim_harness.hil import nmea_burst
 from sim_harness.trial import run_trial
-from swarm import codec
 from swarm.cli import main
 from swarm.core.boat import HardwareHealth, LocalHull
-from swarm.field import FieldHardware
-from swarm.processes import free_udp_port
-from swarm.trial_log import read_trial
-from swarm.trial_runner import TrialRunner
+from swarm.observe.trial_log import read_trial
+from swarm.roles.field import FieldHardware
+from swarm.roles.trial_runner import TrialRunner
+from swarm.runtime.processes import free_udp_port
+from swarm.wire import codec
 from tests.zenoh_helpers import wait_until
 from vessel.analysis.trial_plan import command_at, parse_plan
 from vessel.hw.config import CardConfig, HardwareConfig, NavConfig

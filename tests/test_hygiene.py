@@ -26,11 +26,11 @@ from typing import Any
 import pytest
 from mcap.reader import make_reader
 
-from swarm import codec, keys
 from swarm.cli import main
-from swarm.processes import children_of, free_port, running
-from swarm.reach import DEFAULT_PORT, choose_port, endpoints_tried
-from swarm.session import SessionOptions
+from swarm.runtime.processes import children_of, free_port, running
+from swarm.runtime.reach import DEFAULT_PORT, choose_port, endpoints_tried
+from swarm.runtime.session import SessionOptions
+from swarm.wire import codec, keys
 from tests.zenoh_helpers import ROOT, hub, wait_until
 
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"

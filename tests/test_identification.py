@@ -168,7 +168,7 @@ def _recordings_missing_channels(tmp_path: Path) -> list[tuple[Path, str]]:
     """An MCAP of another kind, a trial without its navigation channel, one whose yaw rate is missing."""
     from mcap.writer import Writer
 
-    from swarm.trial_log import TrialLog
+    from swarm.observe.trial_log import TrialLog
 
     other = tmp_path / "run.mcap"
     with other.open("wb") as fh:

@@ -40,7 +40,8 @@ def test_import_linter_contracts_hold():
     proc = subprocess.run([str(linter), "--no-cache"], cwd=root, capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "Contracts: 6 kept, 0 broken" in proc.stdout  # layers, three forbidden, two inside vessel
+    # layers, three forbidden, two inside vessel, the rooms of swarm and its ground floor
+    assert "Contracts: 8 kept, 0 broken" in proc.stdout
 
 
 def test_no_import_cycle_among_the_project_modules():
@@ -69,3 +70,17 @@ def test_no_module_is_over_400_lines():
     long = {str(p.relative_to(root)): n for pkg in ("swarm", "vessel", "formation_config", "sim_harness")
             for p in (root / pkg).rglob("*.py") if (n := len(p.read_text(encoding="utf-8").splitlines())) > 400}
     assert long == {}
+
+
+def test_swarm_is_in_rooms_each_saying_what_it_is_for():
+    """`swarm/` holds the command line and its rooms; each room's package says its purpose."""
+    import ast
+
+    root = Path(__file__).resolve().parents[1] / "swarm"
+    top = sorted(p.name for p in root.glob("*.py"))
+    assert top == ["__init__.py", "__main__.py", "cli.py"]
+    rooms = sorted(p.name for p in root.iterdir() if (p / "__init__.py").is_file())
+    assert rooms == ["commands", "core", "observe", "roles", "runtime", "site", "wire"]
+    for room in rooms:
+        doc = ast.get_docstring(ast.parse((root / room / "__init__.py").read_text(encoding="utf-8")))
+        assert doc and len(doc) > 20, room

@@ -17,11 +17,11 @@ from typing import Any
 import pytest
 
 from formation_config.instant import body_state
-from swarm import codec
 from swarm.core.boat import LocalHull
 from swarm.core.bus import LoopbackBus
 from swarm.core.leaders import ClockCheck, Freshness, LeaderSlot, seen_leader, stale_periods_for_loss, watch_slots
 from swarm.core.node import NodeCore
+from swarm.wire import codec
 from tests.formations import base, formation
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point

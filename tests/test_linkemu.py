@@ -19,12 +19,12 @@ from contextlib import contextmanager
 import pytest
 
 from sim_harness.linkemu import Emulator, LinkSpec, best_effort, parse_link
-from swarm import processes
+from swarm.runtime import processes
 from vessel.errors import InputError
 
 
 def free_port(kind: int) -> int:
-    """A loopback port of this test worker's share (swarm.processes.PORT_SHARE_ENV)."""
+    """A loopback port of this test worker's share (swarm.runtime.processes.PORT_SHARE_ENV)."""
     return processes.free_udp_port() if kind == socket.SOCK_DGRAM else processes.free_port()
 
 

@@ -12,10 +12,10 @@ from types import SimpleNamespace
 
 from sim_harness.recording import read_recording
 from sim_harness.scenarios import load_scenario
-from swarm import codec, keys, schemas
-from swarm.bridge import Bridge
-from swarm.recorder import Recorder
-from swarm.supervisor import Supervisor, sampling
+from swarm.observe.bridge import Bridge
+from swarm.observe.recorder import Recorder
+from swarm.roles.supervisor import Supervisor, sampling
+from swarm.wire import codec, keys, schemas
 from tests.foxglove_helpers import foxglove_readable, matches
 from tests.zenoh_helpers import ROOT
 from vessel.model.dynamics import BodyAcceleration, HullState

@@ -13,8 +13,8 @@ from mcap.reader import make_reader
 
 from sim_harness.recording import read_mcap
 from sim_harness.scenarios import load_scenario
-from swarm import codec, schemas
 from swarm.cli import main
+from swarm.wire import codec, schemas
 from tests.foxglove_helpers import Protobuf, flat_earth, foxglove_readable, matches, message_fields
 from tests.zenoh_helpers import ROOT
 
@@ -156,7 +156,7 @@ def test_a_picture_waits_for_a_leader_whose_states_come_late():
     """Lockstep: L2's states after its first stop arriving for 0.15 s of wall time, while F1 runs on
     140 ticks (a fast run: 1 ms a tick). Each scene still draws L2 at its own tick, as it draws F1;
     a leader silent for longer than the stall limit is drawn where it stopped."""
-    from swarm.bridge import STALL_S, Bridge
+    from swarm.observe.bridge import STALL_S, Bridge
     from vessel.model.dynamics import BodyAcceleration, HullState
 
     formation = load_scenario("paper-straight").formation
@@ -213,8 +213,8 @@ def test_the_scene_draws_the_fence_the_hazards_and_a_lost_hull():
     margin inside it), each hazard by name (a buoy as a ring of its radius, a pier as its polygon)
     and, round a vessel that stopped publishing, a ring of the minimum separation labelled lost."""
     from formation_config.fileformat import formation_from_mapping
-    from swarm import foxglove_scene
-    from swarm.scene import Boat
+    from swarm.observe import foxglove_scene
+    from swarm.observe.scene import Boat
 
     doc = {"fleet": "f", "rate_hz": 20.0,
            "leaders": [{"id": "L1", "trajectory": "line", "start": {"x_m": 0.0, "y_m": 0.0}, "speed_mps": 0.5}],

@@ -31,7 +31,7 @@ IMPORTS = """
 import json, sys
 hooks = [type(f).__module__ + "." + type(f).__qualname__ for f in sys.meta_path]
 import vessel, swarm, formation_config, sim_harness
-import sim_harness.engine, swarm.cli, swarm.node, swarm.world_link
+import sim_harness.engine, swarm.cli, swarm.roles.node, swarm.roles.world_link
 after = [type(f).__module__ + "." + type(f).__qualname__ for f in sys.meta_path]
 build = sorted(m for m in sys.modules if m.split(".")[0] in ("mypy", "mypyc", "setuptools", "distutils")
                or m.endswith("__mypyc") or m == "vessel.native")

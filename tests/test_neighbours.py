@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 
 from formation_config.model import Formation
-from swarm import keys
+from swarm.wire import keys
 from tests.formations import base, formation
 
 
@@ -26,7 +26,7 @@ def two_boats() -> Formation:
 
 def telemetry_of(vessel_id: str, t: float, cg: tuple[float, ...] | None, mode: str = "formation",
                  w_hat: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> bytes:
-    from swarm import codec
+    from swarm.wire import codec
 
     nan2 = (math.nan, math.nan)
     return codec.encode(codec.Telemetry(vessel_id, 7, t, mode, "", 0.0, 0.0, nan2, nan2, nan2, nan2, math.nan, 0, 0,
@@ -136,10 +136,10 @@ def test_a_node_without_a_supervisor_gives_way_to_a_lost_boats_hull_by_its_own_l
     F2 would give way). F2's presence goes: within two telemetry periods F1 leaves formation
     "giving way to F2 (look-out)". F1's own telemetry carries its hull of the tick."""
     from formation_config.instant import body_state
-    from swarm import codec
     from swarm.core.boat import LocalHull
     from swarm.core.bus import LoopbackBus
     from swarm.core.node import NodeCore
+    from swarm.wire import codec
     from vessel.model.dynamics import HullState
 
     f = two_boats()

@@ -53,10 +53,10 @@ def walk() -> dict[str, object]:
     sys.path.insert(0, str(ROOT))
     from formation_config.instant import body_state
     from formation_config.steady import steady_at
-    from swarm import codec
     from swarm.core.boat import LocalHull
     from swarm.core.bus import LoopbackBus
     from swarm.core.node import NodeCore
+    from swarm.wire import codec
     from tests.formations import base, formation
     from vessel.model.dynamics import HullState
 
@@ -193,9 +193,9 @@ def test_formation_error_is_raised_within_2_5_s_of_a_follower_held_2_m_off_its_s
     commanded) enters formation and raises `formation.error` once its error has stayed over the
     file's 1 m for 2 s; freed onto its slot, it says it is back."""
     from formation_config.instant import body_state
-    from swarm import codec
     from swarm.core.bus import LoopbackBus
     from swarm.core.node import NodeCore
+    from swarm.wire import codec
     from tests.formations import base, formation
 
     f = formation(base())
@@ -235,11 +235,11 @@ def test_undecodable_payloads_are_told_once_a_while_per_key_and_the_node_flies_o
     the formation key: each key gets one `input.rejected` alert naming it and the count, then at most
     one per 10 s however many more arrive; the follower still enters formation on the real states."""
     from formation_config.instant import body_state
-    from swarm import codec, keys
     from swarm.core.bus import LoopbackBus
     from swarm.core.flood import BURST_S, OTHER_RATE_X
     from swarm.core.node import NodeCore
     from swarm.core.rejections import REJECTED_EVERY_S
+    from swarm.wire import codec, keys
     from tests.formations import base, formation
 
     f = formation(base())

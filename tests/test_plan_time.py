@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from formation_config.fileformat import formation_from_mapping, load_formation
-from swarm import codec, keys
 from swarm.core.plan_time import plan_time_of, plan_time_problems
-from swarm.leader import JOIN_WAIT_S, LeaderNode
-from swarm.supervisor import PLAN_CHECK_EVERY, Supervisor
+from swarm.roles.leader import JOIN_WAIT_S, LeaderNode
+from swarm.roles.supervisor import PLAN_CHECK_EVERY, Supervisor
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import Running
 from tests.test_swarm_ops import FakePublisher, FakeSample
 from tests.zenoh_helpers import ROOT, Hub, hub, wait_until

@@ -1,7 +1,7 @@
 """After `stop` and `start` of the whole fleet, a follower re-enters formation through the planner as
 at its first start, and its telemetry says which mode it is in and why.
 
-The fleet is paper-straight: the virtual leaders L1, L2 (`swarm.leader.LeaderNode`, their command
+The fleet is paper-straight: the virtual leaders L1, L2 (`swarm.roles.leader.LeaderNode`, their command
 logic and their states) and F1's node core with a local hull, on the loopback bus and the test's
 own clock, so that 90 simulated seconds take about a second. (A real-time run of the same through
 `swarm fleet up` and `swarm cmd` is in tests/test_hygiene.py.)
@@ -13,11 +13,11 @@ import math
 
 from formation_config.fileformat import load_formation
 from formation_config.steady import start_pose
-from swarm import codec
 from swarm.core.boat import LocalHull
 from swarm.core.bus import LoopbackBus
 from swarm.core.node import NodeCore
-from swarm.leader import LeaderNode
+from swarm.roles.leader import LeaderNode
+from swarm.wire import codec
 from tests.zenoh_helpers import ROOT
 
 EXAMPLE = ROOT / "formation_config" / "examples" / "paper-straight.toml"

@@ -20,7 +20,7 @@ from formation_config.references import (
 )
 from formation_config.shapes import generate
 from formation_config.steady import evaluation_order, steady_at
-from swarm.codec import REF_NUMBERS
+from swarm.wire.codec import REF_NUMBERS
 from vessel.model.geometry import PointKinematics
 from vessel.model.reference import leader_view, reference_point
 

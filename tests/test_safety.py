@@ -16,15 +16,15 @@ from formation_config.fileformat import formation_from_mapping
 from formation_config.instant import body_state
 from formation_config.model import Formation
 from formation_config.steady import steady_at
-from swarm import codec, keys
 from swarm.cli import main
 from swarm.core.boat import LocalHull
 from swarm.core.bus import LoopbackBus
 from swarm.core.commands import OPERATOR, CommandQueue, refusal
 from swarm.core.node import NodeCore
 from swarm.core.sequence import ADOPT_AFTER, SequenceGate
-from swarm.leader import LeaderNode
-from swarm.supervisor import Supervisor
+from swarm.roles.leader import LeaderNode
+from swarm.roles.supervisor import Supervisor
+from swarm.wire import codec, keys
 from tests.formations import base, formation
 from tests.test_swarm_nodes import CHAIN
 from tests.test_swarm_ops import FakePublisher, FakeSample
@@ -261,7 +261,7 @@ def test_a_version_too_large_for_its_announcement_is_refused_before_anything_cha
     import time
 
     from formation_config.fileformat import parse_formation
-    from swarm.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
+    from swarm.roles.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
     from tests.test_safety_zenoh import ONE
 
     versions = Versions(parse_formation(ONE, "one.toml"), ONE, time.time)
@@ -280,7 +280,7 @@ def test_a_version_whose_checks_overran_the_budget_is_refused_whatever_they_foun
     """The client waits for the verdict `APPLY_BUDGET_S`, no longer: a check that took longer is a
     refusal, so that no version is accepted after the operator was told nothing came."""
     from formation_config.fileformat import parse_formation
-    from swarm.versions import APPLY_BUDGET_S, Versions, apply_request
+    from swarm.roles.versions import APPLY_BUDGET_S, Versions, apply_request
     from tests.test_safety_zenoh import ONE
 
     farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
@@ -424,8 +424,8 @@ def test_reserved_ids_are_refused_by_formation_check(reserved, tmp_path, capsys)
 
 
 def test_the_fleets_own_processes_use_reserved_ids():
-    from swarm.recorder import RECORDER_ID
-    from swarm.supervisor import SUPERVISOR_ID
+    from swarm.observe.recorder import RECORDER_ID
+    from swarm.roles.supervisor import SUPERVISOR_ID
 
     assert {SUPERVISOR_ID, RECORDER_ID, OPERATOR} <= set(keys.RESERVED_IDS)
 

@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from swarm import codec, keys
 from swarm.commands.nodes import fetch_formation
-from swarm.processes import free_port, wait_for_port
-from swarm.supervisor import Supervisor
+from swarm.roles.supervisor import Supervisor
+from swarm.runtime.processes import free_port, wait_for_port
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import Running
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.errors import InputError

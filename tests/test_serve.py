@@ -1,4 +1,5 @@
-"""`swarm.processes.serve`: a session that zenoh cannot close does not turn a finished process into a failure."""
+"""`swarm.runtime.processes.serve`: a session that zenoh cannot close does not turn a finished process into a
+failure."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from tests.zenoh_helpers import ROOT
 
 CHILD = textwrap.dedent("""
     import sys, threading, zenoh
-    from swarm.processes import serve
+    from swarm.runtime.processes import serve
 
     class Session:
         def close(self):
@@ -44,7 +45,7 @@ def test_a_session_that_does_not_close_ends_the_process_with_its_work_done(tmp_p
 def test_a_free_port_already_given_out_is_not_given_again(monkeypatch):
     """The system can hand the same free port out twice in a row (a site of the test suite once got
     F3 and L1 on one port): `free_port` skips the ones it is told are taken."""
-    import swarm.processes as processes
+    import swarm.runtime.processes as processes
 
     monkeypatch.delenv(processes.PORT_SHARE_ENV, raising=False)  # the system's choice, as outside the tests
     offered = iter([5100, 5100, 5100, 5101, 5100])
@@ -78,7 +79,7 @@ def test_a_free_port_already_given_out_is_not_given_again(monkeypatch):
 
 def test_a_port_share_gives_each_worker_its_own_ports(monkeypatch):
     """`pytest -n N` worker K (and what it starts) takes only ports p % N == K (tests/conftest.py)."""
-    import swarm.processes as processes
+    import swarm.runtime.processes as processes
 
     assert processes.port_share("1/3") == (1, 3)
     for text in ("", "3/3", "a/2", "1", "-1/2", "1/0"):

@@ -12,10 +12,10 @@ from cryptography import x509
 from cryptography.x509.oid import NameOID
 
 from formation_config.fileformat import load_formation
-from swarm import keys
 from swarm.cli import main
-from swarm.session import SessionOptions
+from swarm.runtime.session import SessionOptions
 from swarm.site import rules
+from swarm.wire import keys
 from tests.site_helpers import WEDGE, make_site
 
 
@@ -121,7 +121,7 @@ def test_a_config_file_keeps_its_settings_unless_the_command_line_sets_them(tmp_
 def test_the_command_line_sets_only_what_it_names_over_a_config_file(tmp_path):
     import argparse
 
-    from swarm.session import add_zenoh_arguments, options_from_args
+    from swarm.runtime.session import add_zenoh_arguments, options_from_args
 
     parser = argparse.ArgumentParser()
     add_zenoh_arguments(parser)
@@ -151,7 +151,7 @@ def test_the_router_is_a_router_whatever_its_config_file_says_of_the_mode(tmp_pa
     """A config file that sets no mode (zenoh's default is peer), or sets peer: `swarm router` is
     still a router; --as-peer and --zenoh-mode still choose."""
     from swarm.cli import build_parser
-    from swarm.session import router_options
+    from swarm.runtime.session import router_options
 
     parser = build_parser()
     silent, peer = tmp_path / "silent.json5", tmp_path / "peer.json5"

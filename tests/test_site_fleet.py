@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from formation_config.fileformat import load_formation
-from swarm import codec, keys
-from swarm.processes import wait_for_port
-from swarm.session import SessionOptions
+from swarm.runtime.processes import wait_for_port
+from swarm.runtime.session import SessionOptions
 from swarm.site import load as load_site
+from swarm.wire import codec, keys
 from tests.site_helpers import STRAIGHT, make_site
 from tests.zenoh_helpers import ROOT, wait_until
 from vessel.errors import InputError

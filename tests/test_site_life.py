@@ -12,12 +12,12 @@ import pytest
 import zenoh
 
 from formation_config.fileformat import load_formation
-from swarm import keys
 from swarm import site as sites
 from swarm.cli import main
-from swarm.processes import free_port
+from swarm.runtime.processes import free_port
 from swarm.site import pki, renewal
 from swarm.site.layout import Site
+from swarm.wire import keys
 from tests.site_helpers import STRAIGHT, sessions
 
 FLEET = "paper-straight"

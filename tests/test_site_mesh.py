@@ -9,7 +9,7 @@ import threading
 
 import zenoh
 
-from swarm import keys
+from swarm.wire import keys
 from tests.site_helpers import make_site, sessions, tls_config
 from tests.zenoh_helpers import wait_until
 

@@ -13,11 +13,11 @@ import pytest
 from rich.console import Console
 
 from formation_config.fileformat import formation_from_mapping
-from swarm import codec, keys
 from swarm.cli import build_parser, main
-from swarm.leader import LeaderNode
-from swarm.supervisor import Supervisor
-from swarm.watch import run_watch
+from swarm.observe.watch import run_watch
+from swarm.roles.leader import LeaderNode
+from swarm.roles.supervisor import Supervisor
+from swarm.wire import codec, keys
 from tests.test_hygiene import table_rows
 from tests.test_swarm_nodes import CHAIN, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until

@@ -13,13 +13,13 @@ import zenoh
 
 from formation_config.fileformat import formation_from_mapping
 from formation_config.steady import start_pose
-from swarm import codec, keys
 from swarm.cli import main
 from swarm.commands.nodes import fetch_formation
 from swarm.core.boat import LocalHull
-from swarm.leader import LOCKSTEP_LEAD_TICKS, LeaderNode
-from swarm.node import VesselNode
-from swarm.supervisor import Supervisor
+from swarm.roles.leader import LOCKSTEP_LEAD_TICKS, LeaderNode
+from swarm.roles.node import VesselNode
+from swarm.roles.supervisor import Supervisor
+from swarm.wire import codec, keys
 from tests.test_wire import mutations
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.control.modes import Mode

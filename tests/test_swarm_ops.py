@@ -11,11 +11,11 @@ import zenoh
 
 from formation_config.fileformat import formation_from_mapping
 from formation_config.steady import start_pose
-from swarm import codec, keys
 from swarm.cli import main
 from swarm.core.boat import LocalHull
-from swarm.processes import free_port, wait_for_port
-from swarm.supervisor import Supervisor
+from swarm.roles.supervisor import Supervisor
+from swarm.runtime.processes import free_port, wait_for_port
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.control.base import ControlContext

@@ -16,10 +16,11 @@ from formation_config.fileformat import formation_from_mapping
 from formation_config.shapes import generate
 from formation_config.steady import start_pose
 from sim_harness.engine import RunSettings, run
-from swarm import codec, keys
-from swarm.core.traffic import Advisory, TrafficBook, TrafficRule, closest_approach
-from swarm.leader import LeaderNode
-from swarm.supervisor import Supervisor
+from swarm.core.traffic import TrafficBook, TrafficRule, closest_approach
+from swarm.roles.leader import LeaderNode
+from swarm.roles.supervisor import Supervisor
+from swarm.wire import codec, keys
+from swarm.wire.messages import Advisory
 from tests.test_swarm_nodes import Running, node
 from tests.zenoh_helpers import hub
 from vessel.control.modes import Mode, ModeInputs, ModeState, next_state

@@ -8,10 +8,10 @@ import json
 
 from formation_config.fileformat import formation_from_mapping
 from formation_config.model import LPsi
-from swarm import codec, keys
 from swarm.cli import main
-from swarm.leader import LeaderNode
-from swarm.supervisor import Supervisor
+from swarm.roles.leader import LeaderNode
+from swarm.roles.supervisor import Supervisor
+from swarm.wire import codec, keys
 from tests.test_swarm_nodes import CHAIN, Running, node
 from tests.zenoh_helpers import hub, wait_until
 
@@ -70,8 +70,8 @@ def test_the_supervisor_says_checking_at_once_and_checks_off_zenohs_thread():
 
     import zenoh
 
-    from swarm.session import wait_for_tokens
-    from swarm.versions import apply_request
+    from swarm.roles.versions import apply_request
+    from swarm.runtime.session import wait_for_tokens
 
     formation = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")
     release = threading.Event()
@@ -141,7 +141,7 @@ def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
 def test_the_live_view_draws_the_links_of_each_new_version():
     """The picture (`swarm view`, recordings) takes a repaired version from its message: the file and
     the changes that made it, replayed by the same rule."""
-    from swarm.bridge import Bridge
+    from swarm.observe.bridge import Bridge
 
     text = ('fleet = "chain"\nrate_hz = 20.0\n[[leaders]]\nid = "L1"\ntrajectory = "line"\nspeed_mps = 0.5\n'
             'start = { x_m = 0.0, y_m = 0.0, heading_deg = 0.0 }\n' + "".join(

@@ -24,8 +24,8 @@ import pytest
 import websockets
 from mcap.reader import make_reader
 
-from swarm import codec, keys, schemas
-from swarm.session import SessionOptions
+from swarm.runtime.session import SessionOptions
+from swarm.wire import codec, keys, schemas
 from tests.foxglove_helpers import Protobuf, foxglove_readable
 from tests.zenoh_helpers import ROOT, wait_until
 

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm import codec, keys
+from swarm.wire import codec, keys
 from vessel.errors import InputError
 from vessel.model.dynamics import BodyAcceleration, HullState
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import zenoh
 
-from swarm.processes import free_port
-from swarm.session import SessionOptions
+from swarm.runtime.processes import free_port
+from swarm.runtime.session import SessionOptions
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -10,7 +10,7 @@
      |    +-- FrameError                     a servo-card frame that cannot be encoded (vessel.hw.frames)
      |    +-- NmeaError                      an NMEA sentence or line that cannot be used (vessel.hw.nmea)
      |         +-- PacketError               an INS state packet that cannot be used (vessel.hw.nmea)
-     +-- WireError (ValueError)              a payload that is not a valid message (swarm.codec)
+     +-- WireError (ValueError)              a payload that is not a valid message (swarm.wire.codec)
      +-- LockstepTimeout (TimeoutError)      a vessel did not answer a tick (sim_harness.world)
      +-- GeometryError (ArithmeticError)     a model evaluated where it is undefined (l = 0, det b = 0)
 

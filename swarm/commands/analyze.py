@@ -12,7 +12,7 @@ import argparse
 import math
 from typing import Any
 
-from swarm.output import dump_json, table
+from swarm.commands.output import dump_json, table
 from vessel.analysis.disturbance import lateral_disturbance, singular_distance
 from vessel.errors import InputError
 from vessel.model.params import VesselParams, load_params, paper_boat
@@ -223,7 +223,7 @@ def run_zero_dynamics(args: argparse.Namespace) -> int:
     params_name = args.params or "paper boat (Table 1)"
     report = zero_dynamics_report(result, params_name)
     if args.plot:
-        from swarm.plotting import plot_root_locus  # matplotlib only when a plot is asked for
+        from swarm.commands.plotting import plot_root_locus  # matplotlib only when a plot is asked for
 
         plot_root_locus(result, args.plot)
         report["plot"] = args.plot

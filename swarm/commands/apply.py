@@ -15,10 +15,10 @@ from pathlib import Path
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import parse_formation
-from swarm import keys
-from swarm.reach import no_answer
-from swarm.session import add_zenoh_arguments, options_from_args
-from swarm.versions import APPLY_BUDGET_S, ask_apply
+from swarm.roles.versions import APPLY_BUDGET_S, ask_apply
+from swarm.runtime.reach import no_answer
+from swarm.runtime.session import add_zenoh_arguments, options_from_args
+from swarm.wire import keys
 from vessel.errors import InputError
 
 

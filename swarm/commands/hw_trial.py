@@ -1,5 +1,5 @@
 """`swarm hw trial --hw boat.toml PLAN -o trial.mcap`: an open-loop trial on the water
-(`swarm.trial_runner`), on the servo card and navigation input of the hardware file."""
+(`swarm.roles.trial_runner`), on the servo card and navigation input of the hardware file."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ def run_hw_trial(args: argparse.Namespace) -> int:
     from swarm.commands.hw_common import origin as _origin
     from swarm.commands.hw_common import params as _params
     from swarm.commands.hw_common import until_signal as _until_signal
-    from swarm.field import FieldHardware
-    from swarm.trial_runner import TrialRunner
+    from swarm.roles.field import FieldHardware
+    from swarm.roles.trial_runner import TrialRunner
     from vessel.analysis.trial_plan import load_plan
 
     if not (math.isfinite(args.motor_lag_s) and args.motor_lag_s >= 0.0):

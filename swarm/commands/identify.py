@@ -35,7 +35,7 @@ def _report(cal: Any, out: Path) -> dict[str, Any]:
 
 def run_identify(args: argparse.Namespace) -> int:
     from formation_config.files import write_text_atomically
-    from swarm.trial_log import read_trial
+    from swarm.observe.trial_log import read_trial
     from vessel.analysis.calibration import calibrate
     from vessel.model.params import load_params
     from vessel.model.params_text import format_params

@@ -23,18 +23,18 @@ from formation_config.fileformat import load_formation, parse_formation
 from formation_config.model import Formation
 from formation_config.steady import start_pose
 from formation_config.text import table
-from swarm import codec, keys
 from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.core.boat import LocalHull
 from swarm.core.leaders import Freshness
-from swarm.leader import LeaderNode
-from swarm.node import VesselNode
-from swarm.processes import Runner, serve
-from swarm.reach import no_answer, query_status
-from swarm.session import add_zenoh_arguments, options_from_args, router_options
-from swarm.supervisor import Supervisor, sampling
-from swarm.versions import too_large
-from swarm.world_link import WorldLink
+from swarm.roles.leader import LeaderNode
+from swarm.roles.node import VesselNode
+from swarm.roles.supervisor import Supervisor, sampling
+from swarm.roles.versions import too_large
+from swarm.roles.world_link import WorldLink
+from swarm.runtime.processes import Runner, serve
+from swarm.runtime.reach import no_answer, query_status
+from swarm.runtime.session import add_zenoh_arguments, options_from_args, router_options
+from swarm.wire import codec, keys
 from vessel.errors import InputError
 
 
@@ -174,7 +174,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                     help="a peer hub instead: peers that connect to it then link to each other directly")
     rt.set_defaults(handler=run_router, zenoh_mode_router=True)
 
-    from swarm.fleet import register as register_fleet
+    from swarm.runtime.fleet import register as register_fleet
 
     register_fleet(sub)
 
@@ -216,7 +216,7 @@ def run_vessel(args: argparse.Namespace) -> int:
         if args.clock == "lockstep":
             raise InputError("--clock lockstep needs --io world")
         if args.io == "field":
-            from swarm.field import FieldHardware, field_origin
+            from swarm.roles.field import FieldHardware, field_origin
 
             assert hw is not None
             field = FieldHardware(hw, vessel.settings.params, field_origin(f, hw))
@@ -289,7 +289,7 @@ def run_status(args: argparse.Namespace) -> int:
         for text in expiring(args.zenoh_config):
             print(f"swarm: warning: {text} (a warning {WARN_DAYS} days ahead)", file=sys.stderr)
     if args.watch:
-        from swarm.watch import run_watch
+        from swarm.observe.watch import run_watch
 
         return run_watch(args, fleet)
     with options_from_args(args).open() as session:
@@ -321,7 +321,7 @@ def run_status(args: argparse.Namespace) -> int:
 
 
 def run_record(args: argparse.Namespace) -> int:
-    from swarm.recorder import Recorder
+    from swarm.observe.recorder import Recorder
 
     fleet = fleet_of(args)
     out = Path(args.output)

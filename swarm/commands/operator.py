@@ -13,11 +13,11 @@ import sys
 import time
 
 from formation_config.fileformat import load_formation
-from swarm import codec, keys
 from swarm.commands.nodes import fetch_formation, fleet_of
 from swarm.core.commands import OPERATOR
-from swarm.reach import gather_acks, no_answer, present
-from swarm.session import add_zenoh_arguments, options_from_args
+from swarm.runtime.reach import gather_acks, no_answer, present
+from swarm.runtime.session import add_zenoh_arguments, options_from_args
+from swarm.wire import codec, keys
 from vessel.errors import InputError
 
 COMMANDS = ("start", "hold", "stop", "abort", codec.CLEAR)

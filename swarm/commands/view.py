@@ -12,9 +12,9 @@ from formation_config.fileformat import load_formation
 from formation_config.model import Formation
 from swarm.commands.nodes import fetch_formation
 from swarm.commands.picture import add_picture_arguments, picture_options
-from swarm.processes import Runner, serve
-from swarm.reach import no_answer
-from swarm.session import add_zenoh_arguments, options_from_args
+from swarm.runtime.processes import Runner, serve
+from swarm.runtime.reach import no_answer
+from swarm.runtime.session import add_zenoh_arguments, options_from_args
 from vessel.errors import InputError
 
 FORMATION_WAIT_S = 10.0
@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run_view(args: argparse.Namespace) -> int:
-    from swarm.view import View  # the Foxglove SDK is loaded only for the view
+    from swarm.observe.view import View  # the Foxglove SDK is loaded only for the view
     if not args.fleet and not args.formation:
         raise InputError("name the fleet with --fleet NAME (or give --formation FILE)")
     for name in ("port", "http_port"):

@@ -6,5 +6,5 @@
 - `swarm.core.node`    `NodeCore`: leader slots, staleness, prediction, modes, control, alerts, and the
                        real-time and lockstep tick sources
 
-Nothing here imports zenoh; `swarm.node` connects a core to a Zenoh session.
+Nothing here imports zenoh; `swarm.roles.node` connects a core to a Zenoh session.
 """

@@ -19,9 +19,10 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
-from swarm import codec
 from swarm.core.flood import TRAFFIC_RATE_X, Budget
-from swarm.core.traffic import HORIZON_S, NEAR_M, RELEASE_MARGIN_M, Advisory, TrafficBook, closest_approach
+from swarm.core.traffic import HORIZON_S, NEAR_M, RELEASE_MARGIN_M, TrafficBook, closest_approach
+from swarm.wire import codec
+from swarm.wire.messages import Advisory
 from vessel.control.giveway import Keep
 from vessel.model.dynamics import HullState
 

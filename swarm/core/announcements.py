@@ -21,8 +21,8 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 
-from swarm import codec
 from swarm.core.relation import Judged, LiveRelation
+from swarm.wire import codec
 
 KEPT = 4  # announcements waiting for the checker at most (the newest kept)
 BUDGET_S = 2.0  # a verdict that took longer than this is a refusal [s]

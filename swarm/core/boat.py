@@ -1,8 +1,8 @@
 """The vessel node's one seam to the boat: navigation in, actuator command out.
 
 Implementations: `LocalHull` here (a hull integrated inside the process, for quick runs and tests),
-`swarm.world_link.WorldLink` (the simulation world's nav and act keys) and
-`swarm.field.FieldHardware` (the servo card and the navigation adapter). Commands arrive with the
+`swarm.roles.world_link.WorldLink` (the simulation world's nav and act keys) and
+`swarm.roles.field.FieldHardware` (the servo card and the navigation adapter). Commands arrive with the
 actuator limits applied (the control stack applies them, once); an adapter only moves them on.
 """
 

@@ -1,6 +1,6 @@
 """The node core's seam to the network: encoded payloads out, leader states, presence and commands in.
 
-A bus carries bytes; the core encodes and decodes them (`swarm.codec`), so that every transport
+A bus carries bytes; the core encodes and decodes them (`swarm.wire.codec`), so that every transport
 delivers exactly the same messages. When opened, a bus subscribes to the states of the core's
 leaders only (`follow` changes them when the formation is repaired) and to the presence of every
 node of the fleet, to the formation's announcements, to the traffic advisories and (in real time)
@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Protocol
 
 if TYPE_CHECKING:
-    from swarm import codec
     from swarm.core.boat import NavigationFix
+    from swarm.wire import codec
 
 
 class NodeSink(Protocol):
@@ -75,7 +75,7 @@ class Wake:
 
 class LockstepSource(Protocol):
     """The tick source of a lockstep node: the world's navigation, one sample per tick
-    (`swarm.world_link.WorldLink`)."""
+    (`swarm.roles.world_link.WorldLink`)."""
 
     latest: codec.Nav | None
 

@@ -22,7 +22,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Iterable
 
-from swarm import codec
+from swarm.wire import codec
 from vessel.control.modes import Command
 
 OPERATOR = "operator"

@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 from formation_config.instant import Reference
 from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
-from swarm import codec
 from swarm.core.flood import StateGate
 from swarm.core.sequence import SequenceGate
+from swarm.wire import codec
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, leader_kinematics

@@ -31,10 +31,11 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from formation_config.model import Formation
-from swarm import codec, keys
 from swarm.core.flood import TELEMETRY_RATE_X, Budget
 from swarm.core.lost import LostHulls
-from swarm.core.traffic import Advisory, TrafficBook, TrafficRule
+from swarm.core.traffic import TrafficBook, TrafficRule
+from swarm.wire import codec, keys
+from swarm.wire.messages import Advisory
 from vessel.model.dynamics import HullState
 
 STALE_S = 1.0  # a neighbour's hull older than this is not used [s]

@@ -29,7 +29,6 @@ from dataclasses import dataclass
 from formation_config.instant import Reference
 from formation_config.model import Formation
 from formation_config.references import to_numbers, vessel_reference
-from swarm import codec, keys
 from swarm.core.advice import TrafficInbox
 from swarm.core.announcements import Checker
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
@@ -45,6 +44,7 @@ from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
 from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
 from swarm.core.sequence import SequenceGate
+from swarm.wire import codec, keys
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState

@@ -36,7 +36,7 @@ from formation_config.fileformat import parse_formation
 from formation_config.live import LiveFormation, LogEntry, replay, version_problems
 from formation_config.model import Formation, Vessel
 from formation_config.repair import repair
-from swarm import codec
+from swarm.wire import codec
 from vessel.errors import SwarmError
 
 REFUSALS_KEPT = 64  # refused announcements remembered, so that the same one is not checked again

@@ -1,5 +1,5 @@
 """What a node says of one tick: the flags of its messages, its errors, its telemetry, the act
-record the simulation world keeps (`swarm.codec` version 5), and `ErrorWatch`, the alert of a
+record the simulation world keeps (`swarm.wire.codec` version 5), and `ErrorWatch`, the alert of a
 follower that has been off its slot for too long."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 import time
 
-from swarm import codec
 from swarm.core.boat import NavigationFix
+from swarm.wire import codec
 from vessel.control.modes import Mode
 from vessel.control.stack import TickReport
 from vessel.model.geometry import control_point

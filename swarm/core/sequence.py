@@ -67,7 +67,7 @@ CANDIDATES = 4  # candidate tracks kept (a stray state cannot push out a real re
 
 
 class Sequenced(Protocol):
-    """What the rule reads of a state (`swarm.codec.VesselState` has it)."""
+    """What the rule reads of a state (`swarm.wire.codec.VesselState` has it)."""
 
     @property
     def epoch(self) -> int: ...

@@ -48,14 +48,13 @@ advisory is given can differ from the in-process engine by the tick on which it 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from formation_config.model import Formation
 from formation_config.steady import evaluation_order
 from swarm.core.lost import LostHull
+from swarm.wire.messages import Advisory, velocity
 from vessel.control.giveway import Keep, approach
 from vessel.model.dynamics import HullState
-from vessel.model.geometry import PointKinematics, control_point_velocity
 
 HORIZON_S = 5.0  # how far ahead a closest approach counts [s]
 RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond the minimum separation [m]
@@ -67,37 +66,6 @@ NEAR_M = 1.0  # a manoeuvring vessel is told of a hull whose CPA is this much be
 # would be carried past its slot. Pairs of such boats, or of one and a boat in formation, are left
 # to the plan.
 PLANNED = {"transition", "formation"}
-
-
-@dataclass(frozen=True, slots=True)
-class Advisory:
-    """`give_way` keeps clear of `stand_on`, whose CG state at time `t` (the time the state was
-    stamped with) was `state`, by `extra_m` more than the minimum separation (a lost hull's doubt;
-    0 for a boat that sends its states); the pair's predicted closest approach is `cpa_m` metres,
-    `cpa_in_s` seconds after t."""
-
-    give_way: str
-    stand_on: str
-    t: float
-    state: HullState
-    cpa_m: float
-    cpa_in_s: float
-    seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
-    extra_m: float = 0.0
-    conflict: bool = True  # False: only near, for a boat already manoeuvring to steer round
-    by: str = "supervisor"  # who advised (not on the wire): the supervisor, or the boat's own "look-out"
-
-    def kinematics(self, now: float) -> PointKinematics:
-        """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
-        s = self.state
-        vx, vy = velocity(s)
-        age = max(0.0, now - self.t)
-        return PointKinematics(s.x + vx * age, s.y + vy * age, vx, vy, 0.0, 0.0, s.theta, s.r)
-
-
-def velocity(state: HullState) -> tuple[float, float]:
-    """The CG's velocity over ground [m/s, NED] from the body rates (its point at distance 0)."""
-    return control_point_velocity(state, 0.0)
 
 
 def closest_approach(a: HullState, b: HullState, horizon_s: float) -> tuple[float, float]:

@@ -30,8 +30,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from formation_config.model import Formation
-from swarm import keys
 from swarm.site import rules
+from swarm.wire import keys
 from vessel.errors import InputError
 
 if TYPE_CHECKING:  # the certificates' library is loaded by `write` alone (about 14 MB a process)
@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # the certificates' library is loaded by `write` alone (about
 
 DEFAULT_BASE_PORT = 7447
 DEFAULT_HOST = "127.0.0.1"
-SCOUTING_DELAY_MS = 50  # as swarm.session: without it, opens stall about 500 ms in a quarter of cases
+SCOUTING_DELAY_MS = 50  # as swarm.runtime.session: without it, opens stall about 500 ms in a quarter of cases
 _CLIENTS = (rules.OPERATOR, rules.VIEW)  # short-lived or many at once: they listen on nothing
 _MODES = {rules.ROUTER: "router", rules.OPERATOR: "client", rules.VIEW: "client"}
 

@@ -41,7 +41,7 @@ from typing import Any
 
 from formation_config.model import Formation
 from formation_config.repair import possible_leaders
-from swarm import keys
+from swarm.wire import keys
 
 VESSEL, LEADER, SUPERVISOR, RECORDER, VIEW, OPERATOR, ROUTER, WORLD = (
     "vessel", "leader", "supervisor", "recorder", "view", "operator", "router", "world")

@@ -1,4 +1,4 @@
-"""The fleet's picture (`swarm.scene`) in Foxglove's own message types, from the Foxglove SDK
+"""The fleet's picture (`swarm.observe.scene`) in Foxglove's own message types, from the Foxglove SDK
 (`foxglove.messages`: the SDK defines them and encodes them as protobuf with their schemas).
 
 - A `SceneUpdate` for the 3D panel: per node a hull (a box along its heading with an arrow at the
@@ -42,8 +42,8 @@ from foxglove.messages import (
 )
 
 from formation_config.model import Formation
-from swarm import codec
-from swarm.scene import Boat
+from swarm.observe.scene import Boat
+from swarm.wire import codec
 
 MAP_FRAME = "map"
 NED_FRAME = "ned"

@@ -1,9 +1,9 @@
 """`swarm hw trial`: open-loop trials on the water, on the boat's own adapters.
 
-The runner drives any `swarm.core.boat.Hardware` (on the boat, `swarm.field.FieldHardware`: the servo
+The runner drives any `swarm.core.boat.Hardware` (on the boat, `swarm.roles.field.FieldHardware`: the servo
 switch card and the navigation input) through a trial plan (`vessel.analysis.trial_plan`), one tick
 at the plan's rate: it reads the navigation, checks the hardware, sends the plan's (n, alpha) and
-records both in the trial layout `swarm identify` reads (`swarm.trial_log`).
+records both in the trial layout `swarm identify` reads (`swarm.observe.trial_log`).
 
 It holds neutral between legs (the plan says so) and on any fault, and a fault ends the trial:
 
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarm.core.boat import Hardware
-from swarm.trial_log import TrialLog
+from swarm.observe.trial_log import TrialLog
 from vessel.analysis.trial_plan import TrialPlan, command_at
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, limit_inputs

@@ -23,12 +23,12 @@ import zenoh
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation
-from swarm import codec, keys
-from swarm.processes import STOP_SIGNALS, Child, Lifeline, port_is_free, terminate, wait_for_port
-from swarm.reach import DEFAULT_PORT, choose_port, connect_line
-from swarm.session import SessionOptions
+from swarm.runtime.processes import STOP_SIGNALS, Child, Lifeline, port_is_free, terminate, wait_for_port
+from swarm.runtime.reach import DEFAULT_PORT, choose_port, connect_line
+from swarm.runtime.session import SessionOptions
 from swarm.site import Site
 from swarm.site import load as load_site
+from swarm.wire import codec, keys
 from vessel.errors import InputError
 
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import zenoh
 
-from swarm.codec import MAX_PAYLOAD
+from swarm.wire.codec import MAX_PAYLOAD
 from vessel.errors import InputError
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"

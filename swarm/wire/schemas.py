@@ -17,7 +17,7 @@ import types
 import typing
 from typing import Any
 
-from swarm import codec
+from swarm.wire import codec
 
 NAMES: dict[type, str] = {
     codec.VesselState: "swarm.VesselState", codec.Telemetry: "swarm.Telemetry", codec.Alert: "swarm.Alert",
@@ -110,7 +110,7 @@ def _item(cls: type, fields: dict[str, dict[str, Any]] | None = None) -> dict[st
 
 
 _ACTUATORS = {name: prop for name, prop in _fields(codec.Act).items() if name in ("id", "tick", "n_rps", "alpha_rad")}
-# A lockstep world's tick as a recording keeps it (`swarm.bridge.truth_payload`): one message a tick.
+# A lockstep world's tick as a recording keeps it (`swarm.observe.bridge.truth_payload`): one message a tick.
 TRUTH_SCHEMA: dict[str, Any] = {
     "title": "swarm.WorldTruth", "type": "object",
     "description": "a lockstep world's tick: every vessel's true hull and actuators (the plant's), and the act it "
@@ -131,7 +131,7 @@ def schema_bytes(schema: dict[str, Any]) -> bytes:
     return json.dumps(schema, sort_keys=False).encode("utf-8")
 
 
-# The supervisor's answer on swarm/<fleet>/status (swarm.supervisor.Supervisor.status), as `swarm view`
+# The supervisor's answer on swarm/<fleet>/status (swarm.roles.supervisor.Supervisor.status), as `swarm view`
 # forwards it; a test holds it equal to the keys of a real answer.
 _NODE = {
     "id": {"type": "string"}, "kind": {"type": "string", "description": "vessel or leader"},

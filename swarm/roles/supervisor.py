@@ -7,14 +7,14 @@ saturation flags (on their rising edge), any two boats closer than the formation
 separation, each pair the traffic rule names (`traffic`: one vessel gives way to another boat, see
 `swarm.core.traffic`; the advisories go out on swarm/<fleet>/traffic), and each new version of
 the formation (`formation.version`: a repair after a loss, or a version applied by the operator;
-`formation.refused` for one it refused), which `swarm.versions` keeps; and a virtual leader that
+`formation.refused` for one it refused), which `swarm.roles.versions` keeps; and a virtual leader that
 is not where the fleet's plan time puts it (`plan.time`: one started without `--epoch`, which flies
 its plan again from t = 0; `swarm.core.plan_time`), checked every half second in real time.
 
 It is not in the control loop, but it is the one process that sees every boat: each sampling period
 it applies the traffic rule to the fresh states and publishes who gives way to whom. Without it the
 fleet flies on, each node running the rule for itself (`swarm.core.neighbours`). It checks a
-version the operator applies on a thread of its own (`swarm.versions.ApplyChecker`).
+version the operator applies on a thread of its own (`swarm.roles.versions.ApplyChecker`).
 
 The supervisor samples the fleet's states rather than taking each one (`sampling`: zenoh drops the
 rest as they arrive, before any Python runs): at most the formation's `telemetry_hz` per node, so a
@@ -46,16 +46,16 @@ from typing import Any
 import zenoh
 
 from formation_config.model import Formation
-from swarm import codec, keys
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.lost import LostHulls
 from swarm.core.plan_time import plan_time_problems
 from swarm.core.rejections import Rejections
 from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
-from swarm.keys import SUPERVISOR_ID
-from swarm.session import direct
-from swarm.versions import ApplyChecker, Versions
+from swarm.roles.versions import ApplyChecker, Versions
+from swarm.runtime.session import direct
+from swarm.wire import codec, keys
+from swarm.wire.keys import SUPERVISOR_ID
 from vessel.control.modes import Mode
 
 PLAN_CHECK_EVERY = 10  # ticks between checks of the leaders' plan time (every 0.5 s at 20 Hz)
@@ -170,7 +170,7 @@ class Supervisor:
         query.reply(keys.cmd(self.fleet, SUPERVISOR_ID), answer)
 
     def _answer_apply(self, payload: bytes) -> bytes:
-        """On the checker's thread (`swarm.versions.ApplyChecker`): one apply request checked and answered."""
+        """On the checker's thread (`swarm.roles.versions.ApplyChecker`): one apply request checked and answered."""
         states = {v.id: v.state.state for v in list(self.nodes.values())
                   if v.kind == "vessel" and v.alive and v.state is not None}
         answer, announcement = self.versions.apply(payload, states)

@@ -28,10 +28,10 @@ import zenoh
 from formation_config.instant import body_state
 from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
-from swarm import codec, keys
 from swarm.core.commands import refusal
 from swarm.core.plan_time import plan_time_of
-from swarm.session import direct, state_publisher, wait_for_tokens
+from swarm.runtime.session import direct, state_publisher, wait_for_tokens
+from swarm.wire import codec, keys
 from vessel.control.modes import Mode
 from vessel.errors import InputError
 from vessel.model.dynamics import BodyAcceleration, HullState

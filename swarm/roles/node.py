@@ -20,13 +20,13 @@ from typing import Any
 import zenoh
 
 from formation_config.model import Formation
-from swarm import keys
 from swarm.core.boat import Hardware
 from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
-from swarm.session import direct, state_publisher, tokens_seen, wait_for_tokens
+from swarm.runtime.session import direct, state_publisher, tokens_seen, wait_for_tokens
+from swarm.wire import keys
 
 PRESENT_WAIT_S = 2.0  # how long a rejoining node waits to hear each node of the fleet [s]
 

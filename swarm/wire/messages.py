@@ -1,4 +1,4 @@
-"""The messages of the wire (`swarm.codec` encodes, decodes and validates them): frozen dataclasses
+"""The messages of the wire (`swarm.wire.codec` encodes, decodes and validates them): frozen dataclasses
 in SI units and the global NED frame of DESIGN.md, and `flat`, a message as recordings keep it."""
 
 from __future__ import annotations
@@ -7,10 +7,41 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
-from swarm.core.traffic import Advisory
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, control_point_velocity
 from vessel.values import quick_init
+
+
+@dataclass(frozen=True, slots=True)
+class Advisory:
+    """`give_way` keeps clear of `stand_on`, whose CG state at time `t` (the time the state was
+    stamped with) was `state`, by `extra_m` more than the minimum separation (a lost hull's doubt;
+    0 for a boat that sends its states); the pair's predicted closest approach is `cpa_m` metres,
+    `cpa_in_s` seconds after t."""
+
+    give_way: str
+    stand_on: str
+    t: float
+    state: HullState
+    cpa_m: float
+    cpa_in_s: float
+    seq: int = 0  # the stand-on state's sequence number (its tick, in lockstep)
+    extra_m: float = 0.0
+    conflict: bool = True  # False: only near, for a boat already manoeuvring to steer round
+    by: str = "supervisor"  # who advised (not on the wire): the supervisor, or the boat's own "look-out"
+
+    def kinematics(self, now: float) -> PointKinematics:
+        """The stand-on boat's CG at `now`, carried on at constant velocity from `t`."""
+        s = self.state
+        vx, vy = velocity(s)
+        age = max(0.0, now - self.t)
+        return PointKinematics(s.x + vx * age, s.y + vy * age, vx, vy, 0.0, 0.0, s.theta, s.r)
+
+
+def velocity(state: HullState) -> tuple[float, float]:
+    """The CG's velocity over ground [m/s, NED] from the body rates (its point at distance 0)."""
+    return control_point_velocity(state, 0.0)
 
 
 @quick_init
@@ -70,7 +101,7 @@ class Alert:
 @quick_init
 @dataclass(frozen=True, slots=True)
 class FormationMessage:
-    """A formation as the supervisor serves and announces it (see swarm.codec's docstring, version 4)."""
+    """A formation as the supervisor serves and announces it (see swarm.wire.codec's docstring, version 4)."""
 
     fleet: str
     toml: str

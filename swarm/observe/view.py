@@ -1,7 +1,7 @@
 """`swarm view`: a fleet live, in Foxglove and in a plain browser.
 
 - A Foxglove WebSocket server (the Foxglove SDK's, subprotocol "foxglove.sdk.v1") with the channels
-  of a recording (`swarm.bridge`): every node's state, telemetry and alerts, the formation, the
+  of a recording (`swarm.observe.bridge`): every node's state, telemetry and alerts, the formation, the
   world's clock, the fleet's picture (scene, frame transform, geographic fixes, alert log), and the
   supervisor's status on swarm/<fleet>/status.
 - A small web page over HTTP, built in (no script from elsewhere): a chart of the hulls, control
@@ -31,12 +31,12 @@ import foxglove
 import zenoh
 
 from formation_config.model import Formation
-from swarm import codec, keys
-from swarm.bridge import Bridge, ChannelSpec, Out
-from swarm.reach import query_status
-from swarm.session import direct
+from swarm.observe.bridge import Bridge, ChannelSpec, Out
+from swarm.runtime.reach import query_status
+from swarm.runtime.session import direct
+from swarm.wire import codec, keys
 
-PAGE = resources.files("swarm").joinpath("static/view.html")
+PAGE = resources.files("swarm.observe").joinpath("static/view.html")
 QUEUE_LIMIT = 50_000  # samples waiting for the loop; beyond, the oldest go
 FORMATION_EVERY_S = 5.0
 

@@ -3,7 +3,7 @@ alert, the formation and the world's clock and truth of a fleet into MCAP, with 
 in Foxglove's own schemas (the simulation's nav and act keys are left out; the world writes its own
 series).
 
-The channels, their schemas and their log times are `swarm.bridge`'s: one channel per key with the
+The channels, their schemas and their log times are `swarm.observe.bridge`'s: one channel per key with the
 message as JSON (the decoded msgpack, `codec.flat`) and a JSON schema that names and types every
 field; a scene of hulls, control points, slots and leader links; a frame transform; a geographic
 fix per node where there is a geodetic origin; a log line per alert. Log time is the run's clock
@@ -49,9 +49,9 @@ import zenoh
 from mcap.writer import CompressionType, Writer
 
 from formation_config.model import Formation
-from swarm import codec, keys
-from swarm.bridge import Bridge, ChannelSpec, Out
-from swarm.session import direct
+from swarm.observe.bridge import Bridge, ChannelSpec, Out
+from swarm.runtime.session import direct
+from swarm.wire import codec, keys
 
 RECORDER_ID = "recorder"
 PROFILE = "x-usv-swarm"
@@ -119,7 +119,7 @@ class Recorder:
         """Lockstep: whether a state is of a tick the recording keeps (one whose tick is a multiple of
         `state_every`); a payload that is not a state is kept, for the decoder to count."""
         try:
-            seq = msgpack.unpackb(payload)[4]  # ["S", version, id, epoch, seq, ...] (swarm.codec)
+            seq = msgpack.unpackb(payload)[4]  # ["S", version, id, epoch, seq, ...] (swarm.wire.codec)
         except Exception:
             return True
         return type(seq) is not int or seq % self.state_every == 0

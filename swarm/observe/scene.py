@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from formation_config.model import Formation
-from swarm import codec
 from swarm.core.leaders import seen_leader
+from swarm.wire import codec
 from vessel.model.geometry import control_point
 from vessel.model.relation import desired_point
 

@@ -15,7 +15,7 @@
     swarm/<fleet>/view/log                   foxglove.Log              protobuf (one per alert)
     swarm/<fleet>/view/fix/<id>              foxglove.LocationFix      protobuf (with a geodetic origin)
 
-The JSON schemas come from the codec's dataclasses (`swarm.schemas`), Foxglove's from the Foxglove
+The JSON schemas come from the codec's dataclasses (`swarm.wire.schemas`), Foxglove's from the Foxglove
 SDK. Every channel's metadata names the fleet and the kind (and the id, for a node's own).
 
 Log times are on the run's clock. In lockstep that is simulated time: a state or telemetry of tick
@@ -40,8 +40,9 @@ from foxglove.messages import FrameTransform, LocationFix, Log, SceneUpdate
 from formation_config.fileformat import parse_formation
 from formation_config.live import replay
 from formation_config.model import Formation
-from swarm import codec, foxglove_scene, schemas
-from swarm.scene import KEEP_TICKS, Boat, FleetPicture
+from swarm.observe import foxglove_scene
+from swarm.observe.scene import KEEP_TICKS, Boat, FleetPicture
+from swarm.wire import codec, schemas
 
 NS = 1_000_000_000
 # Lockstep: a picture of tick k waits for every node's state of k (a leader's states can reach this

@@ -19,9 +19,9 @@ from typing import Any
 
 import zenoh
 
-from swarm import codec, keys
-from swarm.processes import free_port, port_is_free
-from swarm.session import DEFAULT_ENDPOINT
+from swarm.runtime.processes import free_port, port_is_free
+from swarm.runtime.session import DEFAULT_ENDPOINT
+from swarm.wire import codec, keys
 
 DEFAULT_PORT = int(DEFAULT_ENDPOINT.rsplit(":", 1)[1])
 CONNECT_ENV = "SWARM_CONNECT"

@@ -31,11 +31,11 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
-from swarm import codec, keys
-from swarm.keys import SUPERVISOR_ID
-from swarm.processes import STOP_SIGNALS
-from swarm.reach import endpoints_tried, query_status
-from swarm.session import direct, options_from_args
+from swarm.runtime.processes import STOP_SIGNALS
+from swarm.runtime.reach import endpoints_tried, query_status
+from swarm.runtime.session import direct, options_from_args
+from swarm.wire import codec, keys
+from swarm.wire.keys import SUPERVISOR_ID
 from vessel.errors import InputError
 
 SATURATION_WINDOW_S = 5.0

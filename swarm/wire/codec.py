@@ -40,23 +40,23 @@ from typing import Any
 
 import msgpack
 
-from swarm.core.traffic import Advisory
-from swarm.messages import CLEAR as CLEAR
-from swarm.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
-from swarm.messages import Ack as Ack
-from swarm.messages import Act as Act
-from swarm.messages import Alert as Alert
-from swarm.messages import Clock as Clock
-from swarm.messages import CommandMessage as CommandMessage
-from swarm.messages import FormationMessage as FormationMessage
-from swarm.messages import Message as Message
-from swarm.messages import Nav as Nav
-from swarm.messages import Telemetry as Telemetry
-from swarm.messages import Traffic as Traffic
-from swarm.messages import VesselState as VesselState
-from swarm.messages import WorldTruth as WorldTruth
-from swarm.messages import flat as flat
-from swarm.messages import recorded as recorded
+from swarm.wire.messages import CLEAR as CLEAR
+from swarm.wire.messages import NAN_PAIR as NAN_PAIR  # the messages, re-exported: callers name them codec.X
+from swarm.wire.messages import Ack as Ack
+from swarm.wire.messages import Act as Act
+from swarm.wire.messages import Advisory
+from swarm.wire.messages import Alert as Alert
+from swarm.wire.messages import Clock as Clock
+from swarm.wire.messages import CommandMessage as CommandMessage
+from swarm.wire.messages import FormationMessage as FormationMessage
+from swarm.wire.messages import Message as Message
+from swarm.wire.messages import Nav as Nav
+from swarm.wire.messages import Telemetry as Telemetry
+from swarm.wire.messages import Traffic as Traffic
+from swarm.wire.messages import VesselState as VesselState
+from swarm.wire.messages import WorldTruth as WorldTruth
+from swarm.wire.messages import flat as flat
+from swarm.wire.messages import recorded as recorded
 from vessel.control.modes import Command as CommandName
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError

@@ -33,9 +33,9 @@ import zenoh
 from formation_config.fileformat import parse_formation
 from formation_config.live import SWITCH_DELAY_S, LiveFormation, LogEntry
 from formation_config.model import Formation
-from swarm import codec, keys
-from swarm.keys import SUPERVISOR_ID
-from swarm.session import MAX_MESSAGE_BYTES, wait_for_tokens
+from swarm.runtime.session import MAX_MESSAGE_BYTES, wait_for_tokens
+from swarm.wire import codec, keys
+from swarm.wire.keys import SUPERVISOR_ID
 from vessel.errors import SwarmError
 from vessel.model.dynamics import HullState
 from vessel.model.geometry import control_point

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from swarm.output import write_atomically
+from swarm.commands.output import write_atomically
 from vessel.analysis.zero_dynamics import SOURCE_LABELS, Sweep
 
 _CLASS_COLOURS = {"unstable": "#d62728", "underdamped": "#ff7f0e", "critical": "#2ca02c",

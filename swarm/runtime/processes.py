@@ -32,7 +32,7 @@ from typing import IO, Any, Protocol
 
 import zenoh
 
-from swarm.session import SessionOptions
+from swarm.runtime.session import SessionOptions
 
 # SIGHUP too: a launcher or node run from a terminal or an ssh session that goes away gets it.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)

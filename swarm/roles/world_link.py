@@ -10,10 +10,10 @@ from typing import Any
 
 import zenoh
 
-from swarm import codec, keys
 from swarm.core.boat import HEALTHY, HardwareHealth, NavigationFix
 from swarm.core.bus import Settable
-from swarm.session import direct
+from swarm.runtime.session import direct
+from swarm.wire import codec, keys
 from vessel.model.propulsion import ActuatorCommand
 
 
