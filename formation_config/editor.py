@@ -26,6 +26,7 @@ from formation_config.repair import relation_from_geometry
 from formation_config.shapes import generate
 from formation_config.steady import NodeState, steady_at
 from vessel.errors import InputError
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.userfile import read_user_file
 
 
@@ -92,7 +93,7 @@ def _append(doc: TOMLDocument, key: str, entry: Mapping[str, Any]) -> None:
 
 
 def new_document(fleet: str, rate_hz: float = 20.0, shape: str | None = None, count: int = 0,
-                 spacing: float = 3.0, d_m: float = 2.0, speed_mps: float = 0.5) -> TOMLDocument:
+                 spacing: float = 3.0, d_m: float = DEFAULT_CONTROL_POINT_M, speed_mps: float = 0.5) -> TOMLDocument:
     """A new formation file: defaults written out, and a generated shape if asked for."""
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"Formation '{fleet}' (see docs/formation-format.md)."))

@@ -17,8 +17,10 @@ from typing import Any
 
 from formation_config.errors import FormationFileError
 from formation_config.model import (
+    LINK_LATENCY_S,
     LL,
     REPAIR_DELAY_S,
+    STALE_PERIODS,
     TELEMETRY_HZ,
     CheckSettings,
     Follow,
@@ -39,7 +41,7 @@ from vessel.model.hazards import Hazard
 from vessel.model.params import VesselParams, load_params, paper_boat
 from vessel.userfile import TomlReader, did_you_mean, parse_user_toml, read_user_file
 
-TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz")
+TOP_VALUES = ("fleet", "rate_hz", "repair_delay_s", "telemetry_hz", "stale_periods", "link_latency_s")
 TOP_TABLES = ("origin", "home", "fence", "defaults", "checks")
 TOP_KEYS = (*TOP_VALUES, *TOP_TABLES, "hazards", "leaders", "vessels")
 SETTING_KEYS = ("params", "d_m", "lambda_per_s", "phi_mps", "eta_mps2", "max_disturbance_n",
@@ -225,6 +227,11 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
         if rate > 0.0 and telemetry > rate:
             raise reader.fail("telemetry_hz", f"must be at most rate_hz ({rate:g} Hz): telemetry goes out on "
                               f"some of the ticks, not {telemetry:g} times a second.")
+    stale, latency = STALE_PERIODS, LINK_LATENCY_S
+    with reader.gather():
+        stale = reader.number(data, "stale_periods", "", STALE_PERIODS, greater_than=0.0, at_most=1000.0)
+    with reader.gather():
+        latency = reader.number(data, "link_latency_s", "", LINK_LATENCY_S, at_least=0.0, at_most=60.0)
     with reader.gather():
         origin = read_origin(reader, data)
     home, fence = None, None
@@ -268,7 +275,7 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
             vessels.append(Vessel(node_id, follow, settings))
     reader.finish()
     return Formation(fleet, rate, tuple(leaders), tuple(vessels), origin, checks, source, repair_delay,
-                     telemetry, fence, hazards)
+                     telemetry, fence, hazards, stale, latency)
 
 
 # The most a formation file holds: a fleet of small boats on one mesh, and what one announcement

@@ -116,6 +116,8 @@ class CheckSettings:
 
 REPAIR_DELAY_S = 3.0  # default of the file's `repair_delay_s` [s]
 TELEMETRY_HZ = 5.0  # default of the file's `telemetry_hz` [Hz]
+STALE_PERIODS = 3.0  # default of the file's `stale_periods`: a leader is stale after this many periods of silence
+LINK_LATENCY_S = 0.0  # default of the file's `link_latency_s`: the mesh's one-way latency bound [s]
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,6 +133,8 @@ class Formation:
     telemetry_hz: float = TELEMETRY_HZ  # telemetry rate, at most rate_hz (state goes at rate_hz)
     fence: Fence | None = None  # where the boats may go (`vessel.model.fence`); None: anywhere
     hazards: tuple[Hazard, ...] = ()  # what no boat may come near (`vessel.model.hazards`)
+    stale_periods: float = STALE_PERIODS  # a leader is stale after this many periods (rate_hz) of silence ...
+    link_latency_s: float = LINK_LATENCY_S  # ... beyond the mesh's one-way latency bound [s]
 
     @property
     def telemetry_every(self) -> int:

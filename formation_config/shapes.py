@@ -22,6 +22,7 @@ import math
 from typing import Any
 
 from vessel.errors import InputError
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 
 SHAPES = ("line-abreast", "column", "wedge", "diamond", "grid")
 REACH_SPACINGS = 2.2  # leaders farther than this many spacings from the control point are not used
@@ -108,7 +109,7 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
     return vessels
 
 
-def generate(shape: str, count: int, spacing: float = 3.0, d: float = 2.0,
+def generate(shape: str, count: int, spacing: float = 3.0, d: float = DEFAULT_CONTROL_POINT_M,
              speed: float = 0.5) -> dict[str, Any]:
     """A formation document (plain data in the file layout) for `count` vessels in `shape`."""
     points = layout(shape, count, spacing)

@@ -19,6 +19,7 @@ import numpy as np
 
 from vessel.control.gains import corner_params, worst_corner
 from vessel.model.dynamics import BodyAcceleration, BodyForces, HullState, body_acceleration, rk4_step
+from vessel.model.geometry import DEFAULT_CONTROL_POINT_M
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand, forces_from_inputs
 from vessel.values import quick_init
@@ -27,7 +28,7 @@ Perturbation = Literal["worst", "random", "nominal"]
 
 
 def plant_params(nominal: VesselParams, perturbation: Perturbation, rng: np.random.Generator,
-                 d: float = 2.0) -> VesselParams:
+                 d: float = DEFAULT_CONTROL_POINT_M) -> VesselParams:
     """The true hull for a run."""
     if perturbation == "nominal":
         return nominal

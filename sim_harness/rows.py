@@ -16,7 +16,9 @@ from vessel.model.prediction import predict
 from vessel.model.relation import desired_or_nearest
 
 NAN2 = (math.nan, math.nan)
-STALE_S = 1.0  # real time: a leader state older than this at the follower's time is not used
+# Real time: a leader state older than this at the follower's time is not used. Not the node's rule
+# (`Freshness.of_formation`, some periods): a recording samples the states at the telemetry rate.
+STALE_S = 1.0
 
 
 def _num(x: Any) -> float:

@@ -26,7 +26,6 @@ At the end the world writes `series.npz` and `metrics.json` into its output fold
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import threading
@@ -47,7 +46,7 @@ from sim_harness.world_events import WORLD_ID, WorldEvents
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
 from swarm.roles.leader import CLOCK_EVERY_TICKS
-from swarm.runtime.session import direct
+from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
@@ -130,7 +129,7 @@ class WorldProcess(WorldEvents):
         self._alive: set[str] = set()
         self._event = threading.Event()
         self._need: tuple[int, int] = (-1, 0)  # (tick, acts): the world's loop waits for that many acts of that tick
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self.rejected = 0
         self.completed_ticks = 0
         self.loop_wall_s = 0.0
@@ -147,13 +146,14 @@ class WorldProcess(WorldEvents):
         self._truth = s.declare_publisher(keys.world_truth(f), congestion_control=block)
         self._alerts = s.declare_publisher(keys.alert(f, WORLD_ID))
         self._traffic_pub = s.declare_publisher(keys.traffic(f), congestion_control=block)
-        self._declared += [*self._nav.values(), self._clock, self._alerts, self._truth, self._traffic_pub]
-        self._declared.append(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
+        for item in (*self._nav.values(), self._clock, self._alerts, self._truth, self._traffic_pub):
+            self._declared.add(item)
+        self._declared.add(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
         if self.clock_mode == "realtime":  # leader ages, and the records of a boat whose acts carry none
-            self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
-        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
+            self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
+        self._declared.add(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
-        self._declared.append(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
+        self._declared.add(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
 
     def _on_act(self, sample: zenoh.Sample) -> None:
         parts = str(sample.key_expr).split("/")
@@ -206,10 +206,7 @@ class WorldProcess(WorldEvents):
             else:
                 self._run(stop)
         finally:
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
-            self._declared.clear()
+            self._declared.close()
 
     def _run(self, stop: threading.Event) -> None:
         f = self.scenario.formation

@@ -232,7 +232,8 @@ def test_set_help_lists_every_key_of_the_examples_and_the_documented_file(capsys
         if line.startswith("  ") and ": " in line:
             title, keys = line.strip().split(": ", 1)
             groups[title] = set(keys.split(", "))
-    assert lines[1] == "  fleet=..., rate_hz=..., repair_delay_s=..., telemetry_hz=..."
+    assert lines[1] == ("  fleet=..., rate_hz=..., repair_delay_s=..., telemetry_hz=..., stale_periods=..., "
+                        "link_latency_s=...")
     assert {f'ID.KEY of a leader, trajectory = "{kind}"' for kind in ("line", "circle", "zigzag",
                                                                        "waypoints")} <= set(groups)
     documented = Path(__file__).resolve().parents[1] / "docs" / "formation-format.md"

@@ -237,3 +237,30 @@ def test_a_state_stamped_a_day_ahead_goes_stale_by_its_arrival_once_its_sender_i
                                    BodyAcceleration(0.0, 0.0, 0.0), "formation")
     near.received, near.received_wall = 10.0, 1000.0
     assert near.age(10.1, 1000.1) == 0.0 and near.age(10.5, 1000.5) == pytest.approx(0.2)
+
+
+def test_the_staleness_rule_has_one_home_the_formation_file_and_a_node_may_override_it():
+    """`stale_periods` and `link_latency_s` of the file reach every node core and the supervisor
+    (which counts its sampling periods); `swarm vessel run --stale-periods` overrides them for one
+    node; a bad value is refused naming the key."""
+    import argparse
+
+    from swarm.commands.nodes import _freshness
+    from swarm.roles.supervisor import Supervisor
+    from tests.formations import with_changes
+    from vessel.errors import InputError
+
+    f = formation(with_changes(base(), stale_periods=6.0, link_latency_s=0.05), "lossy.toml")
+    assert (f.stale_periods, f.link_latency_s) == (6.0, 0.05)
+    core = NodeCore(f, "F1", LocalHull(f.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), LoopbackBus())
+    assert core.freshness.stale_after_s == pytest.approx(6 * 0.05 + 0.05)
+    sup = Supervisor(None, f, "")  # type: ignore[arg-type]
+    assert sup.stale_bound_s == pytest.approx(6 * f.telemetry_every * 0.05 + 0.05)
+    args = argparse.Namespace(stale_periods=4.0, link_latency=None, age_from="sender")
+    assert _freshness(args, f).stale_after_s == pytest.approx(4 * 0.05 + 0.05)
+    plain = NodeCore(F, "F1", LocalHull(F.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), LoopbackBus())
+    assert plain.freshness.stale_after_s == pytest.approx(3 * 0.05)  # the default: 3 periods, no latency
+    with pytest.raises(InputError, match="stale_periods"):
+        formation(with_changes(base(), stale_periods=0.0), "bad.toml")
+    with pytest.raises(InputError, match="link_latency_s"):
+        formation(with_changes(base(), link_latency_s=-1.0), "bad.toml")

@@ -85,9 +85,10 @@ def _load_checked(path: str) -> tuple[Formation, str]:
 
 
 def _freshness(args: argparse.Namespace, formation: Formation) -> Freshness:
-    if args.stale_periods <= 0 or args.link_latency < 0:
+    """The file's staleness rule, with what the command line overrides."""
+    if (args.stale_periods is not None and args.stale_periods <= 0) or (args.link_latency or 0.0) < 0:
         raise InputError("--stale-periods must be above 0 and --link-latency at least 0")
-    return Freshness.of(1.0 / formation.rate_hz, args.stale_periods, args.link_latency, age_from=args.age_from)
+    return Freshness.of_formation(formation, args.stale_periods, args.link_latency, age_from=args.age_from)
 
 
 def fleet_of(args: argparse.Namespace) -> str:
@@ -117,11 +118,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vrun.add_argument("--rejoin", action="store_true",
                       help="the boat's computer came back: take the free slot the join rule gives")
     links = vrun.add_argument_group("leader links")
-    links.add_argument("--stale-periods", type=float, default=3.0,
-                       help="a leader is stale after this many periods with no news (default 3; on a lossy "
-                       "link enough that so many losses in a row are rare: 6 for 20 %% loss)")
-    links.add_argument("--link-latency", type=float, default=0.0, metavar="S",
-                       help="the one-way latency bound of the mesh [s], added to the staleness bound (default 0)")
+    links.add_argument("--stale-periods", type=float,
+                       help="a leader is stale after this many periods with no news (default: the file's "
+                       "stale_periods, 3 unless it says; on a lossy link enough that so many losses in a row are "
+                       "rare: 6 for 20 %% loss)")
+    links.add_argument("--link-latency", type=float, metavar="S",
+                       help="the one-way latency bound of the mesh [s], added to the staleness bound (default: the "
+                       "file's link_latency_s, 0 unless it says)")
     links.add_argument("--age-from", choices=("sender", "arrival"), default="sender",
                        help="age leader states from their sender time (default) or, uncompensated, "
                        "from their arrival")

@@ -25,6 +25,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 from formation_config.instant import Reference
+from formation_config.model import Formation
 from formation_config.references import advanced, from_numbers
 from formation_config.references import kinematics as ref_kinematics
 from swarm.core.flood import StateGate
@@ -83,6 +84,14 @@ class Freshness:
         bound `link_latency_s`; fresh again after as long (unless `fresh_hold_s` says otherwise)."""
         bound = stale_periods * period_s + link_latency_s
         return cls(bound, bound if fresh_hold_s is None else fresh_hold_s, age_from)
+
+    @classmethod
+    def of_formation(cls, formation: Formation, stale_periods: float | None = None,
+                     link_latency_s: float | None = None, age_from: str = "sender") -> Freshness:
+        """The formation file's rule (`stale_periods` of its rate, `link_latency_s`), where not
+        overridden here (a node's command line)."""
+        return cls.of(1.0 / formation.rate_hz, formation.stale_periods if stale_periods is None else stale_periods,
+                      formation.link_latency_s if link_latency_s is None else link_latency_s, age_from=age_from)
 
 
 def stale_periods_for_loss(loss: float, per_tick: float = 1e-4, least: float = 3.0) -> float:

@@ -6,7 +6,7 @@ controller -> (n, alpha), limits applied once by the stack -> hardware -> publis
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
 `Hardware` (`swarm.core.boat`). Bus callbacks only store; a bad payload is counted and dropped. A
 leader's age is the synchronised clock now minus its state's sender time, and it is predicted over
-that age; it is stale past `stale_periods` periods plus the link's latency bound, or when its
+that age; it is stale past the file's `stale_periods` periods plus its `link_latency_s`, or when its
 presence has gone, and fresh again after a hold (`swarm.core.leaders`). States are accepted by
 `swarm.core.sequence`'s rule. Commands wait in a bounded queue (`swarm.core.commands`) and take
 effect one a tick. Alerts are raised once per cause, not once per tick. The node keeps its place in
@@ -65,24 +65,22 @@ class NodeCore:
     """One follower's node. `clock` is monotonic seconds (injectable for tests)."""
 
     def __init__(self, formation: Formation, vessel_id: str, hardware: Hardware, bus: Bus,
-                 clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
-                 auto_start: bool = False, control: ControlOptions = ControlOptions(),
-                 wall_clock: Callable[[], float] = time.time, freshness: Freshness | None = None,
-                 rejoin: bool = False) -> None:
+                 clock: Callable[[], float] = time.monotonic, auto_start: bool = False,
+                 control: ControlOptions = ControlOptions(), wall_clock: Callable[[], float] = time.time,
+                 freshness: Freshness | None = None, rejoin: bool = False) -> None:
         self.formation = formation
         self.wall_clock = wall_clock  # the synchronised clock that senders stamp their states with
         self.vessel_id = vessel_id
         self.hardware = hardware
         self.bus = bus
         self.clock = clock
-        self.stale_periods = stale_periods
         self.auto_start = auto_start
         self.counters = NodeCounters()
         self.rejections = Rejections()  # undecodable payloads, told as `input.rejected` (swarm.core.rejections)
         self.floods = Rejections()  # ... and payloads dropped undecoded beyond a key's budget, as `input.flood`
         self.vessel = formation.vessel(vessel_id)
         self.period = 1.0 / formation.rate_hz
-        self.freshness = freshness or Freshness.of(self.period, stale_periods)
+        self.freshness = freshness or Freshness.of_formation(formation)  # the file's, unless given
         self._measured_at: float | None = None  # the synchronised time of this tick's navigation
         self.rejoin = rejoin  # a boat whose computer came back: it takes the slot the join rule gives
         self._control = control

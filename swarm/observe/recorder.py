@@ -36,13 +36,12 @@ a clean stop (SIGINT/SIGTERM) writes what is queued, then the summary and index.
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from collections import deque
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import IO, Any
+from typing import IO
 
 import msgpack
 import zenoh
@@ -50,7 +49,7 @@ from mcap.writer import CompressionType, Writer
 
 from formation_config.model import Formation
 from swarm.observe.bridge import Bridge, ChannelSpec, Out
-from swarm.runtime.session import direct
+from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 
 RECORDER_ID = "recorder"
@@ -82,7 +81,7 @@ class Recorder:
         self._channels: dict[str, int] = {}
         self._inbox: deque[tuple[str, bytes, int]] = deque(maxlen=QUEUE_LIMIT)
         self._arrived = threading.Event()
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self.count = 0
         self.rejected = 0
         self.sampled_out = 0  # lockstep: states of ticks between the picture's, dropped on arrival
@@ -158,7 +157,7 @@ class Recorder:
             return
         for leader in sorted(self.bridge.leader_ids - self._leaders_followed):
             self._leaders_followed.add(leader)
-            self._declared.append(self.session.declare_subscriber(keys.state(self.fleet, leader),
+            self._declared.add(self.session.declare_subscriber(keys.state(self.fleet, leader),
                                                                   direct(self._on_sample)))
 
     def _write(self, outs: list[Out], arrived: int) -> None:
@@ -175,11 +174,11 @@ class Recorder:
         else:
             wanted = (keys.all_vessel_keys(f),)
         for key in (*wanted, keys.formation(f), keys.sim_clock(f)):
-            self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
+            self._declared.add(self.session.declare_subscriber(key, direct(self._on_sample)))
         if self.states_from_truth:
             self._leaders_followed = set()
             self._follow_leaders()
-        self._declared.append(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
+        self._declared.add(self.session.liveliness().declare_token(keys.alive(self.fleet, RECORDER_ID)))
 
     def _fetch_formation(self) -> None:
         """The supervisor's put may have gone before this recorder subscribed: ask for it."""
@@ -205,9 +204,7 @@ class Recorder:
                     self._fetch_formation()
                     next_fetch = time.monotonic() + 0.2
         finally:
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
+            self._declared.close()
             self._write_queued()
             self._write(self.bridge.flush(), time.time_ns())
             self.writer.finish()

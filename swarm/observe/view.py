@@ -33,7 +33,7 @@ import zenoh
 from formation_config.model import Formation
 from swarm.observe.bridge import Bridge, ChannelSpec, Out
 from swarm.runtime.reach import query_status
-from swarm.runtime.session import direct
+from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 
 PAGE = resources.files("swarm.observe").joinpath("static/view.html")
@@ -90,7 +90,7 @@ class View:
         self._queue: deque[tuple[str, bytes]] = deque(maxlen=QUEUE_LIMIT)
         self._telemetry: dict[str, bytes] = {}
         self._lock = threading.Lock()
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self._channels: dict[str, foxglove.Channel] = {}
         self._formation_sent = 0.0
         self.rejected = 0
@@ -122,7 +122,7 @@ class View:
         threading.Thread(target=self.http.serve_forever, kwargs={"poll_interval": 0.2}, daemon=True).start()
         f = self.fleet
         for key in (f"swarm/{f}/vessel/**", keys.formation(f), keys.sim_clock(f)):
-            self._declared.append(self.session.declare_subscriber(key, direct(self._on_sample)))
+            self._declared.add(self.session.declare_subscriber(key, direct(self._on_sample)))
         self._send_formation()
         http_host = f"[{self.host}]" if ":" in self.host else self.host
         print(f"foxglove: ws://{http_host}:{self.server.port}", flush=True)
@@ -205,9 +205,7 @@ class View:
             while not stop.wait(1.0 / self.rate_hz):
                 self.step()
         finally:
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
+            self._declared.close()
             self.http.shutdown()
             self.http.server_close()
             self.server.stop()

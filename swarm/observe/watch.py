@@ -33,7 +33,7 @@ from rich.table import Table
 
 from swarm.runtime.processes import STOP_SIGNALS
 from swarm.runtime.reach import endpoints_tried, query_status
-from swarm.runtime.session import direct, options_from_args
+from swarm.runtime.session import Declared, direct, options_from_args
 from swarm.wire import codec, keys
 from swarm.wire.keys import SUPERVISOR_ID
 from vessel.errors import InputError
@@ -64,17 +64,15 @@ class FleetWatch:
         self.seen: dict[str, Seen] = {}
         self.frames = 0
         self._lock = threading.Lock()
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
 
     def start(self) -> None:
         s, f = self.session, self.fleet
-        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
-        self._declared.append(s.declare_subscriber(keys.all_alerts(f), direct(self._on_alert)))
+        self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
+        self._declared.add(s.declare_subscriber(keys.all_alerts(f), direct(self._on_alert)))
 
     def close(self) -> None:
-        for item in reversed(self._declared):
-            item.undeclare()
-        self._declared.clear()
+        self._declared.close()
 
     def _on_telemetry(self, sample: zenoh.Sample) -> None:
         node_id = keys.id_from_key(str(sample.key_expr))

@@ -16,12 +16,10 @@ not move and mode idle. A later `start` resumes the path from there.
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import zenoh
 
@@ -30,7 +28,7 @@ from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from swarm.core.commands import refusal
 from swarm.core.plan_time import plan_time_of
-from swarm.runtime.session import direct, state_publisher, wait_for_tokens
+from swarm.runtime.session import Declared, direct, state_publisher, wait_for_tokens
 from swarm.wire import codec, keys
 from vessel.control.modes import Mode
 from vessel.errors import InputError
@@ -85,7 +83,7 @@ class LeaderNode:
         self.period = 1.0 / self.formation.rate_hz
         if self.epoch_wall is None and not self.held:
             self.epoch_wall = self.wall()
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self._seq = 0
         self.session_epoch = codec.new_epoch()  # this process's session number, in every state
         self.held_t = 0.0  # the trajectory time [s] where the leader holds while epoch_wall is None
@@ -100,11 +98,11 @@ class LeaderNode:
         self._clock_latest = -1
         self._clock_event = threading.Event()
         if lockstep:
-            self._declared.append(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
+            self._declared.add(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
         self._pub = state_publisher(self.session, keys.state(f, me), lockstep)
-        self._declared.append(self._pub)
-        self._declared.append(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
-        self._declared.append(self.session.liveliness().declare_token(keys.alive(f, me)))
+        self._declared.add(self._pub)
+        self._declared.add(self.session.declare_queryable(keys.cmd(f, me), self._on_command))
+        self._declared.add(self.session.liveliness().declare_token(keys.alive(f, me)))
 
     def _join_plan_time(self) -> None:
         """Take the fleet's plan time from another moving virtual leader, if one is heard within
@@ -126,13 +124,10 @@ class LeaderNode:
                 heard.append(msg)
                 got.set()
 
-        subs = [self.session.declare_subscriber(keys.state(self.formation.fleet, x), on_state) for x in others]
-        try:
+        with Declared() as declared:
+            for x in others:
+                declared.add(self.session.declare_subscriber(keys.state(self.formation.fleet, x), on_state))
             got.wait(self.join_wait_s)
-        finally:
-            for sub in subs:
-                with contextlib.suppress(Exception):
-                    sub.undeclare()
         if heard:
             msg = heard[0]
             tau = plan_time_of(others[msg.id], msg.state.x, msg.state.y)
@@ -232,10 +227,7 @@ class LeaderNode:
                     done += 1
                     self._pub.put(codec.encode(self.state_at(done * self.period, seq=done)))
         finally:
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
-            self._declared.clear()
+            self._declared.close()
 
     def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
         next_time = time.monotonic()
@@ -251,7 +243,4 @@ class LeaderNode:
                 elif delay > 0:
                     stop.wait(delay)
         finally:
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
-            self._declared.clear()
+            self._declared.close()

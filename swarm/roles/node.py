@@ -25,7 +25,7 @@ from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
-from swarm.runtime.session import direct, state_publisher, tokens_seen, wait_for_tokens
+from swarm.runtime.session import Declared, direct, state_publisher, tokens_seen, wait_for_tokens
 from swarm.wire import keys
 
 PRESENT_WAIT_S = 2.0  # how long a rejoining node waits to hear each node of the fleet [s]
@@ -43,7 +43,7 @@ class ZenohBus:
         self.fleet = fleet
         self.vessel_id = vessel_id
         self.subscribed_keys: list[str] = []
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self._states: dict[str, Any] = {}  # leader id -> its state subscriber
         self._sink: NodeSink | None = None
         self._pub_state: Any = None
@@ -64,19 +64,19 @@ class ZenohBus:
             payload = query.payload.to_bytes() if query.payload is not None else b""
             query.reply(keys.cmd(f, me), sink.on_command(payload))
 
-        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
-        self._declared.append(s.declare_subscriber(keys.formation(f), direct(
+        self._declared.add(s.liveliness().declare_subscriber(keys.all_alive(f), on_alive, history=True))
+        self._declared.add(s.declare_subscriber(keys.formation(f), direct(
             lambda sample: sink.on_formation(sample.payload.to_bytes()))))
-        self._declared.append(s.declare_subscriber(keys.traffic(f), direct(
+        self._declared.add(s.declare_subscriber(keys.traffic(f), direct(
             lambda sample: sink.on_traffic(sample.payload.to_bytes()))))
         if not self.lockstep:  # the boats it does not follow (swarm.core.neighbours); the world's rule in lockstep
-            self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry_for(sink))))
-        self._declared.append(s.declare_queryable(keys.cmd(f, me), on_command))
-        self._pub_state = state_publisher(s, keys.state(f, me), self.lockstep)
-        self._pub_telemetry = s.declare_publisher(keys.telemetry(f, me))
-        self._pub_alert = s.declare_publisher(keys.alert(f, me), congestion_control=zenoh.CongestionControl.BLOCK)
-        self._declared += [self._pub_state, self._pub_telemetry, self._pub_alert]
-        self._declared.append(s.liveliness().declare_token(keys.alive(f, me)))
+            self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry_for(sink))))
+        self._declared.add(s.declare_queryable(keys.cmd(f, me), on_command))
+        self._pub_state = self._declared.add(state_publisher(s, keys.state(f, me), self.lockstep))
+        self._pub_telemetry = self._declared.add(s.declare_publisher(keys.telemetry(f, me)))
+        self._pub_alert = self._declared.add(s.declare_publisher(keys.alert(f, me),
+                                                                 congestion_control=zenoh.CongestionControl.BLOCK))
+        self._declared.add(s.liveliness().declare_token(keys.alive(f, me)))
 
     def follow(self, leader_ids: tuple[str, ...]) -> None:
         assert self._sink is not None, "open the bus first"
@@ -127,22 +127,22 @@ class ZenohBus:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)
 
     def close(self) -> None:
-        for item in [*self._states.values(), *reversed(self._declared)]:
-            with contextlib.suppress(Exception):  # already gone with the session
-                item.undeclare()
-        self._declared.clear()
+        with Declared() as states:  # the leaders' subscribers first, then the rest (already gone with a closed session)
+            for sub in self._states.values():
+                states.add(sub)
         self._states.clear()
+        self._declared.close()
 
 
 class VesselNode(NodeCore):
     """One follower on Zenoh: the node core on a `ZenohBus`. `clock` is monotonic seconds."""
 
     def __init__(self, session: zenoh.Session, formation: Formation, vessel_id: str, hardware: Hardware,
-                 clock: Callable[[], float] = time.monotonic, stale_periods: float = 3.0,
-                 auto_start: bool = False, control: ControlOptions = ControlOptions(),
+                 clock: Callable[[], float] = time.monotonic, auto_start: bool = False,
+                 control: ControlOptions = ControlOptions(),
                  freshness: Freshness | None = None, rejoin: bool = False) -> None:
         self.zenoh_bus = ZenohBus(session, formation.fleet, vessel_id)
-        super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, stale_periods, auto_start, control,
+        super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, auto_start, control,
                          freshness=freshness, rejoin=rejoin)
 
     @property

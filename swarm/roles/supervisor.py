@@ -53,7 +53,7 @@ from swarm.core.rejections import Rejections
 from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
 from swarm.roles.versions import ApplyChecker, Versions
-from swarm.runtime.session import direct
+from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 from swarm.wire.keys import SUPERVISOR_ID
 from vessel.control.modes import Mode
@@ -99,7 +99,7 @@ class Supervisor:
     session: zenoh.Session
     formation: Formation
     formation_text: str
-    stale_periods: float = 3.0
+    stale_periods: float | None = None  # sampling periods of silence after which a state is stale (None: the file's)
     clock: Callable[[], float] = time.monotonic
     wall_clock: Callable[[], float] = time.time
     traffic_advice: bool = True  # False: a lockstep world gives the advisories, tick by tick (sim_harness.world)
@@ -110,6 +110,8 @@ class Supervisor:
         self.fleet = f.fleet
         self.period = 1.0 / f.rate_hz
         self.sample_period = f.telemetry_every * self.period  # states come at most this often (`sampling`)
+        periods = f.stale_periods if self.stale_periods is None else self.stale_periods
+        self.stale_bound_s = periods * self.sample_period + f.link_latency_s
         self.nodes: dict[str, NodeView] = {n.id: NodeView(n.id, "leader") for n in f.leaders}
         for v in f.vessels:
             self.nodes[v.id] = NodeView(v.id, "vessel", v.follow.leaders)
@@ -117,7 +119,7 @@ class Supervisor:
             view.gate = SequenceGate(self.period)
         self.rejected = 0
         self.rejections = Rejections()  # the undecodable payloads, by key, told at most once a while
-        self._declared: list[Any] = []
+        self._declared = Declared()  # undeclared together at the end
         self._close_pairs: set[tuple[str, str]] = set()
         self.published_alerts: deque[codec.Alert] = deque(maxlen=ALERTS_KEPT)
         self._me = NodeView(SUPERVISOR_ID, "supervisor")  # where the supervisor's own alerts are kept
@@ -136,23 +138,23 @@ class Supervisor:
         s, f = self.session, self.fleet
         self._pub_alert = s.declare_publisher(keys.alert(f, SUPERVISOR_ID),
                                               congestion_control=zenoh.CongestionControl.BLOCK)
-        self._declared.append(self._pub_alert)
+        self._declared.add(self._pub_alert)
         self._pub_traffic = s.declare_publisher(keys.traffic(f), congestion_control=zenoh.CongestionControl.BLOCK)
-        self._declared.append(self._pub_traffic)
-        self._declared.append(s.declare_queryable(keys.formation(f), self._on_formation_query))
+        self._declared.add(self._pub_traffic)
+        self._declared.add(s.declare_queryable(keys.formation(f), self._on_formation_query))
         self.checker.start()
-        self._declared.append(s.declare_queryable(keys.formation_apply(f), self.checker.on_query))
-        self._declared.append(s.declare_queryable(keys.status(f), self._on_status_query))
-        self._declared.append(s.declare_queryable(keys.cmd(f, SUPERVISOR_ID), self._on_command))
+        self._declared.add(s.declare_queryable(keys.formation_apply(f), self.checker.on_query))
+        self._declared.add(s.declare_queryable(keys.status(f), self._on_status_query))
+        self._declared.add(s.declare_queryable(keys.cmd(f, SUPERVISOR_ID), self._on_command))
         # Direct callbacks: they decode and store, nothing more (no Python thread per message).
         if self.lockstep:
-            self._declared.append(s.declare_subscriber(keys.world_truth(f), direct(self._on_truth)))
+            self._declared.add(s.declare_subscriber(keys.world_truth(f), direct(self._on_truth)))
         else:
-            self._declared.append(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
-        self._declared.append(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
-        self._declared.append(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
+            self._declared.add(s.declare_subscriber(keys.all_states(f), direct(self._on_state)))
+        self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
+        self._declared.add(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
                                                                 history=True))
-        self._declared.append(s.liveliness().declare_token(keys.alive(f, SUPERVISOR_ID)))
+        self._declared.add(s.liveliness().declare_token(keys.alive(f, SUPERVISOR_ID)))
         s.put(keys.formation(f), self._payload, congestion_control=zenoh.CongestionControl.BLOCK)
 
     # --- callbacks: decode, store ---------------------------------------------------------------
@@ -263,7 +265,7 @@ class Supervisor:
 
     def tick(self) -> None:
         now = self.clock()
-        bound = self.stale_periods * self.sample_period
+        bound = self.stale_bound_s
         for view in self.nodes.values():
             stale = view.state is not None and now - view.received > bound
             if stale and not view.stale:
@@ -381,7 +383,4 @@ class Supervisor:
         finally:
             self._closing = True
             self.checker.close()
-            for item in reversed(self._declared):
-                with contextlib.suppress(Exception):
-                    item.undeclare()
-            self._declared.clear()
+            self._declared.close()

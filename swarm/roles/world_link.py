@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import threading
 from collections.abc import Callable
 from dataclasses import replace
@@ -12,7 +11,7 @@ import zenoh
 
 from swarm.core.boat import HEALTHY, HardwareHealth, NavigationFix
 from swarm.core.bus import Settable
-from swarm.runtime.session import direct
+from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 from vessel.model.propulsion import ActuatorCommand
 
@@ -35,9 +34,10 @@ class WorldLink:
         self._notify: list[Settable] = [self.arrived]
         self._tick = 0
         self._record: codec.Act | None = None
-        self._sub = session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav))
-        self._pub = session.declare_publisher(keys.sim_act(fleet, vessel_id),
-                                              congestion_control=zenoh.CongestionControl.BLOCK)
+        self._declared = Declared()
+        self._declared.add(session.declare_subscriber(keys.sim_nav(fleet, vessel_id), direct(self._on_nav)))
+        self._pub = self._declared.add(session.declare_publisher(keys.sim_act(fleet, vessel_id),
+                                                                 congestion_control=zenoh.CongestionControl.BLOCK))
 
     def _on_nav(self, sample: Any) -> None:
         try:
@@ -88,6 +88,4 @@ class WorldLink:
         return HEALTHY
 
     def close(self) -> None:
-        for item in (self._sub, self._pub):
-            with contextlib.suppress(Exception):
-                item.undeclare()
+        self._declared.close()

@@ -25,7 +25,7 @@ from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation
 from swarm.runtime.processes import STOP_SIGNALS, Child, Lifeline, port_is_free, terminate, wait_for_port
 from swarm.runtime.reach import DEFAULT_PORT, choose_port, connect_line
-from swarm.runtime.session import SessionOptions
+from swarm.runtime.session import Declared, SessionOptions
 from swarm.site import Site
 from swarm.site import load as load_site
 from swarm.wire import codec, keys
@@ -153,7 +153,8 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 assert isinstance(msg, codec.Telemetry)
                 latest[msg.id] = msg
 
-            sub = session.declare_subscriber(keys.all_telemetry(fleet.formation.fleet), on_telemetry)
+            declared = Declared()
+            declared.add(session.declare_subscriber(keys.all_telemetry(fleet.formation.fleet), on_telemetry))
             where = f"the site {args.site}" if args.site else endpoint
             print(f"fleet '{fleet.formation.fleet}' up on {where}: "
                   f"{', '.join(c.name for c in fleet.children)}; Ctrl-C stops", flush=True)
@@ -174,7 +175,7 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 print(f"t+{elapsed:5.0f} s  " + ("; ".join(parts) or "waiting"), flush=True)
                 if args.duration is not None and time.monotonic() - started >= args.duration:
                     break
-            sub.undeclare()
+            declared.close()
     finally:
         killed = fleet.stop()
         lifeline.close()

@@ -11,11 +11,12 @@ callbacks hangs the interpreter at exit).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeVar
 
 import zenoh
 
@@ -171,6 +172,38 @@ def state_publisher(session: zenoh.Session, key: str, lockstep: bool = False) ->
     return session.declare_publisher(key, express=True, reliability=zenoh.Reliability.BEST_EFFORT)
 
 
+class Undeclarable(Protocol):
+    def undeclare(self) -> None: ...
+
+
+T = TypeVar("T", bound=Undeclarable)
+
+
+class Declared:
+    """What one process role declared on its session (publishers, subscribers, queryables, tokens),
+    undeclared together, newest first, by `close` or at the end of a `with` block. A session closed
+    first has undeclared them already: what it refuses then is let go."""
+
+    def __init__(self) -> None:
+        self._items: list[Undeclarable] = []
+
+    def add(self, item: T) -> T:
+        self._items.append(item)
+        return item
+
+    def close(self) -> None:
+        items, self._items = self._items, []
+        for item in reversed(items):
+            with contextlib.suppress(Exception):
+                item.undeclare()
+
+    def __enter__(self) -> Declared:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
 def wait_for_tokens(session: zenoh.Session, token_keys: list[str], stop: Any, timeout_s: float = 30.0) -> bool:
     """Block until every liveliness token in `token_keys` is seen (or `stop` is set, or the timeout).
 
@@ -193,16 +226,14 @@ def tokens_seen(session: zenoh.Session, token_keys: list[str], stop: Any, timeou
             seen.add(str(sample.key_expr))
             event.set()
 
-    subs = [session.liveliness().declare_subscriber(k, on_token, history=True) for k in token_keys]
-    deadline = time.monotonic() + timeout_s
-    try:
+    with Declared() as declared:
+        for k in token_keys:
+            declared.add(session.liveliness().declare_subscriber(k, on_token, history=True))
+        deadline = time.monotonic() + timeout_s
         while not set(token_keys) <= seen and time.monotonic() < deadline and not stop.is_set():
             event.wait(0.05)
             event.clear()
         return set(seen)
-    finally:
-        for sub in subs:
-            sub.undeclare()
 
 
 def add_zenoh_arguments(parser: argparse.ArgumentParser,
