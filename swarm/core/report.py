@@ -58,17 +58,19 @@ def telemetry(vessel_id: str, number: int, tel: TickReport, ages: dict[str, floa
     w = tel.disturbance
     s = None if fix is None else fix.state
     return codec.Telemetry(
-        vessel_id, number, time.time() if t is None else t, tel.mode.value, tel.reason[:200], tel.command.n_rps,
-        tel.command.alpha_rad, tr.y if tr else NAN2, tr.y_d if tr else NAN2, tr.s if tr else NAN2,
-        tr.k if tr else NAN2, error, flags_of(tel), rejected, ages,
-        (w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape,
-        None if s is None else (s.x, s.y, s.theta, s.u, s.v, s.r))
+        id=vessel_id, seq=number, t=time.time() if t is None else t, mode=tel.mode.value, reason=tel.reason[:200],
+        n_rps=tel.command.n_rps, alpha_rad=tel.command.alpha_rad, outputs=tr.y if tr else NAN2,
+        desired=tr.y_d if tr else NAN2, s=tr.s if tr else NAN2, k=tr.k if tr else NAN2, error_m=error,
+        flags=flags_of(tel), rejected=rejected, leader_ages_s=ages,
+        w_hat=(w.surge_n, w.sway_n, w.yaw_nm) if w else (0.0, 0.0, 0.0), shape_error_m=shape,
+        cg=None if s is None else (s.x, s.y, s.theta, s.u, s.v, s.r))
 
 
 def shutdown_telemetry(vessel_id: str, number: int, rejected: int) -> codec.Telemetry:
     """The last telemetry of a node that stops: idle, nothing commanded."""
-    return codec.Telemetry(vessel_id, number, time.time(), Mode.IDLE.value, "shut down", 0.0, 0.0,
-                           NAN2, NAN2, NAN2, NAN2, math.nan, 0, rejected, {}, (0.0, 0.0, 0.0))
+    return codec.Telemetry(id=vessel_id, seq=number, t=time.time(), mode=Mode.IDLE.value, reason="shut down",
+                           n_rps=0.0, alpha_rad=0.0, outputs=NAN2, desired=NAN2, s=NAN2, k=NAN2, error_m=math.nan,
+                           flags=0, rejected=rejected)
 
 
 ERROR_HOLD_S = 2.0  # how long a follower's error may stay over the file's bound before the alert [s]

@@ -223,19 +223,22 @@ class ControlStack:
                               self.context.min_separation_m, self._hazards_near)
             self._hazards_near = frozenset(k.name for k in near)
             traffic = (*traffic, *near) if near else traffic
-        self.state = next_state(self.state, ModeInputs(t, navigation_ok, fresh, geometry_ok,
-                                                       converged, manual_switch, command, actuators_ok,
-                                                       rejoin, rejoined, switched, self._finished,
-                                                       give_way_reason(traffic, self._hazards_near), breach,
-                                                       self._far_behind(point, target, before)),
-                                self._config)
+        inputs_now = ModeInputs(t=t, navigation_ok=navigation_ok, leaders_fresh=fresh, geometry_ok=geometry_ok,
+                                converged=converged, manual_switch=manual_switch, command=command,
+                                actuators_ok=actuators_ok, rejoin=rejoin, rejoined=rejoined, switched=switched,
+                                transition_done=self._finished,
+                                give_way=give_way_reason(traffic, self._hazards_near), breach=breach,
+                                far_behind=self._far_behind(point, target, before))
+        self.state = next_state(self.state, inputs_now, self._config)
         mode = self.state.mode
-        inputs = ControlInputs(t, dt, own, own_accel, known if complete else usable,  # type: ignore[arg-type]
-                               fresh if complete else _all_fresh(len(usable)), w_hat, reference, aim,
-                               (*hulls, *(k.at for k in traffic)) if traffic else hulls,
-                               before is Mode.TRANSITION and mode is Mode.FORMATION,
-                               navigation_ok and actuators_ok and not self.state.latched,
-                               (*(0.0 for _ in hulls), *(room_of(k) for k in traffic)) if traffic else ())
+        inputs = ControlInputs(t=t, dt=dt, own=own, own_accel=own_accel,
+                               leaders=known if complete else usable,  # type: ignore[arg-type]
+                               fresh=fresh if complete else _all_fresh(len(usable)), disturbance=w_hat,
+                               reference=reference, target=aim,
+                               hulls=(*hulls, *(k.at for k in traffic)) if traffic else hulls,
+                               at_slot=before is Mode.TRANSITION and mode is Mode.FORMATION,
+                               thrust_allowed=navigation_ok and actuators_ok and not self.state.latched,
+                               hull_extra_m=(*(0.0 for _ in hulls), *(room_of(k) for k in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
             ctl.enter(inputs)
