@@ -32,7 +32,7 @@ from swarm.roles.supervisor import Supervisor, sampling
 from swarm.roles.versions import too_large
 from swarm.roles.world_link import WorldLink
 from swarm.runtime.processes import Runner, serve
-from swarm.runtime.reach import no_answer, query_status
+from swarm.runtime.reach import no_answer, query_status, replies
 from swarm.runtime.session import add_zenoh_arguments, options_from_args, router_options
 from swarm.wire import codec, keys
 from vessel.errors import InputError
@@ -46,18 +46,8 @@ def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0)
     where = f"zenoh:{key}"
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        texts: set[str] = set()
-        # Every answer, not zenoh's consolidated one: a second answer must be seen to be refused.
-        for reply in session.get(key, timeout=min(1.0, max(0.1, deadline - time.monotonic())),
-                                 consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None:
-                continue
-            try:
-                msg = codec.decode(reply.ok.payload.to_bytes(), "F")
-            except codec.WireError:
-                continue
-            assert isinstance(msg, codec.FormationMessage)
-            texts.add(msg.toml)
+        texts = {msg.toml for msg in replies(session, key, "F", min(1.0, max(0.1, deadline - time.monotonic())),
+                                              every=True) if isinstance(msg, codec.FormationMessage)}
         if len(texts) > 1:
             raise InputError(f"{len(texts)} different formations answered on {key}: refusing them all "
                              "(is a second supervisor or an impostor on the network?)")

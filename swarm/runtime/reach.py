@@ -82,13 +82,7 @@ def gather_acks(session: zenoh.Session, fleet: str, target: str, payload: bytes,
     pause = threading.Event()  # never set: a bounded wait between rounds
     while asking and time.monotonic() < deadline:
         for key in asking:
-            for reply in session.get(key, payload=payload, timeout=max(0.1, min(1.0, deadline - time.monotonic()))):
-                if reply.ok is None:
-                    continue
-                try:
-                    ack = codec.decode(reply.ok.payload.to_bytes(), "K")
-                except codec.WireError:
-                    continue
+            for ack in replies(session, key, "K", max(0.1, min(1.0, deadline - time.monotonic())), payload):
                 assert isinstance(ack, codec.Ack)
                 acks[ack.id] = ack
         if target != "*" or (expected is None and acks):
@@ -98,6 +92,23 @@ def gather_acks(session: zenoh.Session, fleet: str, target: str, payload: bytes,
         if asking:
             pause.wait(min(0.2, max(0.0, deadline - time.monotonic())))
     return acks
+
+
+def replies(session: zenoh.Session, key: str, tag: str, timeout_s: float, payload: bytes | None = None,
+            every: bool = False) -> list[codec.Message]:
+    """The messages of kind `tag` that answer one query on `key` within `timeout_s`, each decoded
+    and checked; a reply that is an error or does not decode is left out. `every`: each answer, not
+    zenoh's consolidated one (a second, different answer must be seen to be refused)."""
+    mode = zenoh.ConsolidationMode.NONE if every else zenoh.ConsolidationMode.DEFAULT
+    out = []
+    for reply in session.get(key, payload=payload, timeout=timeout_s, consolidation=mode):
+        if reply.ok is None:
+            continue
+        try:
+            out.append(codec.decode(reply.ok.payload.to_bytes(), tag))
+        except codec.WireError:
+            continue
+    return out
 
 
 def present(session: zenoh.Session, fleet: str, timeout_s: float = 1.0) -> set[str]:
