@@ -10,26 +10,42 @@ a burst. The other tick source is the lockstep world's (`swarm.core.lockstep`).
 from __future__ import annotations
 
 import threading
+import time
+from collections.abc import Callable
 from typing import Any
+
+
+def paced(tick: Callable[[], None], period: float, stop: threading.Event, rest: Callable[[float], None],
+          clock: Callable[[], float] = time.monotonic, max_ticks: int | None = None) -> None:
+    """Call `tick` once a `period` on `clock` until `stop` is set (or `max_ticks`); between ticks
+    `rest(next_time)` waits until the next is due (or less, or not at all once `stop` is set). A loop
+    more than a period behind starts again from now rather than catching up in a burst. The pace
+    of every real-time process: a vessel node's, a virtual leader's."""
+    next_time = clock()
+    count = 0
+    while not stop.is_set() and (max_ticks is None or count < max_ticks):
+        tick()
+        count += 1
+        next_time += period
+        if next_time - clock() < -period:
+            next_time = clock()
+        rest(next_time)
 
 
 def run_realtime(node: Any, stop: threading.Event, max_ticks: int | None = None) -> None:
     """Tick `node` (a `swarm.core.node.NodeCore`) until `stop` is set (or `max_ticks`), then shut it down."""
-    next_time = node.clock()
-    count = 0
+
+    def tick() -> None:
+        node.tick()
+        node.hardware.advance(node.period)
+
+    def rest(next_time: float) -> None:
+        while (delay := next_time - node.clock()) > 0.0 and not stop.is_set():
+            node.alive_changed.wait(max(0.0, min(delay, node.stale_deadline() - node.clock())))
+            node.alive_changed.clear()
+            node.watch()
+
     try:
-        while not stop.is_set() and (max_ticks is None or count < max_ticks):
-            node.tick()
-            node.hardware.advance(node.period)
-            count += 1
-            next_time += node.period
-            delay = next_time - node.clock()
-            if delay < -node.period:
-                next_time = node.clock()
-            while delay > 0.0 and not stop.is_set():
-                node.alive_changed.wait(max(0.0, min(delay, node.stale_deadline() - node.clock())))
-                node.alive_changed.clear()
-                node.watch()
-                delay = next_time - node.clock()
+        paced(tick, node.period, stop, rest, node.clock, max_ticks)
     finally:
         node.shutdown()

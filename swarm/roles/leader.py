@@ -28,6 +28,7 @@ from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from swarm.core.commands import refusal
 from swarm.core.plan_time import plan_time_of
+from swarm.core.realtime import paced
 from swarm.runtime.session import Declared, direct, state_publisher, wait_for_tokens
 from swarm.wire import codec, keys
 from vessel.control.modes import Mode
@@ -230,17 +231,12 @@ class LeaderNode:
             self._declared.close()
 
     def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
-        next_time = time.monotonic()
-        count = 0
+        def rest(next_time: float) -> None:
+            delay = next_time - time.monotonic()
+            if delay > 0:
+                stop.wait(delay)
+
         try:
-            while not stop.is_set() and (max_ticks is None or count < max_ticks):
-                self.tick()
-                count += 1
-                next_time += self.period
-                delay = next_time - time.monotonic()
-                if delay < -self.period:
-                    next_time = time.monotonic()
-                elif delay > 0:
-                    stop.wait(delay)
+            paced(self.tick, self.period, stop, rest, max_ticks=max_ticks)
         finally:
             self._declared.close()
