@@ -38,9 +38,9 @@ def _closest(r, after_s: float = 0.0) -> float:
 @pytest.mark.slow
 def test_a_lost_vessel_is_repaired_around_and_comes_back_at_the_tail():
     """F2 of the wedge killed at 20 s: at 23 s (the repair delay) its follower F4 follows its
-    stand-in (F3 follows L2 and F1, and is left as it is), the graph passes check, and every remaining follower is under 0.10 m by 80 s;
-    no two hulls (the drifting F2 included) come nearer than the minimum separation. Restarted at
-    40 s, F2 joins behind a tail and gets there."""
+    stand-in (F3 follows L2 and F1, and is left as it is), the graph passes check, and every
+    remaining follower is under 0.10 m by 80 s; no two hulls (the drifting F2 included) come nearer
+    than the minimum separation. Restarted at 40 s, F2 joins behind a tail and gets there."""
     f = _wedge()
     r = run(f, RunSettings(duration_s=260.0, repair=True,
                            events=(Event(20.0, kill="F2"), Event(40.0, restart="F2"))))
