@@ -30,6 +30,7 @@ import json
 import math
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -246,18 +247,11 @@ class WorldProcess(WorldEvents):
             if k % f.telemetry_every == 0:  # the supervisor's traffic rule, at its sampling ticks
                 self._advise(k, t, f, measured, acts)
             pending = _Pending(k, t, alive, truth, snaps, slots, accels, acts)
-            self.completed_ticks = k + 1
-            self._progress(t)
-            if k == world.ticks:
+            if not self._advance(k, t, acts):
                 break
-            world.integrate({vid: ActuatorCommand(acts[vid].n_rps, acts[vid].alpha_rad)
-                             if vid in acts and vid not in world.dead else ActuatorCommand(0.0, 0.0)
-                             for vid in self.vessels})
         if pending is not None:
             self._finish(pending, stop)
-        self.loop_wall_s = time.monotonic() - began
-        self._announce("sim.end")
-        self.write()
+        self._end(began)
 
     def _finish(self, p: _Pending, stop: threading.Event) -> None:
         """Record tick p.k from the vessels' acts, and publish its truth."""
@@ -354,14 +348,25 @@ class WorldProcess(WorldEvents):
                                  None, slots)
                     continue
                 self._record(vid, t, rec, truth, None, slots)
-            self.completed_ticks = k + 1
-            self._progress(t)
-            if k == world.ticks:
+            if not self._advance(k, t, latest_act):
                 break
-            world.integrate({vid: ActuatorCommand(latest_act[vid].n_rps, latest_act[vid].alpha_rad)
-                             if vid in latest_act and vid not in world.dead else ActuatorCommand(0.0, 0.0)
-                             for vid in self.vessels})
-        self.loop_wall_s = time.monotonic() - start
+        self._end(start)
+
+    def _advance(self, k: int, t: float, acts: Mapping[str, codec.Act]) -> bool:
+        """Tick k done: counted and told; then (False at the run's last tick) the plants integrated
+        over the period with each boat's act (a dead or silent boat's actuators at rest)."""
+        world = self.world
+        self.completed_ticks = k + 1
+        self._progress(t)
+        if k == world.ticks:
+            return False
+        world.integrate({vid: ActuatorCommand(acts[vid].n_rps, acts[vid].alpha_rad)
+                         if vid in acts and vid not in world.dead else ActuatorCommand(0.0, 0.0)
+                         for vid in self.vessels})
+        return True
+
+    def _end(self, began: float) -> None:
+        self.loop_wall_s = time.monotonic() - began
         self._announce("sim.end")
         self.write()
 
