@@ -105,22 +105,6 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     assert give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
 
 
-def test_a_manoeuvring_boat_is_not_told_to_steer_round_a_boat_coming_up_from_astern():
-    """Rule 13: the boat that comes up from astern keeps clear. F1 in course keeping, F3 flying its
-    slot 2.4 m astern and 1.8 m aside, closing: near (no conflict), but F1 is told nothing, since a
-    swerve ahead of F3 only carries F1 out of its lane. With the two the other way round (F1 astern,
-    coming up on F3), F1 is told to steer round F3."""
-    t = 10.0
-    modes = {"F1": "init", "F3": "formation"}
-    behind = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.5)), "F3": (t, _hull(-2.4, 1.8, 0.0, 0.7))}
-    cpa, _ = closest_approach(behind["F1"][1], behind["F3"][1], 5.0)
-    assert WEDGE.checks.min_separation_m < cpa < WEDGE.checks.min_separation_m + 1.0  # near, no conflict
-    assert TrafficRule(WEDGE).advise(behind, None, modes) == []
-    ahead = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.7)), "F3": (t, _hull(2.4, 1.8, 0.0, 0.5))}
-    (n,) = TrafficRule(WEDGE).advise(ahead, None, modes)
-    assert (n.give_way, n.stand_on, n.conflict) == ("F1", "F3", False)
-
-
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))

@@ -31,9 +31,7 @@ approach (CPA) at constant velocity over `horizon_s`:
 - a manoeuvring vessel is also told of a hull whose CPA is within `NEAR_M` beyond the separation
   (an advisory that is not a conflict): it steers round it, and it does not keep the vessel out of
   formation. A boat that swerves round one hull would otherwise swerve blind into a boat that is
-  not its leader. It is not told of a boat coming up on it from astern (rule 13: that one keeps
-  clear): a boat in course keeping that swerved ahead of a follower closing on its slot behind it
-  was carried out of its lane for 10 s and more, and its own followers with it;
+  not its leader;
 - a lost boat's hull (`swarm.core.lost`) is kept clear of by every vessel, with the room of its
   doubt beyond the separation (`Advisory.extra_m`); it never gives way;
 - an advisory names the other boat with its state, and a pair stays named, and in conflict, while
@@ -148,7 +146,7 @@ class TrafficRule:
                 conflict = judge((a, b), cpa, 0.0, bool(free))
                 if conflict is None:
                     continue
-                sides = self._give_way(a, b, free, sa, sb) if conflict else self._steer_round(a, b, free, sa, sb)
+                sides = self._give_way(a, b, free, sa, sb) if conflict else [(x, b if x == a else a) for x in free]
                 for give, stand in sides:
                     t, state = (ta, sa) if stand == a else (tb, sb)
                     out.append(Advisory(give, stand, t, state, cpa, when, seqs.get(stand, 0), 0.0, conflict))
@@ -174,14 +172,6 @@ class TrafficRule:
         self.first_named = first
         self._named, self._conflicts = named, conflicts
         return out
-
-    @staticmethod
-    def _steer_round(a: str, b: str, free: list[str], sa: HullState, sb: HullState) -> list[tuple[str, str]]:
-        """The (manoeuvring, other) of a pair only near: each manoeuvring boat steers round the
-        other, but not round one coming up on it from astern (rule 13: the overtaking boat keeps
-        clear, and a swerve ahead of it only carries the boat out of its lane)."""
-        state = {a: sa, b: sb}
-        return [(x, b if x == a else a) for x in free if not overtaking(state[b if x == a else a], state[x])]
 
     def _give_way(self, a: str, b: str, free: list[str], sa: HullState, sb: HullState) -> list[tuple[str, str]]:
         """The (give-way, stand-on) of a pair of vessels in conflict, of which `free` manoeuvre:
