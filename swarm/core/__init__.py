@@ -3,8 +3,9 @@
 - `swarm.core.boat`    the hardware seam (navigation in, actuator out) and a local hull
 - `swarm.core.bus`     the bus seam (payloads out, leader states and commands in) and its loopback double
 - `swarm.core.control` the control stack of a vessel, built from its formation entry
-- `swarm.core.node`    `NodeCore`: leader slots, staleness, prediction, modes, control, alerts, and the
-                       real-time and lockstep tick sources
+- `swarm.core.book`    `LeaderBook`: the leaders a node listens to, the states it takes, their staleness
+- `swarm.core.node`    `NodeCore`: the tick pipeline (prediction, modes, control, publication, alerts)
+                       over the book, and its real-time and lockstep tick sources
 
 Nothing here imports zenoh; `swarm.roles.node` connects a core to a Zenoh session.
 """

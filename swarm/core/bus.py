@@ -28,7 +28,8 @@ if TYPE_CHECKING:
 class NodeSink(Protocol):
     """What a bus calls on the node (from any thread; each call only decodes and stores)."""
 
-    leader_ids: tuple[str, ...]
+    @property
+    def leader_ids(self) -> tuple[str, ...]: ...
 
     def on_state(self, leader: str, payload: bytes) -> None: ...
 

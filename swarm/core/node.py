@@ -4,7 +4,8 @@ read navigation -> own state -> latest leader states (aged, predicted to now) ->
 controller -> (n, alpha), limits applied once by the stack -> hardware -> publish state, telemetry.
 
 The core talks to the network through a `Bus` (`swarm.core.bus`) and to the boat through
-`Hardware` (`swarm.core.boat`). Bus callbacks only store; a bad payload is counted and dropped. A
+`Hardware` (`swarm.core.boat`). Bus callbacks only store; a bad payload is counted and dropped. The
+leaders listened to, and the states taken from them, are the node's book (`swarm.core.book`). A
 leader's age is the synchronised clock now minus its state's sender time, and it is predicted over
 that age; it is stale past the file's `stale_periods` periods plus its `link_latency_s`, or when its
 presence has gone, and fresh again after a hold (`swarm.core.leaders`). States are accepted by
@@ -20,7 +21,6 @@ every living leader's state of that tick are in).
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -32,26 +32,22 @@ from formation_config.references import to_numbers, vessel_reference
 from swarm.core.advice import TrafficInbox
 from swarm.core.announcements import Checker
 from swarm.core.boat import Hardware, NavigationFix, problem_cause
+from swarm.core.book import LeaderBook
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.flood import StateGate
-from swarm.core.leaders import Freshness, LeaderSlot, Seen, watch_slots
+from swarm.core.leaders import Freshness, LeaderSlot, Seen
 from swarm.core.lockstep import run_lockstep
 from swarm.core.neighbours import Neighbours
 from swarm.core.realtime import run_realtime
 from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
 from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
-from swarm.core.sequence import SequenceGate
 from swarm.wire import codec, keys
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.propulsion import ActuatorCommand
-
-# How far past the staleness bound the loop wakes to look (so that the age is over the bound).
-STALE_SLACK_S = 0.001
 
 
 @dataclass
@@ -90,10 +86,10 @@ class NodeCore:
         self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
         self.relation.refused = lambda reason: self.rejections.note(keys.formation(formation.fleet), reason)
         self.relation.checker = self.announcements = Checker(self.relation, self.relation.refused, clock)
-        self.slots: dict[str, LeaderSlot] = {}  # every leader subscribed to: the relation's, and the next repair's
-        self.leader_ids: tuple[str, ...] = ()
+        # Every leader listened to: the relation's, and the next repair's (swarm.core.book).
+        self.book = LeaderBook(formation, self.period, self.freshness, self.rejections, self.floods)
         self._subscribe(self.vessel.follow.leaders)
-        self._activate()
+        self.book.activate(self.vessel.follow.leaders)
         self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
         self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
@@ -123,25 +119,25 @@ class NodeCore:
 
     # --- wiring ---------------------------------------------------------------------------------
 
-    def _subscribe(self, leaders: tuple[str, ...]) -> None:
-        """Subscribe to exactly the relation's leaders and `leaders` (slots kept for those that stay)."""
-        wanted = tuple(dict.fromkeys((*self.vessel.follow.leaders, *leaders)))
-        fb = self.vessel.settings.leader_feedback
-        self.slots = {x: self.slots.get(x) or LeaderSlot(x, d_m=self.formation.control_distance(x), feedback=fb,
-                                                         gate=SequenceGate(self.period), flood=StateGate(self.period),
-                                                         key=keys.state(self.formation.fleet, x),
-                                                         alive=x not in self.relation.live.lost_at)
-                      for x in wanted}
-        if wanted != self.leader_ids:
-            self.leader_ids = wanted
-            if self._open:
-                self.bus.follow(wanted)
+    @property
+    def slots(self) -> dict[str, LeaderSlot]:
+        """Every leader listened to (`swarm.core.book`)."""
+        return self.book.slots
 
-    def _activate(self) -> None:
-        """The relation's leaders become the ones ticks wait for, measure from and give way to."""
-        self.active = tuple(self.slots[x] for x in self.vessel.follow.leaders)
-        boats = {v.id for v in self.formation.vessels}
-        self._boat_leaders = tuple(s.id in boats for s in self.active)
+    @property
+    def active(self) -> tuple[LeaderSlot, ...]:
+        """The relation's leaders, in its order: the ones a tick waits for and measures from."""
+        return self.book.active
+
+    @property
+    def leader_ids(self) -> tuple[str, ...]:
+        return self.book.ids
+
+    def _subscribe(self, leaders: tuple[str, ...]) -> None:
+        """Listen to exactly the relation's leaders and `leaders` (slots kept for those that stay)."""
+        if (self.book.want(self.vessel.follow.leaders, leaders, self.vessel.settings.leader_feedback,
+                           self.relation.live.lost_at) and self._open):
+            self.bus.follow(self.book.ids)
 
     def follow_live(self, t: float) -> bool:
         """Losses and repairs at t (`swarm.core.relation`): subscribe ahead to the leaders a repair
@@ -165,7 +161,7 @@ class NodeCore:
         known = self.traffic.vessels or frozenset()
         self.traffic.vessels = known | {v.id for v in self.relation.live.current.vessels}
         self._subscribe(ahead if set(ahead) != set(self.vessel.follow.leaders) else ())
-        self._activate()
+        self.book.activate(self.vessel.follow.leaders)
         self.controller.switch(self.vessel.follow_spec())
         return True
 
@@ -176,7 +172,7 @@ class NodeCore:
             self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
                                             min_separation_m=self.formation.checks.min_separation_m)
             self._subscribe(())
-            self._activate()
+            self.book.activate(self.vessel.follow.leaders)
         self.bus.open(self)
         self._open = True
         for entry in said:
@@ -185,39 +181,11 @@ class NodeCore:
             self.commands.push(Command.START)
 
     def on_state(self, leader: str, payload: bytes) -> None:
-        slot = self.slots.get(leader)
-        if slot is None:
+        if self.book.receive(leader, payload, self.clock(), self.wall_clock(), self.traffic.lockstep):
+            self.counters.received += 1
+            self.arrived.set()
+        else:
             self.counters.rejected += 1
-            return
-        now, lockstep = self.clock(), self.traffic.lockstep
-        why = "" if lockstep else slot.flood.admit(payload, now)  # a look before decoding (swarm.core.flood)
-        if why:
-            self.counters.rejected += 1
-            if why == "flood":
-                self.floods.note(slot.key, "beyond the key's budget, dropped undecoded")
-            else:  # one the sequence rule would refuse
-                slot.gate.refused += 1
-                slot.gate.foreign += why == "foreign"
-            return
-        try:
-            msg = codec.decode(payload, "S", leader)
-        except Exception as exc:  # WireError and anything else: never let it escape into the transport
-            self.counters.rejected += 1
-            self.rejections.note(slot.key, str(exc))
-            return
-        assert isinstance(msg, codec.VesselState)
-        wall = self.wall_clock()
-        if msg.t - wall > slot.clock.bound_s and not lockstep:  # forged, or a clock badly off
-            self.counters.rejected += 1
-            self.rejections.note(slot.key, f"stamped {msg.t - wall:.3g} s ahead of this node's clock "
-                                           f"(bound {slot.clock.bound_s:g} s)")
-            return
-        if not slot.offer(msg, now, wall):  # old, replayed, too far ahead, or of another epoch
-            self.counters.rejected += 1
-            return
-        slot.flood.accepted(payload, msg.seq, msg.t, now)
-        self.counters.received += 1
-        self.arrived.set()
 
     def on_formation(self, payload: bytes) -> None:
         """An announced version: checked on the checker's thread (`swarm.core.announcements`), or in
@@ -233,9 +201,7 @@ class NodeCore:
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
         self.neighbours.on_alive(node, alive)
-        if node in self.slots:
-            self.slots[node].alive = alive
-            self.slots[node].gate.presence(alive)  # no takeover under another epoch while its token stays
+        if self.book.presence(node, alive):
             self.arrived.set()
             self.alive_changed.set()
 
@@ -252,11 +218,7 @@ class NodeCore:
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
-        bound = self.freshness.stale_after_s
-        now, now_wall = self.clock(), self.wall_clock()
-        fresh = [now + bound - slot.age(now, now_wall, self.freshness.age_from) + STALE_SLACK_S
-                 for slot in self.active if not slot.stale]
-        return min(fresh, default=math.inf)
+        return self.book.stale_deadline(self.clock(), self.wall_clock())
 
     # --- the tick -------------------------------------------------------------------------------
 
@@ -269,15 +231,10 @@ class NodeCore:
             w = self.last.disturbance  # the boats it does not follow, on the telemetry ticks
             force = None if w is None else (w.surge_n, w.sway_n)
             self.neighbours.look(now_wall, fix.state, self.last.mode.value, force, self.traffic.book)
-        seen: list[Seen | None] = []
-        ages: dict[str, float] = {}
         self.follow_live(now_wall)  # losses and switch times on the fleet's synchronised clock
         self.watch(now)
-        for slot in self.active:
-            age = slot.age(now, now_wall, self.freshness.age_from)
-            ages[slot.id] = age if math.isfinite(age) else math.nan
-            seen.append(None if slot.stale else slot.kinematics(age))
-        return self.step(now - self._t0, fix, tuple(seen), ages)
+        seen, ages = self.book.seen(now, now_wall)
+        return self.step(now - self._t0, fix, seen, ages)
 
     def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
         refs = {slot.id: (x[1] if x is not None else None) for slot, x in zip(self.active, seen, strict=True)}
@@ -292,7 +249,7 @@ class NodeCore:
         self._update_reference(seen)
         fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
-        hulls = tuple(x[2] for x, boat in zip(seen, self._boat_leaders, strict=True) if x is not None and boat)
+        hulls = tuple(x[2] for x, boat in zip(seen, self.book.boats, strict=True) if x is not None and boat)
         for code, told in (("input.rejected", self.rejections), ("input.flood", self.floods)):
             for text in told.due(self.clock()):  # each key at most once per REJECTED_EVERY_S
                 self._alert("warning", code, text)
@@ -351,7 +308,7 @@ class NodeCore:
         """Mark leaders stale or back (cheap; the run loop calls it between ticks too, so that a
         silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
         now = self.clock() if now is None else now
-        watch_slots(self.active, now, self.wall_clock(), self.freshness, self._alert)
+        self.book.watch(now, self.wall_clock(), self._alert)
 
     def _state_payload(self, fix: NavigationFix, tel: TickReport, number: int,
                        ref: tuple[float, ...] | None) -> bytes:
@@ -380,8 +337,7 @@ class NodeCore:
         """Whether tick k can be computed: its navigation is in, and every leader's state of it (a
         leader whose process is gone, by presence, is not waited for: it is lost), and in lockstep the
         traffic advisories of the sampling tick before it."""
-        return (nav is not None and nav.tick >= k and all(k in s.by_seq or not s.alive for s in self.active)
-                and self.traffic.ready(k))
+        return nav is not None and nav.tick >= k and self.book.ready(k) and self.traffic.ready(k)
 
     def shutdown(self) -> None:
         """Thrust to zero first, tell the others, then close the bus."""
