@@ -209,3 +209,30 @@ def test_a_huge_announcement_is_judged_off_the_tick_and_refused_by_the_vessel_li
     assert len(said) == 1 and f"has 600 entries: a formation has at most {MAX_VESSELS} vessels" in said[0], said
     assert not core.relation.live.pending
     core.shutdown()
+
+
+def test_a_worker_does_its_items_in_turn_and_keeps_at_most_its_bound() -> None:
+    """The worker behind announcements and apply requests: while one item is being done, `kept` wait;
+    past them the oldest is pushed out ("oldest") or the new one refused ("newest"), and told."""
+    import threading
+
+    from swarm.core.worker import Worker
+
+    for drop, dropped, done in (("oldest", [1, 2], [0, 3, 4]), ("newest", [3, 4], [0, 1, 2])):
+        started, release = threading.Event(), threading.Event()
+        seen: list[int] = []
+
+        def do(item: int, seen: list[int] = seen, started: threading.Event = started,
+               release: threading.Event = release) -> None:
+            started.set()
+            assert release.wait(10.0)
+            seen.append(item)
+
+        worker: Worker[int] = Worker("test", do, 2, drop=drop)  # type: ignore[arg-type]
+        assert worker.offer(0) is None and started.wait(10.0)  # 0 is being done: the queue is empty
+        out = [worker.offer(k) for k in (1, 2, 3, 4)]
+        assert [x for x in out if x is not None] == dropped, drop
+        release.set()
+        assert worker.wait_idle(10.0)
+        assert seen == done, drop
+        worker.close()

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 
 from swarm.core.relation import Judged, LiveRelation
+from swarm.core.worker import Worker
 from swarm.wire import codec
 
 KEPT = 4  # announcements waiting for the checker at most (the newest kept)
@@ -29,33 +29,21 @@ BUDGET_S = 2.0  # a verdict that took longer than this is a refusal [s]
 
 
 class Checker:
-    """The checker's thread of one node (see the module docstring), started at the first offer."""
+    """The checker of one node (see the module docstring): a `swarm.core.worker.Worker` of its own."""
 
     def __init__(self, relation: LiveRelation, dropped: Callable[[str], None] = lambda reason: None,
                  clock: Callable[[], float] = time.monotonic) -> None:
         self.relation = relation
         self.dropped = dropped  # told why of each announcement not judged (undecodable, or pushed out)
         self.clock = clock
-        self.closed = False
-        self._waiting: deque[bytes] = deque()
         self._done: list[Judged] = []
         self._lock = threading.Lock()
-        self._idle = threading.Condition(self._lock)
-        self._wake = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._busy = False
+        self._worker: Worker[bytes] = Worker("announcements", self._check, KEPT, drop="oldest")
 
     def offer(self, payload: bytes) -> None:
         """From the transport's thread: queued for the checker (the oldest pushed out past KEPT)."""
-        with self._lock:
-            if len(self._waiting) >= KEPT:
-                self._waiting.popleft()
-                self.dropped(f"more than {KEPT} announcements waiting to be checked: the oldest dropped")
-            self._waiting.append(payload)
-            if self._thread is None and not self.closed:
-                self._thread = threading.Thread(target=self._run, name="announcements", daemon=True)
-                self._thread.start()
-        self._wake.set()
+        if self._worker.offer(payload) is not None:
+            self.dropped(f"more than {KEPT} announcements waiting to be checked: the oldest dropped")
 
     def take(self) -> list[Judged]:
         """The verdicts reached since the last take (the tick adopts them)."""
@@ -65,31 +53,16 @@ class Checker:
 
     def wait_idle(self, timeout_s: float) -> bool:
         """Block until nothing waits and nothing is being judged (for tests and benches), at most `timeout_s`."""
-        with self._idle:
-            return self._idle.wait_for(lambda: not self._waiting and not self._busy, timeout_s)
+        return self._worker.wait_idle(timeout_s)
 
     def close(self) -> None:
-        self.closed = True
-        self._wake.set()
+        self._worker.close()
 
-    def _run(self) -> None:
-        while not self.closed:
-            self._wake.wait(1.0)
+    def _check(self, payload: bytes) -> None:
+        judged = self._judge(payload)
+        if judged is not None:
             with self._lock:
-                if not self._waiting:
-                    self._wake.clear()
-                    continue
-                payload = self._waiting.popleft()
-                self._busy = True
-            judged = None
-            try:
-                judged = self._judge(payload)
-            finally:
-                with self._lock:
-                    if judged is not None:
-                        self._done.append(judged)
-                    self._busy = False
-                    self._idle.notify_all()
+                self._done.append(judged)
 
     def _judge(self, payload: bytes) -> Judged | None:
         started = self.clock()

@@ -142,7 +142,6 @@ class Supervisor:
         self._pub_traffic = s.declare_publisher(keys.traffic(f), congestion_control=zenoh.CongestionControl.BLOCK)
         self._declared.add(self._pub_traffic)
         self._declared.add(s.declare_queryable(keys.formation(f), self._on_formation_query))
-        self.checker.start()
         self._declared.add(s.declare_queryable(keys.formation_apply(f), self.checker.on_query))
         self._declared.add(s.declare_queryable(keys.status(f), self._on_status_query))
         self._declared.add(s.declare_queryable(keys.cmd(f, SUPERVISOR_ID), self._on_command))

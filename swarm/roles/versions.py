@@ -22,7 +22,6 @@ import contextlib
 import json
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +32,7 @@ import zenoh
 from formation_config.fileformat import parse_formation
 from formation_config.live import SWITCH_DELAY_S, LiveFormation, LogEntry
 from formation_config.model import Formation
+from swarm.core.worker import Worker
 from swarm.runtime.session import MAX_MESSAGE_BYTES, wait_for_tokens
 from swarm.wire import codec, keys
 from swarm.wire.keys import SUPERVISOR_ID
@@ -186,46 +186,31 @@ CHECKING = json.dumps({"checking": True}).encode("utf-8")  # the first answer to
 
 class ApplyChecker:
     """Apply requests answered off zenoh's callback thread: the query is told "checking" at once and
-    queued; a thread of its own takes each in turn to `answer` (payload -> the verdict's bytes),
-    replies with it and ends the query. The client waits for the verdict up to `APPLY_BUDGET_S`."""
+    queued (`swarm.core.worker.Worker`, at most APPLIES_QUEUED: one more is refused at once); the
+    worker takes each in turn to `answer` (payload -> the verdict's bytes), replies with it and ends
+    the query. The client waits for the verdict up to `APPLY_BUDGET_S`."""
 
     def __init__(self, key: str, answer: Callable[[bytes], bytes]) -> None:
         self.key = key
         self.answer = answer
-        self.closing = False
-        self._waiting: deque[tuple[zenoh.Query, bytes]] = deque()
-        self._lock = threading.Lock()
-        self._wake = threading.Event()
-
-    def start(self) -> None:
-        threading.Thread(target=self._run, name="apply-checker", daemon=True).start()
+        self._worker: Worker[tuple[zenoh.Query, bytes]] = Worker("apply-checker", self._check, APPLIES_QUEUED,
+                                                                 drop="newest")
 
     def close(self) -> None:
-        self.closing = True
-        self._wake.set()
+        self._worker.close()
 
     def on_query(self, query: zenoh.Query) -> None:
         query.reply(self.key, CHECKING)
-        with self._lock:
-            if len(self._waiting) >= APPLIES_QUEUED:
-                query.reply(self.key, json.dumps({"accepted": False, "findings": [
-                    f"{APPLIES_QUEUED} requests wait already: ask again later"]}).encode("utf-8"))
-                query.drop()
-                return
-            self._waiting.append((query, query.payload.to_bytes() if query.payload is not None else b""))
-            self._wake.set()
+        if self._worker.offer((query, query.payload.to_bytes() if query.payload is not None else b"")) is not None:
+            query.reply(self.key, json.dumps({"accepted": False, "findings": [
+                f"{APPLIES_QUEUED} requests wait already: ask again later"]}).encode("utf-8"))
+            query.drop()
 
-    def _run(self) -> None:
-        while not self.closing:
-            self._wake.wait(0.5)
-            with self._lock:
-                if not self._waiting:
-                    self._wake.clear()
-                    continue
-                query, payload = self._waiting.popleft()
-            try:
-                verdict = self.answer(payload)
-                with contextlib.suppress(zenoh.ZError):
-                    query.reply(self.key, verdict)
-            finally:
-                query.drop()
+    def _check(self, item: tuple[zenoh.Query, bytes]) -> None:
+        query, payload = item
+        try:
+            verdict = self.answer(payload)
+            with contextlib.suppress(zenoh.ZError):
+                query.reply(self.key, verdict)
+        finally:
+            query.drop()
