@@ -91,10 +91,19 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
     """The hardware file's settings; a file with several problems names every one (each key is read
     on its own, the checks across keys follow once each key is sound)."""
     r = TomlReader(source, HardwareFileError)
-    g = r.gathered
     with r.gather():
         r.only(data, ("name", "card", "nav"))
-    name = g(lambda: r.string(data, "name", "", Path(source).stem or "boat", empty=False), "boat")
+    name = r.gathered(lambda: r.string(data, "name", "", Path(source).stem or "boat", empty=False), "boat")
+    card, calibration = _card_of(r, data)
+    nav = _nav_of(r, data)
+    r.finish()
+    _check_across_keys(r, card, calibration)
+    return HardwareConfig(name, card, nav, source)
+
+
+def _card_of(r: TomlReader, data: Mapping[str, Any]) -> tuple[CardConfig, PulseCalibration]:
+    """The `[card]` table: the card, its channels, its pulse maps and its manual switch."""
+    g = r.gathered
     c = g(lambda: r.table(data, "card", "", _CARD_KEYS), NO_TABLE)
     ch = g(lambda: r.table(c, "channels", "card.", ("motor", "rudder")), NO_TABLE)
     motor = g(lambda: r.table(c, "motor", "card.", ("min_us", "max_us", "esc_cubic")), NO_TABLE)
@@ -150,6 +159,12 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
             g(lambda: r.integer(sw, "channel", "card.switch.", 5, **channel), 5),
             g(lambda: r.integer(sw, "threshold", "card.switch.", 512, at_least=0, at_most=1023), 512),
             g(lambda: r.string(sw, "manual_when", "card.switch.", "high", choices=("high", "low")), "high")))
+    return card, calibration
+
+
+def _nav_of(r: TomlReader, data: Mapping[str, Any]) -> NavConfig:
+    """The `[nav]` table: where navigation comes from, how old and how good it may be."""
+    g = r.gathered
     n = g(lambda: r.table(data, "nav", "", ("source", "udp", "port", "baud", "max_age_s", "min_quality",
                                             "accel_tau_s", "origin")), NO_TABLE)
     origin = None
@@ -176,9 +191,7 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
     with r.gather():
         if nav.source.endswith("udp"):
             parse_host_port(nav.udp, "nav.udp", r)
-    r.finish()
-    _check_across_keys(r, card, calibration)
-    return HardwareConfig(name, card, nav, source)
+    return nav
 
 
 def _check_across_keys(r: TomlReader, card: CardConfig, calibration: PulseCalibration) -> None:
