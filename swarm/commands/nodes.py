@@ -90,6 +90,15 @@ def fleet_of(args: argparse.Namespace) -> str:
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """The node processes' commands: vessel, leader, supervisor, status, record, router and fleet."""
+    _register_vessel(sub)
+    _register_watchers(sub)
+    from swarm.runtime.fleet import register as register_fleet
+
+    register_fleet(sub)
+
+
+def _register_vessel(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     vessel = sub.add_parser("vessel", help="a vessel process")
     vsub = vessel.add_subparsers(dest="vessel_command", metavar="COMMAND", required=True)
     vrun = vsub.add_parser("run", help="run one vessel's node")
@@ -121,6 +130,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     add_zenoh_arguments(vrun)
     vrun.set_defaults(handler=run_vessel)
 
+
+def _register_watchers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """The leader, the supervisor, and what watches or serves the fleet (status, record, router)."""
     leader = sub.add_parser("leader", help="a virtual leader process")
     lsub = leader.add_subparsers(dest="leader_command", metavar="COMMAND", required=True)
     lrun = lsub.add_parser("run", help="publish a virtual leader's trajectory")
@@ -166,10 +178,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     rt.add_argument("--as-peer", action="store_true",
                     help="a peer hub instead: peers that connect to it then link to each other directly")
     rt.set_defaults(handler=run_router, zenoh_mode_router=True)
-
-    from swarm.runtime.fleet import register as register_fleet
-
-    register_fleet(sub)
 
 
 def run_vessel(args: argparse.Namespace) -> int:
