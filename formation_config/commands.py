@@ -38,7 +38,7 @@ from formation_config.places import ORIGIN_KEYS
 from formation_config.shapes import SHAPES
 from formation_config.steady import steady_at
 from formation_config.text import table
-from vessel.errors import InputError
+from vessel.errors import InputError, SwarmError
 
 
 def _numbers(text: str) -> list[float]:
@@ -202,8 +202,9 @@ def run_add_leader(args: argparse.Namespace) -> int:
         if value is not None:
             entry[key] = value
     doc = editor.read_document(args.file)
+    before = editor.errors_before(doc, args.file)
     editor.add_leader(doc, entry)
-    return _report_edit(args.file, editor.save_document(doc, args.file))
+    return _save_checked(args.file, doc, before, f"add {args.id}")
 
 
 def run_add_vessel(args: argparse.Namespace) -> int:
@@ -213,17 +214,27 @@ def run_add_vessel(args: argparse.Namespace) -> int:
     if args.d_m is not None:
         entry["d_m"] = args.d_m
     doc = editor.read_document(args.file)
+    before = editor.errors_before(doc, args.file)
     editor.add_vessel(doc, entry)
-    return _report_edit(args.file, editor.save_document(doc, args.file))
+    return _save_checked(args.file, doc, before, f"add {args.id}")
 
 
 def run_remove(args: argparse.Namespace) -> int:
     doc = editor.read_document(args.file)
+    before = editor.errors_before(doc, args.file)
     moved = editor.remove(doc, args.id, args.file, args.reassign)
+    editor.checked(doc, args.file, before, [f"remove {args.id}"])
     formation = editor.save_document(doc, args.file)
     if moved:
         print(f"reassigned {', '.join(moved)}")
     return _report_edit(args.file, formation)
+
+
+def _save_checked(path: str, doc: Any, before: set[tuple[str, str]], what: str) -> int:
+    """Write an edited document that brings no new error of `check` (else refuse, the file unchanged)."""
+    formation, findings = editor.checked(doc, path, before, [what])
+    editor.save_document(doc, path)
+    return _report_edit(path, formation, findings)
 
 
 def run_set(args: argparse.Namespace) -> int:
@@ -284,11 +295,18 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    formation = load_formation(args.file)
+    if args.json:  # an unreadable file is a finding too, so that a reader of the JSON gets JSON
+        try:
+            formation = load_formation(args.file)
+        except SwarmError as exc:
+            print(json.dumps({"ok": False, "readable": False, "error": str(exc), "findings": []}, indent=2))
+            return 2
+    else:
+        formation = load_formation(args.file)
     findings = check_formation(formation)
     ok = not has_errors(findings)
     if args.json:
-        print(json.dumps({"ok": ok, "findings": [f.as_dict() for f in findings]}, indent=2))
+        print(json.dumps({"ok": ok, "readable": True, "findings": [f.as_dict() for f in findings]}, indent=2))
     else:
         print(f"{args.file}: {len(formation.vessels)} vessels, {len(formation.leaders)} leaders; "
               f"{'ok' if ok else 'errors found'}")

@@ -224,8 +224,15 @@ def set_value(doc: TOMLDocument, assignment: str) -> None:
     target = target.strip()
     value = parse_value(text.strip())
     if "." not in target:
+        if target in TOP_TABLES:
+            if not isinstance(value, Mapping):
+                raise InputError(f"'{target}' is a table: write {target}={{key=value, ...}} or {target}.key=value")
+            doc[target] = _fresh(value)
+            return
         if target not in TOP_VALUES:
-            raise InputError(f"'{target}' needs an owner: write ID.{target}=... or defaults.{target}=...")
+            raise InputError(f"'{target}' is not a key of the file's top ({', '.join(TOP_VALUES + TOP_TABLES)}); "
+                             f"a leader's or vessel's key needs its owner: write ID.{target}=... or "
+                             f"defaults.{target}=...")
         doc[target] = _fresh(value)
         return
     owner, dotted = target.split(".", 1)
@@ -254,6 +261,32 @@ def _error_keys(findings: list[Finding]) -> set[tuple[str, str]]:
     return {(f.code, f.subject) for f in findings if f.severity == "error"}
 
 
+def errors_before(doc: TOMLDocument, path: str | Path) -> set[tuple[str, str]]:
+    """The error-level findings of `check` the document has before an edit (none if unreadable:
+    the edit may be what makes the file readable again)."""
+    try:
+        return _error_keys(check_formation(validate_document(doc, path)))
+    except FormationFileError:
+        return set()
+
+
+def checked(doc: TOMLDocument, path: str | Path, before: set[tuple[str, str]], what: list[str]
+            ) -> tuple[Formation, list[Finding]]:
+    """The edited document's formation and findings; `InputError` (one sentence naming the edit,
+    `what`, and the first problem) when it has an error-level finding of `check` it did not have
+    `before`. Nothing is written here, so a refused edit leaves the file as it was."""
+    formation = validate_document(doc, path)
+    findings = check_formation(formation)
+    new = [f for f in findings if f.severity == "error" and (f.code, f.subject) not in before]
+    if new:
+        subjects = {part for f in new for part in f.subject.replace("~", "->").split("->")}
+        named = [a for a in what if a.split("=", 1)[0].split(".", 1)[0].strip() in subjects]
+        more = f" (and {len(new) - 1} more errors of check)" if len(new) > 1 else ""
+        raise InputError(f"cannot {'set ' if '=' in (named or what)[0] else ''}{', '.join(named or what)} in "
+                         f"'{path}': {new[0].message}{more}; {new[0].hint}; the file is unchanged")
+    return formation, findings
+
+
 def set_values(doc: TOMLDocument, assignments: list[str], path: str | Path) -> tuple[Formation, list[Finding]]:
     """Apply the assignments and check the result: the formation and its findings.
 
@@ -261,10 +294,7 @@ def set_values(doc: TOMLDocument, assignments: list[str], path: str | Path) -> t
     cannot be read or has an error-level finding of `check` that the document did not have before;
     nothing is written here, so a refused edit leaves the file as it was.
     """
-    try:
-        before = _error_keys(check_formation(validate_document(doc, path)))
-    except FormationFileError:
-        before = set()  # the edit may be what makes the file readable again
+    before = errors_before(doc, path)
     refused = []  # every assignment that cannot be made, all at once
     for assignment in assignments:
         try:
@@ -276,16 +306,7 @@ def set_values(doc: TOMLDocument, assignments: list[str], path: str | Path) -> t
     if refused:
         raise InputError(f"cannot set {len(refused)} of the assignments in '{path}' (the file is unchanged):"
                          + "".join(f"\n  {a}: {problem}" for a, problem in refused))
-    formation = validate_document(doc, path)
-    findings = check_formation(formation)
-    new = [f for f in findings if f.severity == "error" and (f.code, f.subject) not in before]
-    if new:
-        subjects = {part for f in new for part in f.subject.replace("~", "->").split("->")}
-        named = [a for a in assignments if a.split("=", 1)[0].split(".", 1)[0].strip() in subjects]
-        more = f" (and {len(new) - 1} more errors of check)" if len(new) > 1 else ""
-        raise InputError(f"cannot set {', '.join(named or assignments)} in '{path}': {new[0].message}"
-                         f"{more}; {new[0].hint}; the file is unchanged")
-    return formation, findings
+    return checked(doc, path, before, assignments)
 
 
 def describe_follow(follow: LL | LPsi) -> str:

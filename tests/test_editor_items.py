@@ -125,6 +125,44 @@ def test_set_and_remove_name_the_file_and_every_assignment_they_cannot_make(wedg
     assert wedge.read_bytes() == before
 
 
+
+def test_a_top_table_is_set_whole_and_a_top_key_without_an_owner_is_named(wedge, capsys):
+    assert main(["formation", "set", str(wedge), "origin={lat=47.28, lon=8.56}"]) == 0
+    assert load_formation(wedge).origin is not None
+    capsys.readouterr()
+    before = wedge.read_bytes()
+    assert main(["formation", "set", str(wedge), "origin=3"]) == 2
+    assert "'origin' is a table: write origin={key=value, ...} or origin.key=value" in capsys.readouterr().err
+    assert main(["formation", "set", str(wedge), "speed_mps=3"]) == 2
+    err = capsys.readouterr().err
+    assert "'speed_mps' is not a key of the file's top (fleet, " in err and "ID.speed_mps=..." in err
+    assert wedge.read_bytes() == before
+
+
+def test_add_vessel_and_add_leader_refuse_what_check_calls_an_error(wedge, capsys):
+    before = wedge.read_bytes()
+    assert main(["formation", "add-vessel", str(wedge), "--id", "F8", "--follow", "F1", "--l", "0.5",
+                 "--psi-deg", "0"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"swarm: error: cannot add F8 in '{wedge}': ") and "the file is unchanged" in err
+    assert wedge.read_bytes() == before
+    assert main(["formation", "add-vessel", str(wedge), "--id", "F8", "--follow", "F7", "--l", "6",
+                 "--psi-deg", "180"]) == 0
+    assert "check: 0 errors" in capsys.readouterr().out
+    assert [v.id for v in load_formation(wedge).vessels][-1] == "F8"
+
+
+def test_check_json_of_an_unreadable_file_is_json(tmp_path, capsys):
+    import json
+
+    bad = tmp_path / "bad.toml"
+    bad.write_text("garbage [[[\n")
+    assert main(["formation", "check", str(bad), "--json"]) == 2
+    out = json.loads(capsys.readouterr().out)
+    assert out["ok"] is False and out["readable"] is False and "is not valid TOML" in out["error"]
+    assert main(["formation", "check", str(tmp_path / "none.toml"), "--json"]) == 2
+    assert "does not exist" in json.loads(capsys.readouterr().out)["error"]
+
 # --- every problem of a file at once ---------------------------------------------------------------
 
 MISSPELT = """\
