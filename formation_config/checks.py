@@ -84,6 +84,9 @@ def check_singular(vessel: Vessel, tracks: dict[str, Track], margin_rad: float) 
     return findings
 
 
+TRIANGLE_TOLERANCE_M = 1e-6  # how far a triangle may miss closing before it is unrealisable [m]
+
+
 def check_realisable(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
     follow = vessel.follow
     if not isinstance(follow, LL) or len(follow.leaders) != 2:
@@ -91,15 +94,18 @@ def check_realisable(vessel: Vessel, tracks: dict[str, Track]) -> list[Finding]:
     first, second = (tracks[x] for x in follow.leaders)
     dist = np.hypot(second.cg_x - first.cg_x, second.cg_y - first.cg_y)
     l13, l23 = follow.l_m
-    bad = (dist > l13 + l23) | (dist < abs(l13 - l23))
+    # A triangle that closes to within a micrometre is a line, which the collinearity check names.
+    low, high = abs(l13 - l23), l13 + l23
+    bad = (dist > high + TRIANGLE_TOLERANCE_M) | (dist < low - TRIANGLE_TOLERANCE_M)
     if not bad.any():
         return []
     k = int(np.argmax(bad))
+    miss = f"{dist[k] - high:.2g} m too far apart" if dist[k] > high else f"{low - dist[k]:.2g} m too close"
     return [error(
         "realisable.triangle", vessel.id,
         f"vessel {vessel.id}: l13 = {l13:g} m and l23 = {l23:g} m cannot meet with its leaders "
-        f"{first.id}, {second.id} {dist[k]:.2f} m apart at {_at(first, k)} "
-        f"(needs {abs(l13 - l23):.2f} m <= distance <= {l13 + l23:.2f} m)",
+        f"{first.id}, {second.id} {dist[k]:.2f} m apart at {_at(first, k)}: {miss} "
+        f"(needs {low:.2f} m <= distance <= {high:.2f} m)",
         "make the distances fit the leaders' spacing (triangle inequality)")]
 
 

@@ -169,6 +169,18 @@ def test_triangle_inequality():
     assert_passes(vessel(base(), follow={**ll_behind(1.5), "l_m": [3.0, 1.6]}), "realisable.triangle")
 
 
+def test_a_triangle_refused_says_by_how_much_and_one_that_just_closes_is_a_line():
+    f = assert_triggers(vessel(base(), follow={**ll_behind(1.5), "l_m": [0.7, 0.7]}), "realisable.triangle")
+    assert "1.50 m apart at" in f.message and ": 0.1 m too far apart (needs 0.00 m <= distance <= 1.40 m)" in f.message
+    f = assert_triggers(vessel(base(), follow={**ll_behind(1.5), "l_m": [3.0, 1.3]}), "realisable.triangle")
+    assert ": 0.2 m too close" in f.message
+    # l13 + l23 equal to the leaders' spacing: the point is on their line, named as such, and not as
+    # a triangle that cannot close (whose bounds, printed to the centimetre, would hold the value).
+    on_line = vessel(base(), follow={**ll_behind(1.5), "l_m": [0.75, 0.75]})
+    assert_passes(on_line, "realisable.triangle")
+    assert_triggers(on_line, "singular.collinear")
+
+
 # --- zero dynamics (a boat whose m33 is known to 5 %, so that small d is not in the band) -----------
 
 
