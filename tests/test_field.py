@@ -268,15 +268,22 @@ def test_nmea_over_a_serial_line_gives_the_state(tmp_path):
         os.close(slave)
 
 
-@pytest.mark.parametrize("ins", [False, True])
-def test_hw_nav_monitor_prints_the_decoded_state(ins):
+@pytest.mark.parametrize("ins, from_file", [(False, False), (True, False), (False, True)])
+def test_hw_nav_monitor_prints_the_decoded_state(ins, from_file, tmp_path):
+    """From --udp (NMEA or --ins packets), or from the hardware file's [nav] alone."""
     import subprocess
     import sys
 
     from vessel.hw.ins import InsPacket, pack_ins
 
     port = free_udp_port()
-    argv = [sys.executable, "-m", "swarm", "hw", "nav", "monitor", "--udp", f"127.0.0.1:{port}",
+    where = ["--udp", f"127.0.0.1:{port}"]
+    if from_file:
+        boat = tmp_path / "boat.toml"
+        boat.write_text((ROOT / "vessel" / "data" / "boat.toml").read_text()
+                        .replace('udp = "0.0.0.0:10110"', f'udp = "127.0.0.1:{port}"'))
+        where = ["--hw", str(boat)]
+    argv = [sys.executable, "-m", "swarm", "hw", "nav", "monitor", *where,
             "--origin", "47,8", "--seconds", "2.5", "--rate-hz", "10", *(["--ins"] if ins else [])]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -301,6 +308,7 @@ def test_hw_nav_monitor_prints_the_decoded_state(ins):
     lines = out.splitlines()
     assert any(line.startswith("x ") and "heading" in line for line in lines), out
     assert "rejected 0" not in lines[-1]
+    assert f"navigation: {'ins' if ins else 'nmea'}-udp on 127.0.0.1:{port}" in err
 
 
 def test_vessel_run_io_field_moves_the_boat_and_leaves_it_neutral_on_ctrl_c(tmp_path):
@@ -403,3 +411,7 @@ def test_nav_monitor_refuses_a_rate_of_zero(capsys):
 
     assert main(["hw", "nav", "monitor", "--udp", "127.0.0.1:1", "--origin", "47,8", "--rate-hz", "0"]) == 2
     assert "--rate-hz must be a positive number" in capsys.readouterr().err
+    assert main(["hw", "nav", "monitor", "--origin", "47,8"]) == 2
+    assert "give --hw FILE (its [nav] says where navigation comes from)" in capsys.readouterr().err
+    assert main(["hw", "nav", "monitor", "--udp", "127.0.0.1:1", "--port", "/dev/null"]) == 2
+    assert "not both" in capsys.readouterr().err

@@ -109,13 +109,21 @@ def run_nav_monitor(args: argparse.Namespace) -> int:
     hw = _hardware(args)
     if not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
         raise InputError(f"--rate-hz must be a positive number, not {args.rate_hz:g}")
-    if (args.port is None) == (args.udp is None):
-        raise InputError("give one of --port DEVICE or --udp HOST:PORT")
-    source = ("ins-udp" if args.ins else "nmea-udp") if args.udp else "nmea-serial"
+    if args.port is not None and args.udp is not None:
+        raise InputError("give one of --port DEVICE or --udp HOST:PORT, not both")
     if args.ins and args.port:
         raise InputError("--ins is for --udp (the INS packet comes over UDP)")
-    nav_config = replace(hw.nav, source=source, udp=args.udp or hw.nav.udp, port=args.port or hw.nav.port,
-                         baud=args.baud or hw.nav.baud)
+    if args.port is None and args.udp is None:
+        if args.hw is None:
+            raise InputError("give --hw FILE (its [nav] says where navigation comes from), --port DEVICE or "
+                             "--udp HOST:PORT")
+        nav_config = replace(hw.nav, baud=args.baud or hw.nav.baud)  # the hardware file's [nav] as it is
+    else:
+        source = ("ins-udp" if args.ins else "nmea-udp") if args.udp else "nmea-serial"
+        nav_config = replace(hw.nav, source=source, udp=args.udp or hw.nav.udp, port=args.port or hw.nav.port,
+                             baud=args.baud or hw.nav.baud)
+    where = nav_config.port if nav_config.source.endswith("serial") else nav_config.udp
+    print(f"navigation: {nav_config.source} on {where}", file=sys.stderr)
     nav = NavInput(nav_config, _origin(args.origin, hw))
     try:
         nav.start()
@@ -158,7 +166,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     nav = hsub.add_parser("nav", help="the navigation input")
     nsub = nav.add_subparsers(dest="nav_command", metavar="COMMAND", required=True)
     mon = nsub.add_parser("monitor", help="print the decoded navigation, live")
-    mon.add_argument("--port", help="serial device with NMEA 0183")
+    mon.add_argument("--port", help="serial device with NMEA 0183 (default: the hardware file's [nav])")
     mon.add_argument("--udp", metavar="HOST:PORT", help="listen for NMEA (or --ins packets) on this address")
     mon.add_argument("--ins", action="store_true", help="the UDP datagrams are INS state packets")
     mon.add_argument("--baud", type=int, help="serial speed (default: the hardware file's)")
