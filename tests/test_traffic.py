@@ -105,6 +105,22 @@ def test_manoeuvring_boats_give_way_the_overtaking_one_alone_and_are_told_of_nea
     assert give_way_reason((near, conflict), frozenset()) == "giving way to F2 (supervisor)"
 
 
+
+def test_a_near_hull_from_astern_is_told_only_to_a_boat_giving_way_itself():
+    """F3 in formation 2.2 m astern of F1 (course keeping) and closing: no conflict, within the near
+    reach. F1 alone is not told of it (it holds its course); F1 giving way to F2 in a conflict of
+    its own is told of F3 too, so that it does not swerve or slow into it."""
+    t = 10.0
+    modes = {"F1": "init", "F2": "formation", "F3": "formation"}
+    behind = {"F1": (t, _hull(0.0, 0.0, 0.0, 0.4)), "F3": (t, _hull(-2.2, 0.3, 0.0, 0.5))}
+    assert TrafficRule(WEDGE).advise(behind, None, modes) == []
+    ahead = {**behind, "F2": (t, _hull(1.2, 0.3, 180.0, 0.3))}  # F2 closing head on: a conflict
+    got = {(x.give_way, x.stand_on, x.conflict) for x in TrafficRule(WEDGE).advise(ahead, None, modes)}
+    assert ("F1", "F2", True) in got and ("F1", "F3", False) in got
+    # Abeam, not astern: told as before, conflict or not.
+    (n,) = TrafficRule(WEDGE).advise({"F1": behind["F1"], "F3": (t, _hull(0.0, 2.2, 0.0, 0.5))}, None, modes)
+    assert (n.give_way, n.stand_on, n.conflict) == ("F1", "F3", False)
+
 def test_a_vessel_holds_an_advisory_for_its_hold_time_and_carries_the_boat_on():
     book = TrafficBook(hold_s=1.0)
     book.offer(Advisory("F3", "F1", 10.0, _hull(0.0, 0.0, 90.0, 0.5), 0.5, 2.0))

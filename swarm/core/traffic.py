@@ -31,7 +31,10 @@ approach (CPA) at constant velocity over `horizon_s`:
 - a manoeuvring vessel is also told of a hull whose CPA is within `NEAR_M` beyond the separation
   (an advisory that is not a conflict): it steers round it, and it does not keep the vessel out of
   formation. A boat that swerves round one hull would otherwise swerve blind into a boat that is
-  not its leader;
+  not its leader. Of a hull coming up on it from astern (rule 13), though, it is told only while it
+  gives way in a conflict of its own: a boat that is only course keeping holds its course, and one
+  that turned away from a neighbour closing on its slot from behind would drift out of its lane
+  (as a 9-boat grid's did at start-up); should the two close to a conflict, the rule names it;
 - a lost boat's hull (`swarm.core.lost`) is kept clear of by every vessel, with the room of its
   doubt beyond the separation (`Advisory.extra_m`); it never gives way;
 - an advisory names the other boat with its state, and a pair stays named, and in conflict, while
@@ -115,6 +118,7 @@ class TrafficRule:
         named: set[tuple[str, str]] = set()
         conflicts: set[tuple[str, str]] = set()
         first: list[Advisory] = []
+        astern: list[Advisory] = []  # near hulls coming up from astern on a manoeuvring boat
 
         def judge(pair: tuple[str, str], cpa: float, room: float, near: bool) -> bool | None:
             """None: nothing to say; else whether the pair is in conflict (see the module docstring)."""
@@ -149,7 +153,11 @@ class TrafficRule:
                 sides = self._give_way(a, b, free, sa, sb) if conflict else [(x, b if x == a else a) for x in free]
                 for give, stand in sides:
                     t, state = (ta, sa) if stand == a else (tb, sb)
-                    out.append(Advisory(give, stand, t, state, cpa, when, seqs.get(stand, 0), 0.0, conflict))
+                    advisory = Advisory(give, stand, t, state, cpa, when, seqs.get(stand, 0), 0.0, conflict)
+                    if not conflict and overtaking(state, sb if give == b else sa):
+                        astern.append(advisory)  # told only to a boat giving way itself (below)
+                        continue
+                    out.append(advisory)
                     if conflict and (a, b) not in self._conflicts:
                         first.append(out[-1])
         hulls = list((obstacles or {}).values())
@@ -169,6 +177,8 @@ class TrafficRule:
                     out.append(Advisory(a, lost.id, ta, there, cpa, when, seqs.get(a, 0), doubt, conflict))
                     if conflict and (a, lost.id) not in self._conflicts:
                         first.append(out[-1])
+        giving = {x.give_way for x in out if x.conflict}
+        out += [x for x in astern if x.give_way in giving]
         self.first_named = first
         self._named, self._conflicts = named, conflicts
         return out
