@@ -4,8 +4,11 @@ Hull positions are laid out in the formation's own frame (x forward, y to starbo
 heads North from the origin at `speed`). Each vessel's control point is d ahead of its CG. Vessels
 are attached front to back; each takes as l-l leaders the pair of already placed nodes within
 reach that passes on the least error (the angle at its control point between the two kept within
-40..140 deg, so that the l-l determinant stays large), and otherwise l-psi to the nearest placed
-node. The graph is acyclic by construction and its distances are those of the layout.
+40..140 deg, so that the l-l determinant stays large), and otherwise l-psi to the node within reach
+that passes on the least error (the nearest of those; the nearest placed node where none is within
+reach): down a column each boat follows the one two ahead, so that a 16-boat column is two chains of
+8, not one of 16 (whose tail rode a head-on gust at 0.26 m rms). The graph is acyclic by construction
+and its distances are those of the layout.
 
 The error a pair passes on: a slot of two leaders at angle theta moves by up to 1/sin(theta) times
 a leader's error (the two distance equations, differentiated), and a leader's own error is that of
@@ -99,7 +102,8 @@ def attach(points: list[tuple[float, float]], spacing: float, d: float,
         else:
             if not placed:
                 raise InputError("no leader to attach to")
-            name, q = min(placed, key=lambda item: (math.dist(p, item[1]), item[0]))
+            within = [(name, q) for name, q, _ in near] or placed
+            name, q = min(within, key=lambda item: (weight[item[0]], math.dist(p, item[1]), item[0]))
             psi = math.degrees(_bearing(q, p))  # every hull heads North, so psi is the bearing
             follow = {"scheme": "l-psi", "leader": name, "l_m": round(math.dist(p, q), 4),
                       "psi_deg": round(psi, 4)}

@@ -151,6 +151,9 @@ def test_lockstep_processes_hold_as_the_in_process_engine_does(tmp_path, capsys)
     failsafe and holds too; after the repair both fly again. The processes equal the engine to the bit."""
     column = tmp_path / "column.toml"
     assert main(["formation", "new", str(column), "--fleet", "col", "--shape", "column", "--count", "3"]) == 0
+    # A chain F1 <- F2 <- F3 (the generator has F2 follow the leader and F3 follow F1).
+    assert main(["formation", "set", str(column), 'F2.follow={scheme="l-psi", leader="F1", l_m=1.0, psi_deg=180.0}',
+                 'F3.follow={scheme="l-psi", leader="F2", l_m=1.0, psi_deg=180.0}']) == 0
     scenario = tmp_path / "kill.toml"
     scenario.write_text(f'formation = "{column}"\nduration_s = 16.0\n[environment]\ndisturbance_n = 3.0\n'
                         '[[events]]\nat_s = 8.0\nkill = "F1"\n')
