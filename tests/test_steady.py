@@ -50,7 +50,10 @@ def test_deep_column_stays_rigid():
     tracks = steady_tracks(f, np.linspace(0.0, 120.0, 241))
     last = tracks["F60"]
     np.testing.assert_allclose(last.heading, 0.0, atol=1e-9)
-    np.testing.assert_allclose(last.cg_y, 0.0, atol=1e-9)
+    # Rigid: the tail holds its place abeam to 1e-9 m (where the file's four decimals put it: F2
+    # follows L1 at a rounded bearing, a few micrometres off the line, and F60 follows F2's chain).
+    np.testing.assert_allclose(last.cg_y, last.cg_y[0], atol=1e-9)
+    assert abs(last.cg_y[0]) < 1e-4
     np.testing.assert_allclose(last.point_speed, 0.5, atol=1e-9)
 
 
