@@ -55,6 +55,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     revoke.add_argument("id", metavar="ID")
     revoke.add_argument("--site", required=True, metavar="DIR")
     revoke.set_defaults(handler=run_revoke)
+    bundle = ssub.add_parser("bundle", help="every file one boat needs, in a folder to copy onto it",
+                             description="Write ID's zenoh config, the formation with its parameter files, the "
+                             "hardware file, a systemd unit that starts the node at boot, install.sh and the pinned "
+                             "requirements into a new folder (with --wheelhouse: the wheels too, for a boat with no "
+                             "network; making them needs one).")
+    bundle.add_argument("id", metavar="ID")
+    bundle.add_argument("--site", required=True, metavar="DIR")
+    bundle.add_argument("--formation", required=True, metavar="FILE")
+    bundle.add_argument("--out", required=True, metavar="DIR", help="a new (or empty) folder")
+    bundle.add_argument("--hw", metavar="FILE", help="the boat's hardware file (without it the node flies a hull "
+                        "of its own: a dry run)")
+    bundle.add_argument("--wheelhouse", action="store_true", help="download the wheels for an install offline")
+    bundle.add_argument("--platform", help="--wheelhouse for another machine, e.g. manylinux2014_aarch64")
+    bundle.set_defaults(handler=run_bundle)
 
 
 def _days(days: int) -> int:
@@ -117,4 +131,17 @@ def run_init(args: argparse.Namespace) -> int:
     print(table(["id", "kind", "mode", "listens on", "config"],
                 [[n.id, n.kind, n.mode, n.endpoint or "-", str(site.config(n.id))] for n in site.nodes.values()]))
     print(f"keep {site.folder / 'ca' / 'ca.key'} off the boats; each node needs only its own zenoh.json5")
+    return 0
+
+
+def run_bundle(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from swarm.site.bundle import bundle
+
+    if args.platform and not args.wheelhouse:
+        raise InputError("--platform is for --wheelhouse")
+    names = bundle(Path(args.site), args.id, Path(args.formation), Path(args.out),
+                   Path(args.hw) if args.hw else None, args.wheelhouse, args.platform)
+    print(f"wrote {args.out}: {', '.join(names)}; copy it onto {args.id} and run install.sh there as root")
     return 0
