@@ -80,7 +80,7 @@ def test_swarm_is_in_rooms_each_saying_what_it_is_for():
     top = sorted(p.name for p in root.glob("*.py"))
     assert top == ["__init__.py", "__main__.py", "cli.py"]
     rooms = sorted(p.name for p in root.iterdir() if (p / "__init__.py").is_file())
-    assert rooms == ["commands", "core", "observe", "roles", "runtime", "site", "wire"]
+    assert rooms == ["commands", "core", "observe", "roles", "runtime", "site", "testing", "wire"]
     for room in rooms:
         doc = ast.get_docstring(ast.parse((root / room / "__init__.py").read_text(encoding="utf-8")))
         assert doc and len(doc) > 20, room

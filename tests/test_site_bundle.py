@@ -63,7 +63,8 @@ def test_a_bundle_is_refused_in_one_sentence_and_leaves_nothing(fleet, tmp_path,
     assert "is not a vessel of fleet" in capsys.readouterr().err
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "x").write_text("")
-    assert main(["site", "bundle", "F1", "--site", site, "--formation", str(fleet), "--out", str(tmp_path / "full")]) == 2
+    full = str(tmp_path / "full")
+    assert main(["site", "bundle", "F1", "--site", site, "--formation", str(fleet), "--out", full]) == 2
     assert "is not empty" in capsys.readouterr().err
     assert main(["site", "bundle", "F1", "--site", site, "--formation", str(fleet), "--out", str(tmp_path / "b"),
                  "--platform", "manylinux2014_aarch64"]) == 2

@@ -1,4 +1,5 @@
-"""In-process Zenoh sessions for the tests: loopback only, multicast scouting off, free ports."""
+"""In-process Zenoh sessions for the tests (the test kit's, `swarm.testing`): loopback only,
+multicast scouting off, free ports; and the project's spawned processes."""
 
 from __future__ import annotations
 
@@ -6,39 +7,21 @@ import contextlib
 import os
 import subprocess
 import sys
-import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
-import zenoh
-
-from swarm.runtime.processes import free_port
-from swarm.runtime.session import SessionOptions
+from swarm.testing import ZenohHub
+from swarm.testing import wait_until as wait_until  # the tests wait with the kit's bounded poll
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-class Hub:
-    """One listening session on a free loopback port; every other session connects to it."""
+class Hub(ZenohHub):
+    """The kit's hub (`swarm.testing.ZenohHub`), with the port it listens on."""
 
-    def __init__(self) -> None:
-        self.port = free_port()
-        self.endpoint = f"tcp/127.0.0.1:{self.port}"
-        self.sessions: list[zenoh.Session] = []
-        self.hub = self.open(listen=(self.endpoint,), connect=())
-
-    def open(self, listen: tuple[str, ...] = ("tcp/127.0.0.1:0",),
-             connect: tuple[str, ...] | None = None) -> zenoh.Session:
-        opts = SessionOptions(listen=listen, connect=(self.endpoint,) if connect is None else connect)
-        session = opts.open()
-        self.sessions.append(session)
-        return session
-
-    def close(self) -> None:
-        for s in reversed(self.sessions):
-            with contextlib.suppress(Exception):
-                s.close()
+    @property
+    def port(self) -> int:
+        return int(self.endpoint.rsplit(":", 1)[1])
 
 
 @contextlib.contextmanager
@@ -48,17 +31,6 @@ def hub() -> Iterator[Hub]:
         yield h
     finally:
         h.close()
-
-
-def wait_until(predicate: Callable[[], bool], timeout_s: float, step_s: float = 0.02) -> bool:
-    """Poll `predicate` until it holds or `timeout_s` passes (bounded; no fixed sleeps)."""
-    deadline = time.monotonic() + timeout_s
-    event = threading.Event()
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        event.wait(step_s)
-    return predicate()
 
 
 def spawn_swarm(*args: str) -> subprocess.Popen[bytes]:
