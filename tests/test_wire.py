@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarm.wire import codec, keys
+from swarm.wire import codec, keys, messages
 from vessel.errors import InputError
 from vessel.model.dynamics import BodyAcceleration, HullState
 
@@ -199,8 +199,10 @@ ODD_VALUES = [0, 1, -1, 2**62, 2**62 + 1, 2**64, 1.5, -0.0, 1e30, -1e30, math.na
 
 
 def test_the_quick_state_path_takes_what_the_general_one_takes_and_no_more():
-    """`codec._quick_state` (the common state in one pass) against `_build` (field by field): for a
-    field set to each odd value in turn, the quick path gives the same message or steps aside."""
+    """The state's one-pass decoder (`quick`, compiled from its layout) against its field-by-field
+    `decode`: for a field set to each odd value in turn, the quick path gives the same message or
+    steps aside."""
+    layout = messages.STATE_WIRE
     base = ["S", codec.VERSION, "L1", 9, 5, 1.0, 1.0, 2.0, 0.1, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, "formation", 8,
             [0.5] * codec.REF_NUMBERS]
     cases = [base, [*base[:-1], None]]
@@ -211,10 +213,10 @@ def test_the_quick_state_path_takes_what_the_general_one_takes_and_no_more():
     quick_taken = 0
     for items in cases:
         try:
-            general = codec._build("S", items[2:])
+            general = layout.decode(items)
         except codec.WireError:
             general = None
-        quick = codec._quick_state(items)
+        quick = layout.quick(items)
         if quick is not None:
             quick_taken += 1
             assert quick == general, items

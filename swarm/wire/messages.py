@@ -1,5 +1,11 @@
-"""The messages of the wire (`swarm.wire.codec` encodes, decodes and validates them): frozen dataclasses
-in SI units and the global NED frame of DESIGN.md, and `flat`, a message as recordings keep it."""
+"""The messages of the wire: frozen dataclasses in SI units and the global NED frame of DESIGN.md,
+each declared once with its layout on the wire beside it (`*_WIRE`: its tag, then every field that
+travels in its order with its kind and limits), and `flat`, a message as recordings keep it.
+
+From the layouts come the codec's encoding and checked decoding (`swarm.wire.codec`), the JSON
+schemas' limits (`swarm.wire.schemas`) and the table of messages in docs/swarm.md
+(`swarm.wire.layout.message_table`, held to the page by tests/test_docs.py).
+"""
 
 from __future__ import annotations
 
@@ -7,10 +13,47 @@ import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from swarm.wire.kinds import Ages, Choice, Count, Flag, Number, Numbers, Payload, Spread, Text
+from swarm.wire.layout import Layout, Rows, message, row
+from vessel.control.modes import Command as CommandName
 from vessel.control.modes import Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point_velocity
 from vessel.values import quick_init
+
+# The limits a decoded message is held to: beyond what a boat can be, so that a corrupt number is refused.
+MAX_PAYLOAD = 64 * 1024  # bytes of a message
+MAX_TEXT = 2000  # characters of a free text (a reason, an alert's or an ack's text)
+POSITION_LIMIT_M = 1e7
+SPEED_LIMIT_MPS = 50.0
+RATE_LIMIT_RADPS = 20.0
+ACCEL_LIMIT = 500.0  # m/s^2 (and ten times that in rad/s^2 for the yaw acceleration)
+TIME_LIMIT_S = 1e10  # wall-clock seconds since 1970, or simulated seconds
+EPOCH_LIMIT = 2**64 - 1
+REF_NUMBERS = 15  # three Taylor jets of order 4 (formation_config.references.NUMBERS)
+REF_LIMIT = 1e8
+MAX_CHANGES = 256  # of a formation's file since it was launched
+MAX_TRUTH_HULLS = 1024  # rows of a world truth's lists and of a traffic message's advisories
+
+CLEAR = "clear"  # the operator's command that a lost boat's hull is out of the way (not a mode's command)
+MODES = frozenset(m.value for m in Mode)
+COMMANDS = frozenset({c.value for c in CommandName} | {CLEAR})
+LEVELS = ("info", "warning", "error")
+CHANGE_KINDS = ("lost", "joined")
+
+# The kinds that many fields share.
+ID = Text(64)
+TIME = Number(TIME_LIMIT_S)
+COUNT = Count()
+MODE = Choice(MODES)
+N_RPS = Number(1e4)  # propeller speed [rev/s]
+ALPHA = Number(10.0)  # rudder angle [rad]
+ERROR = Number(POSITION_LIMIT_M, nan=True)  # a distance [m], NaN when there is none
+PAIR = Numbers.same(2, ERROR)  # a controller's two outputs, desired outputs, sliding variables or gains
+REF = Numbers.same(REF_NUMBERS, Number(REF_LIMIT), optional=True)
+HULL = Spread(HullState, x=Number(POSITION_LIMIT_M), y=Number(POSITION_LIMIT_M), theta=Number(1e4),
+              u=Number(SPEED_LIMIT_MPS), v=Number(SPEED_LIMIT_MPS), r=Number(RATE_LIMIT_RADPS))
+ACCEL = Spread(BodyAcceleration, u_dot=Number(ACCEL_LIMIT), v_dot=Number(ACCEL_LIMIT), r_dot=Number(10 * ACCEL_LIMIT))
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +87,10 @@ def velocity(state: HullState) -> tuple[float, float]:
     return control_point_velocity(state, 0.0)
 
 
+ADVISORY_ROW = row(Advisory, give_way=ID, stand_on=ID, t=TIME, seq=COUNT, state=HULL, cpa_m=Number(POSITION_LIMIT_M),
+                   cpa_in_s=Number(1e6), extra_m=Number(POSITION_LIMIT_M), conflict=Flag())
+
+
 @quick_init
 @dataclass(frozen=True, slots=True)
 class VesselState:
@@ -63,6 +110,10 @@ class VesselState:
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
         return self.state, self.accel
+
+
+STATE_WIRE = message("S", VesselState, id=ID, epoch=Count(EPOCH_LIMIT, "a 64-bit unsigned integer"), seq=COUNT,
+                     t=TIME, state=HULL, accel=ACCEL, mode=MODE, flags=COUNT, ref=REF)
 
 
 @quick_init
@@ -88,6 +139,13 @@ class Telemetry:
     cg: tuple[float, float, float, float, float, float] | None = None  # the tick's hull (x, y, theta, u, v, r)
 
 
+TELEMETRY_WIRE = message(
+    "T", Telemetry, id=ID, seq=COUNT, t=TIME, mode=MODE, reason=Text(MAX_TEXT), n_rps=N_RPS, alpha_rad=ALPHA,
+    outputs=PAIR, desired=PAIR, s=PAIR, k=PAIR, error_m=ERROR, flags=COUNT, rejected=COUNT,
+    leader_ages_s=Ages(Number(nan=True)), w_hat=Numbers.same(3, Number(1e4)), shape_error_m=ERROR,
+    cg=Numbers(tuple(HULL.parts.values()), optional=True, names=tuple(HULL.parts)))
+
+
 @quick_init
 @dataclass(frozen=True, slots=True)
 class Alert:
@@ -96,6 +154,9 @@ class Alert:
     level: str
     code: str
     text: str
+
+
+ALERT_WIRE = message("A", Alert, id=ID, t=TIME, level=Choice(LEVELS, 16), code=Text(100), text=Text(MAX_TEXT))
 
 
 @quick_init
@@ -108,6 +169,10 @@ class FormationMessage:
     version: int = 0
     switch_at: float = 0.0
     changes: tuple[tuple[str, str], ...] = ()
+
+
+FORMATION_WIRE = message("F", FormationMessage, fleet=ID, toml=Text(MAX_PAYLOAD), version=COUNT, switch_at=TIME,
+                         changes=Rows(row(tuple, kind=Choice(CHANGE_KINDS), id=Text(1000)), MAX_CHANGES))
 
 
 @quick_init
@@ -123,7 +188,7 @@ class CommandMessage:
     subject: str = ""  # the id a command is about: the lost boat whose hull `clear` clears
 
 
-CLEAR = "clear"  # the operator's command that a lost boat's hull is out of the way (not a mode's command)
+COMMAND_WIRE = message("C", CommandMessage, command=Choice(COMMANDS, 16), target=ID, t=TIME, sender=ID, subject=ID)
 
 
 @quick_init
@@ -134,6 +199,9 @@ class Ack:
     accepted: bool
     mode: str
     text: str
+
+
+ACK_WIRE = message("K", Ack, id=ID, command=Text(16), accepted=Flag(), mode=Text(16), text=Text(MAX_TEXT))
 
 
 @quick_init
@@ -150,6 +218,9 @@ class Nav:
 
     def hull(self) -> tuple[HullState, BodyAcceleration]:
         return self.state, self.accel
+
+
+NAV_WIRE = message("N", Nav, id=ID, tick=COUNT, t=TIME, state=HULL, accel=ACCEL)
 
 
 _FIELD_NAMES: dict[type, tuple[str, ...]] = {}
@@ -219,6 +290,11 @@ class Act:
     w_hat: tuple[float, float] | None = None
 
 
+ACT_WIRE = message("X", Act, id=ID, tick=COUNT, n_rps=N_RPS, alpha_rad=ALPHA, mode=MODE, flags=COUNT, outputs=PAIR,
+                   desired=PAIR, s=PAIR, k=PAIR, error_m=ERROR, ref=REF,
+                   w_hat=Numbers.same(2, Number(1e6), optional=True), state_payload=Payload("state"))
+
+
 @quick_init
 @dataclass(frozen=True, slots=True)
 class WorldTruth:
@@ -233,11 +309,19 @@ class WorldTruth:
     records: tuple[Act, ...] = ()
 
 
+TRUTH_WIRE = message("W", WorldTruth, tick=COUNT, t=TIME, hulls=Rows(NAV_WIRE.rows_of("tick", "t"), MAX_TRUTH_HULLS),
+                     actuators=Rows(ACT_WIRE.rows_of("tick", only=("id", "n_rps", "alpha_rad")), MAX_TRUTH_HULLS),
+                     records=Rows(ACT_WIRE.rows_of("tick"), MAX_TRUTH_HULLS))
+
+
 @quick_init
 @dataclass(frozen=True, slots=True)
 class Clock:
     tick: int
     t: float
+
+
+CLOCK_WIRE = message("Z", Clock, tick=COUNT, t=TIME)
 
 
 @quick_init
@@ -251,5 +335,12 @@ class Traffic:
     advisories: tuple[Advisory, ...]
 
 
+TRAFFIC_WIRE = message("Y", Traffic, tick=Count(optional=True), t=TIME, advisories=Rows(ADVISORY_ROW, MAX_TRUTH_HULLS))
+
+
 Message = (VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
            | WorldTruth | Traffic)
+
+# Every message's layout, in the order of the docs' table.
+LAYOUTS: tuple[Layout, ...] = (STATE_WIRE, TELEMETRY_WIRE, ALERT_WIRE, FORMATION_WIRE, COMMAND_WIRE, ACK_WIRE,
+                               NAV_WIRE, ACT_WIRE, CLOCK_WIRE, TRUTH_WIRE, TRAFFIC_WIRE)
