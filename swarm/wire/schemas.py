@@ -1,5 +1,6 @@
-"""JSON schemas of the messages as recordings and `swarm view` carry them, built from the codec's
-dataclasses so that they cannot drift from what is written.
+"""JSON schemas of the messages as recordings and `swarm view` carry them, built from the messages'
+declarations so that they cannot drift from what is written: each field's type from its dataclass,
+its limits (bounds, lengths, choices, counts of numbers) from its layout (`swarm.wire.messages`).
 
 A message travels as `codec.flat(msg)` in JSON: its fields by name, the hull's nine numbers flattened
 (x, y, theta, u, v, r, u_dot, v_dot, r_dot), and a number that is not finite written as null. The
@@ -18,6 +19,8 @@ import typing
 from typing import Any
 
 from swarm.wire import codec
+from swarm.wire.layout import Layout
+from swarm.wire.messages import LAYOUTS
 
 NAMES: dict[type, str] = {
     codec.VesselState: "swarm.VesselState", codec.Telemetry: "swarm.Telemetry", codec.Alert: "swarm.Alert",
@@ -77,7 +80,12 @@ def _property(name: str, hint: Any, text: str = "") -> dict[str, Any]:
     return out
 
 
-def _fields(cls: type) -> dict[str, dict[str, Any]]:
+_LAYOUTS: dict[type, Layout] = {layout.cls: layout for layout in LAYOUTS}
+
+
+def _fields(cls: type, layout: Layout | None = None) -> dict[str, dict[str, Any]]:
+    """The properties of a message's fields (`layout` the message's, for a hull's state or accelerations)."""
+    layout = layout or _LAYOUTS.get(cls)
     hints = typing.get_type_hints(cls)
     out: dict[str, dict[str, Any]] = {}
     kept = set(codec.recorded(cls))  # what a recording keeps of the message (not an act's embedded state)
@@ -86,9 +94,11 @@ def _fields(cls: type) -> dict[str, dict[str, Any]]:
             continue
         hint = hints[f.name]
         if dataclasses.is_dataclass(hint):  # the hull's state and accelerations, flattened by codec.flat
-            out.update(_fields(typing.cast(type, hint)))
+            out.update(_fields(typing.cast(type, hint), layout))
         else:
-            out[f.name] = _property(f.name, hint, OWN_DESCRIPTIONS.get((cls, f.name), DESCRIPTIONS.get(f.name, "")))
+            text = OWN_DESCRIPTIONS.get((cls, f.name), DESCRIPTIONS.get(f.name, ""))
+            kind = layout.kind_of(f.name) if layout else None
+            out[f.name] = {**_property(f.name, hint, text), **(kind.schema() if kind else {})}
     return out
 
 
