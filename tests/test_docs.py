@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 import tomllib
+import typing
 from pathlib import Path
 
 import pytest
@@ -81,6 +82,19 @@ def test_every_file_the_docs_cite_is_in_the_repository():
             assert (page.parent / target).exists() or (ROOT / target).exists(), (
                 f"{page.name} cites {target}, which is not in the repository")
     assert count > 50  # the pattern does find the paths the docs name
+
+
+def test_the_table_of_messages_is_the_one_their_declarations_give():
+    """docs/swarm.md's table of the wire's messages is `message_table` of the messages' layouts, as
+    it stands; on a change of a layout, paste the table this test prints into the page."""
+    from swarm.wire import codec
+    from swarm.wire.layout import message_table
+    from swarm.wire.messages import LAYOUTS
+
+    page = (ROOT / "docs" / "swarm.md").read_text()
+    table = message_table(LAYOUTS, codec.VERSION)
+    assert table in page, f"docs/swarm.md's table of messages is not the declared one:\n{table}"
+    assert {layout.cls for layout in LAYOUTS} == set(typing.get_args(codec.Message))  # every message in it
 
 
 def test_licence_file_matches_pyproject():
