@@ -11,9 +11,9 @@ and the limits of its JSON schema (`kind_of`, for `swarm.wire.schemas`).
 the items, as one would write it by hand for the hot path (a follower decodes every state of its
 leaders), then the message built from them; `items` likewise, one tuple of the message's
 attributes. Checked field by field through the kinds' methods, a state takes about 2.5 times as
-long (6.7 us against 2.5 us here). The sources are kept (`quick_source`, `items_source`);
-tests/test_wire_layouts.py holds `quick` to `decode` on every message with each field in turn set
-to odd values.
+long (6.7 us against 2.5 us, timeit, 2026-12-25). The sources are kept (`quick_source`,
+`items_source`); tests/test_wire_layouts.py holds `quick` to `decode` on every message with each
+field in turn set to odd values.
 
 A layout's fields, with those it inherits (rows take them from the message that holds them, such
 as a world truth's tick), are the first fields of its dataclass in some order; the rest keep their
