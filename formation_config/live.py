@@ -133,13 +133,19 @@ class LiveFormation:
         """A new version requested at t: checked (`problems`, or `problems_of` where not given),
         then switched `SWITCH_DELAY_S` later, or refused."""
         problems = self.problems_of(new, t, points) if problems is None else problems
+        number = self.next_version()
         if problems:
-            self.log.append(LogEntry(t, "error", f"version {self.version + 1} refused: " + "; ".join(problems)))
+            self.log.append(LogEntry(t, "error", f"version {number} refused: " + "; ".join(problems)))
             return False
         self.pending.append((t + SWITCH_DELAY_S, new))
-        self.log.append(LogEntry(t, "info", f"version {self.version + 1} announced, switching {SWITCH_DELAY_S:g} s "
+        self.log.append(LogEntry(t, "info", f"version {number} announced, switching {SWITCH_DELAY_S:g} s "
                                             f"later (t = {t + SWITCH_DELAY_S:.2f} s)"))
         return True
+
+    def next_version(self) -> int:
+        """The number the next version asked for takes: after the one in force and every one
+        announced and not yet switched to (two applies in a row are two versions)."""
+        return self.version + 1 + len(self.pending)
 
     def problems_of(self, new: Formation, t: float, points: Mapping[str, tuple[float, float]]) -> list[str]:
         """Why `new`, requested at t with the boats' control points at `points`, cannot follow the

@@ -80,3 +80,22 @@ def test_a_version_that_fails_its_checks_is_refused_and_nothing_changes():
     for vid in plain.series:
         for channel in ("x", "y", "theta", "n_cmd", "alpha_cmd"):
             assert np.array_equal(plain.series[vid][channel], asked.series[vid][channel]), (vid, channel)
+
+
+def test_two_versions_asked_for_in_a_row_are_two_numbers_and_a_refusal_after_them_the_next():
+    """Two applies before the first has switched: versions 1 and 2, in force in turn; a refusal
+    asked for right after names 3, not a number already given out."""
+    from formation_config.live import SWITCH_DELAY_S, LiveFormation
+
+    f = _wedge()
+    farther = replace(f, vessels=tuple(replace(v, follow=replace(v.follow, l_m=v.follow.l_m + 0.5))
+                                       if isinstance(v.follow, LPsi) else v for v in f.vessels))
+    live = LiveFormation(f, f)
+    assert live.apply(farther, 10.0, {}, problems=[]) and live.apply(f, 10.5, {}, problems=[])
+    assert not live.apply(f, 10.6, {}, problems=["a made-up problem"])
+    assert [e.text.split(",")[0].split(":")[0] for e in live.log] == [
+        "version 1 announced", "version 2 announced", "version 3 refused"]
+    live.tick(10.0 + SWITCH_DELAY_S)
+    assert live.version == 1 and live.current is farther
+    live.tick(10.5 + SWITCH_DELAY_S)
+    assert live.version == 2 and live.current is f and live.next_version() == 3

@@ -154,3 +154,10 @@ def test_the_live_view_draws_the_links_of_each_new_version():
     assert bridge.version == 1 and bridge.picture.vessels["F3"].follow.leaders == ("F1",)
     bridge.accept(keys.formation("chain"), codec.FormationMessage("chain", text, 1, 0.0, ()))  # not newer
     assert bridge.picture.vessels["F3"].follow.leaders == ("F1",)
+
+
+def test_the_switch_time_reads_as_a_clock_time_and_a_simulated_one_as_it_is():
+    from swarm.commands.apply import _when
+
+    assert _when(1798156480.81, now=1798156478.81) == "at 23:54:40.8 UTC (in 2.0 s)"
+    assert _when(42.5) == "at t = 42.50 s (simulated)"

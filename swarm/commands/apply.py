@@ -59,8 +59,21 @@ def run_apply(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(answer, indent=2))
     elif answer.get("accepted"):
-        print(f"version {answer['version']} accepted: {answer['text']}")
+        print(f"version {answer['version']} accepted: switching {_when(float(answer['switch_at']))}")
     else:
         for finding in answer.get("findings", []):
             print(f"refused: {finding}")
     return 0 if answer.get("accepted") else 1
+
+
+def _when(at: float, now: float | None = None) -> str:
+    """A switch time as the operator reads it: a clock time (UTC) and how soon, for a wall-clock
+    time; the simulated time of a lockstep run (which starts at 0) as it is."""
+    import datetime
+    import time
+
+    if at < 1e9:  # a simulated time: a lockstep world's clock starts at 0
+        return f"at t = {at:.2f} s (simulated)"
+    now = time.time() if now is None else now
+    clock = datetime.datetime.fromtimestamp(at, datetime.UTC).strftime("%H:%M:%S.%f")[:10]
+    return f"at {clock} UTC (in {at - now:.1f} s)"
