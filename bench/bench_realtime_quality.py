@@ -59,13 +59,9 @@ HUGE_B = 100 * 2**20
 
 
 def wait(cond: Any, timeout_s: float, step_s: float = 0.1) -> bool:
-    deadline = time.monotonic() + timeout_s
-    pause = threading.Event()
-    while time.monotonic() < deadline:
-        if cond():
-            return True
-        pause.wait(step_s)
-    return bool(cond())
+    from swarm.testing import wait_until
+
+    return wait_until(cond, timeout_s, step_s)
 
 
 def rms(values: list[float]) -> float:
