@@ -37,8 +37,13 @@ def check_chunk(value: str, what: str) -> str:
     return value
 
 
+def fleet_root(fleet: str) -> str:
+    """The prefix of every key of `fleet` (the name checked as one chunk)."""
+    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}"
+
+
 def vessel_prefix(fleet: str, node_id: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/{check_chunk(node_id, 'id')}"
+    return f"{fleet_root(fleet)}/vessel/{check_chunk(node_id, 'id')}"
 
 
 def state(fleet: str, node_id: str) -> str:
@@ -63,75 +68,75 @@ def world_truth(fleet: str) -> str:
 
 
 def alive(fleet: str, node_id: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/alive/{check_chunk(node_id, 'id')}"
+    return f"{fleet_root(fleet)}/alive/{check_chunk(node_id, 'id')}"
 
 
 def formation(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation"
+    return f"{fleet_root(fleet)}/formation"
 
 
 def formation_apply(fleet: str) -> str:
     """The supervisor's queryable for a new version of the formation (the operator's request)."""
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/formation/apply"
+    return f"{fleet_root(fleet)}/formation/apply"
 
 
 def traffic(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/traffic"
+    return f"{fleet_root(fleet)}/traffic"
 
 
 def status(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/status"
+    return f"{fleet_root(fleet)}/status"
 
 
 def sim_clock(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/clock"
+    return f"{fleet_root(fleet)}/sim/clock"
 
 
 def sim_nav(fleet: str, node_id: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/{check_chunk(node_id, 'id')}/nav"
+    return f"{fleet_root(fleet)}/sim/{check_chunk(node_id, 'id')}/nav"
 
 
 def sim_act(fleet: str, node_id: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/{check_chunk(node_id, 'id')}/act"
+    return f"{fleet_root(fleet)}/sim/{check_chunk(node_id, 'id')}/act"
 
 
 # Wildcards, for watchers (the supervisor, the recorder, status).
 def all_states(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/state"
+    return f"{fleet_root(fleet)}/vessel/*/state"
 
 
 def all_telemetry(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/telemetry"
+    return f"{fleet_root(fleet)}/vessel/*/telemetry"
 
 
 def all_alerts(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/alert"
+    return f"{fleet_root(fleet)}/vessel/*/alert"
 
 
 def all_cmds(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/*/cmd"
+    return f"{fleet_root(fleet)}/vessel/*/cmd"
 
 
 def all_alive(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/alive/*"
+    return f"{fleet_root(fleet)}/alive/*"
 
 
 def all_sim_nav(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/*/nav"
+    return f"{fleet_root(fleet)}/sim/*/nav"
 
 
 def all_sim_act(fleet: str) -> str:
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/sim/*/act"
+    return f"{fleet_root(fleet)}/sim/*/act"
 
 
 def all_vessel_keys(fleet: str) -> str:
     """Every state, telemetry, alert and command key of the fleet (the recorder's subscription)."""
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/vessel/**"
+    return f"{fleet_root(fleet)}/vessel/**"
 
 
 def everything(fleet: str) -> str:
     """Every key of the fleet (what a router relays)."""
-    return f"{ROOT}/{check_chunk(fleet, 'fleet name')}/**"
+    return f"{fleet_root(fleet)}/**"
 
 
 def id_from_key(key: str) -> str | None:
