@@ -261,10 +261,15 @@ def test_a_version_too_large_for_its_announcement_is_refused_before_anything_cha
     import time
 
     from formation_config.fileformat import parse_formation
-    from swarm.roles.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
+    from swarm.core.versions import MAX_FORMATION_BYTES, MAX_REQUEST, Versions, apply_request
+    from swarm.roles.versions import ask_apply
+    from swarm.runtime.session import MAX_MESSAGE_BYTES
     from tests.test_safety_zenoh import ONE
 
+    assert MAX_REQUEST == MAX_MESSAGE_BYTES  # a request the supervisor would not read, zenoh drops as it arrives
     versions = Versions(parse_formation(ONE, "one.toml"), ONE, time.time)
+    answer, _ = versions.apply(b" " * (MAX_REQUEST + 1), {})
+    assert not answer["accepted"] and f"over {MAX_REQUEST}" in answer["findings"][0]
     farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
     padded = farther + "#" * (MAX_FORMATION_BYTES - len(farther)) + "\n"  # one byte over
     answer, announcement = versions.apply(apply_request(padded), {})
@@ -280,7 +285,7 @@ def test_a_version_whose_checks_overran_the_budget_is_refused_whatever_they_foun
     """The client waits for the verdict `APPLY_BUDGET_S`, no longer: a check that took longer is a
     refusal, so that no version is accepted after the operator was told nothing came."""
     from formation_config.fileformat import parse_formation
-    from swarm.roles.versions import APPLY_BUDGET_S, Versions, apply_request
+    from swarm.core.versions import APPLY_BUDGET_S, Versions, apply_request
     from tests.test_safety_zenoh import ONE
 
     farther = ONE.replace("l_m = 3.0", "l_m = 4.0")

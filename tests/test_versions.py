@@ -70,7 +70,7 @@ def test_the_supervisor_says_checking_at_once_and_checks_off_zenohs_thread():
 
     import zenoh
 
-    from swarm.roles.versions import apply_request
+    from swarm.core.versions import apply_request
     from swarm.runtime.session import wait_for_tokens
 
     formation = formation_from_mapping({**CHAIN, "vessels": CHAIN["vessels"][:1]}, "one.toml")

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import parse_formation
-from swarm.roles.versions import APPLY_BUDGET_S, ask_apply
+from swarm.core.versions import APPLY_BUDGET_S
+from swarm.roles.versions import ask_apply
 from swarm.runtime.reach import no_answer
 from swarm.runtime.session import add_zenoh_arguments, options_from_args
 from swarm.wire import keys

@@ -26,10 +26,10 @@ from formation_config.text import table
 from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.core.boat import LocalHull
 from swarm.core.leaders import Freshness
+from swarm.core.versions import too_large
 from swarm.roles.leader import LeaderNode
 from swarm.roles.node import VesselNode
 from swarm.roles.supervisor import Supervisor, sampling
-from swarm.roles.versions import too_large
 from swarm.roles.world_link import WorldLink
 from swarm.runtime.processes import Runner, serve
 from swarm.runtime.reach import no_answer, query_status, replies

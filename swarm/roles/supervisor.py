@@ -7,7 +7,7 @@ saturation flags (on their rising edge), any two boats closer than the formation
 separation, each pair the traffic rule names (`traffic`: one vessel gives way to another boat, see
 `swarm.core.traffic`; the advisories go out on swarm/<fleet>/traffic), and each new version of
 the formation (`formation.version`: a repair after a loss, or a version applied by the operator;
-`formation.refused` for one it refused), which `swarm.roles.versions` keeps; and a virtual leader that
+`formation.refused` for one it refused), which `swarm.core.versions` keeps; and a virtual leader that
 is not where the fleet's plan time puts it (`plan.time`: one started without `--epoch`, which flies
 its plan again from t = 0; `swarm.core.plan_time`), checked every half second in real time.
 
@@ -52,7 +52,8 @@ from swarm.core.plan_time import plan_time_problems
 from swarm.core.rejections import Rejections
 from swarm.core.sequence import SequenceGate
 from swarm.core.traffic import TrafficRule, describe
-from swarm.roles.versions import ApplyChecker, Versions
+from swarm.core.versions import Versions
+from swarm.roles.versions import ApplyChecker
 from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 from swarm.wire.keys import SUPERVISOR_ID
