@@ -246,7 +246,8 @@ def test_the_staleness_rule_has_one_home_the_formation_file_and_a_node_may_overr
     import argparse
 
     from swarm.commands.nodes import _freshness
-    from swarm.roles.supervisor import Supervisor
+    from swarm.core.supervision import SupervisorCore
+    from swarm.core.supervisor_bus import LoopbackSupervisorBus
     from tests.formations import with_changes
     from vessel.errors import InputError
 
@@ -254,7 +255,7 @@ def test_the_staleness_rule_has_one_home_the_formation_file_and_a_node_may_overr
     assert (f.stale_periods, f.link_latency_s) == (6.0, 0.05)
     core = NodeCore(f, "F1", LocalHull(f.vessel("F1").settings.params, HullState(0, 0, 0, 0, 0, 0)), LoopbackBus())
     assert core.freshness.stale_after_s == pytest.approx(6 * 0.05 + 0.05)
-    sup = Supervisor(None, f, "")  # type: ignore[arg-type]
+    sup = SupervisorCore(f, "", LoopbackSupervisorBus(f.fleet))
     assert sup.stale_bound_s == pytest.approx(6 * f.telemetry_every * 0.05 + 0.05)
     args = argparse.Namespace(stale_periods=4.0, link_latency=None, age_from="sender")
     assert _freshness(args, f).stale_after_s == pytest.approx(4 * 0.05 + 0.05)

@@ -12,9 +12,11 @@ from types import SimpleNamespace
 
 from sim_harness.recording import read_recording
 from sim_harness.scenarios import load_scenario
+from swarm.core.supervision import SupervisorCore
+from swarm.core.supervisor_bus import LoopbackSupervisorBus
 from swarm.observe.bridge import Bridge
 from swarm.observe.recorder import Recorder
-from swarm.roles.supervisor import Supervisor, sampling
+from swarm.roles.supervisor import sampling
 from swarm.wire import codec, keys, schemas
 from tests.foxglove_helpers import foxglove_readable, matches
 from tests.zenoh_helpers import ROOT
@@ -107,23 +109,23 @@ def test_a_lockstep_supervisor_takes_each_vessels_state_from_the_truth():
     flags (the act's record bit off) and reference of the vessel's act; a virtual leader has none."""
     text = (ROOT / "formation_config" / "examples" / "paper-straight.toml").read_text(encoding="utf-8")
     now = [100.0]
-    sup = Supervisor(None, FORMATION, text, clock=lambda: now[0], traffic_advice=False,  # type: ignore[arg-type]
-                     lockstep=True)
-    sup._on_truth(SimpleNamespace(payload=SimpleNamespace(to_bytes=lambda: codec.encode(_truth(12)))))
+    bus = LoopbackSupervisorBus(FLEET)
+    sup = SupervisorCore(FORMATION, text, bus, clock=lambda: now[0], traffic_advice=False, lockstep=True)
+    sup.start()
+    bus.deliver_truth(codec.encode(_truth(12)))
     state = sup.nodes["F1"].state
     assert state is not None and (state.id, state.seq, state.t, state.mode) == ("F1", 12, 12 * 0.05, "init")
     assert state.ref == REF
     assert (state.state, state.accel, state.flags) == (HULL, ACCEL, 0) and sup.nodes["F1"].received == 100.0
     assert sup.nodes["L1"].state is None and sup.rejected == 0
-    garbage = SimpleNamespace(to_bytes=lambda: b"\x91\xa1W")
-    sup._on_truth(SimpleNamespace(key_expr=keys.world_truth(FLEET), payload=garbage))
+    bus.deliver_truth(b"\x91\xa1W")
     assert sup.rejected == 1
     now[0] = 100.7  # stale after 3 sampling periods of 0.2 s, as a state would be
-    sup._closing = True  # no session here: the alerts are kept, not put
     sup.tick()
     ages = {n["id"]: n["state_age_s"] for n in sup.status()["nodes"]}
     assert sup.nodes["F1"].stale and ages["F1"] > 0.6 and ages["L1"] is None
     assert [a.code for a in sup.published_alerts] == ["state.stale", "input.rejected"]  # (the undecodable truth)
+    assert [codec.decode(p, "A").code for p in bus.alerts] == ["state.stale", "input.rejected"]  # type: ignore[union-attr]
 
 
 class _Session:

@@ -12,11 +12,12 @@ import pytest
 
 from formation_config.fileformat import formation_from_mapping, load_formation
 from swarm.core.plan_time import plan_time_of, plan_time_problems
+from swarm.core.supervision import PLAN_CHECK_EVERY
 from swarm.roles.leader import JOIN_WAIT_S, LeaderNode
-from swarm.roles.supervisor import PLAN_CHECK_EVERY, Supervisor
+from swarm.roles.supervisor import Supervisor
 from swarm.wire import codec, keys
 from tests.test_swarm_nodes import Running
-from tests.test_swarm_ops import FakePublisher, FakeSample
+from tests.test_swarm_ops import supervised
 from tests.zenoh_helpers import ROOT, Hub, hub, wait_until
 from vessel.model.dynamics import BodyAcceleration, HullState
 
@@ -61,8 +62,7 @@ def test_leaders_on_one_plan_time_are_fine_and_a_restarted_one_is_named():
 def test_the_supervisor_raises_plan_time_within_half_a_second_and_says_when_it_is_back():
     straight = load_formation(STRAIGHT)
     now = [1000.0]
-    sup = Supervisor(None, straight, "", clock=lambda: now[0], wall_clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert = FakePublisher()
+    sup, bus = supervised(straight, clock=lambda: now[0], wall_clock=lambda: now[0])
     for view in sup.nodes.values():
         view.alive = True
     taus = {"L1": 300.0, "L2": 300.0}
@@ -78,7 +78,7 @@ def test_the_supervisor_raises_plan_time_within_half_a_second_and_says_when_it_i
             x, y = _where(straight, i, taus[i])
             msg = codec.VesselState(i, k, now[0], HullState(x, y, 0.0, 0.5, 0.0, 0.0), BodyAcceleration(0, 0, 0),
                                     "formation", codec.FLAG_VIRTUAL, None, 1)
-            sup._on_state(FakeSample(keys.state(straight.fleet, i), codec.encode(msg)))
+            bus.deliver_state(i, codec.encode(msg))
         sup.tick()
         codes += [(k, a.level, a.text) for a in sup.published_alerts if a.code == "plan.time"
                   and (k, a.level, a.text) not in codes and not any(c[2] == a.text for c in codes)]
@@ -151,17 +151,16 @@ def test_the_supervisor_tells_of_undecodable_payloads_once_a_while_per_key():
     the status is every one of them."""
     straight = load_formation(STRAIGHT)
     now = [1000.0]
-    sup = Supervisor(None, straight, "", clock=lambda: now[0], wall_clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert = FakePublisher()
+    sup, bus = supervised(straight, clock=lambda: now[0], wall_clock=lambda: now[0])
     state, telemetry = keys.state(straight.fleet, "F1"), keys.telemetry(straight.fleet, "F1")
     for _ in range(2000):
-        sup._on_state(FakeSample(state, b"\xc1"))
-        sup._on_telemetry(FakeSample(telemetry, b"\x01"))
+        bus.deliver_state("F1", b"\xc1")
+        bus.deliver_telemetry("F1", b"\x01")
     ticks = round(12.0 / 0.05)
     for _ in range(ticks):
         now[0] += 0.05
         sup.tick()
-        sup._on_state(FakeSample(state, b"\x93\x01"))
+        bus.deliver_state("F1", b"\x93\x01")
     told = [a for a in sup.published_alerts if a.code == "input.rejected"]
     on_state, on_telemetry = ([a.text for a in told if key in a.text] for key in (state, telemetry))
     assert len(on_state) == 2 and on_state[0].startswith(f"2000 payload(s) on {state} were dropped")

@@ -23,11 +23,10 @@ from swarm.core.commands import OPERATOR, CommandQueue, refusal
 from swarm.core.node import NodeCore
 from swarm.core.sequence import ADOPT_AFTER, SequenceGate
 from swarm.roles.leader import LeaderNode
-from swarm.roles.supervisor import Supervisor
 from swarm.wire import codec, keys
 from tests.formations import base, formation
 from tests.test_swarm_nodes import CHAIN
-from tests.test_swarm_ops import FakePublisher, FakeSample
+from tests.test_swarm_ops import FakePublisher, FakeSample, supervised
 from vessel.control.modes import Command, Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 
@@ -438,12 +437,11 @@ def test_the_fleets_own_processes_use_reserved_ids():
 def test_the_supervisor_stores_no_forged_state_and_keeps_a_bounded_history():
     chain = formation_from_mapping(CHAIN, "chain.toml")
     now = [100.0]
-    sup = Supervisor(None, chain, "", clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert = FakePublisher()
+    sup, bus = supervised(chain, clock=lambda: now[0])
 
     def put(vid: str, seq: int, x: float, epoch: int = 1) -> None:
         msg = codec.VesselState(vid, seq, now[0], HullState(x, 0, 0, 0.5, 0, 0), STILL[1], "formation", epoch=epoch)
-        sup._on_state(FakeSample(keys.state("chain", vid), codec.encode(msg)))
+        bus.deliver_state(vid, codec.encode(msg))
 
     for k in range(1, 6):
         now[0] += PERIOD

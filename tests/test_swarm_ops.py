@@ -7,15 +7,16 @@ import signal
 import time
 
 import pytest
-import zenoh
 
 from formation_config.fileformat import formation_from_mapping
 from formation_config.steady import start_pose
 from swarm.cli import main
 from swarm.core.boat import LocalHull
+from swarm.core.supervision import SupervisorCore
+from swarm.core.supervisor_bus import LoopbackSupervisorBus
 from swarm.roles.supervisor import Supervisor
 from swarm.runtime.processes import free_port, wait_for_port
-from swarm.wire import codec, keys
+from swarm.wire import codec
 from tests.test_swarm_nodes import CHAIN, FORMATION, Running, node
 from tests.zenoh_helpers import hub, spawn_swarm, stop_process, wait_until
 from vessel.control.base import ControlContext
@@ -54,66 +55,61 @@ def _telemetry(vid: str, seq: int, flags: int) -> bytes:
                                         nan2, 0.05, flags, 0, {}, (0.0, 0.0, 0.0)))
 
 
+def supervised(formation, **kw) -> tuple[SupervisorCore, LoopbackSupervisorBus]:
+    """A supervisor core of `formation` started on a loopback bus (no zenoh)."""
+    bus = LoopbackSupervisorBus(formation.fleet)
+    sup = SupervisorCore(formation, "", bus, **kw)
+    sup.start()
+    return sup, bus
+
+
 def test_supervisor_turns_telemetry_and_states_into_alerts():
     now = [100.0]
-    sup = Supervisor(None, FORMATION, "", clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert = FakePublisher()
+    sup, bus = supervised(FORMATION, clock=lambda: now[0])
     for vid in ("F1", "F2", "F3"):
-        sup.nodes[vid].alive = True
-    sup._on_state(FakeSample(keys.state("chain", "F1"), _state("F1", 1, 0.0, 0.0)))
-    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 1, 1.0, 0.0)))  # 1 m apart
-    sup._on_telemetry(FakeSample(keys.telemetry("chain", "F1"), _telemetry(
-        "F1", 1, codec.FLAG_SLIDING | codec.FLAG_DET_LOW | codec.FLAG_SATURATED)))
-    sup._on_state(FakeSample(keys.state("chain", "F3"), b"garbage"))
+        bus.set_alive(vid, True)
+    bus.deliver_state("F1", _state("F1", 1, 0.0, 0.0))
+    bus.deliver_state("F2", _state("F2", 1, 1.0, 0.0))  # 1 m apart
+    bus.deliver_telemetry("F1", _telemetry("F1", 1, codec.FLAG_SLIDING | codec.FLAG_DET_LOW | codec.FLAG_SATURATED))
+    bus.deliver_state("F3", b"garbage")
     sup.tick()
     codes = {a.code for a in sup.published_alerts}
     assert {"sliding-condition", "det-margin", "saturation", "separation"} <= codes
     assert sup.rejected == 1
-    assert len(sup._pub_alert.sent) == len(sup.published_alerts)
+    assert len(bus.alerts) == len(sup.published_alerts)
     count = len(sup.published_alerts)
     sup.tick()  # edges only: nothing new
     assert len(sup.published_alerts) == count
     now[0] += 1.0  # no states for a second: both vessels stale
     sup.tick()
     assert sum(a.code == "state.stale" for a in sup.published_alerts) == 2
-    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F1"), "kind": None})())
+    bus.set_alive("F1", False)
     assert any(a.code == "liveliness.lost" for a in sup.published_alerts)
     status = sup.status()
     f1 = next(n for n in status["nodes"] if n["id"] == "F1")
     assert f1["mode"] == "formation" and f1["error_m"] == pytest.approx(0.05)
 
 
-class FakeQuery:
-    def __init__(self, data: bytes) -> None:
-        self.payload = FakeSample("", data)
-        self.replies: list[bytes] = []
-
-    def reply(self, key: str, data: bytes) -> None:
-        self.replies.append(data)
-
-
 def test_the_supervisor_forgets_a_lost_hull_the_operator_clears_until_the_boat_is_heard_again():
     now = [100.0]
-    sup = Supervisor(None, FORMATION, "", clock=lambda: now[0], wall_clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert, sup._pub_traffic = FakePublisher(), FakePublisher()
+    sup, bus = supervised(FORMATION, clock=lambda: now[0], wall_clock=lambda: now[0])
     for vid in ("F1", "F2", "F3"):
-        sup.nodes[vid].alive = True
+        bus.set_alive(vid, True)
     every = sup.formation.telemetry_every  # the rule runs on every this many ticks
 
     def ticks() -> None:
         for _ in range(every):
             sup.tick()
 
-    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 1, 0.0, 0.0)))
+    bus.deliver_state("F2", _state("F2", 1, 0.0, 0.0))
     ticks()
-    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": None})())
+    bus.set_alive("F2", False)
     ticks()
     assert sup.lost_hulls._lost == {"F2"}
 
     def clear(subject: str, command: str = "clear") -> list[codec.Ack]:
-        query = FakeQuery(codec.encode(codec.CommandMessage(command, "*", now[0], "operator", subject)))
-        sup._on_command(query)  # type: ignore[arg-type]
-        return [codec.decode(x, "K") for x in query.replies]  # type: ignore[misc]
+        answer = bus.command(codec.encode(codec.CommandMessage(command, "*", now[0], "operator", subject)))
+        return [] if answer is None else [codec.decode(answer, "K")]  # type: ignore[list-item]
 
     assert clear("F2", "hold") == []  # a mode's command is the nodes': the supervisor does not answer it
     (ack,) = clear("F2")
@@ -122,10 +118,10 @@ def test_the_supervisor_forgets_a_lost_hull_the_operator_clears_until_the_boat_i
     assert ack.text == "F2's hull was cleared already"
     ticks()
     assert sup.lost_hulls._lost == set()
-    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": zenoh.SampleKind.PUT})())
-    sup._on_state(FakeSample(keys.state("chain", "F2"), _state("F2", 2, 0.5, 0.0)))
+    bus.set_alive("F2", True)
+    bus.deliver_state("F2", _state("F2", 2, 0.5, 0.0))
     ticks()  # heard again: a boat; lost again, a hull again
-    sup._on_alive(type("S", (), {"key_expr": keys.alive("chain", "F2"), "kind": None})())
+    bus.set_alive("F2", False)
     ticks()
     assert sup.lost_hulls._lost == {"F2"}
     (ack,) = clear("")
