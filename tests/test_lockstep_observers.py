@@ -196,7 +196,7 @@ def test_a_lockstep_vessels_act_carries_the_state_it_put_on_its_key():
         hull.records = []
         bus = LoopbackBus()
         core = NodeCore(f, "F1", hull, bus, clock=lambda: 1.0, wall_clock=lambda: 1.0)
-        core.states_in_acts = lockstep
+        core.publication.states_in_acts = lockstep
         for _ in range(3):
             core.tick()
         assert len(hull.records) == len(bus.states) == 3

@@ -150,7 +150,7 @@ def test_a_node_without_a_supervisor_gives_way_to_a_lost_boats_hull_by_its_own_l
     core.start()
     bus.set_alive("F2", True)
     bus.command(codec.encode(codec.CommandMessage("start", "F1", 0.0)))
-    period, every = core.period, core.telemetry_every
+    period, every = core.period, core.publication.telemetry_every
     lost_at: float | None = None
     modes: list[tuple[float, str, str]] = []
     for k in range(2400):

@@ -124,7 +124,7 @@ def walk() -> dict[str, object]:
         "modes": modes, "ack_ok": ack.accepted, "formation_at_s": formation_at,
         "alerts": [(a.code, a.text) for a in alerts],
         "states": len(bus.states), "telemetry_modes": sorted({t.mode for t in telemetry}),
-        "telemetry_every": core.telemetry_every,
+        "telemetry_every": core.publication.telemetry_every,
         "telemetry_seqs": [t.seq for t in telemetry[:-1]],  # the last is the shut-down's
         "mode_change_seqs": [telemetry[0].seq] + [t.seq for prev, t in itertools.pairwise(telemetry[:-1])
                                                   if t.mode != prev.mode],

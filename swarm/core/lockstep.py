@@ -15,7 +15,7 @@ def run_lockstep(node: Any, stop: threading.Event, source: LockstepSource, timeo
     module docstring)."""
     source.notify(node.arrived)  # one event for navigation and leader states
     node.traffic.lockstep = True
-    node.states_in_acts = True  # the world's truth carries our states to the recorder
+    node.publication.states_in_acts = True  # the world's truth carries our states to the recorder
     node.bus.wait_for(node.relation.live.current.followers_of(node.vessel_id), stop)  # our first state is not lost
     k = 0
     try:

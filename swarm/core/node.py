@@ -12,7 +12,9 @@ presence has gone, and fresh again after a hold (`swarm.core.leaders`). States a
 `swarm.core.sequence`'s rule. Commands wait in a bounded queue (`swarm.core.commands`) and take
 effect one a tick. Alerts are raised once per cause, not once per tick. The node keeps its place in
 the live formation itself (`swarm.core.relation`): it repairs the graph when a leader is lost and
-switches at an announced version's time, re-entering formation through the planner.
+switches at an announced version's time, re-entering formation through the planner. What goes
+out each tick, and in what order (its reference, record, state, command, alerts and telemetry), is
+the node's publication (`swarm.core.publication`).
 
 Two tick sources drive a core: `run` on its own clock (real time, the field), and `run_lockstep`
 on the ticks of a simulation world (`LockstepSource`: a tick is computed once its navigation and
@@ -26,12 +28,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from formation_config.instant import Reference
 from formation_config.model import Formation
-from formation_config.references import to_numbers, vessel_reference
 from swarm.core.advice import TrafficInbox
 from swarm.core.announcements import Checker
-from swarm.core.boat import Hardware, NavigationFix, problem_cause
+from swarm.core.boat import Hardware, NavigationFix
 from swarm.core.book import LeaderBook
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
@@ -39,13 +39,14 @@ from swarm.core.control import ControlOptions, control_stack
 from swarm.core.leaders import Freshness, LeaderSlot, Seen
 from swarm.core.lockstep import run_lockstep
 from swarm.core.neighbours import Neighbours
+from swarm.core.publication import Publication
 from swarm.core.realtime import run_realtime
 from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
-from swarm.core.report import ErrorWatch, act_record, errors, flags_of, shutdown_telemetry, telemetry
+from swarm.core.report import HardwareWatch
 from swarm.wire import codec, keys
 from vessel.control.modes import Command, Mode
-from vessel.control.stack import TickReport
+from vessel.control.stack import ControlStack, TickReport
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.propulsion import ActuatorCommand
 
@@ -80,8 +81,7 @@ class NodeCore:
         self._measured_at: float | None = None  # the synchronised time of this tick's navigation
         self.rejoin = rejoin  # a boat whose computer came back: it takes the slot the join rule gives
         self._control = control
-        self.controller = control_stack(self.vessel, formation.rate_hz, control,
-                                        min_separation_m=formation.checks.min_separation_m)
+        self.controller = self._control_stack()
         self._open = False
         self.relation = LiveRelation(formation, vessel_id)  # the live formation, repaired here (swarm.core.relation)
         self.relation.refused = lambda reason: self.rejections.note(keys.formation(formation.fleet), reason)
@@ -90,8 +90,6 @@ class NodeCore:
         self.book = LeaderBook(formation, self.period, self.freshness, self.rejections, self.floods)
         self._subscribe(self.vessel.follow.leaders)
         self.book.activate(self.vessel.follow.leaders)
-        self.reference: Reference | None = None  # this vessel's reference (formation_config.references)
-        self.reference_point: tuple[float, float] | None = None
         self.commands = CommandQueue()  # bounded: newest of each kind, abort first (swarm.core.commands)
         traffic_key = keys.traffic(formation.fleet)
         self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every, lambda: self.arrived.set(),
@@ -101,19 +99,11 @@ class NodeCore:
         self.traffic.separation_m = formation.checks.min_separation_m
         self.neighbours = Neighbours(formation, vessel_id, self.rejections.note, self.floods.note, clock)
         self._seq = 0
-        self.epoch = codec.new_epoch()  # this process's session number, in every state it sends
         self._t0 = self.clock()
-        self._last_mode: Mode | None = None
-        self.error_watch = ErrorWatch(formation.checks.error_alert_m)  # `formation.error` (swarm.core.report)
-        self._hw_problem = self._hw_cause = ""
+        self.hardware_watch = HardwareWatch()  # `hardware`, once per cause (swarm.core.report)
         self.last: TickReport | None = None
-        self.telemetry_every = formation.telemetry_every  # telemetry on every this many ticks (and mode changes)
-        self._has_followers = bool(formation.followers_of(vessel_id))
-        # A boat that records each tick from its act (the simulation world) takes the tick's record first.
-        self._note: Callable[[codec.Act], None] | None = getattr(hardware, "note", None)
-        # Lockstep (`run_lockstep` sets it): the act carries the tick's state too, and the world's
-        # truth carries it to the recorder (wire version 7), which then takes no state of ours.
-        self.states_in_acts = False
+        # What the node sends out each tick, in its order: reference, record, state, command, alerts, telemetry.
+        self.publication = Publication(formation, vessel_id, bus, hardware, self._alert, lambda: self.rejected)
         self.arrived = Wake()  # set whenever a leader state comes in (lockstep: once its tick can go)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
 
@@ -132,6 +122,11 @@ class NodeCore:
     @property
     def leader_ids(self) -> tuple[str, ...]:
         return self.book.ids
+
+    def _control_stack(self) -> ControlStack:
+        """The control stack of this vessel's entry (`swarm.core.control`)."""
+        return control_stack(self.vessel, self.formation.rate_hz, self._control,
+                             min_separation_m=self.formation.checks.min_separation_m)
 
     def _subscribe(self, leaders: tuple[str, ...]) -> None:
         """Listen to exactly the relation's leaders and `leaders` (slots kept for those that stay)."""
@@ -169,8 +164,7 @@ class NodeCore:
         said = self.relation.rejoin(self.bus.present_ids(self.relation.others)) if self.rejoin else []  # before a token
         if self.rejoin and self.relation.in_force:
             self.vessel = self.relation.vessel
-            self.controller = control_stack(self.vessel, self.formation.rate_hz, self._control,
-                                            min_separation_m=self.formation.checks.min_separation_m)
+            self.controller = self._control_stack()
             self._subscribe(())
             self.book.activate(self.vessel.follow.leaders)
         self.bus.open(self)
@@ -227,7 +221,7 @@ class NodeCore:
         now = self.clock()
         self._measured_at = now_wall = self.wall_clock()
         fix = self.hardware.read()
-        if fix is not None and self.last is not None and (self._seq + 1) % self.telemetry_every == 0:
+        if fix is not None and self.last is not None and (self._seq + 1) % self.publication.telemetry_every == 0:
             w = self.last.disturbance  # the boats it does not follow, on the telemetry ticks
             force = None if w is None else (w.surge_n, w.sway_n)
             self.neighbours.look(now_wall, fix.state, self.last.mode.value, force, self.traffic.book)
@@ -236,17 +230,11 @@ class NodeCore:
         seen, ages = self.book.seen(now, now_wall)
         return self.step(now - self._t0, fix, seen, ages)
 
-    def _update_reference(self, seen: tuple[Seen | None, ...]) -> None:
-        refs = {slot.id: (x[1] if x is not None else None) for slot, x in zip(self.active, seen, strict=True)}
-        got = vessel_reference(self.vessel, refs)
-        self.reference, self.reference_point = (None, None) if got is None else got
-
     def step(self, t: float, fix: NavigationFix | None,
              seen: tuple[Seen | None, ...],
              ages: dict[str, float], seq: int | None = None) -> TickReport:
         """Modes, control, hardware, publication for time t (lockstep passes t, leaders and seq).
         `seen` holds each leader as its relation sees it and its reference (None where stale)."""
-        self._update_reference(seen)
         fleet_now = t if self._measured_at is None else self._measured_at  # real time: the fleet's clock
         leaders = tuple(None if x is None else x[0] for x in seen)
         hulls = tuple(x[2] for x, boat in zip(seen, self.book.boats, strict=True) if x is not None and boat)
@@ -257,14 +245,9 @@ class NodeCore:
         if command is None and not self.relation.in_force:
             command = Command.HOLD  # no place in the version in force
         health = self.hardware.health()
-        cause = problem_cause(health.problem)
-        if cause != self._hw_cause:  # a new problem, or one gone: not every change of an age in it
-            if health.problem:
-                self._alert("error" if not health.actuators_ok else "warning", "hardware", health.problem)
-            else:
-                self._alert("info", "hardware", f"hardware problem cleared: {self._hw_problem}")
-            self._hw_cause = cause
-        self._hw_problem = health.problem
+        said = self.hardware_watch.update(health)
+        if said is not None:
+            self._alert(said[0], "hardware", said[1])
         if fix is None:
             tel = self.controller.tick(t, self.period, HullState(0, 0, 0, 0, 0, 0),
                                        BodyAcceleration(0.0, 0.0, 0.0), leaders, command,
@@ -275,32 +258,8 @@ class NodeCore:
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
                                        traffic=self.traffic.take(fleet_now, fix.state), filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
-        error, shape = errors(fix, tel, self.vessel.settings.d_m, self.reference_point)
-        off_slot = self.error_watch.update(t, tel.mode, error)
-        if off_slot is not None:
-            self._alert(off_slot[0], "formation.error", off_slot[1])
-        ref = None if self.reference is None else to_numbers(self.reference)
-        state = None if fix is None else self._state_payload(fix, tel, number, ref)
-        if self._note is not None:  # the simulation world records the tick from its act
-            self._note(act_record(self.vessel_id, number, tel, error, ref,
-                                  state if self.states_in_acts else None))
-        if state is not None and self._has_followers:  # followers first (in lockstep they wait for it)
-            self.bus.put_state(state)
-        self.hardware.command(tel.command)
-        if state is not None and not self._has_followers:  # nobody waits for it: the act goes first
-            self.bus.put_state(state)
-        changed = tel.mode != self._last_mode
-        if changed:
-            self._alert("warning" if tel.mode in (Mode.FAILSAFE, Mode.DEGRADED) else "info", "mode",
-                        f"mode {tel.mode.value}: {tel.reason}")
-            if tel.mode is Mode.FAILSAFE and tel.reason.startswith("fence:"):
-                self._alert("warning", "fence.breach", tel.reason)  # on the tick of the predicted breach
-            self._last_mode = tel.mode
-        if tel.sliding_violation:
-            self._alert("warning", "sliding-condition", "s s' > -eta |s| for over a second")
-        if changed or number % self.telemetry_every == 0:  # at the telemetry rate, and on a mode change
-            self.bus.put_telemetry(codec.encode(telemetry(self.vessel_id, number, tel, ages, error, shape,
-                                                          self.rejected, self._measured_at, fix)))
+        self.publication.publish(t, fix, tel, number, self.vessel, self.active, seen, ages,
+                                 self._measured_at)  # reference, errors, record, state, command, alerts, telemetry
         self.last = tel
         return tel
 
@@ -309,13 +268,6 @@ class NodeCore:
         silent leader is noticed within a few milliseconds of the bound, not a whole period)."""
         now = self.clock() if now is None else now
         self.book.watch(now, self.wall_clock(), self._alert)
-
-    def _state_payload(self, fix: NavigationFix, tel: TickReport, number: int,
-                       ref: tuple[float, ...] | None) -> bytes:
-        """The state this node puts on its state key for the tick."""
-        return codec.encode(codec.VesselState(
-            self.vessel_id, number, time.time() if self._measured_at is None else self._measured_at, fix.state,
-            fix.accel, tel.mode.value, flags_of(tel), ref, self.epoch))
 
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:
@@ -345,9 +297,8 @@ class NodeCore:
         try:
             self.hardware.command(ActuatorCommand(0.0, 0.0))
             self.hardware.close()
-            self._alert("info", "shutdown", "node stopping: thrust zero, rudder centred")
             if self._open:
-                self.bus.put_telemetry(codec.encode(shutdown_telemetry(self.vessel_id, self._seq + 1, self.rejected)))
+                self.publication.shutdown(self._seq + 1)  # an alert, and the last telemetry
         finally:
             if self._open:
                 self.bus.close()

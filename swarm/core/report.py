@@ -1,13 +1,13 @@
 """What a node says of one tick: the flags of its messages, its errors, its telemetry, the act
-record the simulation world keeps (`swarm.wire.codec` version 5), and `ErrorWatch`, the alert of a
-follower that has been off its slot for too long."""
+record the simulation world keeps (`swarm.wire.codec` version 5), `ErrorWatch`, the alert of a
+follower that has been off its slot for too long, and `HardwareWatch`, the alert of a boat's problem."""
 
 from __future__ import annotations
 
 import math
 import time
 
-from swarm.core.boat import NavigationFix
+from swarm.core.boat import HardwareHealth, NavigationFix, problem_cause
 from swarm.wire import codec
 from vessel.control.modes import Mode
 from vessel.control.stack import TickReport
@@ -107,3 +107,26 @@ class ErrorWatch:
         if mode in WATCHED:
             return "info", f"back within {self.threshold_m:g} m of its slot"
         return "info", f"no longer holding a slot (mode {mode.value})"
+
+
+class HardwareWatch:
+    """`hardware`: the boat's adapter says what is wrong (`HardwareHealth.problem`); an alert is
+    raised for each new problem (an `error` when the actuators do not answer) and an `info` when it
+    is gone, once per cause (`swarm.core.boat.problem_cause`), not at every change of an age in it."""
+
+    def __init__(self) -> None:
+        self.problem = ""  # the last problem told of, as it was worded then
+        self.cause = ""
+
+    def update(self, health: HardwareHealth) -> tuple[str, str] | None:
+        """(level, text) of an alert to raise on this tick, or None."""
+        cause = problem_cause(health.problem)
+        said = None
+        if cause != self.cause:
+            if health.problem:
+                said = ("error" if not health.actuators_ok else "warning"), health.problem
+            else:
+                said = "info", f"hardware problem cleared: {self.problem}"
+            self.cause = cause
+        self.problem = health.problem
+        return said
