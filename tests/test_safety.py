@@ -23,11 +23,10 @@ from swarm.core.commands import OPERATOR, CommandQueue, refusal
 from swarm.core.node import NodeCore
 from swarm.core.sequence import ADOPT_AFTER, SequenceGate
 from swarm.roles.leader import LeaderNode
-from swarm.roles.supervisor import Supervisor
 from swarm.wire import codec, keys
 from tests.formations import base, formation
 from tests.test_swarm_nodes import CHAIN
-from tests.test_swarm_ops import FakePublisher, FakeSample
+from tests.test_swarm_ops import FakePublisher, FakeSample, supervised
 from vessel.control.modes import Command, Mode
 from vessel.model.dynamics import BodyAcceleration, HullState
 
@@ -261,10 +260,15 @@ def test_a_version_too_large_for_its_announcement_is_refused_before_anything_cha
     import time
 
     from formation_config.fileformat import parse_formation
-    from swarm.roles.versions import MAX_FORMATION_BYTES, Versions, apply_request, ask_apply
+    from swarm.core.versions import MAX_FORMATION_BYTES, MAX_REQUEST, Versions, apply_request
+    from swarm.roles.versions import ask_apply
+    from swarm.runtime.session import MAX_MESSAGE_BYTES
     from tests.test_safety_zenoh import ONE
 
+    assert MAX_REQUEST == MAX_MESSAGE_BYTES  # a request the supervisor would not read, zenoh drops as it arrives
     versions = Versions(parse_formation(ONE, "one.toml"), ONE, time.time)
+    answer, _ = versions.apply(b" " * (MAX_REQUEST + 1), {})
+    assert not answer["accepted"] and f"over {MAX_REQUEST}" in answer["findings"][0]
     farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
     padded = farther + "#" * (MAX_FORMATION_BYTES - len(farther)) + "\n"  # one byte over
     answer, announcement = versions.apply(apply_request(padded), {})
@@ -280,7 +284,7 @@ def test_a_version_whose_checks_overran_the_budget_is_refused_whatever_they_foun
     """The client waits for the verdict `APPLY_BUDGET_S`, no longer: a check that took longer is a
     refusal, so that no version is accepted after the operator was told nothing came."""
     from formation_config.fileformat import parse_formation
-    from swarm.roles.versions import APPLY_BUDGET_S, Versions, apply_request
+    from swarm.core.versions import APPLY_BUDGET_S, Versions, apply_request
     from tests.test_safety_zenoh import ONE
 
     farther = ONE.replace("l_m = 3.0", "l_m = 4.0")
@@ -433,12 +437,11 @@ def test_the_fleets_own_processes_use_reserved_ids():
 def test_the_supervisor_stores_no_forged_state_and_keeps_a_bounded_history():
     chain = formation_from_mapping(CHAIN, "chain.toml")
     now = [100.0]
-    sup = Supervisor(None, chain, "", clock=lambda: now[0])  # type: ignore[arg-type]
-    sup._pub_alert = FakePublisher()
+    sup, bus = supervised(chain, clock=lambda: now[0])
 
     def put(vid: str, seq: int, x: float, epoch: int = 1) -> None:
         msg = codec.VesselState(vid, seq, now[0], HullState(x, 0, 0, 0.5, 0, 0), STILL[1], "formation", epoch=epoch)
-        sup._on_state(FakeSample(keys.state("chain", vid), codec.encode(msg)))
+        bus.deliver_state(vid, codec.encode(msg))
 
     for k in range(1, 6):
         now[0] += PERIOD
