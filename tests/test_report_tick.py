@@ -186,8 +186,8 @@ def test_a_run_interrupted_by_sigint_is_reported_with_its_cut(tmp_path, capsys):
 
 def test_a_real_time_recording_with_unequal_sample_counts(tmp_path, capsys):
     """Three followers on the wall clock: their sample counts differ at the ends; the report takes
-    the ticks where all have one, says what it cut, and agrees with the world's (true) metrics
-    within the measurement noise and the clock's jitter."""
+    the ticks where all have one, says what it cut, and agrees with the world's (true) geometry
+    within the measurement noise."""
     formation = tmp_path / "w3.toml"
     assert main(["formation", "new", str(formation), "--fleet", "w3", "--shape", "wedge", "--count", "3"]) == 0
     out = _simulate(tmp_path, str(formation), 10.0, capsys, clock="realtime")
@@ -197,8 +197,9 @@ def test_a_real_time_recording_with_unequal_sample_counts(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "real time" in text and "cut:" in text and "Traceback" not in text
     report = json.loads((tmp_path / "report" / "metrics.json").read_text())["followers"]
+    # The positions agree within the noise; when a boat entered formation is when its telemetry said
+    # so, which a loaded machine delays: the lockstep tests above hold the times to the world's.
     for vid, expected in world.items():
         got = report[vid]
-        assert got["formation_entry_s"] == pytest.approx(expected["formation_entry_s"], abs=0.2), vid
         assert got["lateral_drift_m"] == pytest.approx(expected["lateral_drift_m"], abs=0.1), vid
         assert got["min_separation_m"] == pytest.approx(expected["min_separation_m"], abs=0.1), vid

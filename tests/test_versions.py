@@ -126,14 +126,15 @@ def test_a_chain_closes_ranks_when_a_boat_is_gone_without_a_supervisor():
                 run.add(n)
             assert wait_until(lambda: f3.last is not None and not f3.active[0].stale, 10.0)
             f2.zenoh_bus.close()  # the boat's computer is gone: no states, no token
-            assert wait_until(lambda: f3.relation.version == 1, 10.0)
+            # The node takes the version, then its vessel, in one tick: another thread may look between.
+            assert wait_until(lambda: f3.relation.version == 1 and f3.vessel.follow.leaders == ("F1",), 10.0)
             follow = f3.vessel.follow
             # Its slot kept: 3 m behind F2's CG, which sat d = 2 m behind F2's point, 3 m behind F1's CG.
             assert follow.leaders == ("F1",) and isinstance(follow, LPsi) and abs(follow.l_m - 8.0) < 1e-9
             # (the node switches its relation, then its subscriptions, in one tick: another thread may look between)
             assert wait_until(lambda: f3.subscribed_keys == [keys.state("chain", "F1")], 5.0), f3.subscribed_keys
-            assert wait_until(lambda: f1.relation.version == 1, 5.0)  # F1 repaired its copy too (on its own tick)
-            assert f1.vessel.follow.leaders == ("L1",) and f1.subscribed_keys == [keys.state("chain", "L1")]
+            assert wait_until(lambda: f1.relation.version == 1 and f1.vessel.follow.leaders == ("L1",)
+                              and f1.subscribed_keys == [keys.state("chain", "L1")], 5.0)  # F1 repaired its copy too
         finally:
             run.close()
 

@@ -131,7 +131,7 @@ class Versions:
             t = self.wall_clock() if at is None else float(at)
             points = {vid: control_point(s, self.live.original.control_distance(vid)) for vid, s in states.items()
                       if vid in {v.id for v in self.live.original.vessels} and vid not in self.live.lost_at}
-            version = self.live.version + 1
+            version = self.live.next_version()
             problems = self.live.problems_of(new, t, points)
             took = clock() - started
             if took > budget_s:
