@@ -108,6 +108,9 @@ class Bus(Protocol):
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         """Block until every one of `node_ids` is present (so that the first put reaches it)."""
 
+    def links(self) -> int | None:
+        """How many routers and peers the node is linked to now (None: the bus cannot tell)."""
+
     def close(self) -> None:
         """Undeclare everything (the node is gone)."""
 
@@ -144,6 +147,9 @@ class LoopbackBus:
 
     def present_ids(self, expect: tuple[str, ...] = ()) -> set[str]:
         return set(expect) & self.present
+
+    def links(self) -> int | None:
+        return None  # no network: nothing to be linked to
 
     def close(self) -> None:
         self.closed = True

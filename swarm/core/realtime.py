@@ -35,9 +35,13 @@ def paced(tick: Callable[[], None], period: float, stop: threading.Event, rest: 
 def run_realtime(node: Any, stop: threading.Event, max_ticks: int | None = None) -> None:
     """Tick `node` (a `swarm.core.node.NodeCore`) until `stop` is set (or `max_ticks`), then shut it down."""
 
+    every = max(1, round(1.0 / node.period))  # what it waits for is looked at once a second
+
     def tick() -> None:
         node.tick()
         node.hardware.advance(node.period)
+        if node.waiting is not None and node._seq % every == 1:
+            node.waiting.look(node.clock(), node.waiting_for())
 
     def rest(next_time: float) -> None:
         while (delay := next_time - node.clock()) > 0.0 and not stop.is_set():

@@ -12,6 +12,7 @@ BLOCK, so that they are not dropped under load.
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -25,6 +26,7 @@ from swarm.core.bus import NodeSink
 from swarm.core.control import ControlOptions
 from swarm.core.leaders import Freshness, LeaderSlot
 from swarm.core.node import NodeCore, NodeCounters
+from swarm.core.waiting import Waiting
 from swarm.runtime.session import Declared, direct, state_publisher, tokens_seen, wait_for_tokens
 from swarm.wire import keys
 
@@ -126,6 +128,10 @@ class ZenohBus:
     def wait_for(self, node_ids: list[str], stop: threading.Event) -> bool:
         return wait_for_tokens(self.session, [keys.alive(self.fleet, x) for x in node_ids], stop)
 
+    def links(self) -> int | None:
+        info = self.session.info
+        return len(list(info.routers_zid())) + len(list(info.peers_zid()))
+
     def close(self) -> None:
         with Declared() as states:  # the leaders' subscribers first, then the rest (already gone with a closed session)
             for sub in self._states.values():
@@ -144,6 +150,7 @@ class VesselNode(NodeCore):
         self.zenoh_bus = ZenohBus(session, formation.fleet, vessel_id)
         super().__init__(formation, vessel_id, hardware, self.zenoh_bus, clock, auto_start, control,
                          freshness=freshness, rejoin=rejoin)
+        self.waiting = Waiting(vessel_id, lambda line: print(line, file=sys.stderr, flush=True))
 
     @property
     def subscribed_keys(self) -> list[str]:
