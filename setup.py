@@ -30,7 +30,7 @@ MYPYC_MODULES = (
     "vessel/control/table.py",
     "formation_config/instant.py", "formation_config/references.py", "formation_config/model.py",
     "swarm/core/leaders.py", "swarm/core/book.py", "swarm/core/traffic.py", "swarm/core/control.py",
-    "sim_harness/plant.py", "sim_harness/environment.py", "sim_harness/engine.py",
+    "sim_harness/plant.py", "sim_harness/environment.py", "sim_harness/engine.py", "sim_harness/engine_exchange.py",
     "swarm/core/node.py", "swarm/core/lockstep.py", "swarm/core/report.py", "swarm/roles/world_link.py",
     "swarm/roles/node.py",
 )

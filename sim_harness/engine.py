@@ -23,18 +23,18 @@ from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
+from sim_harness.engine_exchange import advise, published_states, seen_leader
 from sim_harness.engine_live import formation_ids, live_changes
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.leaders import Seen, seen_reference
+from swarm.core.leaders import Seen
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
 from swarm.wire.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
 from vessel.control.table import TABLES, ControlTable
-from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics, control_point, leader_kinematics
 from vessel.model.params import VesselParams
 from vessel.model.propulsion import ActuatorCommand
@@ -275,26 +275,6 @@ class SimWorld:
                          {vid: b.plant.params for vid, b in self.boats.items()})
 
 
-Published = dict[str, tuple[HullState, BodyAcceleration, Reference | None]]  # a node's state, its reference
-
-
-def _seen(views: dict[tuple[str, float], Seen], published: Published, formation: Formation, x: str,
-          feedback: float) -> Seen:
-    """Leader x as a follower with `feedback` sees it this tick (`seen_leader`'s view, once per tick
-    for every follower that sees it the same way)."""
-    got = views.get((x, feedback))
-    if got is None:
-        got = views[x, feedback] = seen_reference(*published[x], 0.0, formation.control_distance(x), feedback)
-    return got
-
-
-def _forces(ctls: dict[str, ControlStack], sampled: Mapping[str, object]) -> dict[str, tuple[float, float]]:
-    """The sampled vessels' disturbance estimates (surge, sway [N]), where they have an observer:
-    a lost hull's drift is predicted from its last one (`swarm.core.lost`)."""
-    return {x: (o.estimate.surge_n, o.estimate.sway_n) for x in sampled if x in ctls
-            and (o := ctls[x].observer) is not None}
-
-
 def run(formation: Formation, settings: RunSettings,
         progress: Callable[[float], None] | None = None) -> RunResult:
     """Simulate `formation` for `settings.duration_s` in this process and return the time series;
@@ -322,23 +302,7 @@ def run(formation: Formation, settings: RunSettings,
         measured = world.measure()
         refs, slots = formation_references(formation, t, samples, evaluated)
         truth = world.truth(virtual, refs)
-        # What each node publishes this tick, as its followers see it: virtual leaders their
-        # trajectories, vessels their measured states with their references. A dead computer
-        # publishes nothing; its card goes neutral.
-        published: Published = {}
-        for leader in formation.leaders:
-            published[leader.id] = (*body_state_of(samples[leader.id]), refs[leader.id])
-        for vid in order:
-            if vid in world.dead:
-                continue
-            m = measured[vid]
-            # The vessel's reference from its leaders' as received (a node without one of them has
-            # none); that is the chain's, already computed, to the bit.
-            ref = refs.get(vid)
-            received = all(x in published and published[x][2] is not None and x not in world.cut
-                           for x in world.boats[vid].vessel.follow.leaders) and vid not in world.cut
-            own = ref if ref is not None and received and settings.references else None
-            published[vid] = (m.state, m.accel, own)
+        published = published_states(world, formation, samples, measured, refs, order, settings.references)
         commands = {}
         in_force = formation_ids(live)
         views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick
@@ -356,7 +320,7 @@ def run(formation: Formation, settings: RunSettings,
             m = measured[vid]
             vessel = world.boats[vid].vessel
             heard = vid not in world.cut
-            seen = [_seen(views, published, formation, x, vessel.settings.leader_feedback)
+            seen = [seen_leader(views, published, formation, x, vessel.settings.leader_feedback)
                     if heard and x in published and x not in world.cut and x not in holding else None
                     for x in vessel.follow.leaders]
             command = Command.START if vid in starting else None
@@ -371,10 +335,7 @@ def run(formation: Formation, settings: RunSettings,
                 holding.add(vid)
             world.record_telemetry(vid, t, tel, truth, slots)
         if settings.traffic and k % formation.telemetry_every == 0 and SUPERVISOR not in world.dead:  # its sampling
-            sampled = {x: (t, p[0]) for x, p in published.items() if x not in world.cut}
-            for advisory in rule.advise(sampled, None, {x: ctls[x].state.mode.value for x in sampled if x in ctls},
-                                        lost.update(sampled, world.dead, _forces(ctls, sampled))):
-                books.setdefault(advisory.give_way, TrafficBook()).offer(advisory)  # heard from the next tick
+            advise(rule, books, lost, world, ctls, published, t)
         if progress is not None:
             progress(t)
         if k == world.ticks:
