@@ -23,6 +23,7 @@ import zenoh
 
 from formation_config.checks import check_formation, has_errors
 from formation_config.fileformat import load_formation
+from swarm.runtime.plan import FleetOptions, ProcessSpec, Reach, plan_fleet
 from swarm.runtime.processes import STOP_SIGNALS, Child, Lifeline, port_is_free, terminate, wait_for_port
 from swarm.runtime.reach import DEFAULT_PORT, choose_port, connect_line
 from swarm.runtime.session import Declared, SessionOptions
@@ -42,42 +43,28 @@ class Fleet:
     children: list[Child] = field(default_factory=list)
     site: Site | None = None  # run every process with its identity and rules from this site
     host: str = "127.0.0.1"  # of the router
+    specs: list[ProcessSpec] = field(default_factory=list)  # the plan of `children`
 
     def plan(self) -> None:
+        """Check the formation (and the site) and plan its processes (`swarm.runtime.plan`)."""
         f = load_formation(self.formation_path)
         findings = check_formation(f)
         if has_errors(findings):
             raise InputError(f"formation '{self.formation_path}' has errors; run "
                              f"'swarm formation check {self.formation_path}'")
         self.formation = f
-        exe = [sys.executable, "-m", "swarm"]
-        endpoint = f"tcp/127.0.0.1:{self.port}"
-        site = self.site
-        if site is not None:
-            site.check_formation(f)
-            self.host, self.port = site.host_port("router")
-
-        def link(node_id: str) -> list[str]:
-            return ["--zenoh-config", str(site.config(node_id))] if site is not None else ["--connect", endpoint]
-
+        if self.site is not None:
+            self.site.check_formation(f)
+            self.host, self.port = self.site.host_port("router")
+        self.reach = Reach(f"tcp/127.0.0.1:{self.port}", self.site)
         epoch = time.time() + 3.0  # every leader shares t = 0, once the vessels are up
-        path = self.formation_path
-        router = ["--zenoh-config", str(site.config("router"))] if site is not None else ["--listen", endpoint]
-        self.children = [Child("router", [*exe, "router", *router])]
-        self.children.append(Child("supervisor", [*exe, "supervisor", "--formation", path, *link("supervisor")]))
-        for leader in f.leaders:
-            self.children.append(Child(leader.id, [*exe, "leader", "run", "--formation", path,
-                                                   "--id", leader.id, "--epoch", repr(epoch), *link(leader.id)]))
-        for vessel in f.vessels:
-            self.children.append(Child(vessel.id, [
-                *exe, "vessel", "run", "--formation", path, "--id", vessel.id, "--auto-start",
-                "--side-force-n", repr(self.side_force_n), *link(vessel.id)]))
+        self.specs = plan_fleet(f, FleetOptions(self.formation_path, self.reach, epoch=epoch,
+                                                side_force_n=self.side_force_n))
+        self.children = [spec.child() for spec in self.specs]
 
     def watcher(self) -> SessionOptions:
         """The launcher's own session (it reads telemetry): the site's view identity, or the router."""
-        if self.site is not None:
-            return SessionOptions(config_file=str(self.site.config("view")))
-        return SessionOptions(connect=(f"tcp/127.0.0.1:{self.port}",))
+        return self.reach.of("view")
 
     def start(self, lifeline: Lifeline | None = None, stop: threading.Event | None = None) -> None:
         """Start the router, wait for its port, then the rest (not after `stop` is set)."""

@@ -270,6 +270,19 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
                           multicast_scouting=args.multicast_scouting, config_file=args.zenoh_config)
 
 
+def zenoh_arguments(options: SessionOptions) -> list[str]:
+    """The command-line options that give a program `options` (the inverse of `options_from_args`
+    for what the command line carries): the config file, each listen and connect endpoint, the
+    mode, multicast scouting. A field the command line has no option for is refused (ValueError)."""
+    if options.scouting_delay_ms is not None or options.timestamps is not None or options.extra:
+        raise ValueError(f"no command-line option carries the scouting delay, timestamps or extra keys: {options}")
+    out = ["--zenoh-config", options.config_file] if options.config_file else []
+    out += [x for endpoint in options.listen or () for x in ("--listen", endpoint)]
+    out += [x for endpoint in options.connect or () for x in ("--connect", endpoint)]
+    out += ["--zenoh-mode", options.mode] if options.mode is not None else []
+    return out + (["--multicast-scouting"] if options.multicast_scouting else [])
+
+
 def router_options(args: argparse.Namespace) -> SessionOptions:
     """The router's session: a router whatever its config file says of the mode (a file that sets
     none would make it a peer, zenoh's default), unless --as-peer or --zenoh-mode says otherwise."""
