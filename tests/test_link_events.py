@@ -84,7 +84,7 @@ def test_links_per_leader_or_vessel_become_emulators_between_each_node_and_the_r
     """`--link SPEC` puts every virtual leader behind a link, `--link ID:SPEC` one node (it wins):
     each gets an emulator child; over UDP (the default) the node's session runs over UDP to the
     router's UDP endpoint, where states can be lost; each vessel is told the worst of its leaders' links."""
-    from sim_harness.launcher import Launch, link_options, parse_links
+    from sim_harness.run_plan import Launch, link_options, parse_links
 
     links = parse_links(["delay=100ms,jitter=50ms,loss=20%", "L2:delay=300ms,over=tcp"], ["F1"], ["L1", "L2"])
     assert link_options((links["L1"],)) == ["--link-latency", "0.15", "--stale-periods", "6.0"]  # a loss is a loss
@@ -114,7 +114,7 @@ def test_links_per_leader_or_vessel_become_emulators_between_each_node_and_the_r
 def test_with_a_site_a_link_carries_the_tls_bytes_over_tcp_and_over_udp_is_refused(tmp_path):
     """A site's links are mutual TLS, which runs over TCP only: the node keeps its identity and rules
     and connects, in client mode, to the emulator, which forwards the TLS bytes to the router."""
-    from sim_harness.launcher import Launch, parse_links
+    from sim_harness.run_plan import Launch, parse_links
     from tests.site_helpers import make_site
 
     site = make_site(tmp_path / "site", STRAIGHT, simulation=True)
@@ -137,7 +137,7 @@ def test_with_a_site_a_link_carries_the_tls_bytes_over_tcp_and_over_udp_is_refus
 
 def test_real_time_nodes_are_clients_of_the_router_and_lockstep_nodes_peers(tmp_path):
     """Real time is a star (each node one link, to the router); lockstep a mesh (no extra hop a tick)."""
-    from sim_harness.launcher import Launch
+    from sim_harness.run_plan import Launch
 
     for clock, client in (("realtime", True), ("lockstep", False)):
         launch = Launch("paper-straight", tmp_path / clock, clock)
