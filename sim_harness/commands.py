@@ -270,16 +270,21 @@ def _pids(text: str) -> dict[str, int]:
 
 
 def run_world(args: argparse.Namespace) -> int:
-    from sim_harness.world import WorldProcess
+    from sim_harness.world import LockstepWorld, WorldProcess
+    from sim_harness.world_realtime import RealtimeWorld
     from swarm.runtime.processes import serve
     from swarm.runtime.session import options_from_args
 
     scenario, settings = settings_from_args(args)
     wait_for = tuple(x for x in args.wait_for.split(",") if x)
-    return serve(options_from_args(args), lambda s: WorldProcess(s, scenario, settings, Path(args.out),
-                                                                 args.timeout, wait_for, args.clock,
-                                                                 args.speed_up, args.epoch,
-                                                                 _pids(args.pids)))
+
+    def world(session: Any) -> WorldProcess:
+        common = (scenario, settings, Path(args.out), args.timeout, wait_for, _pids(args.pids))
+        if args.clock == "realtime":
+            return RealtimeWorld(session, *common, speed_up=args.speed_up, epoch_wall=args.epoch)
+        return LockstepWorld(session, *common)
+
+    return serve(options_from_args(args), world)
 
 
 def _forwarded(args: argparse.Namespace) -> list[str]:

@@ -22,6 +22,11 @@ from the truth, not a delivery of each (up to `codec.TRUTH_STATES_MAX_VESSELS` v
 the truth carries none, so that it stays within a payload's bound).
 
 At the end the world writes `series.npz` and `metrics.json` into its output folder.
+
+`WorldProcess` is what the world is on either clock and `LockstepWorld` how it ticks in lockstep;
+`sim_harness.world_realtime.RealtimeWorld` ticks on the wall clock. What the world declares on its
+session and what comes in is `sim_harness.world_bus`; a scenario's kill, restart, cut, heal and
+apply events, and the lockstep traffic advisories, are `sim_harness.world_events`.
 """
 
 from __future__ import annotations
@@ -30,10 +35,11 @@ import json
 import math
 import threading
 import time
+from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import zenoh
@@ -43,12 +49,12 @@ from formation_config.references import formation_references
 from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
-from sim_harness.world_events import WORLD_ID, WorldEvents
+from sim_harness.world_bus import WORLD_ID, WorldBus
+from sim_harness.world_events import WorldEvents
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
 from swarm.roles.leader import CLOCK_EVERY_TICKS
-from swarm.runtime.session import Declared, direct
-from swarm.wire import codec, keys
+from swarm.wire import codec
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -102,20 +108,21 @@ def has_record(act: codec.Act) -> bool:
     return bool(act.flags & codec.FLAG_RECORD)
 
 
-class WorldProcess(WorldEvents):
+class WorldProcess(WorldEvents, ABC):
+    """What the world process is on either clock: the scenario's hulls (`SimWorld`) and live
+    formation, its session (`WorldBus`), the records of each tick, the run's files at the end. How
+    it ticks is its kind's: `LockstepWorld` below, or `sim_harness.world_realtime.RealtimeWorld`."""
+
+    clock_mode: ClassVar[str]
+
     def __init__(self, session: zenoh.Session, scenario: Scenario, settings: RunSettings, out: Path,
-                 timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), clock: str = "lockstep",
-                 speed_up: float = 1.0, epoch_wall: float | None = None,
-                 pids: dict[str, int] | None = None) -> None:
+                 timeout_s: float = 10.0, wait_for: tuple[str, ...] = (), pids: dict[str, int] | None = None) -> None:
         self.pids = pids or {}  # vessel processes, for kill events
         # The formation in force, as the nodes repair it after a kill (formation_config.live): the
         # slots that truth and shape errors are taken against, and the version log of the result.
         self.live = LiveFormation(scenario.formation, scenario.formation)
         self._traffic = TrafficRule(scenario.formation)  # lockstep: the supervisor's traffic rule (world_events)
         self._lost = LostHulls(scenario.formation)  # ... and the dead vessels' hulls it keeps boats clear of
-        self.clock_mode = clock
-        self.speed_up = speed_up
-        self.epoch_wall = epoch_wall  # realtime: the leaders' t = 0 on the wall clock
         self.session = session
         self.scenario = scenario
         self.world = SimWorld(scenario.formation, settings)
@@ -125,69 +132,15 @@ class WorldProcess(WorldEvents):
         self.vessels = [v.id for v in scenario.formation.vessels]
         self.truth_states = len(self.vessels) <= codec.TRUTH_STATES_MAX_VESSELS  # the vessels' states in the truth
         self.wait_for = wait_for
-        self._acts: dict[int, dict[str, codec.Act]] = {}
-        self._tels: dict[int, dict[str, codec.Telemetry]] = {}
-        self._alive: set[str] = set()
-        self._event = threading.Event()
-        self._need: tuple[int, int] = (-1, 0)  # (tick, acts): the world's loop waits for that many acts of that tick
-        self._declared = Declared()  # undeclared together at the end
-        self.rejected = 0
         self.completed_ticks = 0
         self.loop_wall_s = 0.0
         self.missed_ticks = 0  # realtime: ticks whose period had already passed when they were due
         self.leader_ages: list[float] = []  # realtime: the oldest leader state a vessel saw, per telemetry
+        self.reported: dict[str, list[float]] = {}  # realtime: each vessel's own error_m, a row per record
         self._next_progress = 0.0
 
     def start(self) -> None:
-        s, f = self.session, self.fleet
-        block = zenoh.CongestionControl.BLOCK
-        self._nav = {vid: s.declare_publisher(keys.sim_nav(f, vid), congestion_control=block)
-                     for vid in self.vessels}
-        self._clock = s.declare_publisher(keys.sim_clock(f), congestion_control=block)
-        self._truth = s.declare_publisher(keys.world_truth(f), congestion_control=block)
-        self._alerts = s.declare_publisher(keys.alert(f, WORLD_ID))
-        self._traffic_pub = s.declare_publisher(keys.traffic(f), congestion_control=block)
-        for item in (*self._nav.values(), self._clock, self._alerts, self._truth, self._traffic_pub):
-            self._declared.add(item)
-        self._declared.add(s.declare_subscriber(keys.all_sim_act(f), direct(self._on_act)))
-        if self.clock_mode == "realtime":  # leader ages, and the records of a boat whose acts carry none
-            self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
-        self._declared.add(s.liveliness().declare_subscriber(keys.all_alive(f), self._on_alive,
-                                                                history=True))
-        self._declared.add(s.liveliness().declare_token(keys.alive(f, WORLD_ID)))
-
-    def _on_act(self, sample: zenoh.Sample) -> None:
-        parts = str(sample.key_expr).split("/")
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), "X", parts[3] if len(parts) > 3 else None)
-        except codec.WireError:
-            self.rejected += 1
-            return
-        assert isinstance(msg, codec.Act)
-        got = self._acts.setdefault(msg.tick, {})
-        got[msg.id] = msg
-        tick, count = self._need
-        if msg.tick == tick and len(got) >= count:  # wake the loop once, when its tick is complete
-            self._event.set()
-
-    def _on_telemetry(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), "T", keys.id_from_key(str(sample.key_expr)))
-        except codec.WireError:
-            self.rejected += 1
-            return
-        assert isinstance(msg, codec.Telemetry)
-        self._tels.setdefault(msg.seq, {})[msg.id] = msg
-        self._event.set()
-
-    def _on_alive(self, sample: zenoh.Sample) -> None:
-        node = keys.id_from_key(str(sample.key_expr))
-        if node is not None:
-            if sample.kind == zenoh.SampleKind.PUT:
-                self._alive.add(node)
-            else:
-                self._alive.discard(node)
-            self._event.set()
+        self.bus = WorldBus(self.session, self.fleet, self.vessels, telemetry=self.clock_mode == "realtime")
 
     def _wait(self, done: Any, what: Any, stop: threading.Event, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -196,77 +149,23 @@ class WorldProcess(WorldEvents):
                 raise LockstepTimeout("stopped")
             if time.monotonic() > deadline:
                 raise LockstepTimeout(what())
-            self._event.wait(0.05)
-            self._event.clear()
+            self.bus.changed.wait(0.05)
+            self.bus.changed.clear()
 
     def run(self, stop: threading.Event) -> None:
         self._stop = stop
         try:
-            if self.clock_mode == "realtime":
-                self._run_realtime(stop)
-            else:
-                self._run(stop)
+            self._ticks(stop)
         finally:
-            self._declared.close()
+            self.bus.close()
 
-    def _run(self, stop: threading.Event) -> None:
-        f = self.scenario.formation
-        needed = {x.id for x in f.leaders} | set(self.vessels) | set(self.wait_for)
-        self._wait(lambda: needed <= self._alive,
-                   lambda: f"not up after {self.timeout_s * 3:g} s: "
-                   + ", ".join(sorted(needed - self._alive)), stop, self.timeout_s * 3)
-        world = self.world
-        dt = world.dt
-        began = time.monotonic()
-        self._announce("sim.start")
-        pending: _Pending | None = None
-        for k in range(world.ticks + 1):
-            t = k * dt
-            f = self._carry_out(world.apply_events(t), t)
-            alive = [v for v in self.vessels if v not in world.dead]
-            measured = world.measure()
-            for vid in alive:
-                m = measured[vid]
-                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
-            if k % CLOCK_EVERY_TICKS == 0:
-                self._clock.put(codec.encode(codec.Clock(k, t)))
-            # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
-            # truth and snapshot (the hulls do not move before every act of k is in), so that once the
-            # acts are in only the integration stands between them and the next navigation.
-            if pending is not None:
-                self._finish(pending, stop)
-            refs, slots = formation_references(f, t)
-            truth = world.truth(virtual_kinematics(f, t), refs)
-            snaps = {vid: world.snapshot(vid, truth) for vid in self.vessels}
-            accels = {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}
-            self._need = (k, len(alive))
-            self._wait(lambda k=k, alive=alive: all(v in self._acts.get(k, {}) for v in alive),
-                       lambda k=k, alive=alive: f"tick {k}: no command from "
-                       + ", ".join(v for v in alive if v not in self._acts.get(k, {})), stop, self.timeout_s)
-            acts = self._acts.pop(k, {})
-            if k % f.telemetry_every == 0:  # the supervisor's traffic rule, at its sampling ticks
-                self._advise(k, t, f, measured, acts)
-            pending = _Pending(k, t, alive, truth, snaps, slots, accels, acts)
-            if not self._advance(k, t, acts):
-                break
-        if pending is not None:
-            self._finish(pending, stop)
-        self._end(began)
+    @abstractmethod
+    def _ticks(self, stop: threading.Event) -> None:
+        """Wait for every node, run every tick of the scenario, then `_end`."""
 
-    def _finish(self, p: _Pending, stop: threading.Event) -> None:
-        """Record tick p.k from the vessels' acts, and publish its truth."""
-        hulls, actuators, records = [], [], []
-        for vid in self.vessels:
-            snap = p.snaps[vid]
-            hulls.append(codec.Nav(vid, p.k, p.t, HullState(*snap[:6]), p.accels[vid]))
-            actuators.append(codec.Act(vid, p.k, snap[12], snap[13]))
-            if vid not in p.alive:
-                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], p.slots)
-                continue
-            act = p.acts[vid]
-            records.append(act if self.truth_states or act.state_payload is None else replace(act, state_payload=None))
-            self._record(vid, p.t, p.acts[vid], p.truth, snap, p.slots)
-        self._truth.put(codec.encode(codec.WorldTruth(p.k, p.t, tuple(hulls), tuple(actuators), tuple(records))))
+    def _needed(self) -> set[str]:
+        """The nodes to wait for before tick 0: every leader and vessel, and the launcher's others."""
+        return {x.id for x in self.scenario.formation.leaders} | set(self.vessels) | set(self.wait_for)
 
     def _record(self, vid: str, t: float, rec: codec.Act | codec.Telemetry, truth: Truth,
                 snap: tuple[float, ...] | None, slots: dict[str, tuple[float, float]]) -> None:
@@ -281,7 +180,7 @@ class WorldProcess(WorldEvents):
         w = self.world
         text = (f"{self.clock_mode} run of {w.ticks + 1} ticks at {self.scenario.formation.rate_hz:g} Hz "
                 f"({w.ticks * w.dt:g} s)" if code == "sim.start" else f"{self.completed_ticks} ticks done")
-        self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "info", code, text)))
+        self.bus.alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "info", code, text)))
 
     def _progress(self, t: float) -> None:
         """A line on stdout (the launcher's log of the world, which it reads for its progress display)
@@ -290,67 +189,6 @@ class WorldProcess(WorldEvents):
         if now >= self._next_progress or self.completed_ticks > self.world.ticks:
             self._next_progress = now + 0.5
             print(f"{PROGRESS} {t:.3f} of {self.world.ticks * self.world.dt:.3f} s", flush=True)
-
-    def _run_realtime(self, stop: threading.Event) -> None:
-        """Tick on the wall clock (sped up by `speed_up`): publish navigation, let the period pass,
-        integrate with the newest command of each vessel (neutral if it has sent none)."""
-        f = self.scenario.formation
-        needed = {x.id for x in f.leaders} | set(self.vessels) | set(self.wait_for)
-        self._wait(lambda: needed <= self._alive,
-                   lambda: "not up: " + ", ".join(sorted(needed - self._alive)), stop, self.timeout_s * 3)
-        world = self.world
-        dt = world.dt
-        latest_act: dict[str, codec.Act] = {}
-        latest_tel: dict[str, codec.Telemetry] = {}
-        start = time.monotonic()
-        self._announce("sim.start")
-        if self.epoch_wall is not None:  # tick 0 at the leaders' t = 0
-            start += self.epoch_wall - time.time()
-            stop.wait(max(0.0, start - time.monotonic()))
-        nan2 = (math.nan, math.nan)
-        # Each vessel's own error_m, a row per record (to set beside the true error).
-        self.reported: dict[str, list[float]] = {vid: [] for vid in self.vessels}
-        for k in range(world.ticks + 1):
-            if stop.is_set():
-                break
-            t = k * dt
-            f = self._carry_out(world.apply_events(t), t)
-            for vid, m in world.measure().items():
-                if vid in world.dead:
-                    continue
-                self._nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
-            self._clock.put(codec.encode(codec.Clock(k, t)))
-            remaining = start + (k + 1) * dt / self.speed_up - time.monotonic()
-            if remaining < 0.0:
-                self.missed_ticks += 1
-            stop.wait(max(0.0, remaining))
-            for tick in sorted(self._acts):
-                latest_act.update(self._acts.pop(tick))
-            for tick in sorted(self._tels):
-                for tel in self._tels.pop(tick).values():
-                    latest_tel[tel.id] = tel
-                    ages = [a for a in tel.leader_ages_s.values() if math.isfinite(a)]
-                    if ages and k > 40:  # past start-up
-                        self.leader_ages.append(max(ages))
-            refs, slots = formation_references(f, t)
-            truth = world.truth(virtual_kinematics(f, t), refs)
-            for vid in self.vessels:
-                act = latest_act.get(vid)
-                # The act's record of its tick where it has one; else (a card bridge's) the newest telemetry.
-                rec: codec.Act | codec.Telemetry | None = (act if act is not None and has_record(act)
-                                                           else latest_tel.get(vid))
-                self.reported[vid].append(math.nan if rec is None or vid in world.dead else rec.error_m)
-                if vid in world.dead:
-                    world.record_dead(vid, t, truth, None, slots)
-                    continue
-                if rec is None:
-                    world.record(vid, t, Mode.IDLE, 0.0, 0.0, False, nan2, nan2, nan2, nan2, False, False, truth,
-                                 None, slots)
-                    continue
-                self._record(vid, t, rec, truth, None, slots)
-            if not self._advance(k, t, latest_act):
-                break
-        self._end(start)
 
     def _advance(self, k: int, t: float, acts: Mapping[str, codec.Act]) -> bool:
         """Tick k done: counted and told; then (False at the run's last tick) the plants integrated
@@ -378,10 +216,75 @@ class WorldProcess(WorldEvents):
                                               for vid in result.series for c in CHANNELS})
         metrics = run_metrics(result)
         for vid, m in metrics.items():
-            m.update(link_metrics(result.series[vid], getattr(self, "reported", {}).get(vid)))
+            m.update(link_metrics(result.series[vid], self.reported.get(vid)))
         ages = sorted(self.leader_ages)
         (self.out / "metrics.json").write_text(json.dumps(
-            {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.rejected,
+            {"followers": metrics, "ticks": self.completed_ticks, "rejected": self.bus.rejected,
              "loop_wall_s": self.loop_wall_s, "missed_ticks": self.missed_ticks,
              "leader_age_p99_s": ages[int(0.99 * (len(ages) - 1))] if ages else None},
             indent=2, default=lambda x: None if isinstance(x, float) and math.isnan(x) else x) + "\n")
+
+
+class LockstepWorld(WorldProcess):
+    """Tick k once every act of tick k - 1 is in (the module's docstring): a run equal to the
+    in-process engine's for the same scenario and seed."""
+
+    clock_mode = "lockstep"
+
+    def _ticks(self, stop: threading.Event) -> None:
+        needed = self._needed()
+        self._wait(lambda: needed <= self.bus.alive,
+                   lambda: f"not up after {self.timeout_s * 3:g} s: "
+                   + ", ".join(sorted(needed - self.bus.alive)), stop, self.timeout_s * 3)
+        world = self.world
+        dt = world.dt
+        began = time.monotonic()
+        self._announce("sim.start")
+        pending: _Pending | None = None
+        for k in range(world.ticks + 1):
+            t = k * dt
+            f = self._carry_out(world.apply_events(t), t)
+            alive = [v for v in self.vessels if v not in world.dead]
+            measured = world.measure()
+            for vid in alive:
+                m = measured[vid]
+                self.bus.nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
+            if k % CLOCK_EVERY_TICKS == 0:
+                self.bus.clock.put(codec.encode(codec.Clock(k, t)))
+            # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
+            # truth and snapshot (the hulls do not move before every act of k is in), so that once the
+            # acts are in only the integration stands between them and the next navigation.
+            if pending is not None:
+                self._finish(pending, stop)
+            refs, slots = formation_references(f, t)
+            truth = world.truth(virtual_kinematics(f, t), refs)
+            snaps = {vid: world.snapshot(vid, truth) for vid in self.vessels}
+            accels = {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}
+            self.bus.need = (k, len(alive))
+            self._wait(lambda k=k, alive=alive: all(v in self.bus.acts.get(k, {}) for v in alive),
+                       lambda k=k, alive=alive: f"tick {k}: no command from "
+                       + ", ".join(v for v in alive if v not in self.bus.acts.get(k, {})), stop, self.timeout_s)
+            acts = self.bus.acts.pop(k, {})
+            if k % f.telemetry_every == 0:  # the supervisor's traffic rule, at its sampling ticks
+                self._advise(k, t, f, measured, acts)
+            pending = _Pending(k, t, alive, truth, snaps, slots, accels, acts)
+            if not self._advance(k, t, acts):
+                break
+        if pending is not None:
+            self._finish(pending, stop)
+        self._end(began)
+
+    def _finish(self, p: _Pending, stop: threading.Event) -> None:
+        """Record tick p.k from the vessels' acts, and publish its truth."""
+        hulls, actuators, records = [], [], []
+        for vid in self.vessels:
+            snap = p.snaps[vid]
+            hulls.append(codec.Nav(vid, p.k, p.t, HullState(*snap[:6]), p.accels[vid]))
+            actuators.append(codec.Act(vid, p.k, snap[12], snap[13]))
+            if vid not in p.alive:
+                self.world.record_dead(vid, p.t, p.truth, p.snaps[vid], p.slots)
+                continue
+            act = p.acts[vid]
+            records.append(act if self.truth_states or act.state_payload is None else replace(act, state_payload=None))
+            self._record(vid, p.t, p.acts[vid], p.truth, snap, p.slots)
+        self.bus.truth.put(codec.encode(codec.WorldTruth(p.k, p.t, tuple(hulls), tuple(actuators), tuple(records))))

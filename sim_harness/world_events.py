@@ -38,6 +38,7 @@ from formation_config.model import Formation
 from sim_harness.engine import SimWorld, leader_samples
 from sim_harness.environment import Event
 from sim_harness.plant import Measurement
+from sim_harness.world_bus import WORLD_ID, WorldBus
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule, describe
 from swarm.roles.versions import ask_apply
@@ -48,7 +49,6 @@ from vessel.errors import SwarmError
 from vessel.model.geometry import control_point
 
 RESTART = "restart"  # the world's request to its launcher: 'restart ID'
-WORLD_ID = "world"
 
 
 class WorldEvents:
@@ -60,10 +60,8 @@ class WorldEvents:
     live: LiveFormation
     pids: dict[str, int]
     timeout_s: float
-    _alive: set[str]
+    bus: WorldBus
     _stop: threading.Event
-    _alerts: Any
-    _traffic_pub: Any
     _traffic: TrafficRule  # the supervisor's rule, applied here in lockstep
     _lost: LostHulls  # the dead vessels' hulls, kept clear of as the supervisor would
 
@@ -85,9 +83,9 @@ class WorldEvents:
             advisories = rule.advise(heard, dict.fromkeys(heard, k), {x: acts[x].mode for x in heard if x in acts},
                                      self._lost.update(heard, w.dead, _forces(acts, heard)))
             for a in rule.first_named:
-                self._alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
-                                                          describe(a, rule.separation_m))))
-        self._traffic_pub.put(codec.encode(codec.Traffic(k, t, tuple(advisories))))
+                self.bus.alerts.put(codec.encode(codec.Alert(WORLD_ID, time.time(), "warning", "traffic",
+                                                             describe(a, rule.separation_m))))
+        self.bus.traffic.put(codec.encode(codec.Traffic(k, t, tuple(advisories))))
 
     def _carry_out(self, events: list[Event], t: float) -> Formation:
         """A scenario's events on processes: a killed vessel's process dies (SIGKILL), as a boat's
@@ -100,7 +98,7 @@ class WorldEvents:
             if event.restart is not None:  # the launcher starts the vessel's process again
                 vid = event.restart
                 print(f"{RESTART} {vid}", flush=True)
-                self._wait(lambda vid=vid: vid in self._alive, lambda vid=vid: f"{vid} did not come back",
+                self._wait(lambda vid=vid: vid in self.bus.alive, lambda vid=vid: f"{vid} did not come back",
                            self._stop, self.timeout_s * 3)
                 changed |= self.live.restart(vid, t)
             if event.apply is not None:
