@@ -165,7 +165,7 @@ def test_timed_events_kill_a_vessel_and_turn_the_current(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["sim", "run", str(scenario), "--engine", "processes", "--out", str(out), "--json"]) == 0
     capsys.readouterr()
-    from sim_harness.commands import settings_from_args
+    from sim_harness.handlers import settings_from_args
 
     class Args:
         pass

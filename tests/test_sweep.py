@@ -121,7 +121,7 @@ def sweep(tmp_path, name, *extra):
 def test_grid_and_settings_are_those_of_sim_run():
     import argparse
 
-    from sim_harness.commands import settings_from_args
+    from sim_harness.handlers import settings_from_args
     from sim_harness.sweep import SweepSpec, grid, plan
 
     points = grid(4, (0.0, 6.0), 2)
