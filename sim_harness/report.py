@@ -61,8 +61,7 @@ def _save(fig: Any, path: Path) -> None:
 
 
 def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
-    s = result.series[vid]
-    t = s["t"]
+    """The four figures of one follower: its trajectory, outputs, inputs and states."""
     # A vessel lost during the run (a kill) has no place in the version in force at the end: its
     # figures are drawn all the same, with its leaders unknown and its outputs by number.
     vessel = next((v for v in result.formation.vessels if v.id == vid), None)
@@ -72,8 +71,14 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     else:
         names = ("l13", "l23") if vessel.follow.scheme == "l-l" else ("l", "psi")
         leaders, gone = vessel.follow.leaders, ""
-    paths = []
-    # Trajectory (Figs. 11, 17, 22): leaders, CG, control point, hulls every 10 s.
+    return [_plot_trajectory(result, vid, leaders, gone, out), _plot_outputs(result, vid, names, out),
+            _plot_inputs(result, vid, out), _plot_states(result, vid, out)]
+
+
+def _plot_trajectory(result: RunResult, vid: str, leaders: tuple[str, ...], gone: str, out: Path) -> Path:
+    """Figs. 11, 17, 22: the leaders, the CG, the control point and its desired point, hulls every 10 s."""
+    s = result.series[vid]
+    t = s["t"]
     fig, ax = plt.subplots(figsize=(7, 7))
     for leader in result.formation.leaders:
         tr = leader.trajectory.sample(t)
@@ -96,8 +101,13 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     ax.legend(fontsize=7)
     path = out / f"{vid}_trajectory.png"
     _save(fig, path)
-    paths.append(path)
-    # Outputs (Figs. 12, 19, 23).
+    return path
+
+
+def _plot_outputs(result: RunResult, vid: str, names: tuple[str, str], out: Path) -> Path:
+    """Figs. 12, 19, 23: the desired (planner) and actual outputs of formation control."""
+    s = result.series[vid]
+    t = s["t"]
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for k, ax in enumerate(axes):
         scale = math.degrees(1.0) if names[k] == "psi" else 1.0
@@ -109,9 +119,14 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     axes[0].set_title(f"{vid}: desired and actual outputs (formation control)")
     path = out / f"{vid}_outputs.png"
     _save(fig, path)
-    paths.append(path)
-    # Inputs (Figs. 13, 18, 21): the command holds over its tick (steps); the actual propeller speed
-    # lags it (motor) and the rudder follows at its rate limit.
+    return path
+
+
+def _plot_inputs(result: RunResult, vid: str, out: Path) -> Path:
+    """Figs. 13, 18, 21: the commanded inputs hold over their tick (steps); the actual propeller
+    speed lags its command (motor) and the rudder follows at its rate limit."""
+    s = result.series[vid]
+    t = s["t"]
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for ax, (cmd, act, scale, label) in zip(axes, (("n_cmd", "n", 60.0, "n [rpm]"),
                                                     ("alpha_cmd", "alpha", math.degrees(1.0), "alpha [deg]")),
@@ -128,8 +143,13 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     axes[0].set_title(f"{vid}: inputs")
     path = out / f"{vid}_inputs.png"
     _save(fig, path)
-    paths.append(path)
-    # States of the CG (Figs. 14, 20, 24).
+    return path
+
+
+def _plot_states(result: RunResult, vid: str, out: Path) -> Path:
+    """Figs. 14, 20, 24: the states of the CG, and the modes the vessel was in."""
+    s = result.series[vid]
+    t = s["t"]
     fig, axes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
     panels = [("x", "x [m]", 1.0), ("y", "y [m]", 1.0), ("theta", "theta [deg]", math.degrees(1.0)),
               ("u", "u [m/s]", 1.0), ("v", "v [m/s]", 1.0), ("r", "r [deg/s]", math.degrees(1.0))]
@@ -142,8 +162,7 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
     fig.suptitle(f"{vid}: state of the CG; modes {', '.join(sorted({MODES[int(m)] for m in s['mode']}))}")
     path = out / f"{vid}_states.png"
     _save(fig, path)
-    paths.append(path)
-    return paths
+    return path
 
 
 def plot_fleet(result: RunResult, out: Path) -> Path:
