@@ -113,6 +113,7 @@ class Launch:
     specs: list[ProcessSpec] = field(default_factory=list)  # the plan of `children`
 
     def formation_path(self, stack: ExitStack) -> Path:
+        """The scenario's formation file (a built-in's as a file until `stack` closes)."""
         if self.scenario in BUILT_INS:
             ref = resources.files("formation_config").joinpath(f"examples/{BUILT_INS[self.scenario][0]}")
             return Path(stack.enter_context(resources.as_file(ref)))
@@ -157,6 +158,7 @@ class Launch:
                                vessel_trailing=told, router_env=hub,
                                router_listen=(f"udp/127.0.0.1:{udp_port}",) if udp_port else ())
         fleet = plan_fleet(f, options)
+        # The emulators start right after the router, the last planned first.
         self.specs = [fleet[0], *reversed(emulators), self._recorder(options)]
         for spec in fleet[1:]:
             if spec.name in hardware:
