@@ -44,7 +44,7 @@ from swarm.core.realtime import run_realtime
 from swarm.core.rejections import Rejections
 from swarm.core.relation import LiveRelation
 from swarm.core.report import HardwareWatch
-from swarm.core.waiting import Waiting, missing
+from swarm.core.waiting import Waiting
 from swarm.wire import codec, keys
 from vessel.control.modes import Command, Mode
 from vessel.control.stack import ControlStack, TickReport
@@ -108,7 +108,7 @@ class NodeCore:
         self.arrived = Wake()  # set whenever a leader state comes in (lockstep: once its tick can go)
         self.alive_changed = threading.Event()  # set on presence changes (wakes the real-time loop)
         self.waiting: Waiting | None = None  # what it waits for, said where the process says (real time)
-        self._fix_missing = True
+        self.fix_missing = True
 
     # --- wiring ---------------------------------------------------------------------------------
 
@@ -224,7 +224,7 @@ class NodeCore:
         now = self.clock()
         self._measured_at = now_wall = self.wall_clock()
         fix = self.hardware.read()
-        self._fix_missing = fix is None
+        self.fix_missing = fix is None
         if fix is not None and self.last is not None and (self._seq + 1) % self.publication.telemetry_every == 0:
             w = self.last.disturbance  # the boats it does not follow, on the telemetry ticks
             force = None if w is None else (w.surge_n, w.sway_n)
@@ -276,14 +276,6 @@ class NodeCore:
     def _alert(self, level: str, code: str, text: str) -> None:
         if self._open:
             self.bus.put_alert(codec.encode(codec.Alert(self.vessel_id, time.time(), level, code, text)))
-
-    def waiting_for(self) -> list[str]:
-        """What keeps the node from flying now, in words (`swarm.core.waiting`); empty when nothing."""
-        health = self.hardware.health()
-        return missing(self.controller.state.running,
-                       [(x.id, x.state is not None, x.stale) for x in self.book.active],
-                       "no fix yet" if self._fix_missing else None,
-                       None if health.actuators_ok else (health.problem or "not answering"), self.bus.links())
 
     # --- the tick sources -----------------------------------------------------------------------
 

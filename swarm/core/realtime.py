@@ -14,6 +14,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from swarm.core.waiting import node_misses
+
 
 def paced(tick: Callable[[], None], period: float, stop: threading.Event, rest: Callable[[float], None],
           clock: Callable[[], float] = time.monotonic, max_ticks: int | None = None) -> None:
@@ -41,7 +43,7 @@ def run_realtime(node: Any, stop: threading.Event, max_ticks: int | None = None)
         node.tick()
         node.hardware.advance(node.period)
         if node.waiting is not None and node._seq % every == 1:
-            node.waiting.look(node.clock(), node.waiting_for())
+            node.waiting.look(node.clock(), node_misses(node))
 
     def rest(next_time: float) -> None:
         while (delay := next_time - node.clock()) > 0.0 and not stop.is_set():

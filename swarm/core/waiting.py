@@ -10,6 +10,7 @@ decides where they go.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Any
 
 EVERY_S = 5.0  # how often a node still waiting says so again [s]
 
@@ -35,6 +36,14 @@ def missing(started: bool, leaders: Sequence[tuple[str, bool, bool]], navigation
     if not started:
         out.append("the operator's start ('swarm cmd start')")
     return out
+
+
+def node_misses(node: Any) -> list[str]:
+    """What a `swarm.core.node.NodeCore` misses now (`missing`, from its stack, book, hardware and bus)."""
+    health = node.hardware.health()
+    return missing(node.controller.state.running, [(x.id, x.state is not None, x.stale) for x in node.book.active],
+                   "no fix yet" if node.fix_missing else None,
+                   None if health.actuators_ok else (health.problem or "not answering"), node.bus.links())
 
 
 class Waiting:
