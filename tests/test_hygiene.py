@@ -331,6 +331,10 @@ def test_fleet_up_watch_stop_start_and_sigterm(capsys, monkeypatch):
         assert not any(running(k) for k in kids)
         reader.join(timeout=5)
         assert "fleet down" in "".join(lines)
+        # Where each process wrote its output, said at the start.
+        logs = Path(next(x for x in lines if x.startswith("logs: ")).split()[1])
+        assert sorted(p.name for p in logs.iterdir()) == ["F1.log", "L1.log", "L2.log", "router.log", "supervisor.log"]
+        assert "supervising fleet 'paper-straight'" in (logs / "supervisor.log").read_text()
     finally:
         done.set()
         watcher.join(timeout=10)

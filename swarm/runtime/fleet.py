@@ -14,9 +14,11 @@ import argparse
 import math
 import signal
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import zenoh
@@ -66,15 +68,17 @@ class Fleet:
         """The launcher's own session (it reads telemetry): the site's view identity, or the router."""
         return self.reach.of("view")
 
-    def start(self, lifeline: Lifeline | None = None, stop: threading.Event | None = None) -> None:
-        """Start the router, wait for its port, then the rest (not after `stop` is set)."""
-        self.children[0].start(lifeline=lifeline)
+    def start(self, lifeline: Lifeline | None = None, stop: threading.Event | None = None,
+              log_dir: Path | None = None) -> None:
+        """Start the router, wait for its port, then the rest (not after `stop` is set); each
+        process's output to `log_dir`/NAME.log where given."""
+        self.children[0].start(log_dir, lifeline=lifeline)
         if not wait_for_port(self.port, 10.0, self.host):
             raise InputError(f"the router did not open port {self.host}:{self.port} within 10 s")
         for child in self.children[1:]:
             if stop is not None and stop.is_set():
                 return
-            child.start(lifeline=lifeline)
+            child.start(log_dir, lifeline=lifeline)
 
     def dead(self) -> list[tuple[str, int]]:
         return [(c.name, code) for c in self.children if (code := c.exit_code()) is not None]
@@ -95,7 +99,21 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     up.add_argument("--duration", type=float, help="stop by itself after this many seconds")
     up.add_argument("--site", metavar="DIR", help="run every process with its identity, mutual TLS and access "
                     "rules from this site ('swarm site init'); the router's port is the site's")
+    up.add_argument("--logs", metavar="DIR", help="where each process writes its output, DIR/NAME.log (default: a "
+                    "new folder under the system's temporary folder, printed at the start)")
     up.set_defaults(handler=run_fleet_up)
+
+
+def _log_dir(given: str | None, fleet: str) -> Path:
+    """The folder of the processes' logs: `given` (made if need be), else a new one in the temporary folder."""
+    if given is None:
+        return Path(tempfile.mkdtemp(prefix=f"swarm-fleet-{fleet}-{time.strftime('%Y%m%d-%H%M%S')}-"))
+    folder = Path(given)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--logs {given}: the folder cannot be made ({exc.strerror})") from exc
+    return folder
 
 
 def run_fleet_up(args: argparse.Namespace) -> int:
@@ -129,7 +147,9 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 print(f"port {DEFAULT_PORT} is taken, so this fleet listens on {fleet.port}: in the shell of "
                       f"'swarm status' and 'swarm cmd', run 'export {connect_line(endpoint)}' first "
                       f"(or give them --connect {endpoint})", file=sys.stderr, flush=True)
-        fleet.start(lifeline, stop)
+        logs = _log_dir(args.logs, fleet.formation.fleet)
+        print(f"logs: {logs} (one per process: {', '.join(c.name + '.log' for c in fleet.children)})", flush=True)
+        fleet.start(lifeline, stop, logs)
         with fleet.watcher().open() as session:
 
             def on_telemetry(sample: zenoh.Sample) -> None:
@@ -150,7 +170,8 @@ def run_fleet_up(args: argparse.Namespace) -> int:
                 dead = fleet.dead()
                 if dead:
                     for name, rc in dead:
-                        print(f"{name} exited with code {rc}; stopping the fleet", file=sys.stderr)
+                        print(f"{name} exited with code {rc}; stopping the fleet (its log: {logs / (name + '.log')})",
+                              file=sys.stderr)
                     code = 1
                     break
                 parts = []
