@@ -75,6 +75,23 @@ def plot_follower(result: RunResult, vid: str, out: Path) -> list[Path]:
             _plot_inputs(result, vid, out), _plot_states(result, vid, out)]
 
 
+STRETCH_OVER = 4.0  # a plan this many times longer than wide is drawn stretched across, and says so
+
+
+def _scale(ax: Any) -> None:
+    """Axes in metres, to scale where the plan is compact; a long thin one (a straight run: 80 m by
+    a few) drawn to fill the figure instead, the labels saying the axes are not to scale."""
+    width, height = ax.dataLim.width, ax.dataLim.height
+    if min(width, height) > 0.0 and max(width, height) <= STRETCH_OVER * min(width, height):
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel("East y [m]")
+        ax.set_ylabel("North x [m]")
+        return
+    ax.set_aspect("auto")
+    ax.set_xlabel("East y [m] (not to scale: stretched across a long, narrow run)")
+    ax.set_ylabel("North x [m]")
+
+
 def _plot_trajectory(result: RunResult, vid: str, leaders: tuple[str, ...], gone: str, out: Path) -> Path:
     """Figs. 11, 17, 22: the leaders, the CG, the control point and its desired point, hulls every 10 s."""
     s = result.series[vid]
@@ -94,9 +111,7 @@ def _plot_trajectory(result: RunResult, vid: str, leaders: tuple[str, ...], gone
         north = s["x"][k] + HULL[:, 0] * c - HULL[:, 1] * sn
         east = s["y"][k] + HULL[:, 0] * sn + HULL[:, 1] * c
         ax.fill(east, north, fc="none", ec="k", lw=0.7)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("East y [m]")
-    ax.set_ylabel("North x [m]")
+    _scale(ax)
     ax.set_title(f"{result.formation.fleet}: {vid} trajectory{gone}")
     ax.legend(fontsize=7)
     path = out / f"{vid}_trajectory.png"
@@ -196,9 +211,7 @@ def plot_fleet(result: RunResult, out: Path) -> Path:
     ax.plot([], [], "-", lw=0.6, alpha=0.5, color="0.3", label="CG")
     ax.plot([], [], ":", color="0.3", label="slot of the control point (steady formation)")
     ax.plot([], [], "--", color="0.4", label="virtual leaders")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("East y [m]")
-    ax.set_ylabel("North x [m]")
+    _scale(ax)
     ax.set_title(f"{result.formation.fleet}: every control point and its slot; hulls every 20 s")
     ax.legend(fontsize=7, ncol=2)
     path = out / "fleet.png"

@@ -203,3 +203,22 @@ def test_a_real_time_recording_with_unequal_sample_counts(tmp_path, capsys):
         got = report[vid]
         assert got["lateral_drift_m"] == pytest.approx(expected["lateral_drift_m"], abs=0.1), vid
         assert got["min_separation_m"] == pytest.approx(expected["min_separation_m"], abs=0.1), vid
+
+
+def test_a_long_narrow_run_is_drawn_to_fill_the_figure_and_says_it_is_not_to_scale():
+    """A straight run (80 m North by 1 m East) on equal axes is a line; a compact plan stays to scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sim_harness.report import _scale
+
+    fig, (long, compact) = plt.subplots(1, 2)
+    long.plot([0.0, 1.0], [0.0, 80.0])
+    compact.plot([0.0, 20.0], [0.0, 30.0])
+    _scale(long)
+    _scale(compact)
+    assert long.get_aspect() == "auto" and "not to scale" in long.get_xlabel()
+    assert compact.get_aspect() == 1.0 and compact.get_xlabel() == "East y [m]"
+    plt.close(fig)
