@@ -17,9 +17,12 @@ from typing import Any
 from vessel.errors import InputError
 
 
-def _print_summary(name: str, duration: float, wall: float, metrics: dict[str, Any]) -> None:
-    speed = duration / wall
-    print(f"{name}: {duration:g} s simulated in {wall:.2f} s ({speed:.{1 if speed < 10 else 0}f}x real time)")
+def _print_summary(name: str, duration: float, split: tuple[float, float], metrics: dict[str, Any]) -> None:
+    """The run's speed over its simulated part (as its progress said it), the start-up apart."""
+    startup, flight = split
+    speed = duration / flight if flight > 0.0 else float("inf")
+    print(f"{name}: {duration:g} s simulated in {flight:.2f} s ({speed:.{1 if speed < 10 else 0}f}x real time), "
+          f"after {startup:.1f} s of start-up")
 
     fmt = _fmt
     for vid, m in metrics.items():
@@ -235,13 +238,14 @@ def run_command(args: argparse.Namespace) -> int:
     with RunProgress(scenario.name, duration, enabled=not args.json) as progress:
         result = run(scenario.formation, settings, progress.update)
     wall = time.perf_counter() - start
+    split = progress.split()
     metrics = run_metrics(result)
     report: dict[str, Any] = {
         "scenario": scenario.name, "engine": args.engine, "controller": args.controller,
         "seed": settings.seed, "duration_s": duration, "disturbance_n": env.disturbance_n,
         "disturbance_from_deg": env.from_deg, "plant": f"hull {args.hull}" if args.hull else settings.perturbation,
-        "wall_s": wall, "real_time_factor": duration / wall if wall > 0 else None,
-        "followers": metrics,
+        "wall_s": wall, "startup_s": split[0],
+        "real_time_factor": duration / split[1] if split[1] > 0 else None, "followers": metrics,
     }
     if args.out:
         paths = Path(args.out)
@@ -252,7 +256,7 @@ def run_command(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
         return 0
-    _print_summary(scenario.name, duration, wall, metrics)
+    _print_summary(scenario.name, duration, split, metrics)
     if args.out:
         print(f"wrote time series, metrics.json and figures to {args.out}")
     return 0
@@ -276,9 +280,10 @@ def _run_on_processes(args: argparse.Namespace, scenario: Any, settings: Any) ->
                               site=args.site, progress=progress.update, links=args.link,
                               vessel_args=["--age-from", args.age_from] if args.age_from else [])
     wall = time.perf_counter() - start
+    split = progress.split()
     summary = {"scenario": scenario.name, "engine": "processes", "clock": args.clock,
-               "seed": settings.seed, "duration_s": duration, "wall_s": wall,
-               "real_time_factor": duration / wall, "followers": world["followers"],
+               "seed": settings.seed, "duration_s": duration, "wall_s": wall, "startup_s": split[0],
+               "real_time_factor": duration / split[1] if split[1] > 0 else None, "followers": world["followers"],
                "world": {k: v for k, v in world.items() if k != "followers"},
                "out": str(out), "recording": str(out / "run.mcap")}
     from sim_harness.report import write_run  # matplotlib only when writing figures
@@ -288,6 +293,6 @@ def _run_on_processes(args: argparse.Namespace, scenario: Any, settings: Any) ->
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        _print_summary(scenario.name, duration, wall, world["followers"])
+        _print_summary(scenario.name, duration, split, world["followers"])
         print(f"recording {out / 'run.mcap'}; time series, metrics.json and figures in {out}")
     return 0

@@ -43,6 +43,13 @@ class RunProgress:
         self._task: Any = None
         self._last_draw = -1.0
         self._origin: tuple[float, float] | None = None
+        self.first_at: float | None = None  # when the first simulated time came (the start-up before it)
+
+    def split(self, now: float | None = None) -> tuple[float, float]:
+        """(start-up, flight) [s of wall clock]: before the first simulated time came, and since."""
+        now = self.clock() if now is None else now
+        first = now if self.first_at is None else self.first_at
+        return first - self.started, now - first
 
     def __enter__(self) -> RunProgress:
         self.started = self.clock()
@@ -66,9 +73,11 @@ class RunProgress:
 
     def update(self, simulated_s: float) -> None:
         self.simulated_s = simulated_s
+        now = self.clock()
+        if self.first_at is None:
+            self.first_at = now
         if not self.enabled:
             return
-        now = self.clock()
         speed = self.speed(now, simulated_s)
         if self._bar is not None:
             if now - self._last_draw >= 0.1 or simulated_s >= self.total_s:

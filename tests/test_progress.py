@@ -45,3 +45,21 @@ def test_nothing_when_disabled_or_within_the_first_second():
 def test_a_file_being_read_in_megabytes():
     assert describe(12.0, 85.0, 40.0, unit="MB") == "12.0 of 85.0 MB read, 40.0 MB/s, about 2 s left"
     assert describe(0.0, 120.0, None) == "0.0 of 120 s simulated"
+
+
+def test_the_summary_gives_the_speed_the_progress_gave_and_the_start_up_apart(capsys):
+    """The run's summary and its progress agree (both from the first simulated time on); the start-up
+    before it is said on its own, and counted also with --json (progress disabled)."""
+    from sim_harness.handlers import _print_summary
+
+    for enabled in (True, False):
+        clock, stream = Clock(), io.StringIO()
+        with RunProgress("run", 120.0, enabled=enabled, stream=stream, clock=clock) as progress:
+            clock.now += 3.0  # start-up
+            for tick in range(0, 1201):
+                progress.update(tick * 0.1)
+                clock.now += 0.004
+        startup, flight = progress.split()
+        assert startup == 3.0 and abs(flight - 1201 * 0.004) < 1e-9
+    _print_summary("run", 120.0, (startup, flight), {})
+    assert capsys.readouterr().out == "run: 120 s simulated in 4.80 s (25x real time), after 3.0 s of start-up\n"
