@@ -73,7 +73,8 @@ def settable_keys() -> str:
     groups = [("", [f"{k}=..." for k in TOP_VALUES]),
               ("defaults.KEY, and ID.KEY of a vessel:", list(SETTING_KEYS)),
               ("ID.follow.KEY of a vessel:", list(FOLLOW_KEYS)),
-              ("ID.KEY of a leader:", [f"trajectory ({', '.join(TRAJECTORY_KEYS)})"])]
+              ("ID.KEY of a leader:", [f"trajectory ({', '.join(TRAJECTORY_KEYS)})",
+                                       "boat (true: a real boat, which takes the vessels' keys too)"])]
     groups += [(f"ID.KEY of a leader, trajectory = \"{kind}\":", list(keys)) for kind, keys in TRAJECTORY_KEYS.items()]
     groups += [("ID.start.KEY of a leader:", list(START_KEYS)), ("checks.KEY:", list(CHECK_KEYS)),
                ("origin.KEY:", list(ORIGIN_KEYS))]

@@ -115,6 +115,14 @@ def _failsafe(reader: TomlReader, merged: Mapping[str, Any], where: str, home: t
     return action
 
 
+PLAN_SUFFIX = "_plan"  # the virtual leader a leader boat flies: "L1_plan" for the boat "L1"
+
+
+def plan_of(boat_id: str) -> str:
+    """The id of the virtual leader whose plan the leader boat `boat_id` flies."""
+    return f"{boat_id}{PLAN_SUFFIX}"
+
+
 def trajectory_from_table(reader: TomlReader, table: Mapping[str, Any], where: str) -> Trajectory:
     kind = reader.string(table, "trajectory", where)
     if kind not in TRAJECTORY_KEYS:
@@ -254,13 +262,23 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
     with reader.gather():
         checks = _checks(reader, data)
     leaders = []
+    vessels = []
     for k, table in enumerate(_tables(reader, data, "leaders")):
         with reader.gather():
             where = f"leaders[{k}]."
             node_id = reader.string(table, "id", where)
             where = f"leaders[{node_id}]."
-            leaders.append(Leader(node_id, trajectory_from_table(reader, table, where)))
-    vessels = []
+            boat = reader.boolean(table, "boat", where, False)
+            plan = {x: v for x, v in table.items() if x != "boat" and (not boat or x not in SETTING_KEYS)}
+            if not boat:
+                leaders.append(Leader(node_id, trajectory_from_table(reader, plan, where)))
+                continue
+            # A leader boat: a vessel whose CG flies the plan, its control point d ahead of a point
+            # of the plan that is a virtual leader of its own (`plan_of`).
+            leaders.append(Leader(plan_of(node_id), trajectory_from_table(reader, plan, where)))
+            settings = (default_settings if not any(x in table for x in SETTING_KEYS)
+                        else _settings(reader, table, base, where, base_dir, cache, home, fence, hazards))
+            vessels.append(Vessel(node_id, LPsi(plan_of(node_id), settings.d_m, 0.0), settings))
     for k, table in enumerate(_tables(reader, data, "vessels")):
         with reader.gather():
             where = f"vessels[{k}]."

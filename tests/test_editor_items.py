@@ -289,7 +289,7 @@ def test_set_help_lists_every_key_of_the_examples_and_the_documented_file(capsys
                 where, _, key = dotted.rpartition(".")
                 title = ("ID.start.KEY of a leader" if where == "start" else
                          f'ID.KEY of a leader, trajectory = "{leader["trajectory"]}"')
-                assert key in ("id", "trajectory") or key in groups[title], dotted
+                assert key in ("id", "trajectory", "boat") or key in groups[title], dotted
                 seen += 1
         for vessel in data.get("vessels", []):
             for dotted in _leaf_keys(vessel):
