@@ -57,13 +57,19 @@ class FleetView:
         self.rejected = 0
         self.rejections = Rejections()  # the undecodable payloads, by key, told at most once a while
 
+    def _decoded(self, key: str, payload: bytes, tag: str, node_id: str | None = None) -> codec.Message | None:
+        """The message of `payload` (tag `tag`), or None, the undecodable one counted and told (`_drop`)."""
+        try:
+            return codec.decode(payload, tag, node_id)
+        except Exception as exc:
+            self._drop(key, exc)
+            return None
+
     def on_state(self, key: str, payload: bytes) -> None:
         node_id = keys.id_from_key(key)
         view = self.nodes.get(node_id or "")
-        try:
-            msg = codec.decode(payload, "S", node_id)
-        except Exception as exc:
-            self._drop(key, exc)
+        msg = self._decoded(key, payload, "S", node_id)
+        if msg is None:
             return
         if view is None:
             self.rejected += 1
@@ -78,10 +84,8 @@ class FleetView:
 
     def on_truth(self, payload: bytes) -> None:
         """Lockstep: each vessel's state of the truth's tick, from its true hull and its act's record."""
-        try:
-            msg = codec.decode(payload, "W")
-        except Exception as exc:
-            self._drop(keys.world_truth(self.fleet), exc)
+        msg = self._decoded(keys.world_truth(self.fleet), payload, "W")
+        if msg is None:
             return
         assert isinstance(msg, codec.WorldTruth)
         now, records = self.clock(), {a.id: a for a in msg.records}
@@ -95,10 +99,8 @@ class FleetView:
     def on_telemetry(self, key: str, payload: bytes) -> None:
         node_id = keys.id_from_key(key)
         view = self.nodes.get(node_id or "")
-        try:
-            msg = codec.decode(payload, "T", node_id)
-        except Exception as exc:
-            self._drop(key, exc)
+        msg = self._decoded(key, payload, "T", node_id)
+        if msg is None:
             return
         if view is not None:
             assert isinstance(msg, codec.Telemetry)
