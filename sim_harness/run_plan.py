@@ -20,7 +20,7 @@ from importlib import resources
 from pathlib import Path
 
 from formation_config.model import Formation
-from sim_harness.linkemu import LinkSpec, parse_link
+from sim_harness.linkspec import LinkSpec, parse_link
 from sim_harness.scenarios import BUILT_INS, Scenario, load_scenario
 from swarm.runtime.plan import SWARM, Clock, FleetOptions, ProcessSpec, Reach, plan_fleet
 from swarm.runtime.processes import Child, free_port, free_udp_port, terminate

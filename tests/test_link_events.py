@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from sim_harness.engine import MODES, run
-from sim_harness.linkemu import parse_link
+from sim_harness.linkspec import parse_link
 from sim_harness.scenarios import load_scenario, scenario_settings
 from swarm.cli import main
 from tests.zenoh_helpers import ROOT
