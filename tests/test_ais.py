@@ -64,3 +64,38 @@ def test_contacts_age_out_by_their_class_and_state():
     assert {c.id for c in book.fresh(1000.0 + 31.0)} == {"ais:211000003", "ais:211000005"}  # 3 x 10 s
     assert {c.id for c in book.fresh(1000.0 + 539.0)} == {"ais:211000003", "ais:211000005"}  # 3 x 3 min
     assert book.fresh(1000.0 + 541.0) == []
+
+
+def test_hw_ais_monitor_prints_the_contacts_it_hears():
+    import subprocess
+    import sys
+    import threading
+
+    from swarm.runtime.processes import free_udp_port
+    from tests.zenoh_helpers import ROOT
+
+    port = free_udp_port()
+    argv = [sys.executable, "-m", "swarm", "hw", "ais", "monitor", "--udp", f"127.0.0.1:{port}",
+            "--origin", "47.28,8.56", "--seconds", "30", "--rate-hz", "5"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    lines: list[str] = []
+    seen = threading.Event()
+
+    def read() -> None:
+        for line in p.stdout or []:
+            lines.append(line)
+            if line.startswith("ais:211000001 -:"):
+                seen.set()
+
+    threading.Thread(target=read, daemon=True).start()
+    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sentence = _sentences(type=1, mmsi=211000001, lat=47.2812, lon=8.5634, course=90.0, speed=6.0, heading=91)
+        while not seen.wait(0.2) and p.poll() is None:  # until it listens and has printed the contact
+            out.sendto(sentence[0].encode(), ("127.0.0.1", port))
+    finally:
+        out.close()
+        p.terminate()
+        p.wait(timeout=20)
+    line = next(x for x in lines if x.startswith("ais:211000001"))
+    assert "course 90 deg, 3.09 m/s (ais-A)" in line, line

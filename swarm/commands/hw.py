@@ -143,6 +143,33 @@ def run_nav_monitor(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_ais_monitor(args: argparse.Namespace) -> int:
+    from swarm.roles.ais import AisReceiver
+    from vessel.hw.config import parse_host_port
+
+    host, port = parse_host_port(args.udp, "--udp")
+    origin = _origin(args.origin, _hardware(args))
+    try:
+        rx = AisReceiver(host, port, origin, alert=lambda level, code, text: print(f"{level}: {code}: {text}",
+                                                                               file=sys.stderr, flush=True))
+    except OSError as exc:
+        raise InputError(f"--udp {args.udp}: cannot listen there ({exc.strerror})") from exc
+    print(f"AIS: listening on UDP {host}:{rx.port}", file=sys.stderr, flush=True)
+    with _until_signal() as stop:
+        try:
+            end = math.inf if args.seconds is None else time.monotonic() + args.seconds
+            while not stop.is_set() and time.monotonic() < end:
+                for c in sorted(rx.contacts(), key=lambda c: c.id):
+                    size = f", {c.length_m:g} x {c.beam_m:g} m" if c.length_m is not None else ""
+                    print(f"{c.id} {c.name or '-'}: N {c.x:.1f} E {c.y:.1f} m, course {math.degrees(c.course_rad):.0f} "
+                          f"deg, {c.speed_mps:.2f} m/s ({c.source}{size}), {time.time() - c.t:.0f} s ago", flush=True)
+                print(f"[received {rx.book.received}, not read {rx.book.malformed}]", flush=True)
+                stop.wait(1.0 / args.rate_hz)
+        finally:
+            rx.close()
+    return 0
+
+
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     hw = sub.add_parser("hw", help="servo card and navigation tools for the dock")
     hsub = hw.add_subparsers(dest="hw_command", metavar="COMMAND", required=True)
@@ -175,6 +202,15 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     mon.add_argument("--rate-hz", type=float, default=2.0, help="lines per second (default 2)")
     mon.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
     mon.set_defaults(handler=run_nav_monitor)
+    ais = hsub.add_parser("ais", help="other craft from an AIS receiver")
+    asub = ais.add_subparsers(dest="ais_command", metavar="COMMAND", required=True)
+    amon = asub.add_parser("monitor", help="print the contacts AIS sentences over UDP give, live")
+    amon.add_argument("--udp", required=True, metavar="HOST:PORT", help="listen for AIVDM sentences on this address")
+    amon.add_argument("--origin", metavar="LAT,LON[,ALT]", help="origin of the local frame")
+    amon.add_argument("--hw", metavar="FILE", help="hardware file (its nav.origin, where --origin is not given)")
+    amon.add_argument("--rate-hz", type=float, default=1.0, help="tables per second (default 1)")
+    amon.add_argument("--seconds", type=float, help="stop after this long (default: until Ctrl-C)")
+    amon.set_defaults(handler=run_ais_monitor)
     from swarm.commands.hw_trial import register as register_trial
 
     register_trial(hsub)
