@@ -8,7 +8,9 @@ its own, as no boat has a servo card here); on each boat the node its unit would
 boat's namespace from its bundle folder; on the laptop the router, the supervisor, the two virtual
 leaders and the operator's `swarm cmd start --all`; then `swarm status --watch` from the laptop.
 Every process is ended by its pid, the namespaces and the bridge deleted.
-Run: sudo python bench/deploy_walk.py [--fly-s 40] [--keep DIR]
+With `--router-per-boat` the site gives each boat a router of its own, started in its namespace
+before its node from the bundle's second unit.
+Run: sudo python bench/deploy_walk.py [--fly-s 40] [--keep DIR] [--router-per-boat]
 """
 
 from __future__ import annotations
@@ -68,14 +70,38 @@ class Processes:
 
     def __init__(self) -> None:
         self.started: list[tuple[str, subprocess.Popen[str], list[str]]] = []
+        self.argv: dict[str, tuple[list[str], Path, str]] = {}  # the boats' processes, restarted as units are
+        self.ended: dict[str, float] = {}
 
     def start(self, name: str, argv: list[str], cwd: Path, netns: str | None = None) -> None:
+        if netns is not None:
+            self.argv[name] = (argv, cwd, netns)
+        self.started.append(self._spawn(name, argv, cwd, netns))
+
+    @staticmethod
+    def _spawn(name: str, argv: list[str], cwd: Path, netns: str | None
+               ) -> tuple[str, subprocess.Popen[str], list[str]]:
         full = ["ip", "netns", "exec", netns, *argv] if netns else argv
         p = subprocess.Popen(full, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                              env=dict(os.environ, PYTHONUNBUFFERED="1"), start_new_session=True)
         lines: list[str] = []
         threading.Thread(target=lambda: lines.extend(p.stdout or []), daemon=True).start()
-        self.started.append((name, p, lines))
+        return name, p, lines
+
+    def restart_ended(self) -> list[str]:
+        """Start again, in place, each boat process that ended on its own 2 s ago or more (its
+        unit's Restart=always, RestartSec=2: a node up before its boat's router has no link yet)."""
+        again = []
+        now = time.monotonic()
+        for k, (name, p, _) in enumerate(self.started):
+            if p.poll() is None or name not in self.argv:
+                continue
+            if now - self.ended.setdefault(name, now) >= 2.0:
+                argv, cwd, netns = self.argv[name]
+                self.started[k] = self._spawn(name, argv, cwd, netns)
+                self.ended.pop(name)
+                again.append(name)
+        return again
 
     def alive(self) -> dict[str, bool]:
         return {name: p.poll() is None for name, p, _ in self.started}
@@ -94,7 +120,7 @@ class Processes:
         return codes
 
 
-def walk(work: Path, fly_s: float) -> dict[str, Any]:
+def walk(work: Path, fly_s: float, router_per_boat: bool = False) -> dict[str, Any]:
     report: dict[str, Any] = {"steps": []}
 
     def step(argv: list[str], cwd: Path = work) -> str:
@@ -106,7 +132,8 @@ def walk(work: Path, fly_s: float) -> dict[str, Any]:
           "--spacing", "3"])
     step([SWARM, "formation", "check", "fleet.toml"])
     step([SWARM, "site", "init", "fleet.toml", "--out", "site/", "--host", "10.0.0.10",
-          *[x for k, b in enumerate(BOATS, start=1) for x in ("--endpoint", f"{b}=tls/10.0.0.1{k}:7447")]])
+          *[x for k, b in enumerate(BOATS, start=1) for x in ("--endpoint", f"{b}=tls/10.0.0.1{k}:7447")],
+          *(["--router-per-boat"] if router_per_boat else [])])
     for boat in BOATS:
         step([SWARM, "site", "bundle", boat, "--site", "site/", "--formation", "fleet.toml",
               "--out", f"bundles/{boat}"])
@@ -122,17 +149,25 @@ def walk(work: Path, fly_s: float) -> dict[str, Any]:
         for name, argv in laptop:
             procs.start(name, [SWARM, *argv], work)
             report["steps"].append(shlex.join(["swarm", *argv]))
-        for boat in BOATS:  # the command the boat's unit starts, in the boat's namespace, from its folder
-            unit = (work / "bundles" / boat / f"usv-swarm-{boat}.service").read_text()
-            command = shlex.split(re.search(r"^ExecStart=(.*)$", unit, re.M).group(1))  # type: ignore[union-attr]
-            command[0] = SWARM  # the unit's /opt/usv-swarm/venv/bin/swarm is this environment's here
-            procs.start(boat, command, work / "bundles" / boat, netns=f"usv-{boat}")
-            report["steps"].append(f"[{boat}] " + shlex.join(["swarm", *command[1:]]))
+        for boat in BOATS:  # the commands the boat's units start, in the boat's namespace, from its folder
+            folder = work / "bundles" / boat
+            for name, unit_file in ((f"{boat}-router", f"usv-swarm-{boat}-router.service"),
+                                    (boat, f"usv-swarm-{boat}.service")):
+                if not (folder / unit_file).is_file():
+                    continue  # no router of its own
+                unit = (folder / unit_file).read_text()
+                command = shlex.split(re.search(r"^ExecStart=(.*)$", unit, re.M).group(1))  # type: ignore[union-attr]
+                command[0] = SWARM  # the unit's /opt/usv-swarm/venv/bin/swarm is this environment's here
+                procs.start(name, command, folder, netns=f"usv-{boat}")
+                report["steps"].append(f"[{boat}] " + shlex.join(["swarm", *command[1:]]))
         operator = ["--formation", "fleet.toml", "--zenoh-config", "site/nodes/operator/zenoh.json5"]
         started = time.monotonic()
         accepted = ""
+        restarted: list[str] = []
         while time.monotonic() - started < 60.0 and accepted.count("accepted start") < 6:
+            restarted += procs.restart_ended()
             accepted = sh(SWARM, "cmd", "start", "--all", *operator, cwd=work, check=False).stdout
+        report["restarted_as_units_do"] = restarted
         report["steps"].append(shlex.join(["swarm", "cmd", "start", "--all", *operator]))
         report["start_accepted_by"] = accepted.count("accepted start")
         threading.Event().wait(fly_s)  # the fleet flies for a while before the laptop looks
@@ -156,6 +191,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fly-s", type=float, default=40.0, help="how long the fleet flies before the laptop looks")
     parser.add_argument("--keep", metavar="DIR", help="walk in DIR (new) and keep it")
+    parser.add_argument("--router-per-boat", action="store_true", help="each boat runs a router of its own")
     args = parser.parse_args()
     if os.geteuid() != 0:
         print("deploy_walk: run as root (network namespaces and a bridge)", file=sys.stderr)
@@ -166,7 +202,7 @@ def main() -> None:
     mesh_down()  # what a walk killed mid-way may have left
     try:
         mesh_up()
-        report = walk(work, args.fly_s)
+        report = walk(work, args.fly_s, args.router_per_boat)
     finally:
         mesh_down()
         if not args.keep:

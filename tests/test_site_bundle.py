@@ -70,3 +70,41 @@ def test_a_bundle_is_refused_in_one_sentence_and_leaves_nothing(fleet, tmp_path,
                  "--platform", "manylinux2014_aarch64"]) == 2
     assert "--platform is for --wheelhouse" in capsys.readouterr().err
     assert not (tmp_path / "b").exists() and not list(tmp_path.glob(".b-*"))
+
+
+def test_a_router_per_boat_a_client_of_it_and_a_bundle_with_both(tmp_path, capsys):
+    """`site init --router-per-boat`: each boat's endpoint is its own router's (ID-router), which
+    connects to the laptop's router and the other boats' routers; the boat's node is a client of its
+    router alone; the boat's bundle carries the router's config and a unit started before the node's."""
+    import json
+
+    from swarm.site import layout
+
+    site_dir = tmp_path / "site"
+    assert main(["site", "init", str(WEDGE), "--out", str(site_dir), "--host", "10.0.0.10",
+                 "--endpoint", "F1=tls/10.0.0.11:7447", "--endpoint", "F2=tls/10.0.0.12:7447",
+                 "--router-per-boat"]) == 0
+    capsys.readouterr()
+    site = layout.load(site_dir)
+
+    def config(node_id: str) -> dict:
+        text = site.config(node_id).read_text()
+        return json.loads("\n".join(x for x in text.splitlines() if not x.startswith("//")))
+
+    f1, r1 = config("F1"), config("F1-router")
+    assert site.nodes["F1"].via == "F1-router" and site.nodes["F1-router"].endpoint == "tls/10.0.0.11:7447"
+    assert f1["mode"] == "client" and f1["listen"]["endpoints"] == []
+    assert f1["connect"]["endpoints"] == ["tls/10.0.0.11:7447"]
+    assert r1["mode"] == "router" and r1["listen"]["endpoints"] == ["tls/10.0.0.11:7447"]
+    routers = {f"{v.id}-router" for v in load_formation(WEDGE).vessels}
+    others = {site.nodes[x].endpoint for x in routers - {"F1-router"}}
+    assert set(r1["connect"]["endpoints"]) == {site.nodes["router"].endpoint, *others}
+    assert config("supervisor")["connect"]["endpoints"] == [site.nodes["router"].endpoint]
+    out = tmp_path / "F1"
+    assert main(["site", "bundle", "F1", "--site", str(site_dir), "--formation", str(WEDGE), "--out", str(out)]) == 0
+    assert (out / "router.json5").read_bytes() == site.config("F1-router").read_bytes()
+    unit = (out / "usv-swarm-F1-router.service").read_text()
+    assert "ExecStart=/opt/usv-swarm/venv/bin/swarm router --zenoh-config router.json5" in unit
+    assert "Before=usv-swarm-F1.service" in unit
+    install = (out / "install.sh").read_text()
+    assert install.index("usv-swarm-F1-router.service") < install.index("enable --now usv-swarm-F1.service")

@@ -35,6 +35,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
                       help=f"first port of the endpoints not given, counted up (default {layout.DEFAULT_BASE_PORT})")
     init.add_argument("--hub", action="append", metavar="ID",
                       help="every node connects to these (repeatable; default: router)")
+    init.add_argument("--router-per-boat", action="store_true",
+                      help="each boat runs a router of its own (ID-router, on the boat's endpoint) that its node is "
+                      "a client of; the boats' routers connect to the hubs and to each other")
     init.add_argument("--simulation", action="store_true",
                       help="add the simulation's world identity and the nav, act and clock keys")
     init.add_argument("--days", type=int, default=365, help="certificates valid this many days (default 365)")
@@ -118,7 +121,7 @@ def run_init(args: argparse.Namespace) -> int:
         raise InputError(f"--base-port must be a port number, not {args.base_port}")
     _days(args.days)
     planned = sites.plan(formation, _endpoints(args.endpoint), tuple(args.hub or ("router",)), args.simulation,
-                         args.base_port, args.host, args.name)
+                         args.base_port, args.host, args.name, router_per_boat=args.router_per_boat)
     site = sites.write(planned, formation, args.out, args.days)
     if args.json:
         print(json.dumps({"site": site.name, "folder": str(site.folder), "hubs": list(site.hubs),

@@ -5,6 +5,8 @@
     OUT/fleet.toml               the formation, with each parameter file it names beside it
     OUT/<params>.toml            those parameter files (the formation's `params` point here)
     OUT/boat.toml                the hardware file, where one is given
+    OUT/router.json5             with a router per boat: the boat's router's config, and its unit
+                                 usv-swarm-<ID>-router.service, started before the node's
     OUT/usv-swarm-<ID>.service   a systemd unit that starts the node at boot and restarts it
     OUT/install.sh               makes /opt/usv-swarm/venv, installs the project (from wheels/
                                  where the bundle has them, with no network), the files and the unit
@@ -53,9 +55,20 @@ def unit_text(node_id: str, fleet: str, hardware: bool) -> str:
             "Environment=PYTHONUNBUFFERED=1\n\n[Install]\nWantedBy=multi-user.target\n")
 
 
-def install_text(node_id: str) -> str:
+def router_unit_text(node_id: str, fleet: str) -> str:
+    """The systemd unit of a boat's own router (a router per boat): up before the node, restarted."""
+    here = f"{INSTALL_ROOT}/{node_id}"
+    command = [f"{INSTALL_ROOT}/venv/bin/swarm", "router", "--zenoh-config", "router.json5"]
+    return (f"[Unit]\nDescription=usv-swarm router of boat {node_id} of fleet {fleet}\n"
+            f"After=network-online.target\nWants=network-online.target\nBefore=usv-swarm-{node_id}.service\n\n"
+            f"[Service]\nType=simple\nWorkingDirectory={here}\nExecStart={shlex.join(command)}\n"
+            "Restart=always\nRestartSec=2\nEnvironment=PYTHONUNBUFFERED=1\n\n[Install]\nWantedBy=multi-user.target\n")
+
+
+def install_text(node_id: str, router: bool = False) -> str:
     """install.sh: the environment, the project (offline from wheels/ where present), the files, the unit."""
     here = f"{INSTALL_ROOT}/{node_id}"
+    start_router = f"systemctl enable --now usv-swarm-{node_id}-router.service\n" if router else ""
     return f"""#!/bin/sh
 # Install usv-swarm and node {node_id} on this boat (as root). Run from this folder.
 set -eu
@@ -67,10 +80,10 @@ if [ -d wheels ]; then
 else
     {INSTALL_ROOT}/venv/bin/pip install -r requirements.txt {PROJECT}
 fi
-for f in *.toml zenoh.json5; do install -m 0600 "$f" {here}/; done
-install -m 0644 usv-swarm-{node_id}.service /etc/systemd/system/
+for f in *.toml *.json5; do install -m 0600 "$f" {here}/; done
+install -m 0644 usv-swarm-{node_id}*.service /etc/systemd/system/
 systemctl daemon-reload
-systemctl enable --now usv-swarm-{node_id}.service
+{start_router}systemctl enable --now usv-swarm-{node_id}.service
 echo "node {node_id} installed: journalctl -u usv-swarm-{node_id} -f shows its output"
 """
 
@@ -136,7 +149,12 @@ def bundle(site_dir: Path, node_id: str, formation_path: Path, out: Path, hardwa
         if hardware is not None:
             shutil.copyfile(hardware, tmp / "boat.toml")
         (tmp / f"usv-swarm-{node_id}.service").write_text(unit_text(node_id, formation.fleet, hardware is not None))
-        (tmp / "install.sh").write_text(install_text(node_id))
+        via = site.nodes[node_id].via
+        if via is not None:  # a router per boat: the boat's router goes with it
+            shutil.copyfile(site.config(via), tmp / "router.json5")
+            os.chmod(tmp / "router.json5", 0o600)
+            (tmp / f"usv-swarm-{node_id}-router.service").write_text(router_unit_text(node_id, formation.fleet))
+        (tmp / "install.sh").write_text(install_text(node_id, via is not None))
         os.chmod(tmp / "install.sh", 0o755)
         (tmp / "requirements.txt").write_text("\n".join(pinned_requirements()) + "\n")
         if wheelhouse:

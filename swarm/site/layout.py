@@ -50,6 +50,10 @@ class SiteNode:
     kind: str
     mode: str
     endpoint: str | None  # tls/HOST:PORT it listens on; None for clients
+    via: str | None = None  # with a router per boat: the boat's router, the one node this one connects to
+
+
+BOAT_ROUTER = "-router"  # a boat's own router: "F1-router" for the boat "F1"
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,9 +118,11 @@ def _identities(formation: Formation, simulation: bool) -> dict[str, str]:
 
 def plan(formation: Formation, endpoints: dict[str, str] | None = None, hubs: tuple[str, ...] = (rules.ROUTER,),
          simulation: bool = False, base_port: int = DEFAULT_BASE_PORT, host: str = DEFAULT_HOST,
-         name: str | None = None) -> Site:
+         name: str | None = None, router_per_boat: bool = False) -> Site:
     """Who is in the site of `formation`, and where each listens: `endpoints` (id -> tls/HOST:PORT)
-    where given, else `tls/HOST:PORT` with ports counted up from `base_port`."""
+    where given, else `tls/HOST:PORT` with ports counted up from `base_port`. `router_per_boat`:
+    each vessel's endpoint is its own router's (`ID-router`), which connects to the hubs and to the
+    other boats' routers; the vessel's node is a client of that router alone."""
     endpoints = dict(endpoints or {})
     ids = _identities(formation, simulation)
     for node_id in endpoints:
@@ -145,6 +151,14 @@ def plan(formation: Formation, endpoints: dict[str, str] | None = None, hubs: tu
     for hub in hubs:
         if hub not in nodes or nodes[hub].endpoint is None:
             raise InputError(f"--hub '{hub}' is not a listening identity of the site")
+    if router_per_boat:
+        for vessel in formation.vessels:
+            router = f"{vessel.id}{BOAT_ROUTER}"
+            keys.check_chunk(router, "id")
+            if router in nodes:
+                raise InputError(f"the id '{router}' is taken: a router per boat names each boat's router so")
+            nodes[router] = SiteNode(router, rules.ROUTER, "router", nodes[vessel.id].endpoint)
+            nodes[vessel.id] = SiteNode(vessel.id, rules.VESSEL, "client", None, via=router)
     return Site(name or formation.fleet, formation.fleet, nodes, tuple(hubs), simulation,
                 {v.id: list(v.follow.leaders) for v in formation.vessels},
                 tuple(lead.id for lead in formation.leaders))
@@ -157,7 +171,7 @@ def _b64(data: bytes) -> str:
 def zenoh_config(site: Site, node: SiteNode, issued: pki.Issued, ca_pem: bytes,
                  acl: dict[str, Any]) -> dict[str, Any]:
     """The zenoh config of one node: its mode, mutual TLS with its key inline, the rules."""
-    connect = [site.nodes[h].endpoint for h in site.hubs if h != node.id]
+    connect = connect_of(site, node)
     tls = {"root_ca_certificate_base64": _b64(ca_pem), "enable_mtls": True, "verify_name_on_connect": True,
            "close_link_on_expiration": True,  # a link ends when either end's certificate does
            "connect_private_key_base64": _b64(issued.key_pem), "connect_certificate_base64": _b64(issued.cert_pem)}
@@ -171,6 +185,18 @@ def zenoh_config(site: Site, node: SiteNode, issued: pki.Issued, ca_pem: bytes,
             "access_control": acl}
 
 
+def connect_of(site: Site, node: SiteNode) -> list[str]:
+    """Where `node` connects: its boat's router alone (a router per boat); a boat's router to the
+    hubs and to the other boats' routers; any other node to the hubs."""
+    if node.via is not None:
+        return [site.nodes[node.via].endpoint or ""]
+    hubs = [site.nodes[h].endpoint or "" for h in site.hubs if h != node.id]
+    if node.id.endswith(BOAT_ROUTER) and node.kind == rules.ROUTER:
+        hubs += [n.endpoint or "" for n in site.nodes.values()
+                 if n.id != node.id and n.id.endswith(BOAT_ROUTER) and n.kind == rules.ROUTER]
+    return hubs
+
+
 def _put(path: Path, data: bytes, mode: int) -> None:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, mode)
     with os.fdopen(fd, "wb") as out:
@@ -180,7 +206,8 @@ def _put(path: Path, data: bytes, mode: int) -> None:
 
 def _manifest(site: Site) -> dict[str, Any]:
     return {"site": site.name, "fleet": site.fleet, "simulation": site.simulation, "hubs": list(site.hubs),
-            "nodes": {n.id: {"kind": n.kind, "mode": n.mode, "endpoint": n.endpoint} for n in site.nodes.values()},
+            "nodes": {n.id: {"kind": n.kind, "mode": n.mode, "endpoint": n.endpoint,
+                             **({"via": n.via} if n.via else {})} for n in site.nodes.values()},
             "graph": site.graph, "leaders": list(site.leaders)}
 
 
@@ -232,7 +259,7 @@ def load(folder: str | Path) -> Site:
         raise InputError(f"'{folder}' is not a site (no site.json): make one with 'swarm site init'")
     try:
         data = json.loads(manifest.read_text(encoding="utf-8"))
-        nodes = {node_id: SiteNode(node_id, str(n["kind"]), str(n["mode"]), n["endpoint"])
+        nodes = {node_id: SiteNode(node_id, str(n["kind"]), str(n["mode"]), n["endpoint"], n.get("via"))
                  for node_id, n in data["nodes"].items()}
         site = Site(str(data["site"]), str(data["fleet"]), nodes, tuple(data["hubs"]), bool(data["simulation"]),
                     {k: list(v) for k, v in data["graph"].items()}, tuple(data["leaders"]), folder)
