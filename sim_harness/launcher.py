@@ -86,7 +86,7 @@ def run_processes(scenario: str, out: Path, clock: Clock, run_args: list[str], q
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
-    launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site) if site else None,
+    launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site).on_one_machine() if site else None,
                     vessel_args=list(vessel_args or []))
     if links:
         f = load_scenario(scenario).formation

@@ -128,7 +128,8 @@ def run_fleet_up(args: argparse.Namespace) -> int:
     if args.port is not None and not port_is_free(args.port):
         raise InputError(f"--port {args.port}: something already listens on 127.0.0.1:{args.port}")
     port = args.port or (0 if args.site else choose_port(DEFAULT_PORT))
-    fleet = Fleet(args.formation, port, args.side_force_n, site=load_site(args.site) if args.site else None)
+    site = load_site(args.site).on_one_machine() if args.site else None
+    fleet = Fleet(args.formation, port, args.side_force_n, site=site)
     fleet.plan()
     stop = threading.Event()
 

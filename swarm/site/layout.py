@@ -73,6 +73,14 @@ class Site:
             raise InputError(f"site '{self.folder}' has no identity '{node_id}'")
         return self.folder / "nodes" / node_id / "zenoh.json5"
 
+    def on_one_machine(self) -> Site:
+        """The site, refused in one sentence if it has a router per boat: one machine runs one router."""
+        boats = sorted(n.id for n in self.nodes.values() if n.via is not None)
+        if boats:
+            raise InputError(f"site '{self.folder}' gives {', '.join(boats)} a router of its own on its boat: it is "
+                             "for the boats, not one machine; make a site without --router-per-boat to run here")
+        return self
+
     def host_port(self, node_id: str) -> tuple[str, int]:
         endpoint = self.nodes[node_id].endpoint
         if endpoint is None:
