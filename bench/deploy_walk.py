@@ -6,7 +6,8 @@ docs/deploy.md, as the page gives them: `swarm formation new`, `check`, `swarm s
 four endpoints, `swarm site bundle` for each boat (no `--hw`: a dry run, each node flying a hull of
 its own, as no boat has a servo card here); on each boat the node its unit would start, run in the
 boat's namespace from its bundle folder; on the laptop the router, the supervisor, the two virtual
-leaders and the operator's `swarm cmd start --all`; then `swarm status --watch` from the laptop.
+leaders, the recorder and the operator's `swarm cmd start --all`; then `swarm status --watch` from
+the laptop, and the recording's size once every process has ended.
 Every process is ended by its pid, the namespaces and the bridge deleted.
 With `--router-per-boat` the site gives each boat a router of its own, started in its namespace
 before its node from the bundle's second unit.
@@ -145,7 +146,9 @@ def walk(work: Path, fly_s: float, router_per_boat: bool = False) -> dict[str, A
                   ("L1", ["leader", "run", "--formation", "fleet.toml", "--id", "L1", "--zenoh-config",
                           "site/nodes/L1/zenoh.json5"]),
                   ("L2", ["leader", "run", "--formation", "fleet.toml", "--id", "L2", "--zenoh-config",
-                          "site/nodes/L2/zenoh.json5"])]
+                          "site/nodes/L2/zenoh.json5"]),
+                  ("recorder", ["record", "-o", "run.mcap", "--formation", "fleet.toml", "--zenoh-config",
+                                "site/nodes/recorder/zenoh.json5"])]
         for name, argv in laptop:
             procs.start(name, [SWARM, *argv], work)
             report["steps"].append(shlex.join(["swarm", *argv]))
@@ -183,6 +186,8 @@ def walk(work: Path, fly_s: float, router_per_boat: bool = False) -> dict[str, A
         report["alive_before_stop"] = procs.alive()
     finally:
         report["exit_codes"] = procs.stop()
+        recording = work / "run.mcap"
+        report["recording_bytes"] = recording.stat().st_size if recording.exists() else 0
         report["outputs_tail"] = {name: lines[-3:] for name, _, lines in procs.started}
     return report
 
@@ -211,7 +216,7 @@ def main() -> None:
     report = {"benchmark": "deploy-walk", "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
               "load_average_1_5_15_min": [round(x, 2) for x in os.getloadavg()],
               "elapsed_s": round(time.monotonic() - started, 1), **report}
-    report["pass"] = report["boats_in_formation"] == list(BOATS)
+    report["pass"] = report["boats_in_formation"] == list(BOATS) and report["recording_bytes"] > 0
     print(json.dumps(report, indent=1))
 
 
