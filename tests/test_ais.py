@@ -99,3 +99,10 @@ def test_hw_ais_monitor_prints_the_contacts_it_hears():
         p.wait(timeout=20)
     line = next(x for x in lines if x.startswith("ais:211000001"))
     assert "course 90 deg, 3.09 m/s (ais-A)" in line, line
+
+
+def test_hw_ais_monitor_refuses_a_rate_of_zero(capsys):
+    from swarm.cli import main
+
+    assert main(["hw", "ais", "monitor", "--udp", "127.0.0.1:1", "--origin", "47,8", "--rate-hz", "0"]) == 2
+    assert "--rate-hz must be a positive number" in capsys.readouterr().err

@@ -108,3 +108,16 @@ def test_a_router_per_boat_a_client_of_it_and_a_bundle_with_both(tmp_path, capsy
     assert "Before=usv-swarm-F1.service" in unit
     install = (out / "install.sh").read_text()
     assert install.index("usv-swarm-F1-router.service") < install.index("enable --now usv-swarm-F1.service")
+
+
+def test_a_bundle_with_a_missing_or_broken_hardware_file_is_refused_before_anything_is_written(fleet, tmp_path, capsys):
+    site, out = str(tmp_path / "site"), tmp_path / "b"
+    assert main(["site", "bundle", "F1", "--site", site, "--formation", str(fleet), "--out", str(out),
+                 "--hw", str(tmp_path / "none.toml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[card]\nbaud = -3\n")
+    assert main(["site", "bundle", "F1", "--site", site, "--formation", str(fleet), "--out", str(out),
+                 "--hw", str(bad)]) == 2
+    assert "card.baud" in capsys.readouterr().err
+    assert not out.exists() and not list(tmp_path.glob(".b-*"))

@@ -148,6 +148,8 @@ def run_ais_monitor(args: argparse.Namespace) -> int:
     from vessel.hw.config import parse_host_port
 
     host, port = parse_host_port(args.udp, "--udp")
+    if not (math.isfinite(args.rate_hz) and args.rate_hz > 0):
+        raise InputError(f"--rate-hz must be a positive number, not {args.rate_hz:g}")
     origin = _origin(args.origin, _hardware(args))
     try:
         rx = AisReceiver(host, port, origin, alert=lambda level, code, text: print(f"{level}: {code}: {text}",

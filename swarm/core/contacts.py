@@ -134,9 +134,10 @@ class AisContacts:
         speed = float(m["speed"]) if m.get("speed") is not None and float(m["speed"]) < 102.3 else 0.0
         course = float(m["course"]) if m.get("course") is not None and float(m["course"]) < 360.0 else 0.0
         north, east, _ = pymap3d.geodetic2ned(lat, lon, self.origin[2], *self.origin, ell=WGS84)
+        kind_class = POSITION_TYPES[kind]
+        at_rest = kind_class == "A" and int(m.get("status") or 0) in AT_REST  # class B reports no status
         contact = Contact(f"ais:{mmsi}", now, float(north), float(east), math.radians(course), speed * KNOT_MPS,
-                          lat, lon, f"ais-{POSITION_TYPES[kind]}", at_rest=int(m.get("status") or 0) in AT_REST
-                          if POSITION_TYPES[kind] == "A" else False, **_sizes(self._static.get(mmsi, {})))
+                          lat, lon, f"ais-{kind_class}", at_rest=at_rest, **_sizes(self._static.get(mmsi, {})))
         self.contacts[contact.id] = contact
         return contact
 

@@ -38,11 +38,12 @@ def run_realtime(node: Any, stop: threading.Event, max_ticks: int | None = None)
     """Tick `node` (a `swarm.core.node.NodeCore`) until `stop` is set (or `max_ticks`), then shut it down."""
 
     every = max(1, round(1.0 / node.period))  # what it waits for is looked at once a second
+    ticks = iter(range(1 << 62))
 
     def tick() -> None:
         node.tick()
         node.hardware.advance(node.period)
-        if node.waiting is not None and node._seq % every == 1:
+        if node.waiting is not None and next(ticks) % every == 0:
             node.waiting.look(node.clock(), node_misses(node))
 
     def rest(next_time: float) -> None:

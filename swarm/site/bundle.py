@@ -31,11 +31,13 @@ from importlib import metadata
 from pathlib import Path
 
 import tomlkit
+from packaging.requirements import Requirement
 
 from formation_config.errors import FormationFileError
 from formation_config.fileformat import load_formation
 from swarm.site import layout
 from vessel.errors import InputError
+from vessel.hw.config import load_hardware
 from vessel.userfile import read_user_file
 
 INSTALL_ROOT = "/opt/usv-swarm"  # where install.sh puts the environment and each node's files
@@ -95,13 +97,10 @@ def pinned_requirements() -> list[str]:
     except metadata.PackageNotFoundError as exc:
         raise InputError(f"{PROJECT} is not installed here, so its dependencies cannot be pinned") from exc
     pins = []
-    for spec in wanted:
-        if "extra ==" in spec:
+    for spec in map(Requirement, wanted):
+        if spec.marker is not None and "extra" in str(spec.marker):
             continue  # the test tools stay on the laptop
-        name = spec.split(";")[0].split("[")[0]
-        for stop in "<>=!~ ":
-            name = name.split(stop)[0]
-        pins.append(f"{name}=={metadata.version(name)}")
+        pins.append(f"{spec.name}=={metadata.version(spec.name)}")
     return sorted(pins, key=str.lower)
 
 
@@ -137,6 +136,8 @@ def bundle(site_dir: Path, node_id: str, formation_path: Path, out: Path, hardwa
     if node_id not in {v.id for v in formation.vessels}:
         raise InputError(f"'{node_id}' is not a vessel of fleet '{formation.fleet}': a bundle is for a boat")
     config = site.config(node_id)
+    if hardware is not None:
+        load_hardware(hardware)  # a missing or broken hardware file is named in one sentence, before any write
     if out.exists() and any(out.iterdir()):
         raise InputError(f"'{out}' is not empty: give a new folder for the bundle")
     out.parent.mkdir(parents=True, exist_ok=True)
