@@ -15,7 +15,7 @@ tick, and on one instant floats cost a tenth of one-sample arrays.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 from formation_config import jets
 from formation_config.instant import Reference, Sample, follower_instant, leader_instant, numbers, sample_at
@@ -83,14 +83,16 @@ def vessel_reference(vessel: Vessel, leaders: Mapping[str, Reference | None]
 
 
 def formation_references(formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
-                         order: Sequence[Vessel] | None = None
+                         order: Sequence[Vessel] | None = None,
+                         moved: Callable[[dict[str, Reference]], dict[str, Reference]] | None = None
                          ) -> tuple[dict[str, Reference], dict[str, tuple[float, float]]]:
     """Every node's reference at t, built leader to follower exactly as the vessels build theirs
     (the wire carries the floats unchanged), and every vessel's reference control point.
     `samples`: the virtual leaders' trajectory samples at t, and `order` the formation's
-    `evaluation_order`, where the caller has them."""
-    refs: dict[str, Reference | None] = {
-        x.id: leader_reference(x, t, None if samples is None else samples[x.id]) for x in formation.leaders}
+    `evaluation_order`, where the caller has them; `moved`: what becomes of the virtual leaders'
+    references (the fleet's shift from its plan while it gives way, `swarm.core.fleet_pilot`)."""
+    planned = {x.id: leader_reference(x, t, None if samples is None else samples[x.id]) for x in formation.leaders}
+    refs: dict[str, Reference | None] = dict(planned if moved is None else moved(planned))
     points: dict[str, tuple[float, float]] = {}
     for vessel in evaluation_order(formation) if order is None else order:
         got = vessel_reference(vessel, refs)

@@ -13,6 +13,7 @@ import math
 import zlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,11 +24,14 @@ from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
+from sim_harness.engine_contacts import FleetWatch
 from sim_harness.engine_exchange import advise, published_states, seen_leader
 from sim_harness.engine_live import formation_ids, live_changes
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
+from swarm.core.contact_tracks import ScriptedContact
 from swarm.core.control import ControlOptions, control_stack
+from swarm.core.fleet_pilot import body_of, moved_by
 from swarm.core.leaders import Seen
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
@@ -73,6 +77,8 @@ class RunSettings:
     hull: VesselParams | None = None  # the true hull of every vessel (a calibrated boat); None: perturbation
     events: tuple[Event, ...] = ()
     actuators: ActuatorModel = ActuatorModel()
+    contacts: tuple[ScriptedContact, ...] = ()  # other craft on scripted tracks (`swarm.core.contact_tracks`)
+    colregs: bool = True  # False: the fleet takes no notice of contacts (the encounter suite's comparison)
 
 
 Truth = dict[str, tuple[PointKinematics, PointKinematics | None, float]]
@@ -104,6 +110,8 @@ class RunResult:
     series: dict[str, dict[str, FloatArray]]
     plant_params: dict[str, object]
     log: list[LogEntry] = field(default_factory=list)  # changes of the formation, as the supervisor says them
+    contacts: dict[str, dict[str, FloatArray]] = field(default_factory=dict)  # each contact's t, x, y
+    encounters: list[dict[str, object]] = field(default_factory=list)  # the fleet's (`fleet_pilot.Encounter.row`)
 
 
 def control_options(settings: RunSettings) -> ControlOptions:
@@ -126,11 +134,14 @@ def leader_samples(formation: Formation, t: float) -> dict[str, Sample]:
     return {leader.id: sample_at(leader.trajectory, t) for leader in formation.leaders}
 
 
-def virtual_kinematics(formation: Formation, t: float,
-                       samples: Mapping[str, Sample] | None = None) -> dict[str, PointKinematics]:
-    """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`)."""
+def virtual_kinematics(formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
+                       shifted: Mapping[str, Reference] | None = None) -> dict[str, PointKinematics]:
+    """Virtual leaders at t, through the same numbers a leader process publishes (`body_state`);
+    `shifted`: their references where the fleet's shift has moved them (`swarm.core.fleet_pilot`)."""
     samples = leader_samples(formation, t) if samples is None else samples
-    return {leader.id: leader_kinematics(*body_state_of(samples[leader.id])) for leader in formation.leaders}
+    return {leader.id: leader_kinematics(*(body_state_of(samples[leader.id]) if shifted is None
+                                           else body_of(ref_kinematics(shifted[leader.id]))))
+            for leader in formation.leaders}
 
 
 def point_error(px: float, py: float,
@@ -288,6 +299,7 @@ def run(formation: Formation, settings: RunSettings,
     live = LiveFormation(formation, formation)
     rule, books = TrafficRule(formation), {vid: TrafficBook() for vid in ctls}  # the supervisor's traffic rule
     lost = LostHulls(formation)  # the hulls of dead vessels, which the rule keeps every boat clear of
+    watch = FleetWatch(formation, settings.contacts, settings.colregs)  # other craft, and the fleet giving way
     for k in range(world.ticks + 1):
         t = k * dt
         starting = set(ctls) if k == 0 else set()
@@ -298,11 +310,15 @@ def run(formation: Formation, settings: RunSettings,
             order = [v.id for v in evaluated]
             rule.set_formation(formation)
         samples = leader_samples(formation, t)
-        virtual = virtual_kinematics(formation, t, samples)
+        shift, _ = watch.shift(t, samples)
         measured = world.measure()
-        refs, slots = formation_references(formation, t, samples, evaluated)
+        moved = None if shift.zero else partial(moved_by, shift=shift)
+        refs, slots = formation_references(formation, t, samples, evaluated, moved)
+        virtual = virtual_kinematics(formation, t, samples, None if moved is None else refs)
+        watch.saw(formation, slots)
         truth = world.truth(virtual, refs)
-        published = published_states(world, formation, samples, measured, refs, order, settings.references)
+        published = published_states(world, formation, samples, measured, refs, order, settings.references,
+                                     moved is not None)
         commands = {}
         in_force = formation_ids(live)
         views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick
@@ -341,6 +357,7 @@ def run(formation: Formation, settings: RunSettings,
         if k == world.ticks:
             break
         world.integrate(commands)
-    result = replace(world.result(), formation=live.current)  # the version in force at the end
+    result = replace(world.result(), formation=live.current, contacts=watch.series())  # the version in force at the end
     result.log.extend(live.log)
+    result.encounters.extend(watch.encounters())
     return result

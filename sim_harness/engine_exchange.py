@@ -13,8 +13,10 @@ from typing import Protocol
 
 from formation_config.instant import Reference, Sample, body_state_of
 from formation_config.model import Formation
+from formation_config.references import kinematics
 from sim_harness.engine_live import World as LiveWorld
 from sim_harness.plant import Measurement
+from swarm.core.fleet_pilot import body_of
 from swarm.core.leaders import Seen, seen_reference
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
@@ -37,13 +39,16 @@ class World(LiveWorld, Protocol):
 
 def published_states(world: World, formation: Formation, samples: Mapping[str, Sample],
                      measured: Mapping[str, Measurement], refs: Mapping[str, Reference], order: list[str],
-                     references: bool) -> Published:
+                     references: bool, shifted: bool = False) -> Published:
     """What each node publishes this tick, as its followers see it: virtual leaders their
-    trajectories, vessels (in evaluation order) their measured states with their references. A
-    dead computer publishes nothing; its card goes neutral."""
+    trajectories (their references, where the fleet's shift has moved them: `shifted`), vessels (in
+    evaluation order) their measured states with their references. A dead computer publishes
+    nothing; its card goes neutral."""
     published: Published = {}
     for leader in formation.leaders:
-        published[leader.id] = (*body_state_of(samples[leader.id]), refs[leader.id])
+        lead = refs[leader.id]
+        body = body_of(kinematics(lead)) if shifted else body_state_of(samples[leader.id])
+        published[leader.id] = (*body, lead)
     for vid in order:
         if vid in world.dead:
             continue
