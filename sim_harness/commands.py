@@ -6,6 +6,8 @@ rate over disturbance directions, forces and seeds (sim_harness.sweep).
                   [--no-noise] [--no-observer] [--out DIR] [--json]
     swarm sim sweep FORMATION [--directions 8] [--forces 0,3,6,9] [--seeds N] [--plant worst|random]
                   [--duration S] [--out DIR] [--workers N] [--dask ADDRESS] [--json]
+    swarm sim encounters FORMATION [--bearings 8] [--speeds 0.5,1,2] [--aims 4] [--no-compare]
+                  [--plant worst|random|nominal] [--out DIR] [--workers N] [--dask ADDRESS] [--json]
 
 SCENARIO is a built-in (paper-straight, paper-circle, paper-zigzag), a scenario file or a formation
 file. The plant is the worst corner of Table 2 unless --plant says otherwise; sensor noise is on.
@@ -15,7 +17,15 @@ from __future__ import annotations
 
 import argparse
 
-from sim_harness.handlers import run_command, run_hil_bridge, run_report, run_sweep, run_trial_command, run_world
+from sim_harness.handlers import (
+    run_command,
+    run_encounters,
+    run_hil_bridge,
+    run_report,
+    run_sweep,
+    run_trial_command,
+    run_world,
+)
 from swarm.commands.analyze import _finite
 from swarm.runtime.session import add_zenoh_arguments
 
@@ -29,6 +39,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     cmds = sim.add_subparsers(dest="sim_command", metavar="COMMAND", required=True)
     _add_run(cmds)
     _add_sweep(cmds)
+    _add_encounters(cmds)
     _add_trial(cmds)
     _add_report(sub)
     _add_world(cmds)
@@ -90,6 +101,25 @@ def _add_sweep(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     sw.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead (tcp://host:port)")
     sw.add_argument("--json", action="store_true", help="print the summary as JSON, no progress")
     sw.set_defaults(handler=run_sweep)
+
+
+def _add_encounters(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """`swarm sim encounters`: a contact from every side, with the rules of the road and without."""
+    en = cmds.add_parser("encounters", help="a contact met from every side, with the rules of the road and without "
+                         "(sim_harness.encounters)")
+    en.add_argument("formation", help=f"a built-in ({', '.join(BUILT_IN_NAMES)}), a scenario or a formation file")
+    en.add_argument("--bearings", type=int, default=8, help="relative bearings evenly round the compass (default 8)")
+    en.add_argument("--speeds", default="0.5,1,2", help="closing speeds [m/s], comma-separated (default 0.5,1,2)")
+    en.add_argument("--aims", type=int, default=4, help="points of the formation aimed at: centre, ahead, astern, "
+                    "starboard (default all 4)")
+    en.add_argument("--no-compare", action="store_true", help="only the runs with the rule (not again without)")
+    en.add_argument("--plant", choices=("worst", "random", "nominal"), default="worst", help="hull parameters")
+    en.add_argument("--out", metavar="DIR", help="where encounters.json and encounters.png go "
+                    "(default runs/encounters-NAME)")
+    en.add_argument("--workers", type=int, help="local worker processes (default: the CPU count)")
+    en.add_argument("--dask", metavar="ADDRESS", help="run on this Dask scheduler instead (tcp://host:port)")
+    en.add_argument("--json", action="store_true", help="print the summary as JSON, no progress")
+    en.set_defaults(handler=run_encounters)
 
 
 def _add_trial(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -40,9 +40,7 @@ class FleetWatch:
             self.rows[c.id].append((t, c.x, c.y))
         if self.pilot is None:
             return NO_SHIFT, contacts
-        n = max(1, len(samples))
-        pivot = (sum(s.x for s in samples.values()) / n, sum(s.y for s in samples.values()) / n)
-        return self.pilot.step(t, self.points, self.d_m, pivot, plan_velocity(samples), contacts), contacts
+        return self.pilot.step(t, self.points, self.d_m, plan_velocity(samples), contacts), contacts
 
     def saw(self, formation: Formation, slots: Mapping[str, tuple[float, float]]) -> None:
         """The hulls' control points in the tick's steady formation: what the next decision judges."""

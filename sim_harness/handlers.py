@@ -87,6 +87,54 @@ def run_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_encounters(args: argparse.Namespace) -> int:
+    from sim_harness.encounters import cases, evaluate_encounter, plan
+    from sim_harness.encounters_report import failures, summary, table, write_figure
+    from sim_harness.scenarios import load_scenario, scenario_settings
+    from sim_harness.sweep import execute, parse_forces, progress_display
+    from sim_harness.sweep_report import write_json
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be at least 1, not {args.workers}")
+    speeds = parse_forces(args.speeds.replace(" ", ""), "--speeds", "closing speeds in m/s such as 0.5,1,2")
+    scenario = load_scenario(args.formation)
+    f = scenario.formation
+    jobs = plan(f, scenario_settings(scenario, plant=args.plant), cases(args.bearings, speeds, args.aims,
+                                                                       not args.no_compare))
+    out = Path(args.out or f"runs/encounters-{scenario.name}")
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.json:
+        print(f"encounters of {scenario.name}: {len(jobs)} runs on "
+              f"{args.dask or f'{args.workers or os.cpu_count() or 1} local workers'} ...", file=sys.stderr)
+    start = time.perf_counter()
+    with progress_display(len(jobs), not args.json, "encounters") as progress:
+        runs = execute(jobs, args.workers, args.dask, progress, evaluate_encounter)
+    wall = time.perf_counter() - start
+    separation = f.checks.min_separation_m
+    result = summary(runs, separation)
+    write_json(out / "encounters.json", {
+        "formation": scenario.name, "min_separation_m": separation, "plant": args.plant, "wall_s": wall,
+        "summary": result, "runs": runs})
+    write_figure(out / "encounters.png", runs, separation, f"{scenario.name}: closest approach to a contact")
+    failed = failures(runs, separation)
+    if args.json:
+        print(json.dumps({"formation": scenario.name, "out": str(out), "wall_s": wall, **result}, indent=2))
+        return 0 if not failed else 1
+    ruled = result.get("with_rule", {})
+    print(f"{scenario.name}: {ruled.get('passed', 0)}/{ruled.get('runs', 0)} runs with the rule pass in {wall:.1f} s; "
+          f"turned to starboard {ruled.get('turned_starboard')}, stood on {ruled.get('stood_on')}, "
+          f"re-formed {ruled.get('reformed')}")
+    for label, part in result.items():
+        print(f"  {label.replace('_', ' ')}: {part['encounters']} encounters, {part['near_misses']} near misses, "
+              f"{part['collisions']} collisions, least closest approach {part['least_cpa_m']:.2f} m")
+    print("least closest approach [m], with the rule / without:")
+    print(table(runs))
+    for line in failed:
+        print(f"  fails: {line}")
+    print(f"wrote {out / 'encounters.json'} and {out / 'encounters.png'}")
+    return 0 if not failed else 1
+
+
 def run_trial_command(args: argparse.Namespace) -> int:
     from formation_config.files import write_atomically
     from sim_harness.trial import run_trial

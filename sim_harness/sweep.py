@@ -81,16 +81,17 @@ class Job:
     criteria: PassCriteria
 
 
-def parse_forces(text: str) -> tuple[float, ...]:
-    """'0,3,6' -> (0.0, 3.0, 6.0); each a finite force >= 0 [N], duplicates dropped."""
+def parse_forces(text: str, flag: str = "--forces", what: str = "forces in N such as 0,3,6") -> tuple[float, ...]:
+    """'0,3,6' -> (0.0, 3.0, 6.0); each a finite number >= 0 (forces [N], or what `flag` is for),
+    duplicates dropped."""
     out: list[float] = []
     for item in text.split(","):
         try:
             value = float(item)
         except ValueError:
-            raise InputError(f"--forces wants comma-separated forces in N such as 0,3,6, not {text!r}") from None
+            raise InputError(f"{flag} wants comma-separated {what}, not {text!r}") from None
         if not math.isfinite(value) or value < 0.0:
-            raise InputError(f"--forces must be finite and not negative, not {item.strip()!r}")
+            raise InputError(f"{flag} must be finite and not negative, not {item.strip()!r}")
         if value not in out:
             out.append(value)
     return tuple(out)
@@ -173,11 +174,14 @@ def evaluate(job: Job) -> dict[str, Any]:
 Progress = Callable[[int], None]
 
 
-def _local(jobs: Sequence[Job], workers: int, progress: Progress) -> list[dict[str, Any]]:
+Work = Callable[[Any], dict[str, Any]]  # a module-level function of one job: what the workers run
+
+
+def _local(jobs: Sequence[Any], workers: int, progress: Progress, work: Work) -> list[dict[str, Any]]:
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(jobs))), mp_context=get_context("spawn"))
     try:
-        futures = {pool.submit(evaluate, job): k for k, job in enumerate(jobs)}
+        futures = {pool.submit(work, job): k for k, job in enumerate(jobs)}
         for done, future in enumerate(as_completed(futures), start=1):
             results[futures[future]] = future.result()
             progress(done)
@@ -186,7 +190,7 @@ def _local(jobs: Sequence[Job], workers: int, progress: Progress) -> list[dict[s
     return [r for r in results if r is not None]
 
 
-def _dask(jobs: Sequence[Job], address: str, progress: Progress) -> list[dict[str, Any]]:
+def _dask(jobs: Sequence[Any], address: str, progress: Progress, work: Work) -> list[dict[str, Any]]:
     from distributed import Client
     from distributed import as_completed as dask_completed
     from distributed.comm.addressing import get_address_host_port
@@ -198,7 +202,7 @@ def _dask(jobs: Sequence[Job], address: str, progress: Progress) -> list[dict[st
         raise InputError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
     results: list[dict[str, Any] | None] = [None] * len(jobs)
     with client:
-        futures = client.map(evaluate, list(jobs), pure=False)
+        futures = client.map(work, list(jobs), pure=False)
         index = {future.key: k for k, future in enumerate(futures)}
         for done, future in enumerate(dask_completed(futures, loop=client.loop), start=1):  # type: ignore[no-untyped-call]
             results[index[future.key]] = future.result()
@@ -206,23 +210,23 @@ def _dask(jobs: Sequence[Job], address: str, progress: Progress) -> list[dict[st
     return [r for r in results if r is not None]
 
 
-def execute(jobs: Sequence[Job], workers: int | None = None, dask_address: str | None = None,
-            progress: Progress | None = None) -> list[dict[str, Any]]:
-    """Every job's `evaluate` row, in the jobs' order: on a local "spawn" process pool of `workers`
-    (default: the CPU count) or on the Dask cluster at `dask_address`."""
+def execute(jobs: Sequence[Any], workers: int | None = None, dask_address: str | None = None,
+            progress: Progress | None = None, work: Work = evaluate) -> list[dict[str, Any]]:
+    """Every job's `work` row (a sweep's `evaluate` unless told), in the jobs' order: on a local
+    "spawn" process pool of `workers` (default: the CPU count) or on the Dask cluster at `dask_address`."""
     report = progress or (lambda done: None)
     if not jobs:
         return []
     if dask_address:
-        return _dask(jobs, dask_address, report)
+        return _dask(jobs, dask_address, report, work)
     count = (os.cpu_count() or 1) if workers is None else workers
     if count < 1:
         raise InputError(f"--workers must be at least 1, not {count}")
-    return _local(jobs, count, report)
+    return _local(jobs, count, report, work)
 
 
 @contextmanager
-def progress_display(total: int, enabled: bool) -> Iterator[Progress]:
+def progress_display(total: int, enabled: bool, name: str = "sweep") -> Iterator[Progress]:
     """Runs done, runs total and time left on stderr: a bar on a terminal, a plain line every tenth
     of the runs otherwise, nothing if not `enabled`."""
     if not enabled:
@@ -233,9 +237,9 @@ def progress_display(total: int, enabled: bool) -> Iterator[Progress]:
         from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeRemainingColumn
         from rich.progress import Progress as Bar
 
-        with Bar(TextColumn("sweep"), BarColumn(), MofNCompleteColumn(), TextColumn("runs, left"),
+        with Bar(TextColumn(name), BarColumn(), MofNCompleteColumn(), TextColumn("runs, left"),
                  TimeRemainingColumn(), console=Console(file=sys.stderr)) as bar:
-            task = bar.add_task("sweep", total=total)
+            task = bar.add_task(name, total=total)
             yield lambda done: bar.update(task, completed=done)
         return
     start = time.monotonic()
@@ -244,6 +248,6 @@ def progress_display(total: int, enabled: bool) -> Iterator[Progress]:
     def line(done: int) -> None:
         if done % step == 0 or done == total:
             left = (time.monotonic() - start) * (total - done) / done
-            print(f"sweep: {done}/{total} runs, about {left:.0f} s left", file=sys.stderr, flush=True)
+            print(f"{name}: {done}/{total} runs, about {left:.0f} s left", file=sys.stderr, flush=True)
 
     yield line

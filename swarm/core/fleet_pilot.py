@@ -2,22 +2,27 @@
 
 A `FleetPilot` watches the contacts against the fleet (`swarm.core.rules_of_road`: which encounter,
 who gives way, when the stand-on fleet must act) and answers with a `Shift`: a rigid motion of
-the virtual leaders away from their plan, the same for all of them. The leaders' mean point (the
-pivot) goes on at the plan's velocity turned by the course alteration and scaled by the speed
-factor; each leader keeps its place about the pivot turned by the alteration, and its heading is
-the plan's plus the alteration. The formation is defined about its leaders' headings (l-psi from a
-leader's heading, l-l from two leaders), so the whole graph turns with them: the shape is the
-file's own, on the new course, which is how the alteration to starboard is seen from the contact.
+the virtual leaders away from their plan, the same for all of them. The pivot (the hulls' centre
+in the steady formation, fixed in the frame of the plan's heading) goes on at its planned velocity
+turned by the course alteration and scaled by the speed factor; each leader keeps its place about
+the pivot turned by the alteration, and its heading is the plan's plus the alteration. The
+formation is defined about its leaders' headings (l-psi from a leader's heading, l-l from two
+leaders), so the whole graph turns with them: the shape is the file's own, on the new course,
+which is how the alteration to starboard is seen from the contact.
 
-The alteration and the speed factor each come to their target at a bounded rate (the course as
-fast as the formation's outer hulls can turn within their speeds, the speed at `MAX_ACCEL_MPS2`)
-with a first-order lag of `TIME_CONSTANT_S` on the rate, so that the followers' feed-forward,
-taken from their leaders' references, stays continuous; `swarm.core.rules_of_road` foresees the
-fleet's track with the same response. When every contact is past, the fleet steers back to its
-planned track (at the velocity that takes it back over `RETURN_S`, at most `RETURN_MPS` off the
-plan's) unless that would bring a contact into its room again. Decisions are taken every
-`DECIDE_EVERY_S` of the run on the states of that tick alone, so that the in-process engine and
-every process that has the same contacts shift the same.
+The alteration and the speed factor each move by ramped smooth steps (`swarm.core.smooth_steps`:
+value, rate, acceleration and jerk continuous), the course no faster than the formation's outer
+hulls can turn within their speeds and the speed no faster than `MAX_ACCEL_MPS2`. They must be that smooth: a deep node's slot
+is built from its leaders' CGs and headings, and a leader's heading from its own leaders' velocities,
+so a slot n hops down the graph moves with the n-th derivative of the virtual leaders' motion (a
+step in the turn's acceleration of 0.005 rad/s^2 moves the 7-vessel wedge's deepest slots by 6 m).
+`swarm.core.rules_of_road` foresees the fleet's track with the same steps.
+
+When every contact is past, the fleet steers back to its planned track (at the velocity that
+takes it back over `RETURN_S`, at most `RETURN_MPS` off the plan's) unless that would bring a
+contact into its room again. Decisions are taken every `DECIDE_EVERY_S` of the run on the states
+of that tick alone, so that the in-process engine and every process that has the same contacts
+shift the same.
 """
 
 from __future__ import annotations
@@ -28,12 +33,11 @@ from dataclasses import dataclass, field
 
 from formation_config.instant import Coeffs, Reference, add, derivative, integral, mul, scale, sin_cos, sub
 from formation_config.model import Formation
+from formation_config.references import formation_references
 from swarm.core.contacts import Contact
 from swarm.core.rules_of_road import (
     CLEAR_BUFFER_M,
     LAST_MOMENT_DELAY_S,
-    MAX_ACCEL_MPS2,
-    TIME_CONSTANT_S,
     FleetMotion,
     Manoeuvre,
     Situation,
@@ -45,6 +49,7 @@ from swarm.core.rules_of_road import (
     situation,
     wrap,
 )
+from swarm.core.smooth_steps import RAMP_S, Course, cruise_s
 from vessel.model.dynamics import BodyAcceleration, HullState
 from vessel.model.geometry import PointKinematics
 
@@ -54,19 +59,21 @@ RETURN_S = 15.0  # back to the planned track at (distance off it) / RETURN_S ...
 RETURN_MPS = 0.2  # ... and at most this [m/s]
 MARGIN_M = 1.0  # kept from a contact beyond the minimum separation [m] (beyond half its length)
 FLEET_SPEED_SHARE = 0.7  # the fleet goes no faster than this share of its slowest boat's top speed
-APPROACH_S = 2.0  # the rate asked for is the distance to the target over this [s]
+ON_TRACK_M = 0.5  # the fleet is back on its planned track this near it [m]
 
 
 @dataclass(frozen=True, slots=True)
 class Shift:
     """The virtual leaders' rigid motion from their plan: the course alteration [rad] (+ to
-    starboard) and the speed factor as jets (`formation_config.instant.Coeffs`), and the pivot's
-    displacement from the plan's [m] now."""
+    starboard) and the speed factor as jets (`formation_config.instant.Coeffs`), the pivot's
+    displacement from the plan's [m] now, and where the pivot is (the hulls' centre in the steady
+    formation, so that the turn swings the nearest and the farthest hull alike)."""
 
     turn: Coeffs = (0.0, 0.0, 0.0, 0.0, 0.0)
     speed: Coeffs = (1.0, 0.0, 0.0, 0.0, 0.0)
     x: float = 0.0
     y: float = 0.0
+    pivot: tuple[float, float] = (0.0, 0.0)  # from the leaders' mean: ahead, to starboard of the first's heading [m]
 
     @property
     def zero(self) -> bool:
@@ -86,6 +93,9 @@ def shifted_references(refs: Mapping[str, Reference], shift: Shift) -> tuple[dic
     for ref in refs.values():
         px, py = add(px, ref.cg_x), add(py, ref.cg_y)
     px, py = scale(px, 1.0 / n), scale(py, 1.0 / n)
+    sn, cs = sin_cos(next(iter(refs.values())).heading)
+    ahead, right = shift.pivot
+    px, py = add(px, sub(scale(cs, ahead), scale(sn, right))), add(py, add(scale(sn, ahead), scale(cs, right)))
     vx, vy = derivative(px), derivative(py)
     sn, cs = sin_cos(shift.turn[:-1])
     f = shift.speed[:-1]
@@ -115,21 +125,19 @@ def body_of(k: PointKinematics) -> tuple[HullState, BodyAcceleration]:
             BodyAcceleration(c * k.x_ddot + s * k.y_ddot + v * r, -s * k.x_ddot + c * k.y_ddot - u * r, k.theta_ddot))
 
 
-class _Rated:
-    """A value coming to its target at a bounded rate, the rate lagging by `TIME_CONSTANT_S`."""
-
-    def __init__(self, value: float) -> None:
-        self.value, self.rate, self.accel = value, 0.0, 0.0
-
-    def jet(self) -> Coeffs:
-        return (self.value, self.rate, 0.5 * self.accel, 0.0, 0.0)
-
-    def advance(self, target: float, max_rate: float, dt: float) -> None:
-        wanted = max(-max_rate, min(max_rate, (target - self.value) / APPROACH_S))
-        accel = (wanted - self.rate) / TIME_CONSTANT_S
-        self.value += self.rate * dt + 0.5 * self.accel * dt * dt
-        self.rate += 0.5 * (self.accel + accel) * dt
-        self.accel = accel
+def pivot_of(formation: Formation) -> tuple[float, float]:
+    """The hulls' centre (control points) in the steady formation, from the virtual leaders' mean
+    point, ahead and to starboard of the first leader's heading [m] (at the plan's start)."""
+    refs, slots = formation_references(formation, 0.0)
+    leaders = [refs[x.id] for x in formation.leaders if x.id in refs]
+    if not slots or not leaders:
+        return (0.0, 0.0)
+    mx = sum(r.cg_x[0] for r in leaders) / len(leaders)
+    my = sum(r.cg_y[0] for r in leaders) / len(leaders)
+    cx = sum(p[0] for p in slots.values()) / len(slots) - mx
+    cy = sum(p[1] for p in slots.values()) / len(slots) - my
+    h = leaders[0].heading[0]
+    return (cx * math.cos(h) + cy * math.sin(h), -cx * math.sin(h) + cy * math.cos(h))
 
 
 @dataclass
@@ -170,28 +178,30 @@ class FleetPilot:
         self._chosen: Manoeuvre | None = None  # what the fleet keeps to while giving way
         self._starboard_only = True  # ... and whether it may turn only to starboard (rule 17(c))
         self._target: Manoeuvre = (0.0, 1.0)
-        self._turn, self._speed = _Rated(0.0), _Rated(1.0)
+        self._turn, self._speed = Course(0.0), Course(1.0)  # on the run's clock
         self._x = self._y = 0.0
-        self._turn_rate = 0.0  # how fast the course may change now [rad/s]
         self._ticks = 0
         self._moved = False
+        self._returning: tuple[float, float, float] | None = None  # towards the track: direction, speed [m/s]
+        self.pivot = pivot_of(self.formation)
 
     @property
     def giving_way(self) -> bool:
         return self._chosen is not None
 
     def step(self, t: float, points: Sequence[tuple[float, float]], d_m: Sequence[float],
-             pivot: tuple[float, float], plan_velocity: tuple[float, float], contacts: Sequence[Contact]) -> Shift:
+             plan_velocity: tuple[float, float], contacts: Sequence[Contact]) -> Shift:
         """The shift for the tick at t, the fleet's hulls' control points at `points` [m] (each hull's
-        CG `d_m` behind its point), its virtual leaders' mean point (on the plan) at `pivot` and the
-        plan moving at `plan_velocity`; then the shift moves on to the next tick."""
+        CG `d_m` behind its point) and the plan moving at `plan_velocity`; then the shift moves on
+        to the next tick."""
         if self._ticks % self.every == 0:
-            fleet = FleetMotion(tuple(points), tuple(d_m), (pivot[0] + self._x, pivot[1] + self._y), plan_velocity,
-                                self._turn.value, self._speed.value, self.top_speed_mps)
-            self._turn_rate = fleet.turn_rate_rad_s(min(self._speed.value, self._target[1]))
+            n = max(1, len(points))
+            centre = (sum(p[0] for p in points) / n, sum(p[1] for p in points) / n)
+            fleet = FleetMotion(tuple(points), tuple(d_m), centre, plan_velocity,
+                                self._turn.from_now(t), self._speed.from_now(t), self.top_speed_mps)
             self._decide(t, fleet, contacts)
         self._ticks += 1
-        return self._advance(plan_velocity)
+        return self._advance(t, plan_velocity)
 
     def _decide(self, t: float, fleet: FleetMotion, contacts: Sequence[Contact]) -> None:
         rooms = [(c, room_of(c, self.separation_m, self.margin_m)) for c in contacts]
@@ -217,7 +227,7 @@ class FleetPilot:
             if self._chosen is None:
                 self._act(fleet, risky, must_turn=True, starboard_only=True)
             else:
-                kept = min(margin(fleet, *self._chosen, 0.0, c, r)[0] for c, r in risky)
+                kept = min(margin(fleet, None, 0.0, c, r)[0] for c, r in risky)
                 if kept < 0.0:  # what it keeps to no longer clears: another, if one does better by enough
                     self._act(fleet, risky, must_turn=False, starboard_only=self._starboard_only, better_than=kept)
             for e in waiting:
@@ -238,34 +248,58 @@ class FleetPilot:
         if better_than is not None and least < better_than + SWITCH_GAIN_M:
             return
         self._chosen = chosen
+        self._returning = None
         self._starboard_only = starboard_only
-        self._target = self._chosen
+        self._steer(fleet, chosen)
         for c, _ in risky:
             enc = self._open[c.id]
             enc.least_margin_m = min(enc.least_margin_m, least)
 
     def _resume(self, fleet: FleetMotion, rooms: list[tuple[Contact, float]]) -> None:
-        """Back to the planned track, where that keeps every contact clear."""
+        """Back to the planned track once every contact is past (where that keeps them all clear):
+        one manoeuvre towards the track at `RETURN_MPS` off the plan's velocity, then, as the fleet
+        comes to it, the plan's own course and speed again."""
         off = math.hypot(self._x, self._y)
-        k = 0.0 if off < 1e-9 else min(RETURN_MPS, off / RETURN_S) / off
-        vx, vy = fleet.plan_velocity[0] - self._x * k, fleet.plan_velocity[1] - self._y * k
-        speed = max(math.hypot(*fleet.plan_velocity), 1e-9)
-        back = (wrap(math.atan2(vy, vx) - fleet.course), math.hypot(vx, vy) / speed)
-        if all(margin(fleet, *back, 0.0, c, r)[0] >= 0.0 for c, r in rooms):
-            self._chosen = None
-            self._target = back
+        if self._returning is None:
+            if off < ON_TRACK_M and self._target == (0.0, 1.0):
+                self._chosen = None
+                return
+            ux, uy = -self._x / max(off, 1e-9), -self._y / max(off, 1e-9)
+            back_mps = min(RETURN_MPS, off / RETURN_S)
+            vx, vy = fleet.plan_velocity[0] + ux * back_mps, fleet.plan_velocity[1] + uy * back_mps
+            speed = max(math.hypot(*fleet.plan_velocity), 1e-9)
+            back = (wrap(math.atan2(vy, vx) - fleet.course), math.hypot(vx, vy) / speed)
+            if all(margin(fleet, back, 0.0, c, r)[0] >= 0.0 for c, r in rooms):
+                self._chosen = None
+                self._steer(fleet, back)
+                self._returning = (ux, uy, back_mps)
+            return
+        ux, uy, back_mps = self._returning
+        left = -(self._x * ux + self._y * uy)  # still to go towards the track [m]
+        # the last turn takes `duration`; over it the fleet closes half its return speed's worth
+        duration = cruise_s(self._target[0], fleet.turn_rate_rad_s(1.0)) + RAMP_S
+        if left <= 0.5 * back_mps * duration:
+            self._steer(fleet, (0.0, 1.0))
+            self._returning = None
 
-    def _advance(self, plan_velocity: tuple[float, float]) -> Shift:
-        """The shift now, then the alteration and the speed moved on by one tick."""
+    def _steer(self, fleet: FleetMotion, manoeuvre: Manoeuvre) -> None:
+        """Come to the manoeuvre's course and speed as smoothly as the formation can turn."""
+        now = self._ticks * self.dt
+        turn, speed = fleet.steered(manoeuvre, 0.0)
+        self._turn = Course(turn.base, tuple((start + now, size, d) for start, size, d in turn.steps))
+        self._speed = Course(speed.base, tuple((start + now, size, d) for start, size, d in speed.steps))
+        self._target = manoeuvre
+
+    def _advance(self, t: float, plan_velocity: tuple[float, float]) -> Shift:
+        """The shift at t, then the pivot's displacement moved on by one tick."""
         if not self._moved and self._target == (0.0, 1.0):
             return NO_SHIFT  # never moved: the plan itself, to the bit
         self._moved = True
-        now = Shift(self._turn.jet(), self._speed.jet(), self._x, self._y)
-        c, s, f = math.cos(self._turn.value), math.sin(self._turn.value), self._speed.value
+        self._turn, self._speed = self._turn.settled(t), self._speed.settled(t)
+        turn, speed = self._turn.jet(t), self._speed.jet(t)
+        now = Shift(turn, speed, self._x, self._y, self.pivot)
+        c, s, f = math.cos(turn[0]), math.sin(turn[0]), speed[0]
         vx, vy = plan_velocity
         self._x += (f * (c * vx - s * vy) - vx) * self.dt
         self._y += (f * (s * vx + c * vy) - vy) * self.dt
-        speed = max(math.hypot(vx, vy), 1e-9)
-        self._turn.advance(self._target[0], self._turn_rate, self.dt)
-        self._speed.advance(self._target[1], MAX_ACCEL_MPS2 / speed, self.dt)
         return now

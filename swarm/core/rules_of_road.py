@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from swarm.core.contacts import Contact
+from swarm.core.smooth_steps import Course
 
 HEAD_ON_RAD = math.radians(15.0)  # reciprocal within this, and the contact within this of the bow
 ABAFT_BEAM_RAD = math.radians(112.5)  # 22.5 deg abaft the beam (rule 13)
@@ -46,12 +47,11 @@ DOUBT_MPS = 0.05  # the room kept from a contact grows this fast with the time a
 LEAST_ALTERATION_RAD = math.radians(30.0)  # readily apparent (rule 8(b))
 LAST_MOMENT_DELAY_S = 6.0  # the stand-on fleet acts when acting this much later would not clear [s]
 CLEAR_BUFFER_M = 1.0  # ... by this much more: a manoeuvre is judged to clear with this to spare [m]
-TIME_CONSTANT_S = 1.5  # the fleet's velocity response to a new one (its leaders' shift, `fleet_pilot`) [s]
-MAX_ACCEL_MPS2 = 0.1  # ... and its acceleration's bound [m/s^2]
+MAX_ACCEL_MPS2 = 0.05  # the fleet changes its speed no faster than this [m/s^2]
 STEP_S = 1.0  # the tracks are compared this often [s]
 BEYOND_S = 240.0  # ... and beyond the horizon in closed form, this much further [s]
 MIN_SPEED_MPS = 0.25  # the fleet keeps steerage way
-HULL_SPEED_SHARE = 0.9  # a hull turning with the fleet keeps within this share of its top speed
+HULL_SPEED_SHARE = 0.7  # a hull turning with the fleet keeps within this share of its top speed
 MAX_TURN_RATE_RAD_S = 0.15
 MIN_TURN_RATE_RAD_S = 0.005
 
@@ -88,20 +88,23 @@ def situation(centre: tuple[float, float], velocity: tuple[float, float], contac
     return Situation.CROSSING_GIVE_WAY if bearing > 0.0 else Situation.CROSSING_STAND_ON
 
 
+STRAIGHT, PLAN_SPEED = Course(0.0), Course(1.0)  # the plan's course and speed, no step under way
+
+
 @dataclass(frozen=True, slots=True)
 class FleetMotion:
     """The fleet now, as one rigid group turning about its virtual leaders' mean point (`pivot`):
     its hulls' control points [m] and each hull's control distance d [m] (its CG is d behind the
-    point, along the course), the plan's velocity [m/s], the course altered from the plan's by
-    `turn_rad` (+ to starboard) and the speed by the factor `speed_factor`, and how fast the
-    formation may turn [rad/s] (its outer hulls must keep within their speeds)."""
+    point, along the course), the plan's velocity [m/s], the course alteration from the plan's
+    [rad] (+ to starboard) and the speed factor, each with the steps under way (times from now),
+    and the slowest boat's top speed [m/s]."""
 
     points: tuple[tuple[float, float], ...]
     d_m: tuple[float, ...]
     pivot: tuple[float, float]
     plan_velocity: tuple[float, float]
-    turn_rad: float = 0.0
-    speed_factor: float = 1.0
+    turn: Course = STRAIGHT
+    speed: Course = PLAN_SPEED
     top_speed_mps: float = 1.0
 
     @property
@@ -115,6 +118,14 @@ class FleetMotion:
         speed = math.hypot(*self.plan_velocity) * speed_factor
         room = min(HULL_SPEED_SHARE * self.top_speed_mps - speed, speed - MIN_SPEED_MPS)
         return max(MIN_TURN_RATE_RAD_S, min(MAX_TURN_RATE_RAD_S, room / max(self.reach_m, 1e-6)))
+
+    @property
+    def turn_rad(self) -> float:
+        return self.turn.jet(0.0)[0]
+
+    @property
+    def speed_factor(self) -> float:
+        return self.speed.jet(0.0)[0]
 
     @property
     def centre(self) -> tuple[float, float]:
@@ -131,6 +142,17 @@ class FleetMotion:
     def course(self) -> float:
         return math.atan2(self.plan_velocity[1], self.plan_velocity[0])
 
+    def steered(self, manoeuvre: Manoeuvre, after_s: float) -> tuple[Course, Course]:
+        """The course alteration and the speed factor with a step to `manoeuvre` from `after_s`
+        (the turn as fast as the formation can turn at the lower of the two speeds)."""
+        speed = max(math.hypot(*self.plan_velocity), 1e-9)
+        rate = self.turn_rate_rad_s(min(self.speed.target, manoeuvre[1]))
+        return (self.turn.then(manoeuvre[0], after_s, rate),
+                self.speed.then(manoeuvre[1], after_s, MAX_ACCEL_MPS2 / speed))
+
+
+Manoeuvre = tuple[float, float]  # (course altered from the plan's [rad], + to starboard; speed factor)
+
 
 def room_of(contact: Contact, min_separation_m: float, margin_m: float) -> float:
     """The distance [m] every hull keeps from a contact's reported position: the separation, the
@@ -142,38 +164,23 @@ FloatArray = NDArray[np.float64]
 _TIMES = np.arange(0.0, RISK_HORIZON_S + 1e-9, STEP_S)
 
 
-def _ramp(t: FloatArray, start: float, end: float, after_s: float, duration_s: float) -> FloatArray:
-    share: FloatArray = np.clip((t - after_s) / max(duration_s, 1e-9), 0.0, 1.0)
-    return start + (end - start) * share
-
-
-def response_s(fleet: FleetMotion, turn_rad: float, speed_factor: float) -> tuple[float, float]:
-    """How long the fleet takes to come to a new course and to a new speed [s]."""
-    speed = math.hypot(*fleet.plan_velocity)
-    rate = fleet.turn_rate_rad_s(min(fleet.speed_factor, speed_factor))  # it turns while its speed changes
-    return (2.0 * TIME_CONSTANT_S + abs(turn_rad - fleet.turn_rad) / rate,
-            2.0 * TIME_CONSTANT_S + abs(speed_factor - fleet.speed_factor) * speed / MAX_ACCEL_MPS2)
-
-
-def margin(fleet: FleetMotion, turn_rad: float, speed_factor: float, after_s: float, contact: Contact,
-           room_m: float, beyond: bool = True) -> tuple[float, float]:
+def margin(fleet: FleetMotion, manoeuvre: Manoeuvre | None, after_s: float, contact: Contact, room_m: float,
+           beyond: bool = True) -> tuple[float, float]:
     """The least (distance - room) [m] of any hull's CG from the contact over the horizon, and when
-    [s]: the fleet going on as it is for `after_s`, then coming to the course altered by `turn_rad`
-    from the plan's and the speed factor `speed_factor`, each linearly over its response, the
-    hulls turning with it about the pivot and each CG d behind its point along the course; and, if
-    `beyond`, on at the last velocities for `BEYOND_S` more (a manoeuvre must clear, not only
-    put the meeting off)."""
+    [s]: the fleet going on as it is (its steps under way) and, unless `manoeuvre` is None, coming
+    to it from `after_s` by another step; the hulls turning with it about the pivot and each CG d
+    behind its point along the course; and, if `beyond`, on at the last velocities for `BEYOND_S`
+    more (a manoeuvre must clear, not only put the meeting off)."""
     t = _TIMES
-    turn_s, speed_s = response_s(fleet, turn_rad, speed_factor)
-    turn = _ramp(t, fleet.turn_rad, turn_rad, after_s, turn_s)
-    factor = _ramp(t, fleet.speed_factor, speed_factor, after_s, speed_s)
+    turn_course, speed_course = (fleet.turn, fleet.speed) if manoeuvre is None else fleet.steered(manoeuvre, after_s)
+    turn, factor = turn_course.along(t), speed_course.along(t)
     course = fleet.course + turn
     speed = math.hypot(*fleet.plan_velocity) * factor
     vx, vy = speed * np.cos(course), speed * np.sin(course)
     # the pivot's way: the trapezoid rule on the grid
     px = np.concatenate(([0.0], np.cumsum(0.5 * (vx[1:] + vx[:-1]) * STEP_S)))
     py = np.concatenate(([0.0], np.cumsum(0.5 * (vy[1:] + vy[:-1]) * STEP_S)))
-    swing = turn - fleet.turn_rad
+    swing = turn - turn[0]
     cs, sn = np.cos(swing), np.sin(swing)
     hx, hy = np.cos(course), np.sin(course)
     cvx, cvy = contact.speed_mps * math.cos(contact.course_rad), contact.speed_mps * math.sin(contact.course_rad)
@@ -212,10 +219,7 @@ def approach(rx: float, ry: float, wx: float, wy: float, horizon_s: float) -> tu
 
 def at_risk(fleet: FleetMotion, contact: Contact, room_m: float) -> bool:
     """A risk of collision: the room entered within `RISK_HORIZON_S` as the fleet goes."""
-    return margin(fleet, fleet.turn_rad, fleet.speed_factor, 0.0, contact, room_m, beyond=False)[0] < 0.0
-
-
-Manoeuvre = tuple[float, float]  # (course altered from the plan's [rad], + to starboard; speed factor)
+    return margin(fleet, None, 0.0, contact, room_m, beyond=False)[0] < 0.0
 
 
 def candidates(fleet: FleetMotion, must_turn: bool, starboard_only: bool, max_speed_mps: float,
@@ -246,7 +250,7 @@ def choose(fleet: FleetMotion, contacts: Sequence[tuple[Contact, float]], after_
     `after_s`; where none does, the one with the most room. Returns it and its least margin [m]."""
     best: tuple[float, float, Manoeuvre] | None = None  # (-margin, cost, manoeuvre)
     for cost, m in candidates(fleet, must_turn, starboard_only, max_speed_mps):
-        least = min(margin(fleet, m[0], m[1], after_s, c, room)[0] for c, room in contacts)
+        least = min(margin(fleet, m, after_s, c, room)[0] for c, room in contacts)
         if least >= CLEAR_BUFFER_M:
             return m, least
         if best is None or -least < best[0]:
