@@ -12,10 +12,11 @@ which is how the alteration to starboard is seen from the contact.
 
 The alteration and the speed factor each move by ramped smooth steps (`swarm.core.smooth_steps`:
 value, rate, acceleration and jerk continuous), the course no faster than the formation's outer
-hulls can turn within their speeds and the speed no faster than `MAX_ACCEL_MPS2`. They must be that smooth: a deep node's slot
-is built from its leaders' CGs and headings, and a leader's heading from its own leaders' velocities,
-so a slot n hops down the graph moves with the n-th derivative of the virtual leaders' motion (a
-step in the turn's acceleration of 0.005 rad/s^2 moves the 7-vessel wedge's deepest slots by 6 m).
+hulls can turn within their speeds and the speed no faster than `MAX_ACCEL_MPS2`. They must be
+that smooth: a deep node's slot is built from its leaders' CGs and headings, and a leader's
+heading from its own leaders' velocities, so a slot n hops down the graph moves with the n-th
+derivative of the virtual leaders' motion (a step of 0.005 rad/s^2 in the turn's acceleration
+moves the 7-vessel wedge's deepest slots by 6 m).
 `swarm.core.rules_of_road` foresees the fleet's track with the same steps.
 
 When every contact is past, the fleet steers back to its planned track (at the velocity that
