@@ -105,10 +105,12 @@ def _register_vessel(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
     vrun.add_argument("--formation", metavar="FILE", help="formation file (or --fleet to ask the supervisor)")
     vrun.add_argument("--fleet", help="fleet name, to fetch the formation from the supervisor")
     vrun.add_argument("--id", required=True)
-    vrun.add_argument("--io", choices=("local", "world", "field"),
+    vrun.add_argument("--io", choices=("local", "world", "field", "mavlink"),
                       help="local: a hull integrated in this process (the default); world: the simulation "
-                      "world; field: the servo card and navigation of --hw (the default with --hw)")
-    vrun.add_argument("--hw", metavar="FILE", help="hardware file for --io field (see vessel/data/boat.toml)")
+                      "world; field: the servo card and navigation of --hw (the default with --hw); mavlink: "
+                      "an ArduPilot autopilot, the [mavlink] table of --hw (RC override in MANUAL)")
+    vrun.add_argument("--hw", metavar="FILE",
+                      help="hardware file for --io field or mavlink (see vessel/data/boat.toml)")
     vrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                       help="lockstep: tick when the world's navigation and the leaders' states are in")
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
@@ -193,14 +195,14 @@ def run_vessel(args: argparse.Namespace) -> int:
     hw = None
     if args.io is None:
         args.io = "field" if args.hw else "local"
-    if args.io == "field":
+    if args.io in ("field", "mavlink"):
         if not args.hw:
-            raise InputError("--io field needs --hw FILE (a hardware file such as vessel/data/boat.toml)")
+            raise InputError(f"--io {args.io} needs --hw FILE (a hardware file such as vessel/data/boat.toml)")
         from vessel.hw.config import load_hardware
 
         hw = load_hardware(args.hw)
     elif args.hw:
-        raise InputError("--hw is for --io field")
+        raise InputError("--hw is for --io field or --io mavlink")
 
     def make(session: zenoh.Session) -> Runner:
         f = formation if formation is not None else fetch_formation(session, args.fleet)[0]
@@ -216,11 +218,13 @@ def run_vessel(args: argparse.Namespace) -> int:
             return node
         if args.clock == "lockstep":
             raise InputError("--clock lockstep needs --io world")
-        if args.io == "field":
+        if args.io in ("field", "mavlink"):
             from swarm.roles.field import FieldHardware, field_origin
+            from swarm.roles.mavlink_hw import MavlinkHardware
 
             assert hw is not None
-            field = FieldHardware(hw, vessel.settings.params, field_origin(f, hw))
+            kind = FieldHardware if args.io == "field" else MavlinkHardware
+            field = kind(hw, vessel.settings.params, field_origin(f, hw))
             field.start()
             return VesselNode(session, f, args.id, field, auto_start=args.auto_start, freshness=_freshness(args, f),
                               rejoin=args.rejoin)

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from vessel.errors import InputError, UserFileError
+from vessel.hw.mavlink_config import MavlinkConfig, mavlink_of
 from vessel.model.pulse import PAPER_CALIBRATION, PulseCalibration
 from vessel.userfile import NO_TABLE, TomlReader, parse_user_toml, read_user_file
 
@@ -79,6 +80,7 @@ class HardwareConfig:
     card: CardConfig
     nav: NavConfig
     source: str = ""
+    mavlink: MavlinkConfig = field(default_factory=MavlinkConfig)  # an ArduPilot autopilot (--io mavlink)
 
 
 _CARD = CardConfig()  # the defaults (slots classes keep no class-level defaults)
@@ -92,13 +94,14 @@ def hardware_from_mapping(data: Mapping[str, Any], source: str) -> HardwareConfi
     on its own, the checks across keys follow once each key is sound)."""
     r = TomlReader(source, HardwareFileError)
     with r.gather():
-        r.only(data, ("name", "card", "nav"))
+        r.only(data, ("name", "card", "nav", "mavlink"))
     name = r.gathered(lambda: r.string(data, "name", "", Path(source).stem or "boat", empty=False), "boat")
     card, calibration = _card_of(r, data)
     nav = _nav_of(r, data)
+    mavlink = mavlink_of(r, data)
     r.finish()
     _check_across_keys(r, card, calibration)
-    return HardwareConfig(name, card, nav, source)
+    return HardwareConfig(name, card, nav, source, mavlink)
 
 
 def _card_of(r: TomlReader, data: Mapping[str, Any]) -> tuple[CardConfig, PulseCalibration]:

@@ -24,6 +24,9 @@ def _low_pass(previous: float, delta: float, dt: float, tau: float) -> float:
     return previous if tau + dt <= 0.0 else previous + (delta - previous * dt) / (tau + dt)
 
 
+low_pass = _low_pass  # (the MAVLink assembler's too)
+
+
 def check_origin(origin: tuple[float, float, float]) -> None:
     lat, lon, _ = origin
     if not (all(map(math.isfinite, origin)) and -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
