@@ -64,6 +64,9 @@ def _add_run(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     r.add_argument("--hil", metavar="IDS", default="",
                    help="processes, realtime: run these vessels (comma-separated) through the servo-card "
                    "emulator and NMEA over UDP with --io field, the rest with --io world")
+    r.add_argument("--hil-io", choices=("ssc", "mavlink"), default="ssc",
+                   help="--hil: ssc, the servo-card emulator and NMEA (the default); mavlink, the ArduPilot "
+                   "autopilot emulator over MAVLink (the node runs --io mavlink)")
     r.add_argument("--site", metavar="DIR",
                    help="processes: every process with its identity, mutual TLS and access rules from this site "
                    "('swarm site init --simulation')")
@@ -145,6 +148,9 @@ def _add_hil_bridge(cmds: argparse._SubParsersAction[argparse.ArgumentParser]) -
     b.add_argument("--formation", required=True, metavar="FILE")
     b.add_argument("--id", required=True)
     b.add_argument("--hw", required=True, metavar="FILE", help="the node's hardware file (card.port: the pty link)")
-    b.add_argument("--nmea-to", required=True, metavar="HOST:PORT", help="where the node listens for NMEA")
+    b.add_argument("--nmea-to", metavar="HOST:PORT", help="--io ssc: where the node listens for NMEA")
+    b.add_argument("--io", choices=("ssc", "mavlink"), default="ssc",
+                   help="ssc: the servo card on a pty and NMEA (the default); mavlink: an ArduPilot autopilot "
+                   "over MAVLink on loopback UDP, to the node's mavlink.endpoint")
     add_zenoh_arguments(b)
     b.set_defaults(handler=run_hil_bridge)

@@ -277,7 +277,7 @@ def _run_on_processes(args: argparse.Namespace, scenario: Any, settings: Any) ->
     hil = tuple(x.strip() for x in args.hil.split(",") if x.strip())
     with RunProgress(f"{scenario.name} ({args.clock})", duration, enabled=not args.json) as progress:
         world = run_processes(args.scenario, out, args.clock, _forwarded(args), quiet=args.json, hil=hil,
-                              site=args.site, progress=progress.update, links=args.link,
+                              hil_io=args.hil_io, site=args.site, progress=progress.update, links=args.link,
                               vessel_args=["--age-from", args.age_from] if args.age_from else [])
     wall = time.perf_counter() - start
     split = progress.split()

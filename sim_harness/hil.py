@@ -6,7 +6,10 @@
   rate of turn), converted to latitude and longitude about the origin;
 - the node's servo card is a `PtyCard`; each new pulse width becomes (n, alpha) by the inverse
   of eq 1-2 and goes to the world as the vessel's act.
-The node thus runs the same serial, NMEA and navigation code as on the water.
+The node thus runs the same serial, NMEA and navigation code as on the water. With `--io mavlink`
+the bridge is an ArduPilot autopilot instead (`sim_harness.autopilot_emulator`): the world's
+navigation as its MAVLink messages, its RC override back as the vessel's act, and the node runs
+`--io mavlink`.
 Like every node it runs under `swarm.runtime.processes.serve`: SIGINT, SIGTERM, SIGHUP or the end of its
 launcher (its lifeline) stop it, and on the way out it sends the world a neutral act for the boat
 and closes the card's pty (the link to it goes too).
@@ -26,6 +29,7 @@ import pymap3d
 import zenoh
 
 from formation_config.fileformat import load_formation
+from sim_harness.autopilot_emulator import AutopilotEmulator
 from sim_harness.card_emulator import PtyCard
 from swarm.roles.field import field_origin
 from swarm.roles.world_link import WorldLink
@@ -103,6 +107,52 @@ class Bridge:
             self.sock.close()
 
 
+class MavlinkBridge:
+    """The world's side of one boat in the loop through its autopilot: navigation out as MAVLink, the
+    RC override in as acts."""
+
+    def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str, hw: HardwareConfig,
+                 params: VesselParams, origin: tuple[float, float, float]) -> None:
+        from vessel.hw.mavlink_config import parse_udp_endpoint
+
+        self.session, self.fleet, self.vessel_id = session, fleet, vessel_id
+        endpoint = parse_udp_endpoint(hw.mavlink.endpoint)
+        if endpoint is None or endpoint[0] != "udpin":
+            from vessel.errors import InputError
+
+            raise InputError(f"the autopilot emulator needs mavlink.endpoint udpin:HOST:PORT in '{hw.source}'")
+        host = "127.0.0.1" if endpoint[1] in ("0.0.0.0", "") else endpoint[1]
+        self.autopilot = AutopilotEmulator((host, endpoint[2]), hw.card, hw.mavlink, params.max_rps,
+                                           params.rudder_limit_rad, origin, on_act=self._send_act)
+        self.world = WorldLink(session, fleet, vessel_id, on_nav=self._on_nav)
+        self._token: Any = None
+
+    def start(self) -> None:
+        self.autopilot.start()
+        self._token = self.session.liveliness().declare_token(keys.alive(self.fleet, f"{self.vessel_id}-card"))
+
+    def _on_nav(self, msg: codec.Nav) -> None:
+        self.autopilot.send_nav(msg.t, msg.state)
+
+    def _send_act(self, n: float, alpha: float) -> None:
+        latest = self.world.latest
+        with contextlib.suppress(zenoh.ZError):
+            self.world.send(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            while not stop.wait(0.2):
+                pass
+        finally:
+            with contextlib.suppress(Exception):
+                self._send_act(0.0, 0.0)  # the boat's autopilot is gone: neutral
+            if self._token is not None:
+                with contextlib.suppress(Exception):
+                    self._token.undeclare()
+            self.world.close()
+            self.autopilot.stop()
+
+
 def run_bridge(args: argparse.Namespace) -> int:
     from swarm.runtime.processes import serve
 
@@ -114,6 +164,13 @@ def run_bridge(args: argparse.Namespace) -> int:
     hw = load_hardware(args.hw)
     params = formation.vessel(args.id).settings.params
     origin = field_origin(formation, hw)  # the node's own rule, so both ends use one frame
+    if getattr(args, "io", "ssc") == "mavlink":
+        return serve(options_from_args(args),
+                     lambda s: MavlinkBridge(s, formation.fleet, args.id, hw, params, origin))
+    if not args.nmea_to:
+        from vessel.errors import InputError
+
+        raise InputError("swarm sim hil-bridge --io ssc needs --nmea-to HOST:PORT")
     target = parse_host_port(args.nmea_to, "--nmea-to")
     link = Path(hw.card.port)
     return serve(options_from_args(args),

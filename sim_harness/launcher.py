@@ -77,7 +77,7 @@ class WorldLog:
 
 
 def run_processes(scenario: str, out: Path, clock: Clock, run_args: list[str], quiet: bool = False,
-                  stop: threading.Event | None = None, hil: tuple[str, ...] = (),
+                  stop: threading.Event | None = None, hil: tuple[str, ...] = (), hil_io: str = "ssc",
                   site: str | None = None, progress: Callable[[float], None] | None = None,
                   links: list[str] | None = None, vessel_args: list[str] | None = None) -> dict[str, Any]:
     """Run the scenario as processes (with the identities of `site`, a folder, if given); returns the
@@ -86,7 +86,8 @@ def run_processes(scenario: str, out: Path, clock: Clock, run_args: list[str], q
     out.mkdir(parents=True, exist_ok=True)
     logs = out / "logs"
     logs.mkdir(exist_ok=True)
-    launch = Launch(scenario, out, clock, run_args, hil=hil, site=load_site(site).on_one_machine() if site else None,
+    launch = Launch(scenario, out, clock, run_args, hil=hil, hil_io=hil_io,
+                    site=load_site(site).on_one_machine() if site else None,
                     vessel_args=list(vessel_args or []))
     if links:
         f = load_scenario(scenario).formation

@@ -71,12 +71,24 @@ def link_options(*paths: tuple[LinkSpec, ...]) -> list[str]:
     return ["--link-latency", f"{latency:.6f}".rstrip("0").rstrip("."), "--stale-periods", repr(periods)]
 
 
-def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None) -> Path:
+def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float] | None, io: str = "ssc") -> Path:
     """The hardware file of a boat in the loop: the paper's card on the emulator's pty link,
-    NMEA on a free loopback UDP port, the switch read from the card's input channel."""
+    NMEA on a free loopback UDP port, the switch read from the card's input channel; with `io`
+    mavlink, the paper's pulse maps sent as RC override to an autopilot emulator on loopback UDP."""
     folder.mkdir(parents=True, exist_ok=True)
     lat, lon = origin or HIL_ORIGIN
     path = folder / f"{vessel_id}-boat.toml"
+    if io == "mavlink":
+        path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id} --hil-io mavlink': the paper's pulse maps, RC override.
+name = {json.dumps(vessel_id + "-in-the-loop")}
+
+[mavlink]
+endpoint = "udpin:127.0.0.1:{free_udp_port()}"
+
+[nav]
+origin = {{ lat = {lat!r}, lon = {lon!r}, alt = 0.0 }}
+""", encoding="utf-8")
+        return path
     path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id}': the paper's boat file with the card on a pty.
 name = {json.dumps(vessel_id + "-in-the-loop")}
 
@@ -107,6 +119,7 @@ class Launch:
     run_args: list[str] = field(default_factory=list)  # passed to the world (--seed, --duration ...)
     children: list[Child] = field(default_factory=list)
     hil: tuple[str, ...] = ()
+    hil_io: str = "ssc"  # how a boat in the loop is driven: the servo card and NMEA, or MAVLink
     site: Site | None = None  # every process with its identity and rules from this site
     links: dict[str, LinkSpec] = field(default_factory=dict)  # node id -> its link to the router
     vessel_args: list[str] = field(default_factory=list)  # passed to every vessel (e.g. --age-from)
@@ -155,6 +168,7 @@ class Launch:
         hub = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME", "()")} if realtime else {}
         told = {v.id: (*self.told(f, v.id), *self.vessel_args) for v in f.vessels if v.id not in hardware}
         options = FleetOptions(str(formation_path), reach, self.clock, epoch, vessel_io="world", hardware=hardware,
+                               hardware_io="mavlink" if self.hil_io == "mavlink" else "field",
                                vessel_trailing=told, router_env=hub,
                                router_listen=(f"udp/127.0.0.1:{udp_port}",) if udp_port else ())
         fleet = plan_fleet(f, options)
@@ -203,7 +217,7 @@ class Launch:
         given = {port, udp_port}  # the ports handed out so far: each emulator gets one of its own
         for node in [*(x.id for x in f.leaders), *(v.id for v in f.vessels)]:
             if node in self.hil:
-                hardware[node] = str(write_hil_hardware(self.out / "hil", node, f.origin))
+                hardware[node] = str(write_hil_hardware(self.out / "hil", node, f.origin, self.hil_io))
             elif node in self.links:
                 emulator, behind[node], emulator_port = self._emulator(node, len(emulators) + 1, port, udp_port,
                                                                        epoch, given)
@@ -253,9 +267,10 @@ class Launch:
     def _card(self, options: FleetOptions, vessel_id: str) -> ProcessSpec:
         """The card bridge of a boat in the loop: the servo-card emulator on its pty, NMEA to its node."""
         hw = options.hardware[vessel_id]
+        to = ("--io", "mavlink") if self.hil_io == "mavlink" else ("--nmea-to", load_hardware(hw).nav.udp)
         return ProcessSpec("card", vessel_id + CARD_SUFFIX, (*SWARM, "sim", "hil-bridge"),
-                           ("--formation", options.formation_path, "--id", vessel_id, "--hw", hw,
-                            "--nmea-to", load_hardware(hw).nav.udp), options.reach.of(vessel_id))
+                           ("--formation", options.formation_path, "--id", vessel_id, "--hw", hw, *to),
+                           options.reach.of(vessel_id))
 
     def _world(self, options: FleetOptions, wait_for: list[str]) -> ProcessSpec:
         epoch = ("--epoch", repr(options.epoch)) if options.epoch is not None else ()

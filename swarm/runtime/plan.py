@@ -86,6 +86,7 @@ class FleetOptions:
     vessel_io: str | None = None  # where the vessels' hulls are (--io); None: a local hull each
     side_force_n: float | None = None  # a steady side force on every local hull [N]
     hardware: Mapping[str, str] = field(default_factory=dict)  # vessel id -> its hardware file (--io field)
+    hardware_io: str = "field"  # how the vessels of `hardware` reach their boat: field or mavlink
     vessel_trailing: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # vessel id -> more options
     router_listen: tuple[str, ...] = ()  # endpoints the router listens on besides `reach`'s
     router_env: Mapping[str, str] = field(default_factory=dict)
@@ -127,7 +128,7 @@ def vessel_spec(options: FleetOptions, vessel_id: str) -> ProcessSpec:
     and navigation (--io field), on the wall clock; else its hull is `vessel_io`'s."""
     hw = options.hardware.get(vessel_id)
     if hw is not None:
-        where: tuple[str, ...] = ("--io", "field", "--hw", hw)
+        where: tuple[str, ...] = ("--io", options.hardware_io, "--hw", hw)
     else:
         io = ("--io", options.vessel_io) if options.vessel_io is not None else ()
         where = (*io, *(("--clock", options.clock) if options.clock is not None else ()))
