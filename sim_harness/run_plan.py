@@ -79,7 +79,7 @@ def write_hil_hardware(folder: Path, vessel_id: str, origin: tuple[float, float]
     lat, lon = origin or HIL_ORIGIN
     path = folder / f"{vessel_id}-boat.toml"
     if io == "mavlink":
-        path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id} --hil-io mavlink': RC override by the paper's maps.
+        path.write_text(f"""# Written by 'swarm sim run --hil {vessel_id} --hil-io mavlink': RC override by eq 1-2.
 name = {json.dumps(vessel_id + "-in-the-loop")}
 
 [mavlink]
