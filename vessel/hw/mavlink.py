@@ -4,8 +4,10 @@
 `SerialPort` are the real ones (`open_port` picks by the endpoint); a test hands `Autopilot` a double.
 `Autopilot` keeps what the boat's computer needs of its autopilot:
 - the newest HEARTBEAT of the autopilot's system: its mode and whether it is armed; the computer has
-  the boat only in MANUAL and armed (`in_control`), and the link counts as lost after
-  `heartbeat_timeout_s` without one (`connected`);
+  the boat only in MANUAL and armed (`in_control`). The link counts as lost (`connected` False) after
+  `heartbeat_timeout_s` (1 s) of silence: nothing at all from the autopilot, whose navigation streams
+  at several hertz; or after `HEARTBEAT_STALE_S` without a HEARTBEAT, whose mode would be stale
+  (ArduPilot sends one a second, so a 1 s bound on the heartbeat alone would trip on its jitter);
 - navigation from GLOBAL_POSITION_INT, ATTITUDE and LOCAL_POSITION_NED (`vessel.hw.mavstate`);
 - (n, alpha) through eq 1-2 and the card's pulse limits (`vessel.hw.ssc.pulses`) as RC_CHANNELS_OVERRIDE
   of the throttle and steering channels, resent at `override_hz`; a command not repeated within
@@ -34,6 +36,7 @@ from vessel.hw.ssc import Pulses, neutral_pulses, pulses
 from vessel.model.dynamics import BodyAcceleration, HullState
 
 Solution = tuple[HullState, BodyAcceleration]
+HEARTBEAT_STALE_S = 3.0  # three missed heartbeats: the mode the node goes by is no longer known
 MODE_NAMES = {0: "MANUAL", 1: "ACRO", 3: "STEERING", 4: "HOLD", 5: "LOITER", 6: "FOLLOW", 7: "SIMPLE", 8: "DOCK",
               9: "CIRCLE", 10: "AUTO", 11: "RTL", 12: "SMART_RTL", 15: "GUIDED", 16: "INITIALISING"}
 
@@ -158,6 +161,7 @@ class Autopilot:
         self._last_override = -math.inf
         self._last_heartbeat_out = -math.inf
         self._heartbeat_at: float | None = None
+        self._heard_at: float | None = None  # the autopilot's newest message of any kind
         self.custom_mode = -1
         self.base_mode = 0
         self.overrides = 0
@@ -169,18 +173,21 @@ class Autopilot:
 
     @property
     def connected(self) -> bool:
-        at = self._heartbeat_at
-        return at is not None and self.clock() - at <= self.config.heartbeat_timeout_s
+        beat, heard, now = self._heartbeat_at, self._heard_at, self.clock()
+        return (beat is not None and heard is not None and now - beat <= HEARTBEAT_STALE_S
+                and now - heard <= self.config.heartbeat_timeout_s)
 
     @property
     def in_control(self) -> bool:
         return self.connected and in_control(self.custom_mode, self.base_mode)
 
     def link_problem(self) -> str:
-        if self._heartbeat_at is None:
-            return f"autopilot {self.config.endpoint}: no HEARTBEAT from system {self.config.system_id} yet"
-        return (f"autopilot {self.config.endpoint}: no HEARTBEAT for {self.clock() - self._heartbeat_at:.1f} s "
-                f"(limit {self.config.heartbeat_timeout_s:g} s)")
+        where, now = f"autopilot {self.config.endpoint}", self.clock()
+        if self._heartbeat_at is None or self._heard_at is None:
+            return f"{where}: no HEARTBEAT from system {self.config.system_id} yet"
+        if now - self._heard_at > self.config.heartbeat_timeout_s:
+            return f"{where}: silent for {now - self._heard_at:.1f} s (limit {self.config.heartbeat_timeout_s:g} s)"
+        return f"{where}: no HEARTBEAT for {now - self._heartbeat_at:.1f} s (limit {HEARTBEAT_STALE_S:g} s)"
 
     def mode_problem(self) -> str:
         name = MODE_NAMES.get(self.custom_mode, f"custom_mode {self.custom_mode}")
@@ -250,6 +257,8 @@ class Autopilot:
             return
         kind, now = msg.get_type(), self.clock()
         with self._lock:
+            if msg.get_srcComponent() == self.config.component_id:
+                self._heard_at = now
             if kind == "HEARTBEAT":
                 if msg.get_srcComponent() != self.config.component_id or msg.type == mavlink2.MAV_TYPE_GCS:
                     return
