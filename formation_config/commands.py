@@ -9,6 +9,7 @@
     swarm formation show FILE
     swarm formation check FILE [--json]     exit 0 no errors, 1 errors, 2 unreadable file
     swarm formation draw FILE -o out.png
+    swarm formation import-plan FILE mission.plan [--leader ID]   (and export-plan; formation_config.plan_commands)
 
 Edits keep the file's comments and key order and never leave a half-written or unreadable file.
 """
@@ -35,6 +36,7 @@ from formation_config.fileformat import (
 )
 from formation_config.model import Formation
 from formation_config.places import ORIGIN_KEYS
+from formation_config.plan_commands import latlon_arg, points_of, register_plans
 from formation_config.shapes import SHAPES
 from formation_config.steady import steady_at
 from formation_config.text import table
@@ -121,6 +123,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]
                       ("--max-yaw-rate-deg-s", "max_yaw_rate_deg_s")):
         lead.add_argument(flag, type=float, dest=key)
     lead.add_argument("--points", type=_points, help="waypoints 'x,y x,y ...' [m]")
+    lead.add_argument("--latlon", nargs="+", type=latlon_arg, metavar="LAT,LON",
+                      help="waypoints in latitude and longitude [deg], through the file's [origin]")
     lead.set_defaults(handler=run_add_leader)
 
     ves = cmds.add_parser("add-vessel", help="add a vessel and its follow relation")
@@ -164,6 +168,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]
     draw.add_argument("-o", "--output", required=True, metavar="OUT.png")
     draw.add_argument("--t", type=float, default=0.0, help="time of the drawn hulls [s]")
     draw.set_defaults(handler=run_draw)
+    register_plans(cmds)
     return cmds  # `swarm formation apply` (the fleet's side: it needs the network) joins them in swarm.cli
 
 
@@ -190,10 +195,14 @@ def run_new(args: argparse.Namespace) -> int:
 
 def run_add_leader(args: argparse.Namespace) -> int:
     entry: dict[str, Any] = {"id": args.id, "trajectory": args.trajectory}
+    doc = editor.read_document(args.file)
+    if args.latlon is not None and (args.trajectory != "waypoints" or args.points is not None):
+        raise InputError("--latlon gives a waypoints leader its points: use it with --trajectory waypoints, "
+                         "without --points")
     if args.trajectory == "waypoints":
-        if args.points is None:
-            raise InputError("a waypoints leader needs --points 'x,y x,y ...'")
-        entry["points"] = args.points
+        if args.points is None and args.latlon is None:
+            raise InputError("a waypoints leader needs --points 'x,y x,y ...' or --latlon LAT,LON LAT,LON ...")
+        entry["points"] = args.points if args.latlon is None else points_of(args.file, doc, args.latlon)
     else:
         entry["start"] = {"x_m": args.x, "y_m": args.y, "heading_deg": args.heading_deg}
     entry["speed_mps"] = args.speed
@@ -202,7 +211,6 @@ def run_add_leader(args: argparse.Namespace) -> int:
         value = getattr(args, key)
         if value is not None:
             entry[key] = value
-    doc = editor.read_document(args.file)
     before = editor.errors_before(doc, args.file)
     editor.add_leader(doc, entry)
     return _save_checked(args.file, doc, before, f"add {args.id}")
