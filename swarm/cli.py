@@ -20,7 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any, NoReturn
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze, apply, hw, identify, nodes, operator, site, view
+from swarm.commands import analyze, apply, gcs, hw, identify, nodes, operator, site, view
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -95,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     identify.register(sub)
     site.register(sub)
     view.register(sub)
+    gcs.register(sub)
     for entry in entry_points(group=ENTRY_POINT_GROUP):
         entry.load()(sub)
     return parser
