@@ -49,6 +49,8 @@ def parse_udp_endpoint(endpoint: str) -> tuple[str, str, int] | None:
             if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
                 raise ValueError(f"is '{endpoint}' but must be {prefix}HOST:PORT (for example {prefix}0.0.0.0:14551)")
             return prefix[:-1], host.strip("[]"), int(port)
+    if ":" in endpoint and "://" not in endpoint:  # a scheme of its own (udp:, tcp:) that is not ours
+        raise ValueError(f"is '{endpoint}' but must be udpin:HOST:PORT, udpout:HOST:PORT or a serial device")
     return None
 
 
