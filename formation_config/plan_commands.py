@@ -64,9 +64,19 @@ def _waypoint_leader(formation: Formation, path: str, leader: str | None) -> str
     return ids[0]
 
 
-def run_import_plan(args: argparse.Namespace) -> int:
-    from formation_config.commands import _save_checked
+def _save_checked(path: str, doc: Any, before: set[tuple[str, str]], what: str) -> int:
+    """Write the edited document if it brings no new error of `check` (else refuse, the file unchanged)."""
+    formation, findings = editor.checked(doc, path, before, [what])
+    editor.save_document(doc, path)
+    errors = sum(f.severity == "error" for f in findings)
+    print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
+          f"check: {errors} errors, {len(findings) - errors} warnings")
+    for f in findings:
+        print(f"  {f.severity}: {f.code} [{f.subject}] {f.message}")
+    return 0
 
+
+def run_import_plan(args: argparse.Namespace) -> int:
     latlon = plans.read_plan(args.plan)
     doc = editor.read_document(args.file)
     formation = editor.validate_document(doc, args.file)

@@ -2,7 +2,8 @@
 
 Implementations: `LocalHull` here (a hull integrated inside the process, for quick runs and tests),
 `swarm.roles.world_link.WorldLink` (the simulation world's nav and act keys) and
-`swarm.roles.field.FieldHardware` (the servo card and the navigation adapter). Commands arrive with the
+`swarm.roles.field.FieldHardware` (the servo card and the navigation adapter), `swarm.roles.mavlink_hw.MavlinkHardware`
+(an ArduPilot autopilot over MAVLink). Commands arrive with the
 actuator limits applied (the control stack applies them, once); an adapter only moves them on.
 """
 

@@ -32,7 +32,7 @@ def missing(started: bool, leaders: Sequence[tuple[str, bool, bool]], navigation
     if navigation is not None:
         out.append(f"navigation ({navigation})")
     if card is not None:
-        out.append(f"the servo card ({card})")
+        out.append(f"the {card}" if card.startswith("autopilot ") else f"the servo card ({card})")  # (--io mavlink)
     if not started:
         out.append("the operator's start ('swarm cmd start')")
     return out
