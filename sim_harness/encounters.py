@@ -33,8 +33,8 @@ import numpy as np
 from formation_config.model import Formation
 from formation_config.references import formation_references
 from sim_harness.engine import RunResult, RunSettings, leader_samples, run
-from sim_harness.engine_contacts import plan_velocity
 from swarm.core.contact_tracks import ScriptedContact
+from swarm.core.fleet_watch import plan_velocity
 from swarm.core.rules_of_road import situation
 from vessel.errors import InputError
 

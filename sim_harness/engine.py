@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 
@@ -24,7 +24,6 @@ from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
-from sim_harness.engine_contacts import FleetWatch
 from sim_harness.engine_exchange import advise, published_states, seen_leader
 from sim_harness.engine_live import formation_ids, live_changes
 from sim_harness.environment import Environment, EnvironmentSpec, Event
@@ -32,6 +31,7 @@ from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturba
 from swarm.core.contact_tracks import ScriptedContact
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.fleet_pilot import body_of, moved_by
+from swarm.core.fleet_watch import FleetWatch
 from swarm.core.leaders import Seen
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
@@ -142,6 +142,20 @@ def virtual_kinematics(formation: Formation, t: float, samples: Mapping[str, Sam
     return {leader.id: leader_kinematics(*(body_state_of(samples[leader.id]) if shifted is None
                                            else body_of(ref_kinematics(shifted[leader.id]))))
             for leader in formation.leaders}
+
+
+def planned(watch: FleetWatch, formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
+            order: Sequence[Vessel] | None = None
+            ) -> tuple[dict[str, Reference], dict[str, tuple[float, float]], dict[str, PointKinematics], bool]:
+    """Every node's reference and every vessel's slot at t, and the virtual leaders' kinematics,
+    under the fleet's shift while it gives way to a craft (`swarm.core.fleet_watch`), and whether
+    there is one: both engines' worlds and the in-process loop take the plan of a tick here."""
+    samples = leader_samples(formation, t) if samples is None else samples
+    shift = watch.shift(t, samples, watch.contacts(t))
+    moved = None if shift.zero else partial(moved_by, shift=shift)
+    refs, slots = formation_references(formation, t, samples, order, moved)
+    watch.saw(formation, slots)
+    return refs, slots, virtual_kinematics(formation, t, samples, None if moved is None else refs), moved is not None
 
 
 def point_error(px: float, py: float,
@@ -310,15 +324,11 @@ def run(formation: Formation, settings: RunSettings,
             order = [v.id for v in evaluated]
             rule.set_formation(formation)
         samples = leader_samples(formation, t)
-        shift, _ = watch.shift(t, samples)
         measured = world.measure()
-        moved = None if shift.zero else partial(moved_by, shift=shift)
-        refs, slots = formation_references(formation, t, samples, evaluated, moved)
-        virtual = virtual_kinematics(formation, t, samples, None if moved is None else refs)
-        watch.saw(formation, slots)
+        refs, slots, virtual, shifted = planned(watch, formation, t, samples, evaluated)
         truth = world.truth(virtual, refs)
         published = published_states(world, formation, samples, measured, refs, order, settings.references,
-                                     moved is not None)
+                                     shifted)
         commands = {}
         in_force = formation_ids(live)
         views: dict[tuple[str, float], Seen] = {}  # a leader as seen with a follower's feedback, this tick

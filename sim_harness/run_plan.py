@@ -170,6 +170,7 @@ class Launch:
         options = FleetOptions(str(formation_path), reach, self.clock, epoch, vessel_io="world", hardware=hardware,
                                hardware_io="mavlink" if self.hil_io == "mavlink" else "field",
                                vessel_trailing=told, router_env=hub,
+                               leader_trailing=("--contacts", self.scenario) if scenario.contacts else (),
                                router_listen=(f"udp/127.0.0.1:{udp_port}",) if udp_port else ())
         fleet = plan_fleet(f, options)
         # The emulators start right after the router, the last planned first.

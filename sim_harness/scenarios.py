@@ -13,6 +13,13 @@ is TOML:
     [plant]
     perturbation = "worst"          # worst | random | nominal
     noise = true
+    [[contacts]]                    # other craft on scripted tracks (swarm.core.contact_tracks)
+    id = "kayak"
+    x_m = 150.0                     # North [m] at t = 0
+    y_m = 0.0
+    course_deg = 180.0
+    speed_mps = 1.0
+    manoeuvres = [{ at_s = 60.0, course_deg = 270.0 }]
 
 A plain formation file is a scenario too, with no disturbance and the defaults below.
 """
@@ -31,6 +38,7 @@ from formation_config.model import Formation
 from sim_harness.engine import RunSettings
 from sim_harness.environment import EnvironmentSpec, Event
 from sim_harness.plant import Perturbation
+from swarm.core.contact_tracks import ScriptedContact, read_tracks
 from swarm.wire.keys import SUPERVISOR_ID as SUPERVISOR
 from vessel.errors import InputError, UserFileError
 from vessel.model.params import VesselParams
@@ -42,7 +50,7 @@ BUILT_INS: dict[str, tuple[str, float, float]] = {
     "paper-circle": ("paper-circle.toml", 9.0, 80.0),  # the lead-in and one full circle
     "paper-zigzag": ("paper-zigzag.toml", 0.8, 120.0),
 }
-SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant", "events", "starts")
+SCENARIO_KEYS = ("formation", "duration_s", "seed", "environment", "plant", "events", "starts", "contacts")
 PLANT_KEYS = ("perturbation", "noise")
 
 
@@ -57,6 +65,7 @@ class Scenario:
     noise: bool = True
     events: tuple[Event, ...] = ()
     starts: tuple[tuple[str, float, float], ...] = ()  # (id, ahead, right) [m]: a vessel started off its place
+    contacts: tuple[ScriptedContact, ...] = ()  # other craft on scripted tracks ([[contacts]])
 
 
 EVENT_ENVIRONMENT_KEYS = ("disturbance_n", "from_deg", "current_mps", "current_to_deg", "gust_fraction",
@@ -203,9 +212,11 @@ def load_scenario(name_or_path: str) -> Scenario:
     assert formation is not None
     events: tuple[Event, ...] = reader.gathered(lambda: _events(reader, data, formation, path.parent), ())
     starts: tuple[tuple[str, float, float], ...] = reader.gathered(lambda: _starts(reader, data, formation), ())
+    nodes = frozenset([x.id for x in formation.leaders] + [v.id for v in formation.vessels])
+    contacts: tuple[ScriptedContact, ...] = reader.gathered(lambda: read_tracks(reader, data, nodes), ())
     reader.finish()
     return Scenario(path.stem, formation, env, duration, seed, cast(Perturbation, perturbation), noise, events,
-                    starts)
+                    starts, contacts)
 
 
 def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: float | None = None,
@@ -228,7 +239,8 @@ def scenario_settings(scenario: Scenario, *, seed: int | None = None, duration: 
         duration_s=duration, seed=scenario.seed if seed is None else seed,
         controller=controller, perturbation=cast(Perturbation, plant or scenario.perturbation),
         noise=scenario.noise and not no_noise, environment=env,
-        observer=not no_observer, events=scenario.events, start_offsets_m=scenario.starts)
+        observer=not no_observer, events=scenario.events, start_offsets_m=scenario.starts,
+        contacts=scenario.contacts)
 
 
 def with_params(scenario: Scenario, params: VesselParams, source: str) -> Scenario:

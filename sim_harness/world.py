@@ -45,12 +45,12 @@ import numpy as np
 import zenoh
 
 from formation_config.live import LiveFormation
-from formation_config.references import formation_references
-from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, virtual_kinematics
+from sim_harness.engine import CHANNELS, MODES, RunSettings, SimWorld, Truth, planned
 from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from sim_harness.world_bus import WORLD_ID, WorldBus
 from sim_harness.world_events import WorldEvents
+from swarm.core.fleet_watch import FleetWatch
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
 from swarm.roles.leader import CLOCK_EVERY_TICKS
@@ -126,6 +126,7 @@ class WorldProcess(WorldEvents, ABC):
         self.session = session
         self.scenario = scenario
         self.world = SimWorld(scenario.formation, settings)
+        self.watch = FleetWatch(scenario.formation, settings.contacts, settings.colregs)  # other craft, as in-process
         self.out = out
         self.timeout_s = timeout_s
         self.fleet = scenario.formation.fleet
@@ -256,8 +257,8 @@ class LockstepWorld(WorldProcess):
             # acts are in only the integration stands between them and the next navigation.
             if pending is not None:
                 self._finish(pending, stop)
-            refs, slots = formation_references(f, t)
-            truth = world.truth(virtual_kinematics(f, t), refs)
+            refs, slots, virtual, _ = planned(self.watch, f, t)
+            truth = world.truth(virtual, refs)
             snaps = {vid: world.snapshot(vid, truth) for vid in self.vessels}
             accels = {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}
             self.bus.need = (k, len(alive))

@@ -19,8 +19,7 @@ from pathlib import Path
 import zenoh
 
 from formation_config.model import Formation
-from formation_config.references import formation_references
-from sim_harness.engine import RunSettings, virtual_kinematics
+from sim_harness.engine import RunSettings, planned
 from sim_harness.scenarios import Scenario
 from sim_harness.world import WorldProcess, has_record
 from swarm.wire import codec
@@ -90,8 +89,8 @@ class RealtimeWorld(WorldProcess):
         bridge's) its newest telemetry; idle where it has sent neither, at rest where it is dead."""
         world = self.world
         nan2 = (math.nan, math.nan)
-        refs, slots = formation_references(f, t)
-        truth = world.truth(virtual_kinematics(f, t), refs)
+        refs, slots, virtual, _ = planned(self.watch, f, t)
+        truth = world.truth(virtual, refs)
         for vid in self.vessels:
             act = self._latest_act.get(vid)
             rec: codec.Act | codec.Telemetry | None = (act if act is not None and has_record(act)

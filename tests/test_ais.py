@@ -36,9 +36,9 @@ def test_sentences_over_udp_become_contacts_and_a_bad_one_is_told_not_fatal():
         for line in [*ferry, *kayak, "!AIVDM,1,1,,A,13u?etPv2;0n:dDPwUM1U1Cb069D,0*FF", "not nmea at all", *size]:
             out.sendto(line.encode(), ("127.0.0.1", rx.port))
         assert wait_until(lambda: rx.book.received >= 6 and len(rx.contacts()) == 2
-                          and getattr(rx.book.contacts.get("ais:211000001"), "length_m", None) is not None, 10.0)
+                          and getattr(rx.book.contacts.get("ais-211000001"), "length_m", None) is not None, 10.0)
         got = {c.id: c for c in rx.contacts()}
-        f, k = got["ais:211000001"], got["ais:211000002"]
+        f, k = got["ais-211000001"], got["ais-211000002"]
         assert abs(f.lat_deg - 47.2812) < 1e-4 and abs(f.lon_deg - 8.5634) < 1e-4
         assert abs(k.lat_deg - 47.2795) < 1e-4 and abs(k.lon_deg - 8.5588) < 1e-4
         north, east, _ = pymap3d.geodetic2ned(47.2812, 8.5634, 0.0, *ORIGIN)
@@ -61,8 +61,8 @@ def test_contacts_age_out_by_their_class_and_state():
     for line in [*moored, *under_way, *slow_b]:
         book.feed(line.encode(), 1000.0)
     assert len(book.fresh(1000.0 + 29.0)) == 3
-    assert {c.id for c in book.fresh(1000.0 + 31.0)} == {"ais:211000003", "ais:211000005"}  # 3 x 10 s
-    assert {c.id for c in book.fresh(1000.0 + 539.0)} == {"ais:211000003", "ais:211000005"}  # 3 x 3 min
+    assert {c.id for c in book.fresh(1000.0 + 31.0)} == {"ais-211000003", "ais-211000005"}  # 3 x 10 s
+    assert {c.id for c in book.fresh(1000.0 + 539.0)} == {"ais-211000003", "ais-211000005"}  # 3 x 3 min
     assert book.fresh(1000.0 + 541.0) == []
 
 
@@ -84,7 +84,7 @@ def test_hw_ais_monitor_prints_the_contacts_it_hears():
     def read() -> None:
         for line in p.stdout or []:
             lines.append(line)
-            if line.startswith("ais:211000001 -:"):
+            if line.startswith("ais-211000001 -:"):
                 seen.set()
 
     threading.Thread(target=read, daemon=True).start()
@@ -97,7 +97,7 @@ def test_hw_ais_monitor_prints_the_contacts_it_hears():
         out.close()
         p.terminate()
         p.wait(timeout=20)
-    line = next(x for x in lines if x.startswith("ais:211000001"))
+    line = next(x for x in lines if x.startswith("ais-211000001"))
     assert "course 90 deg, 3.09 m/s (ais-A)" in line, line
 
 

@@ -25,6 +25,7 @@ from formation_config.steady import start_pose
 from formation_config.text import table
 from swarm.commands.picture import add_picture_arguments, picture_options
 from swarm.core.boat import LocalHull
+from swarm.core.contact_tracks import ScriptedContact, read_tracks
 from swarm.core.leaders import Freshness
 from swarm.core.versions import too_large
 from swarm.roles.leader import LeaderNode
@@ -36,6 +37,7 @@ from swarm.runtime.reach import no_answer, query_status, replies
 from swarm.runtime.session import add_zenoh_arguments, options_from_args, router_options
 from swarm.wire import codec, keys
 from vessel.errors import InputError
+from vessel.userfile import TomlReader, parse_user_toml, read_user_file
 
 
 def fetch_formation(session: zenoh.Session, fleet: str, timeout_s: float = 10.0) -> tuple[Formation, str]:
@@ -144,6 +146,9 @@ def _register_watchers(sub: argparse._SubParsersAction[argparse.ArgumentParser])
     lrun.add_argument("--epoch", type=float, help="wall-clock time [s since 1970] of t = 0 (else the fleet's, or now)")
     lrun.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                       help="lockstep: publish tick k when the world's clock says k")
+    lrun.add_argument("--contacts", metavar="FILE", help="a scenario file whose [[contacts]] (scripted craft) the "
+                      "leader knows of, besides those on the fleet's contact keys (simulation)")
+    lrun.add_argument("--no-colregs", action="store_true", help="fly the plan whatever craft are about")
     add_zenoh_arguments(lrun)
     lrun.set_defaults(handler=run_leader)
 
@@ -261,9 +266,23 @@ class _LockstepLeader:
 def run_leader(args: argparse.Namespace) -> int:
     formation, _ = _load_checked(args.formation)
     options = options_from_args(args)
+    tracks = scripted_contacts(args.contacts, formation) if args.contacts else ()
+    rule = not args.no_colregs
     if args.clock == "lockstep":
-        return serve(options, lambda s: _LockstepLeader(LeaderNode(s, formation, args.id, 0.0)))
-    return serve(options, lambda s: LeaderNode.started(s, formation, args.id, args.epoch, args.hold))
+        return serve(options, lambda s: _LockstepLeader(LeaderNode(s, formation, args.id, 0.0, contacts=tracks,
+                                                                   colregs=rule)))
+    return serve(options, lambda s: LeaderNode.started(s, formation, args.id, args.epoch, args.hold, tracks, rule))
+
+
+def scripted_contacts(path: str, formation: Formation) -> tuple[ScriptedContact, ...]:
+    """The [[contacts]] of a scenario file (`swarm.core.contact_tracks.read_tracks`)."""
+    source = Path(path)
+    reader = TomlReader(str(source))
+    data = parse_user_toml(read_user_file(source), str(source))
+    nodes = frozenset([x.id for x in formation.leaders] + [v.id for v in formation.vessels])
+    tracks: tuple[ScriptedContact, ...] = reader.gathered(lambda: read_tracks(reader, data, nodes), ())
+    reader.finish()
+    return tracks
 
 
 def run_supervisor(args: argparse.Namespace) -> int:

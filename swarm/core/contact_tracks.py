@@ -12,13 +12,17 @@ scenario computes the same contacts to the bit.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from swarm.core.contacts import Contact
+from vessel.userfile import TomlReader
 
 DEFAULT_LENGTH_M = 4.0  # a sailing dinghy or a two-seat kayak [m]
 DEFAULT_BEAM_M = 1.5
+KEY_CHUNK = re.compile(r"^[A-Za-z0-9_.\-]+$")  # as `swarm.wire.keys.check_chunk` has it
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,3 +75,42 @@ class ScriptedContact:
 
 def contacts_at(tracks: Sequence[ScriptedContact], t: float) -> tuple[Contact, ...]:
     return tuple(track.at(t) for track in tracks)
+
+
+CONTACT_KEYS = ("id", "x_m", "y_m", "course_deg", "speed_mps", "length_m", "beam_m", "manoeuvres")
+
+
+def read_tracks(reader: TomlReader, data: Mapping[str, Any], taken: frozenset[str] = frozenset()
+                ) -> tuple[ScriptedContact, ...]:
+    """[[contacts]] of a scenario file: each `id`, where it is at t = 0 (`x_m` North, `y_m` East),
+    its `course_deg` and `speed_mps`, its `length_m` and `beam_m` if not a dinghy's, and
+    `manoeuvres = [{at_s, course_deg, speed_mps}, ...]`. An id may not be one of `taken` (the
+    formation's own)."""
+    out: dict[str, ScriptedContact] = {}
+    for k, table in enumerate(reader.tables(data, "contacts")):
+        with reader.gather():  # each on its own: every bad one is named
+            where = f"contacts[{k}]."
+            reader.only(table, CONTACT_KEYS, where)
+            cid = reader.string(table, "id", where)
+            if not KEY_CHUNK.fullmatch(cid):
+                raise reader.fail(f"{where}id", f"is {cid!r}: a contact's id is part of its key, so use letters, "
+                                                f"digits, '_', '-', '.'.")
+            if cid in taken or cid in out:
+                raise reader.fail(f"{where}id", f"names {cid!r}, which is "
+                                                f"{'a node of the formation' if cid in taken else 'taken already'}.")
+            moves = []
+            for j, move in enumerate(reader.tables(table, "manoeuvres", where)):
+                at = f"{where}manoeuvres[{j}]."
+                reader.only(move, ("at_s", "course_deg", "speed_mps"), at)
+                course = reader.number(move, "course_deg", at, at_least=-360.0, below=720.0) \
+                    if "course_deg" in move else None
+                speed = reader.number(move, "speed_mps", at, at_least=0.0, below=50.0) if "speed_mps" in move else None
+                moves.append(Manoeuvre(reader.number(move, "at_s", at, at_least=0.0, below=1e6), course, speed))
+            out[cid] = ScriptedContact(
+                cid, reader.number(table, "x_m", where, at_least=-1e6, below=1e6),
+                reader.number(table, "y_m", where, at_least=-1e6, below=1e6),
+                reader.number(table, "course_deg", where, at_least=-360.0, below=720.0),
+                reader.number(table, "speed_mps", where, at_least=0.0, below=50.0), tuple(moves),
+                reader.number(table, "length_m", where, DEFAULT_LENGTH_M, at_least=0.1, below=500.0),
+                reader.number(table, "beam_m", where, DEFAULT_BEAM_M, at_least=0.1, below=100.0))
+    return tuple(out.values())

@@ -2,7 +2,7 @@
 formation's local frame.
 
 A contact is a craft that is not in the formation file: a kayak, a ferry, the crew's launch. Each
-has an identity (`ais:MMSI`), a position in local metres (North, East about the formation's
+has an identity (`ais-MMSI`), a position in local metres (North, East about the formation's
 origin, WGS84 through pymap3d), course and speed over ground, and where it is known its size (the
 antenna's distances to bow, stern, port and starboard: a length and a beam) and name.
 
@@ -51,7 +51,7 @@ class Contact:
     speed_mps: float
     lat_deg: float
     lon_deg: float
-    source: str = "ais-A"  # "ais-A", "ais-B"
+    source: str = "ais-A"  # "ais-A", "ais-B"; "scripted" (a scenario's), "operator" (`swarm contact add`)
     length_m: float | None = None
     beam_m: float | None = None
     name: str = ""
@@ -65,6 +65,14 @@ class Contact:
 
     def stale(self, now: float) -> bool:
         return now - self.t > MISSED_REPORTS * self.interval_s()
+
+    def carried(self, now: float) -> Contact:
+        """The contact carried on from its report at its course and speed to `now`."""
+        age = now - self.t
+        if age == 0.0:
+            return self
+        return replace(self, t=now, x=self.x + self.speed_mps * math.cos(self.course_rad) * age,
+                       y=self.y + self.speed_mps * math.sin(self.course_rad) * age)
 
 
 class AisContacts:
@@ -123,7 +131,7 @@ class AisContacts:
         if kind not in POSITION_TYPES:
             if kind not in STATIC_TYPES:
                 raise ValueError(f"message type {kind} carries no position or size")
-            known = self.contacts.get(f"ais:{mmsi}")
+            known = self.contacts.get(f"ais-{mmsi}")
             if known is None:
                 return None
             self.contacts[known.id] = replace(known, **_sizes(self._static[mmsi]))
@@ -136,7 +144,7 @@ class AisContacts:
         north, east, _ = pymap3d.geodetic2ned(lat, lon, self.origin[2], *self.origin, ell=WGS84)
         kind_class = POSITION_TYPES[kind]
         at_rest = kind_class == "A" and int(m.get("status") or 0) in AT_REST  # class B reports no status
-        contact = Contact(f"ais:{mmsi}", now, float(north), float(east), math.radians(course), speed * KNOT_MPS,
+        contact = Contact(f"ais-{mmsi}", now, float(north), float(east), math.radians(course), speed * KNOT_MPS,
                           lat, lon, f"ais-{kind_class}", at_rest=at_rest, **_sizes(self._static.get(mmsi, {})))
         self.contacts[contact.id] = contact
         return contact

@@ -27,6 +27,8 @@ from formation_config.instant import body_state
 from formation_config.model import Formation
 from formation_config.references import leader_reference, to_numbers
 from swarm.core.commands import refusal
+from swarm.core.contact_tracks import ScriptedContact
+from swarm.core.fleet_watch import FleetWatch, leader_state
 from swarm.core.plan_time import plan_time_of
 from swarm.core.realtime import paced
 from swarm.runtime.session import Declared, direct, state_publisher, wait_for_tokens
@@ -64,14 +66,17 @@ class LeaderNode:
     held: bool = False
     wall: Callable[[], float] = time.time
     join_wait_s: float = 0.0  # > 0, with no epoch given: first listen this long for the fleet's plan time
+    contacts: tuple[ScriptedContact, ...] = ()  # a scenario's scripted craft (a simulation's leader)
+    colregs: bool = True  # False: the leader flies its plan whatever craft are about
 
     @classmethod
     def started(cls, session: zenoh.Session, formation: Formation, leader_id: str, epoch_wall: float | None,
-                held: bool) -> LeaderNode:
+                held: bool, contacts: tuple[ScriptedContact, ...] = (), colregs: bool = True) -> LeaderNode:
         """The leader as `swarm leader run` starts it: with no epoch and not held, it first listens
         `JOIN_WAIT_S` for the fleet's plan time (the module docstring)."""
         join = JOIN_WAIT_S if epoch_wall is None and not held else 0.0
-        return cls(session, formation, leader_id, epoch_wall, held, join_wait_s=join)
+        return cls(session, formation, leader_id, epoch_wall, held, join_wait_s=join, contacts=contacts,
+                   colregs=colregs)
 
     def __post_init__(self) -> None:
         matches = [x for x in self.formation.leaders if x.id == self.leader_id]
@@ -90,6 +95,9 @@ class LeaderNode:
         self.held_t = 0.0  # the trajectory time [s] where the leader holds while epoch_wall is None
         self.joined: tuple[str, float] | None = None  # (the leader it took the plan time from, its plan time)
         self._lock = threading.Lock()
+        self.watch = FleetWatch(self.formation, self.contacts, self.colregs, heard=True)  # other craft
+        self._lockstep = False
+        self._shifted: tuple[float, tuple[HullState, BodyAcceleration, tuple[float, ...]] | None] | None = None
 
     def start(self, lockstep: bool = False) -> None:
         """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
@@ -98,6 +106,9 @@ class LeaderNode:
             self._join_plan_time()
         self._clock_latest = -1
         self._clock_event = threading.Event()
+        self._lockstep = lockstep
+        if not lockstep:  # in lockstep a scenario's scripted craft are the only ones, as in-process
+            self._declared.add(self.session.declare_subscriber(keys.all_contacts(f), self._on_contact))
         if lockstep:
             self._declared.add(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
         self._pub = state_publisher(self.session, keys.state(f, me), lockstep)
@@ -136,6 +147,14 @@ class LeaderNode:
                 self.epoch_wall = msg.t - tau
             self.joined = (msg.id, tau)
 
+    def _on_contact(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "O")
+        except codec.WireError:
+            return  # another craft's report that cannot be read: counted nowhere, never fatal
+        assert isinstance(msg, codec.ContactReport)
+        self.watch.book.offer(msg)
+
     def _on_command(self, query: zenoh.Query) -> None:
         try:
             msg = codec.decode(query.payload.to_bytes() if query.payload is not None else b"", "C")
@@ -173,6 +192,9 @@ class LeaderNode:
         self._seq = self._seq + 1 if seq is None else seq
         hull, accel = body_state(self.trajectory, t)
         ref = to_numbers(leader_reference(self.leader, t))
+        shifted = self._fleet_shift(t) if moving else None
+        if shifted is not None:
+            hull, accel, ref = shifted
         if not moving:
             hull = HullState(hull.x, hull.y, hull.theta, 0.0, 0.0, 0.0)
             accel = BodyAcceleration(0.0, 0.0, 0.0)
@@ -180,6 +202,15 @@ class LeaderNode:
         return codec.VesselState(self.leader_id, self._seq, self.wall(), hull, accel,
                                  (Mode.FORMATION if moving else Mode.IDLE).value, codec.FLAG_VIRTUAL, ref,
                                  self.session_epoch)
+
+    def _fleet_shift(self, t: float) -> tuple[HullState, BodyAcceleration, tuple[float, ...]] | None:
+        """The state and reference under the fleet's shift while it gives way to a craft
+        (`swarm.core.fleet_watch`), once per plan time: None, the plan's own, while there is none."""
+        if self._shifted is not None and t <= self._shifted[0]:
+            return self._shifted[1]
+        got = leader_state(self.watch, self.leader_id, t, None if self._lockstep else self.wall())
+        self._shifted = (t, got)
+        return got
 
     def plan_time(self) -> float:
         """Where the leader is on its path [s]: where it holds, or where it is moving now."""

@@ -88,6 +88,7 @@ class FleetOptions:
     hardware: Mapping[str, str] = field(default_factory=dict)  # vessel id -> its hardware file (--io field)
     hardware_io: str = "field"  # how the vessels of `hardware` reach their boat: field or mavlink
     vessel_trailing: Mapping[str, tuple[str, ...]] = field(default_factory=dict)  # vessel id -> more options
+    leader_trailing: tuple[str, ...] = ()  # more options of every leader (a scenario's craft: --contacts FILE)
     router_listen: tuple[str, ...] = ()  # endpoints the router listens on besides `reach`'s
     router_env: Mapping[str, str] = field(default_factory=dict)
 
@@ -119,8 +120,8 @@ def leader_spec(options: FleetOptions, leader_id: str) -> ProcessSpec:
     clock = ("--clock", options.clock) if options.clock is not None else ()
     epoch = ("--epoch", repr(options.epoch)) if options.epoch is not None else ()
     return ProcessSpec("leader", leader_id, (*SWARM, "leader", "run"),
-                       ("--formation", options.formation_path, "--id", leader_id, *clock, *epoch),
-                       options.reach.of(leader_id))
+                       ("--formation", options.formation_path, "--id", leader_id, *clock, *epoch,
+                        *options.leader_trailing), options.reach.of(leader_id))
 
 
 def vessel_spec(options: FleetOptions, vessel_id: str) -> ProcessSpec:

@@ -41,6 +41,7 @@ from swarm.wire.messages import Advisory as Advisory
 from swarm.wire.messages import Alert as Alert
 from swarm.wire.messages import Clock as Clock
 from swarm.wire.messages import CommandMessage as CommandMessage
+from swarm.wire.messages import ContactReport as ContactReport
 from swarm.wire.messages import FormationMessage as FormationMessage
 from swarm.wire.messages import Message as Message
 from swarm.wire.messages import Nav as Nav

@@ -11,6 +11,7 @@
     swarm/<fleet>/formation               the validated formation (put and queryable)
     swarm/<fleet>/status                  the supervisor's status (queryable; an addition)
     swarm/<fleet>/traffic                 the supervisor's traffic advisories (swarm.core.traffic)
+    swarm/<fleet>/contact/<id>            other craft (ContactReport): AIS, the operator, a scenario's
     swarm/<fleet>/sim/clock               lockstep ticks
     swarm/<fleet>/sim/<id>/nav            simulated navigation, world -> vessel
     swarm/<fleet>/sim/<id>/act            simulated servo card, vessel -> world
@@ -82,6 +83,14 @@ def formation_apply(fleet: str) -> str:
 
 def traffic(fleet: str) -> str:
     return f"{fleet_root(fleet)}/traffic"
+
+
+def contact(fleet: str, contact_id: str) -> str:
+    return f"{fleet_root(fleet)}/contact/{check_chunk(contact_id, 'contact id')}"
+
+
+def all_contacts(fleet: str) -> str:
+    return f"{fleet_root(fleet)}/contact/*"
 
 
 def status(fleet: str) -> str:

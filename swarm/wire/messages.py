@@ -338,9 +338,39 @@ class Traffic:
 TRAFFIC_WIRE = message("Y", Traffic, tick=Count(optional=True), t=TIME, advisories=Rows(ADVISORY_ROW, MAX_TRUTH_HULLS))
 
 
+CONTACT_SOURCES = ("ais-A", "ais-B", "scripted", "operator")
+
+
+@quick_init
+@dataclass(frozen=True, slots=True)
+class ContactReport:
+    """Another craft (`swarm.core.contacts.Contact`) as last reported at t (the reporter's clock
+    [s]; in a simulation the run's time): position [m, NED], course over ground [rad, from North]
+    and speed [m/s], its length and beam [m] (NaN where unknown), where the report comes from and a
+    name. `cleared`: the operator says the craft is gone (every boat forgets it)."""
+
+    id: str
+    t: float
+    x: float
+    y: float
+    course_rad: float
+    speed_mps: float
+    length_m: float = math.nan
+    beam_m: float = math.nan
+    source: str = "operator"
+    name: str = ""
+    cleared: bool = False
+
+
+SIZE = Number(1e4, nan=True)
+CONTACT_WIRE = message("O", ContactReport, id=ID, t=TIME, x=Number(POSITION_LIMIT_M), y=Number(POSITION_LIMIT_M),
+                       course_rad=Number(1e4), speed_mps=Number(SPEED_LIMIT_MPS), length_m=SIZE, beam_m=SIZE,
+                       source=Choice(frozenset(CONTACT_SOURCES)), name=Text(64), cleared=Flag())
+
+
 Message = (VesselState | Telemetry | Alert | FormationMessage | CommandMessage | Ack | Nav | Act | Clock
-           | WorldTruth | Traffic)
+           | WorldTruth | Traffic | ContactReport)
 
 # Every message's layout, in the order of the docs' table.
 LAYOUTS: tuple[Layout, ...] = (STATE_WIRE, TELEMETRY_WIRE, ALERT_WIRE, FORMATION_WIRE, COMMAND_WIRE, ACK_WIRE,
-                               NAV_WIRE, ACT_WIRE, CLOCK_WIRE, TRUTH_WIRE, TRAFFIC_WIRE)
+                               NAV_WIRE, ACT_WIRE, CLOCK_WIRE, TRUTH_WIRE, TRAFFIC_WIRE, CONTACT_WIRE)

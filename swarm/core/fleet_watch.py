@@ -1,0 +1,136 @@
+"""The fleet's watch for other craft, where the virtual leaders are computed: the contacts at t, and
+the shift from the plan that giving way to them asks for.
+
+Both engines and every virtual leader process use one `FleetWatch`. Each tick `shift` takes the
+contacts (a scenario's scripted tracks at t, `swarm.core.contact_tracks`, and the reports heard
+on the fleet's contact keys, `ContactBook`, carried on to now) and gives the fleet's shift
+(`swarm.core.fleet_pilot`, judged on the hulls' control points in the steady formation of the tick
+before, which `saw` keeps). `leader_state` is a virtual leader's state and reference under it.
+With no contact ever, or with the rule off, the shift is none and everything is the plan's, to the
+bit; in lockstep the scripted contacts are the only ones, so a leader process and the in-process
+engine shift alike.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections.abc import Mapping
+from functools import partial
+
+import numpy as np
+
+from formation_config.instant import Sample, sample_at
+from formation_config.model import Formation
+from formation_config.references import formation_references, kinematics, to_numbers
+from swarm.core.contact_tracks import ScriptedContact, contacts_at
+from swarm.core.contacts import Contact
+from swarm.core.fleet_pilot import NO_SHIFT, FleetPilot, Shift, body_of, moved_by
+from swarm.wire.messages import ContactReport
+from vessel.model.dynamics import BodyAcceleration, HullState
+
+OPERATOR_SOURCE = "operator"
+
+
+def plan_velocity(samples: Mapping[str, Sample]) -> tuple[float, float]:
+    """The plan's velocity [m/s] (North, East): its virtual leaders' mean."""
+    n = max(1, len(samples))
+    return sum(s.x_dot for s in samples.values()) / n, sum(s.y_dot for s in samples.values()) / n
+
+
+class ContactBook:
+    """The contacts heard on the fleet's contact keys, the newest report of each, until it ages out
+    (`swarm.core.contacts.Contact.stale`; the operator's are kept until cleared) or is cleared."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._by_id: dict[str, Contact] = {}
+
+    def offer(self, report: ContactReport) -> None:
+        with self._lock:
+            if report.cleared:
+                self._by_id.pop(report.id, None)
+                return
+            known = self._by_id.get(report.id)
+            if known is not None and known.t > report.t:
+                return  # an older report come late
+            self._by_id[report.id] = Contact(
+                report.id, report.t, report.x, report.y, report.course_rad, report.speed_mps, math.nan, math.nan,
+                report.source, None if math.isnan(report.length_m) else report.length_m,
+                None if math.isnan(report.beam_m) else report.beam_m, report.name)
+
+    def fresh(self, now: float) -> list[Contact]:
+        """Every contact not aged out at `now`, carried on at its course and speed to `now`."""
+        with self._lock:
+            self._by_id = {k: c for k, c in self._by_id.items() if c.source == OPERATOR_SOURCE or not c.stale(now)}
+            return [c.carried(now) for c in self._by_id.values()]
+
+
+class FleetWatch:
+    def __init__(self, formation: Formation, tracks: tuple[ScriptedContact, ...] = (), colregs: bool = True,
+                 heard: bool = False) -> None:
+        """`tracks`: scripted contacts; `heard`: reports on the contact keys count too (a leader
+        process). With neither, or with `colregs` off, no pilot: the plan itself."""
+        self.formation = formation
+        self.tracks = tracks
+        self.book = ContactBook()
+        self.pilot = FleetPilot(formation) if colregs and (tracks or heard) else None
+        self.rows: dict[str, list[tuple[float, float, float]]] = {c.id: [] for c in tracks}
+        self.points: tuple[tuple[float, float], ...] = ()
+        self.d_m: tuple[float, ...] = ()
+        self._engaged = bool(tracks)  # a leader process looks at the fleet only once it has heard of a contact
+
+    def contacts(self, t: float, now_wall: float | None = None) -> tuple[Contact, ...]:
+        """The contacts at t of the run: the scripted ones, and (`now_wall` given) those heard."""
+        scripted = contacts_at(self.tracks, t)
+        heard = () if now_wall is None else tuple(c for c in self.book.fresh(now_wall)
+                                                   if c.id not in {s.id for s in scripted})
+        for c in scripted:
+            self.rows[c.id].append((t, c.x, c.y))
+        return scripted + heard
+
+    def shift(self, t: float, samples: Mapping[str, Sample], contacts: tuple[Contact, ...]) -> Shift:
+        if self.pilot is None:
+            return NO_SHIFT
+        if not self._engaged:
+            if not contacts:
+                return NO_SHIFT
+            self._engaged = True  # the fleet's places of the tick before, as the engine has them
+            period = 1.0 / self.formation.rate_hz
+            self.saw(self.formation, formation_references(self.formation, t - period)[1])
+        return self.pilot.step(t, self.points, self.d_m, plan_velocity(samples), contacts)
+
+    def saw(self, formation: Formation, slots: Mapping[str, tuple[float, float]]) -> None:
+        """The hulls' control points in the tick's steady formation: what the next decision judges."""
+        here = [v for v in formation.vessels if v.id in slots]
+        self.points = tuple(slots[v.id] for v in here)
+        self.d_m = tuple(v.settings.d_m for v in here)
+
+    def series(self) -> dict[str, dict[str, np.ndarray]]:
+        out = {}
+        for cid, rows in self.rows.items():
+            table = np.asarray(rows, dtype=float).reshape(len(rows), 3)
+            out[cid] = {"t": table[:, 0].copy(), "x": table[:, 1].copy(), "y": table[:, 2].copy()}
+        return out
+
+    def encounters(self) -> list[dict[str, object]]:
+        return [] if self.pilot is None else [e.row() for e in self.pilot.encounters]
+
+
+def leader_state(watch: FleetWatch, leader_id: str, t: float, now_wall: float | None
+                 ) -> tuple[HullState, BodyAcceleration, tuple[float, ...]] | None:
+    """A virtual leader's state, body accelerations and reference at t under the fleet's shift;
+    None while there is none (the plan's own then)."""
+    f = watch.formation
+    contacts = watch.contacts(t, now_wall)
+    samples = {x.id: sample_at(x.trajectory, t) for x in f.leaders}
+    shift = watch.shift(t, samples, contacts)
+    if watch.pilot is None or not watch._engaged:
+        return None
+    moved = None if shift.zero else partial(moved_by, shift=shift)
+    refs, slots = formation_references(f, t, samples, None, moved)
+    watch.saw(f, slots)
+    if moved is None:
+        return None
+    ref = refs[leader_id]
+    return (*body_of(kinematics(ref)), to_numbers(ref))
