@@ -72,7 +72,7 @@ def test_rules_follow_the_graph():
                for m in r["messages"]}
     assert ingress[("operator", "query")][0] == keys.all_cmds(fleet)
     assert not any(keys.all_cmds(fleet) in k for (who, m), k in ingress.items() if who != "operator")
-    assert ("view", "put") not in ingress and ("operator", "put") not in ingress
+    assert ("view", "put") not in ingress and ingress[("operator", "put")] == [keys.all_contacts(fleet)]  # craft only
     assert [p["subjects"] for p in acl["policies"]] == [["F2/cert"], ["operator/cert"], ["view/cert"]]
 
 

@@ -1,5 +1,6 @@
 """The bytes on the wire, held still: a sample of every message encodes to the very bytes wire version
-9 has always written (stored below as hex), and decoding those bytes gives the message back."""
+9 has always written (stored below as hex; `ContactReport`, tag O, joined version 9 later, its bytes
+held from then on), and decoding those bytes gives the message back."""
 
 from __future__ import annotations
 
@@ -41,6 +42,9 @@ def samples() -> dict[str, codec.Message]:
                                   (codec.Act("F1", 7, 0.0, 0.0), codec.Act("F2", 7, 29.5, 0.09)), (act,)),
         "traffic": codec.Traffic(None, 5.0, (codec.Advisory("F1", "F2", 4.9, hull, 3.5, 12.0, 17, 1.5, False),)),
         "traffic_tick": codec.Traffic(8, 0.4, ()),
+        "contact": codec.ContactReport("ais-211000001", 1766000000.5, 120.5, -40.25, 3.0, 1.5, 4.5, 1.8, "ais-A",
+                                       "ferry"),
+        "contact_cleared": codec.ContactReport("kayak", 12.0, 1.0, 2.0, 0.0, 0.0, cleared=True),
     }
 
 
@@ -129,6 +133,14 @@ EXPECTED = {
         "4028000000000000cb3ff8000000000000c2"
     ),
     "traffic_tick": "95a1590908cb3fd999999999999a90",
+    "contact": (
+        "9da14f09ad6169732d323131303030303031cb41da50c160200000cb405e200000000000cbc044200000000000cb4008000000"
+        "000000cb3ff8000000000000cb4012000000000000cb3ffccccccccccccda56169732d41a56665727279c2"
+    ),
+    "contact_cleared": (
+        "9da14f09a56b6179616bcb4028000000000000cb3ff0000000000000cb4000000000000000cb0000000000000000cb00000000"
+        "00000000cb7ff8000000000000cb7ff8000000000000a86f70657261746f72a0c3"
+    ),
 }
 # Samples whose numbers were given as ints: decoding gives floats, equal but written otherwise.
 GIVEN_AS_INTS = {"state_plain"}

@@ -85,6 +85,6 @@ def test_every_refusal_names_its_field(layout):
 
 
 def test_each_message_type_has_one_layout_and_tag():
-    assert len({layout.tag for layout in LAYOUTS}) == len({layout.cls for layout in LAYOUTS}) == len(LAYOUTS) == 11
+    assert len({layout.tag for layout in LAYOUTS}) == len({layout.cls for layout in LAYOUTS}) == len(LAYOUTS) == 12
     for layout in LAYOUTS:
         assert "def quick(items)" in layout.quick_source and "def items(msg)" in layout.items_source

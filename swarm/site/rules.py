@@ -5,11 +5,11 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
 | vessel     | its state, telemetry, alert           | leaders' states, formation, traffic, telemetry | its cmd |
-| leader     | its state, telemetry, alert           | the formation                 | its cmd          |
+| leader     | its state, telemetry, alert           | the formation, contacts       | its cmd          |
 | supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status, cmd |
-| recorder, view | nothing                           | every vessel key, formation, traffic | nothing   |
-| operator   | nothing (it queries cmd and apply)    | every vessel key, formation, traffic | nothing   |
-| world      | nav, clock, truth, alerts, traffic (simulation only; it queries apply) | acts, telemetry | nothing |
+| recorder, view | nothing                           | every vessel key, formation, traffic, contacts | nothing |
+| operator   | contacts (queries cmd and apply)      | every vessel key, formation, traffic, contacts | nothing |
+| world      | nav, clock, truth, alerts, traffic, contacts (simulation; queries apply) | acts, telemetry | nothing |
 | router     | relays every key of the fleet                                                           |
 
 A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
@@ -70,7 +70,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
     """The grants of `node_id` (of `kind`) in `formation`."""
     f = formation.fleet
     token, watch = (keys.alive(f, node_id),), (keys.all_alive(f),)
-    observer = (keys.all_vessel_keys(f), keys.formation(f), keys.traffic(f))
+    observer = (keys.all_vessel_keys(f), keys.formation(f), keys.traffic(f), keys.all_contacts(f))
     if kind == VESSEL:
         leaders = possible_leaders(formation, node_id)
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
@@ -82,7 +82,8 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == LEADER:
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
-        return Grants(put=own, subscribe=(keys.formation(f), *((keys.sim_clock(f),) if simulation else ())),
+        return Grants(put=own, subscribe=(keys.formation(f), keys.all_contacts(f),
+                                          *((keys.sim_clock(f),) if simulation else ())),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == SUPERVISOR:
         truth = (keys.world_truth(f),) if simulation else ()  # a lockstep supervisor's vessel states
@@ -95,12 +96,13 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         return Grants(subscribe=(*observer, *clock), query=(keys.formation(f), keys.status(f)), token=token,
                       watch=watch)
     if kind == OPERATOR:
-        return Grants(subscribe=observer, query=(keys.all_cmds(f), keys.formation(f), keys.formation_apply(f),
-                                                 keys.status(f)),
+        return Grants(put=(keys.all_contacts(f),), subscribe=observer,
+                      query=(keys.all_cmds(f), keys.formation(f), keys.formation_apply(f), keys.status(f)),
                       token=token, watch=watch)
     if kind == WORLD:
         return Grants(put=(*(keys.sim_nav(f, v.id) for v in formation.vessels), keys.sim_clock(f), keys.world_truth(f),
-                           keys.alert(f, node_id), keys.traffic(f)),  # a lockstep world gives the advisories
+                           keys.alert(f, node_id), keys.traffic(f),  # a lockstep world gives the advisories
+                           keys.all_contacts(f)),  # ... and a scenario's craft
                       subscribe=(keys.all_sim_act(f), keys.all_telemetry(f)), query=(keys.formation_apply(f),),
                       token=token, watch=watch)
     if kind == ROUTER:
