@@ -4,9 +4,10 @@ Each encounter puts one scripted contact (`swarm.core.contact_tracks`) on a coll
 a point of the formation: the contact comes from a relative bearing (8 round the compass, 0 dead
 ahead, clockwise) at a closing speed (the speed along the line of sight, relative to the fleet:
 0.5, 1 and 2 m/s by default), aimed at one of four points of the formation (its centre, half its
-length ahead of it and astern, half its breadth to starboard). It is `RANGE_M` from the formation's
-centre at `FORMED_S`, once the boats are in formation, and meets its aim `RANGE_M / closing` later;
-the run goes on `AFTER_S` past that. Closing speeds, not speeds over the ground: at 0.5 m/s over
+length ahead of it and astern, half its breadth to starboard). It meets its aim `RANGE_M / closing`
+after `FORMED_S`, when the boats are in formation, or later, so that it first comes within the
+rule's horizon (`RISK_HORIZON_S` ahead) no earlier than `FIRST_SEEN_S` after that; the run goes on
+`AFTER_S` past the meeting. Closing speeds, not speeds over the ground: at 0.5 m/s over
 the ground a craft cannot close a fleet making 0.5 m/s from abaft the beam, and most of the grid
 would meet nothing; each row gives the contact's speed over the ground too.
 
@@ -35,11 +36,12 @@ from formation_config.references import formation_references
 from sim_harness.engine import RunResult, RunSettings, leader_samples, run
 from swarm.core.contact_tracks import ScriptedContact
 from swarm.core.fleet_watch import plan_velocity
-from swarm.core.rules_of_road import situation
+from swarm.core.rules_of_road import RISK_HORIZON_S, situation
 from vessel.errors import InputError
 
-RANGE_M = 100.0  # the contact's distance from the formation's centre at FORMED_S [m]
+RANGE_M = 100.0  # the contact's distance from the formation's centre at FORMED_S, at the least [m]
 FORMED_S = 30.0  # the boats are in formation by then [s]
+FIRST_SEEN_S = 10.0  # ... and the contact comes inside the rule's horizon this much later, at the earliest [s]
 AFTER_S = 160.0  # the run goes on this long after the contact meets its aim [s]
 AIMS = ("centre", "ahead", "astern", "starboard")
 HOLD_COURSE_DEG = 5.0
@@ -94,7 +96,7 @@ def _fleet_at(formation: Formation, t: float) -> tuple[np.ndarray, np.ndarray, l
 
 def contact_for(formation: Formation, case: Case) -> tuple[ScriptedContact, float]:
     """The contact of a case and when it meets its aim [s] (the module docstring)."""
-    meets = FORMED_S + RANGE_M / case.closing_mps
+    meets = FORMED_S + max(RANGE_M / case.closing_mps, RISK_HORIZON_S + FIRST_SEEN_S)
     centre, velocity, points = _fleet_at(formation, meets)
     speed = float(np.hypot(*velocity))
     if speed < 1e-6:
@@ -175,19 +177,23 @@ def _compliance(result: RunResult, job: EncounterJob, separation: float) -> dict
     t = next(iter(series.values()))["t"]
     acted, detected = enc["acted_s"], float(enc["detected_s"])  # type: ignore[arg-type]
     tracks = {vid: _course_speed(s) for vid, s in series.items()}
-    if enc["role"] == "give-way" and acted is not None:
-        # the fleet's first clear change of course after acting (its boats' mean), to starboard
-        k0 = int(np.searchsorted(t, float(acted)))  # type: ignore[arg-type]
-        mean = _wrap(np.mean([_wrap(c - c[k0]) for c, _ in tracks.values()], axis=0))[k0:]
-        moved = np.nonzero(np.abs(mean) > math.radians(HOLD_COURSE_DEG))[0]
-        out["turned_starboard"] = bool(len(moved) and mean[moved[0]] > 0.0)
+    if enc["role"] == "give-way" and acted is not None and enc["passed_s"] is not None:
+        # the boats' mean course against the plan's between acting and the contact's passing: its
+        # greatest departure is to starboard
+        plan = np.array([math.atan2(*plan_velocity(leader_samples(job.formation, float(x)))[::-1]) for x in t])
+        mean = _wrap(np.mean([_wrap(c - plan) for c, _ in tracks.values()], axis=0))
+        window = (t >= max(float(acted), FORMED_S)) & (t <= float(enc["passed_s"]))  # type: ignore[arg-type]
+        if window.any():
+            k = int(np.argmax(np.abs(mean[window])))
+            out["turned_starboard"] = bool(mean[window][k] > math.radians(HOLD_COURSE_DEG))
     if enc["role"] == "stand-on":
-        k0 = int(np.searchsorted(t, detected))
+        k0 = int(np.searchsorted(t, max(detected, FORMED_S)))
         end = float(acted) if acted is not None else float(enc["passed_s"] or t[-1])  # type: ignore[arg-type]
         k1 = int(np.searchsorted(t, end))
-        held = all(np.all(np.abs(_wrap(c[k0:k1] - c[k0])) <= math.radians(HOLD_COURSE_DEG))
-                   and np.all(np.abs(v[k0:k1] - v[k0]) <= HOLD_SPEED_MPS) for c, v in tracks.values())
-        out["stood_on"] = bool(held)
+        if k1 > k0:
+            held = all(np.all(np.abs(_wrap(c[k0:k1] - c[k0])) <= math.radians(HOLD_COURSE_DEG))
+                       and np.all(np.abs(v[k0:k1] - v[k0]) <= HOLD_SPEED_MPS) for c, v in tracks.values())
+            out["stood_on"] = bool(held)
     passed = enc["passed_s"]
     if passed is not None:
         worst = np.nanmax(np.vstack([s["error"] for s in series.values()]), axis=0)

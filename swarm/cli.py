@@ -20,7 +20,7 @@ from importlib.metadata import entry_points
 from typing import Any, NoReturn
 
 from formation_config import commands as formation_commands
-from swarm.commands import analyze, apply, gcs, hw, identify, nodes, operator, site, view
+from swarm.commands import analyze, apply, contact, gcs, hw, identify, nodes, operator, site, view
 from vessel.errors import SwarmError
 
 ENTRY_POINT_GROUP = "usv_swarm.commands"
@@ -91,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     apply.register(formation_commands.register(sub))
     nodes.register(sub)
     operator.register(sub)
+    contact.register(sub)
     hw.register(sub)
     identify.register(sub)
     site.register(sub)
