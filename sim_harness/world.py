@@ -50,11 +50,12 @@ from sim_harness.metrics import run_metrics
 from sim_harness.scenarios import Scenario
 from sim_harness.world_bus import WORLD_ID, WorldBus
 from sim_harness.world_events import WorldEvents
+from swarm.core.contact_tracks import contacts_at
 from swarm.core.fleet_watch import FleetWatch
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
 from swarm.roles.leader import CLOCK_EVERY_TICKS
-from swarm.wire import codec
+from swarm.wire import codec, keys
 from vessel.control.modes import Mode
 from vessel.errors import SwarmError
 from vessel.model.dynamics import BodyAcceleration, HullState
@@ -175,6 +176,14 @@ class WorldProcess(WorldEvents, ABC):
                           rec.outputs, rec.desired, rec.s, rec.k, bool(flags & codec.FLAG_SLIDING),
                           bool(flags & codec.FLAG_DET_LOW), truth, snap, slots)
 
+    def tell_contacts(self, t: float) -> None:
+        """The scenario's scripted craft at t on the fleet's contact keys, for the live view and the
+        recording (the leaders know them from the scenario itself)."""
+        for c in contacts_at(self.watch.tracks, t):
+            report = codec.ContactReport(c.id, t, c.x, c.y, c.course_rad, c.speed_mps, c.length_m or math.nan,
+                                         c.beam_m or math.nan, "scripted")
+            self.session.put(keys.contact(self.fleet, c.id), codec.encode(report))
+
     def _announce(self, code: str) -> None:
         """The run's start (with the ticks it will run) and end, as alerts of the world: a recording
         then tells a run that ended from one that was cut."""
@@ -252,6 +261,8 @@ class LockstepWorld(WorldProcess):
                 self.bus.nav[vid].put(codec.encode(codec.Nav(vid, k, t, m.state, m.accel)))
             if k % CLOCK_EVERY_TICKS == 0:
                 self.bus.clock.put(codec.encode(codec.Clock(k, t)))
+            if k % round(f.rate_hz) == 0:
+                self.tell_contacts(t)
             # While the vessels compute tick k: finish the records of tick k-1 and take tick k's
             # truth and snapshot (the hulls do not move before every act of k is in), so that once the
             # acts are in only the integration stands between them and the next navigation.

@@ -90,6 +90,7 @@ class RealtimeWorld(WorldProcess):
         world = self.world
         nan2 = (math.nan, math.nan)
         refs, slots, virtual, _ = planned(self.watch, f, t)
+        self.tell_contacts(t)
         truth = world.truth(virtual, refs)
         for vid in self.vessels:
             act = self._latest_act.get(vid)

@@ -182,8 +182,10 @@ class FleetPilot:
         self._turn, self._speed = Course(0.0), Course(1.0)  # on the run's clock
         self._x = self._y = 0.0
         self._ticks = 0
+        self._t = 0.0
         self._moved = False
         self._returning: tuple[float, float, float] | None = None  # towards the track: direction, speed [m/s]
+        self.events: list[tuple[float, str, str, str]] = []  # (t, level, code, text): what a crew is told
         self.pivot = pivot_of(self.formation)
 
     @property
@@ -195,6 +197,7 @@ class FleetPilot:
         """The shift for the tick at t, the fleet's hulls' control points at `points` [m] (each hull's
         CG `d_m` behind its point) and the plan moving at `plan_velocity`; then the shift moves on
         to the next tick."""
+        self._t = t
         if self._ticks % self.every == 0:
             n = max(1, len(points))
             centre = (sum(p[0] for p in points) / n, sum(p[1] for p in points) / n)
@@ -213,9 +216,12 @@ class FleetPilot:
                     enc = Encounter(c.id, situation(fleet.centre, fleet.plan_velocity, c), t)
                     self._open[c.id] = enc
                     self.encounters.append(enc)
+                    role = "the fleet gives way" if enc.situation.gives_way else "the fleet stands on"
+                    self.events.append((t, "warning", "colregs.encounter", f"{c.id}: {enc.situation.value}, {role}"))
             elif passed(fleet, c, room) or (enc.acted_t is None and not at_risk(fleet, c, room)):
                 enc.passed_t = t
                 del self._open[c.id]
+                self.events.append((t, "info", "colregs.clear", f"{c.id} is past: back to the planned track"))
         known = {c.id for c in contacts}
         for cid in [cid for cid in self._open if cid not in known]:  # aged out or cleared
             self._open.pop(cid).passed_t = t
@@ -251,6 +257,10 @@ class FleetPilot:
         self._chosen = chosen
         self._returning = None
         self._starboard_only = starboard_only
+        side = "starboard" if chosen[0] >= 0.0 else "port"
+        self.events.append((self._t, "warning", "colregs.manoeuvre",
+                            f"course {abs(math.degrees(chosen[0])):.0f} deg to {side} of the plan's, speed "
+                            f"x{chosen[1]:.2f} (least room foreseen {least:.1f} m beyond the separation)"))
         self._steer(fleet, chosen)
         for c, _ in risky:
             enc = self._open[c.id]
@@ -285,7 +295,7 @@ class FleetPilot:
 
     def _steer(self, fleet: FleetMotion, manoeuvre: Manoeuvre) -> None:
         """Come to the manoeuvre's course and speed as smoothly as the formation can turn."""
-        now = self._ticks * self.dt
+        now = self._t
         turn, speed = fleet.steered(manoeuvre, 0.0)
         self._turn = Course(turn.base, tuple((start + now, size, d) for start, size, d in turn.steps))
         self._speed = Course(speed.base, tuple((start + now, size, d) for start, size, d in speed.steps))

@@ -152,6 +152,7 @@ class Bridge:
         self.picture_errors = 0
         self.version = 0  # of the formation drawn
         self.leader_ids: set[str] = set()  # every virtual leader of every version seen
+        self.contacts: dict[str, codec.ContactReport] = {}  # other craft, the newest report of each
         if formation is not None:
             self.set_formation(formation)
 
@@ -217,6 +218,8 @@ class Bridge:
         kind = key.rsplit("/", 1)[-1]
         if kind == "truth" and isinstance(msg, codec.WorldTruth):
             return self._truth(key, msg)
+        if isinstance(msg, codec.ContactReport):
+            return self._contact(key, msg)
         if kind not in _TYPES or not isinstance(msg, _TYPES[kind]):
             return []
         if isinstance(msg, codec.FormationMessage) and (self.picture is None or msg.version > self.version):
@@ -267,6 +270,15 @@ class Bridge:
             self._run_now_s = max(self._run_now_s, t_s)
         return [Out(self._spec(key, "truth", None), truth_payload(msg), max(0, round(t_s * NS)))]
 
+    def _contact(self, key: str, msg: codec.ContactReport) -> list[Out]:
+        """Another craft's report: kept for the pictures (forgotten when cleared), on its own channel."""
+        if msg.cleared:
+            self.contacts.pop(msg.id, None)
+        else:
+            self.contacts[msg.id] = msg
+        t_ns = max(0, round((msg.t if not self.lockstep else self.now_s()) * NS))
+        return [Out(self._spec(key, "contact", msg.id), json_payload(msg), t_ns)]
+
     def _due_scenes(self, msg: codec.VesselState) -> list[Out]:
         picture = self.picture
         assert picture is not None
@@ -316,7 +328,7 @@ class Bridge:
         if t_s is None:
             t_s = tick * self.period if tick is not None else self.now_s()
         t_ns = max(0, round(t_s * NS))
-        scene = foxglove_scene.scene_update(boats, t_ns, self.picture.formation).encode()
+        scene = foxglove_scene.scene_update(boats, t_ns, self.picture.formation, tuple(self.contacts.values())).encode()
         outs = [Out(self._spec(self.view_topic("scene"), "scene"), scene, t_ns),
                 Out(self._spec(self.view_topic("tf"), "tf"), foxglove_scene.frame_transform(t_ns).encode(), t_ns)]
         origin = self.origin
@@ -333,4 +345,4 @@ class Bridge:
 
 
 _TYPES: dict[str, type] = {"state": codec.VesselState, "telemetry": codec.Telemetry, "alert": codec.Alert,
-                           "formation": codec.FormationMessage, "clock": codec.Clock}
+                           "formation": codec.FormationMessage, "clock": codec.Clock, "contact": codec.ContactReport}

@@ -6,7 +6,8 @@
   slot its relation asks for with a line from the control point to it, and lines from its leaders;
   the formation's geofence (its polygon, with the margin inside it) and fixed hazards (circles and
   polygons, labelled); and round a lost vessel's hull (one that stopped publishing) a ring of the
-  minimum separation, labelled "lost".
+  minimum separation, labelled "lost"; and each craft outside the formation (a contact: AIS, the
+  operator's, a scenario's) as a box of its size on its course, in a ring of the room kept from it.
   Everything is drawn in the frame "ned" (x north, y east, z down: the swarm's own numbers).
 - A `FrameTransform` from "map" (x east, y north, z up, as Foxglove's 3D panel shows the world)
   to "ned", so that north is up and east to the right seen from above.
@@ -17,6 +18,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import Any
 
 import pymap3d
 import shapely
@@ -62,6 +65,7 @@ LINK_COLOUR = Color(r=0.8, g=0.8, b=0.8, a=0.8)
 FENCE_COLOUR = Color(r=1.0, g=0.45, b=0.1, a=0.9)
 MARGIN_COLOUR = Color(r=1.0, g=0.45, b=0.1, a=0.4)
 HAZARD_COLOUR = Color(r=0.95, g=0.2, b=0.2, a=0.9)
+CONTACT_COLOUR = Color(r=0.85, g=0.35, b=0.95, a=0.9)
 LEVELS = {"info": LogLevel.Info, "warning": LogLevel.Warning, "error": LogLevel.Error}
 
 
@@ -122,12 +126,30 @@ def places(formation: Formation, t: Timestamp) -> list[SceneEntity]:
     return out
 
 
-def scene_update(boats: list[Boat], t_ns: int, formation: Formation | None = None) -> SceneUpdate:
+def contact_entities(contacts: Sequence[codec.ContactReport], t: Timestamp, separation: float | None) -> list[Any]:
+    """Each craft outside the formation: its hull (its length and beam, a dinghy's where unknown)
+    on its course, labelled with its name and speed, in a ring of the room the fleet keeps from it."""
+    out = []
+    for c in contacts:
+        length = c.length_m if math.isfinite(c.length_m) else 4.0
+        beam = c.beam_m if math.isfinite(c.beam_m) else 1.5
+        hull = CubePrimitive(pose=_pose(c.x, c.y, c.course_rad), size=Vector3(x=length, y=beam, z=HULL_HEIGHT_M),
+                             color=CONTACT_COLOUR)
+        lines = [] if separation is None else [_ring(_circle(c.x, c.y, separation + 1.0 + 0.5 * length),
+                                                     CONTACT_COLOUR, 0.04)]
+        text = f"{c.name or c.id} {c.speed_mps:.1f} m/s ({c.source})"
+        out.append(_entity(t, f"contact/{c.id}", cubes=[hull], lines=lines, texts=[_label(c.x, c.y + 1.0, text)]))
+    return out
+
+
+def scene_update(boats: list[Boat], t_ns: int, formation: Formation | None = None,
+                 contacts: Sequence[codec.ContactReport] = ()) -> SceneUpdate:
     """Every node of the picture as scene entities, replaced by id at each update, with the
-    formation's places where it is given."""
+    formation's places where it is given and the craft about."""
     t = timestamp(t_ns)
     entities = places(formation, t) if formation is not None else []
     separation = formation.checks.min_separation_m if formation is not None else None
+    entities += contact_entities(contacts, t, separation)
     by_id = {b.id: b for b in boats}
     for boat in boats:
         colour = _colour(boat)

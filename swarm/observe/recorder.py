@@ -173,7 +173,7 @@ class Recorder:
             wanted = (keys.all_telemetry(f), keys.all_alerts(f), keys.world_truth(f))
         else:
             wanted = (keys.all_vessel_keys(f),)
-        for key in (*wanted, keys.formation(f), keys.sim_clock(f)):
+        for key in (*wanted, keys.formation(f), keys.sim_clock(f), keys.all_contacts(f)):
             self._declared.add(self.session.declare_subscriber(key, direct(self._on_sample)))
         if self.states_from_truth:
             self._leaders_followed = set()

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -199,10 +199,13 @@ class FleetPicture:
                             control_point(s, vessel.settings.d_m), slot, vessel.follow.leaders, error, stopped))
         return out
 
-    def snapshot(self, boats: list[Boat], t: float, status: dict[str, Any] | None = None) -> dict[str, Any]:
-        """The picture for the web page (JSON)."""
+    def snapshot(self, boats: list[Boat], t: float, status: dict[str, Any] | None = None,
+                 contacts: Mapping[str, codec.ContactReport] | None = None) -> dict[str, Any]:
+        """The picture for the web page (JSON), with the craft about (`contacts`)."""
+        craft = [{"id": c.id, "name": c.name, "x": c.x, "y": c.y, "course": c.course_rad, "speed": c.speed_mps,
+                  "source": c.source} for c in (contacts or {}).values()]
         return {"fleet": self.formation.fleet, "t": round(t, 4), "clock": "lockstep" if self.lockstep else "realtime",
-                "boats": [b.as_json() for b in boats],
+                "boats": [b.as_json() for b in boats], "contacts": craft,
                 "expected": self.formation.node_ids(),
                 "alerts": [{"id": a.id, "level": a.level, "code": a.code, "text": a.text} for a in self.alerts],
                 "status": status}

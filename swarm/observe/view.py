@@ -121,7 +121,7 @@ class View:
             raise OSError(f"the web page cannot be served on {self.host}:{self.http_port}: {exc}") from exc
         threading.Thread(target=self.http.serve_forever, kwargs={"poll_interval": 0.2}, daemon=True).start()
         f = self.fleet
-        for key in (f"swarm/{f}/vessel/**", keys.formation(f), keys.sim_clock(f)):
+        for key in (f"swarm/{f}/vessel/**", keys.formation(f), keys.sim_clock(f), keys.all_contacts(f)):
             self._declared.add(self.session.declare_subscriber(key, direct(self._on_sample)))
         self._send_formation()
         http_host = f"[{self.host}]" if ":" in self.host else self.host
@@ -193,7 +193,7 @@ class View:
             boats, scene = self.bridge.scene(tick)
             outs += scene
             t = tick * self.bridge.period if tick is not None else self.bridge.now_s()
-            self.picture_json = json.dumps(picture.snapshot(boats, t, self.status)).encode()
+            self.picture_json = json.dumps(picture.snapshot(boats, t, self.status, self.bridge.contacts)).encode()
         self._publish(outs)
         if time.monotonic() - self._formation_sent >= FORMATION_EVERY_S:
             self._send_formation()

@@ -98,6 +98,7 @@ class LeaderNode:
         self.watch = FleetWatch(self.formation, self.contacts, self.colregs, heard=True)  # other craft
         self._lockstep = False
         self._shifted: tuple[float, tuple[HullState, BodyAcceleration, tuple[float, ...]] | None] | None = None
+        self._alerts: zenoh.Publisher | None = None
 
     def start(self, lockstep: bool = False) -> None:
         """Declare everything, the liveliness token last (lockstep also listens to the clock first)."""
@@ -109,6 +110,8 @@ class LeaderNode:
         self._lockstep = lockstep
         if not lockstep:  # in lockstep a scenario's scripted craft are the only ones, as in-process
             self._declared.add(self.session.declare_subscriber(keys.all_contacts(f), self._on_contact))
+        self._alerts = self.session.declare_publisher(keys.alert(f, me))
+        self._declared.add(self._alerts)
         if lockstep:
             self._declared.add(self.session.declare_subscriber(keys.sim_clock(f), direct(self._on_clock)))
         self._pub = state_publisher(self.session, keys.state(f, me), lockstep)
@@ -210,6 +213,12 @@ class LeaderNode:
             return self._shifted[1]
         got = leader_state(self.watch, self.leader_id, t, None if self._lockstep else self.wall())
         self._shifted = (t, got)
+        pilot = self.watch.pilot
+        if pilot is not None and pilot.events:  # what the crew is told: the first leader of the file tells it
+            events, pilot.events = pilot.events, []
+            if self.leader_id == self.formation.leaders[0].id and self._alerts is not None:
+                for _, level, code, text in events:
+                    self._alerts.put(codec.encode(codec.Alert(self.leader_id, self.wall(), level, code, text)))
         return got
 
     def plan_time(self) -> float:
