@@ -169,3 +169,42 @@ def test_an_encounter_in_lockstep_processes_equals_the_in_process_engine(lockste
     assert reference.encounters and reference.encounters[0]["situation"] == "head-on"  # the fleet gave way
     fleet = lockstep_fleet(scenario)
     assert_series_equal(fleet.folder / "series.npz", reference)
+
+
+def test_a_leader_hears_the_operators_contact_and_forgets_it_when_cleared(zenoh_hub):
+    """`swarm contact add` over loopback Zenoh reaches a running virtual leader's book, the page's
+    picture draws it, and `swarm contact clear` makes the leader forget it."""
+    import subprocess
+    import sys
+
+    from swarm.observe.bridge import Bridge
+    from swarm.roles.leader import LeaderNode
+    from swarm.testing import wait_until
+    from swarm.wire import keys
+
+    f = load_formation(STRAIGHT)
+    leader = LeaderNode(zenoh_hub.open(), f, "L1", epoch_wall=None, held=True)
+    leader.start()
+    bridge = Bridge(f.fleet, False, formation=f)
+    heard = zenoh_hub.open().declare_subscriber(
+        keys.all_contacts(f.fleet), lambda s: bridge.accept(str(s.key_expr), codec.decode(s.payload.to_bytes())))
+    base = [sys.executable, "-m", "swarm", "contact"]
+    where = ["--fleet", f.fleet, *zenoh_hub.arguments()]
+    added = subprocess.run([*base, "add", "launch", "--at", "40,-5", "--course-deg", "90", "--speed-mps", "0.5",
+                            "--length-m", "6", *where], capture_output=True, text=True, timeout=60, check=False)
+    assert added.returncode == 0, added.stderr
+    assert wait_until(lambda: [c.id for c in leader.watch.book.fresh(1e12)] == ["launch"], 10.0), "heard nothing"
+    assert wait_until(lambda: "launch" in bridge.contacts, 10.0), "the picture has no contact"
+    (c,) = leader.watch.book.fresh(0.0)  # carried back to t = 0 along its course: East at 0.5 m/s
+    assert (c.x, c.length_m, c.source) == (pytest.approx(40.0), 6.0, "operator") and c.y < -5.0
+    assert bridge.picture is not None and bridge.picture.snapshot([], 0.0, None, bridge.contacts)["contacts"][0]["id"] \
+        == "launch"
+    cleared = subprocess.run([*base, "clear", "launch", *where], capture_output=True, text=True, timeout=60,
+                             check=False)
+    assert cleared.returncode == 0, cleared.stderr
+    assert wait_until(lambda: leader.watch.book.fresh(1e12) == [], 10.0), "the leader kept a cleared contact"
+    bad = subprocess.run([*base, "add", "k:1", "--at", "1,2", *where], capture_output=True, text=True, timeout=60,
+                         check=False)
+    assert bad.returncode == 2 and "cannot be part of a key" in bad.stderr and "Traceback" not in bad.stderr
+    heard.undeclare()
+    leader._declared.close()

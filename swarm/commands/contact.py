@@ -18,7 +18,10 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import threading
 import time
+
+import zenoh
 
 from formation_config.fileformat import load_formation
 from swarm.commands.hw_common import until_signal
@@ -79,24 +82,46 @@ def report_of(args: argparse.Namespace) -> codec.ContactReport:
                                math.nan if args.beam_m is None else args.beam_m, "operator", args.name[:64])
 
 
-def _put(args: argparse.Namespace, report: codec.ContactReport) -> None:
+MATCH_WAIT_S = 3.0  # how long a one-off report waits for a subscriber of it (a leader, the view) to be reachable
+
+
+def _matching(publisher: zenoh.Publisher) -> bool:
+    """Whether a subscriber takes the publisher's key (zenoh 1.10 gives a status with `matching`;
+    its type stubs say a bool)."""
+    status: object = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
+def _put(args: argparse.Namespace, report: codec.ContactReport) -> bool:
+    """Put the report once something takes it (a put before the routes are up is lost), or after
+    `MATCH_WAIT_S` anyway; whether something took it."""
     fleet = fleet_of(args)
     with options_from_args(args).open() as session:
-        session.put(keys.contact(fleet, report.id), codec.encode(report))
+        publisher = session.declare_publisher(keys.contact(fleet, report.id),
+                                              congestion_control=zenoh.CongestionControl.BLOCK)
+        deadline = time.monotonic() + MATCH_WAIT_S
+        pause = threading.Event()
+        while not _matching(publisher) and time.monotonic() < deadline:
+            pause.wait(0.02)
+        matched = _matching(publisher)
+        publisher.put(codec.encode(report))
+        publisher.undeclare()
+        return bool(matched)
 
 
 def run_add(args: argparse.Namespace) -> int:
     report = report_of(args)
-    _put(args, report)
+    heard = _put(args, report)
     print(f"contact {report.id}: N {report.x:g} E {report.y:g} m, course {args.course_deg:g} deg, "
-          f"{report.speed_mps:g} m/s, told to fleet '{fleet_of(args)}'")
+          f"{report.speed_mps:g} m/s, told to fleet '{fleet_of(args)}'"
+          + ("" if heard else " (nothing of the fleet is listening: a leader started later will not know of it)"))
     return 0
 
 
 def run_clear(args: argparse.Namespace) -> int:
     cid = keys.check_chunk(args.id, "contact id")
-    _put(args, codec.ContactReport(cid, time.time(), 0.0, 0.0, 0.0, 0.0, source="operator", cleared=True))
-    print(f"contact {cid}: cleared for fleet '{fleet_of(args)}'")
+    heard = _put(args, codec.ContactReport(cid, time.time(), 0.0, 0.0, 0.0, 0.0, source="operator", cleared=True))
+    print(f"contact {cid}: cleared for fleet '{fleet_of(args)}'" + ("" if heard else " (nothing of it is listening)"))
     return 0
 
 
