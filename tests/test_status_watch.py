@@ -45,10 +45,13 @@ def test_watch_draws_every_node_and_its_mode(capsys):
             alerting = threading.Event()
             publisher = h.hub.declare_publisher(keys.alert("chain", "F2"))
             alert = codec.encode(codec.Alert("F2", 0.0, "warning", "test.alert", "a test alert"))
+            craft = h.hub.declare_publisher(keys.contact("chain", "kayak"))  # and a craft about
+            kayak = codec.encode(codec.ContactReport("kayak", time.time(), 40.0, -5.0, 0.0, 1.0, name="red kayak"))
 
             def raise_alerts() -> None:
                 while not alerting.wait(0.1):
                     publisher.put(alert)
+                    craft.put(kayak)
 
             raiser = threading.Thread(target=raise_alerts, daemon=True)
             raiser.start()
@@ -58,6 +61,7 @@ def test_watch_draws_every_node_and_its_mode(capsys):
                 alerting.set()
                 raiser.join(timeout=5)
                 publisher.undeclare()
+                craft.undeclare()
             frame = capsys.readouterr().out
             rows = table_rows(frame)
             assert {"L1", "F1", "F2"} <= set(rows), frame
@@ -70,6 +74,7 @@ def test_watch_draws_every_node_and_its_mode(capsys):
                 assert rows[vid][2] == "yes", frame
             assert rows["L1"][1] == "leader" and rows["L1"][3] == "formation", frame
             assert rows["F2"][8] == "warning: test.alert: a test alert", frame  # its last alert
+            assert rows["kayak"][1] == "contact (operator)" and rows["kayak"][4].startswith("N 40 E -5 m"), frame
             assert "supervisor answering" in frame
 
             # On a terminal the table is redrawn in place, once per interval.

@@ -7,7 +7,10 @@ vessels' own messages carry, taken from subscriptions that only decode and store
 - the control point's error [m];
 - saturation: the share of the vessel's telemetry of the last `SATURATION_WINDOW_S` seconds that
   had the actuators saturated;
-- the last alert, the vessel's own or the supervisor's about it, whichever came last.
+- the last alert, the vessel's own or the supervisor's about it, whichever came last;
+- a row for each craft about (a contact on swarm/<fleet>/contact/<id>): where it is, its course
+  and speed, how old its report is, and what the fleet does about it (the first leader's
+  `colregs.*` alerts name the craft: "gives way", "stands on", "past").
 Without an answer from the supervisor the table still shows the telemetry and its caption says what
 was tried. The watch ends on Ctrl-C, SIGTERM or SIGHUP (exit 0, the session closed), or after
 `--count` refreshes or `--duration` seconds.
@@ -62,6 +65,8 @@ class FleetWatch:
         self.fleet = fleet
         self.clock = clock
         self.seen: dict[str, Seen] = {}
+        self.contacts: dict[str, tuple[float, codec.ContactReport]] = {}  # id -> (when heard, the newest report)
+        self.fleet_role: dict[str, str] = {}  # contact id -> what the fleet does about it (its leader's alerts)
         self.frames = 0
         self._lock = threading.Lock()
         self._declared = Declared()  # undeclared together at the end
@@ -70,6 +75,19 @@ class FleetWatch:
         s, f = self.session, self.fleet
         self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry)))
         self._declared.add(s.declare_subscriber(keys.all_alerts(f), direct(self._on_alert)))
+        self._declared.add(s.declare_subscriber(keys.all_contacts(f), direct(self._on_contact)))
+
+    def _on_contact(self, sample: zenoh.Sample) -> None:
+        try:
+            msg = codec.decode(sample.payload.to_bytes(), "O")
+        except codec.WireError:
+            return
+        assert isinstance(msg, codec.ContactReport)
+        with self._lock:
+            if msg.cleared:
+                self.contacts.pop(msg.id, None)
+            else:
+                self.contacts[msg.id] = (self.clock(), msg)
 
     def close(self) -> None:
         self._declared.close()
@@ -100,6 +118,11 @@ class FleetWatch:
         assert isinstance(msg, codec.Alert)
         with self._lock:
             self.seen.setdefault(msg.id, Seen()).alert = (self.clock(), f"{msg.level}: {msg.code}: {msg.text}")
+            craft = msg.text.split(":", 1)[0].split(" ", 1)[0]
+            if msg.code == "colregs.encounter":
+                self.fleet_role[craft] = "gives way" if "gives way" in msg.text else "stands on"
+            elif msg.code == "colregs.clear":
+                self.fleet_role[craft] = "past"
 
     def query_status(self, timeout_s: float) -> dict[str, Any] | None:
         """The supervisor's status report, or None when it does not answer within `timeout_s`."""
@@ -120,7 +143,14 @@ class FleetWatch:
                     if seen.alert is None or at >= seen.alert[0]:
                         seen.alert = (at, f"supervisor: {alerts[-1]}")
             ids = list(nodes) + sorted(x for x in self.seen if x not in nodes and self.seen[x].telemetry)
-            return [self._row(x, nodes.get(x), self.seen.get(x, Seen())) for x in ids]
+            craft = [self._contact_row(cid, now - heard, report)
+                     for cid, (heard, report) in sorted(self.contacts.items())]
+            return [self._row(x, nodes.get(x), self.seen.get(x, Seen())) for x in ids] + craft
+
+    def _contact_row(self, cid: str, age_s: float, c: codec.ContactReport) -> list[str]:
+        where = f"N {c.x:.0f} E {c.y:.0f} m, {math.degrees(c.course_rad) % 360:.0f} deg, {c.speed_mps:.1f} m/s"
+        return [cid, f"contact ({c.source})", "-", self.fleet_role.get(cid, "-"), where, "-", f"{age_s:.1f}", "-",
+                c.name or "-"]
 
     @staticmethod
     def _row(node_id: str, node: dict[str, Any] | None, seen: Seen) -> list[str]:
