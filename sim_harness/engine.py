@@ -29,9 +29,10 @@ from sim_harness.engine_live import formation_ids, live_changes
 from sim_harness.environment import Environment, EnvironmentSpec, Event
 from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturbation, Plant, SensorNoise, plant_params
 from swarm.core.contact_tracks import ScriptedContact
+from swarm.core.contacts import Contact
 from swarm.core.control import ControlOptions, control_stack
 from swarm.core.fleet_pilot import body_of, moved_by
-from swarm.core.fleet_watch import FleetWatch
+from swarm.core.fleet_watch import FleetWatch, contact_keeps
 from swarm.core.leaders import Seen
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficBook, TrafficRule
@@ -145,17 +146,23 @@ def virtual_kinematics(formation: Formation, t: float, samples: Mapping[str, Sam
 
 
 def planned(watch: FleetWatch, formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
-            order: Sequence[Vessel] | None = None
-            ) -> tuple[dict[str, Reference], dict[str, tuple[float, float]], dict[str, PointKinematics], bool]:
+            order: Sequence[Vessel] | None = None) -> Planned:
     """Every node's reference and every vessel's slot at t, and the virtual leaders' kinematics,
-    under the fleet's shift while it gives way to a craft (`swarm.core.fleet_watch`), and whether
-    there is one: both engines' worlds and the in-process loop take the plan of a tick here."""
+    under the fleet's shift while it gives way to a craft (`swarm.core.fleet_watch`), whether
+    there is one, and the craft the boats keep clear of themselves (none with the rule off): both
+    engines' worlds and the in-process loop take the plan of a tick here."""
     samples = leader_samples(formation, t) if samples is None else samples
-    shift = watch.shift(t, samples, watch.contacts(t))
+    contacts = watch.contacts(t)
+    shift = watch.shift(t, samples, contacts)
     moved = None if shift.zero else partial(moved_by, shift=shift)
     refs, slots = formation_references(formation, t, samples, order, moved)
     watch.saw(formation, slots)
-    return refs, slots, virtual_kinematics(formation, t, samples, None if moved is None else refs), moved is not None
+    return (refs, slots, virtual_kinematics(formation, t, samples, None if moved is None else refs), moved is not None,
+            contacts if watch.pilot is not None else ())
+
+
+Planned = tuple[dict[str, Reference], dict[str, tuple[float, float]], dict[str, PointKinematics], bool,
+                tuple[Contact, ...]]
 
 
 def point_error(px: float, py: float,
@@ -325,7 +332,7 @@ def run(formation: Formation, settings: RunSettings,
             rule.set_formation(formation)
         samples = leader_samples(formation, t)
         measured = world.measure()
-        refs, slots, virtual, shifted = planned(watch, formation, t, samples, evaluated)
+        refs, slots, virtual, shifted, craft = planned(watch, formation, t, samples, evaluated)
         truth = world.truth(virtual, refs)
         published = published_states(world, formation, samples, measured, refs, order, settings.references,
                                      shifted)
@@ -355,7 +362,8 @@ def run(formation: Formation, settings: RunSettings,
             tel = ctl.tick(t, dt, m.state, m.accel, tuple([None if x is None else x[0] for x in seen]), command,
                            hulls=tuple([x[2] for x, leader in zip(seen, vessel.follow.leaders, strict=True)
                                         if x is not None and leader in boats]),
-                           traffic=books.setdefault(vid, TrafficBook()).current(t))
+                           traffic=(*books.setdefault(vid, TrafficBook()).current(t),
+                                    *contact_keeps(craft, m.state, formation.checks.min_separation_m)))
             commands[vid] = tel.command
             if tel.mode is Mode.FAILSAFE:
                 holding.add(vid)

@@ -166,11 +166,12 @@ class Launch:
         # callback: zenoh's own runtime, several threads, not the one-thread pool of every other process
         # (swarm.runtime.session.LEAN_RUNTIME), so that it keeps up when the fleet has the cores busy.
         hub = {"ZENOH_RUNTIME": os.environ.get("ZENOH_RUNTIME", "()")} if realtime else {}
-        told = {v.id: (*self.told(f, v.id), *self.vessel_args) for v in f.vessels if v.id not in hardware}
+        craft = ("--contacts", self.scenario) if scenario.contacts else ()  # the scenario's scripted craft
+        told = {v.id: (*self.told(f, v.id), *self.vessel_args, *craft) for v in f.vessels if v.id not in hardware}
         options = FleetOptions(str(formation_path), reach, self.clock, epoch, vessel_io="world", hardware=hardware,
                                hardware_io="mavlink" if self.hil_io == "mavlink" else "field",
                                vessel_trailing=told, router_env=hub,
-                               leader_trailing=("--contacts", self.scenario) if scenario.contacts else (),
+                               leader_trailing=craft,
                                router_listen=(f"udp/127.0.0.1:{udp_port}",) if udp_port else ())
         fleet = plan_fleet(f, options)
         # The emulators start right after the router, the last planned first.

@@ -268,7 +268,7 @@ class LockstepWorld(WorldProcess):
             # acts are in only the integration stands between them and the next navigation.
             if pending is not None:
                 self._finish(pending, stop)
-            refs, slots, virtual, _ = planned(self.watch, f, t)
+            refs, slots, virtual, _, _ = planned(self.watch, f, t)
             truth = world.truth(virtual, refs)
             snaps = {vid: world.snapshot(vid, truth) for vid in self.vessels}
             accels = {vid: world.boats[vid].plant.acceleration() for vid in self.vessels}

@@ -89,7 +89,7 @@ class RealtimeWorld(WorldProcess):
         bridge's) its newest telemetry; idle where it has sent neither, at rest where it is dead."""
         world = self.world
         nan2 = (math.nan, math.nan)
-        refs, slots, virtual, _ = planned(self.watch, f, t)
+        refs, slots, virtual, _, _ = planned(self.watch, f, t)
         self.tell_contacts(t)
         truth = world.truth(virtual, refs)
         for vid in self.vessels:

@@ -208,3 +208,35 @@ def test_a_leader_hears_the_operators_contact_and_forgets_it_when_cleared(zenoh_
     assert bad.returncode == 2 and "cannot be part of a key" in bad.stderr and "Traceback" not in bad.stderr
     heard.undeclare()
     leader._declared.close()
+
+
+def test_a_craft_that_turns_onto_a_boat_too_late_for_the_fleet_is_given_way_by_that_boat():
+    """A skiff on the fleet's course 10 m to starboard turns across it 4 m ahead of F1: too late for
+    the formation to turn (it turns at a few degrees a second), so F1 itself leaves formation to
+    give way (its own look-out, `swarm.core.fleet_watch.contact_keeps`) and comes back after."""
+    f = load_formation(STRAIGHT)
+    skiff = ScriptedContact("skiff", 6.0, 10.0, 0.0, 0.5, (Manoeuvre(40.0, 270.0, 1.5),))
+    ruled, bare = (run(f, RunSettings(duration_s=90.0, contacts=(skiff,), colregs=rule)) for rule in (True, False))
+
+    def closest(r):
+        s, c = r.series["F1"], r.contacts["skiff"]
+        return float(np.min(np.hypot(s["x"] - c["x"], s["y"] - c["y"])))
+
+    sep = f.checks.min_separation_m
+    assert closest(ruled) >= sep + 1.0 and closest(bare) < closest(ruled) - 1.0, (closest(ruled), closest(bare))
+    s = ruled.series["F1"]
+    left = s["mode"][(s["t"] > 40.0) & (s["t"] < 55.0)]
+    assert any(m != 2.0 for m in left) and s["mode"][-1] == 2.0 and s["error"][-1] < 0.10  # left, and came back
+
+
+def test_only_a_craft_inside_the_room_soon_is_kept_clear_of_by_one_boat():
+    from swarm.core.fleet_watch import contact_keeps
+    from vessel.model.dynamics import HullState
+
+    own = HullState(0.0, 0.0, 0.0, 0.5, 0.0, 0.0)  # North at 0.5 m/s
+    near = craft(10.0, 1.0, 180.0, 1.0)  # 1 m to starboard of the track, closing 1.5 m/s: 7 s away
+    far = craft(30.0, 1.0, 180.0, 1.0)  # the same, 20 s away: the fleet's to deal with
+    wide = craft(10.0, 8.0, 180.0, 1.0)  # passing 8 m off
+    keeps = contact_keeps((near, far, wide), own, 1.6)
+    assert [k.name for k in keeps] == ["k"] and keeps[0].at.x == 10.0 and keeps[0].extra_m == 2.0
+    assert keeps[0].conflict and keeps[0].by == "look-out" and contact_keeps((near,), own, None) == ()

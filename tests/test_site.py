@@ -63,7 +63,7 @@ def test_rules_follow_the_graph():
     f2 = rules.grants(f, "F2", rules.VESSEL)
     assert f2.put == (keys.state(fleet, "F2"), keys.telemetry(fleet, "F2"), keys.alert(fleet, "F2"))
     assert f2.subscribe == (keys.state(fleet, "L1"), keys.state(fleet, "F1"), keys.formation(fleet),
-                            keys.traffic(fleet), keys.all_telemetry(fleet))
+                            keys.traffic(fleet), keys.all_telemetry(fleet), keys.all_contacts(fleet))
     # its leaders' states only; the supervisor's formation and advisories; the fleet's telemetry (its hulls)
     assert keys.traffic(fleet) in rules.grants(f, "supervisor", rules.SUPERVISOR).put
     assert f2.answer == (keys.cmd(fleet, "F2"),) and f2.token == (keys.alive(fleet, "F2"),)

@@ -118,6 +118,9 @@ def _register_vessel(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -
     vrun.add_argument("--side-force-n", type=float, default=0.0, help="local hull: steady side force [N]")
     vrun.add_argument("--from-deg", type=float, default=270.0, help="local hull: where the force comes from")
     vrun.add_argument("--auto-start", action="store_true", help="start without waiting for 'swarm cmd start'")
+    vrun.add_argument("--contacts", metavar="FILE", help="lockstep: a scenario file whose [[contacts]] (scripted "
+                      "craft) the boat keeps clear of (in real time it takes the fleet's contact keys)")
+    vrun.add_argument("--no-colregs", action="store_true", help="take no notice of other craft")
     vrun.add_argument("--rejoin", action="store_true",
                       help="the boat's computer came back: take the free slot the join rule gives")
     links = vrun.add_argument_group("leader links")
@@ -214,10 +217,12 @@ def run_vessel(args: argparse.Namespace) -> int:
         if args.id not in [v.id for v in f.vessels]:
             raise InputError(f"'{args.id}' is not a vessel of fleet '{f.fleet}'")
         vessel = f.vessel(args.id)
+        tracks = scripted_contacts(args.contacts, f) if args.contacts else ()
         if args.io == "world":
             link = WorldLink(session, f.fleet, args.id)
             node = VesselNode(session, f, args.id, link, auto_start=args.auto_start, freshness=_freshness(args, f),
                               rejoin=args.rejoin)
+            node.craft.tracks, node.craft.colregs = tracks, not args.no_colregs
             if args.clock == "lockstep":
                 return _Lockstep(node, link)
             return node

@@ -23,11 +23,14 @@ import numpy as np
 from formation_config.instant import Sample, sample_at
 from formation_config.model import Formation
 from formation_config.references import formation_references, kinematics, to_numbers
-from swarm.core.contact_tracks import ScriptedContact, contacts_at
+from swarm.core.contact_tracks import DEFAULT_LENGTH_M, ScriptedContact, contacts_at
 from swarm.core.contacts import Contact
 from swarm.core.fleet_pilot import NO_SHIFT, FleetPilot, Shift, body_of, moved_by
+from swarm.wire import codec
 from swarm.wire.messages import ContactReport
+from vessel.control.giveway import CLEAR_MARGIN_M, Keep, closest_approach
 from vessel.model.dynamics import BodyAcceleration, HullState
+from vessel.model.geometry import PointKinematics, control_point_velocity
 
 OPERATOR_SOURCE = "operator"
 
@@ -115,6 +118,56 @@ class FleetWatch:
 
     def encounters(self) -> list[dict[str, object]]:
         return [] if self.pilot is None else [e.row() for e in self.pilot.encounters]
+
+
+LOOK_AHEAD_S = 8.0  # a boat keeps clear of a craft itself when they would meet this soon [s]
+
+
+def contact_keeps(contacts: tuple[Contact, ...], own: HullState, separation_m: float | None) -> tuple[Keep, ...]:
+    """The craft a boat must keep clear of itself now, as conflicts of the traffic rule: those whose
+    closest approach to its CG within `LOOK_AHEAD_S`, both at constant velocity, comes inside the
+    separation plus the give-way margin and half the craft's length. The fleet's manoeuvre keeps a
+    craft farther off than that; one that comes this near is inside the formation's extent or turned
+    onto it too late for the formation to turn, and only that boat leaves formation to give way."""
+    if separation_m is None or not contacts:
+        return ()
+    vx, vy = control_point_velocity(own, 0.0)
+    out = []
+    for c in contacts:
+        cvx, cvy = c.speed_mps * math.cos(c.course_rad), c.speed_mps * math.sin(c.course_rad)
+        extra = 0.5 * (c.length_m or DEFAULT_LENGTH_M)
+        at = PointKinematics(c.x, c.y, cvx, cvy, 0.0, 0.0, c.course_rad, 0.0)
+        if closest_approach(own.x, own.y, vx, vy, at, LOOK_AHEAD_S) < separation_m + CLEAR_MARGIN_M + extra:
+            out.append(Keep(c.id, at, extra, True, "look-out"))
+    return tuple(out)
+
+
+class CraftLookout:
+    """The craft a vessel node keeps clear of itself (`contact_keeps`): in lockstep a scenario's
+    scripted ones at the tick's time, as the in-process engine has them; in real time those heard
+    on the contact keys, carried on to now. None with the rule off (`colregs`)."""
+
+    def __init__(self) -> None:
+        self.book = ContactBook()
+        self.tracks: tuple[ScriptedContact, ...] = ()
+        self.colregs = True
+        self.rejected = 0
+
+    def offer(self, payload: bytes) -> None:
+        try:
+            msg = codec.decode(payload, "O")
+        except codec.WireError:
+            self.rejected += 1  # a craft's report that cannot be read: counted, never fatal
+            return
+        assert isinstance(msg, ContactReport)
+        self.book.offer(msg)
+
+    def keeps(self, t: float, now_wall: float, lockstep: bool, own: HullState,
+              separation_m: float | None) -> tuple[Keep, ...]:
+        if not self.colregs:
+            return ()
+        craft = contacts_at(self.tracks, t) if lockstep else tuple(self.book.fresh(now_wall))
+        return contact_keeps(craft, own, separation_m)
 
 
 def leader_state(watch: FleetWatch, leader_id: str, t: float, now_wall: float | None

@@ -36,6 +36,7 @@ from swarm.core.book import LeaderBook
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
+from swarm.core.fleet_watch import CraftLookout
 from swarm.core.leaders import Freshness, LeaderSlot, Seen
 from swarm.core.lockstep import run_lockstep
 from swarm.core.neighbours import Neighbours
@@ -99,6 +100,7 @@ class NodeCore:
         self.traffic.vessels = frozenset(v.id for v in formation.vessels)
         self.traffic.separation_m = formation.checks.min_separation_m
         self.neighbours = Neighbours(formation, vessel_id, self.rejections.note, self.floods.note, clock)
+        self.craft = CraftLookout()  # other craft close enough that this boat keeps clear of them itself
         self._seq = 0
         self._t0 = self.clock()
         self.hardware_watch = HardwareWatch()  # `hardware`, once per cause (swarm.core.report)
@@ -195,6 +197,9 @@ class NodeCore:
     def on_telemetry(self, node: str, payload: bytes) -> None:
         self.neighbours.on_telemetry(node, payload)
 
+    def on_contact(self, payload: bytes) -> None:
+        self.craft.offer(payload)
+
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
         self.neighbours.on_alive(node, alive)
@@ -211,7 +216,7 @@ class NodeCore:
     @property
     def rejected(self) -> int:
         """Payloads dropped: leader states, advisories and neighbours' telemetry."""
-        return self.counters.rejected + self.traffic.rejected + self.neighbours.rejected
+        return self.counters.rejected + self.traffic.rejected + self.neighbours.rejected + self.craft.rejected
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
@@ -260,7 +265,10 @@ class NodeCore:
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
-                                       traffic=self.traffic.take(fleet_now, fix.state), filter_rates=fix.accel_measured)
+                                       traffic=(*self.traffic.take(fleet_now, fix.state),
+                                                *self.craft.keeps(t, fleet_now, self.traffic.lockstep, fix.state,
+                                                                  self.formation.checks.min_separation_m)),
+                                       filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
         self.publication.publish(t, fix, tel, number, self.vessel, self.active, seen, ages,
                                  self._measured_at)  # reference, errors, record, state, command, alerts, telemetry

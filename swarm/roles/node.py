@@ -73,6 +73,9 @@ class ZenohBus:
             lambda sample: sink.on_traffic(sample.payload.to_bytes()))))
         if not self.lockstep:  # the boats it does not follow (swarm.core.neighbours); the world's rule in lockstep
             self._declared.add(s.declare_subscriber(keys.all_telemetry(f), direct(self._on_telemetry_for(sink))))
+            # ... and the craft about (in lockstep, the scenario's scripted ones, `swarm vessel run --contacts`)
+            self._declared.add(s.declare_subscriber(keys.all_contacts(f), direct(
+                lambda sample: sink.on_contact(sample.payload.to_bytes()))))
         self._declared.add(s.declare_queryable(keys.cmd(f, me), on_command))
         self._pub_state = self._declared.add(state_publisher(s, keys.state(f, me), self.lockstep))
         self._pub_telemetry = self._declared.add(s.declare_publisher(keys.telemetry(f, me)))

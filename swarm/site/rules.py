@@ -4,12 +4,14 @@ Every identity of the site (a certificate common name) gets grants, seen from it
 
 | kind       | puts                                  | subscribes to                 | answers          |
 |------------|---------------------------------------|-------------------------------|------------------|
-| vessel     | its state, telemetry, alert           | leaders' states, formation, traffic, telemetry | its cmd |
-| leader     | its state, telemetry, alert           | the formation, contacts       | its cmd          |
+| vessel     | its state, telemetry, alert           | leaders' states, formation, traffic, telemetry, craft | its cmd |
+| leader     | its state, telemetry, alert           | the formation, craft          | its cmd          |
 | supervisor | the formation, its own alert, traffic | all states, telemetry, alerts | formation, apply, status, cmd |
-| recorder, view | nothing                           | every vessel key, formation, traffic, contacts | nothing |
-| operator   | contacts (queries cmd and apply)      | every vessel key, formation, traffic, contacts | nothing |
-| world      | nav, clock, truth, alerts, traffic, contacts (simulation; queries apply) | acts, telemetry | nothing |
+| recorder, view | nothing                           | every vessel key, formation, traffic, craft | nothing |
+| operator   | craft (queries cmd and apply)         | every vessel key, formation, traffic, craft | nothing |
+| world      | nav, clock, truth, alerts, traffic, craft (simulation; queries apply) | acts, telemetry | nothing |
+
+(craft: the contact keys, swarm/<fleet>/contact/*, other craft from AIS, the operator or a scenario.)
 | router     | relays every key of the fleet                                                           |
 
 A vessel may take the states of every node a repair can make it follow (`possible_leaders`: its
@@ -78,7 +80,7 @@ def grants(formation: Formation, node_id: str, kind: str, simulation: bool = Fal
         sim_out = (keys.sim_act(f, node_id),) if simulation else ()
         return Grants(put=own + sim_out,
                       subscribe=(*(keys.state(f, leader) for leader in leaders), keys.formation(f),
-                                 keys.traffic(f), keys.all_telemetry(f), *sim_in),
+                                 keys.traffic(f), keys.all_telemetry(f), keys.all_contacts(f), *sim_in),
                       query=(keys.formation(f),), answer=(keys.cmd(f, node_id),), token=token, watch=watch)
     if kind == LEADER:
         own = (keys.state(f, node_id), keys.telemetry(f, node_id), keys.alert(f, node_id))
