@@ -10,7 +10,7 @@ which also report every problem at once.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -212,6 +212,28 @@ def _checks(reader: TomlReader, data: Mapping[str, Any]) -> CheckSettings:
     )
 
 
+def _leaders(reader: TomlReader, data: Mapping[str, Any], default_settings: VesselSettings,
+             settings_of: Callable[[Mapping[str, Any], str], VesselSettings]) -> tuple[list[Leader], list[Vessel]]:
+    """[[leaders]]: each a virtual leader; a leader boat (`boat = true`) a vessel whose CG flies the
+    plan, its control point d ahead of a point of the plan that is a virtual leader of its own
+    (`plan_of`), with the vessel keys of its table (`settings_of`)."""
+    leaders, vessels = [], []
+    for k, table in enumerate(_tables(reader, data, "leaders")):
+        with reader.gather():
+            where = f"leaders[{k}]."
+            node_id = reader.string(table, "id", where)
+            where = f"leaders[{node_id}]."
+            boat = reader.boolean(table, "boat", where, False)
+            plan = {x: v for x, v in table.items() if x != "boat" and (not boat or x not in SETTING_KEYS)}
+            if not boat:
+                leaders.append(Leader(node_id, trajectory_from_table(reader, plan, where)))
+                continue
+            leaders.append(Leader(plan_of(node_id), trajectory_from_table(reader, plan, where)))
+            settings = default_settings if not any(x in table for x in SETTING_KEYS) else settings_of(table, where)
+            vessels.append(Vessel(node_id, LPsi(plan_of(node_id), settings.d_m, 0.0), settings))
+    return leaders, vessels
+
+
 def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path | None = None) -> Formation:
     """Build a `Formation` from a parsed document; `source` names it in errors.
 
@@ -261,24 +283,9 @@ def formation_from_mapping(data: Mapping[str, Any], source: str, base_dir: Path 
         base = merged  # a broken [defaults] is reported once, not again under every vessel
     with reader.gather():
         checks = _checks(reader, data)
-    leaders = []
-    vessels = []
-    for k, table in enumerate(_tables(reader, data, "leaders")):
-        with reader.gather():
-            where = f"leaders[{k}]."
-            node_id = reader.string(table, "id", where)
-            where = f"leaders[{node_id}]."
-            boat = reader.boolean(table, "boat", where, False)
-            plan = {x: v for x, v in table.items() if x != "boat" and (not boat or x not in SETTING_KEYS)}
-            if not boat:
-                leaders.append(Leader(node_id, trajectory_from_table(reader, plan, where)))
-                continue
-            # A leader boat: a vessel whose CG flies the plan, its control point d ahead of a point
-            # of the plan that is a virtual leader of its own (`plan_of`).
-            leaders.append(Leader(plan_of(node_id), trajectory_from_table(reader, plan, where)))
-            settings = (default_settings if not any(x in table for x in SETTING_KEYS)
-                        else _settings(reader, table, base, where, base_dir, cache, home, fence, hazards))
-            vessels.append(Vessel(node_id, LPsi(plan_of(node_id), settings.d_m, 0.0), settings))
+    leaders, vessels = _leaders(reader, data, default_settings,
+                                lambda table, where: _settings(reader, table, base, where, base_dir, cache, home,
+                                                               fence, hazards))
     for k, table in enumerate(_tables(reader, data, "vessels")):
         with reader.gather():
             where = f"vessels[{k}]."

@@ -222,7 +222,7 @@ def run_vessel(args: argparse.Namespace) -> int:
             link = WorldLink(session, f.fleet, args.id)
             node = VesselNode(session, f, args.id, link, auto_start=args.auto_start, freshness=_freshness(args, f),
                               rejoin=args.rejoin)
-            node.craft.tracks, node.craft.colregs = tracks, not args.no_colregs
+            node.traffic.craft.tracks, node.traffic.craft.colregs = tracks, not args.no_colregs
             if args.clock == "lockstep":
                 return _Lockstep(node, link)
             return node

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from swarm.core.fleet_watch import CraftLookout
 from swarm.core.flood import TRAFFIC_RATE_X, Budget
 from swarm.core.traffic import HORIZON_S, NEAR_M, RELEASE_MARGIN_M, TrafficBook, closest_approach
 from swarm.wire import codec
@@ -49,6 +50,10 @@ class TrafficInbox:
         self._heard_tick = -1  # the newest lockstep tick whose message is in
         self._lock = threading.Lock()
         self._new: list[Advisory] = []
+        self.craft = CraftLookout(self._craft_rejected)  # other craft so near that this boat keeps clear of them itself
+
+    def _craft_rejected(self) -> None:
+        self.rejected += 1
 
     def on_payload(self, payload: bytes) -> None:
         """From the transport's thread: decoded and stored; the node woken when a lockstep tick is in."""
@@ -82,7 +87,8 @@ class TrafficInbox:
     def take(self, now: float, own: HullState | None = None) -> tuple[Keep, ...]:
         """The boats to give way to at `now` (the fleet's clock; in lockstep the tick's time, and an
         advisory's time its tick's), this vessel's hull being `own`. In real time an advisory the
-        node's own view contradicts is refused and told (`implausible`)."""
+        node's own view contradicts is refused and told (`implausible`). With them, the craft so
+        near that this boat keeps clear of them itself (`craft`)."""
         with self._lock:
             new, self._new = self._new, []
         for a in new:
@@ -92,7 +98,9 @@ class TrafficInbox:
                 self.refused(why)
                 continue
             self.book.offer(replace(a, t=a.seq * self.period_s) if self.lockstep else a)
-        return self.book.current(now)
+        current = self.book.current(now)
+        craft = () if own is None else self.craft.keeps(now, now, self.lockstep, own, self.separation_m)
+        return (*current, *craft) if craft else current
 
 
 SLACK_M = 3.0  # what the node's own look may differ from the adviser's: a second of two boats' motion [m]

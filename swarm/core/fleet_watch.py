@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from functools import partial
 
 import numpy as np
@@ -147,17 +147,17 @@ class CraftLookout:
     scripted ones at the tick's time, as the in-process engine has them; in real time those heard
     on the contact keys, carried on to now. None with the rule off (`colregs`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, rejected: Callable[[], None] = lambda: None) -> None:
         self.book = ContactBook()
         self.tracks: tuple[ScriptedContact, ...] = ()
         self.colregs = True
-        self.rejected = 0
+        self.rejected = rejected  # told of each report that cannot be read (counted, never fatal)
 
     def offer(self, payload: bytes) -> None:
         try:
             msg = codec.decode(payload, "O")
         except codec.WireError:
-            self.rejected += 1  # a craft's report that cannot be read: counted, never fatal
+            self.rejected()
             return
         assert isinstance(msg, ContactReport)
         self.book.offer(msg)

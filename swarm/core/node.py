@@ -36,7 +36,6 @@ from swarm.core.book import LeaderBook
 from swarm.core.bus import Bus, LockstepSource, Wake
 from swarm.core.commands import CommandQueue, answer_command
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.fleet_watch import CraftLookout
 from swarm.core.leaders import Freshness, LeaderSlot, Seen
 from swarm.core.lockstep import run_lockstep
 from swarm.core.neighbours import Neighbours
@@ -97,10 +96,9 @@ class NodeCore:
         self.traffic = TrafficInbox(vessel_id, self.period, formation.telemetry_every, lambda: self.arrived.set(),
                                     lambda why: self.rejections.note(traffic_key, why),
                                     lambda why: self.floods.note(traffic_key, why), clock)
-        self.traffic.vessels = frozenset(v.id for v in formation.vessels)
-        self.traffic.separation_m = formation.checks.min_separation_m
+        self.traffic.vessels, self.traffic.separation_m = (frozenset(v.id for v in formation.vessels),
+                                                           formation.checks.min_separation_m)
         self.neighbours = Neighbours(formation, vessel_id, self.rejections.note, self.floods.note, clock)
-        self.craft = CraftLookout()  # other craft close enough that this boat keeps clear of them itself
         self._seq = 0
         self._t0 = self.clock()
         self.hardware_watch = HardwareWatch()  # `hardware`, once per cause (swarm.core.report)
@@ -198,7 +196,7 @@ class NodeCore:
         self.neighbours.on_telemetry(node, payload)
 
     def on_contact(self, payload: bytes) -> None:
-        self.craft.offer(payload)
+        self.traffic.craft.offer(payload)  # another craft (`swarm.core.fleet_watch.CraftLookout`)
 
     def on_alive(self, node: str, alive: bool) -> None:
         self.relation.heard(node, alive)
@@ -215,8 +213,8 @@ class NodeCore:
 
     @property
     def rejected(self) -> int:
-        """Payloads dropped: leader states, advisories and neighbours' telemetry."""
-        return self.counters.rejected + self.traffic.rejected + self.neighbours.rejected + self.craft.rejected
+        """Payloads dropped: leader states, advisories (and craft's reports), neighbours' telemetry."""
+        return self.counters.rejected + self.traffic.rejected + self.neighbours.rejected
 
     def stale_deadline(self) -> float:
         """When the first fresh leader goes stale if nothing arrives (just past the bound)."""
@@ -265,10 +263,7 @@ class NodeCore:
         else:
             tel = self.controller.tick(t, self.period, fix.state, fix.accel, leaders, command,
                                        manual_switch=health.manual, actuators_ok=health.actuators_ok, hulls=hulls,
-                                       traffic=(*self.traffic.take(fleet_now, fix.state),
-                                                *self.craft.keeps(t, fleet_now, self.traffic.lockstep, fix.state,
-                                                                  self.formation.checks.min_separation_m)),
-                                       filter_rates=fix.accel_measured)
+                                       traffic=self.traffic.take(fleet_now, fix.state), filter_rates=fix.accel_measured)
         self._seq = number = self._seq + 1 if seq is None else seq
         self.publication.publish(t, fix, tel, number, self.vessel, self.active, seen, ages,
                                  self._measured_at)  # reference, errors, record, state, command, alerts, telemetry
@@ -288,8 +283,7 @@ class NodeCore:
     # --- the tick sources -----------------------------------------------------------------------
 
     def run(self, stop: threading.Event, max_ticks: int | None = None) -> None:
-        """Tick at the formation rate until `stop` is set (or `max_ticks`), then shut down
-        (`swarm.core.realtime`)."""
+        """Tick at the formation rate until `stop` is set (or `max_ticks`), then shut down (`realtime`)."""
         run_realtime(self, stop, max_ticks)
 
     def run_lockstep(self, stop: threading.Event, source: LockstepSource, timeout_s: float = 30.0) -> None:
