@@ -172,14 +172,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]
     return cmds  # `swarm formation apply` (the fleet's side: it needs the network) joins them in swarm.cli
 
 
-def _report_edit(path: str, formation: Formation, findings: list[Finding] | None = None) -> int:
-    findings = check_formation(formation) if findings is None else findings
-    errors = sum(f.severity == "error" for f in findings)
-    print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
-          f"check: {errors} errors, {len(findings) - errors} warnings")
-    for f in findings:
-        print(f"  {f.severity}: {f.code} [{f.subject}] {f.message}")
-    return 0
+
 
 
 def run_new(args: argparse.Namespace) -> int:
@@ -190,7 +183,7 @@ def run_new(args: argparse.Namespace) -> int:
         raise InputError("--count goes with --shape")
     doc = editor.new_document(args.fleet, args.rate_hz, args.shape, args.count, args.spacing,
                               args.d_m, args.speed)
-    return _report_edit(str(path), editor.save_document(doc, path))
+    return editor.report_edit(str(path), editor.save_document(doc, path))
 
 
 def run_add_leader(args: argparse.Namespace) -> int:
@@ -236,21 +229,21 @@ def run_remove(args: argparse.Namespace) -> int:
     formation = editor.save_document(doc, args.file)
     if moved:
         print(f"reassigned {', '.join(moved)}")
-    return _report_edit(args.file, formation)
+    return editor.report_edit(args.file, formation)
 
 
 def _save_checked(path: str, doc: Any, before: set[tuple[str, str]], what: str) -> int:
     """Write an edited document that brings no new error of `check` (else refuse, the file unchanged)."""
     formation, findings = editor.checked(doc, path, before, [what])
     editor.save_document(doc, path)
-    return _report_edit(path, formation, findings)
+    return editor.report_edit(path, formation, findings)
 
 
 def run_set(args: argparse.Namespace) -> int:
     doc = editor.read_document(args.file)
     formation, findings = editor.set_values(doc, args.assignments, args.file)
     editor.save_document(doc, args.file)
-    return _report_edit(args.file, formation, findings)
+    return editor.report_edit(args.file, formation, findings)
 
 
 def _tree(formation: Formation) -> list[str]:

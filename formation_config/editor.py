@@ -314,3 +314,14 @@ def describe_follow(follow: LL | LPsi) -> str:
         return f"l-psi {follow.leader}: l {follow.l_m:g} m, psi {math.degrees(follow.psi_rad):g} deg"
     l_text = ", ".join(f"{x:g}" for x in follow.l_m)
     return f"l-l {' + '.join(follow.leaders)}: l {l_text} m, {follow.side}"
+
+
+def report_edit(path: str, formation: Formation, findings: list[Finding] | None = None) -> int:
+    """What an edit wrote and what the check finds in it, on stdout; exit code 0."""
+    findings = check_formation(formation) if findings is None else findings
+    errors = sum(f.severity == "error" for f in findings)
+    print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
+          f"check: {errors} errors, {len(findings) - errors} warnings")
+    for f in findings:
+        print(f"  {f.severity}: {f.code} [{f.subject}] {f.message}")
+    return 0

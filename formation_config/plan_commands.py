@@ -68,12 +68,7 @@ def _save_checked(path: str, doc: Any, before: set[tuple[str, str]], what: str) 
     """Write the edited document if it brings no new error of `check` (else refuse, the file unchanged)."""
     formation, findings = editor.checked(doc, path, before, [what])
     editor.save_document(doc, path)
-    errors = sum(f.severity == "error" for f in findings)
-    print(f"wrote {path}: {len(formation.leaders)} leaders, {len(formation.vessels)} vessels; "
-          f"check: {errors} errors, {len(findings) - errors} warnings")
-    for f in findings:
-        print(f"  {f.severity}: {f.code} [{f.subject}] {f.message}")
-    return 0
+    return editor.report_edit(str(path), formation, findings)
 
 
 def run_import_plan(args: argparse.Namespace) -> int:

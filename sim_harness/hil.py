@@ -55,7 +55,46 @@ def nmea_burst(nav: codec.Nav, origin: tuple[float, float, float]) -> bytes:
                     nmea_write.gga(nav.t % nmea.DAY_S, float(lat), float(lon), alt_m=float(alt)))).encode("ascii")
 
 
-class Bridge:
+class _WorldSide:
+    """What both bridges do on the world's side: the boat's acts to the world (at the newest tick
+    heard), a liveliness token as `<id>-card`, and on the way out a neutral act and the links closed."""
+
+    session: zenoh.Session
+    fleet: str
+    vessel_id: str
+    world: WorldLink
+    _token: Any = None
+
+    @property
+    def bridge_id(self) -> str:
+        return f"{self.vessel_id}-card"
+
+    def _declare_token(self) -> None:
+        self._token = self.session.liveliness().declare_token(keys.alive(self.fleet, self.bridge_id))
+
+    def _act(self, n: float, alpha: float) -> None:
+        latest = self.world.latest
+        with contextlib.suppress(zenoh.ZError):
+            self.world.send(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
+
+    def _close(self) -> None:
+        """The boat's own side, closed (its card, its autopilot)."""
+
+    def run(self, stop: threading.Event) -> None:
+        try:
+            while not stop.wait(0.2):
+                pass
+        finally:
+            with contextlib.suppress(Exception):
+                self._act(0.0, 0.0)  # the boat's computer is gone: its card goes neutral
+            if self._token is not None:
+                with contextlib.suppress(Exception):
+                    self._token.undeclare()
+            self.world.close()
+            self._close()
+
+
+class Bridge(_WorldSide):
     """The world's side of one boat in the loop: its navigation out as NMEA, its card's pulses in as acts."""
 
     def __init__(self, session: zenoh.Session, fleet: str, vessel_id: str, hw: HardwareConfig,
@@ -69,16 +108,11 @@ class Bridge:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.card = PtyCard(link, hw.card, params.max_rps, params.rudder_limit_rad, on_pulse=self._send_act)
         self.world = WorldLink(session, fleet, vessel_id, on_nav=self._on_nav)  # sim/<id>/nav in, act out
-        self._token: Any = None
         self.sent = 0
 
     def start(self) -> None:
         self.card.start()
-        self._token = self.session.liveliness().declare_token(keys.alive(self.fleet, self.bridge_id))
-
-    @property
-    def bridge_id(self) -> str:
-        return f"{self.vessel_id}-card"
+        self._declare_token()
 
     def _on_nav(self, msg: codec.Nav) -> None:
         with contextlib.suppress(OSError):
@@ -86,28 +120,14 @@ class Bridge:
             self.sent += 1
 
     def _send_act(self) -> None:
-        n, alpha = self.card.command()
-        latest = self.world.latest
-        with contextlib.suppress(zenoh.ZError):
-            self.world.send(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
+        self._act(*self.card.command())
 
-    def run(self, stop: threading.Event) -> None:
-        try:
-            while not stop.wait(0.2):
-                pass
-        finally:
-            latest = self.world.latest  # the boat's computer is gone: its card goes neutral
-            with contextlib.suppress(Exception):
-                self.world.send(ActuatorCommand(0.0, 0.0), latest.tick if latest is not None else 0)
-            if self._token is not None:
-                with contextlib.suppress(Exception):
-                    self._token.undeclare()
-            self.world.close()
-            self.card.stop()
-            self.sock.close()
+    def _close(self) -> None:
+        self.card.stop()
+        self.sock.close()
 
 
-class MavlinkBridge:
+class MavlinkBridge(_WorldSide):
     """The world's side of one boat in the loop through its autopilot: navigation out as MAVLink, the
     RC override in as acts."""
 
@@ -123,34 +143,18 @@ class MavlinkBridge:
             raise InputError(f"the autopilot emulator needs mavlink.endpoint udpin:HOST:PORT in '{hw.source}'")
         host = "127.0.0.1" if endpoint[1] in ("0.0.0.0", "") else endpoint[1]
         self.autopilot = AutopilotEmulator((host, endpoint[2]), hw.card, hw.mavlink, params.max_rps,
-                                           params.rudder_limit_rad, origin, on_act=self._send_act)
+                                           params.rudder_limit_rad, origin, on_act=self._act)
         self.world = WorldLink(session, fleet, vessel_id, on_nav=self._on_nav)
-        self._token: Any = None
 
     def start(self) -> None:
         self.autopilot.start()
-        self._token = self.session.liveliness().declare_token(keys.alive(self.fleet, f"{self.vessel_id}-card"))
+        self._declare_token()
 
     def _on_nav(self, msg: codec.Nav) -> None:
         self.autopilot.send_nav(msg.t, msg.state)
 
-    def _send_act(self, n: float, alpha: float) -> None:
-        latest = self.world.latest
-        with contextlib.suppress(zenoh.ZError):
-            self.world.send(ActuatorCommand(n, alpha), latest.tick if latest is not None else 0)
-
-    def run(self, stop: threading.Event) -> None:
-        try:
-            while not stop.wait(0.2):
-                pass
-        finally:
-            with contextlib.suppress(Exception):
-                self._send_act(0.0, 0.0)  # the boat's autopilot is gone: neutral
-            if self._token is not None:
-                with contextlib.suppress(Exception):
-                    self._token.undeclare()
-            self.world.close()
-            self.autopilot.stop()
+    def _close(self) -> None:
+        self.autopilot.stop()
 
 
 def run_bridge(args: argparse.Namespace) -> int:
