@@ -97,13 +97,24 @@ def test_a_shift_turns_the_leaders_about_the_pivot_as_one():
         assert moved[x].cg_y[0] == pytest.approx(py + 2.0 + s * rx + c * ry, abs=1e-9)
 
 
+@pytest.fixture()
+def short(monkeypatch):
+    """The suite's encounters, met sooner and run shorter (the one follower of paper-straight is
+    formed within seconds): a contact closing at 2 m/s meets F1 at 80 s, and the run ends 110 s after."""
+    import sim_harness.encounters as suite
+
+    monkeypatch.setattr(suite, "FIRST_SEEN_S", -90.0)
+    monkeypatch.setattr(suite, "AFTER_S", 110.0)
+
+
 def _encounter(bearing: float, closing: float, rule: bool) -> dict:
     f = load_formation(STRAIGHT)
     job = plan(f, RunSettings(), [Case(bearing, closing, "centre", rule)])[0]
+    assert job.settings.duration_s == job.meets_s + 110.0
     return evaluate_encounter(job)
 
 
-def test_head_on_the_fleet_turns_to_starboard_and_clears_and_without_the_rule_it_collides():
+def test_head_on_the_fleet_turns_to_starboard_and_clears_and_without_the_rule_it_collides(short):
     sep = load_formation(STRAIGHT).checks.min_separation_m
     ruled, bare = _encounter(0.0, 2.0, True), _encounter(0.0, 2.0, False)
     assert ruled["situation"] == "head-on" and ruled["role"] == "give-way" and ruled["turned_starboard"] is True
@@ -111,9 +122,9 @@ def test_head_on_the_fleet_turns_to_starboard_and_clears_and_without_the_rule_it
     assert bare["collision"] is True and bare["cpa_m"] < sep, bare  # what the rule prevents
 
 
-def test_crossing_from_port_the_fleet_stands_on_until_the_last_moment_and_still_clears():
+def test_crossing_from_port_the_fleet_stands_on_until_the_last_moment_and_still_clears(short):
     sep = load_formation(STRAIGHT).checks.min_separation_m
-    row = _encounter(270.0, 1.0, True)
+    row = _encounter(270.0, 2.0, True)
     assert row["role"] == "stand-on" and row["stood_on"] is True, row
     assert row["cpa_m"] >= sep + 1.0 and passes(row, sep), row
 
