@@ -77,6 +77,25 @@ def test_return_goes_home_and_drift_is_thrust_off(boat):
     assert drift.step(_inputs(HullState(-20.0, 0.0, 0.0, 0.0, 0.0, 0.0))).command == NEUTRAL
 
 
+def test_the_operators_return_sends_a_boat_home_whatever_its_action_until_start(boat):
+    from vessel.control.modes import Command, ModeInputs, ModeState, next_state
+
+    flying = ModeState(Mode.FORMATION, 0.0, running=True, reason="speed and heading in tune")
+    inputs = ModeInputs(t=5.0, navigation_ok=True, leaders_fresh=(True,), converged=True, command=Command.RETURN)
+    homing = next_state(flying, inputs)
+    assert (homing.mode, homing.homing, homing.running, homing.reason) == (Mode.FAILSAFE, True, False,
+                                                                           "return commanded")
+    assert next_state(homing, replace(inputs, t=6.0, command=None)).mode is Mode.FAILSAFE  # it stays there
+    started = next_state(homing, replace(inputs, t=7.0, command=Command.START, converged=False))
+    assert started.mode is Mode.INIT and not started.homing  # until start
+    ctl = Failsafe(_context(boat, action="drift", home=(50.0, 0.0), return_speed_mps=0.3))  # a drifting boat's file
+    here = HullState(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    ctl.enter(replace(_inputs(here), go_home=True))
+    assert ctl.station == (50.0, 0.0) and ctl.step(replace(_inputs(here), go_home=True)).command.n_rps > 0.0
+    assert ctl.homeward.settings.max_speed_mps == 0.3
+    assert ctl.step(_inputs(here)).command == NEUTRAL  # the return over: its own action again (drift)
+
+
 def test_settings_refuse_an_unknown_action_and_a_return_with_no_home():
     with pytest.raises(ValueError, match="not one of hold, return, drift"):
         FailsafeSettings("hover")

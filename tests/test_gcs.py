@@ -47,7 +47,7 @@ def test_a_ground_station_sees_one_heartbeat_per_boat_per_second_with_its_mode()
 
     def forward(boat: str, command: str) -> tuple[bool, str]:
         asked.append((boat, command))
-        return command == "hold", "" if command == "hold" else "the fleet has no 'return' command"
+        return command == "hold", "" if command == "hold" else "F3 refuses 'return': it is not running"
 
     link = GroundLink(["F1", "F2", "F3"], gcs.sock.getsockname(), (47.2853, 8.5652), {"F2": "return"}, forward,
                       clock=lambda: clock[0])
@@ -67,8 +67,8 @@ def test_a_ground_station_sees_one_heartbeat_per_boat_per_second_with_its_mode()
         assert gcs.of("HEARTBEAT", 3)[0].base_mode & m.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
         position = gcs.of("GLOBAL_POSITION_INT", 1)[0]
         assert abs(position.lat - 472853899) <= 1 and position.vx == 48  # 10 m North; 0.5 m/s at 0.3 rad
-        # The ground station sets F2 to LOITER (hold) and asks F3 to return: hold goes through; return
-        # is refused with a COMMAND_ACK and a STATUSTEXT saying why.
+        # The ground station sets F2 to LOITER (hold) and asks F3 to return: both go to the boats as
+        # the operator's commands; F3 refuses, which comes back as a COMMAND_ACK and a STATUSTEXT saying why.
         gcs.send(m.MAVLink_command_long_message(2, 1, m.MAV_CMD_DO_SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0))
         gcs.send(m.MAVLink_command_long_message(3, 1, m.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0))
         for _ in range(20):

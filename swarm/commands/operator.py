@@ -1,9 +1,10 @@
 """`swarm cmd`: the operator's commands to the nodes of a fleet.
 
-A mode's command (start, hold, stop, abort) goes to one node's command key (`--id`) or to every
-node's (`--all`, sent as `operator`: a node takes a wildcard command from the operator alone,
-`swarm.core.commands`). `clear ID` tells every node and the supervisor that a lost boat's hull is
-out of the way (`swarm.core.lost`); each answers what it did.
+A mode's command (start, hold, stop, abort; return: home, and keep station there) goes to one
+node's command key (`--id`) or to every node's (`--all`, sent as `operator`: a node takes a
+wildcard command from the operator alone, `swarm.core.commands`). `clear ID` tells every node and
+the supervisor that a lost boat's hull is out of the way (`swarm.core.lost`); each answers what it
+did.
 """
 
 from __future__ import annotations
@@ -20,11 +21,11 @@ from swarm.runtime.session import add_zenoh_arguments, options_from_args
 from swarm.wire import codec, keys
 from vessel.errors import InputError
 
-COMMANDS = ("start", "hold", "stop", "abort", codec.CLEAR)
+COMMANDS = ("start", "hold", "stop", "abort", "return", codec.CLEAR)
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    cm = sub.add_parser("cmd", help="send start, hold, stop or abort; or clear a lost boat's hull")
+    cm = sub.add_parser("cmd", help="send start, hold, stop, abort or return (home); or clear a lost boat's hull")
     cm.add_argument("command", choices=COMMANDS)
     cm.add_argument("subject", nargs="?", metavar="ID",
                     help="clear: the lost boat whose hull is out of the way (every node and the supervisor forget it)")

@@ -23,7 +23,7 @@ from swarm.runtime.reach import gather_acks
 from swarm.runtime.session import Declared, direct
 from swarm.wire import codec, keys
 
-FLEET_COMMANDS = ("start", "hold", "stop", "abort")
+FLEET_COMMANDS = ("start", "hold", "stop", "abort", "return")
 
 
 class GcsBridge:

@@ -119,7 +119,8 @@ class ControlInputs:
     at_slot: the mode is entered at the slot, from a manoeuvre that brought the boat there (the
     transition): formation holds the targets from the first tick, with no plan to fly.
     thrust_allowed: navigation valid, the servo card answering and no abort in force (a failsafe
-    that may not use thrust drifts, `vessel.control.failsafe`).
+    that may not use thrust drifts, `vessel.control.failsafe`). go_home: the operator's return is in
+    force (failsafe goes to the file's home whatever its action).
     """
 
     t: float
@@ -135,6 +136,7 @@ class ControlInputs:
     at_slot: bool = False
     thrust_allowed: bool = True
     hull_extra_m: tuple[float, ...] = ()
+    go_home: bool = False
 
     @property
     def usable(self) -> tuple[PointKinematics, ...]:

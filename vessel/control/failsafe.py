@@ -9,6 +9,9 @@ the formation file (`failsafe` in `[defaults]` or a vessel's table) chooses:
     return  go to the file's `home` point, at most `return_speed_mps`, and keep station there
     drift   thrust off, rudder centred
 
+The operator's `return` (`swarm cmd return`, or a ground station's RTL) sends a boat home whatever
+the action, at most `return_speed_mps`, where the file has a `home`; without one it holds where it is.
+
 Station keeping is `vessel.control.station`'s: course keeping with the bow on the station and a
 speed that falls with the distance. Whatever the action, a boat drifts where thrust cannot be
 trusted: navigation invalid, the servo card not answering, or an operator's abort
@@ -30,14 +33,23 @@ class Failsafe:
         self.settings = s = context.failsafe
         top = min(s.hold_speed_mps, s.return_speed_mps) if s.action == "return" else s.hold_speed_mps
         self.keeper = StationKeeper(context, StationSettings(s.dead_band_m, s.speed_per_m, top))
+        homeward = StationSettings(s.dead_band_m, s.speed_per_m, min(s.hold_speed_mps, s.return_speed_mps))
+        self.homeward = StationKeeper(context, homeward)  # the operator's return
+        self._home = False
 
     @property
     def station(self) -> tuple[float, float] | None:
         """Where the boat keeps station (None: not yet taken, or drifting)."""
-        return self.keeper.station
+        return (self.homeward if self._home else self.keeper).station
 
     def enter(self, inputs: ControlInputs) -> None:
         self.keeper.station = None
+        self._home = inputs.go_home
+        if self._home:
+            self.homeward.enter(inputs)
+            if self.settings.home is not None:
+                self.homeward.station = self.settings.home
+            return
         if self.settings.action == "drift" or not inputs.thrust_allowed:
             return  # taken at the first tick that may use thrust
         self.keeper.enter(inputs)
@@ -45,6 +57,10 @@ class Failsafe:
             self.keeper.station = self.settings.home
 
     def step(self, inputs: ControlInputs) -> ControlOutput:
+        if inputs.go_home != self._home:
+            self.enter(inputs)
+        if self._home:
+            return self.homeward.step(inputs) if inputs.thrust_allowed else ControlOutput(NEUTRAL)
         if self.settings.action == "drift" or not inputs.thrust_allowed:
             return ControlOutput(NEUTRAL)
         if self.keeper.station is None:

@@ -53,6 +53,7 @@ class Command(StrEnum):
     HOLD = "hold"
     STOP = "stop"
     ABORT = "abort"
+    RETURN = "return"  # the operator's: go to the file's home and keep station there, until start
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +97,7 @@ class ModeState:
     running: bool = False  # a start is in force
     held: bool = False
     latched: bool = False  # failsafe by abort: only start leaves it
+    homing: bool = False  # failsafe by the operator's return: home, and only start leaves it
     reason: str = "not started"
 
 
@@ -112,11 +114,15 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
     t = inputs.t
     cmd = inputs.command
     if cmd is Command.STOP:
-        state = _to(state, Mode.IDLE, t, "stop commanded", running=False, held=False, latched=False)
+        state = _to(state, Mode.IDLE, t, "stop commanded", running=False, held=False, latched=False, homing=False)
     elif cmd is Command.ABORT:
-        state = _to(state, Mode.FAILSAFE, t, "abort commanded", running=False, held=False, latched=True)
+        state = _to(state, Mode.FAILSAFE, t, "abort commanded", running=False, held=False, latched=True,
+                    homing=False)
+    elif cmd is Command.RETURN:
+        state = _to(state, Mode.FAILSAFE, t, "return commanded", running=False, held=False, latched=False,
+                    homing=True)
     elif cmd is Command.START:
-        state = replace(state, running=True, held=False, latched=False)
+        state = replace(state, running=True, held=False, latched=False, homing=False)
         if state.mode in (Mode.IDLE, Mode.FAILSAFE):
             state = _to(state, Mode.INIT, t, "start commanded")
     elif cmd is Command.HOLD and state.running:
@@ -129,7 +135,7 @@ def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeCo
     if state.mode is Mode.MANUAL:
         state = _to(state, Mode.INIT if state.running else Mode.IDLE, t, "card back to computer")
     if not state.running:
-        return state if state.latched or state.mode is Mode.IDLE else _to(state, Mode.IDLE, t, "idle")
+        return state if state.latched or state.homing or state.mode is Mode.IDLE else _to(state, Mode.IDLE, t, "idle")
 
     fresh = inputs.leaders_fresh
     if not inputs.actuators_ok:

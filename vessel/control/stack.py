@@ -205,6 +205,7 @@ class ControlStack:
                                hulls=(*hulls, *(k.at for k in traffic)) if traffic else hulls,
                                at_slot=before is Mode.TRANSITION and mode is Mode.FORMATION,
                                thrust_allowed=navigation_ok and actuators_ok and not self.state.latched,
+                               go_home=self.state.homing,
                                hull_extra_m=(*(0.0 for _ in hulls), *(room_of(k) for k in traffic)) if traffic else ())
         ctl = self.controller(mode)
         if mode != before or self._reenter:
