@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(600)  # the demo's own bound (below), not the suite's 120 s: a busy machine is slower
 def test_demo_prints_tables_and_writes_plots(tmp_path):
     env = dict(os.environ, BIN=str(Path(sys.executable).parent), RUNS=str(tmp_path))
     proc = subprocess.run(["sh", str(ROOT / "scripts" / "demo.sh")], cwd=ROOT, env=env,

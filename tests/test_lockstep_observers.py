@@ -151,7 +151,7 @@ def test_a_lockstep_recorder_takes_no_vessel_state_from_the_fleets_keys_but_a_ne
     recorder = Recorder(session, FLEET, tmp_path / "a.mcap", lockstep=True, formation=FORMATION)  # type: ignore[arg-type]
     recorder.start()
     base = {keys.all_telemetry(FLEET), keys.all_alerts(FLEET), keys.world_truth(FLEET), keys.formation(FLEET),
-            keys.sim_clock(FLEET)}
+            keys.all_contacts(FLEET), keys.sim_clock(FLEET)}
     assert set(session.keys) == base | {keys.state(FLEET, x) for x in ("L1", "L2")}
     assert len(session.keys) == len(set(session.keys))
     # A new version with a third virtual leader (an applied file): its states are subscribed to, once.
