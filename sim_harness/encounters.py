@@ -18,8 +18,8 @@ Each run is judged (`judge`): the closest approach of any hull's CG to the conta
 (within the minimum separation plus 1 m) and a collision (within the minimum separation); and with
 the rule the situation and role the fleet took, whether a give-way manoeuvre turned to starboard,
 whether the stand-on fleet held its course and speed (each boat within `HOLD_COURSE_DEG` and
-`HOLD_SPEED_MPS`) until it acted, and how long after the contact was past the formation was back
-under `REFORMED_M`.
+`HOLD_SPEED_MPS`, over means of `HOLD_WINDOW_S`) until it acted, and how long after the contact was
+past the formation was back under `REFORMED_M`.
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ REFORMED_M = 0.10
 REFORMED_WITHIN_S = 90.0
 NEAR_EXTRA_M = 1.0  # a near miss is within the minimum separation plus this [m]
 ENCOUNTER_M = 20.0  # a contact that came this near counts as an encounter [m]
-SMOOTH_TICKS = 20  # the boats' course and speed are judged over this many ticks' mean
+HOLD_WINDOW_S = 5.0  # a boat's course and speed are judged as their means over this: longer than the
+# environment's longest wave period (4.7 s), whose yaw is not an alteration, far shorter than one
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,11 +127,12 @@ def plan(formation: Formation, base: RunSettings, all_cases: Sequence[Case]) -> 
     return jobs
 
 
-def _course_speed(s: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """A boat's course over ground [rad] and speed [m/s], each the mean over `SMOOTH_TICKS`."""
+def _course_speed(s: dict[str, np.ndarray], rate_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """A boat's course over ground [rad] and speed [m/s], from its velocity's mean over `HOLD_WINDOW_S`."""
     c, n = np.cos(s["theta"]), np.sin(s["theta"])
     vx, vy = s["u"] * c - s["v"] * n, s["u"] * n + s["v"] * c
-    kernel = np.ones(SMOOTH_TICKS) / SMOOTH_TICKS
+    ticks = max(1, round(HOLD_WINDOW_S * rate_hz))
+    kernel = np.ones(ticks) / ticks
     vx, vy = np.convolve(vx, kernel, mode="same"), np.convolve(vy, kernel, mode="same")
     return np.arctan2(vy, vx), np.hypot(vx, vy)
 
@@ -176,7 +178,7 @@ def _compliance(result: RunResult, job: EncounterJob, separation: float) -> dict
     series = result.series
     t = next(iter(series.values()))["t"]
     acted, detected = enc["acted_s"], float(enc["detected_s"])  # type: ignore[arg-type]
-    tracks = {vid: _course_speed(s) for vid, s in series.items()}
+    tracks = {vid: _course_speed(s, job.formation.rate_hz) for vid, s in series.items()}
     if enc["role"] == "give-way" and acted is not None and enc["passed_s"] is not None:
         # the boats' mean course against the plan's between acting and the contact's passing: its
         # greatest departure is to starboard
