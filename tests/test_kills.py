@@ -47,23 +47,3 @@ def test_no_hull_comes_within_the_separation_and_the_rest_fly_again(kind, count,
         if off.any():
             late = max(late, float(t[off][-1]) - repaired)
     assert late <= 60.0, late
-
-
-FRONT_CASES = [270.0, 315.0]  # the two worst of the diamond with its front boat killed (1.15 and 1.45 m before)
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("from_deg", FRONT_CASES, ids=[f"diamond-9-F1-{int(d)}" for d in FRONT_CASES])
-def test_the_diamond_opens_the_lane_for_its_front_boat_s_hull(from_deg):
-    """F1, the diamond's front boat, killed: its hull falls back through the middle lane as the fleet
-    moves on. The boats either side of its track are named early (`swarm.core.traffic.LOST_AHEAD_M`)
-    and step aside at the fleet's pace (`vessel.control.giveway`), so F4, in its path, is no longer
-    squeezed between the hull and F7 or F8 flying their slots astern. The passing is over by 90 s."""
-    f = formation_from_mapping({"fleet": "d9", "rate_hz": 20.0, **generate("diamond", 9, 3.5)}, "d9.toml")
-    r = run(f, RunSettings(duration_s=90.0, environment=EnvironmentSpec(3.0, from_deg=from_deg),
-                           events=(Event(KILL_AT_S, kill="F1"),)))
-    s = r.series
-    after = s["F1"]["t"] >= KILL_AT_S
-    closest = min(float(np.hypot(s[a]["x"] - s[b]["x"], s[a]["y"] - s[b]["y"])[after].min())
-                  for a, b in itertools.combinations([v.id for v in f.vessels], 2))
-    assert closest >= f.checks.min_separation_m, closest

@@ -36,13 +36,7 @@ approach (CPA) at constant velocity over `horizon_s`:
   that turned away from a neighbour closing on its slot from behind would drift out of its lane
   (as a 9-boat grid's did at start-up); should the two close to a conflict, the rule names it;
 - a lost boat's hull (`swarm.core.lost`) is kept clear of by every vessel, with the room of its
-  doubt beyond the separation (`Advisory.extra_m`); it never gives way. A vessel is in conflict with
-  it from a CPA within the separation, the doubt and `LOST_AHEAD_M` more, whatever its mode: the
-  hull, adrift, falls back through the whole formation as the fleet moves on, and the boats beside
-  its track have to step out of its lane before it reaches them. Named only at the separation, the
-  one boat in its path was left to dodge it alone between the hull and the boats flying the slots
-  astern (the 9-boat diamond's F4, 1.15 m from F7, with F1 dead); named early, the boats either side
-  of the track step aside together while there is room;
+  doubt beyond the separation (`Advisory.extra_m`); it never gives way;
 - an advisory names the other boat with its state, and a pair stays named, and in conflict, while
   its CPA stays under the bound plus `release_margin_m` (hysteresis, so that it does not flicker).
 
@@ -68,7 +62,6 @@ RELEASE_MARGIN_M = 1.0  # an advisory holds until the CPA is this much beyond th
 HOLD_S = 1.0  # a vessel acts on an advisory this long after the state it was made from [s]
 PLANNED_HORIZON_S = 2.5  # ... the look ahead for two boats both flying their slots [s]
 NEAR_M = 1.0  # a manoeuvring vessel is told of a hull whose CPA is this much beyond the separation [m]
-LOST_AHEAD_M = 0.7  # a vessel gives way to a lost hull whose CPA is within the separation, its doubt and this [m]
 # A boat in transition flies a straight path to its new slot, checked against every other boat's path
 # and slot before the version was announced (`formation_config.live`); at constant velocity it
 # would be carried past its slot. Pairs of such boats, or of one and a boat in formation, are left
@@ -178,7 +171,7 @@ class TrafficRule:
                 there = lost.at(ta)
                 cpa, when = closest_approach(sa, there, self.horizon_s)
                 doubt = lost.doubt(ta)
-                conflict = judge((a, lost.id), cpa, doubt + LOST_AHEAD_M, modes.get(a) not in PLANNED)
+                conflict = judge((a, lost.id), cpa, doubt, modes.get(a) not in PLANNED)
                 if conflict is not None:
                     # Stamped with the give-way vessel's sample (its tick, in lockstep): the hull sends none.
                     out.append(Advisory(a, lost.id, ta, there, cpa, when, seqs.get(a, 0), doubt, conflict))

@@ -10,10 +10,7 @@ than its room (the minimum separation plus `clear_margin_m`, plus the hull's own
 boat's growing doubt, a buoy's radius), a velocity is chosen from a fan of candidates (headings
 every `heading_step_rad` round the compass, each at steerage speed, the wanted speed and the top
 speed): the one nearest the wanted velocity that keeps every room, or, where none does, the one
-that keeps the most. Before a hull adrift or at rest (a lost boat, a hazard) slowing only puts the
-meeting off, and a boat of a formation that falls behind its slot drives into the boats astern: then
-each heading is also tried at the wanted pace, and falling short of it costs more (`_pick`). Where
-the boat is already inside a room (a lost hull's grows with its
+that keeps the most. Where the boat is already inside a room (a lost hull's grows with its
 doubt; neighbours in a formation may fly nearer than the separation plus the margin), the room
 asks only that the boat come no nearer than it is, down to the separation plus half the margin:
 running from every room at full speed would carry the boat into the others. Where the boat already
@@ -31,7 +28,7 @@ the supervisor, which sees them all, reports any pair that comes too close.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -58,11 +55,6 @@ NEAR_ROOM_M = 0.6  # a hull only near (not a conflict) is kept this much beyond 
 HAZARD_HORIZON_S = 8.0  # how far ahead a boat looks for a hazard [s], as far as giving way looks
 HAZARD_AHEAD_M = 1.0  # a boat starts keeping clear this much beyond the separation (the hazard is known) [m]
 HAZARD_RELEASE_M = 1.0  # ... and goes on until this much further [m]
-# A hull slower than this is adrift or at rest [m/s]: a boat under way keeps steerage way (0.25 m/s),
-# a lost hull drifts at F / d (0.145 m/s for the paper's boat under 3 N), a hazard does not move.
-ADRIFT_MPS = 0.2
-PACE_COST = 1.0  # with a hull adrift: the cost of each m/s a candidate falls short of the wanted pace [m/s per m/s]
-PACE_COS = 0.2  # ... the pace is tried on headings whose cosine to the wanted one is above this (78 deg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,16 +111,13 @@ NO_PUSH = Push(0.0, 0.0, 1.0)
 
 def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequence[PointKinematics],
              min_separation_m: float | None, settings: GiveWaySettings = GiveWaySettings(),
-             extra_m: Sequence[float] = (), push: Push = NO_PUSH,
-             pace_mps: float | None = None) -> tuple[float, float]:
+             extra_m: Sequence[float] = (), push: Push = NO_PUSH) -> tuple[float, float]:
     """The heading [rad] and speed [m/s] to steer instead of (`heading_rad`, `speed_mps`) so as to
     keep clear of every hull in `leaders` (see the module docstring), the k-th by `extra_m[k]` more
     than the separation where given; the wanted ones where they already do, or where there is no
     separation to keep (None). `push`: the steady force that sets the boat aside on each heading
     (its disturbance estimate): the hulls it keeps clear of are set aside too, and their measured
-    velocities say so, so a boat that left its own out would see neighbours closing that are not.
-    `pace_mps`: the speed along the wanted course to keep while going round a hull adrift (`_pick`;
-    None: `speed_mps`)."""
+    velocities say so, so a boat that left its own out would see neighbours closing that are not."""
     if min_separation_m is None or not leaders:
         return heading_rad, speed_mps
     clears = [min_separation_m + settings.clear_margin_m + (extra_m[k] if k < len(extra_m) else 0.0)
@@ -173,19 +162,6 @@ def give_way(own: HullState, heading_rad: float, speed_mps: float, leaders: Sequ
 
     if room(heading_rad, speed_mps) >= 0.0:
         return heading_rad, speed_mps
-    adrift = any(math.hypot(q.x_dot, q.y_dot) < ADRIFT_MPS for q in leaders)
-    return _pick(own, heading_rad, speed_mps, settings, room, adrift, speed_mps if pace_mps is None else pace_mps)
-
-
-def _pick(own: HullState, heading_rad: float, speed_mps: float, settings: GiveWaySettings,
-          room: Callable[[float, float], float], adrift: bool, pace: float) -> tuple[float, float]:
-    """The fan's choice (see the module docstring): the candidate nearest the wanted velocity of
-    those that keep the most room. `adrift`: a hull kept clear of is adrift or at rest. Slowing
-    before such a hull only puts the meeting off (it stays where it is while the boat crawls on),
-    and a boat of a formation that falls behind its slot drives into the boats flying the slots
-    astern, which do not see it coming: so each heading is also tried at the speed that keeps the
-    wanted pace along the wanted course, and a candidate costs `PACE_COST` times what it falls
-    short of that pace (`pace`) more. Stepping aside at the formation's pace passes the hull."""
     want_x, want_y = speed_mps * math.cos(heading_rad), speed_mps * math.sin(heading_rad)
     turned = wrap_angle(own.theta - heading_rad)
     side = 0.0 if abs(turned) < settings.side_after_rad else math.copysign(1.0, turned)
@@ -195,14 +171,9 @@ def _pick(own: HullState, heading_rad: float, speed_mps: float, settings: GiveWa
         offset = wrap_angle(k * 2.0 * math.pi / steps)
         heading = heading_rad + offset
         other_side = side != 0.0 and offset * side < 0.0
-        speeds = [min(speed_mps, settings.steerage_mps), speed_mps, settings.max_speed_mps]
-        if adrift and math.cos(offset) > PACE_COS:
-            speeds.append(min(settings.max_speed_mps, max(settings.steerage_mps, pace / math.cos(offset))))
-        for speed in speeds:
+        for speed in (min(speed_mps, settings.steerage_mps), speed_mps, settings.max_speed_mps):
             r = room(heading, speed)
             cost = math.hypot(speed * math.cos(heading) - want_x, speed * math.sin(heading) - want_y)
-            if adrift:
-                cost += PACE_COST * max(0.0, pace - speed * math.cos(offset))
             key = (-min(r, 0.0), cost + (settings.side_cost_mps if other_side else 0.0))
             if best is None or key < best[:2]:
                 best = (key[0], key[1], heading, speed)

@@ -11,9 +11,7 @@ along the slot's course, with course keeping (`vessel.control.pid`):
 - aim point abeam or astern: hold the slot's course at steerage speed, closing sideways by up to
   `max_offset_rad` of course, and let the slot come up.
 
-Rejoin gives way to its leaders (`vessel.control.giveway`) before it steers; round a hull adrift
-(a lost boat's) it keeps the slot's pace, not the steerage speed at which it lets the slot come up:
-crawling before a hull adrift, the boat closes on it while the room to keep from it grows.
+Rejoin gives way to its leaders (`vessel.control.giveway`) before it steers.
 
 The stack decides when the manoeuvre is over (behind the slot, abeam within a box, on the right side)
 and formation re-enters through the planner from where the boat is.
@@ -85,8 +83,7 @@ class Rejoin:
         speed = max(st.steerage_mps, min(st.max_speed_mps, speed))
         heading, speed = give_way(inputs.own, heading, speed, inputs.hulls, self.context.min_separation_m,
                                   self.give_way, inputs.hull_extra_m,
-                                  Push.of(inputs.own, inputs.disturbance, self.context.params.d22),
-                                  pace_mps=slot_speed)
+                                  Push.of(inputs.own, inputs.disturbance, self.context.params.d22))
         ref = CourseReference(speed, 0.0, heading, 0.0)
         return ControlOutput(self.pid.step(inputs.dt, inputs.own, inputs.own_accel.u_dot, ref))
 
