@@ -13,7 +13,6 @@ import math
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from functools import partial
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,7 +20,6 @@ from numpy.typing import NDArray
 from formation_config.instant import Reference, Sample, body_state_of, sample_at
 from formation_config.live import LiveFormation, LogEntry
 from formation_config.model import Formation, Vessel
-from formation_config.references import formation_references
 from formation_config.references import kinematics as ref_kinematics
 from formation_config.steady import evaluation_order, start_pose, start_poses
 from sim_harness.engine_exchange import advise, published_states, seen_leader
@@ -31,7 +29,7 @@ from sim_harness.plant import ActuatorModel, Measurement, NormalStream, Perturba
 from swarm.core.contact_tracks import ScriptedContact
 from swarm.core.contacts import Contact
 from swarm.core.control import ControlOptions, control_stack
-from swarm.core.fleet_pilot import body_of, moved_by
+from swarm.core.fleet_pilot import body_of
 from swarm.core.fleet_watch import FleetWatch, contact_keeps
 from swarm.core.leaders import Seen
 from swarm.core.lost import LostHulls
@@ -147,18 +145,11 @@ def virtual_kinematics(formation: Formation, t: float, samples: Mapping[str, Sam
 
 def planned(watch: FleetWatch, formation: Formation, t: float, samples: Mapping[str, Sample] | None = None,
             order: Sequence[Vessel] | None = None) -> Planned:
-    """Every node's reference and every vessel's slot at t, and the virtual leaders' kinematics,
-    under the fleet's shift while it gives way to a craft (`swarm.core.fleet_watch`), whether
-    there is one, and the craft the boats keep clear of themselves (none with the rule off): both
-    engines' worlds and the in-process loop take the plan of a tick here."""
+    """The plan of a tick under the fleet's shift (`swarm.core.fleet_watch.FleetWatch.plan`) with the
+    virtual leaders' kinematics: both engines' worlds and the in-process loop take it here."""
     samples = leader_samples(formation, t) if samples is None else samples
-    contacts = watch.contacts(t)
-    shift = watch.shift(t, samples, contacts)
-    moved = None if shift.zero else partial(moved_by, shift=shift)
-    refs, slots = formation_references(formation, t, samples, order, moved)
-    watch.saw(formation, slots)
-    return (refs, slots, virtual_kinematics(formation, t, samples, None if moved is None else refs), moved is not None,
-            contacts if watch.pilot is not None else ())
+    refs, slots, shifted, contacts = watch.plan(formation, t, samples, None, order)
+    return refs, slots, virtual_kinematics(formation, t, samples, refs if shifted else None), shifted, contacts
 
 
 Planned = tuple[dict[str, Reference], dict[str, tuple[float, float]], dict[str, PointKinematics], bool,
@@ -362,8 +353,9 @@ def run(formation: Formation, settings: RunSettings,
             tel = ctl.tick(t, dt, m.state, m.accel, tuple([None if x is None else x[0] for x in seen]), command,
                            hulls=tuple([x[2] for x, leader in zip(seen, vessel.follow.leaders, strict=True)
                                         if x is not None and leader in boats]),
-                           traffic=(*books.setdefault(vid, TrafficBook()).current(t),
-                                    *contact_keeps(craft, m.state, formation.checks.min_separation_m)))
+                           traffic=books.setdefault(vid, TrafficBook()).current(t) if not craft else (
+                               *books.setdefault(vid, TrafficBook()).current(t),
+                               *contact_keeps(craft, m.state, formation.checks.min_separation_m)))
             commands[vid] = tel.command
             if tel.mode is Mode.FAILSAFE:
                 holding.add(vid)

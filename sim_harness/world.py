@@ -51,7 +51,7 @@ from sim_harness.scenarios import Scenario
 from sim_harness.world_bus import WORLD_ID, WorldBus
 from sim_harness.world_events import WorldEvents
 from swarm.core.contact_tracks import contacts_at
-from swarm.core.fleet_watch import FleetWatch
+from swarm.core.fleet_watch import FleetWatch, report_of
 from swarm.core.lost import LostHulls
 from swarm.core.traffic import TrafficRule
 from swarm.roles.leader import CLOCK_EVERY_TICKS
@@ -180,9 +180,7 @@ class WorldProcess(WorldEvents, ABC):
         """The scenario's scripted craft at t on the fleet's contact keys, for the live view and the
         recording (the leaders know them from the scenario itself)."""
         for c in contacts_at(self.watch.tracks, t):
-            report = codec.ContactReport(c.id, t, c.x, c.y, c.course_rad, c.speed_mps, c.length_m or math.nan,
-                                         c.beam_m or math.nan, "scripted")
-            self.session.put(keys.contact(self.fleet, c.id), codec.encode(report))
+            self.session.put(keys.contact(self.fleet, c.id), codec.encode(report_of(c, t)))
 
     def _announce(self, code: str) -> None:
         """The run's start (with the ticks it will run) and end, as alerts of the world: a recording

@@ -82,7 +82,7 @@ def test_a_shift_turns_the_leaders_about_the_pivot_as_one():
     f = load_formation(EXAMPLES / "wedge-7.toml")
     refs = {x.id: formation_references(f, 40.0)[0][x.id] for x in f.leaders}
     turn = math.radians(30.0)
-    moved, _, _ = shifted_references(refs, Shift((turn, 0.0, 0.0, 0.0, 0.0), x=1.0, y=2.0, pivot=(-4.0, 0.0)))
+    moved = shifted_references(refs, Shift((turn, 0.0, 0.0, 0.0, 0.0), x=1.0, y=2.0, pivot=(-4.0, 0.0)))
     gap = [math.hypot(moved["L1"].cg_x[0] - moved["L2"].cg_x[0], moved["L1"].cg_y[0] - moved["L2"].cg_y[0]),
            math.hypot(refs["L1"].cg_x[0] - refs["L2"].cg_x[0], refs["L1"].cg_y[0] - refs["L2"].cg_y[0])]
     assert gap[0] == pytest.approx(gap[1], abs=1e-12)  # rigid

@@ -26,7 +26,7 @@ import zenoh
 from formation_config.fileformat import load_formation
 from swarm.commands.hw_common import until_signal
 from swarm.commands.nodes import fleet_of
-from swarm.core.contacts import Contact
+from swarm.core.fleet_watch import report_of
 from swarm.runtime.session import add_zenoh_arguments, options_from_args
 from swarm.wire import codec, keys
 from vessel.errors import InputError
@@ -65,7 +65,7 @@ def _finite(value: float | None, flag: str, least: float = -math.inf) -> None:
                          f"not {value:g}")
 
 
-def report_of(args: argparse.Namespace) -> codec.ContactReport:
+def operator_report(args: argparse.Namespace) -> codec.ContactReport:
     """The operator's report that `swarm contact add` puts (checked in one sentence each)."""
     cid = keys.check_chunk(args.id, "contact id")
     try:
@@ -110,7 +110,7 @@ def _put(args: argparse.Namespace, report: codec.ContactReport) -> bool:
 
 
 def run_add(args: argparse.Namespace) -> int:
-    report = report_of(args)
+    report = operator_report(args)
     heard = _put(args, report)
     print(f"contact {report.id}: N {report.x:g} E {report.y:g} m, course {args.course_deg:g} deg, "
           f"{report.speed_mps:g} m/s, told to fleet '{fleet_of(args)}'"
@@ -123,13 +123,6 @@ def run_clear(args: argparse.Namespace) -> int:
     heard = _put(args, codec.ContactReport(cid, time.time(), 0.0, 0.0, 0.0, 0.0, source="operator", cleared=True))
     print(f"contact {cid}: cleared for fleet '{fleet_of(args)}'" + ("" if heard else " (nothing of it is listening)"))
     return 0
-
-
-def report_from(contact: Contact) -> codec.ContactReport:
-    return codec.ContactReport(contact.id, contact.t, contact.x, contact.y, contact.course_rad, contact.speed_mps,
-                               math.nan if contact.length_m is None else contact.length_m,
-                               math.nan if contact.beam_m is None else contact.beam_m, contact.source,
-                               contact.name[:64])
 
 
 def run_ais(args: argparse.Namespace) -> int:
@@ -161,7 +154,7 @@ def run_ais(args: argparse.Namespace) -> int:
                     for c in fresh:
                         last = sent.get(c.id)
                         if last is None or last[0] != c.t or now - last[1] >= args.every_s:
-                            session.put(keys.contact(fleet, c.id), codec.encode(report_from(c)))
+                            session.put(keys.contact(fleet, c.id), codec.encode(report_of(c)))
                             sent[c.id] = (c.t, now)
                     sent = {k: v for k, v in sent.items() if k in {c.id for c in fresh}}
                     rx.received.wait(0.2)

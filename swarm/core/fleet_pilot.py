@@ -84,9 +84,9 @@ class Shift:
 NO_SHIFT = Shift()
 
 
-def shifted_references(refs: Mapping[str, Reference], shift: Shift) -> tuple[dict[str, Reference], Coeffs, Coeffs]:
-    """The virtual leaders' references moved by the shift (the module docstring), and the pivot's
-    displacement as jets (x, y)."""
+def shifted_references(refs: Mapping[str, Reference], shift: Shift) -> dict[str, Reference]:
+    """The virtual leaders' references moved by the shift (the module docstring; the `moved` of
+    `formation_config.references.formation_references`)."""
     n = float(len(refs))
     k = len(shift.turn)
     zero: Coeffs = (0.0,) * k
@@ -109,12 +109,7 @@ def shifted_references(refs: Mapping[str, Reference], shift: Shift) -> tuple[dic
         rx, ry = sub(ref.cg_x, px), sub(ref.cg_y, py)
         out[key] = Reference(add(add(px, ox), sub(mul(cs, rx), mul(sn, ry))),
                              add(add(py, oy), add(mul(sn, rx), mul(cs, ry))), add(ref.heading, shift.turn))
-    return out, ox, oy
-
-
-def moved_by(refs: dict[str, Reference], shift: Shift) -> dict[str, Reference]:
-    """The virtual leaders' references moved by the shift (`formation_references`'s `moved`)."""
-    return shifted_references(refs, shift)[0]
+    return out
 
 
 def body_of(k: PointKinematics) -> tuple[HullState, BodyAcceleration]:
@@ -157,7 +152,8 @@ class Encounter:
         return {"contact": self.contact, "situation": self.situation.value,
                 "role": "give-way" if self.situation.gives_way else "stand-on",
                 "detected_s": self.detected_t, "acted_s": self.acted_t, "passed_s": self.passed_t,
-                "last_moment": self.last_moment}
+                "last_moment": self.last_moment,
+                "least_margin_m": None if math.isinf(self.least_margin_m) else self.least_margin_m}
 
 
 @dataclass
@@ -187,10 +183,6 @@ class FleetPilot:
         self._returning: tuple[float, float, float] | None = None  # towards the track: direction, speed [m/s]
         self.events: list[tuple[float, str, str, str]] = []  # (t, level, code, text): what a crew is told
         self.pivot = pivot_of(self.formation)
-
-    @property
-    def giving_way(self) -> bool:
-        return self._chosen is not None
 
     def step(self, t: float, points: Sequence[tuple[float, float]], d_m: Sequence[float],
              plan_velocity: tuple[float, float], contacts: Sequence[Contact]) -> Shift:

@@ -15,17 +15,17 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 
 import numpy as np
 
-from formation_config.instant import Sample, sample_at
-from formation_config.model import Formation
+from formation_config.instant import Reference, Sample, sample_at
+from formation_config.model import Formation, Vessel
 from formation_config.references import formation_references, kinematics, to_numbers
 from swarm.core.contact_tracks import DEFAULT_LENGTH_M, ScriptedContact, contacts_at
 from swarm.core.contacts import Contact
-from swarm.core.fleet_pilot import NO_SHIFT, FleetPilot, Shift, body_of, moved_by
+from swarm.core.fleet_pilot import NO_SHIFT, FleetPilot, Shift, body_of, shifted_references
 from swarm.wire import codec
 from swarm.wire.messages import ContactReport
 from vessel.control.giveway import CLEAR_MARGIN_M, Keep, closest_approach
@@ -41,6 +41,25 @@ def plan_velocity(samples: Mapping[str, Sample]) -> tuple[float, float]:
     return sum(s.x_dot for s in samples.values()) / n, sum(s.y_dot for s in samples.values()) / n
 
 
+def pivot_velocity(samples: Mapping[str, Sample], pivot: tuple[float, float]) -> tuple[float, float]:
+    """The planned velocity [m/s] of the pivot (`fleet_pilot.Shift.pivot`: ahead and to starboard
+    of the first leader's heading from the leaders' mean), which turns with the plan's heading."""
+    vx, vy = plan_velocity(samples)
+    first = next(iter(samples.values()), None)
+    if first is None or first.r == 0.0:
+        return vx, vy
+    c, s = math.cos(first.theta), math.sin(first.theta)
+    ox, oy = c * pivot[0] - s * pivot[1], s * pivot[0] + c * pivot[1]
+    return vx - first.r * oy, vy + first.r * ox
+
+
+def report_of(contact: Contact, t: float | None = None) -> ContactReport:
+    """A contact as the wire carries it (at `t`, its own time where None)."""
+    return ContactReport(contact.id, contact.t if t is None else t, contact.x, contact.y, contact.course_rad,
+                         contact.speed_mps, math.nan if contact.length_m is None else contact.length_m,
+                         math.nan if contact.beam_m is None else contact.beam_m, contact.source, contact.name[:64])
+
+
 class ContactBook:
     """The contacts heard on the fleet's contact keys, the newest report of each, until it ages out
     (`swarm.core.contacts.Contact.stale`; the operator's are kept until cleared) or is cleared."""
@@ -48,6 +67,21 @@ class ContactBook:
     def __init__(self) -> None:
         self._lock = threading.Lock()
         self._by_id: dict[str, Contact] = {}
+        self.rejected = 0  # payloads on the contact keys that were not a report: counted, never fatal
+
+    def __len__(self) -> int:
+        return len(self._by_id)
+
+    def offer_payload(self, payload: bytes) -> bool:
+        """A payload from the contact keys, decoded and taken; False (and counted) if it is no report."""
+        try:
+            msg = codec.decode(payload, "O")
+        except codec.WireError:
+            self.rejected += 1
+            return False
+        assert isinstance(msg, ContactReport)
+        self.offer(msg)
+        return True
 
     def offer(self, report: ContactReport) -> None:
         with self._lock:
@@ -86,8 +120,9 @@ class FleetWatch:
     def contacts(self, t: float, now_wall: float | None = None) -> tuple[Contact, ...]:
         """The contacts at t of the run: the scripted ones, and (`now_wall` given) those heard."""
         scripted = contacts_at(self.tracks, t)
-        heard = () if now_wall is None else tuple(c for c in self.book.fresh(now_wall)
-                                                   if c.id not in {s.id for s in scripted})
+        ids = {s.id for s in scripted}
+        heard = () if now_wall is None or not self.book else tuple(c for c in self.book.fresh(now_wall)
+                                                                    if c.id not in ids)
         for c in scripted:
             self.rows[c.id].append((t, c.x, c.y))
         return scripted + heard
@@ -101,7 +136,22 @@ class FleetWatch:
             self._engaged = True  # the fleet's places of the tick before, as the engine has them
             period = 1.0 / self.formation.rate_hz
             self.saw(self.formation, formation_references(self.formation, t - period)[1])
-        return self.pilot.step(t, self.points, self.d_m, plan_velocity(samples), contacts)
+        return self.pilot.step(t, self.points, self.d_m, pivot_velocity(samples, self.pilot.pivot), contacts)
+
+    def plan(self, formation: Formation, t: float, samples: Mapping[str, Sample], now_wall: float | None = None,
+             order: Sequence[Vessel] | None = None
+             ) -> tuple[dict[str, Reference], dict[str, tuple[float, float]], bool, tuple[Contact, ...]]:
+        """The plan of a tick of `formation` (the version in force) under the fleet's shift: every
+        node's reference and every vessel's slot at t (`formation_references`), whether a shift
+        moved them, and the contacts the boats keep clear of themselves (none with the rule off).
+        The engines and a leader take it here."""
+        contacts = self.contacts(t, now_wall)
+        shift = self.shift(t, samples, contacts)
+        moved = None if shift.zero else partial(shifted_references, shift=shift)
+        refs, slots = formation_references(formation, t, samples, order, moved)
+        if self.pilot is not None:
+            self.saw(formation, slots)
+        return refs, slots, moved is not None, contacts if self.pilot is not None else ()
 
     def saw(self, formation: Formation, slots: Mapping[str, tuple[float, float]]) -> None:
         """The hulls' control points in the tick's steady formation: what the next decision judges."""
@@ -154,17 +204,12 @@ class CraftLookout:
         self.rejected = rejected  # told of each report that cannot be read (counted, never fatal)
 
     def offer(self, payload: bytes) -> None:
-        try:
-            msg = codec.decode(payload, "O")
-        except codec.WireError:
+        if not self.book.offer_payload(payload):
             self.rejected()
-            return
-        assert isinstance(msg, ContactReport)
-        self.book.offer(msg)
 
     def keeps(self, t: float, now_wall: float, lockstep: bool, own: HullState,
               separation_m: float | None) -> tuple[Keep, ...]:
-        if not self.colregs:
+        if not self.colregs or (lockstep and not self.tracks) or (not lockstep and not self.book):
             return ()
         craft = contacts_at(self.tracks, t) if lockstep else tuple(self.book.fresh(now_wall))
         return contact_keeps(craft, own, separation_m)
@@ -174,16 +219,11 @@ def leader_state(watch: FleetWatch, leader_id: str, t: float, now_wall: float | 
                  ) -> tuple[HullState, BodyAcceleration, tuple[float, ...]] | None:
     """A virtual leader's state, body accelerations and reference at t under the fleet's shift;
     None while there is none (the plan's own then)."""
-    f = watch.formation
-    contacts = watch.contacts(t, now_wall)
-    samples = {x.id: sample_at(x.trajectory, t) for x in f.leaders}
-    shift = watch.shift(t, samples, contacts)
-    if watch.pilot is None or not watch._engaged:
-        return None
-    moved = None if shift.zero else partial(moved_by, shift=shift)
-    refs, slots = formation_references(f, t, samples, None, moved)
-    watch.saw(f, slots)
-    if moved is None:
+    if watch.pilot is None or (not watch._engaged and not watch.book):
+        return None  # no rule, or no craft ever heard of: the plan itself, nothing computed
+    samples = {x.id: sample_at(x.trajectory, t) for x in watch.formation.leaders}
+    refs, _, shifted, _ = watch.plan(watch.formation, t, samples, now_wall)
+    if not shifted:
         return None
     ref = refs[leader_id]
     return (*body_of(kinematics(ref)), to_numbers(ref))

@@ -151,12 +151,7 @@ class LeaderNode:
             self.joined = (msg.id, tau)
 
     def _on_contact(self, sample: zenoh.Sample) -> None:
-        try:
-            msg = codec.decode(sample.payload.to_bytes(), "O")
-        except codec.WireError:
-            return  # another craft's report that cannot be read: counted nowhere, never fatal
-        assert isinstance(msg, codec.ContactReport)
-        self.watch.book.offer(msg)
+        self.watch.book.offer_payload(sample.payload.to_bytes())  # one that cannot be read is counted, never fatal
 
     def _on_command(self, query: zenoh.Query) -> None:
         try:

@@ -108,27 +108,29 @@ def _to(state: ModeState, mode: Mode, t: float, reason: str, **changes: bool) ->
     return replace(state, mode=mode, since_s=since, reason=reason, **changes)
 
 
+def _commanded(state: ModeState, cmd: Command | None, t: float) -> ModeState:
+    """The operator's command of this tick, taken before anything else."""
+    if cmd is Command.STOP:
+        return _to(state, Mode.IDLE, t, "stop commanded", running=False, held=False, latched=False, homing=False)
+    if cmd is Command.ABORT:
+        return _to(state, Mode.FAILSAFE, t, "abort commanded", running=False, held=False, latched=True, homing=False)
+    if cmd is Command.RETURN:
+        return _to(state, Mode.FAILSAFE, t, "return commanded", running=False, held=False, latched=False, homing=True)
+    if cmd is Command.START:
+        state = replace(state, running=True, held=False, latched=False, homing=False)
+        return _to(state, Mode.INIT, t, "start commanded") if state.mode in (Mode.IDLE, Mode.FAILSAFE) else state
+    if cmd is Command.HOLD and state.running:
+        state = replace(state, held=True)
+        if state.mode in (Mode.FORMATION, Mode.DEGRADED, Mode.REJOIN, Mode.TRANSITION):
+            return _to(state, Mode.INIT, t, "hold commanded")
+    return state
+
+
 def next_state(state: ModeState, inputs: ModeInputs, config: ModeConfig = ModeConfig()) -> ModeState:
     """The mode after this tick. Re-seeding on entry to formation or degraded is the caller's,
     who sees `mode` change."""
     t = inputs.t
-    cmd = inputs.command
-    if cmd is Command.STOP:
-        state = _to(state, Mode.IDLE, t, "stop commanded", running=False, held=False, latched=False, homing=False)
-    elif cmd is Command.ABORT:
-        state = _to(state, Mode.FAILSAFE, t, "abort commanded", running=False, held=False, latched=True,
-                    homing=False)
-    elif cmd is Command.RETURN:
-        state = _to(state, Mode.FAILSAFE, t, "return commanded", running=False, held=False, latched=False,
-                    homing=True)
-    elif cmd is Command.START:
-        state = replace(state, running=True, held=False, latched=False, homing=False)
-        if state.mode in (Mode.IDLE, Mode.FAILSAFE):
-            state = _to(state, Mode.INIT, t, "start commanded")
-    elif cmd is Command.HOLD and state.running:
-        state = replace(state, held=True)
-        if state.mode in (Mode.FORMATION, Mode.DEGRADED, Mode.REJOIN, Mode.TRANSITION):
-            state = _to(state, Mode.INIT, t, "hold commanded")
+    state = _commanded(state, inputs.command, t)
 
     if inputs.manual_switch:
         return _to(state, Mode.MANUAL, t, "card switched to manual")
